@@ -1,0 +1,1 @@
+"""The ``pps3`` command line: a thin layer over :mod:`pps3_pin` and :mod:`comparisons`."""
