@@ -19,6 +19,9 @@ from pps3_pin.errors import Pps3Error
 #: Sub-command modules, in the order ``pps3 --help`` lists them.
 COMMANDS = (
     "params",
+    "trajectory",
+    "inverse_dynamics",
+    "urdf",
 )
 
 EXIT_BAD_INPUT = 2

@@ -1,0 +1,37 @@
+"""Batch helpers: arrays (..., n) in, flat (N, n) loops, same leading shape out."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ClosedLoopError
+
+
+def flatten(x: np.ndarray, n: int, name: str) -> tuple[np.ndarray, tuple[int, ...]]:
+    """``x`` as a float array (N, n) and its leading shape; a :class:`ClosedLoopError` if the last axis is not n."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != n:
+        raise ClosedLoopError(f"{name} must have shape (..., {n}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ClosedLoopError(f"{name} must be finite")
+    return arr.reshape(-1, n), arr.shape[:-1]
+
+
+def flatten_like(x: np.ndarray, n: int, lead: tuple[int, ...], name: str) -> np.ndarray:
+    """``x`` (lead + (n,)) flattened to (N, n); a :class:`ClosedLoopError` if its shape differs."""
+    flat, shape = flatten(x, n, name)
+    if shape != lead:
+        raise ClosedLoopError(f"{name} must have leading shape {lead}, got {shape}")
+    return flat
+
+
+def guesses(guess: np.ndarray | None, nq: int, lead: tuple[int, ...]) -> tuple[np.ndarray | None, bool]:
+    """(guess array, per_sample): a guess is one configuration (nq,) or one per sample (lead + (nq,))."""
+    if guess is None:
+        return None, False
+    g = np.asarray(guess, dtype=float)
+    if g.shape == (nq,):
+        return g[None, :], False
+    if g.shape == lead + (nq,):
+        return g.reshape(-1, nq), True
+    raise ClosedLoopError(f"guess must have shape ({nq},) or {lead + (nq,)}, got {g.shape}")

@@ -1,0 +1,41 @@
+"""``pps3 trajectory``: write the paper's validation trajectory (Eqs. 52-54) as joint-space CSV."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..common import add_output_arguments, add_params_arguments, check_output, load_params
+from ..csvio import write_columns
+
+NAME = "trajectory"
+HELP = (
+    "write the paper's validation trajectory (Eqs. 52-54, 4 s at 1 ms) as CSV with columns "
+    "t (s), qa1..qa3 (m), dqa1..dqa3 (m/s), ddqa1..ddqa3 (m/s^2), the input of inverse-dynamics"
+)
+JOINT_COLUMNS = [f"{p}qa{i}" for p in ("", "d", "dd") for i in (1, 2, 3)]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_output_arguments(parser, "output CSV file")
+    add_params_arguments(parser, stiffness=False)
+    parser.add_argument("--step", type=float, default=1e-3, metavar="S", help="sample step, s (default 0.001)")
+    parser.add_argument("--duration", type=float, default=4.0, metavar="S", help="duration, s (default 4)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pps3_pin.errors import InputError
+    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.trajectory import paper_trajectory
+
+    if not (args.step > 0.0 and args.duration > 0.0) or args.step > args.duration:
+        raise InputError(f"--step and --duration must be positive with step <= duration, got {args.step}, {args.duration}")
+    path = check_output(args.output, args.force)
+    params = load_params(args)
+    tr = paper_trajectory(params, duration=args.duration, step=args.step)
+    check_workspace(tr.qa, params, what="trajectory sample")
+    cols = {"t": tr.t}
+    for name, arr in (("qa", tr.qa), ("dqa", tr.dqa), ("ddqa", tr.ddqa)):
+        for i in range(3):
+            cols[f"{name}{i + 1}"] = arr[:, i]
+    write_columns(path, cols)
+    return 0

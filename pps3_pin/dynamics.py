@@ -1,0 +1,186 @@
+r"""Closed-form dynamics in the three active joints (Zhu et al. 2023, Eqs. 37-51).
+
+The quasi-coordinates :math:`q=(q_a, q_p(q_a))` depend on the active joints only
+(:mod:`pps3_pin.passive`), so (Eqs. 37-42)
+
+.. math::
+    \dot q = J_{qa}\dot q_a,\quad J_{qa} = \begin{pmatrix}E_3\\J_{qa2p}\end{pmatrix},\qquad
+    \ddot q = J_{qa}\ddot q_a + \dot J_{qa}\dot q_a,\quad
+    \dot J_{qa} = \begin{pmatrix}0\\\dot J_{qa2p}\end{pmatrix}.
+
+Virtual work (Eqs. 44-46), :math:`\tau_a = J_{qa}^\top\tau`, reduces Eq. (32) to
+Eq. (47), :math:`\tilde M\ddot q_a + \tilde C\dot q_a + \tilde N = \tau_a`, with
+
+.. math::
+    \tilde M = J_{qa}^\top M J_{qa},\quad
+    \tilde C = J_{qa}^\top M\dot J_{qa} + J_{qa}^\top C J_{qa},\quad
+    \tilde N = J_{qa}^\top N,\quad \tilde N_K = J_{qa2p}^\top(k_{s4}q_4, k_{s5}q_5, k_{s6}q_6)^\top
+    \quad\text{(Eqs. 48-51)}.
+
+:func:`force_terms` splits :math:`\tau_a` into the inertial
+:math:`\tilde M\ddot q_a`, Coriolis/centrifugal :math:`\tilde C\dot q_a`, gravity
+:math:`\tilde N_G` and stiffness :math:`\tilde N_K` parts. It evaluates
+:math:`C\dot q` as a vector, without the :math:`6\times6\times6` tensor of
+:math:`\partial D_7/\partial q` (same maths, Eq. 34 contracted with
+:math:`\dot q`): with :math:`\omega = J_\omega\dot q`, :math:`\mathcal I_7`,
+:math:`\dot R = \sum_k\dot q_kR_k` and the antisymmetry
+:math:`(W_l)_{:,k} = -(W_k)_{:,l}`,
+
+.. math::
+    (C\dot q)_k = \big[J_\omega^\top\mathcal I_7\dot J_\omega\dot q
+      + J_\omega^\top\dot{\mathcal I}_7\,\omega\big]_k
+      - 2(W_k\dot q)^\top\mathcal I_7\,\omega - \omega^\top R_k I_{7com}R^\top\omega .
+
+Forces are in N, along +z for each actuator. Inputs are batches ``(..., 3)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .kinematics import _params
+from .params import Params
+from .passive import passive_jacobian, passive_jacobian_dot, passive_joints
+from .quasi import QuasiModel
+
+
+@lru_cache(maxsize=32)
+def quasi_model(params: Params) -> QuasiModel:
+    """The (cached) :class:`~pps3_pin.quasi.QuasiModel` of a parameter set."""
+    return QuasiModel(params)
+
+
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.einsum("...ij,...j->...i", A, x)
+
+
+def quasi_coordinates(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    """:math:`q = (q_a, q_p(q_a))`, Eq. (18), (..., 6) in m."""
+    qa = np.asarray(qa, dtype=float)
+    return np.concatenate([qa, passive_joints(qa, params)], axis=-1)
+
+
+def quasi_jacobian(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    """:math:`J_{qa}`, Eq. (38), (..., 6, 3)."""
+    J = passive_jacobian(qa, params)
+    return np.concatenate([np.broadcast_to(np.eye(3), J.shape), J], axis=-2)
+
+
+def quasi_jacobian_dot(qa: np.ndarray, dqa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\dot J_{qa}`, Eqs. (41)-(42), (..., 6, 3)."""
+    Jd = passive_jacobian_dot(qa, dqa, params)
+    return np.concatenate([np.zeros_like(Jd), Jd], axis=-2)
+
+
+def reduced_mass_matrix(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\tilde M(q_a) = J_{qa}^\top M J_{qa}`, Eq. (48), (..., 3, 3), kg."""
+    p = _params(params)
+    J = quasi_jacobian(qa, p)
+    return np.swapaxes(J, -1, -2) @ quasi_model(p).mass_matrix(quasi_coordinates(qa, p)) @ J
+
+
+def reduced_coriolis_matrix(qa: np.ndarray, dqa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\tilde C(q_a,\dot q_a) = J_{qa}^\top M\dot J_{qa} + J_{qa}^\top C J_{qa}`, Eq. (49), (..., 3, 3)."""
+    p = _params(params)
+    qm = quasi_model(p)
+    q = quasi_coordinates(qa, p)
+    J = quasi_jacobian(qa, p)
+    dq = _mv(J, np.asarray(dqa, dtype=float))
+    JT = np.swapaxes(J, -1, -2)
+    return JT @ qm.mass_matrix(q) @ quasi_jacobian_dot(qa, dqa, p) + JT @ qm.coriolis_matrix(q, dq) @ J
+
+
+def reduced_gravity(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\tilde N_G = J_{qa}^\top N_G`, gravity part of Eq. (50), (..., 3), N."""
+    p = _params(params)
+    J = quasi_jacobian(qa, p)
+    return _mv(np.swapaxes(J, -1, -2), quasi_model(p).gravity_vector(np.zeros(J.shape[:-2] + (6,))))
+
+
+def reduced_stiffness(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\tilde N_K = J_{qa2p}^\top(k_{s}\,q_p)`, Eq. (51), (..., 3), N."""
+    p = _params(params)
+    return _mv(np.swapaxes(passive_jacobian(qa, p), -1, -2), p.stiffness * passive_joints(qa, p))
+
+
+def reduced_potential_forces(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\tilde N = \tilde N_G + \tilde N_K`, Eq. (50), (..., 3), N."""
+    return reduced_gravity(qa, params) + reduced_stiffness(qa, params)
+
+
+@dataclass(frozen=True)
+class ForceTerms:
+    """The parts of :math:`\\tau_a` (Eq. 47), each (..., 3) in N."""
+
+    inertial: np.ndarray
+    coriolis: np.ndarray
+    gravity: np.ndarray
+    stiffness: np.ndarray
+
+    @property
+    def total(self) -> np.ndarray:
+        r""":math:`\tau_a = \tilde M\ddot q_a + \tilde C\dot q_a + \tilde N_G + \tilde N_K`."""
+        return self.inertial + self.coriolis + self.gravity + self.stiffness
+
+
+def force_terms(
+    qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, params: Params | None = None
+) -> ForceTerms:
+    """Inertial, Coriolis/centrifugal, gravity and stiffness parts of the active forces (Eq. 47)."""
+    p = _params(params)
+    qm = quasi_model(p)
+    qa = np.asarray(qa, dtype=float)
+    dqa = np.asarray(dqa, dtype=float)
+    ddqa = np.asarray(ddqa, dtype=float)
+    q = quasi_coordinates(qa, p)
+    J = quasi_jacobian(qa, p)
+    JT = np.swapaxes(J, -1, -2)
+    dq = _mv(J, dqa)
+    bias_acc = _mv(quasi_jacobian_dot(qa, dqa, p), dqa)  # Jdot_qa qdot_a
+
+    R = qm.rotation(q)
+    Jw = qm.angular_jacobian(q)
+    I7 = R @ p.inertia_platform @ np.swapaxes(R, -1, -2)
+    m7 = p.m_platform
+
+    def mass_times(x):  # M(q) x without forming M
+        w = _mv(Jw, x)
+        return qm.slider_mass * x + _mv(np.swapaxes(Jw, -1, -2), _mv(I7, w)) + m7 * (x @ qm.J_v.T) @ qm.J_v
+
+    omega = _mv(Jw, dq)
+    Iw = _mv(I7, omega)
+    Wq = np.einsum("kal,...l->...ka", qm.W, dq)  # rows: W_k qdot, (..., 6, 3)
+    dJw_dq = np.einsum("...l,lak,...k->...a", dq, qm.W, dq)  # Jdot_omega qdot
+    R_dot = np.einsum("...k,kij->...ij", dq, qm.R_k)
+    RI = R @ p.inertia_platform
+    I7_dot_w = _mv(R_dot @ np.swapaxes(RI, -1, -2), omega) + _mv(RI @ np.swapaxes(R_dot, -1, -2), omega)
+    RtW = _mv(np.swapaxes(RI, -1, -2), omega)  # I R^T omega
+    C_dq = (
+        _mv(np.swapaxes(Jw, -1, -2), _mv(I7, dJw_dq) + I7_dot_w)
+        - 2.0 * np.einsum("...ka,...a->...k", Wq, Iw)
+        - np.einsum("...a,kab,...b->...k", omega, qm.R_k, RtW)
+    )
+    inertial = _mv(JT, mass_times(_mv(J, ddqa)))
+    coriolis = _mv(JT, mass_times(bias_acc) + C_dq)
+    gravity = _mv(JT, qm.gravity_vector(q))
+    stiffness = _mv(JT, qm.stiffness_vector(q))
+    return ForceTerms(inertial, coriolis, gravity, stiffness)
+
+
+def inverse_dynamics(
+    qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, params: Params | None = None
+) -> np.ndarray:
+    r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47), (..., 3)."""
+    return force_terms(qa, dqa, ddqa, params).total
+
+
+def forward_dynamics(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray, params: Params | None = None) -> np.ndarray:
+    r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (Eq. 47 solved), (..., 3), m/s^2."""
+    p = _params(params)
+    qa = np.asarray(qa, dtype=float)
+    bias = inverse_dynamics(qa, dqa, np.zeros_like(qa), p)
+    rhs = np.asarray(tau, dtype=float) - bias
+    return np.linalg.solve(reduced_mass_matrix(qa, p), rhs[..., None])[..., 0]
