@@ -50,6 +50,17 @@ class FreeJacobian:
             keep = s > s[0] * max(nc, nf) * _EPS
             self._pinv = (Vt[keep].T / s[keep]) @ U[:, keep].T
 
+    @staticmethod
+    def newton_step(Jf: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """``x`` with ``Jf x = e``: LU when ``Jf`` is square and regular, least-norm least squares otherwise."""
+        if Jf.shape[0] == Jf.shape[1]:
+            lu, piv, info = _getrf(Jf)
+            if info == 0:
+                x = _getrs(lu, piv, e)[0]
+                if np.isfinite(x).all():
+                    return x
+        return np.linalg.lstsq(Jf, e, rcond=None)[0]
+
     def singular(self, rcond_min: float) -> bool:
         """True when the reciprocal condition number of ``Jf`` is below ``rcond_min`` (or not finite)."""
         return not self.rcond >= rcond_min
@@ -58,7 +69,14 @@ class FreeJacobian:
         """``x`` with ``Jf x = rhs`` (least squares if ``Jf`` is not square); ``rhs`` (nc,) or (nc, k)."""
         if self._pinv is not None:
             return self._pinv @ rhs
-        return _getrs(self._lu, self._piv, rhs)[0]
+        if rhs.ndim == 1:
+            return _getrs(self._lu, self._piv, rhs)[0]
+        # Column by column: OpenBLAS may thread the multi-right-hand-side getrs, which costs
+        # ~100 us instead of ~1 us per call when its threads compete with other work.
+        out = np.empty(rhs.shape)
+        for j in range(rhs.shape[1]):
+            out[:, j] = _getrs(self._lu, self._piv, rhs[:, j])[0]
+        return out
 
     def solve_transpose(self, rhs: np.ndarray) -> np.ndarray:
         """Least-norm ``y`` with ``Jf^T y = rhs``; ``rhs`` (nf,)."""

@@ -82,6 +82,7 @@ class ClosedLoopMechanism:
         self._build_closures()
         self._build_actuation(actuated_joints)
         self.springs = SpringSet(self.model, springs)
+        self._zero_v = np.zeros(self.nv)
         self.tolerance = float(tolerance)
         self.max_iterations = int(max_iterations)
         self.rcond_min = float(rcond_min)
@@ -106,7 +107,9 @@ class ClosedLoopMechanism:
         if len(self._rcms):
             pin.initConstraintDynamics(model, self.data, self._rcms, self._rcds)
         self._pairs = tuple(zip(self._cms, self._cds))
-        self.nc = sum(c.size for c in self.closures)
+        starts = np.cumsum([0] + [c.size for c in self.closures])
+        self._rows = tuple((cm, cd, slice(int(a), int(b))) for (cm, cd), a, b in zip(self._pairs, starts, starts[1:]))
+        self.nc = int(starts[-1])
 
     def _build_actuation(self, names: Sequence[str]) -> None:
         model = self.model
@@ -129,6 +132,8 @@ class ClosedLoopMechanism:
         self.act_v = np.array(act_v, dtype=int)
         self.free_v = np.setdiff1d(np.arange(self.nv), self.act_v)
         nf = self.free_v.size
+        if self.nc and not nf:
+            raise MechanismError("every joint is actuated: closures would constrain the actuators themselves")
         if self.nc < nf:
             raise MechanismError(
                 f"{self.nc} closure rows cannot determine the {nf} passive degrees of freedom "
@@ -145,26 +150,25 @@ class ClosedLoopMechanism:
 
     # ---------------------------------------------------- per-sample kernels
     def _position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Closure residual e (nc,) and Jacobian J (nc x nv) at ``q``."""
+        """Closure residual e (nc,) and Jacobian J (nc x nv) at ``q`` (fresh arrays)."""
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
-        for cm, cd in self._pairs:
+        e, J = np.empty(self.nc), np.empty((self.nc, self.nv))
+        for cm, cd, rows in self._rows:
             cm.calc(model, data, cd)
-        if not self._pairs:
-            return np.zeros(0), np.zeros((0, self.nv))
-        e = np.concatenate([cd.constraint_position_error for _, cd in self._pairs])
-        J = np.concatenate([cm.jacobian(model, data, cd) for cm, cd in self._pairs])
+            e[rows] = cd.constraint_position_error
+            J[rows] = cm.jacobian(model, data, cd)
         return e, J
 
     def _bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         r""":math:`\dot J v` (nc,) at ``(q, v)``: the closure acceleration residual for ``a = 0``."""
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
-        for cm, cd in self._pairs:
+        pin.forwardKinematics(model, data, q, v, self._zero_v)
+        out = np.empty(self.nc)
+        for cm, cd, rows in self._rows:
             cm.calc(model, data, cd)
-        if not self._pairs:
-            return np.zeros(0)
-        return np.concatenate([cd.constraint_acceleration_error for _, cd in self._pairs])
+            out[rows] = cd.constraint_acceleration_error
+        return out
 
     # ------------------------------------------------------------ operations
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:

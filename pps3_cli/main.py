@@ -22,6 +22,7 @@ COMMANDS = (
     "trajectory",
     "inverse_dynamics",
     "urdf",
+    "compare",
 )
 
 EXIT_BAD_INPUT = 2

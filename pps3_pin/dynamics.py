@@ -41,6 +41,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import fast_dynamics
 from .kinematics import _params
 from .params import Params
 from .passive import passive_jacobian, passive_jacobian_dot, passive_joints
@@ -173,14 +174,15 @@ def force_terms(
 def inverse_dynamics(
     qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, params: Params | None = None
 ) -> np.ndarray:
-    r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47), (..., 3)."""
-    return force_terms(qa, dqa, ddqa, params).total
+    r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47), (..., 3).
+
+    Evaluated by the fused kernel of :mod:`pps3_pin.fast_dynamics` (the same
+    model, a fraction of a microsecond per sample in a batch); equal to
+    ``force_terms(...).total`` of the paper's route to rounding (tested).
+    """
+    return fast_dynamics.inverse_dynamics(qa, dqa, ddqa, _params(params))
 
 
 def forward_dynamics(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (Eq. 47 solved), (..., 3), m/s^2."""
-    p = _params(params)
-    qa = np.asarray(qa, dtype=float)
-    bias = inverse_dynamics(qa, dqa, np.zeros_like(qa), p)
-    rhs = np.asarray(tau, dtype=float) - bias
-    return np.linalg.solve(reduced_mass_matrix(qa, p), rhs[..., None])[..., 0]
+    return fast_dynamics.forward_dynamics(qa, dqa, tau, _params(params))

@@ -103,6 +103,8 @@ class Params:
             arr = _frozen_array(value, shape, key)
             object.__setattr__(self, name, float(arr) if shape == () else arr)
         self._validate()
+        # computed once: Params keys the caches of the models, whose hot paths look it up per call
+        object.__setattr__(self, "_hash", hash(repr(self)))
 
     # ------------------------------------------------------------------ checks
     def _validate(self) -> None:
@@ -215,7 +217,7 @@ class Params:
         return self.to_dict() == other.to_dict()
 
     def __hash__(self) -> int:
-        return hash(repr(self))
+        return self._hash
 
 
 def _toml_value(value: Any) -> str:

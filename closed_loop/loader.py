@@ -1,0 +1,124 @@
+"""Load a closed-loop mechanism from a cut-open URDF tree and a TOML sidecar.
+
+URDF cannot express loops, so the tree comes from the URDF (a ``floating``
+joint becomes a Pinocchio free flyer) and the rest from a sidecar file::
+
+    actuated_joints = ["active_1", "active_2"]     # required
+    gravity_m_per_s2 = [0.0, 0.0, -9.81]           # optional (default: Pinocchio's)
+
+    [[closures]]                                   # any number
+    type = "point"                                 # "point" (3D ball) or "frame" (6D weld)
+    frame_a = "link_a_tip"                         # frame (URDF link) names of the tree
+    frame_b = "link_b_tip"
+
+    [[springs]]                                    # any number, on 1-dof joints
+    joint = "passive_1"
+    stiffness = 10000.0                            # N/m (prismatic) or N m/rad (revolute)
+    rest = 0.0                                     # m or rad (optional, default 0)
+
+Unknown keys are rejected, so that a typo cannot silently drop a closure.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .closures import CLOSURE_TYPES
+from .errors import MechanismError
+from .mechanism import ClosedLoopMechanism
+from .springs import JointSpring
+
+_TOP_KEYS = {"actuated_joints", "gravity_m_per_s2", "closures", "springs"}
+_CLOSURE_KEYS = {"type", "frame_a", "frame_b"}
+_SPRING_KEYS = {"joint", "stiffness", "rest"}
+
+
+def load(urdf: str | Path, sidecar: str | Path | dict[str, Any], **options: Any) -> ClosedLoopMechanism:
+    """The mechanism described by ``urdf`` and ``sidecar``.
+
+    ``urdf`` is URDF text (starting with ``<``) or a path; ``sidecar`` is TOML
+    text (containing ``=``), a path, or the already parsed dictionary. Extra
+    keyword ``options`` go to :class:`~closed_loop.mechanism.ClosedLoopMechanism`.
+    """
+    model = build_tree(urdf)
+    spec = read_sidecar(sidecar)
+    return from_spec(model, spec, **options)
+
+
+def build_tree(urdf: str | Path) -> pin.Model:
+    """Pinocchio model of the URDF tree (text or path)."""
+    text = _text(urdf, "URDF", lambda s: s.lstrip().startswith("<"))
+    try:
+        return pin.buildModelFromXML(text)
+    except (RuntimeError, ValueError) as exc:
+        raise MechanismError(f"cannot build a Pinocchio model from the URDF: {exc}") from None
+
+
+def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
+    """The sidecar as a dictionary (TOML text, path or dictionary)."""
+    if isinstance(sidecar, dict):
+        return sidecar
+    text = _text(sidecar, "sidecar", lambda s: "=" in s)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MechanismError(f"sidecar is not valid TOML: {exc}") from None
+
+
+def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedLoopMechanism:
+    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec``."""
+    _check_keys(spec, _TOP_KEYS, "sidecar")
+    if "actuated_joints" not in spec:
+        raise MechanismError("sidecar: missing 'actuated_joints'")
+    actuated = spec["actuated_joints"]
+    if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
+        raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {actuated!r}")
+    closures = []
+    for i, c in enumerate(_tables(spec, "closures")):
+        where = f"sidecar closures[{i}]"
+        _check_keys(c, _CLOSURE_KEYS, where, required=_CLOSURE_KEYS)
+        if c["type"] not in CLOSURE_TYPES:
+            raise MechanismError(f"{where}: type must be one of {', '.join(CLOSURE_TYPES)}, got {c['type']!r}")
+        closures.append(CLOSURE_TYPES[c["type"]](c["frame_a"], c["frame_b"]))
+    springs = []
+    for i, s in enumerate(_tables(spec, "springs")):
+        _check_keys(s, _SPRING_KEYS, f"sidecar springs[{i}]", required={"joint", "stiffness"})
+        springs.append(JointSpring(s["joint"], s["stiffness"], s.get("rest", 0.0)))
+    gravity = spec.get("gravity_m_per_s2")
+    if gravity is not None:
+        try:
+            gravity = np.array(gravity, dtype=float)
+        except (TypeError, ValueError):
+            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}") from None
+    return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+
+
+def _text(source: str | Path, what: str, is_text) -> str:
+    if isinstance(source, str) and is_text(source):
+        return source
+    path = Path(source)
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise MechanismError(f"cannot read {what} file '{path}': {exc.strerror or exc}") from None
+
+
+def _tables(spec: dict[str, Any], key: str) -> list[dict[str, Any]]:
+    tables = spec.get(key, [])
+    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+        raise MechanismError(f"sidecar: '{key}' must be an array of tables ([[{key}]])")
+    return tables
+
+
+def _check_keys(table: dict[str, Any], known: set[str], where: str, required: set[str] = frozenset()) -> None:
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise MechanismError(f"{where}: unknown key '{unknown[0]}' (known: {', '.join(sorted(known))})")
+    missing = sorted(required - set(table))
+    if missing:
+        raise MechanismError(f"{where}: missing key '{missing[0]}'")

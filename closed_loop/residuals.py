@@ -1,0 +1,66 @@
+r"""Closure residuals for diagnostics.
+
+At a configuration ``q``, velocity ``v`` and acceleration ``a`` of the tree,
+the stacked residuals of the closures (:mod:`.closures`) are
+
+.. math::  e(q), \qquad \dot e = J v, \qquad \ddot e = J a + \dot J v
+
+(Pinocchio's ``constraint_position_error``, ``constraint_velocity_error`` and
+``constraint_acceleration_error``), in m, m/s, m/s^2 for point closures and
+(m, rad), ... for frame closures. A consistent motion has all three zero.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from ._batch import flatten, flatten_like
+
+if TYPE_CHECKING:
+    from .mechanism import ClosedLoopMechanism
+
+
+class Residuals(NamedTuple):
+    """Closure residuals (..., nc) at position, velocity and acceleration level (``None`` if not asked)."""
+
+    position: np.ndarray
+    velocity: np.ndarray | None
+    acceleration: np.ndarray | None
+
+    def max_abs(self) -> float:
+        """Largest absolute component over all levels present."""
+        parts = [x for x in self if x is not None and x.size]
+        return max((float(np.abs(x).max()) for x in parts), default=0.0)
+
+
+def residuals(
+    mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None
+) -> Residuals:
+    """Closure residuals at ``q`` (..., nq) and, if given, ``v`` and ``a`` (..., nv; ``v`` defaults to 0)."""
+    q_f, lead = flatten(q, mech.nq, "configurations")
+    n = q_f.shape[0]
+    zeros = np.zeros((n, mech.nv))
+    v_f = zeros if v is None else flatten_like(v, mech.nv, lead, "velocities")
+    a_f = zeros if a is None else flatten_like(a, mech.nv, lead, "accelerations")
+    out = np.zeros((3, n, mech.nc))
+    model, data = mech.model, mech.data
+    for k in range(n):
+        pin.forwardKinematics(model, data, q_f[k], v_f[k], a_f[k])
+        pin.computeJointJacobians(model, data, q_f[k])
+        row = 0
+        for cm, cd in mech._pairs:
+            cm.calc(model, data, cd)
+            size = cd.constraint_position_error.shape[0]
+            out[0, k, row : row + size] = cd.constraint_position_error
+            out[1, k, row : row + size] = cd.constraint_velocity_error
+            out[2, k, row : row + size] = cd.constraint_acceleration_error
+            row += size
+    shape = lead + (mech.nc,)
+    return Residuals(
+        out[0].reshape(shape),
+        None if v is None else out[1].reshape(shape),
+        None if a is None else out[2].reshape(shape),
+    )

@@ -1,0 +1,237 @@
+r"""Side-by-side evaluation of two models on one sample set.
+
+A *model* is anything with the interface of :func:`pps3_pin.models.get_model`:
+``inverse_dynamics(qa, dqa, ddqa) -> tau`` (required) and, optionally,
+``platform_pose(qa) -> (R, P)``, ``passive_joints(qa) -> qp``,
+``mass_matrix(qa) -> M`` and ``forward_dynamics(qa, dqa, tau) -> ddqa``. A quantity is
+compared when both models have the method. Nothing here knows the mechanism.
+
+For a quantity with values :math:`x^A_{kj}, x^B_{kj}` (sample k, component j), the
+error :math:`e_{kj} = x^B_{kj} - x^A_{kj}` is summarised per component by
+
+.. math::
+    \max_k|e_{kj}|,\qquad \frac1n\sum_k|e_{kj}|,\qquad
+    \sqrt{\tfrac1n\textstyle\sum_k e_{kj}^2},
+
+and the worst sample :math:`(k^*, j^*) = \arg\max|e_{kj}|`. Forward dynamics is
+compared on :math:`\ddot q_a = FD(q_a,\dot q_a,\tau^A)`, both models fed the forces
+of model A. :meth:`Comparison.passes` checks the worst error of a quantity against a
+tolerance (default: the forces).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .samplers import SampleSet
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A compared output: ``evaluate(model, qa, dqa, ddqa, tau_a) -> (n, k)``, or None if absent."""
+
+    name: str
+    unit: str
+    labels: tuple[str, ...]
+    method: str
+    evaluate: Callable[[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _flat(x: np.ndarray) -> np.ndarray:
+    return np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+
+
+_IJ = tuple(f"{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
+
+#: The quantities compared, in report order; the first one is the forces.
+QUANTITIES: tuple[Quantity, ...] = (
+    Quantity("inverse dynamics", "N", ("tau1", "tau2", "tau3"), "inverse_dynamics",
+             lambda m, qa, dqa, ddqa, tau: _flat(m.inverse_dynamics(qa, dqa, ddqa))),
+    Quantity("forward dynamics", "m/s^2", ("ddqa1", "ddqa2", "ddqa3"), "forward_dynamics",
+             lambda m, qa, dqa, ddqa, tau: _flat(m.forward_dynamics(qa, dqa, tau))),
+    Quantity("mass matrix", "kg", tuple(f"M{ij}" for ij in _IJ), "mass_matrix",
+             lambda m, qa, dqa, ddqa, tau: _flat(m.mass_matrix(qa))),
+    Quantity("platform rotation", "-", tuple(f"R{ij}" for ij in _IJ), "platform_pose",
+             lambda m, qa, dqa, ddqa, tau: _flat(m.platform_pose(qa)[0])),
+    Quantity("platform position", "m", ("Px", "Py", "Pz"), "platform_pose",
+             lambda m, qa, dqa, ddqa, tau: _flat(m.platform_pose(qa)[1])),
+    Quantity("passive joints", "m", ("qp1", "qp2", "qp3"), "passive_joints",
+             lambda m, qa, dqa, ddqa, tau: _flat(m.passive_joints(qa))),
+)
+FORCES = QUANTITIES[0].name
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Error statistics of one quantity (see the module docstring), per component."""
+
+    name: str
+    unit: str
+    labels: tuple[str, ...]
+    max_abs: np.ndarray
+    mean_abs: np.ndarray
+    rms: np.ndarray
+    worst_sample: int
+    worst_component: str
+    worst_values: tuple[float, float]  #: (model A, model B) at the worst sample and component
+
+    @property
+    def worst(self) -> float:
+        """:math:`\\max_{k,j}|e_{kj}|` in :attr:`unit` (NaN if any value was not finite)."""
+        return float(np.max(self.max_abs)) if self.max_abs.size else 0.0
+
+    @classmethod
+    def from_values(cls, q: Quantity, a: np.ndarray, b: np.ndarray) -> "ErrorStats":
+        e = b - a
+        abs_e = np.abs(e)
+        finite = np.isfinite(abs_e)
+        score = np.where(finite, abs_e, np.inf)  # a non-finite value is the worst disagreement
+        k, j = np.unravel_index(int(np.argmax(score)), score.shape) if score.size else (0, 0)
+        return cls(
+            q.name, q.unit, q.labels,
+            max_abs=np.where(finite.all(0), abs_e.max(0, initial=0.0), np.nan),
+            mean_abs=abs_e.mean(0) if len(e) else np.zeros(e.shape[1]),
+            rms=np.sqrt((e * e).mean(0)) if len(e) else np.zeros(e.shape[1]),
+            worst_sample=int(k), worst_component=q.labels[int(j)],
+            worst_values=(float(a[k, j]), float(b[k, j])) if score.size else (0.0, 0.0),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "unit": self.unit,
+            "components": list(self.labels),
+            "max_abs": _floats(self.max_abs),
+            "mean_abs": _floats(self.mean_abs),
+            "rms": _floats(self.rms),
+            "worst": _float(self.worst),
+            "worst_sample": self.worst_sample,
+            "worst_component": self.worst_component,
+            "worst_values": {"a": _float(self.worst_values[0]), "b": _float(self.worst_values[1])},
+        }
+
+
+def _float(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None  # JSON has no NaN
+
+
+def _floats(x: np.ndarray) -> list[float | None]:
+    return [_float(v) for v in np.asarray(x, dtype=float).ravel()]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The outcome of :func:`compare`: error statistics per quantity and the sample set."""
+
+    model_a: str
+    model_b: str
+    samples: SampleSet
+    stats: dict[str, ErrorStats] = field(default_factory=dict)
+    skipped: tuple[str, ...] = ()  #: quantities that one of the models does not provide
+
+    def worst(self, quantity: str = FORCES) -> float:
+        """The largest absolute disagreement of ``quantity`` over samples and components."""
+        return self.stats[quantity].worst
+
+    def passes(self, tolerance: float, quantity: str = FORCES) -> bool:
+        """True when ``worst(quantity) <= tolerance`` (False if any value was not finite)."""
+        w = self.worst(quantity)
+        return bool(math.isfinite(w) and w <= tolerance)
+
+    def worst_sample(self, quantity: str = FORCES) -> dict[str, Any]:
+        """The worst sample of ``quantity``: index, family and its ``qa, dqa, ddqa``."""
+        k = self.stats[quantity].worst_sample
+        s = self.samples
+        return {"index": k, "family": str(s.family[k]), "qa": s.qa[k].tolist(), "dqa": s.dqa[k].tolist(),
+                "ddqa": s.ddqa[k].tolist()}
+
+    def to_dict(self, tolerance: float | None = None) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "model_a": self.model_a,
+            "model_b": self.model_b,
+            "error": "model_b - model_a",
+            "n_samples": len(self.samples),
+            "families": self.samples.families,
+            "quantities": {name: {**st.to_dict(), "worst_sample_values": self.worst_sample(name)}
+                           for name, st in self.stats.items()},
+            "skipped": list(self.skipped),
+        }
+        if tolerance is not None:
+            out["tolerance_N"] = tolerance
+            out["passes"] = self.passes(tolerance)
+        return out
+
+    def to_json(self, path: str | Path | None = None, tolerance: float | None = None) -> str:
+        """The :meth:`to_dict` as indented JSON text, also written to ``path`` if given."""
+        text = json.dumps(self.to_dict(tolerance), indent=2) + "\n"
+        if path is not None:
+            Path(path).write_text(text, encoding="utf-8")
+        return text
+
+
+def model_name(model: Any) -> str:
+    return str(getattr(model, "name", type(model).__name__))
+
+
+def compare(
+    model_a: Any,
+    model_b: Any,
+    samples: SampleSet,
+    quantities: tuple[Quantity, ...] = QUANTITIES,
+    chunk: int = 500,
+    progress: Callable[[int], None] | None = None,
+    names: tuple[str, str] | None = None,
+) -> Comparison:
+    """Evaluate both models on ``samples`` in chunks of ``chunk`` samples and compare them.
+
+    ``progress(k)`` is called after each chunk with the number of samples it held;
+    ``names`` labels the models (default: their ``name`` attribute or class name).
+    """
+    present = [q for q in quantities if hasattr(model_a, q.method) and hasattr(model_b, q.method)]
+    skipped = tuple(q.name for q in quantities if q not in present)
+    values: dict[str, list[list[np.ndarray]]] = {q.name: [[], []] for q in present}
+    for start in range(0, len(samples), chunk):
+        s = samples[start:start + chunk]
+        tau_a = _flat(model_a.inverse_dynamics(s.qa, s.dqa, s.ddqa))
+        for q in present:
+            for side, model in enumerate((model_a, model_b)):
+                values[q.name][side].append(q.evaluate(model, s.qa, s.dqa, s.ddqa, tau_a))
+        if progress is not None:
+            progress(len(s))
+    stats = {}
+    for q in present:
+        a, b = (np.concatenate(v) if v else np.zeros((0, len(q.labels))) for v in values[q.name])
+        stats[q.name] = ErrorStats.from_values(q, a, b)
+    name_a, name_b = names if names is not None else (model_name(model_a), model_name(model_b))
+    return Comparison(name_a, name_b, samples, stats, skipped)
+
+
+def table_rows(result: Comparison) -> list[tuple[str, ...]]:
+    """Rows (quantity, unit, component, max, mean, RMS error): one per component for
+    quantities of up to 3 components, one summary row (max of the maxima, mean of the
+    means, RMS over all components) for the matrices."""
+    rows = []
+    for st in result.stats.values():
+        if len(st.labels) <= 3:
+            for j, label in enumerate(st.labels):
+                rows.append((st.name, st.unit, label, *(f"{x[j]:.3e}" for x in (st.max_abs, st.mean_abs, st.rms))))
+        else:
+            agg = (np.max(st.max_abs), np.mean(st.mean_abs), np.sqrt(np.mean(st.rms**2)))
+            rows.append((st.name, st.unit, f"all {len(st.labels)}", *(f"{x:.3e}" for x in agg)))
+    return rows
+
+
+def format_table(result: Comparison) -> str:
+    """:func:`table_rows` as an aligned plain-text table with a header."""
+    rows = [("quantity", "unit", "component", "max |err|", "mean |err|", "rms err"), *table_rows(result)]
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) if c < 3 else cell.rjust(w) for c, (cell, w) in enumerate(zip(r, widths)))
+             for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)

@@ -1,0 +1,172 @@
+"""Report sections reproducing the paper's Figures 6-10 (Sec. 3.2) and the workspace cross-check.
+
+Each builder is ``(out_dir, params) -> Section`` (:mod:`comparisons.section`).
+Forces are the closed-form model's (Eq. 47); errors are reference (Pinocchio) minus
+closed form. The paper's MAEs compare *its* model with SOLIDWORKS, a different pair:
+they are set beside ours for scale, not as the same measurement.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pps3_pin.params import Params
+
+from . import figures as F
+from .harness import FORCES, compare, table_rows
+from .paper_data import PAPER, validation_run
+from .samplers import standard_set
+from .section import Section, fmt, md_table
+
+MM = 1e3  # m -> mm
+TOLERANCE_N = 1e-9  # the accuracy bound of the cross-check (issue 4, `pps3 compare` default)
+
+
+def _motion_figures(out_dir: Path, run) -> list[Path]:
+    t, tr = run.t, run.trajectory
+    fig, ax = F.new_figure(3, 1, "Figure 6 - platform motion (Eqs. 52-54)")
+    ax[0, 0].plot(t, tr.pose[:, 0], label="$u_x$")
+    ax[0, 0].plot(t, tr.pose[:, 1], label="$u_y$")
+    F.label(ax[0, 0], ylabel="tilt vector $u$ (-)", loc="upper right")
+    ax[1, 0].plot(t, tr.pose[:, 2] * MM, color="k", label="$M_z$")
+    F.label(ax[1, 0], ylabel="heave $M_z$ (mm)", loc="upper right")
+    ax[2, 0].plot(t, run.P[:, 0] * 1e6, label="$P_x$")
+    ax[2, 0].plot(t, run.P[:, 1] * 1e6, label="$P_y$")
+    F.label(ax[2, 0], "time t (s)", "parasitic motion (µm)", loc="upper right")
+    paths = [F.finish(fig, out_dir / "fig06_platform_motion.png")]
+
+    lo, hi = run.params.active_stroke * MM
+    for name, values, ylabel, limits, title in (
+        ("fig07_active_joints.png", tr.qa, "active joint $q_{a,i}$ (mm)", (lo, hi),
+         "Figure 7 - active joint motion (Eqs. 10-12)"),
+        ("fig08_passive_joints.png", run.qp, "passive joint $q_{p,i}$ (mm)", None,
+         "Figure 8 - passive (flexure) joint motion (Eqs. 15-17)"),
+    ):
+        fig, ax = F.new_figure(1, 1, title, size=(8.0, 3.6))
+        for i in range(3):
+            ax[0, 0].plot(t, values[:, i] * MM, color=F.LEG_COLOURS[i], label=f"joint {i + 1}")
+        if limits:
+            for y in limits:
+                ax[0, 0].axhline(y, color="grey", ls="--", lw=0.8)
+            ax[0, 0].text(t[-1], limits[1], "stroke limit", ha="right", va="top", fontsize=8, color="grey")
+        F.label(ax[0, 0], "time t (s)", ylabel, loc="center right")
+        paths.append(F.finish(fig, out_dir / name))
+    return paths
+
+
+def _force_figures(out_dir: Path, run, mae: np.ndarray) -> list[Path]:
+    t = run.t
+    fig, ax = F.new_figure(1, 1, "Figure 9 - required active forces (Eq. 47)", size=(8.0, 3.8))
+    for i in range(3):
+        ax[0, 0].plot(t, run.tau[:, i], color=F.LEG_COLOURS[i], label=rf"$\tau_{i + 1}$ closed form")
+    for i in range(3):
+        ax[0, 0].plot(t, run.tau_ref[:, i], "k:", lw=1.0, label=f"{run.reference}" if i == 0 else None)
+    F.label(ax[0, 0], "time t (s)", r"active force $\tau_i$ (N, along +z)", ncol=2, loc="lower right")
+    paths = [F.finish(fig, out_dir / "fig09_active_forces.png")]
+
+    fig, ax = F.new_figure(3, 1, f"Figure 10 - force error, {run.reference} minus closed form")
+    for i in range(3):
+        a = ax[i, 0]
+        a.plot(t, run.error[:, i], color=F.LEG_COLOURS[i], lw=0.8, label=f"joint {i + 1}")
+        a.text(0.01, 0.95, f"MAE {mae[i]:.2e} N (paper, its model vs SOLIDWORKS: {PAPER['mae_N'][i]:.4e} N)",
+               transform=a.transAxes, va="top", fontsize=8, bbox={"fc": "white", "alpha": 0.8, "lw": 0})
+        a.ticklabel_format(axis="y", style="sci", scilimits=(0, 0))
+        F.label(a, "time t (s)" if i == 2 else None, r"$\Delta\tau_%d$ (N)" % (i + 1), loc="lower right")
+    paths.append(F.finish(fig, out_dir / "fig10_force_error.png"))
+    return paths
+
+
+def validation_section(out_dir: Path, params: Params) -> Section:
+    """Figures 6-10: the validation trajectory, its joint motions, forces and model errors."""
+    run = validation_run(params)
+    st = run.comparison.stats[FORCES]
+    files = _motion_figures(out_dir, run) + _force_figures(out_dir, run, st.mean_abs)
+    paper_mae = np.array(PAPER["mae_N"])
+    rows = [
+        (f"tau{i + 1}", fmt(st.mean_abs[i], 3), fmt(st.max_abs[i], 3), fmt(st.rms[i], 3), fmt(paper_mae[i], 5),
+         f"{paper_mae[i] / max(st.mean_abs[i], 1e-300):.1e}", fmt(np.abs(run.tau[:, i]).max()),
+         fmt(run.tau[:, i].mean()))
+        for i in range(3)
+    ]
+    others = {name: s for name, s in run.comparison.stats.items() if name != FORCES}
+    other_rows = [(name, s.unit, fmt(s.worst, 3)) for name, s in others.items()]
+    qa, qp = run.trajectory.qa * MM, run.qp * MM
+    md = [
+        "## Validation trajectory: Figures 6-10 (paper Sec. 3.2)",
+        "",
+        f"The trajectory of Eqs. (52)-(54) ({len(run.t)} samples, 1 ms) through the closed-form model and, "
+        f"independently, the constrained rigid-body tree in Pinocchio ({run.reference}). Active joints span "
+        f"{qa.min():.3f}..{qa.max():.3f} mm (stroke 0..25 mm), passive joints {qp.min():.4f}..{qp.max():.4f} mm "
+        "(the paper: within 25 mm and smaller than 1 mm).",
+        "",
+        *(F.markdown_image(p, c) for p, c in zip(files, (
+            "Figure 6: platform tilt vector, heave and parasitic translation.",
+            "Figure 7: active joint displacements with the stroke limits.",
+            "Figure 8: passive (flexure) joint displacements.",
+            f"Figure 9: active forces, closed form (colour) and {run.reference} (dotted).",
+            f"Figure 10: force error {run.reference} - closed form, with the MAE per joint.",
+        ))),
+        f"**Errors between the two models** ({run.reference} - closed form) beside the paper's MAE. The paper's "
+        "numbers compare *its* model with SOLIDWORKS (a numerical simulation with its own solver tolerances); "
+        "ours compare two independent formulations of the same rigid-body model in double precision, so the "
+        "column 'paper MAE / ours' says how much tighter this cross-check is, not that either model is "
+        "more correct.",
+        "",
+        md_table(["force", "MAE (N)", "max abs error (N)", "RMS error (N)", "paper MAE (N)", "paper MAE / ours",
+                  "max abs force (N)", "mean force (N)"], rows),
+        f"Other outputs on the trajectory, largest absolute difference ({run.reference} - closed form):",
+        "",
+        md_table(["quantity", "unit", "max abs difference"], other_rows),
+        f"Run time on the 4001 samples: closed form {run.seconds['closed-form'] * 1e3:.1f} ms, "
+        f"{run.reference} {run.seconds[run.reference] * 1e3:.1f} ms.",
+        "",
+    ]
+    summary = {
+        "validation": {
+            "models": ["closed-form", run.reference],
+            "error": f"{run.reference} - closed-form",
+            "n_samples": len(run.t),
+            "mae_N": st.mean_abs.tolist(),
+            "max_abs_error_N": st.max_abs.tolist(),
+            "rms_error_N": st.rms.tolist(),
+            "paper_mae_N": list(PAPER["mae_N"]),
+            "paper_mae_compares": "the paper's closed-form model against SOLIDWORKS",
+            "max_abs_force_N": np.abs(run.tau).max(0).tolist(),
+            "mean_force_N": run.tau.mean(0).tolist(),
+            "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst} for n, s in others.items()},
+            "runtime_s": run.seconds,
+        }
+    }
+    return Section("\n".join(md), summary, tuple(files))
+
+
+def workspace_section(out_dir: Path, params: Params) -> Section:
+    """The two models across the workspace (issue 4's cross-check, as ``pps3 compare`` runs it)."""
+    from pps3_pin.models import get_model
+
+    samples = standard_set(params, 2000, seed=0)
+    result = compare(get_model("closed-form", params), get_model("pinocchio", params), samples,
+                     names=("closed-form", "pinocchio"))
+    worst = result.stats[FORCES]
+    w = result.worst_sample()
+    fam = ", ".join(f"{n} {name}" for name, n in samples.families.items())
+    md = [
+        "## The two models across the workspace",
+        "",
+        f"{len(samples)} samples ({fam}; seed 0; |dq_a| <= 0.2 m/s, |ddq_a| <= 5 m/s^2), the same set as "
+        "`pps3 compare --samples 2000 --seed 0`. Error = pinocchio - closed form.",
+        "",
+        md_table(["quantity", "unit", "component", "max abs error", "mean abs error", "RMS error"],
+                 table_rows(result), "lllrrr"),
+        f"Worst force disagreement {worst.worst:.3e} N ({worst.worst_component}, {w['family']} sample at "
+        f"q_a = ({', '.join(f'{x * MM:.4g}' for x in w['qa'])}) mm); bound {TOLERANCE_N:g} N: "
+        f"**{'PASS' if result.passes(TOLERANCE_N) else 'FAIL'}**.",
+        "",
+    ]
+    summary = {"workspace_check": {**{k: v for k, v in result.to_dict(TOLERANCE_N).items() if k != "quantities"},
+                                   "max_abs_error_N": worst.max_abs.tolist(),
+                                   "mean_abs_error_N": worst.mean_abs.tolist(),
+                                   "worst_sample": w}}
+    return Section("\n".join(md), summary)

@@ -1,0 +1,139 @@
+r"""The 3PPS as a constrained rigid-body tree in Pinocchio: the independent check of the closed form.
+
+The tree and its loop closures come from :func:`pps3_pin.urdf.generate_urdf` and
+:func:`pps3_pin.urdf.generate_sidecar` (three point closures sphere_i =
+platform_sphere_i, actuated joints active_1..3, flexure springs on passive_1..3,
+gravity ``params.gravity``), loaded by the general :func:`closed_loop.load`.
+Nothing here uses the closed-form kinematics or dynamics except
+:func:`pps3_pin.kinematics.check_workspace`, so that both models reject the same
+inputs with the same error; the assembly (Gauss-Newton on the closures,
+:mod:`closed_loop.assembly`) starts from the home configuration, found by
+assembling :math:`q_a = 0` from the tree's neutral configuration, and then from
+the previous sample of a batch.
+
+Per sample, with :math:`G` the tangent basis (:math:`v = G\dot q_a`) and
+:math:`J` the closure Jacobian (:mod:`closed_loop.tangent`):
+
+* inverse dynamics: :math:`\tau_{tree} = \mathrm{RNEA}(q, v, a) + k\,q_p`, then
+  :math:`S^T\tau_a + J^T\lambda = \tau_{tree}` (KKT), cf. Eq. (47) of the paper;
+* forward dynamics: Pinocchio's ``constraintDynamics`` with
+  :math:`\tau = S^T \tau_a - k\,q_p`, then :math:`\ddot q_a = S a`;
+* mass matrix: :math:`G^T M(q) G` (the paper's :math:`\tilde M`).
+
+The platform pose is read from the assembled free flyer, whose configuration is
+the pose of frame M in B: :math:`q_{ff} = (P, \text{quaternion } x y z w)`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import closed_loop
+
+from . import kinematics
+from .errors import InputError, WorkspaceError
+from .params import Params
+from .urdf import generate_sidecar, generate_urdf
+
+LEGS = (1, 2, 3)
+
+
+class PinocchioModel:
+    """The 3PPS closed-loop Pinocchio model for one parameter set (interface of :mod:`pps3_pin.models`).
+
+    ``check_workspace=False`` skips the closed-form workspace check (stroke,
+    flexure range, tilt), so that the assembly alone decides; it then raises
+    :class:`WorkspaceError` with ``limit="assembly"`` where the loops cannot close.
+    """
+
+    name = "pinocchio"
+
+    def __init__(self, params: Params | None = None, *, check_workspace: bool = True) -> None:
+        self.params = Params.paper() if params is None else params
+        self.check_workspace = check_workspace
+        self.mechanism = closed_loop.load(generate_urdf(self.params), generate_sidecar(self.params))
+        mech, model = self.mechanism, self.mechanism.model
+        self.mechanism.q_reference = self._call(mech.assemble, np.zeros(3))
+        self._passive_q = np.array([model.joints[model.getJointId(f"passive_{i}")].idx_q for i in LEGS])
+        self._platform_q = model.joints[model.getJointId("platform")].idx_q
+
+    # ------------------------------------------------------------- plumbing
+    def _check(self, qa: np.ndarray) -> np.ndarray:
+        qa = np.asarray(qa, dtype=float)
+        if self.check_workspace:
+            kinematics.check_workspace(qa, self.params)
+        elif qa.shape[-1:] != (3,):
+            raise WorkspaceError(f"joint vector must have 3 components, got shape {qa.shape}", limit="shape")
+        return qa
+
+    @staticmethod
+    def _call(fn, *args):
+        try:
+            return fn(*args)
+        except closed_loop.AssemblyError as exc:
+            raise WorkspaceError(
+                f"Pinocchio assembly failed: {exc}", limit="assembly", index=exc.index, excess=exc.residual
+            ) from None
+        except closed_loop.ClosedLoopError as exc:
+            raise InputError(str(exc)) from None
+
+    # ------------------------------------------------------------ interface
+    def assemble(self, qa: np.ndarray) -> np.ndarray:
+        """Assembled tree configurations (..., 13) for active joints ``qa`` (..., 3), m."""
+        return self._call(self.mechanism.assemble, self._check(qa))
+
+    def complete(
+        self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Consistent tree (q (..., 13), v (..., 12), a (..., 12)) for active joint motion (..., 3)."""
+        return self._call(self.mechanism.complete, self._check(qa), dqa, ddqa)
+
+    def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
+        """Active forces (..., 3), N along +z, for positions m, velocities m/s, accelerations m/s^2."""
+        return self.inverse_dynamics_with_multipliers(qa, dqa, ddqa)[0]
+
+    def inverse_dynamics_with_multipliers(
+        self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, method: str = "kkt"
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(active forces (..., 3) N, sphere forces (..., 9) N: leg i's in rows 3i..3i+2, base axes)."""
+        return self._call(self.mechanism.inverse_dynamics, self._check(qa), dqa, ddqa, method)
+
+    def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N."""
+        qa = self._check(qa)
+        q, v, _ = self._call(self.mechanism.complete, qa, dqa, np.zeros_like(qa))
+        a, _ = self._call(self.mechanism.forward_dynamics, q, v, tau)
+        return a[..., self.mechanism.act_v]
+
+    def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R = B_R_M (..., 3, 3), P = B_P_M (..., 3) m) of the assembled platform."""
+        q = self.assemble(qa)
+        ff = q[..., self._platform_q : self._platform_q + 7]
+        return quaternion_matrix(ff[..., 3:]), ff[..., :3].copy()
+
+    def passive_joints(self, qa: np.ndarray) -> np.ndarray:
+        """Passive (flexure) joint displacements q_p (..., 3), m, of the assembled tree."""
+        return self.assemble(qa)[..., self._passive_q]
+
+    def mass_matrix(self, qa: np.ndarray) -> np.ndarray:
+        """Reduced mass matrix G^T M G (..., 3, 3), kg."""
+        return self._call(self.mechanism.mass_matrix, self._check(qa))
+
+    def residuals(
+        self, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None
+    ) -> closed_loop.Residuals:
+        """Closure residuals (..., 9) (m, m/s, m/s^2) of tree states, see :mod:`closed_loop.residuals`."""
+        return self._call(self.mechanism.residuals, q, v, a)
+
+
+def quaternion_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) stored (x, y, z, w) as Pinocchio does."""
+    x, y, z, w = np.moveaxis(np.asarray(quat, dtype=float), -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )

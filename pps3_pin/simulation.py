@@ -1,0 +1,292 @@
+r"""Forward simulation of the 3PPS with both models, and the mechanism's energy.
+
+**Integrator** (generic, nothing of the 3PPS): the classical fixed-step
+Runge-Kutta method of order 4 for :math:`\dot x = f(t, x)`,
+
+.. math::
+    k_1 = f(t, x),\ k_2 = f(t+\tfrac h2, x+\tfrac h2k_1),\ k_3 = f(t+\tfrac h2, x+\tfrac h2k_2),\
+    k_4 = f(t+h, x+hk_3),\quad x(t+h) \approx x + \tfrac h6(k_1+2k_2+2k_3+k_4),
+
+global error :math:`O(h^4)` for a smooth :math:`f`. Forces are given as samples
+read as a piecewise-linear function of time (:class:`PiecewiseLinear`).
+
+**Models.** Both simulators integrate the state :math:`x = (q_a, \dot q_a)`
+(m, m/s) with :math:`\ddot q_a` from
+
+- ``closed-form``: Eq. (47) solved, :math:`\tilde M\ddot q_a = \tau_a - \tilde C\dot q_a - \tilde N`
+  (:func:`pps3_pin.dynamics.forward_dynamics`);
+- ``pinocchio``: at every stage the tree is *re-assembled* (:math:`e(q)=0` by
+  Gauss-Newton, warm-started from the previous stage), :math:`v = G\dot q_a`
+  (tangent basis, :math:`Jv=0`), then ``pin.constraintDynamics`` gives the tree
+  acceleration :math:`a` with :math:`Ja+\dot Jv=0`, and :math:`\ddot q_a = a_{act}`.
+  Re-assembly removes closure drift: the residuals :math:`e(q)`, :math:`Jv` of
+  every output sample are reported (:attr:`SimulationResult.closure_position`).
+
+**Energy** (:func:`closed_form_energy`, :func:`pinocchio_energy`): kinetic
+:math:`T=\tfrac12\dot q^\top M\dot q` (Eq. 22), gravity :math:`U_g=-\sum_i m_i g^\top r_i`
+relative to the home pose, springs :math:`U_s=\tfrac12\sum k_i q_{pi}^2`
+(Eqs. 25-26). With :math:`\tau_a=0` their sum is conserved.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import dynamics, kinematics, passive
+from .errors import InputError, WorkspaceError
+from .params import Params
+
+Forces = Callable[[float], np.ndarray]
+
+
+# ------------------------------------------------------------------ generic integrator
+class PiecewiseLinear:
+    """Samples ``values`` (n, m) at increasing times ``t`` (n,) read as a piecewise-linear function (clamped)."""
+
+    def __init__(self, t: np.ndarray, values: np.ndarray):
+        t = np.asarray(t, dtype=float)
+        values = np.asarray(values, dtype=float)
+        if t.ndim != 1 or t.size < 2 or values.shape[:1] != t.shape:
+            raise InputError(f"need at least 2 samples of matching length, got t {t.shape}, values {values.shape}")
+        if not np.all(np.diff(t) > 0.0):
+            i = int(np.argmax(~(np.diff(t) > 0.0)))
+            raise InputError(f"sample times must increase strictly: t[{i + 1}] = {t[i + 1]!r} <= t[{i}] = {t[i]!r}")
+        self.t, self.values = t, values
+        self._times = t.tolist()
+        self._slopes = np.diff(values, axis=0) / np.diff(t).reshape((-1,) + (1,) * (values.ndim - 1))
+
+    def __call__(self, t: float) -> np.ndarray:
+        i = min(max(bisect.bisect_right(self._times, t) - 1, 0), len(self._times) - 2)
+        return self.values[i] + (t - self._times[i]) * self._slopes[i]
+
+
+def time_grid(t0: float, t1: float, step: float) -> np.ndarray:
+    """``t0, t0+h, ...`` up to ``t1`` (included); the last step is shorter if ``h`` does not divide the span."""
+    if not (math.isfinite(step) and step > 0.0):
+        raise InputError(f"the step must be a positive number of seconds, got {step!r}")
+    if not t1 > t0:
+        raise InputError(f"the end time must come after the start time, got {t0!r} .. {t1!r}")
+    n = max(1, math.ceil((t1 - t0) / step - 1e-9))
+    grid = t0 + step * np.arange(n + 1)
+    grid[-1] = t1
+    return grid
+
+
+def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge-Kutta step of order 4 for ``dx/dt = f(t, x)`` (module docstring)."""
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
+    k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+# ------------------------------------------------------------------ the two simulators
+@dataclass(frozen=True)
+class SimulationResult:
+    """A simulated motion, one row per step (SI units)."""
+
+    model: str
+    t: np.ndarray  #: s, (n,)
+    qa: np.ndarray  #: m, (n, 3)
+    dqa: np.ndarray  #: m/s, (n, 3)
+    qp: np.ndarray  #: passive joints, m, (n, 3)
+    R: np.ndarray  #: platform rotation B_R_M, (n, 3, 3)
+    P: np.ndarray  #: origin of frame M in B, m, (n, 3)
+    closure_position: np.ndarray | None = None  #: max |e(q)| over the closures, m, (n,)
+    closure_velocity: np.ndarray | None = None  #: max |J v|, m/s, (n,)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The columns of ``pps3 simulate``'s STATE.csv."""
+        cols = {"t": self.t}
+        for name, arr in (("qa", self.qa), ("dqa", self.dqa), ("qp", self.qp)):
+            cols.update({f"{name}{i + 1}": arr[:, i] for i in range(3)})
+        cols.update({f"R{i + 1}{j + 1}": self.R[:, i, j] for i in range(3) for j in range(3)})
+        cols.update({f"P{a}": self.P[:, i] for i, a in enumerate("xyz")})
+        if self.closure_position is not None:
+            cols["closure_position_m"] = self.closure_position
+            cols["closure_velocity_m_per_s"] = self.closure_velocity
+        return cols
+
+
+class ClosedFormSimulator:
+    """State ``(qa, dqa)``; :math:`\\ddot q_a` from the closed-form model (Eq. 47)."""
+
+    name = "closed-form"
+
+    def __init__(self, params: Params | None = None):
+        self.params = Params.paper() if params is None else params
+
+    def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return dynamics.forward_dynamics(qa, dqa, tau, self.params)
+
+    def step(self, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
+        """State after one RK4 step of ``h`` seconds from ``x`` (6,) at time ``t`` under ``forces(t)`` (N)."""
+        return rk4_step(lambda s, y: np.concatenate([y[3:], self.acceleration(y[:3], y[3:], forces(s))]), t, x, h)
+
+    def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
+        qa, dqa = x[:, :3], x[:, 3:]
+        R, P = kinematics.platform_pose(qa, self.params)
+        return SimulationResult(self.name, t, qa, dqa, passive.passive_joints(qa, self.params), R, P)
+
+
+class PinocchioSimulator(ClosedFormSimulator):
+    """State ``(qa, dqa)``; :math:`\\ddot q_a` from ``constraintDynamics`` on the re-assembled tree."""
+
+    name = "pinocchio"
+
+    def __init__(self, params: Params | None = None, model=None):
+        super().__init__(params)
+        from .pinocchio_model import PinocchioModel  # imports Pinocchio only when asked
+
+        self.model = PinocchioModel(self.params) if model is None else model
+        self.mech = self.model.mechanism
+        self._q = None  # last assembled configuration: the warm start of the next stage
+
+    def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        from closed_loop import AssemblyError
+        from closed_loop.assembly import solve
+        from closed_loop.tangent import basis
+
+        mech = self.mech
+        try:
+            s = solve(mech, qa, mech.q_reference if self._q is None else self._q)
+        except AssemblyError as exc:
+            raise WorkspaceError(f"no assembly of the tree: {exc}", limit="assembly") from None
+        self._q = s.q
+        a, _ = mech.forward_dynamics(s.q, basis(mech, s.Gf) @ dqa, tau)
+        return a[mech.act_v]
+
+    def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
+        from .pinocchio_model import quaternion_matrix
+
+        qa, dqa = x[:, :3], x[:, 3:]
+        q, v, _ = self.model.complete(qa, dqa, np.zeros_like(qa))
+        res = self.model.residuals(q, v)
+        model = self.mech.model
+        qp = q[:, [model.joints[model.getJointId(f"passive_{i}")].idx_q for i in (1, 2, 3)]]
+        ff = model.joints[model.getJointId("platform")].idx_q
+        R, P = quaternion_matrix(q[:, ff + 3 : ff + 7]), q[:, ff : ff + 3]
+        cp, cv = np.abs(res.position).max(axis=-1), np.abs(res.velocity).max(axis=-1)
+        return SimulationResult(self.name, t, qa, dqa, qp, R, P, cp, cv)
+
+
+def make_simulator(name: str, params: Params | None = None) -> ClosedFormSimulator:
+    """The simulator of model ``name`` (``"closed-form"`` or ``"pinocchio"``)."""
+    if name == "closed-form":
+        return ClosedFormSimulator(params)
+    if name == "pinocchio":
+        return PinocchioSimulator(params)
+    raise InputError(f"unknown model '{name}' (choose from closed-form, pinocchio)")
+
+
+def simulate(
+    simulator: ClosedFormSimulator,
+    qa0: np.ndarray,
+    dqa0: np.ndarray,
+    forces: Forces,
+    t0: float,
+    t1: float,
+    step: float = 1e-3,
+    progress: Callable[[int], None] | None = None,
+    check_every: int = 50,
+) -> SimulationResult:
+    """Integrate from ``(qa0, dqa0)`` (m, m/s) at ``t0`` to ``t1`` (s) with RK4 steps of ``step`` seconds.
+
+    ``forces(t)`` gives the actuator forces (3,) in N. The motion is checked
+    against the workspace (:func:`~pps3_pin.kinematics.check_workspace`) at every
+    step; leaving it stops the run with a :class:`WorkspaceError` naming the time
+    and the limit. ``progress(n)`` is called with the number of steps just done.
+    """
+    p = simulator.params
+    x0 = np.concatenate([np.asarray(qa0, dtype=float), np.asarray(dqa0, dtype=float)])
+    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {x0.tolist()}")
+    try:
+        kinematics.check_workspace(x0[:3], p, what="start state")
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"the start state is outside the workspace: {_tail(exc)}", limit=exc.limit) from None
+    t = time_grid(t0, t1, step)
+    x = np.empty((t.size, 6))
+    x[0] = x0
+    lo, hi = p.active_stroke
+    checked = 0
+    for k in range(1, t.size):
+        try:
+            x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
+        except WorkspaceError as exc:
+            raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {_tail(exc)}",
+                                 limit=exc.limit) from None  # fmt: skip
+        qa = x[k, :3]
+        if k - checked >= check_every or k == t.size - 1 or not (lo <= qa.min() and qa.max() <= hi):
+            _check(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)
+            if progress is not None:
+                progress(k - checked)
+            checked = k
+    return simulator.result(t, x)
+
+
+def _tail(exc: Exception) -> str:
+    """The reason part of a :func:`check_workspace` message ("state 0 is outside the X: reason")."""
+    text = str(exc)
+    return text.split(": ", 1)[1] if ": " in text else text
+
+
+def _check(qa: np.ndarray, t: np.ndarray, p: Params) -> None:
+    try:
+        kinematics.check_workspace(qa, p, what="state")
+    except WorkspaceError as exc:
+        raise WorkspaceError(
+            f"the simulation left the workspace at t = {t[exc.index]:.6g} s ({exc.limit}): {_tail(exc)}",
+            limit=exc.limit, index=exc.index, excess=exc.excess,
+        ) from None  # fmt: skip
+
+
+# ------------------------------------------------------------------ energy
+@dataclass(frozen=True)
+class Energy:
+    """Energy parts (J), each shaped like the samples' leading shape."""
+
+    kinetic: np.ndarray
+    gravity: np.ndarray
+    spring: np.ndarray
+
+    @property
+    def total(self) -> np.ndarray:
+        return self.kinetic + self.gravity + self.spring
+
+
+def closed_form_energy(qa: np.ndarray, dqa: np.ndarray, params: Params | None = None) -> Energy:
+    """:math:`T`, :math:`U_g`, :math:`U_s` from the quasi-coordinate model (Eqs. 22, 25, 26)."""
+    p = Params.paper() if params is None else params
+    qm = dynamics.quasi_model(p)
+    q = dynamics.quasi_coordinates(qa, p)
+    dq = np.einsum("...ij,...j->...i", dynamics.quasi_jacobian(qa, p), np.asarray(dqa, dtype=float))
+    spring = 0.5 * np.sum(p.stiffness * q[..., 3:] ** 2, axis=-1)
+    return Energy(qm.kinetic_energy(q, dq), qm.potential_energy(q) - spring, spring)
+
+
+def pinocchio_energy(model, qa: np.ndarray, dqa: np.ndarray) -> Energy:
+    """The same energies from the assembled Pinocchio tree of ``model`` (a :class:`PinocchioModel`):
+    ``pin.computeKineticEnergy``, ``pin.computePotentialEnergy`` (less its value at the home
+    configuration) and the springs of the mechanism."""
+    import pinocchio as pin
+
+    mech = model.mechanism
+    qa = np.asarray(qa, dtype=float)
+    q, v, _ = mech.complete(qa, dqa, np.zeros_like(qa))
+    flat_q, flat_v = q.reshape(-1, mech.nq), v.reshape(-1, mech.nv)
+    home = pin.computePotentialEnergy(mech.model, mech.data, mech.assemble(np.zeros(mech.na)))
+    sp = mech.springs
+    out = np.empty((3, flat_q.shape[0]))
+    for k, (qk, vk) in enumerate(zip(flat_q, flat_v)):
+        out[0, k] = pin.computeKineticEnergy(mech.model, mech.data, qk, vk)
+        out[1, k] = pin.computePotentialEnergy(mech.model, mech.data, qk) - home
+        out[2, k] = 0.5 * np.sum(sp.stiffness * (qk[sp.idx_q] - sp.rest) ** 2)
+    lead = qa.shape[:-1]
+    return Energy(*(x.reshape(lead) for x in out))
