@@ -30,6 +30,8 @@ def guesses(guess: np.ndarray | None, nq: int, lead: tuple[int, ...]) -> tuple[n
     if guess is None:
         return None, False
     g = np.asarray(guess, dtype=float)
+    if not np.all(np.isfinite(g)):
+        raise ClosedLoopError("guess must be finite")
     if g.shape == (nq,):
         return g[None, :], False
     if g.shape == lead + (nq,):

@@ -9,9 +9,9 @@ configuration manifold (so free-flyer quaternions stay unit):
 .. math::  J_f(q_k)\,\delta_k = -e(q_k), \qquad
            q_{k+1} = q_k \oplus \alpha_k \delta_k \quad(\texttt{pin.integrate}),
 
-with :math:`\alpha_k = 1, 1/2, 1/4, \dots` until :math:`\|e\|_\infty` decreases
+with :math:`\alpha_k = 1, 1/2, 1/4, \dots` until :math:`\|e\|_2` decreases
 (least-squares steps where :math:`J_f` is near singular). It stops when
-:math:`\|e\|_\infty \le` ``tolerance`` and fails with an
+:math:`\|e\|_2 \le` ``tolerance`` (so every component is within it) and fails with an
 :class:`~closed_loop.errors.AssemblyError` when
 
 * no step decreases the residual any more, or the iteration limit is hit
@@ -22,11 +22,13 @@ with :math:`\alpha_k = 1, 1/2, 1/4, \dots` until :math:`\|e\|_\infty` decreases
 
 Batches are solved in order; each sample starts from the previous solution
 moved by the first-order predictor :math:`\delta q_f = G_f\,\delta q_a` (see
-:mod:`.tangent`), the first from ``guess`` or the mechanism's ``q_reference``.
+:mod:`.tangent`), the first from ``guess`` or the mechanism's ``q_reference``;
+should that fail, from the previous solution itself, then from ``q_reference``.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -82,22 +84,42 @@ def iterate(
             dv[act_v] = step
             dv[free_v] = previous.Gf @ step
             start = pin.integrate(model, previous.q, dv)
-        previous = solve(mech, qa[k], start, k)
-        yield previous
+        try:
+            current = solve(mech, qa[k], start, k)
+        except AssemblyError as exc:
+            if exc.reason == "singular" or per_sample or previous is None:
+                raise
+            # a long jump may throw the predictor off: retry from the last solution, then the reference
+            current = _retry(mech, qa[k], (previous.q, mech.q_reference), k, exc)
+        previous = current
+        yield current
+
+
+def _retry(
+    mech: ClosedLoopMechanism, qa: np.ndarray, starts: tuple[np.ndarray, ...], index: int, error: AssemblyError
+) -> Assembled:
+    for start in starts:
+        try:
+            return solve(mech, qa, start, index)
+        except AssemblyError as exc:
+            if exc.reason == "singular":
+                raise
+    raise error
 
 
 def solve(mech: ClosedLoopMechanism, qa: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
     """Assemble one sample: actuated coordinates ``qa`` (na,), Gauss-Newton from ``start`` (nq,)."""
-    model, free_v, tol = mech.model, mech.free_v, mech.tolerance
+    model, free_v = mech.model, mech.free_v
+    tol2 = mech.tolerance**2  # on the squared 2-norm, which bounds every component
     q = start.copy()
     q[mech.act_q] = qa
     e, J = mech._position(q)
-    err = _norm(e)
+    err2 = float(e @ e)
     dv = np.zeros(mech.nv)
     iteration = 0
-    while not err <= tol:
-        if iteration == mech.max_iterations or not np.isfinite(err):
-            _fail(mech, qa, index, err, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
+    while not err2 <= tol2:
+        if iteration == mech.max_iterations or not math.isfinite(err2):
+            _fail(mech, qa, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
         iteration += 1
         step = -FreeJacobian.newton_step(J[:, free_v], e)
         alpha = 1.0
@@ -105,13 +127,13 @@ def solve(mech: ClosedLoopMechanism, qa: np.ndarray, start: np.ndarray, index: i
             dv[free_v] = alpha * step
             qn = pin.integrate(model, q, dv)
             en, Jn = mech._position(qn)
-            errn = _norm(en)
-            if errn < err:
+            errn2 = float(en @ en)
+            if errn2 < err2:
                 break
             alpha *= 0.5
             if alpha < _MIN_STEP:
-                _fail(mech, qa, index, err, "no Gauss-Newton step decreases the closure residual")
-        q, e, J, err = qn, en, Jn, errn
+                _fail(mech, qa, index, e, "no Gauss-Newton step decreases the closure residual")
+        q, e, J, err2 = qn, en, Jn, errn2
     factor = FreeJacobian(J[:, free_v])
     if factor.singular(mech.rcond_min):
         raise AssemblyError(
@@ -119,7 +141,7 @@ def solve(mech: ClosedLoopMechanism, qa: np.ndarray, start: np.ndarray, index: i
             f"(passive-joint Jacobian reciprocal condition number {factor.rcond:.3g} < {mech.rcond_min:g})",
             reason="singular",
             index=index,
-            residual=err,
+            residual=_norm(e),
         )
     Gf = -factor.solve(J[:, mech.act_v])
     return Assembled(q, J, factor, Gf)
@@ -133,8 +155,9 @@ def _fmt(x: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in x) + "]"
 
 
-def _fail(mech: ClosedLoopMechanism, qa: np.ndarray, index: int, err: float, why: str) -> None:
-    reason = "not finite" if not np.isfinite(err) else "out of reach"
+def _fail(mech: ClosedLoopMechanism, qa: np.ndarray, index: int, e: np.ndarray, why: str) -> None:
+    err = _norm(e)
+    reason = "not finite" if not math.isfinite(err) else "out of reach"
     raise AssemblyError(
         f"sample {index}: no assembly at actuated coordinates {_fmt(qa)} ({why}; closure residual "
         f"{err:.3g} m or rad > tolerance {mech.tolerance:g}): the loops cannot close there (out of reach?)",

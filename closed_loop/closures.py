@@ -49,9 +49,7 @@ class _Closure:
         """(joint_a, placement_a, joint_b, placement_b): the frames relative to their parent joints."""
         out: list = []
         for name in (self.frame_a, self.frame_b):
-            if not isinstance(name, str) or not model.existFrame(name):
-                raise MechanismError(f"{self.kind} closure: unknown frame {name!r}")
-            frame = model.frames[model.getFrameId(name)]
+            frame = find_frame(model, name, f"{self.kind} closure")
             out += [int(frame.parentJoint), pin.SE3(frame.placement)]
         if out[0] == out[2]:
             raise MechanismError(
@@ -84,6 +82,19 @@ class FrameClosure(_Closure):
     kind: ClassVar[str] = "frame"
     size: ClassVar[int] = 6
     _constraint: ClassVar[type] = pin.FrameAnchorConstraintModel
+
+
+#: When several frames share a name (a URDF link and a joint often do), the first type here wins.
+FRAME_PREFERENCE = (pin.FrameType.OP_FRAME, pin.FrameType.BODY, pin.FrameType.FIXED_JOINT, pin.FrameType.JOINT)
+
+
+def find_frame(model: pin.Model, name: str, what: str) -> pin.Frame:
+    """The frame called ``name`` (a link's body frame before a joint frame of the same name)."""
+    found = [f for f in model.frames if f.name == name] if isinstance(name, str) else []
+    if not found:
+        raise MechanismError(f"{what}: unknown frame {name!r}")
+    rank = {t: i for i, t in enumerate(FRAME_PREFERENCE)}
+    return min(found, key=lambda f: rank.get(f.type, len(rank)))
 
 
 #: Closure classes by the ``type`` name used in sidecar files.

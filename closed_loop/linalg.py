@@ -19,6 +19,8 @@ call, which would dominate the per-sample time of a 9 x 9 system.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import lapack
 
@@ -57,7 +59,7 @@ class FreeJacobian:
             lu, piv, info = _getrf(Jf)
             if info == 0:
                 x = _getrs(lu, piv, e)[0]
-                if np.isfinite(x).all():
+                if math.isfinite(x @ x):
                     return x
         return np.linalg.lstsq(Jf, e, rcond=None)[0]
 

@@ -49,11 +49,25 @@ class ClosedLoopMechanism:
     q_reference:
         Configuration (nq,) where assemblies start when no guess is given; default the neutral one.
     tolerance:
-        Assembly succeeds when every closure residual component is at most this (m, or rad).
+        Assembly succeeds when the 2-norm of the stacked closure residual is at most this (m, or rad).
     max_iterations:
         Gauss-Newton iteration limit of one assembly.
     rcond_min:
         The passive-joint Jacobian counts as singular below this reciprocal condition number.
+
+    Attributes
+    ----------
+    model, data:
+        The Pinocchio model (a copy, with the gravity set) and the data object every operation re-uses.
+    nq, nv, na, nc:
+        Configuration and velocity sizes of the tree, number of actuated velocities, closure rows.
+    act_q, act_v, free_v:
+        Indices of the actuated coordinates in ``q``, of the actuated and the passive ones in ``v``.
+    q_reference:
+        Start of assemblies without a guess (settable; e.g. an assembled home configuration).
+    proximal:
+        ``pin.ProximalSettings`` of the forward dynamics (accuracy, accuracy, mu = 1e-10, 100
+        iterations): a small mu makes redundant closure rows solvable.
     """
 
     def __init__(
@@ -80,8 +94,8 @@ class ClosedLoopMechanism:
             raise MechanismError("the Pinocchio model fails model.check(data) (joint ordering?)")
         self.closures: tuple[Closure, ...] = tuple(closures)
         self._build_closures()
-        self._build_actuation(actuated_joints)
         self.springs = SpringSet(self.model, springs)
+        self._build_actuation(actuated_joints)
         self._zero_v = np.zeros(self.nv)
         self.tolerance = float(tolerance)
         self.max_iterations = int(max_iterations)
@@ -172,7 +186,7 @@ class ClosedLoopMechanism:
 
     # ------------------------------------------------------------ operations
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """Configurations (..., nq) closing every loop for actuated coordinates ``qa`` (..., na). See :mod:`.assembly`."""
+        """Configurations (..., nq) closing every loop at actuated coordinates ``qa`` (..., na); :mod:`.assembly`."""
         return assembly.assemble(self, qa, guess)
 
     def tangent_basis(self, q: np.ndarray) -> np.ndarray:

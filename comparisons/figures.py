@@ -36,7 +36,8 @@ def new_figure(nrows: int = 1, ncols: int = 1, title: str = "", size: tuple[floa
 def finish(fig: Figure, path: Path) -> Path:
     """Lay out, write ``path`` (PNG) and free the figure."""
     for ax in fig.axes:
-        ax.grid(True, alpha=0.3)
+        if ax.yaxis.get_label_position() == "left":  # not on twin axes: one grid per panel
+            ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI, format="png")
     plt.close(fig)
@@ -51,6 +52,16 @@ def label(ax, xlabel: str | None = None, ylabel: str | None = None, legend: bool
         ax.set_ylabel(ylabel)
     if legend and ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8, **legend_kw)
+
+
+def legend_outside(ax, **kw) -> None:
+    """A legend to the right of ``ax``, clear of the curves."""
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **kw)
+
+
+def legend_above(ax, ncol: int, **kw) -> None:
+    """A one-row legend above ``ax`` (for the top panel of a stack sharing the same lines)."""
+    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=ncol, borderaxespad=0.0, **kw)
 
 
 def markdown_image(path: Path, caption: str) -> str:

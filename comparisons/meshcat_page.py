@@ -45,7 +45,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 body {{margin: 0;}}
 #meshcat-pane {{width: 100vw; height: 100vh; overflow: hidden;}}
 #pps3-overlay {{position: absolute; left: 8px; top: 8px; margin: 0; padding: 6px 8px; z-index: 10;
-  font: 12px/1.3 monospace; color: #111; background: rgba(255, 255, 255, 0.8); pointer-events: none;}}
+  font: 11px/1.25 monospace; color: #111; background: rgba(255, 255, 255, 0.7); pointer-events: none;}}
 </style>
 </body>
 </html>

@@ -51,7 +51,8 @@ def _motion_figures(out_dir: Path, run) -> list[Path]:
             for y in limits:
                 ax[0, 0].axhline(y, color="grey", ls="--", lw=0.8)
             ax[0, 0].text(t[-1], limits[1], "stroke limit", ha="right", va="top", fontsize=8, color="grey")
-        F.label(ax[0, 0], "time t (s)", ylabel, loc="center right")
+        F.label(ax[0, 0], "time t (s)", ylabel, legend=False)
+        F.legend_outside(ax[0, 0])
         paths.append(F.finish(fig, out_dir / name))
     return paths
 
@@ -63,7 +64,8 @@ def _force_figures(out_dir: Path, run, mae: np.ndarray) -> list[Path]:
         ax[0, 0].plot(t, run.tau[:, i], color=F.LEG_COLOURS[i], label=rf"$\tau_{i + 1}$ closed form")
     for i in range(3):
         ax[0, 0].plot(t, run.tau_ref[:, i], "k:", lw=1.0, label=f"{run.reference}" if i == 0 else None)
-    F.label(ax[0, 0], "time t (s)", r"active force $\tau_i$ (N, along +z)", ncol=2, loc="lower right")
+    F.label(ax[0, 0], "time t (s)", r"active force $\tau_i$ (N, along +z)", legend=False)
+    F.legend_outside(ax[0, 0])
     paths = [F.finish(fig, out_dir / "fig09_active_forces.png")]
 
     fig, ax = F.new_figure(3, 1, f"Figure 10 - force error, {run.reference} minus closed form")
@@ -97,7 +99,7 @@ def validation_section(out_dir: Path, params: Params) -> Section:
         "## Validation trajectory: Figures 6-10 (paper Sec. 3.2)",
         "",
         f"The trajectory of Eqs. (52)-(54) ({len(run.t)} samples, 1 ms) through the closed-form model and, "
-        f"independently, the constrained rigid-body tree in Pinocchio ({run.reference}). Active joints span "
+        f"independently, the constrained rigid-body tree in Pinocchio (model `{run.reference}`). Active joints span "
         f"{qa.min():.3f}..{qa.max():.3f} mm (stroke 0..25 mm), passive joints {qp.min():.4f}..{qp.max():.4f} mm "
         "(the paper: within 25 mm and smaller than 1 mm).",
         "",
@@ -142,6 +144,27 @@ def validation_section(out_dir: Path, params: Params) -> Section:
     return Section("\n".join(md), summary, tuple(files))
 
 
+def _assembly_tolerance_rows(params: Params, samples, baseline: float) -> list[tuple[str, str]]:
+    """Worst force disagreement against the Pinocchio closure-assembly tolerance (if it is settable)."""
+    from pps3_pin.models import get_model
+
+    from .harness import QUANTITIES
+
+    rows = []
+    model = get_model("pinocchio", params)
+    mech = getattr(model, "mechanism", None)
+    default = getattr(mech, "tolerance", None)
+    if default is None:
+        return rows
+    rows.append((f"{default:g} (default)", f"{baseline:.2e}"))
+    for tol in (default / 10.0, default / 100.0):
+        model = get_model("pinocchio", params)
+        model.mechanism.tolerance = tol
+        r = compare(get_model("closed-form", params), model, samples, quantities=QUANTITIES[:1])
+        rows.append((f"{tol:g}", f"{r.worst():.2e}"))
+    return rows
+
+
 def workspace_section(out_dir: Path, params: Params) -> Section:
     """The two models across the workspace (issue 4's cross-check, as ``pps3 compare`` runs it)."""
     from pps3_pin.models import get_model
@@ -165,6 +188,16 @@ def workspace_section(out_dir: Path, params: Params) -> Section:
         f"**{'PASS' if result.passes(TOLERANCE_N) else 'FAIL'}**.",
         "",
     ]
+    tol_rows = _assembly_tolerance_rows(params, samples, worst.worst)
+    if tol_rows:
+        md += [
+            "What sets these residual differences: the Pinocchio model closes the loops by Gauss-Newton "
+            "iterations that stop at a closure residual tolerance (m). A residual of 1e-13 m in a passive joint "
+            "costs k_s x 1e-13 m = 1e-9 N through the flexure spring alone. Tightening the tolerance on the same "
+            "samples (an experiment here, not the model's setting):",
+            "",
+            md_table(["closure tolerance (m)", "worst force disagreement (N)"], tol_rows),
+        ]
     summary = {"workspace_check": {**{k: v for k, v in result.to_dict(TOLERANCE_N).items() if k != "quantities"},
                                    "max_abs_error_N": worst.max_abs.tolist(),
                                    "mean_abs_error_N": worst.mean_abs.tolist(),

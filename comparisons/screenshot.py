@@ -42,6 +42,7 @@ _FLAGS = (
     "--disable-domain-reliability",
     "--disable-client-side-phishing-detection",
     "--disable-breakpad",
+    "--disable-crash-reporter",
     "--metrics-recording-only",
     "--no-pings",
     "--hide-scrollbars",

@@ -45,7 +45,8 @@ def stiffness_sweep_section(out_dir: Path, params: Params) -> Section:
     for i in range(3):
         for k, tau, c in zip(ks, taus, colours):
             ax[i, 0].plot(t, tau[:, i], color=c, lw=1.0, label=f"{k * N_PER_MM:g} N/mm")
-        F.label(ax[i, 0], "time t (s)" if i == 2 else None, rf"$\tau_{i + 1}$ (N)", loc="lower right", ncol=5)
+        F.label(ax[i, 0], "time t (s)" if i == 2 else None, rf"active force $\tau_{i + 1}$ (N)", legend=False)
+    F.legend_above(ax[0, 0], ncol=len(ks), title="flexure stiffness $k_s$")
     files = [F.finish(fig, out_dir / "fig11_stiffness_sweep.png")]
 
     maxima = np.array([np.abs(tau).max(0) for tau in taus])  # (k, joint)
@@ -64,7 +65,7 @@ def stiffness_sweep_section(out_dir: Path, params: Params) -> Section:
     sweep = []
     for k, m in zip(ks, maxima):
         paper = PAPER["max_abs_force_N"].get(k)
-        rows.append((f"{k * N_PER_MM:g}", fmt(m.max()), *(fmt(x) for x in m),
+        rows.append((f"{k * N_PER_MM:g}", f"{m.max():.3f}", *(f"{x:.3f}" for x in m),
                      "" if paper is None else f"{paper:.2f}",
                      "" if paper is None else f"{m.max() - paper:+.3f}",
                      "" if k not in check else f"{check[k]:.1e}"))
@@ -114,21 +115,25 @@ def stiffness_component_section(out_dir: Path, params: Params) -> Section:
         F.label(a, "time t (s)", f"$F_{{K{i + 1}}}$ (N)", legend=False)
         F.label(b, None, f"$q_{{p{i + 1}}}$ (mm)", legend=False)
         a.legend(a.get_lines() + b.get_lines(), [h.get_label() for h in a.get_lines() + b.get_lines()],
-                 fontsize=8, loc="upper right")
+                 fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2)
         f, af = amplitude_spectrum(fk, dt)
         _, aq = amplitude_spectrum(qp, dt)
-        sel = f <= 4.0
         c, d = ax[1, 0], ax[1, 0].twinx()
-        c.stem(f[sel] - 0.03, af[sel], linefmt=F.LEG_COLOURS[i], markerfmt="o", basefmt=" ",
-               label=f"$F_{{K{i + 1}}}$ (left)")
-        d.stem(f[sel] + 0.03, aq[sel] * MM, linefmt="k--", markerfmt="ks", basefmt=" ",
-               label=f"$q_{{p{i + 1}}}$ (right)")
-        c.set_title(f"amplitude spectra: dominant {pf.dominant:g} Hz ($F_K$) and {pq.dominant:g} Hz ($q_p$)",
-                    fontsize=9)
+        for axis, amp, scale, colour, marker, dx in ((c, af, 1.0, F.LEG_COLOURS[i], "o", -0.02),
+                                                     (d, aq, MM, "k", "s", 0.02)):
+            sel = (f <= 4.0) & (amp >= 1e-6 * amp.max())  # the lines, not the round-off floor
+            markers, stems, _ = axis.stem(f[sel] + dx, amp[sel] * scale, markerfmt=marker, basefmt=" ")
+            markers.set_color(colour)
+            stems.set_color(colour)
+            axis.set_ylim(0.0, 1.15 * amp.max() * scale)
+        c.set_xlim(0.0, 4.0)
+        c.set_title(f"amplitude spectra (mean removed): dominant {pf.dominant:g} Hz ($F_{{K{i + 1}}}$), "
+                    f"{pq.dominant:g} Hz ($q_{{p{i + 1}}}$)", fontsize=9)
         F.label(c, "frequency f (Hz)", "amplitude (N)", legend=False)
         F.label(d, None, "amplitude (mm)", legend=False)
         c.legend([c.containers[0], d.containers[0]], [f"$F_{{K{i + 1}}}$ (left)", f"$q_{{p{i + 1}}}$ (right)"],
                  fontsize=8, loc="upper right")
+        c.set_xticks(np.arange(0.0, 4.01, 0.5))
         files.append(F.finish(fig, out_dir / f"fig{12 + i}_stiffness_force_leg{i + 1}.png"))
     holds = all(abs(leg["ratio"] - PAPER["frequency_ratio_FK_to_qp"]) < 1e-9 for leg in legs)
     md = [
@@ -152,6 +157,22 @@ def stiffness_component_section(out_dir: Path, params: Params) -> Section:
                    tuple(files))
 
 
+def _decomposition_text(run, closure: float) -> str:
+    """Which parts carry the mean and the variation, worded from the numbers."""
+    std = {p: float(np.sqrt(((getattr(run.terms, p) - getattr(run.terms, p).mean(0)) ** 2).mean(0)).max())
+           for p in PARTS}
+    order = sorted(PARTS, key=std.get, reverse=True)
+    weight = run.params.total_mass * float(np.linalg.norm(run.params.gravity))
+    ratio = std[order[0]] / std[order[-1]]
+    return (
+        f"The gravity part carries the mean, {run.terms.gravity.mean(0).sum():.3f} N summed over the joints (the "
+        f"total weight is {weight:.3f} N). Ordered by their variation (largest standard deviation over the "
+        f"joints): {', '.join(f'{p} {std[p]:.3g} N' for p in order)}; the {order[0]} part varies "
+        f"{ratio:.0f} times more than the {order[-1]} part. The four parts add up to the "
+        f"{run.reference} forces within {closure:.1e} N."
+    )
+
+
 def decomposition_section(out_dir: Path, params: Params) -> Section:
     """The parts of Eq. (47): inertial, Coriolis/centrifugal, gravity and stiffness forces."""
     run = validation_run(params)
@@ -160,13 +181,15 @@ def decomposition_section(out_dir: Path, params: Params) -> Section:
     styles = {"inertial": "-", "coriolis": "-", "gravity": "-", "stiffness": "-"}
     colours = {"inertial": "tab:purple", "coriolis": "tab:brown", "gravity": "tab:gray", "stiffness": "tab:olive"}
     for i in range(3):
-        ax[i, 0].plot(t, run.tau[:, i], color=F.LEG_COLOURS[i], label="total $\\tau_%d$" % (i + 1))
+        ax[i, 0].plot(t, run.tau[:, i], color=F.LEG_COLOURS[i], label=r"total $\tau_i$")
         ax[i, 0].plot(t, run.terms.gravity[:, i], color=colours["gravity"], ls="--", label=PART_LABELS["gravity"])
-        F.label(ax[i, 0], "time t (s)" if i == 2 else None, f"joint {i + 1} force (N)", loc="lower right")
+        F.label(ax[i, 0], "time t (s)" if i == 2 else None, f"joint {i + 1} force (N)", legend=False)
         for part in ("inertial", "coriolis", "stiffness"):
             ax[i, 1].plot(t, getattr(run.terms, part)[:, i], color=colours[part], ls=styles[part],
                           label=PART_LABELS[part])
-        F.label(ax[i, 1], "time t (s)" if i == 2 else None, f"joint {i + 1} force (N)", loc="lower right", ncol=3)
+        F.label(ax[i, 1], "time t (s)" if i == 2 else None, f"joint {i + 1} force (N)", legend=False)
+    F.legend_above(ax[0, 0], ncol=2)
+    F.legend_above(ax[0, 1], ncol=3)
     files = [F.finish(fig, out_dir / "fig15_force_decomposition.png")]
     rows, summary = [], {"max_abs_N": {}, "rms_N": {}, "mean_N": {}}
     for part in PARTS:
@@ -184,11 +207,7 @@ def decomposition_section(out_dir: Path, params: Params) -> Section:
                          "stiffness parts (right), per joint."),
         md_table(["part", "max abs 1 (N)", "max abs 2 (N)", "max abs 3 (N)", "mean 1 (N)", "mean 2 (N)", "mean 3 (N)",
                   "std 1 (N)", "std 2 (N)", "std 3 (N)"], rows),
-        "Gravity carries the mean (the total weight, "
-        f"{run.params.total_mass * np.linalg.norm(run.params.gravity):.3f} N, shared by the three actuators) and "
-        "most of the variation; the stiffness part comes next, then the inertial part; the Coriolis/centrifugal "
-        f"part is two orders of magnitude smaller. The four parts add up to the {run.reference} forces within "
-        f"{closure:.1e} N.",
+        _decomposition_text(run, closure),
         "",
     ]
     return Section("\n".join(md), {"decomposition": summary}, tuple(files))

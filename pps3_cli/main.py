@@ -23,6 +23,10 @@ COMMANDS = (
     "inverse_dynamics",
     "urdf",
     "compare",
+    "reproduce",
+    "simulate",
+    "bench",
+    "view",
 )
 
 EXIT_BAD_INPUT = 2

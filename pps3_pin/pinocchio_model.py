@@ -27,6 +27,7 @@ the pose of frame M in B: :math:`q_{ff} = (P, \text{quaternion } x y z w)`.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 import closed_loop
 
@@ -56,6 +57,9 @@ class PinocchioModel:
         self.mechanism.q_reference = self._call(mech.assemble, np.zeros(3))
         self._passive_q = np.array([model.joints[model.getJointId(f"passive_{i}")].idx_q for i in LEGS])
         self._platform_q = model.joints[model.getJointId("platform")].idx_q
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, mech.q_reference)
+        self._sphere_axes = np.array([data.oMf[model.getFrameId(f"sphere_{i}")].rotation for i in LEGS])
 
     # ------------------------------------------------------------- plumbing
     def _check(self, qa: np.ndarray) -> np.ndarray:
@@ -90,13 +94,21 @@ class PinocchioModel:
 
     def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
         """Active forces (..., 3), N along +z, for positions m, velocities m/s, accelerations m/s^2."""
-        return self.inverse_dynamics_with_multipliers(qa, dqa, ddqa)[0]
+        return self.inverse_dynamics_with_sphere_forces(qa, dqa, ddqa)[0]
 
-    def inverse_dynamics_with_multipliers(
+    def inverse_dynamics_with_sphere_forces(
         self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, method: str = "kkt"
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(active forces (..., 3) N, sphere forces (..., 9) N: leg i's in rows 3i..3i+2, base axes)."""
-        return self._call(self.mechanism.inverse_dynamics, self._check(qa), dqa, ddqa, method)
+        """(active forces (..., 3) N, sphere forces (..., 3, 3) N).
+
+        Sphere force ``[..., i, :]``: the force leg i exerts on the platform at sphere
+        centre i, in base axes (the closure multiplier, rotated from the axes of frame
+        sphere_i, which only translate). ``method`` is ``"kkt"`` or ``"tangent"``
+        (:mod:`closed_loop.dynamics`).
+        """
+        tau, lam = self._call(self.mechanism.inverse_dynamics, self._check(qa), dqa, ddqa, method)
+        lam = lam.reshape(lam.shape[:-1] + (3, 3))
+        return tau, np.einsum("ijk,...ik->...ij", self._sphere_axes, lam)
 
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N."""

@@ -114,20 +114,34 @@ class SimulationResult:
         return cols
 
 
-class ClosedFormSimulator:
-    """State ``(qa, dqa)``; :math:`\\ddot q_a` from the closed-form model (Eq. 47)."""
+class Simulator:
+    """A model integrated in the state :math:`x = (q_a, \\dot q_a)` (6,), m and m/s."""
 
-    name = "closed-form"
+    name = ""
 
     def __init__(self, params: Params | None = None):
         self.params = Params.paper() if params is None else params
 
     def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return dynamics.forward_dynamics(qa, dqa, tau, self.params)
+        """:math:`\\ddot q_a` (3,), m/s^2, under actuator forces ``tau`` (3,), N."""
+        raise NotImplementedError
 
     def step(self, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
         """State after one RK4 step of ``h`` seconds from ``x`` (6,) at time ``t`` under ``forces(t)`` (N)."""
         return rk4_step(lambda s, y: np.concatenate([y[3:], self.acceleration(y[:3], y[3:], forces(s))]), t, x, h)
+
+    def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
+        """The outputs of the states ``x`` (n, 6) at times ``t`` (n,)."""
+        raise NotImplementedError
+
+
+class ClosedFormSimulator(Simulator):
+    """:math:`\\ddot q_a` from the closed-form model (Eq. 47), outputs from Eqs. (5)-(17)."""
+
+    name = "closed-form"
+
+    def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return dynamics.forward_dynamics(qa, dqa, tau, self.params)
 
     def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
         qa, dqa = x[:, :3], x[:, 3:]
@@ -135,8 +149,8 @@ class ClosedFormSimulator:
         return SimulationResult(self.name, t, qa, dqa, passive.passive_joints(qa, self.params), R, P)
 
 
-class PinocchioSimulator(ClosedFormSimulator):
-    """State ``(qa, dqa)``; :math:`\\ddot q_a` from ``constraintDynamics`` on the re-assembled tree."""
+class PinocchioSimulator(Simulator):
+    """:math:`\\ddot q_a` from ``constraintDynamics`` on the re-assembled tree, outputs from the tree."""
 
     name = "pinocchio"
 
@@ -176,7 +190,7 @@ class PinocchioSimulator(ClosedFormSimulator):
         return SimulationResult(self.name, t, qa, dqa, qp, R, P, cp, cv)
 
 
-def make_simulator(name: str, params: Params | None = None) -> ClosedFormSimulator:
+def make_simulator(name: str, params: Params | None = None) -> Simulator:
     """The simulator of model ``name`` (``"closed-form"`` or ``"pinocchio"``)."""
     if name == "closed-form":
         return ClosedFormSimulator(params)
@@ -186,7 +200,7 @@ def make_simulator(name: str, params: Params | None = None) -> ClosedFormSimulat
 
 
 def simulate(
-    simulator: ClosedFormSimulator,
+    simulator: Simulator,
     qa0: np.ndarray,
     dqa0: np.ndarray,
     forces: Forces,

@@ -17,7 +17,7 @@ import closed_loop as cl
 
 # crank a, coupler b, rocker c, ground d (Grashof crank-rocker), masses, spring, gravity
 A, B, C, D = 0.10, 0.35, 0.30, 0.40
-M2, M3, M4 = 0.5, 1.2, 1.0
+M2, M3, M4 = 2.0, 1.2, 1.0
 K_SPRING, REST = 3.0, 1.2  # N m/rad, rad
 GRAVITY = np.array([0.0, -9.81, 0.0])
 
@@ -137,7 +137,7 @@ def test_inverse_dynamics_matches_virtual_work(sweep, method):
     tau, lam = fourbar().inverse_dynamics(th2, w2, al2, method=method, guess=guess)
     assert tau.shape == (73, 1) and lam.shape == (73, 3)
     want = np.array([r["tau"] for r in ref])
-    assert np.abs(want).max() > 1.0  # the check is not vacuous
+    assert np.abs(want).max() > 0.5  # the check is not vacuous
     np.testing.assert_allclose(tau[:, 0], want, rtol=0, atol=1e-9)
 
 

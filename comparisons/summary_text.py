@@ -1,0 +1,67 @@
+"""The *At a glance* table at the top of the report, worded from ``summary.json`` entries.
+
+Every line is optional: a key missing from the summary (a section that did not run)
+leaves its line out.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .section import md_table
+
+
+def _get(d: dict[str, Any], *keys: str) -> Any:
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def at_a_glance(summary: dict[str, Any]) -> str:
+    """Markdown: a short table of this reproduction against the paper."""
+    rows = []
+    v = summary.get("validation")
+    if v:
+        rows.append(("MAE of the active forces, paper trajectory (N)",
+                     ", ".join(f"{x:.2e}" for x in v["mae_N"]) + f" ({v['error']})",
+                     ", ".join(f"{x:.4e}" for x in v["paper_mae_N"]) + " (paper model - SOLIDWORKS)"))
+        rows.append(("max abs force error, paper trajectory (N)", f"{max(v['max_abs_error_N']):.2e}", "-"))
+    w = summary.get("workspace_check")
+    if w:
+        worst = max(w["max_abs_error_N"])
+        verdict = "PASS" if w.get("passes") else "FAIL"
+        rows.append((f"max abs force error, {w['n_samples']} workspace samples (N)",
+                     f"{worst:.2e} ({verdict} at {w.get('tolerance_N', float('nan')):g} N)", "-"))
+    sweep = summary.get("stiffness_sweep")
+    if sweep:
+        for s in sweep:
+            if s.get("paper_max_abs_force_N") is not None:
+                rows.append((f"max abs active force at {s['stiffness_N_per_m'] / 1e3:g} N/mm (N)",
+                             f"{s['max_abs_force_N']:.2f} (joint 1: {s['max_abs_force_per_joint_N'][0]:.2f})",
+                             f"{s['paper_max_abs_force_N']:.2f}"))
+    sc = summary.get("stiffness_component")
+    if sc:
+        legs = sc["legs"]
+        rows.append(("dominant frequency F_K,i / q_p,i (Hz)",
+                     "; ".join(f"{g['F_K_dominant_Hz']:g} / {g['q_p_dominant_Hz']:g}" for g in legs)
+                     + (" - half, as claimed" if sc["paper_claim_half_frequency_holds"] else " - NOT half"),
+                     "F_K at half the frequency of q_p"))
+    gap = _get(summary, "paper_gap", "experiments")
+    lines = ["## At a glance", ""]
+    if rows:
+        lines.append(md_table(["quantity", "this reproduction", "paper"], rows, "lll"))
+    paper = _get(summary, "paper_gap", "paper_max_abs_force_N")
+    if gap and paper:
+        base = next((e for e in gap if e["name"] == "baseline"), None)
+        others = [e["name"] for e in gap if e["matches_paper"] and e["name"] != "baseline"]
+        lo, hi = sorted(paper, key=float)
+        if base:
+            d = [base["max_abs_force_N"][k] - paper[k] for k in (lo, hi)]
+            lines.append(
+                f"Peak force, this model - paper: {d[0]:+.2f} N at {float(lo) / 1e3:g} N/mm, {d[1]:+.2f} N at "
+                f"{float(hi) / 1e3:g} N/mm. Readings that reproduce both of the paper's values: "
+                f"{', '.join(others) or 'none'}. See *Differences from the paper*.")
+            lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,50 @@
+"""``pps3 reproduce``: the paper reproduction report (report.md, PNG figures, summary.json)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..common import add_params_arguments, load_params
+
+NAME = "reproduce"
+HELP = (
+    "reproduce the paper's Figures 6-14 with both models and write report.md, PNG figures and "
+    "summary.json into DIR (default results/; files of the same names in DIR are replaced)"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="results", metavar="DIR",
+                        help="output folder, created if missing (default: results)")
+    add_params_arguments(parser, stiffness=False)
+
+
+def _progress(i: int, n: int, name: str) -> None:
+    print(f"pps3 reproduce: [{i}/{n}] {name}", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pps3_pin.errors import InputError
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out '{out}' exists and is not a folder")
+    params = load_params(args)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output folder '{out}': {exc.strerror or exc}") from None
+    start = time.perf_counter()
+    from comparisons.reproduce import build_report  # matplotlib, Pinocchio
+
+    result = build_report(out, params, progress=_progress)
+    for name, reason in result.skipped:
+        print(f"pps3 reproduce: section {name} not included: {reason}", file=sys.stderr)
+    for name, error in result.failed:
+        print(f"pps3 reproduce: error: section {name} failed: {error}", file=sys.stderr)
+    print(f"pps3 reproduce: wrote {len(result.files)} files to {out}/ in {time.perf_counter() - start:.1f} s "
+          f"({out / 'report.md'})", file=sys.stderr)
+    return 0 if result.ok else 1

@@ -1,0 +1,134 @@
+"""``pps3 view``: the mechanism as Pinocchio assembles it, in meshcat, with the closed-form ghost."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..common import add_params_arguments, check_output, load_params, parse_floats
+
+NAME = "view"
+HELP = (
+    "show a pose, a joint vector or a trajectory in meshcat: the mechanism as the Pinocchio model "
+    "assembles it, with the closed-form platform pose as a translucent magenta ghost; serves the viewer "
+    "on 127.0.0.1 until Ctrl-C, or writes a self-contained HTML page with --html"
+)
+DERIVATIVE_COLUMNS = [f"{p}qa{i}" for p in ("d", "dd") for i in (1, 2, 3)]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group()
+    src.add_argument("--pose", metavar="UX,UY,MZ", help="platform pose: tilt u_x, u_y (unitless) and height M_z (m)")
+    src.add_argument("--joints", metavar="QA1,QA2,QA3", help="active joint positions, m (default: home, 0,0,0)")
+    src.add_argument(
+        "--trajectory", metavar="FILE.csv",
+        help="animate a CSV with columns t (s), qa1..qa3 (m) (the output of `pps3 trajectory`); "
+        "forces are shown when dqa1..dqa3 (m/s) and ddqa1..ddqa3 (m/s^2) are present too",
+    )
+    src.add_argument("--paper", action="store_true", help="animate the paper's validation trajectory (Eqs. 52-54)")
+    add_params_arguments(parser)
+    parser.add_argument("--html", metavar="FILE", help="write the scene as a self-contained HTML page instead of serving it")
+    parser.add_argument("--table", metavar="FILE.csv", help="also write the values of every shown frame as CSV")
+    parser.add_argument("--force", action="store_true", help="overwrite --html / --table files if they exist")
+    parser.add_argument("--rate", type=float, default=25.0, metavar="HZ",
+                        help="animation frames per second of trajectory time (default 25)")
+    parser.add_argument("--open", action="store_true", help="open the viewer (or the HTML page) in the web browser")
+
+
+def _single(qa, params, flag: str, text: str):
+    from pps3_pin.errors import WorkspaceError
+    from pps3_pin.kinematics import check_workspace
+
+    try:
+        check_workspace(qa, params, what="pose")
+    except WorkspaceError as exc:
+        msg = str(exc).replace("pose 0 ", "pose ", 1)
+        raise WorkspaceError(f"{flag} {text}: {msg}", limit=exc.limit, excess=exc.excess) from None
+    return qa
+
+
+def _motion(args: argparse.Namespace, params):
+    """(t, qa, dqa, ddqa, static, label) of what to show; dqa, ddqa None when unknown."""
+    import numpy as np
+
+    from pps3_pin import kinematics
+    from pps3_pin.errors import InputError, WorkspaceError
+    from pps3_pin.trajectory import paper_trajectory
+
+    from ..csvio import read_columns, stack
+
+    if args.paper:
+        tr = paper_trajectory(params)
+        kinematics.check_workspace(tr.qa, params, what="trajectory sample")
+        return tr.t, tr.qa, tr.dqa, tr.ddqa, False, "the paper's validation trajectory"
+    if args.trajectory:
+        cols, lines = read_columns(args.trajectory, ["t", "qa1", "qa2", "qa3"], optional=DERIVATIVE_COLUMNS)
+        t, qa = cols["t"], stack(cols, ["qa1", "qa2", "qa3"])
+        bad = np.flatnonzero(np.diff(t) <= 0.0)
+        if bad.size:
+            raise InputError(f"'{args.trajectory}' line {lines[bad[0] + 1]}: t must increase (got {t[bad[0] + 1]!r} s)")
+        try:
+            kinematics.check_workspace(qa, params, what="sample")
+        except WorkspaceError as exc:
+            raise WorkspaceError(f"'{args.trajectory}' line {lines[exc.index]}: {exc}", limit=exc.limit) from None
+        if all(c in cols for c in DERIVATIVE_COLUMNS):
+            d = stack(cols, DERIVATIVE_COLUMNS)
+            return t, qa, d[:, :3], d[:, 3:], False, f"'{args.trajectory}'"
+        return t, qa, None, None, False, f"'{args.trajectory}' (no dqa/ddqa columns: no forces)"
+    if args.pose:
+        text = args.pose
+        qa = _single(kinematics.inverse(np.array(parse_floats(text, 3, "--pose")), params), params, "--pose", text)
+    else:
+        text = args.joints or "0,0,0"
+        qa = _single(np.array(parse_floats(text, 3, "--joints")), params, "--joints", text)
+    zero = np.zeros((1, 3))
+    return np.zeros(1), qa[None, :], zero, zero, True, f"the pose qa = {', '.join(f'{x:.6g}' for x in qa)} m"
+
+
+def run(args: argparse.Namespace) -> int:
+    import webbrowser
+    from pathlib import Path
+
+    import numpy as np
+
+    from comparisons import viewer
+    from pps3_pin.errors import InputError
+    from pps3_pin.pinocchio_model import PinocchioModel
+
+    from ..csvio import write_columns
+
+    if not (np.isfinite(args.rate) and args.rate > 0.0):
+        raise InputError(f"--rate must be a positive number of frames per second, got {args.rate}")
+    params = load_params(args)
+    html = check_output(args.html, args.force) if args.html else None
+    table = check_output(args.table, args.force) if args.table else None
+    if html is not None and table is not None and html.resolve() == table.resolve():
+        raise InputError("--html and --table name the same file")
+    t, qa, dqa, ddqa, static, label = _motion(args, params)
+    idx = viewer.frame_indices(t, args.rate)
+    pick = (lambda a: None if a is None else a[idx])  # noqa: E731
+    model = PinocchioModel(params)
+    states = viewer.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
+    if table is not None:
+        write_columns(table, viewer.frame_columns(states))
+    summary = viewer.summary(states)
+    if html is not None:
+        try:
+            html.write_text(viewer.static_page(model, states, title=f"pps3 view: {label}"), encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"cannot write '{html}': {exc.strerror or exc}") from None
+        print(f"wrote {html}: {label}, {len(states)} frame(s); open it in a web browser (no server needed)")
+        print(summary)
+        if args.open:
+            webbrowser.open(Path(html).resolve().as_uri())
+        return 0
+    with viewer.LiveViewer() as live:
+        viewer.populate(live.vis, model, states, repetitions=1000)
+        print(f"meshcat viewer: {live.url}  ({label}, {len(states)} frame(s); serving on 127.0.0.1, Ctrl-C to stop)")
+        print(summary, flush=True)
+        if args.open:
+            webbrowser.open(live.url)
+        try:
+            viewer.wait_until_interrupted()
+        except KeyboardInterrupt:
+            print("stopped the meshcat server")
+    return 0

@@ -1,0 +1,75 @@
+"""The accuracy suite: the closed-form model against the Pinocchio model (issue 4).
+
+The forces must agree within 1e-9 N on >= 2000 random workspace samples (plus the
+grid, edge and zero-tilt samples) and on the paper's trajectory at 0, 10 and 20 N/mm.
+The other outputs are held to bounds of the same relative size (1e-9 N on ~20 N is
+5e-11 relative): positions 1e-12 m, rotations 1e-12, mass matrices 1e-11 kg,
+accelerations 1e-9 m/s^2.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from comparisons.harness import FORCES, compare
+from comparisons.paper_data import trajectory_samples
+from comparisons.samplers import standard_set
+from pps3_cli.main import main
+from pps3_pin.models import get_model
+from pps3_pin.trajectory import paper_trajectory
+
+FORCE_TOL_N = 1e-9
+BOUNDS = {
+    FORCES: FORCE_TOL_N,
+    "forward dynamics": 1e-9,  # m/s^2
+    "mass matrix": 1e-11,  # kg
+    "platform rotation": 1e-12,
+    "platform position": 1e-12,  # m
+    "passive joints": 1e-12,  # m
+}
+
+
+@pytest.fixture(scope="module")
+def workspace_result(params):
+    samples = standard_set(params, n_uniform=2000, seed=2024)
+    assert samples.families["uniform"] == 2000 and len(samples) > 2300
+    return compare(get_model("closed-form", params), get_model("pinocchio", params), samples)
+
+
+@pytest.mark.parametrize("quantity", list(BOUNDS))
+def test_models_agree_across_the_workspace(workspace_result, quantity):
+    st = workspace_result.stats[quantity]
+    assert np.isfinite(st.max_abs).all()
+    assert st.worst <= BOUNDS[quantity], (quantity, st.worst, workspace_result.worst_sample(quantity))
+
+
+def test_every_sample_family_is_checked(workspace_result):
+    assert set(workspace_result.samples.families) == {"uniform", "grid", "edge", "zero-tilt"}
+    assert workspace_result.skipped == ()
+    # the forces are not trivially equal: gravity alone is ~20 N per joint
+    assert np.abs(workspace_result.stats[FORCES].worst_values).min() > 5.0
+
+
+@pytest.mark.parametrize("stiffness", [0.0, 10e3, 20e3])
+def test_models_agree_on_the_paper_trajectory(params, stiffness):
+    p = params.with_stiffness(stiffness)
+    r = compare(get_model("closed-form", p), get_model("pinocchio", p), trajectory_samples(paper_trajectory(p)))
+    assert len(r.samples) == 4001
+    for quantity, bound in BOUNDS.items():
+        assert r.stats[quantity].worst <= bound, (quantity, r.stats[quantity].worst)
+
+
+def test_compare_cli_exit_codes_against_pinocchio(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    code = main(["compare", "--samples", "200", "--json", str(path)])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "pinocchio - closed-form" in out and "PASS" in out
+    data = json.loads(path.read_text())
+    assert data["model_a"] == "closed-form" and data["model_b"] == "pinocchio"
+    assert 0.0 < data["quantities"][FORCES]["worst"] <= FORCE_TOL_N
+    # round-off differences are real: a zero tolerance must fail, with exit status 1
+    code = main(["compare", "--samples", "200", "--tolerance", "0"])
+    out, _ = capsys.readouterr()
+    assert code == 1 and "FAIL" in out

@@ -1,0 +1,68 @@
+"""closed_loop assembly details: singular closures, guesses, the tangent basis against finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import closed_loop as cl
+
+
+def slider_pin(spin_offset: float) -> cl.ClosedLoopMechanism:
+    """Actuated x slider, passive y slider, passive spin about z; the spin's frame must reach a fixed target."""
+    model = pin.Model()
+    s = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "s")
+    model.appendBodyToJoint(s, pin.Inertia(1.0, np.zeros(3), np.eye(3) * 0.01), pin.SE3.Identity())
+    p = model.addJoint(s, pin.JointModelPY(), pin.SE3.Identity(), "p")
+    model.appendBodyToJoint(p, pin.Inertia(0.5, np.zeros(3), np.eye(3) * 0.01), pin.SE3.Identity())
+    spin = model.addJoint(p, pin.JointModelRZ(), pin.SE3.Identity(), "spin")
+    model.appendBodyToJoint(spin, pin.Inertia(0.2, np.zeros(3), np.eye(3) * 0.01), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", spin, pin.SE3(np.eye(3), np.array([spin_offset, 0, 0])), pin.FrameType.OP_FRAME))
+    model.addFrame(pin.Frame("target", 0, pin.SE3(np.eye(3), np.array([0.3, 0.2, 0.0])), pin.FrameType.OP_FRAME))
+    return cl.ClosedLoopMechanism(model, [cl.PointClosure("target", "tip")], ["s"])
+
+
+def test_a_passive_joint_the_closure_cannot_see_is_singular():
+    # the tip sits on the spin axis: the loop closes (p = 0.2) but the spin angle is undetermined
+    with pytest.raises(cl.AssemblyError) as info:
+        slider_pin(0.0).assemble(np.array([0.3]))
+    assert info.value.reason == "singular"
+    assert info.value.residual < 1e-13
+    assert "singular" in str(info.value)
+
+
+def test_the_same_mechanism_with_an_offset_tip_assembles():
+    mech = slider_pin(0.1)
+    qa = np.array([[0.25], [0.3], [0.35]])
+    q = mech.assemble(qa, np.array([0.0, 0.1, 0.2]))
+    # tip = (s + 0.1 cos th, p + 0.1 sin th) = (0.3, 0.2)
+    np.testing.assert_allclose(q[:, 0] + 0.1 * np.cos(q[:, 2]), 0.3, atol=1e-13)
+    np.testing.assert_allclose(q[:, 1] + 0.1 * np.sin(q[:, 2]), 0.2, atol=1e-13)
+    np.testing.assert_array_equal(q[:, 0], qa[:, 0])
+
+
+def test_guesses_one_or_per_sample():
+    mech = slider_pin(0.1)
+    # two branches at s = 0.25: tip angle +60 deg (p = 0.113) or -60 deg (p = 0.287)
+    qa = np.array([[0.25], [0.25]])
+    q = mech.assemble(qa, np.array([[0.0, 0.2, 0.9], [0.0, 0.2, -0.9]]))  # one guess per sample
+    np.testing.assert_allclose(q[:, 2], [np.pi / 3, -np.pi / 3], atol=1e-12)
+    # one guess: the warm start carries its branch along the batch
+    q = mech.assemble(np.array([[0.25], [0.3], [0.33]]), np.array([0.0, 0.2, -0.9]))
+    assert np.all(np.sin(q[:, 2]) < 0)
+    with pytest.raises(cl.ClosedLoopError, match="guess must have shape"):
+        mech.assemble(qa, np.zeros((3, 3)))
+
+
+def test_tangent_basis_is_the_derivative_of_the_assembly():
+    mech = slider_pin(0.1)
+    qa = np.array([0.32])
+    q = mech.assemble(qa, np.array([0.0, 0.1, 0.3]))
+    G = mech.tangent_basis(q)
+    h = 1e-6
+    qp = mech.assemble(qa + h, q)
+    qm = mech.assemble(qa - h, q)
+    fd = (pin.difference(mech.model, qm, qp)) / (2 * h)
+    np.testing.assert_allclose(G[:, 0], fd, rtol=0, atol=1e-8)
+    assert np.abs(G[1:, 0]).max() > 0.1

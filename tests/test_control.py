@@ -1,0 +1,81 @@
+"""Computed-torque tracking with the closed-form model on the Pinocchio plant."""
+
+import numpy as np
+import pytest
+
+from comparisons.control import OFFSET, Gains, control_section, scaled_params, track
+from pps3_pin import dynamics as D
+from pps3_pin.simulation import PinocchioSimulator
+from pps3_pin.trajectory import paper_trajectory
+
+
+@pytest.fixture(scope="module")
+def plant(params):
+    return PinocchioSimulator(params)
+
+
+@pytest.fixture(scope="module")
+def desired(params):
+    return paper_trajectory(params, duration=0.5, step=2e-3)
+
+
+def test_scaled_params_scale_masses_inertia_and_stiffness_so_forces_scale(params, samples):
+    qa, dqa, ddqa = samples
+    p = scaled_params(params, 1.1)
+    assert p.total_mass == pytest.approx(1.1 * params.total_mass)
+    np.testing.assert_allclose(p.stiffness, 1.1 * params.stiffness)
+    # the dynamics are linear in these parameters: every force term scales by the same factor
+    np.testing.assert_allclose(D.inverse_dynamics(qa, dqa, ddqa, p), 1.1 * D.inverse_dynamics(qa, dqa, ddqa, params),
+                               rtol=1e-12, atol=1e-12)  # fmt: skip
+
+
+def test_exact_model_converges_like_the_designed_error_dynamics(params, plant, desired):
+    """Exact model: the error obeys e'' = -K_p e_k - K_d e'_k with the command held over each step
+    (a double integrator under a zero-order hold, from e(0) = -OFFSET, e'(0) = 0)."""
+    gains = Gains()
+    run = track(plant, params, desired, gains, OFFSET)
+    h = float(desired.t[1] - desired.t[0])
+    e, de = -np.asarray(OFFSET), np.zeros(3)
+    linear = [e]
+    for _ in range(len(run.t) - 1):
+        u = -gains.kp * e - gains.kd * de
+        e, de = e + h * de + 0.5 * h * h * u, de + h * u
+        linear.append(e)
+    # the rest is the variation of the desired acceleration within a step: O(h), ~1 um here
+    np.testing.assert_allclose(run.error, np.array(linear), rtol=0, atol=2e-3 * np.abs(OFFSET).max())
+    np.testing.assert_allclose(run.error[0], -np.asarray(OFFSET), rtol=0, atol=1e-15)
+    assert run.max_error_after(0.3) < 2e-3 * np.abs(OFFSET).max()  # 1 mm -> below 2 um
+    # the continuous design (1 + w t) exp(-w t) is approached: the hold only delays it slightly
+    w, t = gains.omega, run.t[:, None]
+    continuous = -np.asarray(OFFSET) * (1.0 + w * t) * np.exp(-w * t)
+    assert np.abs(run.error - continuous).max() < 0.05 * np.abs(OFFSET).max()
+
+
+def test_hold_remainder_halves_with_the_control_period(params, plant):
+    late = []
+    for step in (2e-3, 1e-3):
+        run = track(plant, params, paper_trajectory(params, duration=0.4, step=step), Gains(), OFFSET)
+        late.append(run.max_error_after(0.3))
+    assert 1.7 < late[0] / late[1] < 2.3
+
+
+@pytest.mark.parametrize("factor", [1.1, 0.9])
+def test_mismatch_leaves_the_predicted_quasi_static_error(params, plant, desired, factor):
+    run = track(plant, scaled_params(params, factor), desired, Gains(), OFFSET)
+    late = run.t >= 0.3
+    predicted = run.predicted_error()[late]
+    assert np.abs(predicted).max() > 1e-4  # ~0.25 mm: the mis-modelled weight over K_p
+    np.testing.assert_allclose(run.error[late], predicted, rtol=0, atol=0.03 * np.abs(predicted).max())
+    # bounded, and far below the start offset's transient
+    assert run.max_error_after(0.3) < 0.5 * np.abs(OFFSET).max()
+
+
+def test_control_section_writes_its_figures_and_summary(tmp_path, params):
+    sec = control_section(tmp_path, params, duration=0.3, step=3e-3)
+    assert sec.markdown.startswith("## Model-based tracking control")
+    assert len(sec.files) == 2 and all(p.exists() and p.stat().st_size > 1000 for p in sec.files)
+    cases = sec.summary["control"]["cases"]
+    assert set(cases) == {"exact model", "model +10 %", "model -10 %"}
+    assert cases["exact model"]["max_error_after_settle_m"] < cases["model +10 %"]["max_error_after_settle_m"]
+    for p in sec.files:
+        assert f"({p.name})" in sec.markdown

@@ -1,0 +1,175 @@
+"""The comparison harness and `pps3 compare`, on closed-form models with known differences."""
+
+import json
+
+import numpy as np
+import pytest
+
+from comparisons import harness as H
+from comparisons.samplers import standard_set, uniform
+from pps3_cli.main import main
+from pps3_pin.models import get_model
+from pps3_pin.passive import passive_jacobian, passive_joints
+
+
+class ForcesOnly:
+    """A model with the required method only, adding ``offset(qa)`` to the closed-form forces."""
+
+    def __init__(self, params, offset=None):
+        self.inner = get_model("closed-form", params)
+        self.offset = offset
+
+    def inverse_dynamics(self, qa, dqa, ddqa):
+        tau = self.inner.inverse_dynamics(qa, dqa, ddqa)
+        return tau if self.offset is None else tau + self.offset(qa)
+
+
+@pytest.fixture(scope="module")
+def samples(params):
+    return standard_set(params, n_uniform=300, seed=11)
+
+
+def test_identical_models_agree_exactly(params, samples):
+    m = get_model("closed-form", params)
+    r = H.compare(m, get_model("closed-form", params), samples)
+    assert set(r.stats) == {q.name for q in H.QUANTITIES} and r.skipped == ()
+    for st in r.stats.values():
+        assert st.worst == 0.0 and (st.rms == 0.0).all()
+    assert r.passes(0.0)
+
+
+def test_stiffness_perturbation_shows_only_where_it_should(params, samples):
+    dk = 37.0  # N/m
+    a, b = get_model("closed-form", params), get_model("closed-form", params.with_stiffness(params.stiffness + dk))
+    r = H.compare(a, b, samples, chunk=97)  # uneven chunks
+    # tau_b - tau_a = J_qa2p^T (dk q_p) (Eq. 51 is linear in k)
+    e = dk * np.einsum("kji,kj->ki", passive_jacobian(samples.qa, params), passive_joints(samples.qa, params))
+    st = r.stats[H.FORCES]
+    np.testing.assert_allclose(st.max_abs, np.abs(e).max(0), rtol=1e-9)
+    np.testing.assert_allclose(st.mean_abs, np.abs(e).mean(0), rtol=1e-9)
+    np.testing.assert_allclose(st.rms, np.sqrt((e**2).mean(0)), rtol=1e-9)
+    k, j = np.unravel_index(np.argmax(np.abs(e)), e.shape)
+    assert st.worst_sample == k and st.worst_component == f"tau{j + 1}"
+    assert st.worst_values[1] - st.worst_values[0] == pytest.approx(e[k, j], rel=1e-9)
+    assert r.stats["forward dynamics"].worst > 0.0
+    for name in ("mass matrix", "platform rotation", "platform position", "passive joints"):
+        assert r.stats[name].worst == 0.0, name
+    assert r.passes(st.worst) and not r.passes(st.worst * 0.999)
+    w = r.worst_sample()
+    assert w["index"] == k and w["qa"] == samples.qa[k].tolist() and w["family"] == samples.family[k]
+
+
+def test_missing_methods_are_skipped_and_progress_counts(params):
+    s = uniform(250, params, seed=2)
+    seen = []
+    r = H.compare(get_model("closed-form", params), ForcesOnly(params), s, chunk=100, progress=seen.append)
+    assert seen == [100, 100, 50]
+    assert list(r.stats) == [H.FORCES]
+    assert set(r.skipped) == {q.name for q in H.QUANTITIES[1:]}
+    assert r.model_a == "closed-form" and r.model_b == "ForcesOnly"
+
+
+def test_non_finite_values_fail_and_serialise_as_null(params, tmp_path):
+    s = uniform(50, params, seed=4)
+    bad = s.qa[17].copy()
+
+    def offset(qa):
+        out = np.zeros_like(qa)
+        out[np.all(qa == bad, axis=-1), 1] = np.nan
+        return out
+
+    r = H.compare(get_model("closed-form", params), ForcesOnly(params, offset), s)
+    st = r.stats[H.FORCES]
+    assert st.worst_sample == 17 and st.worst_component == "tau2"
+    assert not r.passes(1e300)
+    path = tmp_path / "r.json"
+    r.to_json(path, tolerance=1e-9)
+    data = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    q = data["quantities"][H.FORCES]
+    assert q["max_abs"][1] is None and q["max_abs"][0] == 0.0 and q["worst"] is None
+    assert data["passes"] is False and data["n_samples"] == 50
+
+
+def test_json_round_trip_of_a_result(params, samples):
+    b = get_model("closed-form", params.replace(m_platform=params.m_platform * 1.001))
+    r = H.compare(get_model("closed-form", params), b, samples)
+    data = json.loads(r.to_json(tolerance=1e-3))
+    assert data["model_a"] == data["model_b"] == "closed-form"
+    assert data["families"] == samples.families and data["n_samples"] == len(samples)
+    for name, st in r.stats.items():
+        q = data["quantities"][name]
+        assert q["max_abs"] == st.max_abs.tolist() and q["unit"] == st.unit
+        assert q["worst_sample_values"]["index"] == st.worst_sample
+    assert data["quantities"]["mass matrix"]["worst"] > 0.0  # a heavier platform shows in M
+    assert data["passes"] == r.passes(1e-3)
+
+
+def test_table_lists_components_and_matrices(params, samples):
+    r = H.compare(get_model("closed-form", params), get_model("closed-form", params.with_stiffness(0.0)), samples)
+    text = H.format_table(r)
+    lines = text.splitlines()
+    assert lines[0].split()[:3] == ["quantity", "unit", "component"]
+    assert sum("inverse dynamics" in ln for ln in lines) == 3
+    assert sum("mass matrix" in ln and "all 9" in ln for ln in lines) == 1
+    row = next(ln for ln in lines if "tau2" in ln and "inverse" in ln)
+    assert float(row.split()[-3]) == pytest.approx(r.stats[H.FORCES].max_abs[1], rel=1e-3)
+
+
+# ------------------------------------------------------------------ pps3 compare (closed form only)
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_compare_cli_table_json_and_overwrite(tmp_path, capsys, params):
+    path = tmp_path / "c.json"
+    argv = ["compare", "--models", "closed-form", "closed-form", "--samples", "150", "--seed", "3", "--json", str(path)]
+    code, out, err = run(capsys, *argv)
+    assert code == 0, err
+    assert "150 uniform" in out and "PASS" in out and "inverse dynamics" in out
+    data = json.loads(path.read_text())
+    assert data["families"]["uniform"] == 150 and data["tolerance_N"] == 1e-9 and data["passes"] is True
+    expected = standard_set(params, 150, 3)
+    assert data["n_samples"] == len(expected)
+    code, _, err = run(capsys, *argv)  # exists: refuse
+    assert code == 2 and "exists" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert run(capsys, *argv, "--force")[0] == 0
+
+
+def test_compare_cli_stiffness_and_rates_reach_the_models(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    code, out, err = run(capsys, "compare", "--models", "closed-form", "closed-form", "--samples", "10",
+                         "--stiffness", "0", "--velocity", "0", "--acceleration", "0", "--json", str(path))
+    assert code == 0, err
+    assert "stiffness 0, 0, 0 N/m" in out
+    w = json.loads(path.read_text())["quantities"][H.FORCES]["worst_sample_values"]
+    assert w["dqa"] == [0.0, 0.0, 0.0] and w["ddqa"] == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--samples", "abc"], "--samples"),
+        (["--samples", "-1"], "--samples"),
+        (["--seed", "1.5"], "--seed"),
+        (["--tolerance", "-1e-9"], "--tolerance"),
+        (["--tolerance", "nan"], "--tolerance"),
+        (["--models", "closed-form", "bogus"], "--models"),
+        (["--velocity", "inf"], "--velocity"),
+        (["--stiffness", "-5", "--models", "closed-form", "closed-form"], "--stiffness"),
+        (["--params", "/nonexistent.toml", "--models", "closed-form", "closed-form"], "nonexistent"),
+    ],
+)
+def test_compare_cli_bad_flags(capsys, argv, message):
+    with pytest.raises(SystemExit) as exc_info:
+        code = main(["compare", *argv])
+        raise SystemExit(code)
+    _, err = capsys.readouterr()
+    assert exc_info.value.code == 2
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_compare_cli_json_into_a_folder(tmp_path, capsys):
+    code, _, err = run(capsys, "compare", "--models", "closed-form", "closed-form", "--json", str(tmp_path))
+    assert code == 2 and "directory" in err

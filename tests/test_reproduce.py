@@ -1,0 +1,122 @@
+"""`pps3 reproduce`: every promised file, real PNG figures, the summary.json schema, the section list."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+from matplotlib import image
+
+from comparisons import reproduce as R
+from comparisons.section import Section
+from pps3_cli.main import main
+from pps3_pin import dynamics
+from pps3_pin.trajectory import paper_trajectory
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results") / "nested" / "out"  # created, parents included
+    code = main(["reproduce", "--out", str(out)])
+    return code, out, json.loads((out / "summary.json").read_text())
+
+
+def test_exit_status_and_report(report):
+    code, out, summary = report
+    assert code == 0
+    text = (out / "report.md").read_text()
+    assert text.startswith("# Reproduction of Zhu et al. 2023")
+    for heading in ("## At a glance", "Figures 6-10", "Figure 11", "Figures 12-14", "Decomposition",
+                    "Differences from the paper", "across the workspace"):
+        assert heading in text, heading
+
+
+def test_every_promised_file_exists_and_every_figure_is_a_real_png(report):
+    _, out, summary = report
+    files = summary["files"]
+    assert files[:2] == ["report.md", "summary.json"]
+    pngs = [f for f in files if f.endswith(".png")]
+    for n in (6, 7, 8, 9, 10, 11, 12, 13, 14):
+        assert any(f.startswith(f"fig{n:02d}") for f in pngs), n
+    for name in files:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    for name in pngs:
+        assert (out / name).read_bytes()[:8] == PNG_MAGIC, name
+        img = image.imread(out / name)
+        assert img.shape[0] > 200 and img.shape[1] > 400, name
+        grey = img[::2, ::2, :3].mean(axis=-1)
+        assert (grey < 0.5).mean() > 0.01 and len(np.unique(np.round(grey, 2))) > 20, name  # drawn, not blank
+    linked = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (out / "report.md").read_text()))
+    assert set(pngs) <= linked and all((out / f).is_file() for f in linked)
+
+
+def test_summary_schema_and_values(report, params):
+    _, _, s = report
+    v = s["validation"]
+    for key in ("mae_N", "max_abs_error_N"):
+        assert len(v[key]) == 3 and all(isinstance(x, float) and 0.0 <= x <= 1e-9 for x in v[key])
+    assert all(a <= b for a, b in zip(v["mae_N"], v["max_abs_error_N"]))
+    assert v["paper_mae_N"] == [7.7003e-4, 7.6048e-4, 8.3248e-4]
+    tr = paper_trajectory(params)
+    sweep = s["stiffness_sweep"]
+    assert [e["stiffness_N_per_m"] for e in sweep] == [0.0, 5e3, 10e3, 15e3, 20e3]
+    for e in sweep:
+        tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params.with_stiffness(e["stiffness_N_per_m"]))
+        assert e["max_abs_force_N"] == pytest.approx(np.abs(tau).max(), rel=1e-12)
+    assert sweep[0]["paper_max_abs_force_N"] == 21.95 and sweep[-1]["paper_max_abs_force_N"] == 24.57
+    assert v["max_abs_force_N"] == pytest.approx(sweep[2]["max_abs_force_per_joint_N"], rel=1e-12)
+    legs = s["stiffness_component"]["legs"]
+    assert len(legs) == 3 and all(g["F_K_dominant_Hz"] > 0 and g["q_p_dominant_Hz"] > 0 for g in legs)
+    assert set(s["decomposition"]["max_abs_N"]) == {"inertial", "coriolis", "gravity", "stiffness"}
+    names = [e["name"] for e in s["paper_gap"]["experiments"]]
+    assert {"baseline", "gravity -z", "joint 1 only"} <= set(names)
+    assert s["workspace_check"]["n_samples"] > 2000 and s["workspace_check"]["passes"] is True
+    assert s["params"] == params.to_dict()
+    assert s["sections"]["failed"] == []
+
+
+def test_out_must_be_a_folder(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("keep me")
+    assert main(["reproduce", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "not a folder" in err and len(err.strip().splitlines()) == 1
+    assert f.read_text() == "keep me"
+
+
+def test_custom_sections_missing_and_failing_ones(tmp_path, params):
+    def plain(out_dir, p):
+        return "## Plain\n\nhello"
+
+    def rich(out_dir, p):
+        path = out_dir / "extra.txt"
+        path.write_text("x")
+        return Section("## Rich\n\nworld", {"rich": {"mass_kg": np.float64(p.total_mass), "bad": float("nan")}},
+                       (path,))
+
+    def broken(out_dir, p):
+        raise RuntimeError("boom")
+
+    calls = []
+    result = R.build_report(tmp_path, params, [plain, "comparisons.no_such_module:section", broken, rich,
+                                               "comparisons.section:no_such_function"],
+                            progress=lambda i, n, name: calls.append((i, n)))
+    assert calls == [(i, 5) for i in range(1, 6)]
+    assert result.included == ["plain", "rich"] and not result.ok
+    assert [n for n, _ in result.skipped] == ["comparisons.no_such_module:section",
+                                              "comparisons.section:no_such_function"]
+    assert result.failed == [("broken", "RuntimeError: boom")]
+    text = (tmp_path / "report.md").read_text()
+    assert "## Plain" in text and "## Rich" in text and "Section broken failed" in text
+    assert "Sections not included" in text and "no_such_module" in text
+    s = json.loads((tmp_path / "summary.json").read_text())  # strict JSON: the NaN became null
+    assert s["rich"] == {"mass_kg": params.total_mass, "bad": None}
+    assert s["files"] == ["report.md", "summary.json", "extra.txt"]
+    assert s["sections"]["failed"] == [{"section": "broken", "error": "RuntimeError: boom"}]
+
+
+def test_default_section_list_is_appendable():
+    assert R.SECTIONS[0] is R.validation_section
+    assert all(callable(e) or (isinstance(e, str) and ":" in e) for e in R.SECTIONS)
