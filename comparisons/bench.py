@@ -243,8 +243,9 @@ def format_report(results: dict[str, Any]) -> str:
     for n, s, u, m in zip(sc["n"], sc["seconds"], sc["us_per_sample"], sc["peak_bytes"]):
         lines.append(f"{n:>9}{s:>14.3e}{u:>12.3f}{m / 1e6:>10.2f}")
     lines += [
-        f"log-log slope of time over N (large N): {sc['loglog_slope_large_n']:.3f} (1 = linear); peak memory at "
-        f"N={sc['n'][-1]}: {sc['peak_bytes'][-1] / 1e6:.1f} MB, output alone {sc['output_bytes_largest_n'] / 1e6:.1f} MB",
+        f"log-log slope of time over N (large N): {sc['loglog_slope_large_n']:.3f} (1 = linear); peak memory "
+        f"at N={sc['n'][-1]}: {sc['peak_bytes'][-1] / 1e6:.1f} MB, output alone "
+        f"{sc['output_bytes_largest_n'] / 1e6:.1f} MB",
         "",
         f"{'target':<58}{'measured':>12}{'target':>10}  met",
     ]

@@ -35,35 +35,42 @@ from .samplers import SampleSet
 
 @dataclass(frozen=True)
 class Quantity:
-    """A compared output: ``evaluate(model, qa, dqa, ddqa, tau_a) -> (n, k)``, or None if absent."""
+    """A compared output: ``call(model, qa, dqa, ddqa, tau_a)`` is the model's method (evaluated
+    once per chunk even if several quantities read it), ``extract(raw) -> (n, k)`` the part compared."""
 
     name: str
     unit: str
     labels: tuple[str, ...]
     method: str
-    evaluate: Callable[[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    call: Callable[[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray], Any]
+    extract: Callable[[Any], np.ndarray] = lambda raw: _flat(raw)
 
 
 def _flat(x: np.ndarray) -> np.ndarray:
-    return np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+    x = np.asarray(x, dtype=float)
+    return x.reshape(x.shape[0], -1)
 
 
 _IJ = tuple(f"{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
 
+
+def _pose(m, qa, dqa, ddqa, tau):
+    return m.platform_pose(qa)
+
+
 #: The quantities compared, in report order; the first one is the forces.
 QUANTITIES: tuple[Quantity, ...] = (
     Quantity("inverse dynamics", "N", ("tau1", "tau2", "tau3"), "inverse_dynamics",
-             lambda m, qa, dqa, ddqa, tau: _flat(m.inverse_dynamics(qa, dqa, ddqa))),
+             lambda m, qa, dqa, ddqa, tau: m.inverse_dynamics(qa, dqa, ddqa)),
     Quantity("forward dynamics", "m/s^2", ("ddqa1", "ddqa2", "ddqa3"), "forward_dynamics",
-             lambda m, qa, dqa, ddqa, tau: _flat(m.forward_dynamics(qa, dqa, tau))),
+             lambda m, qa, dqa, ddqa, tau: m.forward_dynamics(qa, dqa, tau)),
     Quantity("mass matrix", "kg", tuple(f"M{ij}" for ij in _IJ), "mass_matrix",
-             lambda m, qa, dqa, ddqa, tau: _flat(m.mass_matrix(qa))),
-    Quantity("platform rotation", "-", tuple(f"R{ij}" for ij in _IJ), "platform_pose",
-             lambda m, qa, dqa, ddqa, tau: _flat(m.platform_pose(qa)[0])),
-    Quantity("platform position", "m", ("Px", "Py", "Pz"), "platform_pose",
-             lambda m, qa, dqa, ddqa, tau: _flat(m.platform_pose(qa)[1])),
+             lambda m, qa, dqa, ddqa, tau: m.mass_matrix(qa)),
+    Quantity("platform rotation", "-", tuple(f"R{ij}" for ij in _IJ), "platform_pose", _pose,
+             lambda raw: _flat(raw[0])),
+    Quantity("platform position", "m", ("Px", "Py", "Pz"), "platform_pose", _pose, lambda raw: _flat(raw[1])),
     Quantity("passive joints", "m", ("qp1", "qp2", "qp3"), "passive_joints",
-             lambda m, qa, dqa, ddqa, tau: _flat(m.passive_joints(qa))),
+             lambda m, qa, dqa, ddqa, tau: m.passive_joints(qa)),
 )
 FORCES = QUANTITIES[0].name
 
@@ -134,6 +141,7 @@ class Comparison:
     samples: SampleSet
     stats: dict[str, ErrorStats] = field(default_factory=dict)
     skipped: tuple[str, ...] = ()  #: quantities that one of the models does not provide
+    values: dict[str, tuple[np.ndarray, np.ndarray]] | None = None  #: (A, B) values (n, k), if kept
 
     def worst(self, quantity: str = FORCES) -> float:
         """The largest absolute disagreement of ``quantity`` over samples and components."""
@@ -187,11 +195,13 @@ def compare(
     chunk: int = 500,
     progress: Callable[[int], None] | None = None,
     names: tuple[str, str] | None = None,
+    keep_values: bool = False,
 ) -> Comparison:
     """Evaluate both models on ``samples`` in chunks of ``chunk`` samples and compare them.
 
     ``progress(k)`` is called after each chunk with the number of samples it held;
-    ``names`` labels the models (default: their ``name`` attribute or class name).
+    ``names`` labels the models (default: their ``name`` attribute or class name);
+    ``keep_values`` keeps both models' values (``Comparison.values``).
     """
     present = [q for q in quantities if hasattr(model_a, q.method) and hasattr(model_b, q.method)]
     skipped = tuple(q.name for q in quantities if q not in present)
@@ -199,17 +209,22 @@ def compare(
     for start in range(0, len(samples), chunk):
         s = samples[start:start + chunk]
         tau_a = _flat(model_a.inverse_dynamics(s.qa, s.dqa, s.ddqa))
-        for q in present:
-            for side, model in enumerate((model_a, model_b)):
-                values[q.name][side].append(q.evaluate(model, s.qa, s.dqa, s.ddqa, tau_a))
+        for side, model in enumerate((model_a, model_b)):
+            raw: dict[str, Any] = {"inverse_dynamics": tau_a} if side == 0 else {}
+            for q in present:
+                if q.method not in raw:
+                    raw[q.method] = q.call(model, s.qa, s.dqa, s.ddqa, tau_a)
+                values[q.name][side].append(q.extract(raw[q.method]))
         if progress is not None:
             progress(len(s))
-    stats = {}
+    stats, kept = {}, {}
     for q in present:
         a, b = (np.concatenate(v) if v else np.zeros((0, len(q.labels))) for v in values[q.name])
         stats[q.name] = ErrorStats.from_values(q, a, b)
+        if keep_values:
+            kept[q.name] = (a, b)
     name_a, name_b = names if names is not None else (model_name(model_a), model_name(model_b))
-    return Comparison(name_a, name_b, samples, stats, skipped)
+    return Comparison(name_a, name_b, samples, stats, skipped, kept if keep_values else None)
 
 
 def table_rows(result: Comparison) -> list[tuple[str, ...]]:

@@ -12,6 +12,7 @@ The paper's reported values are collected in :data:`PAPER` (Sec. 3.2, 4.2, 5).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -23,7 +24,7 @@ from pps3_pin.models import get_model
 from pps3_pin.params import Params
 from pps3_pin.trajectory import Trajectory, paper_trajectory
 
-from .harness import Comparison, compare
+from .harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare
 from .samplers import SampleSet
 
 #: Numbers the paper reports (its model against SOLIDWORKS; Fig. 11's sweep).
@@ -78,7 +79,9 @@ def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRu
     tau_ref = np.asarray(ref.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa), dtype=float)
     t_ref = time.perf_counter() - start
     comparison = compare(get_model("closed-form", params), ref, trajectory_samples(tr),
-                         names=("closed-form", reference))
+                         quantities=QUANTITIES[1:], names=("closed-form", reference))
+    forces = ErrorStats.from_values(QUANTITIES[0], terms.total, tau_ref)
+    comparison = dataclasses.replace(comparison, stats={FORCES: forces, **comparison.stats})
     return ValidationRun(
         params=params,
         trajectory=tr,

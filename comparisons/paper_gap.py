@@ -78,7 +78,8 @@ def _matches(values: dict, paper: dict) -> bool:
 
 def evaluate(exp: Experiment, params: Params) -> dict:
     """Peak force of ``exp`` at both ends of the sweep, and whether its trajectory is feasible."""
-    out: dict = {"name": exp.name, "why": exp.why, "max_abs_force_N": {}, "max_abs_force_joint1_N": {}}
+    out: dict = {"name": exp.name, "why": exp.why, "static": exp.static, "max_abs_force_N": {},
+                 "max_abs_force_joint1_N": {}}
     for k in ENDS:
         p = exp.change(params.with_stiffness(k))
         tr = paper_trajectory(p, **dict(exp.trajectory))
@@ -106,7 +107,9 @@ def _joint1_verdicts(results: list[dict], paper: dict) -> list[str]:
         j1 = r["max_abs_force_joint1_N"]
         shift = [j1[k] - base[k] for k in ENDS]
         moved = f"force-1 peak moves by {shift[0]:+.4f} N / {shift[1]:+.4f} N"
-        if j1[ENDS[1]] < j1[ENDS[0]]:
+        if r["static"]:
+            verdict = "not a reading of the paper but the bound above"
+        elif j1[ENDS[1]] < j1[ENDS[0]]:
             verdict = "ruled out: the peak falls as k_s grows, the opposite of the paper's trend"
         elif not r["feasible"]:
             lo, hi = r["active_range_mm"]
@@ -126,7 +129,7 @@ def _findings(results: list[dict], paper: dict) -> list[str]:
     j1 = next(r for r in results if r["name"] == "joint 1 only")
     match = [r["name"] for r in results if r["matches_paper"]]
     base = next(r for r in results if r["name"] == "baseline")["max_abs_force_N"]
-    static = next(r for r in results if r["name"] == "static only")["max_abs_force_N"]
+    static = next(r for r in results if r["static"])["max_abs_force_N"]
     dyn = [base[k] - static[k] for k in ENDS]
     gap = [base[k] - paper[k] for k in ENDS]
     out = [
@@ -162,7 +165,7 @@ def paper_gap_section(out_dir: Path, params: Params) -> Section:
                      f"{m[ENDS[1]]:.3f}", f"{m[ENDS[1]] - paper[ENDS[1]]:+.3f}",
                      f"{m[ENDS[1]] - m[ENDS[0]]:.3f}",
                      f"{r['max_abs_force_joint1_N'][ENDS[0]]:.3f} / {r['max_abs_force_joint1_N'][ENDS[1]]:.3f}",
-                     "yes" if r["feasible"] else f"no: q_a {r['active_range_mm'][0]:.1f}..{r['active_range_mm'][1]:.1f} mm"))
+                     "yes" if r["feasible"] else "no: q_a {:.1f}..{:.1f} mm".format(*r["active_range_mm"])))
     names = [r["name"] for r in results]
     y = np.arange(len(results))[::-1]
     fig, ax = F.new_figure(1, 2, "Peak active force on the paper trajectory: readings of the paper vs its values",
@@ -200,9 +203,5 @@ def paper_gap_section(out_dir: Path, params: Params) -> Section:
         *_findings(results, paper),
         "",
     ]
-    summary = {"paper_gap": {"paper_max_abs_force_N": {str(k): v for k, v in paper.items()},
-                             "experiments": [{**r, "max_abs_force_N": {str(k): v for k, v in r["max_abs_force_N"].items()},
-                                              "max_abs_force_joint1_N": {str(k): v for k, v in
-                                                                         r["max_abs_force_joint1_N"].items()}}
-                                             for r in results]}}
+    summary = {"paper_gap": {"paper_max_abs_force_N": dict(paper), "experiments": results}}  # keys -> str in JSON
     return Section("\n".join(md), summary, files)

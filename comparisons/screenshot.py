@@ -1,13 +1,13 @@
-"""Render a static HTML page (a meshcat scene) to PNG with headless Chromium.
+"""Render an HTML page (a static meshcat scene, or a live viewer on 127.0.0.1) to PNG in headless Chromium.
 
 Chromium runs headless with WebGL in software (SwiftShader), a fresh throw-away
 profile, and everything that could talk to the network switched off: no
 background networking, component updates, sync, QUIC, pings or metrics, and a
-host resolver that resolves no name (``MAP * ~NOTFOUND``), so nothing leaves
-the machine; the page itself is a ``file://`` URL. ``--virtual-time-budget``
-lets the page run its scripts (meshcat replays the scene) before the shot is
-taken; with an animation, virtual time also advances its clock, so pages meant
-for a fixed pose should be static scenes.
+host resolver that resolves no name but 127.0.0.1, so nothing leaves the
+machine; the page is a ``file://`` URL (or a live viewer's ``http://127.0.0.1:...``).
+``--virtual-time-budget`` lets the page run its scripts (meshcat replays the
+scene) before the shot is taken; with an animation, virtual time also advances
+its clock, so pages meant for a fixed pose should be static scenes.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from pathlib import Path
 logger = logging.getLogger(__name__)
 
 #: Executable names tried, in order (Debian's package installs ``chromium``).
+LOOPBACK = "http://127.0.0.1:"
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 
 _FLAGS = (
@@ -46,12 +47,16 @@ _FLAGS = (
     "--metrics-recording-only",
     "--no-pings",
     "--hide-scrollbars",
-    "--host-resolver-rules=MAP * ~NOTFOUND",
+    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
 )
 
 
 class ScreenshotError(RuntimeError):
     """Chromium is missing, failed, or wrote no image."""
+
+
+class _Timeout(ScreenshotError):
+    pass
 
 
 def find_chromium() -> str | None:
@@ -65,28 +70,37 @@ def find_chromium() -> str | None:
 
 
 def render_png(
-    html_path: str | Path,
+    page: str | Path,
     png_path: str | Path,
     *,
     size: tuple[int, int] = (800, 600),
     budget_ms: int = 5000,
-    timeout_s: float = 120.0,
+    timeout_s: float = 60.0,
     chromium: str | None = None,
 ) -> Path:
-    """Screenshot ``html_path`` into ``png_path`` (``size`` = width, height in pixels).
+    """Screenshot ``page`` (an HTML file, or a URL starting with ``http://127.0.0.1:``)
+    into ``png_path`` (``size`` = width, height in pixels).
 
-    Raises :class:`ScreenshotError` when no Chromium is found, when it fails or
-    times out, or when it writes no PNG.
+    ``budget_ms`` is the page's virtual time before the shot (below about 1 s Chromium
+    may hang while the page loads; a timed-out run is retried once with twice the
+    budget). Raises :class:`ScreenshotError` when no Chromium is found, when it
+    fails or times out (``timeout_s`` per run), or when it writes no PNG.
     """
     exe = chromium or find_chromium()
     if exe is None:
         raise ScreenshotError(
             "no Chromium found (tried " + ", ".join(CHROMIUM_NAMES) + "); on Debian: apt-get install chromium"
         )
-    html_path = Path(html_path).resolve()
+    if isinstance(page, str) and page.startswith(("http://", "https://")):
+        if not page.startswith(LOOPBACK):
+            raise ScreenshotError(f"only pages on {LOOPBACK}... can be rendered, not '{page}'")
+        url = page
+    else:
+        page = Path(page).resolve()
+        if not page.is_file():
+            raise ScreenshotError(f"no HTML page at '{page}'")
+        url = page.as_uri()
     png_path = Path(png_path).resolve()
-    if not html_path.is_file():
-        raise ScreenshotError(f"no HTML page at '{html_path}'")
     png_path.unlink(missing_ok=True)
     with tempfile.TemporaryDirectory(prefix="pps3-chromium-") as profile:
         cmd = [
@@ -96,10 +110,19 @@ def render_png(
             f"--window-size={size[0]},{size[1]}",
             f"--virtual-time-budget={budget_ms}",
             f"--screenshot={png_path}",
-            html_path.as_uri(),
+            url,
         ]
-        logger.info("rendering %s -> %s", html_path, png_path)
-        returncode, stderr = _run(cmd, timeout_s, exe)
+        logger.info("rendering %s -> %s", url, png_path)
+        try:
+            returncode, stderr = _run(cmd, timeout_s, exe)
+        except _Timeout:
+            # Chromium can hang when the virtual-time budget runs out while the page still
+            # loads; one retry with twice the budget and a fresh profile.
+            logger.warning("Chromium timed out on %s; retrying once with a %d ms budget", url, 2 * budget_ms)
+            shutil.rmtree(profile, ignore_errors=True)
+            os.makedirs(profile, exist_ok=True)
+            cmd[cmd.index(f"--virtual-time-budget={budget_ms}")] = f"--virtual-time-budget={2 * budget_ms}"
+            returncode, stderr = _run(cmd, timeout_s, exe)
     if returncode != 0 or not png_path.is_file():
         tail = stderr.strip().splitlines()[-3:]
         raise ScreenshotError(
@@ -124,7 +147,7 @@ def _run(cmd: list[str], timeout_s: float, exe: str) -> tuple[int, str]:
     except subprocess.TimeoutExpired:
         _kill_group(proc.pid)
         proc.communicate()
-        raise ScreenshotError(f"Chromium timed out after {timeout_s} s") from None
+        raise _Timeout(f"Chromium timed out after {timeout_s} s rendering {cmd[-1]}") from None
     finally:
         _kill_group(proc.pid)  # helpers still alive after the browser exited
     return proc.returncode, stderr or ""

@@ -100,7 +100,8 @@ def stiffness_component_section(out_dir: Path, params: Params) -> Section:
         pf, pq = peaks(fk, dt), peaks(qp, dt)
         ratio = pf.dominant / pq.dominant
         legs.append({"leg": i + 1, "F_K_dominant_Hz": pf.dominant, "q_p_dominant_Hz": pq.dominant,
-                     "ratio": ratio, "F_K_lines_Hz": pf.frequencies.tolist(), "F_K_amplitudes_N": pf.amplitudes.tolist(),
+                     "ratio": ratio, "F_K_lines_Hz": pf.frequencies.tolist(),
+                     "F_K_amplitudes_N": pf.amplitudes.tolist(),
                      "q_p_lines_Hz": pq.frequencies.tolist(), "q_p_amplitudes_m": pq.amplitudes.tolist(),
                      "q_p_mean_m": pq.mean, "F_K_mean_N": pf.mean})
         rows.append((f"{i + 1}", f"{pf.dominant:g}", f"{pq.dominant:g}", f"{ratio:g}",

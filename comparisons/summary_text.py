@@ -55,13 +55,13 @@ def at_a_glance(summary: dict[str, Any]) -> str:
     paper = _get(summary, "paper_gap", "paper_max_abs_force_N")
     if gap and paper:
         base = next((e for e in gap if e["name"] == "baseline"), None)
-        others = [e["name"] for e in gap if e["matches_paper"] and e["name"] != "baseline"]
+        others = [f"*{e['name']}* ({e['why']})" for e in gap if e["matches_paper"] and e["name"] != "baseline"]
         lo, hi = sorted(paper, key=float)
         if base:
             d = [base["max_abs_force_N"][k] - paper[k] for k in (lo, hi)]
             lines.append(
                 f"Peak force, this model - paper: {d[0]:+.2f} N at {float(lo) / 1e3:g} N/mm, {d[1]:+.2f} N at "
-                f"{float(hi) / 1e3:g} N/mm. Readings that reproduce both of the paper's values: "
+                f"{float(hi) / 1e3:g} N/mm. Variants that reproduce both of the paper's values: "
                 f"{', '.join(others) or 'none'}. See *Differences from the paper*.")
             lines.append("")
     return "\n".join(lines)

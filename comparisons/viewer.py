@@ -1,20 +1,21 @@
 r"""Meshcat scene of the 3PPS: the mechanism as Pinocchio assembles it, with the closed-form ghost.
 
-For each shown sample of active joints :math:`q_a` (m) the Pinocchio model
-(:class:`pps3_pin.pinocchio_model.PinocchioModel`) assembles the tree - sliders,
-flexures and the free-flying platform, :math:`q \in \mathbb R^{13}` - and its
-inverse dynamics gives the active forces :math:`\tau` (N, along +z) and the
-sphere joint forces (N). The visuals of the generated URDF are drawn where
-Pinocchio places them (``pinocchio.visualize.MeshcatVisualizer``); the base
-frame B and the platform frame M are axis triads (x red, y green, z blue). The
-closed-form pose of Eqs. (5)-(12) (:func:`pps3_pin.kinematics.platform_pose`) is
-overlaid as a larger translucent magenta ghost disc with ghost balls at the
-closed-form sphere centres :math:`r e_i` (frame M): where the models agree the
-ghost rim rings the platform evenly and the ghost balls sit on the red spheres.
+The visuals of the generated URDF (grey base and rails, blue active sliders,
+orange flexures, red sphere joints, green platform with its tool) are drawn
+where Pinocchio places them for the assembled tree configuration
+(``pinocchio.visualize.MeshcatVisualizer`` loads them; :meth:`MechanismScene.placements`
+runs the forward kinematics). The base frame B and the platform frame M are axis
+triads (x red, y green, z blue). The closed-form pose of Eqs. (5)-(12)
+(:func:`pps3_pin.kinematics.platform_pose`) is overlaid as a larger translucent
+magenta ghost disc with ghost balls at the closed-form sphere centres
+:math:`r e_i` (frame M): where the models agree the ghost rim rings the platform
+evenly and the ghost balls sit on the red spheres; a disagreement shifts them.
 
 Trajectories become a meshcat animation (``meshcat.animation.Animation``, clip
-time = sample time - first sample time, s). The values of each frame are in
-:func:`frame_text` (the text panel of the static page) and :func:`frame_columns`.
+time = sample time - first sample time, s). What each frame shows is computed in
+:mod:`comparisons.view_states`; the static page (:func:`static_page`) carries its
+values panel. The live viewer (:class:`LiveViewer`) is a meshcat server bound to
+127.0.0.1 (:mod:`comparisons.meshcat_server`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ import contextlib
 import io
 import logging
 import time
-from dataclasses import dataclass
 
 import meshcat
 import meshcat.geometry as mg
@@ -32,13 +32,14 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from pps3_pin import dynamics, kinematics
 from pps3_pin.params import leg_directions
-from pps3_pin.pinocchio_model import PinocchioModel, quaternion_matrix
+from pps3_pin.pinocchio_model import PinocchioModel
 from pps3_pin.urdf import generate_urdf
 
 from .camera import Camera, fit_camera
 from .meshcat_page import OfflineWindow
+from .meshcat_server import LoopbackServer
+from .view_states import States, frame_text
 
 logger = logging.getLogger(__name__)
 
@@ -48,55 +49,6 @@ PLATFORM_FRAME = "pps3/triads/platform"  # not pps3/frames: MeshcatVisualizer hi
 BACKGROUND = ([0.98, 0.98, 0.98], [0.72, 0.75, 0.80])  #: top and bottom colours, RGB in 0-1
 GHOST_COLOR, GHOST_OPACITY = 0xFF00FF, 0.35
 VIEW_DIRECTION = (10.0, 28.0)  #: camera azimuth, elevation, deg
-
-
-@dataclass(frozen=True)
-class States:
-    """What the scene shows, per frame (n frames), SI units."""
-
-    t: np.ndarray  #: sample times, s, (n,)
-    qa: np.ndarray  #: active joints, m, (n, 3)
-    q: np.ndarray  #: Pinocchio tree configurations, (n, 13)
-    qp: np.ndarray  #: passive joints of the Pinocchio assembly, m, (n, 3)
-    P: np.ndarray  #: Pinocchio platform position B_P_M, m, (n, 3)
-    R_ghost: np.ndarray  #: closed-form B_R_M, (n, 3, 3)
-    P_ghost: np.ndarray  #: closed-form B_P_M, m, (n, 3)
-    ghost_offset: np.ndarray  #: largest distance between the models' sphere centres, m, (n,)
-    flexure: np.ndarray  #: flexure forces -k_i q_pi on the passive joints, N, (n, 3)
-    tau: np.ndarray | None  #: Pinocchio active forces, N, (n, 3); None without dqa, ddqa
-    tau_closed_form: np.ndarray | None  #: closed-form active forces, N, (n, 3)
-    sphere_force: np.ndarray | None  #: magnitude of each sphere joint force (Pinocchio), N, (n, 3)
-    static: bool = False  #: forces of poses held still (dqa = ddqa = 0)
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-
-def compute_states(model: PinocchioModel, t: np.ndarray, qa: np.ndarray, dqa: np.ndarray | None = None,
-                   ddqa: np.ndarray | None = None, static: bool = False) -> States:
-    """Assemble the tree at samples ``qa`` (n, 3), m, and evaluate both models (forces need dqa, ddqa)."""
-    p = model.params
-    qa = np.atleast_2d(np.asarray(qa, dtype=float))
-    q = model.assemble(qa)
-    tree = model.mechanism.model
-    ff = q[:, _idx_q(tree, "platform") : _idx_q(tree, "platform") + 7]  # (P, quaternion x y z w) of M
-    R, P = quaternion_matrix(ff[:, 3:]), ff[:, :3].copy()
-    R_g, P_g = kinematics.platform_pose(qa, p)
-    local = p.r * leg_directions()  # sphere centres in frame M, rows
-    offset = np.einsum("nij,kj->nki", R - R_g, local) + (P - P_g)[:, None, :]
-    tau = tau_cf = sphere = None
-    if dqa is not None and ddqa is not None:
-        tau, forces = model.inverse_dynamics_with_sphere_forces(qa, dqa, ddqa)
-        sphere = np.linalg.norm(forces, axis=-1)
-        tau_cf = dynamics.inverse_dynamics(qa, dqa, ddqa, p)
-    qp = q[:, [_idx_q(tree, f"passive_{i}") for i in (1, 2, 3)]]
-    return States(t=np.asarray(t, dtype=float).reshape(-1), qa=qa, q=q, qp=qp, P=P, R_ghost=R_g, P_ghost=P_g,
-                  ghost_offset=np.linalg.norm(offset, axis=-1).max(axis=-1), flexure=-p.stiffness * qp,
-                  tau=tau, tau_closed_form=tau_cf, sphere_force=sphere, static=static)
-
-
-def _idx_q(tree: pin.Model, joint: str) -> int:
-    return tree.joints[tree.getJointId(joint)].idx_q
 
 
 def _homogeneous(R: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -187,75 +139,6 @@ class MechanismScene:
         return anim
 
 
-def frame_columns(states: States) -> dict[str, np.ndarray]:
-    """Per-frame values as named columns (units in the names), for a CSV table."""
-    cols: dict[str, np.ndarray] = {"t_s": states.t}
-    groups = [("qa", "m", states.qa), ("qp", "m", states.qp), ("tau", "N", states.tau),
-              ("tau_closed_form", "N", states.tau_closed_form), ("flexure", "N", states.flexure),
-              ("sphere_force", "N", states.sphere_force)]
-    for name, unit, arr in groups:
-        if arr is not None:
-            cols.update({f"{name}{i + 1}_{unit}": arr[:, i] for i in range(3)})
-    cols["ghost_offset_m"] = states.ghost_offset
-    return cols
-
-
-def _num(x: float, fmt: str) -> str:
-    return format(float(np.round(x, 12)) + 0.0, fmt)  # never "-0.000"
-
-
-def frame_text(states: States, i: int) -> str:
-    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form")."""
-    s = states
-    head = "static pose" if s.static else f"t = {s.t[i]:.3f} s, frame {i + 1}/{len(s)}"
-    lines = [f"3PPS as Pinocchio assembles it; {head}",
-             f"{'leg':<3}{'qa (m)':>9}{'qp (m)':>11}{'tau (N)':>9}{'flex (N)':>9}{'|Fs| (N)':>9}"]
-    for k in range(3):
-        tau = _num(s.tau[i, k], "9.3f") if s.tau is not None else f"{'n/a':>9}"
-        fs = _num(s.sphere_force[i, k], "9.3f") if s.sphere_force is not None else f"{'n/a':>9}"
-        lines.append(f"{k + 1:<3}{_num(s.qa[i, k], '9.6f')}{_num(s.qp[i, k], '11.2e')}{tau}"
-                     f"{_num(s.flexure[i, k], '9.3f')}{fs}")
-    if s.tau_closed_form is not None:
-        lines.append("closed-form tau (N): " + " ".join(_num(x, ".3f") for x in s.tau_closed_form[i]))
-    else:
-        lines.append("forces need the dqa1..3 and ddqa1..3 columns")
-    lines.append("platform P (m): " + " ".join(_num(x, ".6f") for x in s.P[i]))
-    lines.append(f"closed-form ghost offset: {s.ghost_offset[i]:.1e} m")
-    return "\n".join(lines)
-
-
-def summary(states: States, max_rows: int = 11) -> str:
-    """The printed table: :func:`frame_text` for one frame, else every k-th frame (at most ``max_rows``)."""
-    s = states
-    if len(s) == 1:
-        return frame_text(s, 0)
-    rows = np.unique(np.linspace(0, len(s) - 1, min(max_rows, len(s))).round().astype(int))
-    cols = [("t (s)", s.t[:, None], "8.3f")] + [(f"qa{k} (m)", s.qa[:, k - 1 : k], "10.6f") for k in (1, 2, 3)]
-    cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], "11.2e") for k in (1, 2, 3)]
-    if s.tau is not None:
-        cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], "10.3f") for k in (1, 2, 3)]
-    width = [max(len(name) + 1, len(_num(0.0, fmt))) for name, _, fmt in cols]
-    lines = ["".join(f"{name:>{w}}" for (name, _, _), w in zip(cols, width))]
-    for i in rows:
-        lines.append("".join(f"{_num(a[i, 0], fmt):>{w}}" for (_, a, fmt), w in zip(cols, width)))
-    tail = f"{len(s)} frames; closed-form ghost offset <= {s.ghost_offset.max():.1e} m"
-    if s.tau is not None:
-        tail += f"; max |tau - tau closed form| = {np.abs(s.tau - s.tau_closed_form).max():.2e} N"
-    else:
-        tail += "; forces need the dqa1..3 and ddqa1..3 columns"
-    return "\n".join(lines + [tail])
-
-
-def frame_indices(t: np.ndarray, rate_hz: float = 25.0) -> np.ndarray:
-    """Indices of the samples nearest to times t[0] + k / rate_hz (all samples if sparser), increasing."""
-    t = np.asarray(t, dtype=float)
-    grid = np.arange(t[0], t[-1] + 0.5 / rate_hz, 1.0 / rate_hz)
-    idx = np.clip(np.searchsorted(t, grid), 0, len(t) - 1)
-    prev = np.clip(idx - 1, 0, len(t) - 1)
-    idx = np.where(np.abs(t[prev] - grid) <= np.abs(t[idx] - grid), prev, idx)
-    return np.unique(np.append(idx, len(t) - 1))
-
-
 def populate(vis, model: PinocchioModel, states: States, repetitions: int = 1) -> MechanismScene:
     """Draw ``states`` into ``vis``: one pose, or an animation (playing) when there are several frames."""
     scene = MechanismScene(vis, model)
@@ -276,23 +159,25 @@ def static_page(model: PinocchioModel, states: States, title: str = "pps3 view")
 
 
 class LiveViewer:
-    """A meshcat server on 127.0.0.1 (a child process); ``close()`` (or ``with``) stops it."""
+    """A meshcat server on 127.0.0.1 only (a child process) and a client; ``close()`` (or ``with``) stops it."""
 
     def __init__(self) -> None:
-        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
-            self.vis = meshcat.Visualizer()
-        self.url: str = self.vis.url()
+        self.server = LoopbackServer()
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
+                self.vis = meshcat.Visualizer(zmq_url=self.server.zmq_url)
+        except Exception:
+            self.server.close()
+            raise
+        self.url: str = self.server.web_url
 
     @property
     def process(self):
-        return self.vis.window.server_proc
+        return self.server.process
 
     def close(self) -> None:
-        proc = self.process
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait()
         self.vis.window.zmq_socket.close(linger=0)
+        self.server.close()
 
     def __enter__(self) -> LiveViewer:
         return self

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 import closed_loop
 
@@ -52,7 +53,8 @@ class PinocchioModel:
     def __init__(self, params: Params | None = None, *, check_workspace: bool = True) -> None:
         self.params = Params.paper() if params is None else params
         self.check_workspace = check_workspace
-        self.mechanism = closed_loop.load(generate_urdf(self.params), generate_sidecar(self.params))
+        # closures to 1e-15 m: through the 1e4 N/m flexures a 1e-13 m residual would already be ~1e-9 N
+        self.mechanism = closed_loop.load(generate_urdf(self.params), generate_sidecar(self.params), tolerance=1e-15)
         mech, model = self.mechanism, self.mechanism.model
         self.mechanism.q_reference = self._call(mech.assemble, np.zeros(3))
         self._passive_q = np.array([model.joints[model.getJointId(f"passive_{i}")].idx_q for i in LEGS])
@@ -140,12 +142,5 @@ class PinocchioModel:
 
 def quaternion_matrix(quat: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) stored (x, y, z, w) as Pinocchio does."""
-    x, y, z, w = np.moveaxis(np.asarray(quat, dtype=float), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=-2,
-    )
+    quat = np.asarray(quat, dtype=float)
+    return Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().reshape(quat.shape[:-1] + (3, 3))

@@ -8,7 +8,12 @@ Runge-Kutta method of order 4 for :math:`\dot x = f(t, x)`,
     k_4 = f(t+h, x+hk_3),\quad x(t+h) \approx x + \tfrac h6(k_1+2k_2+2k_3+k_4),
 
 global error :math:`O(h^4)` for a smooth :math:`f`. Forces are given as samples
-read as a piecewise-linear function of time (:class:`PiecewiseLinear`).
+read as a piecewise-linear function of time (:class:`PiecewiseLinear`), which
+makes :math:`f` only piecewise smooth: with samples every :math:`\Delta` the
+result converges, as :math:`h\to0`, to the motion under the *interpolated*
+forces, which differs from the motion under the underlying smooth forces by
+:math:`O(\Delta^2)` whatever :math:`h`. Order 4 is seen when every stage time
+:math:`t, t+h/2, t+h` is a sample (forces tabulated every :math:`h/2`, or :math:`h=2\Delta`).
 
 **Models.** Both simulators integrate the state :math:`x = (q_a, \dot q_a)`
 (m, m/s) with :math:`\ddot q_a` from
@@ -37,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import dynamics, kinematics, passive
+from . import dynamics, fast_dynamics, kinematics, passive
 from .errors import InputError, WorkspaceError
 from .params import Params
 
@@ -140,8 +145,35 @@ class ClosedFormSimulator(Simulator):
 
     name = "closed-form"
 
+    def __init__(self, params: Params | None = None):
+        super().__init__(params)
+        self._fd = fast_dynamics.scalar_forward_dynamics(self.params)
+
     def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return dynamics.forward_dynamics(qa, dqa, tau, self.params)
+
+    def step(self, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
+        """The RK4 step of :meth:`Simulator.step` in plain floats (the same arithmetic, no array overhead)."""
+        f = self._fd
+        q1, q2, q3, v1, v2, v3 = x.tolist()
+        hh = 0.5 * h
+        tau = forces(t).tolist()
+        a1 = f(q1, q2, q3, v1, v2, v3, *tau)
+        tau = forces(t + hh).tolist()
+        w2 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
+        a2 = f(q1 + hh * v1, q2 + hh * v2, q3 + hh * v3, *w2, *tau)
+        w3 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
+        a3 = f(q1 + hh * w2[0], q2 + hh * w2[1], q3 + hh * w2[2], *w3, *tau)
+        tau = forces(t + h).tolist()
+        w4 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
+        a4 = f(q1 + h * w3[0], q2 + h * w3[1], q3 + h * w3[2], *w4, *tau)
+        h6 = h / 6.0
+        return np.array(
+            [q1 + h6 * (v1 + 2.0 * (w2[0] + w3[0]) + w4[0]), q2 + h6 * (v2 + 2.0 * (w2[1] + w3[1]) + w4[1]),
+             q3 + h6 * (v3 + 2.0 * (w2[2] + w3[2]) + w4[2]),
+             v1 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]), v2 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
+             v3 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])]
+        )  # fmt: skip
 
     def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
         qa, dqa = x[:, :3], x[:, 3:]
@@ -171,7 +203,10 @@ class PinocchioSimulator(Simulator):
         try:
             s = solve(mech, qa, mech.q_reference if self._q is None else self._q)
         except AssemblyError as exc:
-            raise WorkspaceError(f"no assembly of the tree: {exc}", limit="assembly") from None
+            raise WorkspaceError(
+                f"the tree cannot be assembled at qa = {np.round(qa, 9).tolist()} m ({exc.reason}, closure "
+                f"residual {exc.residual:.3g} m)", limit="assembly", excess=exc.residual,
+            ) from None  # fmt: skip
         self._q = s.q
         a, _ = mech.forward_dynamics(s.q, basis(mech, s.Gf) @ dqa, tau)
         return a[mech.act_v]
@@ -212,10 +247,11 @@ def simulate(
 ) -> SimulationResult:
     """Integrate from ``(qa0, dqa0)`` (m, m/s) at ``t0`` to ``t1`` (s) with RK4 steps of ``step`` seconds.
 
-    ``forces(t)`` gives the actuator forces (3,) in N. The motion is checked
-    against the workspace (:func:`~pps3_pin.kinematics.check_workspace`) at every
-    step; leaving it stops the run with a :class:`WorkspaceError` naming the time
-    and the limit. ``progress(n)`` is called with the number of steps just done.
+    ``forces(t)`` gives the actuator forces (3,) in N. Every step is checked
+    against the workspace (:func:`~pps3_pin.kinematics.check_workspace`: the
+    stroke at once, all limits in batches of ``check_every`` steps); leaving it
+    stops the run with a :class:`WorkspaceError` naming the time of the first
+    offending step and the limit. ``progress(n)`` is told each batch of ``n`` steps done.
     """
     p = simulator.params
     x0 = np.concatenate([np.asarray(qa0, dtype=float), np.asarray(dqa0, dtype=float)])
@@ -234,8 +270,8 @@ def simulate(
         try:
             x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
         except WorkspaceError as exc:
-            raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {_tail(exc)}",
-                                 limit=exc.limit) from None  # fmt: skip
+            raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {exc}",
+                                 limit=exc.limit, excess=exc.excess) from None  # fmt: skip
         qa = x[k, :3]
         if k - checked >= check_every or k == t.size - 1 or not (lo <= qa.min() and qa.max() <= hi):
             _check(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)

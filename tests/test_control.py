@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from comparisons.control import OFFSET, Gains, control_section, scaled_params, track
+from comparisons.control import OFFSET, Gains, control_section, scaled_params, simulation_section, track
 from pps3_pin import dynamics as D
 from pps3_pin.simulation import PinocchioSimulator
 from pps3_pin.trajectory import paper_trajectory
@@ -79,3 +79,18 @@ def test_control_section_writes_its_figures_and_summary(tmp_path, params):
     assert cases["exact model"]["max_error_after_settle_m"] < cases["model +10 %"]["max_error_after_settle_m"]
     for p in sec.files:
         assert f"({p.name})" in sec.markdown
+
+
+def test_simulation_section_reports_fourth_order_and_the_interpolation_floor(tmp_path, params):
+    sec = simulation_section(tmp_path, params, duration=0.3, steps=(4e-3, 2e-3, 1e-3))
+    assert sec.markdown.startswith("## Forward simulation")
+    assert all(p.exists() for p in sec.files)
+    rep = sec.summary["simulation"]["replay_max_error_m"]
+    exact = rep["closed-form"]["table at h/2"]
+    assert 3.5 < np.log2(exact["0.004"] / exact["0.002"]) < 4.5
+    table = rep["closed-form"]["1 ms table"]
+    assert table["0.002"] < 1e-2 * table["0.001"]  # 2 ms steps only evaluate the table at its samples
+    np.testing.assert_allclose(rep["pinocchio"]["table at h/2"]["0.002"], exact["0.002"], rtol=0, atol=5e-13)
+    free = sec.summary["simulation"]["free_motion"]
+    assert free["max_qa_difference_m"] < 1e-11 and free["max_closure_residual_m"] < 1e-12
+    assert max(free["energy_drift_J"].values()) < 1e-9 * free["energy_J"]

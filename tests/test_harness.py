@@ -41,10 +41,13 @@ def test_identical_models_agree_exactly(params, samples):
 def test_stiffness_perturbation_shows_only_where_it_should(params, samples):
     dk = 37.0  # N/m
     a, b = get_model("closed-form", params), get_model("closed-form", params.with_stiffness(params.stiffness + dk))
-    r = H.compare(a, b, samples, chunk=97)  # uneven chunks
+    r = H.compare(a, b, samples, chunk=97, keep_values=True)  # uneven chunks
     # tau_b - tau_a = J_qa2p^T (dk q_p) (Eq. 51 is linear in k)
     e = dk * np.einsum("kji,kj->ki", passive_jacobian(samples.qa, params), passive_joints(samples.qa, params))
     st = r.stats[H.FORCES]
+    va, vb = r.values[H.FORCES]
+    np.testing.assert_array_equal(va, a.inverse_dynamics(samples.qa, samples.dqa, samples.ddqa))
+    np.testing.assert_allclose(vb - va, e, rtol=1e-7, atol=1e-13)
     np.testing.assert_allclose(st.max_abs, np.abs(e).max(0), rtol=1e-9)
     np.testing.assert_allclose(st.mean_abs, np.abs(e).mean(0), rtol=1e-9)
     np.testing.assert_allclose(st.rms, np.sqrt((e**2).mean(0)), rtol=1e-9)

@@ -18,8 +18,11 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
+    """The real command, with this module's sections only (optional sections are tested by their owners)."""
     out = tmp_path_factory.mktemp("results") / "nested" / "out"  # created, parents included
-    code = main(["reproduce", "--out", str(out)])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(R, "SECTIONS", [e for e in R.SECTIONS if callable(e)])
+        code = main(["reproduce", "--out", str(out)])
     return code, out, json.loads((out / "summary.json").read_text())
 
 
@@ -84,6 +87,21 @@ def test_out_must_be_a_folder(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a folder" in err and len(err.strip().splitlines()) == 1
     assert f.read_text() == "keep me"
+
+
+def test_foreign_files_are_not_overwritten_without_force(tmp_path, capsys):
+    (tmp_path / "report.md").write_text("my notes")
+    assert main(["reproduce", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no earlier pps3 report" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "report.md").read_text() == "my notes"
+
+
+def test_an_earlier_report_may_be_replaced(report, capsys):
+    _, out, _ = report
+    from pps3_cli.commands.reproduce import _earlier_report
+
+    assert _earlier_report(out)
 
 
 def test_custom_sections_missing_and_failing_ones(tmp_path, params):

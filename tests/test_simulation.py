@@ -144,6 +144,10 @@ def test_unactuated_fall_under_gravity_is_free_fall_and_conserves_energy(params,
         E = closed_form_energy(r.qa, r.dqa, params)
         np.testing.assert_allclose(E.kinetic[-1], params.total_mass * g * (r.qa[-1, 0] - qa0[0]), rtol=1e-12)
         assert np.abs(E.total - E.total[0]).max() < 1e-13
+    # Pinocchio's own energies (potential relative to home) are the same numbers
+    Ep = pinocchio_energy(pin_sim.model, r.qa[::5], r.dqa[::5])
+    np.testing.assert_allclose(Ep.gravity, E.gravity[::5], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Ep.kinetic, E.kinetic[::5], rtol=1e-12, atol=1e-15)
 
 
 def test_leaving_the_stroke_stops_with_the_time_and_the_limit(params):

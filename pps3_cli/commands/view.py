@@ -84,13 +84,18 @@ def _motion(args: argparse.Namespace, params):
     return np.zeros(1), qa[None, :], zero, zero, True, f"the pose qa = {', '.join(f'{x:.6g}' for x in qa)} m"
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
+    import signal
     import webbrowser
     from pathlib import Path
 
     import numpy as np
 
-    from comparisons import viewer
+    from comparisons import view_states, viewer
     from pps3_pin.errors import InputError
     from pps3_pin.pinocchio_model import PinocchioModel
 
@@ -104,13 +109,16 @@ def run(args: argparse.Namespace) -> int:
     if html is not None and table is not None and html.resolve() == table.resolve():
         raise InputError("--html and --table name the same file")
     t, qa, dqa, ddqa, static, label = _motion(args, params)
-    idx = viewer.frame_indices(t, args.rate)
+    idx = view_states.frame_indices(t, args.rate)
     pick = (lambda a: None if a is None else a[idx])  # noqa: E731
     model = PinocchioModel(params)
-    states = viewer.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
+    states = view_states.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
     if table is not None:
-        write_columns(table, viewer.frame_columns(states))
-    summary = viewer.summary(states)
+        try:
+            write_columns(table, view_states.frame_columns(states))
+        except OSError as exc:
+            raise InputError(f"cannot write '{table}': {exc.strerror or exc}") from None
+    summary = view_states.summary(states)
     if html is not None:
         try:
             html.write_text(viewer.static_page(model, states, title=f"pps3 view: {label}"), encoding="utf-8")
@@ -127,8 +135,11 @@ def run(args: argparse.Namespace) -> int:
         print(summary, flush=True)
         if args.open:
             webbrowser.open(live.url)
+        previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops the server too
         try:
             viewer.wait_until_interrupted()
         except KeyboardInterrupt:
             print("stopped the meshcat server")
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     return 0

@@ -1,0 +1,146 @@
+r"""The numbers the viewer shows, per frame: the Pinocchio assembly, the closed-form ghost, the forces.
+
+For samples of active joints :math:`q_a` (m) the Pinocchio model
+(:class:`pps3_pin.pinocchio_model.PinocchioModel`) assembles the tree
+(:math:`q \in \mathbb R^{13}`: active and passive sliders, free-flying platform,
+:math:`q_{ff} = (P, \text{quaternion})` of frame M); with velocities and
+accelerations its inverse dynamics gives the active forces :math:`\tau` (N, along
++z) and the force each leg exerts on the platform at its sphere (N). Beside them:
+the closed-form pose :math:`(R, P)` of Eqs. (5)-(12) (the ghost), the closed-form
+forces of Eq. (47), the flexure forces :math:`-k_i q_{p_i}` (N) and the largest
+distance between the two models' sphere centres :math:`\max_i |(R - R_{cf}) r e_i + P - P_{cf}|` (m).
+
+:func:`frame_text` is the values panel of one frame, :func:`summary` the printed
+table, :func:`frame_columns` the per-frame CSV columns, :func:`frame_indices` the
+resampling of a trajectory to the animation's frame rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pps3_pin import dynamics, kinematics
+from pps3_pin.params import leg_directions
+from pps3_pin.pinocchio_model import PinocchioModel, quaternion_matrix
+
+
+@dataclass(frozen=True)
+class States:
+    """What the scene shows, per frame (n frames), SI units."""
+
+    t: np.ndarray  #: sample times, s, (n,)
+    qa: np.ndarray  #: active joints, m, (n, 3)
+    q: np.ndarray  #: Pinocchio tree configurations, (n, 13)
+    qp: np.ndarray  #: passive joints of the Pinocchio assembly, m, (n, 3)
+    P: np.ndarray  #: Pinocchio platform position B_P_M, m, (n, 3)
+    R_ghost: np.ndarray  #: closed-form B_R_M, (n, 3, 3)
+    P_ghost: np.ndarray  #: closed-form B_P_M, m, (n, 3)
+    ghost_offset: np.ndarray  #: largest distance between the models' sphere centres, m, (n,)
+    flexure: np.ndarray  #: flexure forces -k_i q_pi on the passive joints, N, (n, 3)
+    tau: np.ndarray | None  #: Pinocchio active forces, N, (n, 3); None without dqa, ddqa
+    tau_closed_form: np.ndarray | None  #: closed-form active forces, N, (n, 3)
+    sphere_force: np.ndarray | None  #: magnitude of each sphere joint force (Pinocchio), N, (n, 3)
+    static: bool = False  #: forces of poses held still (dqa = ddqa = 0)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def compute_states(model: PinocchioModel, t: np.ndarray, qa: np.ndarray, dqa: np.ndarray | None = None,
+                   ddqa: np.ndarray | None = None, static: bool = False) -> States:
+    """Assemble the tree at samples ``qa`` (n, 3), m, and evaluate both models (forces need dqa, ddqa)."""
+    p = model.params
+    qa = np.atleast_2d(np.asarray(qa, dtype=float))
+    q = model.assemble(qa)
+    tree = model.mechanism.model
+    ff = q[:, _idx_q(tree, "platform") : _idx_q(tree, "platform") + 7]  # (P, quaternion x y z w) of M
+    R, P = quaternion_matrix(ff[:, 3:]), ff[:, :3].copy()
+    R_g, P_g = kinematics.platform_pose(qa, p)
+    local = p.r * leg_directions()  # sphere centres in frame M, rows
+    offset = np.einsum("nij,kj->nki", R - R_g, local) + (P - P_g)[:, None, :]
+    tau = tau_cf = sphere = None
+    if dqa is not None and ddqa is not None:
+        tau, forces = model.inverse_dynamics_with_sphere_forces(qa, dqa, ddqa)
+        sphere = np.linalg.norm(forces, axis=-1)
+        tau_cf = dynamics.inverse_dynamics(qa, dqa, ddqa, p)
+    qp = q[:, [_idx_q(tree, f"passive_{i}") for i in (1, 2, 3)]]
+    return States(t=np.asarray(t, dtype=float).reshape(-1), qa=qa, q=q, qp=qp, P=P, R_ghost=R_g, P_ghost=P_g,
+                  ghost_offset=np.linalg.norm(offset, axis=-1).max(axis=-1), flexure=-p.stiffness * qp,
+                  tau=tau, tau_closed_form=tau_cf, sphere_force=sphere, static=static)
+
+
+def _idx_q(tree: pin.Model, joint: str) -> int:
+    return tree.joints[tree.getJointId(joint)].idx_q
+
+
+def frame_columns(states: States) -> dict[str, np.ndarray]:
+    """Per-frame values as named columns (units in the names), for a CSV table."""
+    cols: dict[str, np.ndarray] = {"t_s": states.t}
+    groups = [("qa", "m", states.qa), ("qp", "m", states.qp), ("tau", "N", states.tau),
+              ("tau_closed_form", "N", states.tau_closed_form), ("flexure", "N", states.flexure),
+              ("sphere_force", "N", states.sphere_force)]
+    for name, unit, arr in groups:
+        if arr is not None:
+            cols.update({f"{name}{i + 1}_{unit}": arr[:, i] for i in range(3)})
+    cols["ghost_offset_m"] = states.ghost_offset
+    return cols
+
+
+def _num(x: float, fmt: str) -> str:
+    return format(float(np.round(x, 12)) + 0.0, fmt)  # never "-0.000"
+
+
+def frame_text(states: States, i: int) -> str:
+    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form")."""
+    s = states
+    head = "static pose" if s.static else f"t = {s.t[i]:.3f} s" + (f", frame {i + 1}/{len(s)}" if len(s) > 1 else "")
+    lines = [f"3PPS as Pinocchio assembles it; {head}",
+             f"{'leg':<3}{'qa (m)':>9}{'qp (m)':>11}{'tau (N)':>9}{'flex (N)':>9}{'|Fs| (N)':>9}"]
+    for k in range(3):
+        tau = _num(s.tau[i, k], "9.3f") if s.tau is not None else f"{'n/a':>9}"
+        fs = _num(s.sphere_force[i, k], "9.3f") if s.sphere_force is not None else f"{'n/a':>9}"
+        lines.append(f"{k + 1:<3}{_num(s.qa[i, k], '9.6f')}{_num(s.qp[i, k], '11.2e')}{tau}"
+                     f"{_num(s.flexure[i, k], '9.3f')}{fs}")
+    if s.tau_closed_form is not None:
+        lines.append("closed-form tau (N): " + " ".join(_num(x, ".3f") for x in s.tau_closed_form[i]))
+    else:
+        lines.append("forces need the dqa1..3 and ddqa1..3 columns")
+    lines.append("platform P (m): " + " ".join(_num(x, ".6f") for x in s.P[i]))
+    lines.append(f"closed-form ghost offset: {s.ghost_offset[i]:.1e} m")
+    lines.append("flex = -k qp (flexure); |Fs| = sphere joint force")
+    return "\n".join(lines)
+
+
+def summary(states: States, max_rows: int = 11) -> str:
+    """The printed table: :func:`frame_text` for one frame, else every k-th frame (at most ``max_rows``)."""
+    s = states
+    if len(s) == 1:
+        return frame_text(s, 0)
+    rows = np.unique(np.linspace(0, len(s) - 1, min(max_rows, len(s))).round().astype(int))
+    cols = [("t (s)", s.t[:, None], "8.3f")] + [(f"qa{k} (m)", s.qa[:, k - 1 : k], "10.6f") for k in (1, 2, 3)]
+    cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], "11.2e") for k in (1, 2, 3)]
+    if s.tau is not None:
+        cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], "10.3f") for k in (1, 2, 3)]
+    width = [max(len(name) + 1, len(_num(0.0, fmt))) for name, _, fmt in cols]
+    lines = ["".join(f"{name:>{w}}" for (name, _, _), w in zip(cols, width))]
+    for i in rows:
+        lines.append("".join(f"{_num(a[i, 0], fmt):>{w}}" for (_, a, fmt), w in zip(cols, width)))
+    tail = f"{len(s)} frames; closed-form ghost offset <= {s.ghost_offset.max():.1e} m"
+    if s.tau is not None:
+        tail += f"; max |tau - tau closed form| = {np.abs(s.tau - s.tau_closed_form).max():.2e} N"
+    else:
+        tail += "; forces need the dqa1..3 and ddqa1..3 columns"
+    return "\n".join(lines + [tail])
+
+
+def frame_indices(t: np.ndarray, rate_hz: float = 25.0) -> np.ndarray:
+    """Indices of the samples nearest to times t[0] + k / rate_hz (all samples if sparser), increasing."""
+    t = np.asarray(t, dtype=float)
+    grid = np.arange(t[0], t[-1] + 0.5 / rate_hz, 1.0 / rate_hz)
+    idx = np.clip(np.searchsorted(t, grid), 0, len(t) - 1)
+    prev = np.clip(idx - 1, 0, len(t) - 1)
+    idx = np.where(np.abs(t[prev] - grid) <= np.abs(t[idx] - grid), prev, idx)
+    return np.unique(np.append(idx, len(t) - 1))

@@ -1,0 +1,72 @@
+"""Report section: the viewer's picture of the paper's mid-trajectory pose (t = 2 s).
+
+The validation trajectory (Eqs. 52-54) is sampled at t = 2 s; the scene of
+:mod:`comparisons.viewer` (the mechanism as Pinocchio assembles it, the
+closed-form ghost, the values panel with the forces of that instant) is written
+as a static page and rendered by headless Chromium (:mod:`comparisons.screenshot`).
+Without Chromium the page is still written and the section says why there is no
+picture instead of failing.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from pps3_pin.params import Params
+from pps3_pin.pinocchio_model import PinocchioModel
+from pps3_pin.trajectory import paper_trajectory
+
+from . import screenshot, viewer
+from .view_states import States, compute_states
+from .section import Section, fmt, md_table
+
+logger = logging.getLogger(__name__)
+
+T_SHOWN_S = 2.0
+HTML_NAME, PNG_NAME = "viewer_paper_t2s.html", "viewer_paper_t2s.png"
+
+
+def mid_trajectory_states(params: Params, model: PinocchioModel | None = None) -> tuple[PinocchioModel, States]:
+    """The viewer's states at the paper trajectory's sample nearest to t = 2 s."""
+    model = model or PinocchioModel(params)
+    tr = paper_trajectory(params)
+    i = int(np.argmin(np.abs(tr.t - T_SHOWN_S)))
+    sl = slice(i, i + 1)
+    return model, compute_states(model, tr.t[sl], tr.qa[sl], tr.dqa[sl], tr.ddqa[sl])
+
+
+def report_section(out_dir: Path, params: Params) -> Section:
+    out_dir = Path(out_dir)
+    model, st = mid_trajectory_states(params)
+    html = out_dir / HTML_NAME
+    html.write_text(viewer.static_page(model, st, title="pps3: paper trajectory at t = 2 s"), encoding="utf-8")
+    files: list[Path] = [html]
+    try:
+        files.append(screenshot.render_png(html, out_dir / PNG_NAME))
+        picture = f"![The 3PPS at t = {st.t[0]:g} s of the validation trajectory]({PNG_NAME})"
+    except screenshot.ScreenshotError as exc:
+        logger.warning("no viewer screenshot: %s", exc)
+        picture = f"*No screenshot: {exc}. The scene is in `{HTML_NAME}` (open it in a web browser).*"
+    rows = [[i + 1, fmt(st.qa[0, i] * 1e3), fmt(st.qp[0, i] * 1e3), fmt(st.tau[0, i]), fmt(st.tau_closed_form[0, i]),
+             fmt(st.flexure[0, i]), fmt(st.sphere_force[0, i])] for i in range(3)]
+    text = "\n".join([
+        "## Viewer: the paper's mid-trajectory pose (t = 2 s)",
+        "",
+        f"`pps3 view --paper` at t = {st.t[0]:g} s: the mechanism as the Pinocchio model assembles it (grey base and "
+        "rails, blue active sliders, orange flexures, red sphere joints, green platform with its tool; base and "
+        "platform frames as x/y/z = red/green/blue triads), with the closed-form pose of Eqs. (5)-(12) as the "
+        "translucent magenta ghost disc and balls. The panel lists the values of the frame. "
+        f"Largest distance between the two models' sphere centres: {st.ghost_offset[0]:.1e} m.",
+        "",
+        picture,
+        "",
+        md_table(["leg", "q_a (mm)", "q_p (mm)", "tau Pinocchio (N)", "tau closed form (N)", "flexure force (N)",
+                  "sphere force (N)"], rows),
+        f"Interactive scene: `{HTML_NAME}` (self-contained, no server).",
+    ])
+    summary = {"viewer": {"t_s": float(st.t[0]), "ghost_offset_m": float(st.ghost_offset[0]),
+                          "screenshot": PNG_NAME if len(files) > 1 else None}}
+    return Section(text, summary, tuple(files))
