@@ -12,7 +12,7 @@ def flatten(x: np.ndarray, n: int, name: str) -> tuple[np.ndarray, tuple[int, ..
     arr = np.asarray(x, dtype=float)
     if arr.ndim == 0 or arr.shape[-1] != n:
         raise ClosedLoopError(f"{name} must have shape (..., {n}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ClosedLoopError(f"{name} must be finite")
     return arr.reshape(-1, n), arr.shape[:-1]
 
@@ -30,7 +30,7 @@ def guesses(guess: np.ndarray | None, nq: int, lead: tuple[int, ...]) -> tuple[n
     if guess is None:
         return None, False
     g = np.asarray(guess, dtype=float)
-    if not np.all(np.isfinite(g)):
+    if not np.isfinite(g).all():
         raise ClosedLoopError("guess must be finite")
     if g.shape == (nq,):
         return g[None, :], False

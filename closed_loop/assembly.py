@@ -18,12 +18,20 @@ with :math:`\alpha_k = 1, 1/2, 1/4, \dots` until :math:`\|e\|_2` decreases
   (``"out of reach"``: the loops cannot close, the Gauss-Newton iterate has
   reached a least-squares minimum with :math:`e \ne 0`);
 * :math:`J_f` is singular at the solution (``"singular"``: the passive joints
-  are not determined by the actuated ones, velocities are not defined).
+  are not determined by the actuated ones, velocities are not defined), judged
+  by the condition number of the closure system :math:`K = [S; -J]` of
+  :mod:`.linalg`, whose inverse the solution carries for every later solve.
+
+Each iterate is evaluated once (residual and Jacobian together,
+:mod:`.constraints`), so a warm start that needs one Gauss-Newton step costs two
+evaluations, and :math:`K^{-1}` is computed once, at the solution.
 
 Batches are solved in order; each sample starts from the previous solution
-moved by the first-order predictor :math:`\delta q_f = G_f\,\delta q_a` (see
-:mod:`.tangent`), the first from ``guess`` or the mechanism's ``q_reference``;
-should that fail, from the previous solution itself, then from ``q_reference``.
+moved by the first-order predictor :math:`\delta q = G\,\delta q_a` (see
+:mod:`.tangent`), the first from ``guess`` or the mechanism's ``q_reference``
+(moved the same way when ``q_reference`` is itself assembled); should that
+fail, from the previous solution (or the unmoved ``q_reference``), then from
+``q_reference``. A start depends on the inputs only, never on earlier calls.
 """
 
 from __future__ import annotations
@@ -37,7 +45,7 @@ import pinocchio as pin
 
 from ._batch import flatten, guesses
 from .errors import AssemblyError
-from .linalg import FreeJacobian
+from .linalg import ClosureSystem, newton_step
 
 if TYPE_CHECKING:
     from .mechanism import ClosedLoopMechanism
@@ -46,12 +54,25 @@ _MIN_STEP = 1.0 / 1024.0
 
 
 class Assembled(NamedTuple):
-    """One assembled sample: configuration, closure Jacobian, factored J_f and G_f = -J_f^+ J_a."""
+    """One assembled sample: configuration q (nq,), closure Jacobian J (nc, nv), closure system ``factor``.
+
+    ``factor`` (:class:`~closed_loop.linalg.ClosureSystem`) holds :math:`K^{-1}`;
+    ``G`` (nv, na) is the tangent basis and ``Gf = -J_f^{-1} J_a`` its passive rows.
+    """
 
     q: np.ndarray
     J: np.ndarray
-    factor: FreeJacobian
-    Gf: np.ndarray
+    factor: ClosureSystem
+
+    @property
+    def G(self) -> np.ndarray:
+        """Tangent basis (nv, na): v = G dqa."""
+        return self.factor.G
+
+    @property
+    def Gf(self) -> np.ndarray:
+        """Passive rows of G (nf, na)."""
+        return self.factor.Gf
 
 
 def assemble(mech: ClosedLoopMechanism, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
@@ -72,27 +93,39 @@ def iterate(
 ) -> Iterator[Assembled]:
     """Assemble the samples of ``qa`` (N, na) one after the other, warm-starting each from the last."""
     g, per_sample = guesses(guess, mech.nq, lead)
-    model, act_v, free_v = mech.model, mech.act_v, mech.free_v
-    start = mech.q_reference if g is None else pin.normalize(model, g[0])
-    dv = np.zeros(mech.nv)
+    model, integrate = mech.model, pin.integrate
+    steps = qa[1:] - qa[:-1]
     previous: Assembled | None = None
     for k in range(qa.shape[0]):
+        predicted = False
         if per_sample:
             start = pin.normalize(model, g[k])
         elif previous is not None:
-            step = qa[k] - qa[k - 1]
-            dv[act_v] = step
-            dv[free_v] = previous.Gf @ step
-            start = pin.integrate(model, previous.q, dv)
+            start = integrate(model, previous.q, previous.factor.G.dot(steps[k - 1]))
+        elif g is not None:
+            start = pin.normalize(model, g[0])
+        else:
+            start, predicted = _reference_start(mech, qa[k])
         try:
-            current = solve(mech, qa[k], start, k)
+            current = _solve(mech, qa[k], start, k)
         except AssemblyError as exc:
-            if exc.reason == "singular" or per_sample or previous is None:
+            if exc.reason == "singular" or per_sample or (previous is None and not predicted):
                 raise
-            # a long jump may throw the predictor off: retry from the last solution, then the reference
-            current = _retry(mech, qa[k], (previous.q, mech.q_reference), k, exc)
+            # a long jump may throw the predictor off: retry from the last solution (or the
+            # unmoved reference configuration), then from the reference configuration
+            starts = (mech.q_reference,) if previous is None else (previous.q, mech.q_reference)
+            current = _retry(mech, qa[k], starts, k, exc)
         previous = current
         yield current
+
+
+def _reference_start(mech: ClosedLoopMechanism, qa: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(start, moved): ``q_reference``, moved by the first-order predictor when it is itself assembled."""
+    tangent = mech._reference_predictor()
+    if tangent is None:
+        return mech.q_reference.copy(), False
+    qa_ref, G = tangent
+    return pin.integrate(mech.model, mech.q_reference, G.dot(qa - qa_ref)), True
 
 
 def _retry(
@@ -108,43 +141,52 @@ def _retry(
 
 
 def solve(mech: ClosedLoopMechanism, qa: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
-    """Assemble one sample: actuated coordinates ``qa`` (na,), Gauss-Newton from ``start`` (nq,)."""
-    model, free_v = mech.model, mech.free_v
+    """Assemble one sample: actuated coordinates ``qa`` (na,), Gauss-Newton from ``start`` (nq,; not modified).
+
+    ``index`` is the sample's index reported in an :class:`AssemblyError`.
+    """
+    return _solve(mech, qa, np.array(start, dtype=float), index)
+
+
+def _solve(mech: ClosedLoopMechanism, qa: np.ndarray, q: np.ndarray, index: int) -> Assembled:
+    """:func:`solve` from ``q``, a fresh start array (nq,) that it overwrites."""
+    model, free_v, position, integrate = mech.model, mech.free_v, mech._position, pin.integrate
     tol2 = mech.tolerance**2  # on the squared 2-norm, which bounds every component
-    q = start.copy()
     q[mech.act_q] = qa
-    e, J = mech._position(q)
-    err2 = float(e @ e)
-    dv = np.zeros(mech.nv)
-    iteration = 0
-    while not err2 <= tol2:
-        if iteration == mech.max_iterations or not math.isfinite(err2):
-            _fail(mech, qa, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
-        iteration += 1
-        step = -FreeJacobian.newton_step(J[:, free_v], e)
-        alpha = 1.0
-        while True:
-            dv[free_v] = alpha * step
-            qn = pin.integrate(model, q, dv)
-            en, Jn = mech._position(qn)
-            errn2 = float(en @ en)
-            if errn2 < err2:
-                break
-            alpha *= 0.5
-            if alpha < _MIN_STEP:
-                _fail(mech, qa, index, e, "no Gauss-Newton step decreases the closure residual")
-        q, e, J, err2 = qn, en, Jn, errn2
-    factor = FreeJacobian(J[:, free_v])
-    if factor.singular(mech.rcond_min):
+    e, J = position(q)
+    err2 = e.dot(e)
+    if not err2 <= tol2:
+        dv = np.zeros(mech.nv)
+        iteration = 0
+        while not err2 <= tol2:
+            if iteration == mech.max_iterations or not math.isfinite(err2):
+                _fail(mech, qa, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
+            iteration += 1
+            step = newton_step(J.take(free_v, 1), e)  # the step is -alpha * this
+            alpha = 1.0
+            while True:
+                dv[free_v] = step
+                dv *= -alpha
+                qn = integrate(model, q, dv)
+                en, Jn = position(qn)
+                errn2 = en.dot(en)
+                if errn2 < err2:
+                    break
+                alpha *= 0.5
+                if alpha < _MIN_STEP:
+                    _fail(mech, qa, index, e, "no Gauss-Newton step decreases the closure residual")
+            q, e, J, err2 = qn, en, Jn, errn2
+    system = mech._layout.system(J)
+    if system.singular(mech.rcond_min):
         raise AssemblyError(
             f"sample {index}: the closures are singular at actuated coordinates {_fmt(qa)} "
-            f"(passive-joint Jacobian reciprocal condition number {factor.rcond:.3g} < {mech.rcond_min:g})",
+            f"(closure system reciprocal condition number {system.rcond:.3g} < {mech.rcond_min:g}: "
+            "the passive joints are not determined by the actuated ones)",
             reason="singular",
             index=index,
             residual=_norm(e),
         )
-    Gf = -factor.solve(J[:, mech.act_v])
-    return Assembled(q, J, factor, Gf)
+    return Assembled(q, J, system)
 
 
 def _norm(e: np.ndarray) -> float:

@@ -11,7 +11,9 @@ joints (1-dof or any joint with ``nq = nv``) select the rows :math:`S` of
 
 with gravity inside :math:`h` and the spring forces :math:`\tau_s`. The
 operations live in :mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics` and
-:mod:`.residuals`; this class validates the declaration, owns the Pinocchio
+:mod:`.residuals`, their per-sample kernels in :mod:`.constraints` (:math:`e`,
+:math:`J`, :math:`\dot J v`) and :mod:`.linalg` (the closure system
+:math:`[S; -J]`); this class validates the declaration, owns the Pinocchio
 data objects (re-used for every sample) and exposes those operations as methods.
 """
 
@@ -25,7 +27,9 @@ import pinocchio as pin
 
 from . import assembly, dynamics, residuals, tangent
 from .closures import Closure, FrameClosure, PointClosure
+from .constraints import ConstraintStack
 from .errors import MechanismError
+from .linalg import ClosureLayout
 from .springs import JointSpring, SpringSet, joint_id
 
 log = logging.getLogger(__name__)
@@ -53,7 +57,8 @@ class ClosedLoopMechanism:
     max_iterations:
         Gauss-Newton iteration limit of one assembly.
     rcond_min:
-        The passive-joint Jacobian counts as singular below this reciprocal condition number.
+        The closure system :math:`[S; -J]` (:mod:`.linalg`; regular exactly when the passive-joint
+        Jacobian is) counts as singular below this reciprocal condition number.
 
     Attributes
     ----------
@@ -64,7 +69,8 @@ class ClosedLoopMechanism:
     act_q, act_v, free_v:
         Indices of the actuated coordinates in ``q``, of the actuated and the passive ones in ``v``.
     q_reference:
-        Start of assemblies without a guess (settable; e.g. an assembled home configuration).
+        Start of assemblies without a guess (settable; e.g. an assembled home configuration:
+        then the first sample starts from it moved along its tangent, see :mod:`.assembly`).
     proximal:
         ``pin.ProximalSettings`` of the forward dynamics (accuracy, accuracy, mu = 1e-10, 100
         iterations): a small mu makes redundant closure rows solvable.
@@ -96,34 +102,33 @@ class ClosedLoopMechanism:
         self._build_closures()
         self.springs = SpringSet(self.model, springs)
         self._build_actuation(actuated_joints)
-        self._zero_v = np.zeros(self.nv)
         self.tolerance = float(tolerance)
         self.max_iterations = int(max_iterations)
         self.rcond_min = float(rcond_min)
-        self.q_reference = self._reference(q_reference)
+        self.q_reference = q_reference  # normalized and checked by the setter
         self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
 
     # -------------------------------------------------------------- building
     def _build_closures(self) -> None:
         model = self.model
-        self._cms, self._cds = [], []
-        self._rcms = pin.StdVec_RigidConstraintModel()
         for c in self.closures:
             if not isinstance(c, (PointClosure, FrameClosure)):
                 raise MechanismError(f"closure {c!r} is not a PointClosure or FrameClosure")
-            cm = c.build(model)
-            self._cms.append(cm)
-            self._cds.append(cm.createData())
+        self._stack = ConstraintStack(model, self.data, [c.build(model) for c in self.closures])
+        self._cms, self._cds = self._stack.models, self._stack.datas
+        self._pairs = tuple(zip(self._cms, self._cds))
+        self.nc = self._stack.nc
+        self._rcms = pin.StdVec_RigidConstraintModel()
+        for cm in self._cms:
             self._rcms.append(pin.convertToRigidConstraintModel(model, cm))
         self._rcds = pin.StdVec_RigidConstraintData()
         for rcm in self._rcms:
             self._rcds.append(rcm.createData())
         if len(self._rcms):
             pin.initConstraintDynamics(model, self.data, self._rcms, self._rcds)
-        self._pairs = tuple(zip(self._cms, self._cds))
-        starts = np.cumsum([0] + [c.size for c in self.closures])
-        self._rows = tuple((cm, cd, slice(int(a), int(b))) for (cm, cd), a, b in zip(self._pairs, starts, starts[1:]))
-        self.nc = int(starts[-1])
+        # the per-sample kernels (bound once: they run several times per sample)
+        self._position = self._stack.position
+        self._bias = self._stack.bias
 
     def _build_actuation(self, names: Sequence[str]) -> None:
         model = self.model
@@ -144,7 +149,8 @@ class ClosedLoopMechanism:
         self.nq, self.nv, self.na = model.nq, model.nv, len(act_v)
         self.act_q = np.array(act_q, dtype=int)
         self.act_v = np.array(act_v, dtype=int)
-        self.free_v = np.setdiff1d(np.arange(self.nv), self.act_v)
+        self._layout = ClosureLayout(self.nv, self.act_v, self.nc)
+        self.free_v = self._layout.free_v
         nf = self.free_v.size
         if self.nc and not nf:
             raise MechanismError("every joint is actuated: closures would constrain the actuators themselves")
@@ -153,6 +159,25 @@ class ClosedLoopMechanism:
                 f"{self.nc} closure rows cannot determine the {nf} passive degrees of freedom "
                 "(declare more closures or more actuated joints)"
             )
+
+    @property
+    def q_reference(self) -> np.ndarray:
+        return self._q_reference
+
+    @q_reference.setter
+    def q_reference(self, q: np.ndarray | None) -> None:
+        self._q_reference = self._reference(q)
+        self._reference_tangent = None  # (q_a, G) of the reference, computed when first needed; False: none
+
+    def _reference_predictor(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(actuated coordinates, tangent basis G) of ``q_reference`` if it is assembled and regular, else None."""
+        if self._reference_tangent is None:
+            q = self._q_reference
+            e, J = self._position(q)
+            system = self._layout.system(J)
+            ok = e.dot(e) <= self.tolerance**2 and not system.singular(self.rcond_min)
+            self._reference_tangent = (q[self.act_q].copy(), system.G) if ok else False
+        return self._reference_tangent or None
 
     def _reference(self, q: np.ndarray | None) -> np.ndarray:
         if q is None:
@@ -163,26 +188,8 @@ class ClosedLoopMechanism:
         return pin.normalize(self.model, q)
 
     # ---------------------------------------------------- per-sample kernels
-    def _position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Closure residual e (nc,) and Jacobian J (nc x nv) at ``q`` (fresh arrays)."""
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        e, J = np.empty(self.nc), np.empty((self.nc, self.nv))
-        for cm, cd, rows in self._rows:
-            cm.calc(model, data, cd)
-            e[rows] = cd.constraint_position_error
-            J[rows] = cm.jacobian(model, data, cd)
-        return e, J
-
-    def _bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        r""":math:`\dot J v` (nc,) at ``(q, v)``: the closure acceleration residual for ``a = 0``."""
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, self._zero_v)
-        out = np.empty(self.nc)
-        for cm, cd, rows in self._rows:
-            cm.calc(model, data, cd)
-            out[rows] = cd.constraint_acceleration_error
-        return out
+    # _position(q) -> (e (nc,), J (nc, nv)) and _bias(q, v) -> Jdot v (nc,) are the bound methods of
+    # the mechanism's ConstraintStack (see .constraints), set in _build_closures.
 
     # ------------------------------------------------------------ operations
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
@@ -194,9 +201,10 @@ class ClosedLoopMechanism:
         return tangent.tangent_basis(self, q)
 
     def complete(
-        self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, guess: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Consistent (q, v, a) from actuated positions, velocities, accelerations. See :mod:`.tangent`."""
+        self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray | None, guess: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Consistent (q, v, a) from actuated positions, velocities, accelerations (``a`` is ``None``
+        when ``ddqa`` is). See :mod:`.tangent`."""
         return tangent.complete(self, qa, dqa, ddqa, guess)
 
     def inverse_dynamics(
@@ -208,6 +216,13 @@ class ClosedLoopMechanism:
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Accelerations (..., nv) and closure multipliers (..., nc). See :mod:`.dynamics`."""
         return dynamics.forward_dynamics(self, q, v, tau_a)
+
+    def actuated_forward_dynamics(
+        self, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Accelerations (..., nv) and multipliers (..., nc) from actuated positions, velocities and
+        actuator forces (..., na): assembly, v = G dqa, forward dynamics. See :mod:`.dynamics`."""
+        return dynamics.actuated_forward_dynamics(self, qa, dqa, tau_a, guess)
 
     def mass_matrix(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Mass matrix in actuated coordinates, G^T M G (..., na, na). See :mod:`.dynamics`."""

@@ -59,6 +59,12 @@ class SpringSet:
         self.idx_v = np.array(idx_v, dtype=int)
         self.stiffness = np.array(k)
         self.rest = np.array(rest)
+        # tau_s = matrix q + offset, the same force as one product (for the per-sample loops)
+        self.matrix = np.zeros((model.nv, model.nq))
+        self.matrix[self.idx_v, self.idx_q] = -self.stiffness
+        self.offset = np.zeros(model.nv)
+        self.offset[self.idx_v] = self.stiffness * self.rest
+        self.any_offset = bool(np.any(self.offset))
 
     def force(self, q: np.ndarray, nv: int) -> np.ndarray:
         r"""Generalized spring force :math:`\tau_s` (nv,) at configuration ``q`` (nq,)."""

@@ -137,6 +137,8 @@ def validation_section(out_dir: Path, params: Params) -> Section:
             "paper_mae_compares": "the paper's closed-form model against SOLIDWORKS",
             "max_abs_force_N": np.abs(run.tau).max(0).tolist(),
             "mean_force_N": run.tau.mean(0).tolist(),
+            "active_joint_range_m": [run.trajectory.qa.min(0).tolist(), run.trajectory.qa.max(0).tolist()],
+            "passive_joint_range_m": [run.qp.min(0).tolist(), run.qp.max(0).tolist()],
             "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst} for n, s in others.items()},
             "runtime_s": run.seconds,
         }
@@ -156,12 +158,13 @@ def _assembly_tolerance_rows(params: Params, samples, baseline: float) -> list[t
     default = getattr(mech, "tolerance", None)
     if default is None:
         return rows
-    rows.append((f"{default:g} (default)", f"{baseline:.2e}"))
-    for tol in (default / 10.0, default / 100.0):
+    # looser than the model's setting only: much below 1e-15 m the residual reaches its rounding floor
+    for tol in (default * 100.0, default * 10.0):
         model = get_model("pinocchio", params)
         model.mechanism.tolerance = tol
         r = compare(get_model("closed-form", params), model, samples, quantities=QUANTITIES[:1])
         rows.append((f"{tol:g}", f"{r.worst():.2e}"))
+    rows.append((f"{default:g} (the model's setting)", f"{baseline:.2e}"))
     return rows
 
 
@@ -193,8 +196,8 @@ def workspace_section(out_dir: Path, params: Params) -> Section:
         md += [
             "What sets these residual differences: the Pinocchio model closes the loops by Gauss-Newton "
             "iterations that stop at a closure residual tolerance (m). A residual of 1e-13 m in a passive joint "
-            "costs k_s x 1e-13 m = 1e-9 N through the flexure spring alone. Tightening the tolerance on the same "
-            "samples (an experiment here, not the model's setting):",
+            "costs k_s x 1e-13 m = 1e-9 N through the flexure spring alone, which is why the model closes them "
+            "to 1e-15 m. The same samples with looser tolerances (an experiment here, not the model's setting):",
             "",
             md_table(["closure tolerance (m)", "worst force disagreement (N)"], tol_rows),
         ]

@@ -28,6 +28,14 @@ def at_a_glance(summary: dict[str, Any]) -> str:
                      ", ".join(f"{x:.2e}" for x in v["mae_N"]) + f" ({v['error']})",
                      ", ".join(f"{x:.4e}" for x in v["paper_mae_N"]) + " (paper model - SOLIDWORKS)"))
         rows.append(("max abs force error, paper trajectory (N)", f"{max(v['max_abs_error_N']):.2e}", "-"))
+        if "active_joint_range_m" in v:
+            (alo, ahi), (plo, phi) = v["active_joint_range_m"], v["passive_joint_range_m"]
+            rows.append(("active / passive joint range, paper trajectory (mm)",
+                         f"{min(alo) * 1e3:.3f}..{max(ahi) * 1e3:.3f} / {min(plo) * 1e3:.4f}..{max(phi) * 1e3:.4f}",
+                         "within 25 / smaller than 1"))
+            rows.append(("max abs / mean active force per joint, paper trajectory (N)",
+                         ", ".join(f"{x:.3f}" for x in v["max_abs_force_N"]) + " / "
+                         + ", ".join(f"{x:.3f}" for x in v["mean_force_N"]), "-"))
     w = summary.get("workspace_check")
     if w:
         worst = max(w["max_abs_error_N"])

@@ -191,41 +191,42 @@ def _mass(K, G):
     in :math:`\nu = (\dot u_x, \dot u_y, \dot M_z)`; COM Jacobian columns
     :math:`\partial_{\nu_m}\dot P + \Omega_m\times\rho` (m = x, y) and :math:`e_z`.
     """
-    r, ka, kb, mas, mps, m7, I, _, _, _, _ = K
-    ux, uy, uz, iz, c, c1, c2, R, rho, ox, oy, pxy, pyy, dP, legs = G
-    rx, ry, rz = rho
-    jx = (dP[0] + ox[1] * rz - ox[2] * ry, dP[1] + ox[2] * rx - ox[0] * rz, ox[0] * ry - ox[1] * rx)
-    jy = (dP[2] + oy[1] * rz - oy[2] * ry, dP[3] + oy[2] * rx - oy[0] * rz, oy[0] * ry - oy[1] * rx)
-    # body-frame Omega_m (R^T Omega_m) and I R^T Omega_m
-    bx = (R[0] * ox[0] + R[3] * ox[1] + R[6] * ox[2], R[1] * ox[0] + R[4] * ox[1] + R[7] * ox[2],
-          R[2] * ox[0] + R[5] * ox[1] + R[8] * ox[2])
-    by = (R[0] * oy[0] + R[3] * oy[1] + R[6] * oy[2], R[1] * oy[0] + R[4] * oy[1] + R[7] * oy[2],
-          R[2] * oy[0] + R[5] * oy[1] + R[8] * oy[2])
-    (I00, I01, I02), (I10, I11, I12), (I20, I21, I22) = I
-    iy = (I00 * by[0] + I01 * by[1] + I02 * by[2], I10 * by[0] + I11 * by[1] + I12 * by[2],
-          I20 * by[0] + I21 * by[1] + I22 * by[2])
-    ixx = bx[0] * (I00 * bx[0] + I01 * bx[1] + I02 * bx[2]) + bx[1] * (I10 * bx[0] + I11 * bx[1] + I12 * bx[2]) + bx[2] * (
-        I20 * bx[0] + I21 * bx[1] + I22 * bx[2]
-    )
-    mxx = m7 * (jx[0] * jx[0] + jx[1] * jx[1] + jx[2] * jx[2]) + ixx
-    myy = m7 * (jy[0] * jy[0] + jy[1] * jy[1] + jy[2] * jy[2]) + by[0] * iy[0] + by[1] * iy[1] + by[2] * iy[2]
-    mxy = m7 * (jx[0] * jy[0] + jx[1] * jy[1] + jx[2] * jy[2]) + bx[0] * iy[0] + bx[1] * iy[1] + bx[2] * iy[2]
-    for i, (_, _, _, gx, gy) in enumerate(legs):
-        mxx, mxy, myy = mxx + mps[i] * gx * gx, mxy + mps[i] * gx * gy, myy + mps[i] * gy * gy
-    mxz, myz, mzz = m7 * jx[2], m7 * jy[2], m7
-    # A^T M_nu A, A = [[0, ka, -ka], [-2kb, kb, kb], [1/3, 1/3, 1/3]]
+    _, ka, kb, mas, mps, m7, I, _, _, _, _ = K
+    R11, R12, R13, R21, R22, R23, R31, R32, R33 = G[7]
+    rx, ry, rz = G[8]
+    ox0, ox1, ox2 = G[9]
+    oy0, oy1, oy2 = G[10]
+    dP0, dP1, dP2, dP3 = G[13]
+    # COM Jacobian columns for ux', uy' (the Mz' column is e_z)
+    jx0, jx1, jx2 = dP0 + ox1 * rz - ox2 * ry, dP1 + ox2 * rx - ox0 * rz, ox0 * ry - ox1 * rx
+    jy0, jy1, jy2 = dP2 + oy1 * rz - oy2 * ry, dP3 + oy2 * rx - oy0 * rz, oy0 * ry - oy1 * rx
+    # Omega_m in frame M (R^T Omega_m), then the rotational inertia terms
+    bx0, bx1, bx2 = R11 * ox0 + R21 * ox1 + R31 * ox2, R12 * ox0 + R22 * ox1 + R32 * ox2, R13 * ox0 + R23 * ox1 + R33 * ox2
+    by0, by1, by2 = R11 * oy0 + R21 * oy1 + R31 * oy2, R12 * oy0 + R22 * oy1 + R32 * oy2, R13 * oy0 + R23 * oy1 + R33 * oy2
+    (I00, I01, I02), (_, I11, I12), (_, _, I22) = I
+    ix0, ix1, ix2 = I00 * bx0 + I01 * bx1 + I02 * bx2, I01 * bx0 + I11 * bx1 + I12 * bx2, I02 * bx0 + I12 * bx1 + I22 * bx2
+    mxx = m7 * (jx0 * jx0 + jx1 * jx1 + jx2 * jx2) + bx0 * ix0 + bx1 * ix1 + bx2 * ix2
+    mxy = m7 * (jx0 * jy0 + jx1 * jy1 + jx2 * jy2) + by0 * ix0 + by1 * ix1 + by2 * ix2
+    myy = m7 * (jy0 * jy0 + jy1 * jy1 + jy2 * jy2) + (
+        by0 * (I00 * by0 + I01 * by1 + I02 * by2) + by1 * (I01 * by0 + I11 * by1 + I12 * by2)
+        + by2 * (I02 * by0 + I12 * by1 + I22 * by2)
+    )  # fmt: skip
+    for mp, (_, _, _, gx, gy) in zip(mps, G[14]):
+        mxx, mxy, myy = mxx + mp * gx * gx, mxy + mp * gx * gy, myy + mp * gy * gy
+    mxz, myz, mzz = m7 * jx2, m7 * jy2, m7
+    # A^T M_nu A, A = [[0, ka, -ka], [-2kb, kb, kb], [1/3, 1/3, 1/3]]; first M_nu A, column by column
     t = 1.0 / 3.0
-    # M_nu A, columns j = 1..3 (rows x, y, z)
-    ax1, ay1, az1 = -2.0 * kb * mxy + t * mxz, -2.0 * kb * myy + t * myz, -2.0 * kb * myz + t * mzz
+    ay1, az1 = -2.0 * kb * myy + t * myz, -2.0 * kb * myz + t * mzz
     ax2, ay2, az2 = ka * mxx + kb * mxy + t * mxz, ka * mxy + kb * myy + t * myz, ka * mxz + kb * myz + t * mzz
     ax3, ay3, az3 = -ka * mxx + kb * mxy + t * mxz, -ka * mxy + kb * myy + t * myz, -ka * mxz + kb * myz + t * mzz
-    m11 = -2.0 * kb * ay1 + t * az1 + mas[0]
-    m12 = -2.0 * kb * ay2 + t * az2
-    m13 = -2.0 * kb * ay3 + t * az3
-    m22 = ka * ax2 + kb * ay2 + t * az2 + mas[1]
-    m23 = ka * ax3 + kb * ay3 + t * az3
-    m33 = -ka * ax3 + kb * ay3 + t * az3 + mas[2]
-    return m11, m12, m13, m22, m23, m33
+    return (
+        -2.0 * kb * ay1 + t * az1 + mas[0],
+        -2.0 * kb * ay2 + t * az2,
+        -2.0 * kb * ay3 + t * az3,
+        ka * ax2 + kb * ay2 + t * az2 + mas[1],
+        ka * ax3 + kb * ay3 + t * az3,
+        -ka * ax3 + kb * ay3 + t * az3 + mas[2],
+    )
 
 
 def _solve_spd3(m, b):

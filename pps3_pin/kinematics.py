@@ -270,6 +270,8 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
 
     p = _params(params)
     qa = np.asarray(qa, dtype=float)
+    if qa.shape == (3,) and _inside_one(qa.tolist(), p):
+        return  # the common single-sample case in plain floats; any doubt goes to the full check below
     if qa.shape[-1:] != (3,):
         raise WorkspaceError(f"{what} must have 3 components, got shape {qa.shape}", limit="shape")
     flat = qa.reshape(-1, 3)
@@ -287,6 +289,27 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
         )
     _check_range(flat, p.active_stroke, "active stroke", "qa", what)
     _check_range(passive_joints(flat, p), p.passive_range, "passive range", "qp", what)
+
+
+def _inside_one(q: list[float], p: Params) -> bool:
+    """True if one sample is certainly inside every limit of :func:`check_workspace` (same formulas)."""
+    from .passive import P_FORMS
+
+    lo, hi = float(p.active_stroke[0]), float(p.active_stroke[1])
+    if not all(lo <= x <= hi for x in q):  # also False for NaN
+        return False
+    q1, q2, q3 = q
+    ux, uy = (q2 - q3) / (SQRT3 * p.r), (-2.0 * q1 + q2 + q3) / (3.0 * p.r)
+    s = ux * ux + uy * uy
+    if not s < 1.0:
+        return False
+    c = 1.0 / (1.0 + math.sqrt(1.0 - s))
+    plo, phi = float(p.passive_range[0]), float(p.passive_range[1])
+    for (a, b), (_, d) in P_FORMS.tolist():
+        qp = p.r * c * (a * ux * ux + 2.0 * b * ux * uy + d * uy * uy)
+        if not plo <= qp <= phi:
+            return False
+    return True
 
 
 def _check_range(values: np.ndarray, limits: np.ndarray, name: str, symbol: str, what: str) -> None:

@@ -8,14 +8,19 @@ Nothing here uses the closed-form kinematics or dynamics except
 :func:`pps3_pin.kinematics.check_workspace`, so that both models reject the same
 inputs with the same error; the assembly (Gauss-Newton on the closures,
 :mod:`closed_loop.assembly`) starts from the home configuration, found by
-assembling :math:`q_a = 0` from the tree's neutral configuration, and then from
-the previous sample of a batch.
+assembling :math:`q_a = 0` from the tree's neutral configuration and moved along
+its tangent, and then from the previous sample of a batch (so results depend on
+the inputs only, not on earlier calls).
 
 Per sample, with :math:`G` the tangent basis (:math:`v = G\dot q_a`) and
 :math:`J` the closure Jacobian (:mod:`closed_loop.tangent`):
 
 * inverse dynamics: :math:`\tau_{tree} = \mathrm{RNEA}(q, v, a) + k\,q_p`, then
   :math:`S^T\tau_a + J^T\lambda = \tau_{tree}` (KKT), cf. Eq. (47) of the paper;
+  :meth:`PinocchioModel.inverse_dynamics` solves it with the closure-system inverse
+  that the assembly already computed (``"tangent"``: :math:`\tau_a = G^T\tau_{tree}`),
+  :meth:`PinocchioModel.inverse_dynamics_with_sphere_forces` by default with its own
+  LU solve (``"kkt"``); the two agree to rounding;
 * forward dynamics: Pinocchio's ``constraintDynamics`` with
   :math:`\tau = S^T \tau_a - k\,q_p`, then :math:`\ddot q_a = S a`;
 * mass matrix: :math:`G^T M(q) G` (the paper's :math:`\tilde M`).
@@ -96,7 +101,7 @@ class PinocchioModel:
 
     def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
         """Active forces (..., 3), N along +z, for positions m, velocities m/s, accelerations m/s^2."""
-        return self.inverse_dynamics_with_sphere_forces(qa, dqa, ddqa)[0]
+        return self._call(self.mechanism.inverse_dynamics, self._check(qa), dqa, ddqa, "tangent")[0]
 
     def inverse_dynamics_with_sphere_forces(
         self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, method: str = "kkt"
@@ -114,9 +119,7 @@ class PinocchioModel:
 
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N."""
-        qa = self._check(qa)
-        q, v, _ = self._call(self.mechanism.complete, qa, dqa, np.zeros_like(qa))
-        a, _ = self._call(self.mechanism.forward_dynamics, q, v, tau)
+        a, _ = self._call(self.mechanism.actuated_forward_dynamics, self._check(qa), dqa, tau)
         return a[..., self.mechanism.act_v]
 
     def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

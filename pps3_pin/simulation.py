@@ -197,8 +197,6 @@ class PinocchioSimulator(Simulator):
     def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         from closed_loop import AssemblyError
         from closed_loop.assembly import solve
-        from closed_loop.tangent import basis
-
         mech = self.mech
         try:
             s = solve(mech, qa, mech.q_reference if self._q is None else self._q)
@@ -208,7 +206,7 @@ class PinocchioSimulator(Simulator):
                 f"residual {exc.residual:.3g} m)", limit="assembly", excess=exc.residual,
             ) from None  # fmt: skip
         self._q = s.q
-        a, _ = mech.forward_dynamics(s.q, basis(mech, s.Gf) @ dqa, tau)
+        a, _ = mech.forward_dynamics(s.q, s.G.dot(dqa), tau)
         return a[mech.act_v]
 
     def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:

@@ -66,3 +66,30 @@ def test_tangent_basis_is_the_derivative_of_the_assembly():
     fd = (pin.difference(mech.model, qm, qp)) / (2 * h)
     np.testing.assert_allclose(G[:, 0], fd, rtol=0, atol=1e-8)
     assert np.abs(G[1:, 0]).max() > 0.1
+
+
+def test_an_assembled_reference_starts_the_first_sample_along_its_tangent():
+    mech = slider_pin(0.1)
+    lower = mech.assemble(np.array([0.25]), np.array([0.0, 0.2, -0.9]))  # tip angle -60 deg
+    qa = np.array([[0.3], [0.32]])
+    assert np.all(np.sin(mech.assemble(qa)[:, 2]) > 0)  # from the neutral reference: the upper branch
+    mech.q_reference = lower  # assembled: the first sample starts from it, moved by G (qa - 0.25)
+    q = mech.assemble(qa)
+    assert np.all(np.sin(q[:, 2]) < 0)
+    np.testing.assert_allclose(q, mech.assemble(qa, lower), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(mech.assemble(qa), q)  # the start depends on the inputs only
+    with pytest.raises(cl.MechanismError, match="q_reference"):
+        mech.q_reference = np.zeros(2)
+
+
+def test_complete_without_accelerations_gives_the_same_state():
+    mech = slider_pin(0.1)
+    qa, dqa = np.array([[0.25], [0.3]]), np.array([[0.4], [-0.2]])
+    guess = np.array([0.0, 0.1, 0.3])
+    q, v, a = mech.complete(qa, dqa, np.zeros_like(qa), guess)
+    q2, v2, a2 = mech.complete(qa, dqa, None, guess)
+    assert a2 is None and a.shape == (2, 3)
+    np.testing.assert_array_equal(q2, q)
+    np.testing.assert_array_equal(v2, v)
+    np.testing.assert_array_equal(v[:, 0], dqa[:, 0])
+    assert np.abs(v[:, 1:]).max() > 0.01

@@ -160,6 +160,10 @@ def test_inverse_then_forward_dynamics_returns_the_acceleration(sweep):
     a_fd, lam_fd = mech.forward_dynamics(q, v, tau)
     np.testing.assert_allclose(a_fd, a, rtol=0, atol=1e-10)
     np.testing.assert_allclose(lam_fd[:, :2], lam[:, :2], rtol=0, atol=1e-8)
+    # the same from the actuated state (assembly and v = G dqa inside)
+    a_act, lam_act = mech.actuated_forward_dynamics(th2, w2, tau, guess)
+    np.testing.assert_allclose(a_act, a_fd, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(lam_act, lam_fd, rtol=0, atol=1e-10)
 
 
 def test_reduced_mass_matrix_is_the_kinetic_energy_metric(sweep):

@@ -149,3 +149,20 @@ def test_workspace_check_names_limit_and_excess(params):
         K.check_workspace(np.array([0.0, 0.2, 0.0]), params.replace(active_stroke=np.array([-1.0, 1.0])))
     with pytest.raises(WorkspaceError, match="not finite"):
         K.check_workspace(np.array([0.0, math.nan, 0.0]), params)
+
+
+def test_single_sample_check_agrees_with_the_batch_check(params):
+    """The float fast path for one sample accepts and rejects exactly what the batch check does."""
+    rng = np.random.default_rng(5)
+    outcomes = set()
+    for x in rng.uniform(-0.002, 0.027, (3000, 3)):
+        results = []
+        for arg in (x, x[None]):
+            try:
+                K.check_workspace(arg, params)
+                results.append("ok")
+            except WorkspaceError as exc:
+                results.append(exc.limit)
+        assert results[0] == results[1], x
+        outcomes.add(results[0])
+    assert {"ok", "active stroke"} <= outcomes

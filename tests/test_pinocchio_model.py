@@ -104,6 +104,7 @@ def test_closures_hold_and_the_round_trip_returns_the_acceleration(models, rando
     t_tan, lam_tan = pm.inverse_dynamics_with_sphere_forces(qa, dqa, ddqa, "tangent")
     np.testing.assert_allclose(t_kkt, t_tan, rtol=0, atol=1e-10)
     np.testing.assert_allclose(lam, lam_tan, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(pm.inverse_dynamics(qa, dqa, ddqa), t_kkt, rtol=0, atol=1e-10)  # the fast path
     np.testing.assert_allclose(pm.forward_dynamics(qa, dqa, t_kkt), ddqa, rtol=0, atol=1e-10)
 
 
@@ -139,3 +140,17 @@ def test_checked_in_urdf_and_sidecar_load_the_same_mechanism(models, random_samp
     qa, dqa, ddqa = (x[:20] for x in random_samples)
     tau = mech.inverse_dynamics(qa, dqa, ddqa)[0]
     np.testing.assert_allclose(tau, pm.inverse_dynamics(qa, dqa, ddqa), rtol=0, atol=1e-12)
+
+
+def test_single_calls_agree_with_the_batch_and_repeat_exactly(models, random_samples):
+    pm, _ = models
+    qa, dqa, ddqa = (x[:8] for x in random_samples)
+    tau = pm.inverse_dynamics(qa, dqa, ddqa)
+    ddqa_fd = pm.forward_dynamics(qa, dqa, tau)
+    for k in reversed(range(8)):  # each single call starts from home moved along its tangent
+        np.testing.assert_allclose(pm.inverse_dynamics(qa[k], dqa[k], ddqa[k]), tau[k], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(pm.forward_dynamics(qa[k], dqa[k], tau[k]), ddqa_fd[k], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(ddqa_fd, ddqa, rtol=0, atol=1e-10)
+    # no state carried between calls: the same call gives the same numbers, bit for bit
+    np.testing.assert_array_equal(pm.inverse_dynamics(qa, dqa, ddqa), tau)
+    np.testing.assert_array_equal(pm.forward_dynamics(qa, dqa, tau), ddqa_fd)

@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"pps3 reproduce: section {name} not included: {reason}", file=sys.stderr)
     for name, error in result.failed:
         print(f"pps3 reproduce: error: section {name} failed: {error}", file=sys.stderr)
+    from comparisons.summary_text import at_a_glance
+
+    print(at_a_glance(result.summary))
     print(f"pps3 reproduce: wrote {len(result.files)} files to {out}/ in {time.perf_counter() - start:.1f} s "
           f"({out / 'report.md'})", file=sys.stderr)
     return 0 if result.ok else 1
