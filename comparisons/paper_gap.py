@@ -135,12 +135,17 @@ def _findings(results: list[dict], paper: dict) -> list[str]:
     out = [
         f"**Finding.** Variants whose peak rounds to the paper's at both ends (within {ROUNDING_N} N): "
         f"{', '.join(match) or 'none'}. The maximum of active force 1 alone is "
-        f"{j1['max_abs_force_N'][ENDS[0]]:.4f} N and {j1['max_abs_force_N'][ENDS[1]]:.4f} N, the paper's "
-        f"{paper[ENDS[0]]:.2f} N and {paper[ENDS[1]]:.2f} N to the digits it gives, at both ends. Forces 2 and 3 "
-        "peak higher (they mirror each other: the trajectory is symmetric under x -> -x with t -> 1 - t) and set the "
-        "maximum over all joints. The likeliest explanation is that the paper's maximum is that of active "
-        "force 1 (Figure 11 may plot a single force, as Figures 12-14 do); the figures are not in the text we "
-        "have, so this is an inference, not a confirmation.",
+        f"{j1['max_abs_force_N'][ENDS[0]]:.4f} N and {j1['max_abs_force_N'][ENDS[1]]:.4f} N against the paper's "
+        f"{paper[ENDS[0]]:.2f} N and {paper[ENDS[1]]:.2f} N"
+        + (", equal to the digits it gives at both ends. Forces 2 and 3 peak higher (they mirror each other: the "
+           "trajectory is symmetric under x -> -x with t -> 1 - t) and set the maximum over all joints. The "
+           "likeliest explanation is that the paper's maximum is that of active force 1 (Figure 11 may plot a "
+           "single force, as Figures 12-14 do); the figures are not in the text we have, so this is an "
+           "inference, not a confirmation."
+           if j1["matches_paper"] else
+           f", so force 1 alone does not explain the gap either (differences "
+           f"{j1['max_abs_force_N'][ENDS[0]] - paper[ENDS[0]]:+.3f} N and "
+           f"{j1['max_abs_force_N'][ENDS[1]] - paper[ENDS[1]]:+.3f} N)."),
         "",
         f"**Bound.** The velocity- and acceleration-dependent parts move the peak by only {dyn[0]:+.3f} N "
         f"(0 N/mm) and {dyn[1]:+.3f} N (20 N/mm) (row 'static only'): an error in the platform inertia or in the "
