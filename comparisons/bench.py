@@ -160,7 +160,6 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
         scaling["seconds"].append(s)
         scaling["us_per_sample"].append(s / n * 1e6)
         scaling["peak_bytes"].append(peak_memory(lambda: dynamics.inverse_dynamics(*x, p)))
-        del x
     big = [i for i, n in enumerate(scaling["n"]) if n >= scaling["n"][-1] // 100]
     logn = np.log([scaling["n"][i] for i in big])
     scaling["loglog_slope_large_n"] = float(np.polyfit(logn, np.log([scaling["seconds"][i] for i in big]), 1)[0])

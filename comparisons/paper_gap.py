@@ -191,7 +191,7 @@ def paper_gap_section(out_dir: Path, params: Params) -> Section:
         F.label(a, r"max$_t$ $|\tau|$ (N)", None, legend=False)
         a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3)
     files = (F.finish(fig, out_dir / "fig16_paper_gap_experiments.png"),)
-    base, j1 = results[0], results[1]
+    base = results[0]
     md = [
         "## Differences from the paper, and what explains them",
         "",

@@ -27,7 +27,7 @@ def read_columns(
     """Columns ``required`` (and those of ``optional`` present) as float arrays, plus each row's line number."""
     path = Path(path)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:  # a BOM (spreadsheet export) is not a column name
             rows = list(csv.reader(fh))
     except (OSError, UnicodeDecodeError) as exc:
         reason = getattr(exc, "strerror", None) or str(exc)

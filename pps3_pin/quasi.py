@@ -133,6 +133,30 @@ class QuasiModel:
         Jw = self.angular_jacobian(q)
         return np.concatenate([Jw, np.broadcast_to(self.J_v, Jw.shape)], axis=-2)
 
+    def slider_jacobians(self) -> np.ndarray:
+        r""":math:`J_{Vi}` of bodies 1-6 (Eq. 20), constant, shape (6, 6, 6), body index first.
+
+        Active slider i: :math:`v = \dot q_{ai} e_z`; passive slider i:
+        :math:`v = \dot q_{ai} e_z + \dot q_{pi} e_i`; neither rotates (rows 0-2 are zero).
+        """
+        J = np.zeros((6, 6, 6))
+        e = leg_directions()
+        for i in range(3):
+            J[i, 5, i] = 1.0
+            J[3 + i, 5, i] = 1.0
+            J[3 + i, 3:, 3 + i] = e[i]
+        return J
+
+    def slider_D(self) -> np.ndarray:
+        r""":math:`D_i = J_{Vi}^\top M_i J_{Vi}` of bodies 1-6 (Eq. 23), shape (6, 6, 6); they sum to the
+        diagonal of Eq. (33). :math:`M_i = \mathrm{diag}(\mathcal I_i, m_iE_3)`; the sliders' inertia
+        tensors drop out because :math:`\omega_i = 0`."""
+        p = self.params
+        masses = np.concatenate([p.m_active, p.m_passive])
+        J = self.slider_jacobians()
+        lin = J[:, 3:, :]
+        return masses[:, None, None] * np.swapaxes(lin, -1, -2) @ lin
+
     # -------------------------------------------------------------- inertia
     def platform_inertia(self, q: np.ndarray) -> np.ndarray:
         r""":math:`\mathcal I_7 = R I_{7com} R^\top` (..., 3, 3), Eq. (19)."""

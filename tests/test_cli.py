@@ -120,3 +120,12 @@ def test_params_prints_loadable_toml(tmp_path, capsys):
     code, out, _ = run(capsys, "params", "--stiffness", "2500")
     f.write_text(out)
     np.testing.assert_array_equal(Params.from_toml(f).stiffness, [2500.0] * 3)
+
+
+def test_spreadsheet_csv_with_bom_and_crlf(tmp_path, capsys, params):
+    f = tmp_path / "in.csv"
+    f.write_bytes(("\ufeff" + HEADER + "\r\n0.01,0.012,0.011,0,0,0,0,0,0\r\n").encode("utf-8"))
+    out = tmp_path / "out.csv"
+    assert run(capsys, "inverse-dynamics", "-i", str(f), "-o", str(out))[0] == 0
+    values = [float(x) for x in out.read_text().splitlines()[1].split(",")]
+    np.testing.assert_array_equal(values, D.inverse_dynamics(np.array([0.01, 0.012, 0.011]), np.zeros(3), np.zeros(3), params))

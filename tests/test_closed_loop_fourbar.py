@@ -173,7 +173,7 @@ def test_reduced_mass_matrix_is_the_kinetic_energy_metric(sweep):
     h3 = np.array([r["w3"] for r in ref]) / w2[:, 0]
     h4 = np.array([r["w4"] for r in ref]) / w2[:, 0]
     th3 = np.array([r["th3"] for r in ref])
-    th4 = np.array([r["th4"] for r in ref])
+
     t2 = th2[:, 0]
     vG3 = A * np.stack([-np.sin(t2), np.cos(t2)], -1) + B / 2 * h3[:, None] * np.stack([-np.sin(th3), np.cos(th3)], -1)
     want = (

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from comparisons.control import OFFSET, Gains, control_section, scaled_params, simulation_section, track
+from comparisons.control import OFFSET, Gains, control_section, scaled_params, track
+from comparisons.simulation_checks import simulation_section
 from pps3_pin import dynamics as D
 from pps3_pin.simulation import PinocchioSimulator
 from pps3_pin.trajectory import paper_trajectory

@@ -68,3 +68,13 @@ def test_potential_gradient_is_N(params, samples):
     h = 1e-7
     grad = np.stack([(qm.potential_energy(q + h * e) - qm.potential_energy(q - h * e)) / (2 * h) for e in np.eye(6)], -1)
     np.testing.assert_allclose(grad, qm.gravity_vector(q) + qm.stiffness_vector(q), atol=1e-6)
+
+
+def test_slider_jacobians_and_D_sum_to_the_diagonal_of_eq33(params):
+    qm = QuasiModel(params)
+    J = qm.slider_jacobians()
+    dq = np.array([0.1, -0.2, 0.3, 0.01, 0.02, -0.03])
+    v = J @ dq  # (6 bodies, 6)
+    np.testing.assert_array_equal(v[:, :3], 0.0)  # sliders do not rotate
+    np.testing.assert_allclose(v[4, 3:], [0.0, 0.0, -0.2] + 0.02 * np.array([-np.sqrt(3) / 2, -0.5, 0.0]), atol=1e-16)
+    np.testing.assert_allclose(qm.slider_D().sum(axis=0), qm.mass_matrix(np.zeros(6)) - qm.D7(np.zeros(6)), atol=1e-15)

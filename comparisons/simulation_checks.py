@@ -1,0 +1,118 @@
+r"""The simulators' own checks for the reproduction report (issue 5).
+
+- *Feed-forward replay*: the forces of the paper trajectory's inverse dynamics
+  (:func:`pps3_pin.dynamics.inverse_dynamics`) applied open loop, read as piecewise
+  linear in t; the largest :math:`|q_a - q_d|` against the RK4 step h shows the
+  integrator's order :math:`\log_2(e(h)/e(h/2))` when every stage time is a force
+  sample (table at h/2), and the :math:`O(\Delta^2)` floor of linear interpolation
+  when it is not (table every :math:`\Delta` = 1 ms).
+- *Free motion*: :math:`\tau_a = 0`, gravity off, springs on; the total energy
+  (:func:`pps3_pin.simulation.closed_form_energy`, :func:`~pps3_pin.simulation.pinocchio_energy`)
+  is conserved to the integrator's accuracy and both simulators agree.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pps3_pin import dynamics, kinematics
+from pps3_pin.params import Params
+from pps3_pin.simulation import (
+    ClosedFormSimulator,
+    PiecewiseLinear,
+    PinocchioSimulator,
+    Simulator,
+    closed_form_energy,
+    pinocchio_energy,
+    simulate,
+)
+from pps3_pin.trajectory import paper_trajectory
+
+from . import figures as F
+from .section import Section, fmt, md_table
+
+
+def _replay_error(sim: Simulator, params: Params, duration: float, step: float, table_step: float) -> float:
+    """Largest |q_a - q_d| (m) replaying the paper trajectory open loop under forces tabulated every ``table_step``."""
+    tab = paper_trajectory(params, duration=duration, step=table_step)
+    forces = PiecewiseLinear(tab.t, dynamics.inverse_dynamics(tab.qa, tab.dqa, tab.ddqa, params))
+    run = simulate(sim, tab.qa[0], tab.dqa[0], forces, 0.0, duration, step)
+    return float(np.abs(run.qa - paper_trajectory(params, duration=duration, step=step).qa).max())
+
+
+def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 5e-4)) -> Section:
+    """Feed-forward replay error against the step (both simulators) and energy conservation in free motion."""
+    sims = {"closed-form": ClosedFormSimulator(params), "pinocchio": PinocchioSimulator(params)}
+    tables = {"1 ms table": lambda h: 1e-3, "table at h/2": lambda h: h / 2.0}
+    errors: dict[str, dict[str, list[float]]] = {}
+    for name, sim in sims.items():
+        use = steps if name == "closed-form" else steps[:2]
+        errors[name] = {k: [_replay_error(sim, params, duration, h, f(h)) for h in use] for k, f in tables.items()}
+    rows = []
+    for name, per in errors.items():
+        for table, e in per.items():
+            cells = [fmt(x, 3) for x in e] + ["-"] * (len(steps) - len(e))
+            orders = ", ".join(f"{math.log2(e[i] / e[i + 1]):.2f}" for i in range(len(e) - 1))
+            rows.append((name, table, *cells, orders if table == "table at h/2" else "floor below 2 ms"))
+    fig, ax = F.new_figure(1, 1, "Open-loop replay of the paper trajectory under its inverse-dynamics forces",
+                           size=(7.0, 4.2))  # fmt: skip
+    for (name, per), colour, mk in zip(errors.items(), ("tab:blue", "tab:orange"), (("o", 5), ("s", 10))):
+        for (table, e), ls in zip(per.items(), ("-", "--")):
+            ax[0, 0].loglog(steps[: len(e)], e, ls, marker=mk[0], ms=mk[1], mfc="none", color=colour,
+                            label=f"{name}, {table}")  # fmt: skip
+    e_ref = errors["closed-form"]["table at h/2"]
+    ax[0, 0].loglog(steps, [e_ref[0] * (h / steps[0]) ** 4 for h in steps], ":", color="grey", label="slope 4")
+    F.label(ax[0, 0], "RK4 step h (s)", "max |q_a - q_d| over 4 s (m)")
+    files = [F.finish(fig, Path(out_dir) / "simulation_replay.png")]
+
+    p0 = params.replace(gravity=np.zeros(3))
+    qa0 = kinematics.inverse(np.array([math.sin(math.radians(6.0)), 0.0, p0.H + 0.0125]), p0)
+    model = PinocchioSimulator(p0)
+    free = {}
+    for name, sim in (("closed-form", ClosedFormSimulator(p0)), ("pinocchio", model)):
+        run = simulate(sim, qa0, np.zeros(3), lambda t: np.zeros(3), 0.0, 1.0, 1e-3)
+        if name == "closed-form":
+            E = closed_form_energy(run.qa, run.dqa, p0)
+        else:
+            E = pinocchio_energy(model.model, run.qa, run.dqa)
+        free[name] = (run, float(np.abs(E.total - E.total[0]).max()), float(E.total[0]))
+    E = closed_form_energy(free["pinocchio"][0].qa, free["pinocchio"][0].dqa, p0)
+    pin_states_drift = float(np.abs(E.total - E.total[0]).max())
+    agree = float(np.abs(free["closed-form"][0].qa - free["pinocchio"][0].qa).max())
+    closure = float(free["pinocchio"][0].closure_position.max())
+    md = [
+        "## Forward simulation: feed-forward replay and free motion",
+        "",
+        f"RK4 with a fixed step h, state (q_a, q_a'); the Pinocchio tree is re-assembled at every stage. The "
+        f"forces of the paper trajectory's inverse dynamics are applied open loop, read as piecewise linear in t, "
+        f"from the trajectory's first state; the table is the largest |q_a - q_d| over {duration:g} s (m) and the "
+        "observed order log2(e(h)/e(h/2)). With the forces tabulated at h/2 every RK4 stage time is a sample "
+        "and the error is the integrator's (order 4). With the 1 ms table (what `pps3 inverse-dynamics` writes) "
+        "steps below 2 ms evaluate the linear interpolation between samples: the error settles on that of the "
+        "interpolated forces, O((1 ms)^2), independent of h; h = 2 ms only evaluates at samples.",
+        "",
+        md_table(["model", "forces", *(f"h = {h * 1e3:g} ms" for h in steps), "observed order"], rows),
+        F.markdown_image(files[0], "Replay error against the step; dotted: slope 4."),
+        "Free motion: tau = 0, gravity set to 0 (with gravity the unactuated platform leaves the 25 mm stroke "
+        "within 0.05 s), springs on, from rest at 6 deg tilt and mid-stroke, 1 s at h = 1 ms. Energy "
+        "(kinetic + gravity + springs) drift, largest |E(t) - E(0)|: closed form "
+        f"{fmt(free['closed-form'][1], 3)} J, Pinocchio {fmt(free['pinocchio'][1], 3)} J, of E(0) = "
+        f"{fmt(free['closed-form'][2], 4)} J. Pinocchio's energy comes from its own kinetic and potential "
+        "energy and the spring energy of the re-assembled passive joints (closed to "
+        f"{model.mech.tolerance:g} m); the closed-form energy of the Pinocchio states drifts by "
+        f"{fmt(pin_states_drift, 3)} J. The two simulators agree to {fmt(agree, 3)} m in q_a; the largest "
+        f"closure residual is {fmt(closure, 3)} m.",
+        "",
+    ]
+    summary = {
+        "replay_max_error_m": {
+            n: {t: dict(zip(map(str, steps), e)) for t, e in per.items()} for n, per in errors.items()
+        },
+        "free_motion": {"energy_drift_J": {n: v[1] for n, v in free.items()}, "energy_J": free["closed-form"][2],
+                        "closed_form_energy_drift_of_pinocchio_states_J": pin_states_drift,
+                        "max_qa_difference_m": agree, "max_closure_residual_m": closure},
+    }  # fmt: skip
+    return Section("\n".join(md), {"simulation": summary}, tuple(files))
