@@ -47,20 +47,20 @@ CHUNK = 8192  #: samples per chunk in batch calls (bounded memory, fits the 1 Mi
 
 @lru_cache(maxsize=32)
 def _constants(params: Params) -> tuple:
+    """The parameters as plain Python floats (numpy scalars would make the float path several times slower)."""
     p = params
-    e = leg_directions()
     return (
-        p.r,
+        float(p.r),
         1.0 / (S3 * p.r),
         1.0 / (3.0 * p.r),
-        tuple(p.m_active + p.m_passive),
-        tuple(p.m_passive),
+        tuple((p.m_active + p.m_passive).tolist()),
+        tuple(p.m_passive.tolist()),
         float(p.m_platform),
-        tuple(map(tuple, p.inertia_platform)),
-        tuple(p.com_platform),
-        tuple(p.stiffness),
-        tuple(p.gravity),
-        tuple(e @ p.gravity),
+        tuple(map(tuple, p.inertia_platform.tolist())),
+        tuple(p.com_platform.tolist()),
+        tuple(p.stiffness.tolist()),
+        tuple(p.gravity.tolist()),
+        tuple((leg_directions() @ p.gravity).tolist()),
     )
 
 

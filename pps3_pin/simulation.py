@@ -156,6 +156,7 @@ class ClosedFormSimulator(Simulator):
         """The RK4 step of :meth:`Simulator.step` in plain floats (the same arithmetic, no array overhead)."""
         f = self._fd
         q1, q2, q3, v1, v2, v3 = x.tolist()
+        t, h = float(t), float(h)  # numpy scalars would slow every float operation below
         hh = 0.5 * h
         tau = forces(t).tolist()
         a1 = f(q1, q2, q3, v1, v2, v3, *tau)
