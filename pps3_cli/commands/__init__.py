@@ -1,0 +1,1 @@
+"""One module per ``pps3`` sub-command (``NAME``, ``HELP``, ``add_arguments``, ``run``)."""
