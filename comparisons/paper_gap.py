@@ -127,6 +127,8 @@ def _joint1_verdicts(results: list[dict], paper: dict) -> list[str]:
 def _findings(results: list[dict], paper: dict) -> list[str]:
     """The conclusions the table supports, worded from the numbers."""
     j1 = next(r for r in results if r["name"] == "joint 1 only")
+    base_all = next(r for r in results if r["name"] == "baseline")
+    higher_elsewhere = all(base_all["max_abs_force_N"][k] > j1["max_abs_force_N"][k] for k in ENDS)
     match = [r["name"] for r in results if r["matches_paper"]]
     base = next(r for r in results if r["name"] == "baseline")["max_abs_force_N"]
     static = next(r for r in results if r["static"])["max_abs_force_N"]
@@ -137,9 +139,11 @@ def _findings(results: list[dict], paper: dict) -> list[str]:
         f"{', '.join(match) or 'none'}. The maximum of active force 1 alone is "
         f"{j1['max_abs_force_N'][ENDS[0]]:.4f} N and {j1['max_abs_force_N'][ENDS[1]]:.4f} N against the paper's "
         f"{paper[ENDS[0]]:.2f} N and {paper[ENDS[1]]:.2f} N"
-        + (", equal to the digits it gives at both ends. Forces 2 and 3 peak higher (they mirror each other: the "
-           "trajectory is symmetric under x -> -x with t -> 1 - t) and set the maximum over all joints. The "
-           "likeliest explanation is that the paper's maximum is that of active force 1 (Figure 11 may plot a "
+        + (", equal to the digits it gives at both ends. "
+           + ("Forces 2 and 3 peak higher (they mirror each other: the trajectory is symmetric under x -> -x "
+              "with t -> 1 - t) and set the maximum over all joints. "
+              if higher_elsewhere else "")
+           + "The likeliest explanation is that the paper's maximum is that of active force 1 (Figure 11 may plot a "
            "single force, as Figures 12-14 do); the figures are not in the text we have, so this is an "
            "inference, not a confirmation."
            if j1["matches_paper"] else
@@ -192,14 +196,18 @@ def paper_gap_section(out_dir: Path, params: Params) -> Section:
         a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3)
     files = (F.finish(fig, out_dir / "fig16_paper_gap_experiments.png"),)
     base = results[0]
+    offsets = [base["max_abs_force_N"][k] - paper[k] for k in ENDS]
     md = [
         "## Differences from the paper, and what explains them",
         "",
         f"The peak force of this model is {base['max_abs_force_N'][ENDS[0]]:.2f} N at 0 N/mm and "
         f"{base['max_abs_force_N'][ENDS[1]]:.2f} N at 20 N/mm, against the paper's {paper[ENDS[0]]:.2f} N and "
         f"{paper[ENDS[1]]:.2f} N: {base['max_abs_force_N'][ENDS[0]] - paper[ENDS[0]]:+.2f} N and "
-        f"{base['max_abs_force_N'][ENDS[1]] - paper[ENDS[1]]:+.2f} N, almost the same offset at both ends, so the "
-        "stiffness effect itself agrees. Each row below changes one reading and recomputes both peaks "
+        f"{base['max_abs_force_N'][ENDS[1]] - paper[ENDS[1]]:+.2f} N"
+        + (", almost the same offset at both ends, so the stiffness effect itself agrees. "
+           if abs(offsets[1] - offsets[0]) <= 0.05 * max(abs(offsets[0]), abs(offsets[1]), ROUNDING_N) else
+           f"; the offsets differ by {offsets[1] - offsets[0]:+.2f} N, so the stiffness effect differs too. ")
+        + "Each row below changes one reading and recomputes both peaks "
         "(closed-form model, maximum over t and over the joints named). No parameter was fitted.",
         "",
         md_table(["variant", "what changes", "0 N/mm (N)", "vs paper", "20 N/mm (N)", "vs paper", "increase (N)",

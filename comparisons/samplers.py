@@ -29,9 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pps3_pin.kinematics import forward, inverse
+from pps3_pin.kinematics import inverse, workspace_mask
 from pps3_pin.params import Params
-from pps3_pin.passive import passive_joints
 
 
 @dataclass(frozen=True)
@@ -68,20 +67,8 @@ class SampleSet:
         return SampleSet(*(np.concatenate([getattr(s, f) for s in sets]) for f in ("qa", "dqa", "ddqa", "family")))
 
 
-def in_workspace(qa: np.ndarray, params: Params, margin: float = 0.0) -> np.ndarray:
-    """Boolean mask (...,) of the samples :func:`~pps3_pin.kinematics.check_workspace` accepts,
-    each limit shrunk by ``margin`` (m) on both sides."""
-    qa = np.asarray(qa, dtype=float)
-    ok = np.isfinite(qa).all(axis=-1)
-    qa = np.where(ok[..., None], qa, 0.0)
-    u = forward(qa, params)[..., :2]
-    ok &= np.hypot(u[..., 0], u[..., 1]) < 1.0
-    lo, hi = params.active_stroke
-    ok &= ((qa >= lo + margin) & (qa <= hi - margin)).all(axis=-1)
-    qp = passive_joints(np.where(ok[..., None], qa, 0.0), params)
-    plo, phi = params.passive_range
-    ok &= ((qp >= plo + margin) & (qp <= phi - margin)).all(axis=-1)
-    return ok
+#: boolean mask of the samples inside the workspace (the test of ``check_workspace``)
+in_workspace = workspace_mask
 
 
 def _with_rates(qa: np.ndarray, name: str, rng: np.random.Generator, rates: RateRanges) -> SampleSet:

@@ -65,7 +65,7 @@ def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, ste
                             label=f"{name}, {table}")  # fmt: skip
     e_ref = errors["closed-form"]["table at h/2"]
     ax[0, 0].loglog(steps, [e_ref[0] * (h / steps[0]) ** 4 for h in steps], ":", color="grey", label="slope 4")
-    F.label(ax[0, 0], "RK4 step h (s)", "max |q_a - q_d| over 4 s (m)")
+    F.label(ax[0, 0], "RK4 step h (s)", f"max |q_a - q_d| over {duration:g} s (m)")
     files = [F.finish(fig, Path(out_dir) / "simulation_replay.png")]
 
     p0 = params.replace(gravity=np.zeros(3))

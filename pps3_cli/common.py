@@ -47,8 +47,9 @@ def check_output(path: str | Path, force: bool) -> Path:
         raise InputError(f"output path '{path}' is a directory")
     if path.exists() and not force:
         raise InputError(f"output file '{path}' exists; pass --force to overwrite it")
-    if not path.parent.exists():
-        raise InputError(f"output folder '{path.parent}' does not exist")
+    if not path.parent.is_dir():
+        what = "is not a folder" if path.parent.exists() else "does not exist"
+        raise InputError(f"output folder '{path.parent}' {what}")
     return path
 
 

@@ -50,9 +50,13 @@ def read_columns(
     for lineno, row in enumerate(rows[1:], start=2):
         if not row or all(not cell.strip() for cell in row):
             continue
+        if len(row) != len(header):
+            raise InputError(f"'{path}' line {lineno} has {len(row)} cells, the header has {len(header)}")
         for c, j in index.items():
-            cell = row[j].strip() if j < len(row) else ""
+            cell = row[j].strip()
             try:
+                if "_" in cell:  # Python's float() would read 1_0 as 10
+                    raise ValueError
                 value = float(cell)
             except ValueError:
                 raise InputError(f"'{path}' line {lineno}: column '{c}' is not a number: {cell!r}") from None
@@ -76,4 +80,7 @@ def write_columns(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
     arrays = [np.asarray(columns[n], dtype=float).ravel() for n in names]
     lines = [",".join(names)]
     lines.extend(",".join(repr(float(v)) for v in row) for row in zip(*arrays))
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    try:
+        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot write '{path}': {exc.strerror or exc}") from None

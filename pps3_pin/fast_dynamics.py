@@ -27,7 +27,9 @@ actuator. Here :math:`z = (u_x,u_y,u_z)` is the platform normal,
 Every function here takes components (floats or equally shaped arrays) and
 uses only arithmetic and a square root, so one code path serves a single
 sample (Python floats, microseconds) and a batch (numpy arrays, a fraction of
-a microsecond per sample). Tests check equality with the paper's route.
+a microsecond per sample). Tests check equality with the paper's route. Inputs
+are expected inside the workspace (:func:`pps3_pin.kinematics.check_workspace`);
+out of reach (:math:`|u| \ge 1`) both paths give NaN.
 """
 
 from __future__ import annotations
@@ -264,18 +266,22 @@ def _batched(func, params: Params, arrays: list[np.ndarray], n_out: int) -> np.n
     arrays = [np.asarray(a, dtype=float) for a in arrays]
     if all(a.shape == (3,) for a in arrays):
         comps = [x for a in arrays for x in a.tolist()]
-        return np.array(func(K, *comps, math.sqrt))
+        try:
+            return np.array(func(K, *comps, math.sqrt))
+        except (ValueError, ZeroDivisionError, OverflowError):  # out of reach (|u| >= 1): NaN, as for arrays
+            return np.full(n_out, np.nan)
     shape = np.broadcast_shapes(*(a.shape for a in arrays))
     if shape[-1:] != (3,):
         raise ValueError(f"inputs must be shaped (..., 3), got {shape}")
     flat = [np.broadcast_to(a, shape).reshape(-1, 3) for a in arrays]
     n = flat[0].shape[0]
     if n == 1:  # a batch of one: the float path
-        return np.array(func(K, *[x for f in flat for x in f[0].tolist()], math.sqrt)).reshape(shape[:-1] + (n_out,))
+        return _batched(func, params, [f[0] for f in flat], n_out).reshape(shape[:-1] + (n_out,))
     out = np.empty((n, n_out))
     for lo in range(0, n, CHUNK):
         comps = [np.ascontiguousarray(f[lo : lo + CHUNK, j]) for f in flat for j in range(3)]
-        res = func(K, *comps, np.sqrt)
+        with np.errstate(all="ignore"):  # out of reach gives NaN without a warning, as documented
+            res = func(K, *comps, np.sqrt)
         for j in range(n_out):
             out[lo : lo + CHUNK, j] = res[j]
     return out.reshape(shape[:-1] + (n_out,))

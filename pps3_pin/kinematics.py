@@ -264,7 +264,8 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
 
     Checked, in this order: finite values; tilt :math:`|u| < 1`; active stroke;
     passive flexure range (Eqs. 15-17). The message names the first offending
-    sample (flat index), the limit and by how much it is exceeded.
+    sample (flat index; ``WorkspaceError.index``), the limit and by how much its worst
+    joint exceeds it. :func:`workspace_mask` is the same test as a boolean mask.
     """
     from .passive import passive_joints  # local: passive imports this module
 
@@ -282,13 +283,32 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
     pose = forward(flat, p)
     tilt = np.hypot(pose[:, 0], pose[:, 1])
     if (tilt >= 1.0).any():
-        i = int(np.argmax(tilt))
+        i = int(np.argmax(tilt >= 1.0))
         raise WorkspaceError(
             f"{what} {i} is out of reach: tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1", index=i,
             excess=float(tilt[i] - 1.0),
         )
     _check_range(flat, p.active_stroke, "active stroke", "qa", what)
     _check_range(passive_joints(flat, p), p.passive_range, "passive range", "qp", what)
+
+
+def workspace_mask(qa: np.ndarray, params: Params | None = None, margin: float = 0.0) -> np.ndarray:
+    """Boolean mask (...,) of the samples :func:`check_workspace` accepts, each limit shrunk by
+    ``margin`` (m) on both sides."""
+    from .passive import passive_joints
+
+    p = _params(params)
+    qa = np.asarray(qa, dtype=float)
+    ok = np.isfinite(qa).all(axis=-1)
+    qa = np.where(ok[..., None], qa, 0.0)
+    u = forward(qa, p)[..., :2]
+    ok &= np.hypot(u[..., 0], u[..., 1]) < 1.0
+    lo, hi = p.active_stroke
+    ok &= ((qa >= lo + margin) & (qa <= hi - margin)).all(axis=-1)
+    qp = passive_joints(np.where(ok[..., None], qa, 0.0), p)
+    plo, phi = p.passive_range
+    ok &= ((qp >= plo + margin) & (qp <= phi - margin)).all(axis=-1)
+    return ok
 
 
 def _inside_one(q: list[float], p: Params) -> bool:
@@ -316,7 +336,8 @@ def _check_range(values: np.ndarray, limits: np.ndarray, name: str, symbol: str,
     lo, hi = float(limits[0]), float(limits[1])
     excess = np.maximum(lo - values, values - hi)
     if (excess > 0.0).any():
-        i, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
+        i = int(np.argmax((excess > 0.0).any(axis=1)))  # the first offending sample,
+        j = int(np.argmax(excess[i]))  # and its worst joint
         side = "below" if values[i, j] < lo else "above"
         raise WorkspaceError(
             f"{what} {i} is outside the {name}: {symbol}{j + 1} = {values[i, j]:.9g} m is "

@@ -198,6 +198,8 @@ class Params:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise ParameterError(f"cannot read parameter file '{path}': {exc.strerror or exc}") from None
+        except UnicodeDecodeError:
+            raise ParameterError(f"parameter file '{path}' is not UTF-8 text (a TOML file is expected)") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -230,11 +232,6 @@ def _flatten(values: Any) -> list[Any]:
     if isinstance(values, list):
         return [x for v in values for x in _flatten(v)]
     return [values]
-
-
-def leg_angles() -> np.ndarray:
-    """Angles of the legs around base z, rad: leg 1 at 90 deg, leg 2 at 210, leg 3 at 330."""
-    return np.deg2rad([90.0, 210.0, 330.0])
 
 
 def leg_directions() -> np.ndarray:

@@ -267,10 +267,15 @@ def simulate(
     checked = 0
     for k in range(1, t.size):
         try:
-            x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
+            with np.errstate(all="ignore"):
+                x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
         except WorkspaceError as exc:
             raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {exc}",
                                  limit=exc.limit, excess=exc.excess) from None  # fmt: skip
+        except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
+            raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: the state "
+                                 "is out of reach or not finite (forces or start velocity too large?)",
+                                 limit="finite") from None  # fmt: skip
         qa = x[k, :3]
         if k - checked >= check_every or k == t.size - 1 or not (lo <= qa.min() and qa.max() <= hi):
             _check(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)

@@ -73,6 +73,10 @@ HEADER = "qa1,qa2,qa3,dqa1,dqa2,dqa3,ddqa1,ddqa2,ddqa3"
         (HEADER + "\n0.01,0.01,0.01,inf,0,0,0,0,0\n", "column 'dqa1' is inf"),
         (HEADER + "\n0.01,0.01,0.01,0,0,0,0,0,0\n0.01,0.03,0.01,0,0,0,0,0,0\n", "line 3: sample 1 is outside the active stroke"),
         (HEADER + "\n", "no data rows"),
+        (HEADER + "\n0.01,0.01,0.01,0,0,0,0,0\n", "line 2 has 8 cells, the header has 9"),
+        (HEADER + "\n0.01,0.01,0.01,0,0,0,0,0,0,7\n", "line 2 has 10 cells"),
+        (HEADER + "\n0.01,0.01,0.01,0,0,0,0,0,1_0\n", "column 'ddqa3' is not a number: '1_0'"),
+        (HEADER + "\n0.01,0.01,0.01,1e200,0,0,0,0,0\n", "line 2: the forces overflow"),
         ("", "is empty"),
     ],
 )
@@ -129,3 +133,14 @@ def test_spreadsheet_csv_with_bom_and_crlf(tmp_path, capsys, params):
     assert run(capsys, "inverse-dynamics", "-i", str(f), "-o", str(out))[0] == 0
     values = [float(x) for x in out.read_text().splitlines()[1].split(",")]
     np.testing.assert_array_equal(values, D.inverse_dynamics(np.array([0.01, 0.012, 0.011]), np.zeros(3), np.zeros(3), params))
+
+
+def test_output_folder_that_is_a_file_and_non_utf8_params(tmp_path, capsys, traj_csv):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    code, _, err = run(capsys, "trajectory", "-o", str(blocker / "t.csv"))
+    assert code == 2 and "is not a folder" in err and err.count("\n") == 1
+    bad = tmp_path / "p.toml"
+    bad.write_bytes(b"\xff\xfe radius")
+    code, _, err = run(capsys, "inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--params", str(bad))
+    assert code == 2 and "not UTF-8" in err and err.count("\n") == 1

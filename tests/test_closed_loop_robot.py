@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.metadata
+import os
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,8 @@ def ur5_model() -> pin.Model:
     dist = importlib.metadata.distribution("example-robot-data")
     path = Path(dist.locate_file(f"cmeel.prefix/share/example-robot-data/{UR5}"))
     if not path.is_file():
+        if os.environ.get("CI") == "true":  # CI must run this test, not skip it
+            pytest.fail(f"example-robot-data has no {UR5} at {path}")
         pytest.skip(f"example-robot-data has no {UR5}")
     return pin.buildModelFromUrdf(str(path))
 

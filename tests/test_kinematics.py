@@ -90,14 +90,15 @@ def test_zero_tilt_is_exact_and_finite(params):
 
 
 def test_near_zero_tilt_keeps_its_digits():
-    """R = I + L - cQ versus the series c = 1/2 + s/8 + s^2/16: no cancellation near u = 0."""
+    """R = I + L - cQ against the series c = 1/2 + s/8 + s^2/16, to the last digit near u = 0."""
     for scale in (1e-3, 1e-6, 1e-9, 1e-12):
         u = np.array([0.6, -0.8]) * scale
         s = scale**2
         c = 0.5 + s / 8 + s**2 / 16
         R = K.rotation(u)
-        assert R[0, 1] == pytest.approx(-c * u[0] * u[1], rel=1e-15)
-        assert 1 - R[0, 0] == pytest.approx(c * u[0] ** 2, rel=1e-6)
+        assert R[0, 1] == pytest.approx(-c * u[0] * u[1], rel=1e-15, abs=0)
+        assert R[0, 0] == pytest.approx(1 - c * u[0] ** 2, rel=1e-15, abs=0)
+        assert R[2, 2] == pytest.approx(np.sqrt(1 - s), rel=1e-15, abs=0)  # u_z = 1 - c s
 
 
 def _fd(f, x, dx):

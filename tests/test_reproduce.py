@@ -135,6 +135,14 @@ def test_custom_sections_missing_and_failing_ones(tmp_path, params):
     assert s["sections"]["failed"] == [{"section": "broken", "error": "RuntimeError: boom"}]
 
 
+def test_every_optional_section_of_the_default_list_resolves():
+    """A renamed module or function would silently drop its section from the report."""
+    for entry in R.SECTIONS:
+        if isinstance(entry, str):
+            name, builder, reason = R._resolve(entry)
+            assert builder is not None, (name, reason)
+
+
 def test_default_section_list_is_appendable():
     assert R.SECTIONS[0] is R.validation_section
     assert all(callable(e) or (isinstance(e, str) and ":" in e) for e in R.SECTIONS)

@@ -39,10 +39,12 @@ def test_joint_motion_within_stroke_and_consistent(params):
 
 
 def test_eq55_flexure_stiffness():
-    # 2 E b h^3 / L^3 for aluminium-like numbers
+    # E = 70 GPa, b = 10 mm, h = 0.5 mm, L = 30 mm: 2 * 70e9 * 1e-2 * 1.25e-10 / 2.7e-5 = 6481.48... N/m
     k = flexure_stiffness(E=70e9, b=10e-3, h=0.5e-3, L=30e-3)
-    assert k == pytest.approx(2 * 70e9 * 10e-3 * 0.5e-3**3 / 30e-3**3, rel=1e-15)
-    assert leaf_width_for_stiffness(k, 70e9, 10e-3, 30e-3) == pytest.approx(0.5e-3, rel=1e-14)
-    np.testing.assert_allclose(flexure_stiffness(70e9, 10e-3, np.array([0.5e-3, 1e-3]), 30e-3)[1] / k, 8.0)
+    assert k == pytest.approx(175000.0 / 27.0, rel=1e-14, abs=0)
+    assert leaf_width_for_stiffness(k, 70e9, 10e-3, 30e-3) == pytest.approx(0.5e-3, rel=1e-14, abs=0)
+    ks = flexure_stiffness(70e9, 10e-3, np.array([0.5e-3, 1e-3]), np.array([30e-3, 60e-3]))
+    np.testing.assert_allclose(ks / k, [1.0, 1.0], rtol=1e-14)  # h^3 / L^3: doubling both keeps K
+    assert flexure_stiffness(140e9, 20e-3, 0.5e-3, 30e-3) == pytest.approx(4 * k, rel=1e-14, abs=0)  # linear in E, b
     with pytest.raises(ParameterError, match="'L'"):
         flexure_stiffness(70e9, 10e-3, 0.5e-3, 0.0)

@@ -25,7 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pps3_pin.errors import WorkspaceError
+    import numpy as np
+
+    from pps3_pin.errors import InputError, WorkspaceError
     from pps3_pin.kinematics import check_workspace
     from pps3_pin.models import get_model
 
@@ -37,8 +39,18 @@ def run(args: argparse.Namespace) -> int:
     try:
         check_workspace(qa, params, what="sample")
     except WorkspaceError as exc:
-        raise WorkspaceError(f"'{args.input}' line {lines[exc.index]}: {exc}", limit=exc.limit) from None
-    tau = get_model(args.model, params).inverse_dynamics(qa, dqa, ddqa)
+        raise WorkspaceError(
+            f"'{args.input}' line {lines[exc.index]}: {exc}", limit=exc.limit, index=exc.index, excess=exc.excess
+        ) from None
+    with np.errstate(all="ignore"):
+        tau = get_model(args.model, params).inverse_dynamics(qa, dqa, ddqa)
+    bad = ~np.isfinite(tau).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(
+            f"'{args.input}' line {lines[i]}: the forces overflow (not finite) for these velocities and "
+            "accelerations; check their size and units (m/s, m/s^2)"
+        )
     out = {"t": cols["t"]} if "t" in cols else {}
     out.update({f"tau{i + 1}": tau[:, i] for i in range(3)})
     write_columns(path, out)

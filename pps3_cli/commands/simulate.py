@@ -34,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
 
 
+#: the longest run accepted (about 0.5 GB of output state and an hour of closed-form stepping)
+MAX_STEPS = 10_000_000
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
     from tqdm import tqdm
@@ -53,7 +57,14 @@ def run(args: argparse.Namespace) -> int:
     bad = np.flatnonzero(~(np.diff(t) > 0.0))
     if bad.size:
         i = int(bad[0]) + 1
-        raise InputError(f"'{args.forces}' line {lines[i]}: t = {t[i]!r} s does not increase (previous {t[i - 1]!r})")
+        raise InputError(
+            f"'{args.forces}' line {lines[i]}: t = {float(t[i])!r} s does not increase (previous {float(t[i - 1])!r})"
+        )
+    span = float(t[-1]) - float(t[0])
+    if not np.isfinite(span) or span / args.step > MAX_STEPS:
+        raise InputError(
+            f"{span:g} s at --step {args.step:g} s would take more than {MAX_STEPS:.0e} steps; use a larger step"
+        )
     forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS[1:]))
     n_steps = time_grid(float(t[0]), float(t[-1]), args.step).size - 1
     simulator = make_simulator(args.model, params)

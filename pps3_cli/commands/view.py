@@ -65,7 +65,7 @@ def _motion(args: argparse.Namespace, params):
         t, qa = cols["t"], stack(cols, ["qa1", "qa2", "qa3"])
         bad = np.flatnonzero(np.diff(t) <= 0.0)
         if bad.size:
-            raise InputError(f"'{args.trajectory}' line {lines[bad[0] + 1]}: t must increase (got {t[bad[0] + 1]!r} s)")
+            raise InputError(f"'{args.trajectory}' line {lines[bad[0] + 1]}: t must increase (got {float(t[bad[0] + 1])!r} s)")
         try:
             kinematics.check_workspace(qa, params, what="sample")
         except WorkspaceError as exc:
