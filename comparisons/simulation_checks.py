@@ -7,7 +7,7 @@ r"""The simulators' own checks for the reproduction report (issue 5).
   sample (table at h/2), and the :math:`O(\Delta^2)` floor of linear interpolation
   when it is not (table every :math:`\Delta` = 1 ms).
 - *Free motion*: :math:`\tau_a = 0`, gravity off, springs on; the total energy
-  (:func:`pps3_pin.simulation.closed_form_energy`, :func:`~pps3_pin.simulation.pinocchio_energy`)
+  (:func:`pps3_pin.energy.closed_form_energy`, :func:`~pps3_pin.energy.pinocchio_energy`)
   is conserved to the integrator's accuracy and both simulators agree.
 """
 
@@ -20,13 +20,12 @@ import numpy as np
 
 from pps3_pin import dynamics, kinematics
 from pps3_pin.params import Params
+from pps3_pin.energy import closed_form_energy, pinocchio_energy
 from pps3_pin.simulation import (
     ClosedFormSimulator,
     PiecewiseLinear,
     PinocchioSimulator,
     Simulator,
-    closed_form_energy,
-    pinocchio_energy,
     simulate,
 )
 from pps3_pin.trajectory import paper_trajectory

@@ -38,7 +38,6 @@ import math
 
 import numpy as np
 
-from .errors import WorkspaceError
 from .params import Params
 
 SQRT3 = math.sqrt(3.0)
@@ -259,90 +258,5 @@ def velocity_jacobian_dot(qa: np.ndarray, dqa: np.ndarray, params: Params | None
     return np.concatenate([top, np.zeros(top.shape[:-2] + (1, 3))], axis=-2)
 
 
-def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "joint vector") -> None:
-    r"""Raise :class:`WorkspaceError` if any sample is outside the workspace.
-
-    Checked, in this order: finite values; tilt :math:`|u| < 1`; active stroke;
-    passive flexure range (Eqs. 15-17). The message names the first offending
-    sample (flat index; ``WorkspaceError.index``), the limit and by how much its worst
-    joint exceeds it. :func:`workspace_mask` is the same test as a boolean mask.
-    """
-    from .passive import passive_joints  # local: passive imports this module
-
-    p = _params(params)
-    qa = np.asarray(qa, dtype=float)
-    if qa.shape == (3,) and _inside_one(qa.tolist(), p):
-        return  # the common single-sample case in plain floats; any doubt goes to the full check below
-    if qa.shape[-1:] != (3,):
-        raise WorkspaceError(f"{what} must have 3 components, got shape {qa.shape}", limit="shape")
-    flat = qa.reshape(-1, 3)
-    bad = ~np.isfinite(flat).all(axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise WorkspaceError(f"{what} {i} is not finite: {flat[i].tolist()}", limit="finite", index=i)
-    pose = forward(flat, p)
-    tilt = np.hypot(pose[:, 0], pose[:, 1])
-    if (tilt >= 1.0).any():
-        i = int(np.argmax(tilt >= 1.0))
-        raise WorkspaceError(
-            f"{what} {i} is out of reach: tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1", index=i,
-            excess=float(tilt[i] - 1.0),
-        )
-    _check_range(flat, p.active_stroke, "active stroke", "qa", what)
-    _check_range(passive_joints(flat, p), p.passive_range, "passive range", "qp", what)
-
-
-def workspace_mask(qa: np.ndarray, params: Params | None = None, margin: float = 0.0) -> np.ndarray:
-    """Boolean mask (...,) of the samples :func:`check_workspace` accepts, each limit shrunk by
-    ``margin`` (m) on both sides."""
-    from .passive import passive_joints
-
-    p = _params(params)
-    qa = np.asarray(qa, dtype=float)
-    ok = np.isfinite(qa).all(axis=-1)
-    qa = np.where(ok[..., None], qa, 0.0)
-    u = forward(qa, p)[..., :2]
-    ok &= np.hypot(u[..., 0], u[..., 1]) < 1.0
-    lo, hi = p.active_stroke
-    ok &= ((qa >= lo + margin) & (qa <= hi - margin)).all(axis=-1)
-    qp = passive_joints(np.where(ok[..., None], qa, 0.0), p)
-    plo, phi = p.passive_range
-    ok &= ((qp >= plo + margin) & (qp <= phi - margin)).all(axis=-1)
-    return ok
-
-
-def _inside_one(q: list[float], p: Params) -> bool:
-    """True if one sample is certainly inside every limit of :func:`check_workspace` (same formulas)."""
-    from .passive import P_FORMS
-
-    lo, hi = float(p.active_stroke[0]), float(p.active_stroke[1])
-    if not all(lo <= x <= hi for x in q):  # also False for NaN
-        return False
-    q1, q2, q3 = q
-    ux, uy = (q2 - q3) / (SQRT3 * p.r), (-2.0 * q1 + q2 + q3) / (3.0 * p.r)
-    s = ux * ux + uy * uy
-    if not s < 1.0:
-        return False
-    c = 1.0 / (1.0 + math.sqrt(1.0 - s))
-    plo, phi = float(p.passive_range[0]), float(p.passive_range[1])
-    for (a, b), (_, d) in P_FORMS.tolist():
-        qp = p.r * c * (a * ux * ux + 2.0 * b * ux * uy + d * uy * uy)
-        if not plo <= qp <= phi:
-            return False
-    return True
-
-
-def _check_range(values: np.ndarray, limits: np.ndarray, name: str, symbol: str, what: str) -> None:
-    lo, hi = float(limits[0]), float(limits[1])
-    excess = np.maximum(lo - values, values - hi)
-    if (excess > 0.0).any():
-        i = int(np.argmax((excess > 0.0).any(axis=1)))  # the first offending sample,
-        j = int(np.argmax(excess[i]))  # and its worst joint
-        side = "below" if values[i, j] < lo else "above"
-        raise WorkspaceError(
-            f"{what} {i} is outside the {name}: {symbol}{j + 1} = {values[i, j]:.9g} m is "
-            f"{excess[i, j]:.3g} m {side} [{lo:g}, {hi:g}] m",
-            limit=name,
-            index=int(i),
-            excess=float(excess[i, j]),
-        )
+# the workspace check lives in its own module; re-exported here, where most callers look for it
+from .workspace import check_workspace, workspace_mask  # noqa: E402,F401

@@ -10,12 +10,11 @@ from pps3_cli.main import main
 from pps3_pin import dynamics as D
 from pps3_pin import kinematics as K
 from pps3_pin.errors import InputError, WorkspaceError
+from pps3_pin.energy import closed_form_energy, pinocchio_energy
 from pps3_pin.simulation import (
     ClosedFormSimulator,
     PiecewiseLinear,
     PinocchioSimulator,
-    closed_form_energy,
-    pinocchio_energy,
     rk4_step,
     simulate,
     time_grid,
