@@ -295,7 +295,7 @@ def inverse_dynamics(qa, dqa, ddqa, params: Params) -> np.ndarray:
 
 def mass_matrix(qa, params: Params) -> np.ndarray:
     r""":math:`\tilde M(q_a)` (Eq. 48), (..., 3, 3), kg."""
-    out = _batched(lambda K, q1, q2, q3, sqrt: _mass_kernel(K, q1, q2, q3, sqrt), params, [qa], 9)
+    out = _batched(_mass_kernel, params, [qa], 9)
     return out.reshape(out.shape[:-1] + (3, 3))
 
 
