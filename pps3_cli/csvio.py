@@ -20,6 +20,10 @@ import numpy as np
 
 from pps3_pin.errors import InputError
 
+#: Joint-motion columns of the CSV contract (m, m/s, m/s^2): what ``pps3 trajectory`` writes
+#: and ``pps3 inverse-dynamics`` reads.
+JOINT_COLUMNS = [f"{p}qa{i}" for p in ("", "d", "dd") for i in (1, 2, 3)]
+
 
 def read_columns(
     path: str | Path, required: Sequence[str], optional: Sequence[str] = ()

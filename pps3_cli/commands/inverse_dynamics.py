@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 
 from ..common import add_output_arguments, add_params_arguments, check_output, load_params
-from ..csvio import read_columns, stack, write_columns
+from ..csvio import JOINT_COLUMNS, read_columns, stack, write_columns
 
 NAME = "inverse-dynamics"
 HELP = (
     "active joint forces tau1..tau3 (N, along +z) for samples qa1..qa3 (m), dqa1..dqa3 (m/s), "
     "ddqa1..ddqa3 (m/s^2) read from CSV; an optional t column (s) is carried through"
 )
-INPUT_COLUMNS = [f"{p}qa{i}" for p in ("", "d", "dd") for i in (1, 2, 3)]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,8 +32,8 @@ def run(args: argparse.Namespace) -> int:
 
     params = load_params(args)
     path = check_output(args.output, args.force)
-    cols, lines = read_columns(args.input, INPUT_COLUMNS, optional=["t"])
-    x = stack(cols, INPUT_COLUMNS)
+    cols, lines = read_columns(args.input, JOINT_COLUMNS, optional=["t"])
+    x = stack(cols, JOINT_COLUMNS)
     qa, dqa, ddqa = x[:, 0:3], x[:, 3:6], x[:, 6:9]
     try:
         check_workspace(qa, params, what="sample")

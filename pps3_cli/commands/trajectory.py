@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 
 from ..common import add_output_arguments, add_params_arguments, check_output, load_params
-from ..csvio import write_columns
+from ..csvio import JOINT_COLUMNS, write_columns
 
 NAME = "trajectory"
 HELP = (
     "write the paper's validation trajectory (Eqs. 52-54, 4 s at 1 ms) as CSV with columns "
     "t (s), qa1..qa3 (m), dqa1..dqa3 (m/s), ddqa1..ddqa3 (m/s^2), the input of inverse-dynamics"
 )
-JOINT_COLUMNS = [f"{p}qa{i}" for p in ("", "d", "dd") for i in (1, 2, 3)]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from pps3_pin.errors import InputError
     from pps3_pin.kinematics import check_workspace
     from pps3_pin.trajectory import paper_trajectory
@@ -33,9 +34,6 @@ def run(args: argparse.Namespace) -> int:
     params = load_params(args)
     tr = paper_trajectory(params, duration=args.duration, step=args.step)
     check_workspace(tr.qa, params, what="trajectory sample")
-    cols = {"t": tr.t}
-    for name, arr in (("qa", tr.qa), ("dqa", tr.dqa), ("ddqa", tr.ddqa)):
-        for i in range(3):
-            cols[f"{name}{i + 1}"] = arr[:, i]
-    write_columns(path, cols)
+    motion = np.concatenate([tr.qa, tr.dqa, tr.ddqa], axis=1)
+    write_columns(path, {"t": tr.t, **{name: motion[:, j] for j, name in enumerate(JOINT_COLUMNS)}})
     return 0
