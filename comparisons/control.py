@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pps3_pin import dynamics, kinematics
+from pps3_pin import dynamics, workspace
 from pps3_pin.params import Params
 from pps3_pin.simulation import (
     PinocchioSimulator,
@@ -136,7 +136,7 @@ def track(
     x = np.empty((n, 6))
     x[0, :3] = desired.qa[0] + np.asarray(offset, dtype=float)
     x[0, 3:] = desired.dqa[0]
-    kinematics.check_workspace(x[0, :3], plant.params, what="start state")
+    workspace.check_workspace(x[0, :3], plant.params, what="start state")
     tau = np.empty((n, 3))
     for k in range(n - 1):
         qa, dqa = x[k, :3], x[k, 3:]
@@ -144,7 +144,7 @@ def track(
         tau[k] = dynamics.inverse_dynamics(qa, dqa, command, model_params)
         x[k + 1] = plant.step(t[k], x[k], t[k + 1] - t[k], lambda s, held=tau[k]: held)  # zero-order hold
     tau[-1] = tau[-2]
-    kinematics.check_workspace(x[:, :3], plant.params, what="closed-loop state")
+    workspace.check_workspace(x[:, :3], plant.params, what="closed-loop state")
     tau_ff = dynamics.inverse_dynamics(desired.qa, desired.dqa, desired.ddqa, plant.params)
     tau_model = dynamics.inverse_dynamics(desired.qa, desired.dqa, desired.ddqa, model_params)
     return ControlRun(label, t, desired, x[:, :3], x[:, 3:], tau, tau_ff, tau_model, gains.kp, model_params)

@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pps3_pin import dynamics, kinematics, passive
+from pps3_pin import dynamics, kinematics, passive, workspace
 from pps3_pin.models import get_model
 from pps3_pin.params import Params
 from pps3_pin.trajectory import Trajectory, paper_trajectory
@@ -70,7 +70,7 @@ def trajectory_samples(tr: Trajectory) -> SampleSet:
 def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRun:
     """Closed-form and ``reference`` model on the paper trajectory for ``params`` (cached)."""
     tr = paper_trajectory(params)
-    kinematics.check_workspace(tr.qa, params, what="trajectory sample")
+    workspace.check_workspace(tr.qa, params, what="trajectory sample")
     start = time.perf_counter()
     terms = dynamics.force_terms(tr.qa, tr.dqa, tr.ddqa, params)
     t_cf = time.perf_counter() - start

@@ -17,31 +17,23 @@ Eq. (47), :math:`\tilde M\ddot q_a + \tilde C\dot q_a + \tilde N = \tau_a`, with
     \tilde N = J_{qa}^\top N,\quad \tilde N_K = J_{qa2p}^\top(k_{s4}q_4, k_{s5}q_5, k_{s6}q_6)^\top
     \quad\text{(Eqs. 48-51)}.
 
-:func:`force_terms` splits :math:`\tau_a` into the inertial
-:math:`\tilde M\ddot q_a`, Coriolis/centrifugal :math:`\tilde C\dot q_a`, gravity
-:math:`\tilde N_G` and stiffness :math:`\tilde N_K` parts. It evaluates
-:math:`C\dot q` as a vector, without the :math:`6\times6\times6` tensor of
-:math:`\partial D_7/\partial q` (same maths, Eq. 34 contracted with
-:math:`\dot q`): with :math:`\omega = J_\omega\dot q`, :math:`\mathcal I_7`,
-:math:`\dot R = \sum_k\dot q_kR_k` and the antisymmetry
-:math:`(W_l)_{:,k} = -(W_k)_{:,l}`,
-
-.. math::
-    (C\dot q)_k = \big[J_\omega^\top\mathcal I_7\dot J_\omega\dot q
-      + J_\omega^\top\dot{\mathcal I}_7\,\omega\big]_k
-      - 2(W_k\dot q)^\top\mathcal I_7\,\omega - \omega^\top R_k I_{7com}R^\top\omega .
+:func:`paper_inverse_dynamics` evaluates Eq. (47) along this route, the readable
+reference that the tests hold the fused kernel (:mod:`pps3_pin.kernel`) to.
+:func:`inverse_dynamics`, :func:`forward_dynamics` and :func:`force_terms` (the
+inertial :math:`\tilde M\ddot q_a`, Coriolis/centrifugal :math:`\tilde C\dot q_a`, gravity
+:math:`\tilde N_G` and stiffness :math:`\tilde N_K` parts) are the kernel's.
 
 Forces are in N, along +z for each actuator. Inputs are batches ``(..., 3)``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from . import fast_dynamics
+from . import kernel
+from .kernel import ForceTerms
 from .kinematics import _params
 from .params import Params
 from .passive import passive_jacobian, passive_jacobian_dot, passive_joints
@@ -112,63 +104,24 @@ def reduced_potential_forces(qa: np.ndarray, params: Params | None = None) -> np
     return reduced_gravity(qa, params) + reduced_stiffness(qa, params)
 
 
-@dataclass(frozen=True)
-class ForceTerms:
-    """The parts of :math:`\\tau_a` (Eq. 47), each (..., 3) in N."""
+def paper_inverse_dynamics(
+    qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, params: Params | None = None
+) -> np.ndarray:
+    r""":math:`\tau_a = \tilde M\ddot q_a + \tilde C\dot q_a + \tilde N` (Eq. 47) by Eqs. (48)-(51), (..., 3), N.
 
-    inertial: np.ndarray
-    coriolis: np.ndarray
-    gravity: np.ndarray
-    stiffness: np.ndarray
-
-    @property
-    def total(self) -> np.ndarray:
-        r""":math:`\tau_a = \tilde M\ddot q_a + \tilde C\dot q_a + \tilde N_G + \tilde N_K`."""
-        return self.inertial + self.coriolis + self.gravity + self.stiffness
+    The paper's route (6x6 matrices of Eqs. 32-36 reduced by :math:`J_{qa}`), for reference and tests.
+    """
+    p = _params(params)
+    M, C = reduced_mass_matrix(qa, p), reduced_coriolis_matrix(qa, dqa, p)
+    return _mv(M, np.asarray(ddqa, dtype=float)) + _mv(C, np.asarray(dqa, dtype=float)) + reduced_potential_forces(qa, p)
 
 
 def force_terms(
     qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, params: Params | None = None
 ) -> ForceTerms:
-    """Inertial, Coriolis/centrifugal, gravity and stiffness parts of the active forces (Eq. 47)."""
-    p = _params(params)
-    qm = quasi_model(p)
-    qa = np.asarray(qa, dtype=float)
-    dqa = np.asarray(dqa, dtype=float)
-    ddqa = np.asarray(ddqa, dtype=float)
-    q = quasi_coordinates(qa, p)
-    J = quasi_jacobian(qa, p)
-    JT = np.swapaxes(J, -1, -2)
-    dq = _mv(J, dqa)
-    bias_acc = _mv(quasi_jacobian_dot(qa, dqa, p), dqa)  # Jdot_qa qdot_a
-
-    R = qm.rotation(q)
-    Jw = qm.angular_jacobian(q)
-    I7 = R @ p.inertia_platform @ np.swapaxes(R, -1, -2)
-    m7 = p.m_platform
-
-    def mass_times(x):  # M(q) x without forming M
-        w = _mv(Jw, x)
-        return qm.slider_mass * x + _mv(np.swapaxes(Jw, -1, -2), _mv(I7, w)) + m7 * (x @ qm.J_v.T) @ qm.J_v
-
-    omega = _mv(Jw, dq)
-    Iw = _mv(I7, omega)
-    Wq = np.einsum("kal,...l->...ka", qm.W, dq)  # rows: W_k qdot, (..., 6, 3)
-    dJw_dq = np.einsum("...l,lak,...k->...a", dq, qm.W, dq)  # Jdot_omega qdot
-    R_dot = np.einsum("...k,kij->...ij", dq, qm.R_k)
-    RI = R @ p.inertia_platform
-    I7_dot_w = _mv(R_dot @ np.swapaxes(RI, -1, -2), omega) + _mv(RI @ np.swapaxes(R_dot, -1, -2), omega)
-    RtW = _mv(np.swapaxes(RI, -1, -2), omega)  # I R^T omega
-    C_dq = (
-        _mv(np.swapaxes(Jw, -1, -2), _mv(I7, dJw_dq) + I7_dot_w)
-        - 2.0 * np.einsum("...ka,...a->...k", Wq, Iw)
-        - np.einsum("...a,kab,...b->...k", omega, qm.R_k, RtW)
-    )
-    inertial = _mv(JT, mass_times(_mv(J, ddqa)))
-    coriolis = _mv(JT, mass_times(bias_acc) + C_dq)
-    gravity = _mv(JT, qm.gravity_vector(q))
-    stiffness = _mv(JT, qm.stiffness_vector(q))
-    return ForceTerms(inertial, coriolis, gravity, stiffness)
+    """Inertial, Coriolis/centrifugal, gravity and stiffness parts of the active forces (Eq. 47), N,
+    from the kernel (:func:`pps3_pin.kernel.force_terms`)."""
+    return kernel.force_terms(qa, dqa, ddqa, _params(params))
 
 
 def inverse_dynamics(
@@ -176,13 +129,13 @@ def inverse_dynamics(
 ) -> np.ndarray:
     r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47), (..., 3).
 
-    Evaluated by the fused kernel of :mod:`pps3_pin.fast_dynamics` (the same
-    model, a fraction of a microsecond per sample in a batch); equal to
-    ``force_terms(...).total`` of the paper's route to rounding (tested).
+    Evaluated by the fused kernel of :mod:`pps3_pin.kernel` (the same model, a
+    fraction of a microsecond per sample in a batch); equal to
+    :func:`paper_inverse_dynamics` to rounding (tested).
     """
-    return fast_dynamics.inverse_dynamics(qa, dqa, ddqa, _params(params))
+    return kernel.inverse_dynamics(qa, dqa, ddqa, _params(params))
 
 
 def forward_dynamics(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (Eq. 47 solved), (..., 3), m/s^2."""
-    return fast_dynamics.forward_dynamics(qa, dqa, tau, _params(params))
+    return kernel.forward_dynamics(qa, dqa, tau, _params(params))

@@ -34,39 +34,28 @@ shape. The passive joints are in :mod:`pps3_pin.passive`.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
-from .params import Params
+from . import geometry
+from .geometry import SQRT3, tilt, tilt_terms  # noqa: F401  (SQRT3: part of this module's API)
+from .params import Params, resolve
 
-SQRT3 = math.sqrt(3.0)
-
-
-def _params(params: Params | None) -> Params:
-    return Params.paper() if params is None else params
+_params = resolve  # the name the modules of this package used
 
 
 def pose_matrix(params: Params | None = None) -> np.ndarray:
     r"""The constant 3x3 matrix :math:`A` with :math:`(u_x,u_y,M_z-H_{BM}) = A\,q_a` (Eqs. 7-9)."""
-    r = _params(params).r
-    return np.array(
-        [
-            [0.0, 1.0 / (SQRT3 * r), -1.0 / (SQRT3 * r)],
-            [-2.0 / (3.0 * r), 1.0 / (3.0 * r), 1.0 / (3.0 * r)],
-            [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
-        ]
-    )
+    return geometry.pose_matrix(resolve(params).r)
 
 
 def forward(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
     r"""Forward displacement, Eqs. (7)-(9): :math:`q_a` (m) -> :math:`(u_x, u_y, M_z)` (-, -, m)."""
-    p = _params(params)
+    p = resolve(params)
     qa = np.asarray(qa, dtype=float)
     q1, q2, q3 = qa[..., 0], qa[..., 1], qa[..., 2]
-    return np.stack(
-        [(q2 - q3) / (SQRT3 * p.r), (-2.0 * q1 + q2 + q3) / (3.0 * p.r), p.H + (q1 + q2 + q3) / 3.0], axis=-1
-    )
+    ux, uy = tilt(q1, q2, q3, *geometry.pose_coefficients(p.r))
+    return np.stack([ux, uy, p.H + (q1 + q2 + q3) / 3.0], axis=-1)
 
 
 def inverse(pose: np.ndarray, params: Params | None = None) -> np.ndarray:
@@ -76,33 +65,16 @@ def inverse(pose: np.ndarray, params: Params | None = None) -> np.ndarray:
         q_{a1} = M_z - H_{BM} - r u_y,\quad
         q_{a2,3} = M_z - H_{BM} + \tfrac r2(\pm\sqrt3 u_x + u_y)
     """
-    p = _params(params)
+    p = resolve(params)
     pose = np.asarray(pose, dtype=float)
-    ux, uy, h = pose[..., 0], pose[..., 1], pose[..., 2] - p.H
-    return np.stack(
-        [h - p.r * uy, h + 0.5 * p.r * (SQRT3 * ux + uy), h + 0.5 * p.r * (-SQRT3 * ux + uy)], axis=-1
-    )
+    return np.stack(geometry.joints_from_tilt(pose[..., 0], pose[..., 1], pose[..., 2] - p.H, p.r), axis=-1)
 
 
 def inverse_rates(dpose: np.ndarray, params: Params | None = None) -> np.ndarray:
     r"""Eqs. (10)-(12) differentiated: :math:`(\dot u_x,\dot u_y,\dot M_z)` -> :math:`\dot q_a`
     (the map is linear, so this also maps second derivatives to :math:`\ddot q_a`)."""
-    p = _params(params)
     d = np.asarray(dpose, dtype=float)
-    dux, duy, dh = d[..., 0], d[..., 1], d[..., 2]
-    return np.stack(
-        [dh - p.r * duy, dh + 0.5 * p.r * (SQRT3 * dux + duy), dh + 0.5 * p.r * (-SQRT3 * dux + duy)], axis=-1
-    )
-
-
-def tilt_terms(ux: np.ndarray, uy: np.ndarray) -> tuple[np.ndarray, ...]:
-    r""":math:`(s, u_z, c, c', c'')` of the module docstring, exact at zero tilt."""
-    s = ux * ux + uy * uy
-    uz = np.sqrt(1.0 - s)
-    c = 1.0 / (1.0 + uz)
-    c1 = c * c / (2.0 * uz)
-    c2 = c * c1 / uz + c * c / (4.0 * uz**3)
-    return s, uz, c, c1, c2
+    return np.stack(geometry.joints_from_tilt(d[..., 0], d[..., 1], d[..., 2], resolve(params).r), axis=-1)
 
 
 def _L(a: np.ndarray) -> np.ndarray:
@@ -128,8 +100,10 @@ def _B(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def rotation(u: np.ndarray) -> np.ndarray:
     r"""Zero-torsion rotation :math:`{}^BR_M` of Eq. (6) from :math:`u=(u_x,u_y)` (..., 2), exact form."""
     u = np.asarray(u, dtype=float)
-    c = tilt_terms(u[..., 0], u[..., 1])[2]
-    return np.eye(3) + _L(u) - c[..., None, None] * _B(u, u)
+    ux, uy = u[..., 0], u[..., 1]
+    t = tilt_terms(ux, uy)
+    R = geometry.rotation_entries(ux, uy, t.uz, t.c)
+    return np.stack(np.broadcast_arrays(*R), axis=-1).reshape(u.shape[:-1] + (3, 3))
 
 
 def rotation_partials(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -143,11 +117,11 @@ def rotation_partials(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
             - 4c'(u_m B(u,e_n) + u_n B(u,e_m)) - 2c\,B(e_m,e_n).
     """
     u = np.asarray(u, dtype=float)
-    _, _, c, c1, c2 = tilt_terms(u[..., 0], u[..., 1])
+    _, _, _, c, c1, c2 = tilt_terms(u[..., 0], u[..., 1])
     x = lambda a: a[..., None, None]  # noqa: E731
     e = np.eye(2)
     Q = _B(u, u)
-    R = np.eye(3) + _L(u) - x(c) * Q
+    R = rotation(u)
     Bu = [_B(u, np.broadcast_to(e[m], u.shape)) for m in range(2)]
     dR = np.stack([_L(e[m]) - 2.0 * x(c1 * u[..., m]) * Q - 2.0 * x(c) * Bu[m] for m in range(2)], axis=-3)
     rows = []
@@ -256,7 +230,3 @@ def velocity_jacobian_dot(qa: np.ndarray, dqa: np.ndarray, params: Params | None
     )
     top = dOmega[..., :2, :] @ A[:2]
     return np.concatenate([top, np.zeros(top.shape[:-2] + (1, 3))], axis=-2)
-
-
-# the workspace check lives in its own module; re-exported here, where most callers look for it
-from .workspace import check_workspace, workspace_mask  # noqa: E402,F401

@@ -31,7 +31,6 @@ carry the unit. Every key is required; unknown keys are rejected.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ParameterError
+from .geometry import leg_directions  # noqa: F401  (re-exported: the legs belong to the geometry)
 
 #: TOML key -> (attribute name, shape, description). Shapes: () scalar, (n,) vector.
 TOML_KEYS: dict[str, tuple[str, tuple[int, ...], str]] = {
@@ -234,11 +234,6 @@ def _flatten(values: Any) -> list[Any]:
     return [values]
 
 
-def leg_directions() -> np.ndarray:
-    r"""Unit radial directions :math:`e_i` of the legs in frame B, shape (3, 3), row i is leg i.
-
-    Exact values (no rounding residue): :math:`e_1=(0,1,0)`,
-    :math:`e_2=(-\sqrt3/2,-1/2,0)`, :math:`e_3=(\sqrt3/2,-1/2,0)`.
-    """
-    s = math.sqrt(3.0) / 2.0
-    return np.array([[0.0, 1.0, 0.0], [-s, -0.5, 0.0], [s, -0.5, 0.0]])
+def resolve(params: Params | None) -> Params:
+    """``params``, or the paper's parameters (:meth:`Params.paper`) when it is None."""
+    return Params.paper() if params is None else params

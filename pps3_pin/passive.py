@@ -27,25 +27,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import SQRT3, _params, forward, pose_matrix, tilt_terms
-from .params import Params
-
-#: The matrices P_i of the module docstring, shape (3, 2, 2).
-P_FORMS = np.array(
-    [
-        [[0.5, 0.0], [0.0, -1.5]],
-        [[-1.0, -SQRT3 / 2.0], [-SQRT3 / 2.0, 0.0]],
-        [[-1.0, SQRT3 / 2.0], [SQRT3 / 2.0, 0.0]],
-    ]
-)
+from .geometry import P_FORMS, passive_forms, tilt_terms
+from .kinematics import forward, pose_matrix
+from .params import Params, resolve
 
 
 def _terms(qa: np.ndarray, params: Params | None):
-    p = _params(params)
+    p = resolve(params)
     u = forward(np.asarray(qa, dtype=float), p)[..., :2]
-    s, uz, c, c1, c2 = tilt_terms(u[..., 0], u[..., 1])
-    Pu = np.einsum("imn,...n->...im", P_FORMS, u)  # (..., 3, 2): P_i u
-    g = np.einsum("...m,...im->...i", u, Pu)  # (..., 3): u^T P_i u
+    _, _, _, c, c1, c2 = tilt_terms(u[..., 0], u[..., 1])
+    forms = passive_forms(u[..., 0], u[..., 1])
+    Pu = np.stack([np.stack([f.px, f.py], axis=-1) for f in forms], axis=-2)  # (..., 3, 2): P_i u
+    g = np.stack([f.g for f in forms], axis=-1)  # (..., 3): u^T P_i u
     return p, u, c, c1, c2, Pu, g
 
 

@@ -5,7 +5,7 @@ The tree and its loop closures come from :func:`pps3_pin.urdf.generate_urdf` and
 platform_sphere_i, actuated joints active_1..3, flexure springs on passive_1..3,
 gravity ``params.gravity``), loaded by the general :func:`closed_loop.load`.
 Nothing here uses the closed-form kinematics or dynamics except
-:func:`pps3_pin.kinematics.check_workspace`, so that both models reject the same
+:func:`pps3_pin.workspace.check_workspace`, so that both models reject the same
 inputs with the same error; the assembly (Gauss-Newton on the closures,
 :mod:`closed_loop.assembly`) starts from the home configuration, found by
 assembling :math:`q_a = 0` from the tree's neutral configuration and moved along
@@ -37,7 +37,7 @@ from scipy.spatial.transform import Rotation
 
 import closed_loop
 
-from . import kinematics
+from . import workspace
 from .errors import InputError, WorkspaceError
 from .params import Params
 from .urdf import generate_sidecar, generate_urdf
@@ -72,7 +72,7 @@ class PinocchioModel:
     def _check(self, qa: np.ndarray) -> np.ndarray:
         qa = np.asarray(qa, dtype=float)
         if self.check_workspace:
-            kinematics.check_workspace(qa, self.params)
+            workspace.check_workspace(qa, self.params)
         elif qa.shape[-1:] != (3,):
             raise WorkspaceError(f"joint vector must have 3 components, got shape {qa.shape}", limit="shape")
         return qa

@@ -52,20 +52,16 @@ Springs (Eqs. 26, 36): :math:`N_K = (0,0,0,k_{s4}q_4,k_{s5}q_5,k_{s6}q_6)`.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .kinematics import _params
-from .params import Params, leg_directions
-
-_S3 = math.sqrt(3.0)
+from .geometry import SQRT3, leg_directions, pose_coefficients
+from .params import Params, resolve
 
 
 def rotation_coefficients(r: float) -> np.ndarray:
     r"""The constant matrices :math:`R_k = \partial R/\partial q_k` of Eq. (4), shape (6, 3, 3)."""
     Rk = np.zeros((6, 3, 3))
-    a, b = 1.0 / (_S3 * r), 1.0 / (3.0 * r)
+    a, b = pose_coefficients(r)
     # q_a1..q_a3: third column (R13, R23) and third row (R31, R32)
     Rk[0, 1, 2], Rk[0, 2, 1] = -2.0 * b, 2.0 * b
     Rk[1, 0, 2], Rk[1, 1, 2], Rk[1, 2, 0], Rk[1, 2, 1] = a, b, -a, -b
@@ -74,7 +70,7 @@ def rotation_coefficients(r: float) -> np.ndarray:
     Rk[3, 1, 1], Rk[3, 2, 2] = 4.0 / (6.0 * r), 2.0 / (3.0 * r)
     for k, sign in ((4, 1.0), (5, -1.0)):
         Rk[k, 0, 0] = 1.0 / (2.0 * r)
-        Rk[k, 0, 1] = Rk[k, 1, 0] = sign / (2.0 * _S3 * r)
+        Rk[k, 0, 1] = Rk[k, 1, 0] = sign / (2.0 * SQRT3 * r)
         Rk[k, 1, 1] = 1.0 / (6.0 * r)
         Rk[k, 2, 2] = 2.0 / (3.0 * r)
     return Rk
@@ -96,7 +92,7 @@ class QuasiModel:
     """Constant tensors of Eqs. (18)-(36) for one parameter set; methods are batched over q."""
 
     def __init__(self, params: Params | None = None) -> None:
-        p = _params(params)
+        p = resolve(params)
         self.params = p
         self.R_k = rotation_coefficients(p.r)
         self.P_k = position_coefficients()

@@ -244,7 +244,7 @@ def simulate(
     """Integrate from ``(qa0, dqa0)`` (m, m/s) at ``t0`` to ``t1`` (s) with RK4 steps of ``step`` seconds.
 
     ``forces(t)`` gives the actuator forces (3,) in N. Every step is checked
-    against the workspace (:func:`~pps3_pin.kinematics.check_workspace`: the
+    against the workspace (:func:`~pps3_pin.workspace.check_workspace`: the
     stroke at once, all limits in batches of ``check_every`` steps); leaving it
     stops the run with a :class:`WorkspaceError` naming the time of the first
     offending step and the limit. ``progress(n)`` is told each batch of ``n`` steps done.
@@ -254,7 +254,7 @@ def simulate(
     if x0.shape != (6,) or not np.all(np.isfinite(x0)):
         raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {x0.tolist()}")
     try:
-        kinematics.check_workspace(x0[:3], p, what="start state")
+        workspace.check_workspace(x0[:3], p, what="start state")
     except WorkspaceError as exc:
         raise WorkspaceError(f"the start state is outside the workspace: {_tail(exc)}", limit=exc.limit) from None
     t = time_grid(t0, t1, step)
@@ -290,7 +290,7 @@ def _tail(exc: Exception) -> str:
 
 def _check(qa: np.ndarray, t: np.ndarray, p: Params) -> None:
     try:
-        kinematics.check_workspace(qa, p, what="state")
+        workspace.check_workspace(qa, p, what="state")
     except WorkspaceError as exc:
         raise WorkspaceError(
             f"the simulation left the workspace at t = {t[exc.index]:.6g} s ({exc.limit}): {_tail(exc)}",

@@ -16,8 +16,10 @@ import math
 import numpy as np
 
 from .errors import WorkspaceError
-from .kinematics import SQRT3, _params, forward
-from .params import Params
+from .geometry import pose_coefficients, quadratic_forms, tilt
+from .kinematics import forward
+from .params import Params, resolve
+from .passive import passive_joints
 
 
 def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "joint vector") -> None:
@@ -28,9 +30,7 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
     sample (flat index; ``WorkspaceError.index``), the limit and by how much its worst
     joint exceeds it. :func:`workspace_mask` is the same test as a boolean mask.
     """
-    from .passive import passive_joints  # local: passive imports this module
-
-    p = _params(params)
+    p = resolve(params)
     qa = np.asarray(qa, dtype=float)
     if qa.shape == (3,) and _inside_one(qa.tolist(), p):
         return  # the common single-sample case in plain floats; any doubt goes to the full check below
@@ -56,9 +56,7 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
 def workspace_mask(qa: np.ndarray, params: Params | None = None, margin: float = 0.0) -> np.ndarray:
     """Boolean mask (...,) of the samples :func:`check_workspace` accepts, each limit shrunk by
     ``margin`` (m) on both sides."""
-    from .passive import passive_joints
-
-    p = _params(params)
+    p = resolve(params)
     qa = np.asarray(qa, dtype=float)
     ok = np.isfinite(qa).all(axis=-1)
     qa = np.where(ok[..., None], qa, 0.0)
@@ -74,20 +72,18 @@ def workspace_mask(qa: np.ndarray, params: Params | None = None, margin: float =
 
 def _inside_one(q: list[float], p: Params) -> bool:
     """True if one sample is certainly inside every limit of :func:`check_workspace` (same formulas)."""
-    from .passive import P_FORMS
-
     lo, hi = float(p.active_stroke[0]), float(p.active_stroke[1])
     if not all(lo <= x <= hi for x in q):  # also False for NaN
         return False
     q1, q2, q3 = q
-    ux, uy = (q2 - q3) / (SQRT3 * p.r), (-2.0 * q1 + q2 + q3) / (3.0 * p.r)
+    ux, uy = tilt(q1, q2, q3, *pose_coefficients(p.r))
     s = ux * ux + uy * uy
     if not s < 1.0:
         return False
     c = 1.0 / (1.0 + math.sqrt(1.0 - s))
     plo, phi = float(p.passive_range[0]), float(p.passive_range[1])
-    for (a, b), (_, d) in P_FORMS.tolist():
-        qp = p.r * c * (a * ux * ux + 2.0 * b * ux * uy + d * uy * uy)
+    for g in quadratic_forms(ux, uy):
+        qp = p.r * c * g
         if not plo <= qp <= phi:
             return False
     return True

@@ -62,7 +62,7 @@ def test_matrices_of_eqs_48_51_reproduce_the_forces(params, samples):
     qm = QuasiModel(params)
     NK = qm.stiffness_vector(D.quasi_coordinates(qa, params))
     np.testing.assert_allclose(mv(np.swapaxes(D.quasi_jacobian(qa, params), 1, 2), NK), parts.stiffness, atol=1e-14)
-    np.testing.assert_allclose(parts.total, D.inverse_dynamics(qa, dqa, ddqa, params), atol=0)
+    np.testing.assert_allclose(parts.total, D.inverse_dynamics(qa, dqa, ddqa, params), rtol=0, atol=1e-12)
 
 
 def test_decomposition_parts_vanish_where_they_should(params, samples):

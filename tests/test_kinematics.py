@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from pps3_pin import kinematics as K
+from pps3_pin import workspace as W
 from pps3_pin.errors import WorkspaceError
 from pps3_pin.params import leg_directions
 
@@ -138,18 +139,18 @@ def test_eq13_and_eq14(params, samples):
 
 
 def test_workspace_check_names_limit_and_excess(params):
-    K.check_workspace(np.array([0.01, 0.012, 0.011]), params)
+    W.check_workspace(np.array([0.01, 0.012, 0.011]), params)
     with pytest.raises(WorkspaceError, match=r"active stroke: qa2 = 0.026 m is 0.001 m above") as err:
-        K.check_workspace(np.array([[0.01, 0.01, 0.01], [0.01, 0.026, 0.01]]), params)
+        W.check_workspace(np.array([[0.01, 0.01, 0.01], [0.01, 0.026, 0.01]]), params)
     assert err.value.index == 1 and err.value.excess == pytest.approx(1e-3)
     with pytest.raises(WorkspaceError, match="below"):
-        K.check_workspace(np.array([-0.002, 0.0, 0.0]), params)
+        W.check_workspace(np.array([-0.002, 0.0, 0.0]), params)
     with pytest.raises(WorkspaceError, match="passive range"):
-        K.check_workspace(np.array([0.0, 0.025, 0.0]), params.replace(passive_range=np.array([-1e-3, 1e-3])))
+        W.check_workspace(np.array([0.0, 0.025, 0.0]), params.replace(passive_range=np.array([-1e-3, 1e-3])))
     with pytest.raises(WorkspaceError, match="tilt"):
-        K.check_workspace(np.array([0.0, 0.2, 0.0]), params.replace(active_stroke=np.array([-1.0, 1.0])))
+        W.check_workspace(np.array([0.0, 0.2, 0.0]), params.replace(active_stroke=np.array([-1.0, 1.0])))
     with pytest.raises(WorkspaceError, match="not finite"):
-        K.check_workspace(np.array([0.0, math.nan, 0.0]), params)
+        W.check_workspace(np.array([0.0, math.nan, 0.0]), params)
 
 
 def test_single_sample_check_agrees_with_the_batch_check(params):
@@ -160,7 +161,7 @@ def test_single_sample_check_agrees_with_the_batch_check(params):
         results = []
         for arg in (x, x[None]):
             try:
-                K.check_workspace(arg, params)
+                W.check_workspace(arg, params)
                 results.append("ok")
             except WorkspaceError as exc:
                 results.append(exc.limit)

@@ -5,7 +5,8 @@ import pytest
 
 from comparisons import samplers as S
 from pps3_pin.errors import WorkspaceError
-from pps3_pin.kinematics import check_workspace, forward
+from pps3_pin.kinematics import forward
+from pps3_pin.workspace import check_workspace
 from pps3_pin.passive import passive_joints
 
 

@@ -3,6 +3,7 @@ import math
 import numpy as np
 
 from pps3_pin import kinematics as K
+from pps3_pin import workspace as W
 from pps3_pin.flexure import flexure_stiffness, leaf_width_for_stiffness
 from pps3_pin.trajectory import paper_trajectory
 
@@ -33,7 +34,7 @@ def test_derivatives_are_exact(params):
 
 def test_joint_motion_within_stroke_and_consistent(params):
     tr = paper_trajectory(params)
-    K.check_workspace(tr.qa, params)
+    W.check_workspace(tr.qa, params)
     assert tr.qa.min() > 0 and tr.qa.max() < 0.025  # Section 3.2: within 25 mm
     np.testing.assert_allclose(K.forward(tr.qa, params), tr.pose, atol=1e-16)
 

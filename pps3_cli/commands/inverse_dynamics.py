@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from pps3_pin.errors import InputError, WorkspaceError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
     from pps3_pin.models import get_model
 
     params = load_params(args)

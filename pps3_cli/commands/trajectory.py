@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from pps3_pin.errors import InputError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
     from pps3_pin.trajectory import paper_trajectory
 
     if not (args.step > 0.0 and args.duration > 0.0) or args.step > args.duration:

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _single(qa, params, flag: str, text: str):
     from pps3_pin.errors import WorkspaceError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
 
     try:
         check_workspace(qa, params, what="pose")
@@ -50,7 +50,7 @@ def _motion(args: argparse.Namespace, params):
     """(t, qa, dqa, ddqa, static, label) of what to show; dqa, ddqa None when unknown."""
     import numpy as np
 
-    from pps3_pin import kinematics
+    from pps3_pin import kinematics, workspace
     from pps3_pin.errors import InputError, WorkspaceError
     from pps3_pin.trajectory import paper_trajectory
 
@@ -58,7 +58,7 @@ def _motion(args: argparse.Namespace, params):
 
     if args.paper:
         tr = paper_trajectory(params)
-        kinematics.check_workspace(tr.qa, params, what="trajectory sample")
+        workspace.check_workspace(tr.qa, params, what="trajectory sample")
         return tr.t, tr.qa, tr.dqa, tr.ddqa, False, "the paper's validation trajectory"
     if args.trajectory:
         cols, lines = read_columns(args.trajectory, ["t", "qa1", "qa2", "qa3"], optional=DERIVATIVE_COLUMNS)
@@ -67,7 +67,7 @@ def _motion(args: argparse.Namespace, params):
         if bad.size:
             raise InputError(f"'{args.trajectory}' line {lines[bad[0] + 1]}: t must increase (got {float(t[bad[0] + 1])!r} s)")
         try:
-            kinematics.check_workspace(qa, params, what="sample")
+            workspace.check_workspace(qa, params, what="sample")
         except WorkspaceError as exc:
             raise WorkspaceError(f"'{args.trajectory}' line {lines[exc.index]}: {exc}", limit=exc.limit) from None
         if all(c in cols for c in DERIVATIVE_COLUMNS):

@@ -28,7 +28,7 @@ Every function here takes components (floats or equally shaped arrays) and
 uses only arithmetic and a square root, so one code path serves a single
 sample (Python floats, microseconds) and a batch (numpy arrays, a fraction of
 a microsecond per sample). Tests check equality with the paper's route. Inputs
-are expected inside the workspace (:func:`pps3_pin.kinematics.check_workspace`);
+are expected inside the workspace (:func:`pps3_pin.workspace.check_workspace`);
 out of reach (:math:`|u| \ge 1`) both paths give NaN.
 """
 
@@ -36,52 +36,91 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
-from .params import Params, leg_directions
-
-S3 = math.sqrt(3.0)
-
+from .geometry import leg_directions, passive_forms, pose_coefficients, quadratic_forms, rotation_entries, tilt, tilt_terms
+from .params import Params
 
 CHUNK = 8192  #: samples per chunk in batch calls (bounded memory, fits the 1 MiB L2 cache)
 
 
-@lru_cache(maxsize=32)
-def _constants(params: Params) -> tuple:
+class KernelConstants(NamedTuple):
     """The parameters as plain Python floats (numpy scalars would make the float path several times slower)."""
+
+    r: float  #: circumcircle radius, m
+    ka: float  #: 1/(sqrt(3) r), 1/m (A of Eqs. 7-9)
+    kb: float  #: 1/(3 r), 1/m
+    m_slider: tuple  #: m_active + m_passive per leg, kg (vertical motion)
+    m_passive: tuple  #: passive slider masses, kg
+    m_platform: float  #: kg
+    inertia: tuple  #: platform inertia at its COM in frame M, 3 rows, kg m^2
+    com: tuple  #: platform COM in frame M, m
+    stiffness: tuple  #: flexure stiffnesses, N/m
+    gravity: tuple  #: gravity vector in frame B, m/s^2
+    gravity_legs: tuple  #: g . e_i per leg, m/s^2
+
+
+@lru_cache(maxsize=32)
+def constants(params: Params) -> KernelConstants:
+    """The :class:`KernelConstants` of a parameter set (cached)."""
     p = params
-    return (
-        float(p.r),
-        1.0 / (S3 * p.r),
-        1.0 / (3.0 * p.r),
-        tuple((p.m_active + p.m_passive).tolist()),
-        tuple(p.m_passive.tolist()),
-        float(p.m_platform),
-        tuple(map(tuple, p.inertia_platform.tolist())),
-        tuple(p.com_platform.tolist()),
-        tuple(p.stiffness.tolist()),
-        tuple(p.gravity.tolist()),
-        tuple((leg_directions() @ p.gravity).tolist()),
-    )
+    ka, kb = pose_coefficients(float(p.r))
+    return KernelConstants(
+        float(p.r), ka, kb,
+        tuple((p.m_active + p.m_passive).tolist()), tuple(p.m_passive.tolist()), float(p.m_platform),
+        tuple(map(tuple, p.inertia_platform.tolist())), tuple(p.com_platform.tolist()),
+        tuple(p.stiffness.tolist()), tuple(p.gravity.tolist()), tuple((leg_directions() @ p.gravity).tolist()),
+    )  # fmt: skip
 
 
-_H = 0.5 * S3
+def switched(K: KernelConstants, *, gravity: bool = True, springs: bool = True) -> KernelConstants:
+    """``K`` with gravity and/or the flexure springs switched off (zero), for :func:`force_terms`."""
+    zero = (0.0, 0.0, 0.0)
+    if not gravity:
+        K = K._replace(gravity=zero, gravity_legs=zero)
+    if not springs:
+        K = K._replace(stiffness=zero)
+    return K
 
 
-def _geometry(K, q1, q2, q3, sqrt):
+class Leg(NamedTuple):
+    """One leg's passive joint :math:`q_{pi} = r c g_i` terms: :math:`P_iu`, :math:`g_i`, :math:`\nabla_u q_{pi}`."""
+
+    px: object
+    py: object
+    g: object
+    gx: object  #: d q_pi / d u_x, m
+    gy: object  #: d q_pi / d u_y, m
+
+
+class Geometry(NamedTuple):
     """Configuration-dependent terms shared by the force and mass kernels."""
-    r, ka, kb, _, _, _, _, c7, _, _, _ = K
-    ux, uy = (q2 - q3) * ka, (q2 + q3 - 2.0 * q1) * kb
-    s = ux * ux + uy * uy
-    uz = sqrt(1.0 - s)
-    iz = 1.0 / uz
-    c = 1.0 / (1.0 + uz)
-    c1 = 0.5 * c * c * iz
-    c2 = c * c1 * iz + 0.25 * c * c * iz * iz * iz
-    # rotation (Eq. 6, exact form), columns r1, r2, r3 = z
-    cxy = c * ux * uy
-    R = (1.0 - c * ux * ux, -cxy, ux, -cxy, 1.0 - c * uy * uy, uy, -ux, -uy, uz)  # row-major
+
+    ux: object
+    uy: object
+    uz: object
+    iz: object  #: 1 / u_z
+    c: object  #: c(s) = 1/(1 + u_z)
+    c1: object  #: c'(s)
+    c2: object  #: c''(s)
+    R: tuple  #: rotation B_R_M (Eq. 6), row-major, columns r1, r2, z
+    rho: tuple  #: R c_7, the platform COM offset in frame B, m
+    ox: tuple  #: Omega_x = d omega / d ux'
+    oy: tuple  #: Omega_y = d omega / d uy'
+    pxy: object  #: Px / (r c)
+    pyy: object  #: Py / (r c)
+    dP: tuple  #: (dPx/dux', dPy/dux', dPx/duy', dPy/duy'), m
+    legs: tuple  #: three :class:`Leg`
+
+
+def _geometry(K: KernelConstants, q1, q2, q3, sqrt) -> Geometry:
+    """The :class:`Geometry` of a configuration (components)."""
+    r, c7 = K.r, K.com
+    ux, uy = tilt(q1, q2, q3, K.ka, K.kb)
+    _, uz, iz, c, c1, c2 = tilt_terms(ux, uy, sqrt)
+    R = rotation_entries(ux, uy, uz, c)
     rho = (
         R[0] * c7[0] + R[1] * c7[1] + R[2] * c7[2],
         R[3] * c7[0] + R[4] * c7[1] + R[5] * c7[2],
@@ -95,23 +134,25 @@ def _geometry(K, q1, q2, q3, sqrt):
     dP = (
         r * (2.0 * c1 * ux * pxy + c * uy), r * (2.0 * c1 * ux * pyy + c * ux),
         r * (2.0 * c1 * uy * pxy + c * ux), r * (2.0 * c1 * uy * pyy - c * uy),
-    )  # (dPx/dux', dPy/dux', dPx/duy', dPy/duy')
-    # passive joints q_pi = r c g_i, g_i = u^T P_i u, and their gradients in u
-    legs = []
-    for pux, puy in ((0.5 * ux, -1.5 * uy), (-ux - _H * uy, -_H * ux), (-ux + _H * uy, _H * ux)):
-        gi = ux * pux + uy * puy
-        legs.append((pux, puy, gi, r * (2.0 * c1 * gi * ux + 2.0 * c * pux), r * (2.0 * c1 * gi * uy + 2.0 * c * puy)))
-    return ux, uy, uz, iz, c, c1, c2, R, rho, ox, oy, pxy, pyy, dP, legs
+    )  # fmt: skip
+    # passive joints q_pi = r c g_i and their gradients in u
+    legs = tuple(
+        Leg(f.px, f.py, f.g, r * (2.0 * c1 * f.g * ux + 2.0 * c * f.px), r * (2.0 * c1 * f.g * uy + 2.0 * c * f.py))
+        for f in passive_forms(ux, uy)
+    )
+    return Geometry(ux, uy, uz, iz, c, c1, c2, R, rho, ox, oy, pxy, pyy, dP, legs)
 
 
-def _forces(K, G, v1, v2, v3, a1, a2, a3, gravity=True, springs=True):
+def _forces(K: KernelConstants, G: Geometry, v1, v2, v3, a1, a2, a3):
     """Forces (t1, t2, t3) for the geometry G and rates; components are floats or arrays."""
-    r, ka, kb, mas, mps, m7, I, _, ks, g, ge = K
-    ux, uy, uz, iz, c, c1, c2, R, rho, ox, oy, pxy, pyy, dP, legs = G
+    r, ka, kb, mas, mps, m7, I = K.r, K.ka, K.kb, K.m_slider, K.m_passive, K.m_platform, K.inertia
+    ks, g, ge = K.stiffness, K.gravity, K.gravity_legs
+    ux, uy, uz, iz, c, c1, c2, pxy, pyy = G.ux, G.uy, G.uz, G.iz, G.c, G.c1, G.c2, G.pxy, G.pyy
+    R, rho, ox, oy, dP, legs = G.R, G.rho, G.ox, G.oy, G.dP, G.legs
     R11, R12, R13, R21, R22, R23, R31, R32, R33 = R
     rx, ry, rz = rho
-    dux, duy = (v2 - v3) * ka, (v2 + v3 - 2.0 * v1) * kb
-    ddux, dduy = (a2 - a3) * ka, (a2 + a3 - 2.0 * a1) * kb
+    dux, duy = tilt(v1, v2, v3, ka, kb)
+    ddux, dduy = tilt(a1, a2, a3, ka, kb)
     ddmz = (a1 + a2 + a3) * (1.0 / 3.0)
     ud = ux * dux + uy * duy  # u . u'
     dd = dux * dux + duy * duy  # u' . u'
@@ -141,8 +182,7 @@ def _forces(K, G, v1, v2, v3, a1, a2, a3, gravity=True, springs=True):
     acx = ax + aly * rz - alz * ry + wx * wr - rx * ww
     acy = ay + alz * rx - alx * rz + wy * wr - ry * ww
     acz = ddmz + alx * ry - aly * rx + wz * wr - rz * ww
-    if gravity:
-        acx, acy, acz = acx - g[0], acy - g[1], acz - g[2]
+    acx, acy, acz = acx - g[0], acy - g[1], acz - g[2]
     Fx, Fy, Fz = m7 * acx, m7 * acy, m7 * acz
     # Euler torque in frame M: T_b = I alpha_b + omega_b x I omega_b, then T = R T_b
     wbx, wby, wbz = R11 * wx + R21 * wy + R31 * wz, R12 * wx + R22 * wy + R32 * wz, R13 * wx + R23 * wy + R33 * wz
@@ -161,31 +201,23 @@ def _forces(K, G, v1, v2, v3, a1, a2, a3, gravity=True, springs=True):
     fx = Fx * dP[0] + Fy * dP[1] + ox[0] * Tx + ox[1] * Ty + ox[2] * Tz
     fy = Fx * dP[2] + Fy * dP[3] + oy[0] * Tx + oy[1] * Ty + oy[2] * Tz
     # passive sliders and flexures (Eqs. 15-17, 37-43)
-    for i, (pux, puy, gi, gx, gy) in enumerate(legs):
-        if i == 0:
-            dPd = 0.5 * dux * dux - 1.5 * duy * duy  # u'^T P_i u'
-        else:
-            dPd = -dux * dux + (-2.0 * _H if i == 1 else 2.0 * _H) * dux * duy
+    for i, ((pux, puy, gi, gx, gy), dPd) in enumerate(zip(legs, quadratic_forms(dux, duy))):  # dPd = u'^T P_i u'
         ddqp = gx * ddux + gy * dduy + r * (
             4.0 * c2 * gi * ud * ud + 8.0 * c1 * ud * (pux * dux + puy * duy) + 2.0 * c1 * gi * dd + 2.0 * c * dPd
         )
-        force = mps[i] * ddqp
-        if gravity:
-            force = force - mps[i] * ge[i]
-        if springs:
-            force = force + ks[i] * r * c * gi
+        force = mps[i] * ddqp - mps[i] * ge[i] + ks[i] * r * c * gi
         fx = fx + force * gx
         fy = fy + force * gy
     # tau = A^T f plus the sliders' vertical inertia and weight
     third = Fz * (1.0 / 3.0)
-    gz = g[2] if gravity else 0.0
+    gz = g[2]
     t1 = -2.0 * kb * fy + third + mas[0] * (a1 - gz)
     t2 = ka * fx + kb * fy + third + mas[1] * (a2 - gz)
     t3 = -ka * fx + kb * fy + third + mas[2] * (a3 - gz)
     return t1, t2, t3
 
 
-def _mass(K, G):
+def _mass(K: KernelConstants, G: Geometry):
     r"""Upper triangle (m11, m12, m13, m22, m23, m33) of :math:`\tilde M` (Eq. 48).
 
     :math:`\tilde M = \mathrm{diag}(m_a+m_p) + A^\top M_\nu A` with
@@ -193,12 +225,12 @@ def _mass(K, G):
     in :math:`\nu = (\dot u_x, \dot u_y, \dot M_z)`; COM Jacobian columns
     :math:`\partial_{\nu_m}\dot P + \Omega_m\times\rho` (m = x, y) and :math:`e_z`.
     """
-    _, ka, kb, mas, mps, m7, I, _, _, _, _ = K
-    R11, R12, R13, R21, R22, R23, R31, R32, R33 = G[7]
-    rx, ry, rz = G[8]
-    ox0, ox1, ox2 = G[9]
-    oy0, oy1, oy2 = G[10]
-    dP0, dP1, dP2, dP3 = G[13]
+    ka, kb, mas, mps, m7, I = K.ka, K.kb, K.m_slider, K.m_passive, K.m_platform, K.inertia
+    R11, R12, R13, R21, R22, R23, R31, R32, R33 = G.R
+    rx, ry, rz = G.rho
+    ox0, ox1, ox2 = G.ox
+    oy0, oy1, oy2 = G.oy
+    dP0, dP1, dP2, dP3 = G.dP
     # COM Jacobian columns for ux', uy' (the Mz' column is e_z)
     jx0, jx1, jx2 = dP0 + ox1 * rz - ox2 * ry, dP1 + ox2 * rx - ox0 * rz, ox0 * ry - ox1 * rx
     jy0, jy1, jy2 = dP2 + oy1 * rz - oy2 * ry, dP3 + oy2 * rx - oy0 * rz, oy0 * ry - oy1 * rx
@@ -213,7 +245,8 @@ def _mass(K, G):
         by0 * (I00 * by0 + I01 * by1 + I02 * by2) + by1 * (I01 * by0 + I11 * by1 + I12 * by2)
         + by2 * (I02 * by0 + I12 * by1 + I22 * by2)
     )  # fmt: skip
-    for mp, (_, _, _, gx, gy) in zip(mps, G[14]):
+    for mp, leg in zip(mps, G.legs):
+        gx, gy = leg.gx, leg.gy
         mxx, mxy, myy = mxx + mp * gx * gx, mxy + mp * gx * gy, myy + mp * gy * gy
     mxz, myz, mzz = m7 * jx2, m7 * jy2, m7
     # A^T M_nu A, A = [[0, ka, -ka], [-2kb, kb, kb], [1/3, 1/3, 1/3]]; first M_nu A, column by column
@@ -245,24 +278,29 @@ def _solve_spd3(m, b):
     )
 
 
-def _id_kernel(K, q1, q2, q3, v1, v2, v3, a1, a2, a3, sqrt):
+def inverse_dynamics_scalar(K: KernelConstants, q1, q2, q3, v1, v2, v3, a1, a2, a3, sqrt):
+    r"""Active forces :math:`(\tau_1,\tau_2,\tau_3)` (N) of Eq. (47) for one sample or equally shaped arrays
+    of positions (m), velocities (m/s) and accelerations (m/s^2); ``sqrt`` is ``math.sqrt``, ``np.sqrt`` or symbolic."""
     return _forces(K, _geometry(K, q1, q2, q3, sqrt), v1, v2, v3, a1, a2, a3)
 
 
-def _mass_kernel(K, q1, q2, q3, sqrt):
+def mass_matrix_scalar(K: KernelConstants, q1, q2, q3, sqrt):
+    r""":math:`\tilde M(q_a)` (Eq. 48, kg) as a row-major 9-tuple."""
     m11, m12, m13, m22, m23, m33 = _mass(K, _geometry(K, q1, q2, q3, sqrt))
     return m11, m12, m13, m12, m22, m23, m13, m23, m33
 
 
-def _fd_kernel(K, q1, q2, q3, v1, v2, v3, t1, t2, t3, sqrt):
+def forward_dynamics_scalar(K: KernelConstants, q1, q2, q3, v1, v2, v3, t1, t2, t3, sqrt):
+    r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (m/s^2) under forces ``t`` (N)."""
     G = _geometry(K, q1, q2, q3, sqrt)
     b1, b2, b3 = _forces(K, G, v1, v2, v3, 0.0, 0.0, 0.0)
     return _solve_spd3(_mass(K, G), (t1 - b1, t2 - b2, t3 - b3))
 
 
-def _batched(func, params: Params, arrays: list[np.ndarray], n_out: int) -> np.ndarray:
-    """Run ``func(K, *components, sqrt)`` on (..., 3) arrays, chunked; a single sample uses Python floats."""
-    K = _constants(params)
+def _batched(func, K: KernelConstants, arrays: list[np.ndarray], n_out: int) -> np.ndarray:
+    """Run ``func(K, *components, sqrt)`` on (..., 3) arrays, chunked; a single sample uses Python floats.
+
+    Every evaluator of this module goes through here (the one place for another back end)."""
     arrays = [np.asarray(a, dtype=float) for a in arrays]
     if all(a.shape == (3,) for a in arrays):
         comps = [x for a in arrays for x in a.tolist()]
@@ -276,7 +314,7 @@ def _batched(func, params: Params, arrays: list[np.ndarray], n_out: int) -> np.n
     flat = [np.broadcast_to(a, shape).reshape(-1, 3) for a in arrays]
     n = flat[0].shape[0]
     if n == 1:  # a batch of one: the float path
-        return _batched(func, params, [f[0] for f in flat], n_out).reshape(shape[:-1] + (n_out,))
+        return _batched(func, K, [f[0] for f in flat], n_out).reshape(shape[:-1] + (n_out,))
     out = np.empty((n, n_out))
     for lo in range(0, n, CHUNK):
         comps = [np.ascontiguousarray(f[lo : lo + CHUNK, j]) for f in flat for j in range(3)]
@@ -288,32 +326,61 @@ def _batched(func, params: Params, arrays: list[np.ndarray], n_out: int) -> np.n
 
 
 def inverse_dynamics(qa, dqa, ddqa, params: Params) -> np.ndarray:
-    r"""Active forces :math:`\tau_a` (N) of Eq. (47), (..., 3); same values as
-    :func:`pps3_pin.dynamics.force_terms` ``.total``."""
-    return _batched(_id_kernel, params, [qa, dqa, ddqa], 3)
+    r"""Active forces :math:`\tau_a` (N) of Eq. (47), (..., 3), for qa (m), dqa (m/s), ddqa (m/s^2)."""
+    return _batched(inverse_dynamics_scalar, constants(params), [qa, dqa, ddqa], 3)
 
 
 def mass_matrix(qa, params: Params) -> np.ndarray:
     r""":math:`\tilde M(q_a)` (Eq. 48), (..., 3, 3), kg."""
-    out = _batched(_mass_kernel, params, [qa], 9)
+    out = _batched(mass_matrix_scalar, constants(params), [qa], 9)
     return out.reshape(out.shape[:-1] + (3, 3))
 
 
 def forward_dynamics(qa, dqa, tau, params: Params) -> np.ndarray:
     r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)`, (..., 3), m/s^2."""
-    return _batched(_fd_kernel, params, [qa, dqa, tau], 3)
+    return _batched(forward_dynamics_scalar, constants(params), [qa, dqa, tau], 3)
+
+
+class ForceTerms(NamedTuple):
+    """The parts of :math:`\tau_a` (Eq. 47), each (..., 3) in N."""
+
+    inertial: np.ndarray  #: :math:`\tilde M\ddot q_a`
+    coriolis: np.ndarray  #: :math:`\tilde C\dot q_a`
+    gravity: np.ndarray  #: :math:`\tilde N_G`
+    stiffness: np.ndarray  #: :math:`\tilde N_K`
+
+    @property
+    def total(self) -> np.ndarray:
+        r""":math:`\tau_a = \tilde M\ddot q_a + \tilde C\dot q_a + \tilde N_G + \tilde N_K`."""
+        return self.inertial + self.coriolis + self.gravity + self.stiffness
+
+
+def force_terms(qa, dqa, ddqa, params: Params) -> ForceTerms:
+    r"""The parts of Eq. (47) from the kernel with terms switched off: inertial (:math:`\dot q_a = 0`,
+    no gravity or springs), Coriolis/centrifugal (:math:`\ddot q_a = 0`, none), gravity and stiffness
+    (at rest, one of the two)."""
+    K = constants(params)
+    K0 = switched(K, gravity=False, springs=False)
+    qa = np.asarray(qa, dtype=float)
+    zero = np.zeros(np.broadcast_shapes(qa.shape, np.shape(dqa), np.shape(ddqa)))
+    return ForceTerms(
+        _batched(inverse_dynamics_scalar, K0, [qa, zero, ddqa], 3),
+        _batched(inverse_dynamics_scalar, K0, [qa, dqa, zero], 3),
+        _batched(inverse_dynamics_scalar, switched(K, springs=False), [qa, zero, zero], 3),
+        _batched(inverse_dynamics_scalar, switched(K, gravity=False), [qa, zero, zero], 3),
+    )
 
 
 def scalar_forward_dynamics(params: Params):
     r"""A plain-float function ``f(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)`` (SI units).
 
-    The forward dynamics of :func:`forward_dynamics` without any numpy call, for
+    :func:`forward_dynamics_scalar` bound to the parameters, without any numpy call, for
     integrators stepping one state at a time (a few tens of microseconds per call).
     """
-    K = _constants(params)
+    K = constants(params)
     sqrt = math.sqrt
 
     def f(q1, q2, q3, v1, v2, v3, t1, t2, t3):
-        return _fd_kernel(K, q1, q2, q3, v1, v2, v3, t1, t2, t3, sqrt)
+        return forward_dynamics_scalar(K, q1, q2, q3, v1, v2, v3, t1, t2, t3, sqrt)
 
     return f
