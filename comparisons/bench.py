@@ -36,7 +36,8 @@ import numpy as np
 
 from pps3_pin import dynamics
 from pps3_pin.params import Params
-from pps3_pin.simulation import ClosedFormSimulator, PiecewiseLinear, PinocchioSimulator, simulate
+from pps3_pin.models import get_model
+from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
 
 #: (key, description, unit, comparison, target value)
@@ -140,7 +141,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     forces = PiecewiseLinear(tr.t, tau_tr)
     x0 = np.concatenate([qa[0], dqa[0]])
     n_sim = int(round(settings.sim_duration / 1e-3))
-    for out, sim in ((cf, ClosedFormSimulator(p)), (pm, PinocchioSimulator(p, model))):
+    for out, sim in ((cf, Simulator(get_model("closed-form", p))), (pm, Simulator(model))):
         out["rk4_step_us"] = median_time(lambda: sim.step(0.0, x0, 1e-3, forces), reps, tmin) * 1e6
         times = []
         for _ in range(settings.sim_repeats):

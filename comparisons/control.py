@@ -23,7 +23,7 @@ is slow against :math:`\omega` (the trajectory's 0.5-1 Hz) this leaves
 (:meth:`ControlRun.predicted_error`); scaling every mass and stiffness by
 :math:`1+\delta` gives :math:`\Delta\tau = \delta\tau` and :math:`\hat M=(1+\delta)M`.
 
-The plant is :class:`pps3_pin.simulation.PinocchioSimulator` (RK4, constrained
+The plant is the Pinocchio model in :class:`pps3_pin.simulation.Simulator` (RK4, constrained
 tree) with the true parameters; the controller's model can have its masses,
 inertia and flexure stiffness scaled by :math:`1+\delta` (:func:`scaled_params`).
 
@@ -43,10 +43,8 @@ import numpy as np
 
 from pps3_pin import dynamics, workspace
 from pps3_pin.params import Params
-from pps3_pin.simulation import (
-    PinocchioSimulator,
-    Simulator,
-)
+from pps3_pin.models import get_model
+from pps3_pin.simulation import Simulator
 from pps3_pin.trajectory import Trajectory, paper_trajectory
 
 from . import figures as F
@@ -155,7 +153,7 @@ def control_cases(
 ) -> list[ControlRun]:
     """The runs of :data:`CASES` on the paper trajectory, plant = Pinocchio with ``params``."""
     desired = paper_trajectory(params, duration=duration, step=step)
-    plant = PinocchioSimulator(params)
+    plant = Simulator(get_model("pinocchio", params))
     return [track(plant, scaled_params(params, f), desired, gains, offset, label) for label, f in cases]
 
 

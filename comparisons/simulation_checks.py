@@ -7,7 +7,7 @@ r"""The simulators' own checks for the reproduction report (issue 5).
   sample (table at h/2), and the :math:`O(\Delta^2)` floor of linear interpolation
   when it is not (table every :math:`\Delta` = 1 ms).
 - *Free motion*: :math:`\tau_a = 0`, gravity off, springs on; the total energy
-  (:func:`pps3_pin.energy.closed_form_energy`, :func:`~pps3_pin.energy.pinocchio_energy`)
+  (each model's ``energies``, :class:`pps3_pin.models.DynamicsModel`)
   is conserved to the integrator's accuracy and both simulators agree.
 """
 
@@ -20,14 +20,8 @@ import numpy as np
 
 from pps3_pin import dynamics, kinematics
 from pps3_pin.params import Params
-from pps3_pin.energy import closed_form_energy, pinocchio_energy
-from pps3_pin.simulation import (
-    ClosedFormSimulator,
-    PiecewiseLinear,
-    PinocchioSimulator,
-    Simulator,
-    simulate,
-)
+from pps3_pin.models import get_model
+from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
 
 from . import figures as F
@@ -44,7 +38,7 @@ def _replay_error(sim: Simulator, params: Params, duration: float, step: float, 
 
 def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 5e-4)) -> Section:
     """Feed-forward replay error against the step (both simulators) and energy conservation in free motion."""
-    sims = {"closed-form": ClosedFormSimulator(params), "pinocchio": PinocchioSimulator(params)}
+    sims = {name: Simulator(get_model(name, params)) for name in ("closed-form", "pinocchio")}
     tables = {"1 ms table": lambda h: 1e-3, "table at h/2": lambda h: h / 2.0}
     errors: dict[str, dict[str, list[float]]] = {}
     for name, sim in sims.items():
@@ -69,16 +63,13 @@ def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, ste
 
     p0 = params.replace(gravity=np.zeros(3))
     qa0 = kinematics.inverse(np.array([math.sin(math.radians(6.0)), 0.0, p0.H + 0.0125]), p0)
-    model = PinocchioSimulator(p0)
     free = {}
-    for name, sim in (("closed-form", ClosedFormSimulator(p0)), ("pinocchio", model)):
-        run = simulate(sim, qa0, np.zeros(3), lambda t: np.zeros(3), 0.0, 1.0, 1e-3)
-        if name == "closed-form":
-            E = closed_form_energy(run.qa, run.dqa, p0)
-        else:
-            E = pinocchio_energy(model.model, run.qa, run.dqa)
+    models = {name: get_model(name, p0) for name in ("closed-form", "pinocchio")}
+    for name, model in models.items():
+        run = simulate(Simulator(model), qa0, np.zeros(3), lambda t: np.zeros(3), 0.0, 1.0, 1e-3)
+        E = model.energies(run.qa, run.dqa)
         free[name] = (run, float(np.abs(E.total - E.total[0]).max()), float(E.total[0]))
-    E = closed_form_energy(free["pinocchio"][0].qa, free["pinocchio"][0].dqa, p0)
+    E = models["closed-form"].energies(free["pinocchio"][0].qa, free["pinocchio"][0].dqa)
     pin_states_drift = float(np.abs(E.total - E.total[0]).max())
     agree = float(np.abs(free["closed-form"][0].qa - free["pinocchio"][0].qa).max())
     closure = float(free["pinocchio"][0].closure_position.max())
@@ -101,7 +92,7 @@ def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, ste
         f"{fmt(free['closed-form'][1], 3)} J, Pinocchio {fmt(free['pinocchio'][1], 3)} J, of E(0) = "
         f"{fmt(free['closed-form'][2], 4)} J. Pinocchio's energy comes from its own kinetic and potential "
         "energy and the spring energy of the re-assembled passive joints (closed to "
-        f"{model.mech.tolerance:g} m); the closed-form energy of the Pinocchio states drifts by "
+        f"{models['pinocchio'].tolerance:g} m); the closed-form energy of the Pinocchio states drifts by "
         f"{fmt(pin_states_drift, 3)} J. The two simulators agree to {fmt(agree, 3)} m in q_a; the largest "
         f"closure residual is {fmt(closure, 3)} m.",
         "",

@@ -32,8 +32,6 @@ package (no import circle can go through it).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
-
 import numpy as np
 
 SQRT3 = math.sqrt(3.0)
@@ -74,26 +72,16 @@ def joints_from_tilt(ux, uy, h, r):
     return h - r * uy, h + 0.5 * r * (SQRT3 * ux + uy), h + 0.5 * r * (-SQRT3 * ux + uy)
 
 
-class TiltTerms(NamedTuple):
-    """:math:`s, u_z, 1/u_z, c, c', c''` of the module docstring."""
-
-    s: object
-    uz: object
-    iz: object
-    c: object
-    c1: object
-    c2: object
-
-
-def tilt_terms(ux, uy, sqrt=np.sqrt) -> TiltTerms:
-    r""":math:`s, u_z, 1/u_z, c(s), c'(s), c''(s)` (module docstring), exact at zero tilt."""
+def tilt_terms(ux, uy, sqrt=np.sqrt) -> tuple:
+    r"""``(s, u_z, 1/u_z, c(s), c'(s), c''(s))`` of the module docstring, exact at zero tilt
+    (a plain tuple: the kernel's single-sample path calls this per sample)."""
     s = ux * ux + uy * uy
     uz = sqrt(1.0 - s)
     iz = 1.0 / uz
     c = 1.0 / (1.0 + uz)
     c1 = 0.5 * c * c * iz
     c2 = c * c1 * iz + 0.25 * c * c * iz * iz * iz
-    return TiltTerms(s, uz, iz, c, c1, c2)
+    return s, uz, iz, c, c1, c2
 
 
 def rotation_entries(ux, uy, uz, c) -> tuple:
@@ -102,24 +90,17 @@ def rotation_entries(ux, uy, uz, c) -> tuple:
     return (1.0 - c * ux * ux, -cxy, ux, -cxy, 1.0 - c * uy * uy, uy, -ux, -uy, uz)
 
 
-class PassiveForm(NamedTuple):
-    r""":math:`P_iu = (p_x, p_y)` and :math:`g_i = u^\top P_iu` of one leg."""
-
-    px: object
-    py: object
-    g: object
-
-
-def passive_forms(ux, uy) -> tuple[PassiveForm, PassiveForm, PassiveForm]:
-    r""":math:`P_iu` and :math:`u^\top P_iu` for the three legs (so :math:`q_{pi} = r\,c\,g_i`, Eqs. 15-17)."""
+def passive_forms(ux, uy) -> list[tuple]:
+    r"""``(p_x, p_y, g_i)`` per leg: :math:`P_iu` and :math:`g_i = u^\top P_iu`, so :math:`q_{pi} = r\,c\,g_i`
+    (Eqs. 15-17)."""
     out = []
     for a, b, d in PASSIVE_FORMS:
         px, py = a * ux + b * uy, b * ux + d * uy
-        out.append(PassiveForm(px, py, ux * px + uy * py))
-    return tuple(out)
+        out.append((px, py, ux * px + uy * py))
+    return out
 
 
-def quadratic_forms(x, y) -> tuple:
+def quadratic_forms(x, y) -> list:
     r""":math:`(x, y) P_i (x, y)^\top = a x^2 + 2b\,xy + d y^2` for the three legs, expanded
     (for a rate :math:`\dot u` and for the single-sample workspace test)."""
-    return tuple(a * x * x + 2.0 * b * x * y + d * y * y for a, b, d in PASSIVE_FORMS)
+    return [a * x * x + 2.0 * b * x * y + d * y * y for a, b, d in PASSIVE_FORMS]

@@ -85,16 +85,6 @@ def switched(K: KernelConstants, *, gravity: bool = True, springs: bool = True) 
     return K
 
 
-class Leg(NamedTuple):
-    """One leg's passive joint :math:`q_{pi} = r c g_i` terms: :math:`P_iu`, :math:`g_i`, :math:`\nabla_u q_{pi}`."""
-
-    px: object
-    py: object
-    g: object
-    gx: object  #: d q_pi / d u_x, m
-    gy: object  #: d q_pi / d u_y, m
-
-
 class Geometry(NamedTuple):
     """Configuration-dependent terms shared by the force and mass kernels."""
 
@@ -112,7 +102,7 @@ class Geometry(NamedTuple):
     pxy: object  #: Px / (r c)
     pyy: object  #: Py / (r c)
     dP: tuple  #: (dPx/dux', dPy/dux', dPx/duy', dPy/duy'), m
-    legs: tuple  #: three :class:`Leg`
+    legs: list  #: per leg (P_i u (2 components), g_i = u^T P_i u, d q_pi/d u_x, d q_pi/d u_y), q_pi = r c g_i
 
 
 def _geometry(K: KernelConstants, q1, q2, q3, sqrt) -> Geometry:
@@ -136,10 +126,10 @@ def _geometry(K: KernelConstants, q1, q2, q3, sqrt) -> Geometry:
         r * (2.0 * c1 * uy * pxy + c * ux), r * (2.0 * c1 * uy * pyy - c * uy),
     )  # fmt: skip
     # passive joints q_pi = r c g_i and their gradients in u
-    legs = tuple(
-        Leg(f.px, f.py, f.g, r * (2.0 * c1 * f.g * ux + 2.0 * c * f.px), r * (2.0 * c1 * f.g * uy + 2.0 * c * f.py))
-        for f in passive_forms(ux, uy)
-    )
+    legs = [
+        (px, py, g, r * (2.0 * c1 * g * ux + 2.0 * c * px), r * (2.0 * c1 * g * uy + 2.0 * c * py))
+        for px, py, g in passive_forms(ux, uy)
+    ]
     return Geometry(ux, uy, uz, iz, c, c1, c2, R, rho, ox, oy, pxy, pyy, dP, legs)
 
 
@@ -245,8 +235,7 @@ def _mass(K: KernelConstants, G: Geometry):
         by0 * (I00 * by0 + I01 * by1 + I02 * by2) + by1 * (I01 * by0 + I11 * by1 + I12 * by2)
         + by2 * (I02 * by0 + I12 * by1 + I22 * by2)
     )  # fmt: skip
-    for mp, leg in zip(mps, G.legs):
-        gx, gy = leg.gx, leg.gy
+    for mp, (_, _, _, gx, gy) in zip(mps, G.legs):
         mxx, mxy, myy = mxx + mp * gx * gx, mxy + mp * gx * gy, myy + mp * gy * gy
     mxz, myz, mzz = m7 * jx2, m7 * jy2, m7
     # A^T M_nu A, A = [[0, ka, -ka], [-2kb, kb, kb], [1/3, 1/3, 1/3]]; first M_nu A, column by column

@@ -101,8 +101,8 @@ def rotation(u: np.ndarray) -> np.ndarray:
     r"""Zero-torsion rotation :math:`{}^BR_M` of Eq. (6) from :math:`u=(u_x,u_y)` (..., 2), exact form."""
     u = np.asarray(u, dtype=float)
     ux, uy = u[..., 0], u[..., 1]
-    t = tilt_terms(ux, uy)
-    R = geometry.rotation_entries(ux, uy, t.uz, t.c)
+    _, uz, _, c, _, _ = tilt_terms(ux, uy)
+    R = geometry.rotation_entries(ux, uy, uz, c)
     return np.stack(np.broadcast_arrays(*R), axis=-1).reshape(u.shape[:-1] + (3, 3))
 
 

@@ -1,58 +1,91 @@
-"""The two dynamic models behind one interface, chosen by name (``--model``).
+"""One protocol for every dynamic model of the 3PPS, and one registry of them (``--model``).
 
-Both models take batches ``(..., 3)`` in SI units and offer
-``inverse_dynamics(qa, dqa, ddqa) -> tau``, ``forward_dynamics(qa, dqa, tau) -> ddqa``,
-``platform_pose(qa) -> (R, P)``, ``passive_joints(qa) -> qp`` and
-``mass_matrix(qa) -> (..., 3, 3)``:
+A model is any object with the methods of :class:`DynamicsModel` (batches ``(..., 3)``,
+SI units). The registry :data:`MODELS` maps a name to ``"module:Class"``, imported only when
+asked, so an engine is added with one line and one class:
 
-- ``closed-form``: the paper's model (:mod:`pps3_pin.dynamics`), Eqs. 1-51;
-- ``pinocchio``: the constrained rigid-body tree (:mod:`pps3_pin.pinocchio_model`).
+- ``closed-form``: the paper's model over the fused kernel (:class:`pps3_pin.closed_form.ClosedFormModel`);
+- ``pinocchio``: the constrained rigid-body tree (:class:`pps3_pin.pinocchio_model.PinocchioModel`).
+
+A model may also offer ``stage_dynamics()``, a function ``(qa (3,), dqa (3,), tau (3,)) -> ddqa (3,)``
+for an integrator stepping one state at a time (it may warm-start from its previous call), and
+``scalar_stage_dynamics()``, the same in plain floats ``(q1..q3, v1..v3, t1..t3) -> (a1, a2, a3)``, and
+``closure_residuals(qa, dqa) -> (position m, velocity m/s)`` if it closes loops numerically;
+:mod:`pps3_pin.simulation` uses them when present.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from importlib import import_module
+from typing import Protocol, runtime_checkable
+
 import numpy as np
 
-from . import dynamics, kinematics, passive
 from .errors import InputError
-from .params import Params
+from .params import Params, resolve
 
-MODEL_NAMES = ("closed-form", "pinocchio")
+#: model name -> "module:Class" (lazy: the module is imported by :func:`get_model` only)
+MODELS: dict[str, str] = {
+    "closed-form": "pps3_pin.closed_form:ClosedFormModel",
+    "pinocchio": "pps3_pin.pinocchio_model:PinocchioModel",
+}
+MODEL_NAMES = tuple(MODELS)
 
 
-class ClosedFormModel:
-    """The closed-form model of Zhu et al. 2023 for one parameter set."""
+@dataclass(frozen=True)
+class Energy:
+    """Energy parts (J), each shaped like the samples' leading shape (Eqs. 22, 25, 26)."""
 
-    name = "closed-form"
+    kinetic: np.ndarray  #: T = q'^T M q' / 2
+    gravity: np.ndarray  #: U_g = -sum m_i g^T r_i, relative to the home pose
+    spring: np.ndarray  #: U_s = sum k_i q_pi^2 / 2
 
-    def __init__(self, params: Params | None = None) -> None:
-        self.params = Params.paper() if params is None else params
+    @property
+    def total(self) -> np.ndarray:
+        return self.kinetic + self.gravity + self.spring
+
+
+@runtime_checkable
+class DynamicsModel(Protocol):
+    """What every model offers (inputs (..., 3): qa m, dqa m/s, ddqa m/s^2, tau N)."""
+
+    name: str
+    params: Params
 
     def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
-        return dynamics.inverse_dynamics(qa, dqa, ddqa, self.params)
-
-    def force_terms(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> dynamics.ForceTerms:
-        return dynamics.force_terms(qa, dqa, ddqa, self.params)
+        """Active forces (..., 3), N along +z."""
+        ...
 
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return dynamics.forward_dynamics(qa, dqa, tau, self.params)
-
-    def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return kinematics.platform_pose(qa, self.params)
-
-    def passive_joints(self, qa: np.ndarray) -> np.ndarray:
-        return passive.passive_joints(qa, self.params)
+        """Active joint accelerations (..., 3), m/s^2."""
+        ...
 
     def mass_matrix(self, qa: np.ndarray) -> np.ndarray:
-        return dynamics.reduced_mass_matrix(qa, self.params)
+        """Reduced mass matrix (..., 3, 3), kg."""
+        ...
+
+    def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B_R_M (..., 3, 3), B_P_M (..., 3) m)."""
+        ...
+
+    def passive_joints(self, qa: np.ndarray) -> np.ndarray:
+        """Passive (flexure) joint displacements (..., 3), m."""
+        ...
+
+    def energies(self, qa: np.ndarray, dqa: np.ndarray) -> Energy:
+        """Kinetic, gravity and spring energy, J."""
+        ...
 
 
-def get_model(name: str, params: Params | None = None):
-    """The model called ``name`` (one of :data:`MODEL_NAMES`) for ``params``."""
-    if name == "closed-form":
-        return ClosedFormModel(params)
-    if name == "pinocchio":
-        from .pinocchio_model import PinocchioModel  # imports Pinocchio only when asked
+def model_class(name: str) -> type:
+    """The class registered as ``name`` in :data:`MODELS` (imported now)."""
+    if name not in MODELS:
+        raise InputError(f"unknown model '{name}' (choose from {', '.join(MODEL_NAMES)})")
+    module, cls = MODELS[name].split(":")
+    return getattr(import_module(module), cls)
 
-        return PinocchioModel(Params.paper() if params is None else params)
-    raise InputError(f"unknown model '{name}' (choose from {', '.join(MODEL_NAMES)})")
+
+def get_model(name: str, params: Params | None = None) -> DynamicsModel:
+    """The model called ``name`` (one of :data:`MODEL_NAMES`) for ``params`` (default: the paper's)."""
+    return model_class(name)(resolve(params))

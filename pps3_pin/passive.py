@@ -37,8 +37,8 @@ def _terms(qa: np.ndarray, params: Params | None):
     u = forward(np.asarray(qa, dtype=float), p)[..., :2]
     _, _, _, c, c1, c2 = tilt_terms(u[..., 0], u[..., 1])
     forms = passive_forms(u[..., 0], u[..., 1])
-    Pu = np.stack([np.stack([f.px, f.py], axis=-1) for f in forms], axis=-2)  # (..., 3, 2): P_i u
-    g = np.stack([f.g for f in forms], axis=-1)  # (..., 3): u^T P_i u
+    Pu = np.stack([np.stack([px, py], axis=-1) for px, py, _ in forms], axis=-2)  # (..., 3, 2): P_i u
+    g = np.stack([g for _, _, g in forms], axis=-1)  # (..., 3): u^T P_i u
     return p, u, c, c1, c2, Pu, g
 
 

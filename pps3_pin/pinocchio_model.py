@@ -39,10 +39,13 @@ import closed_loop
 
 from . import workspace
 from .errors import InputError, WorkspaceError
-from .params import Params
+from .models import Energy
+from .params import Params, resolve
 from .urdf import generate_sidecar, generate_urdf
 
 LEGS = (1, 2, 3)
+#: closure tolerance of the assembly, m: through the 1e4 N/m flexures a 1e-13 m residual would already be ~1e-9 N
+CLOSURE_TOLERANCE = 1e-15
 
 
 class PinocchioModel:
@@ -55,11 +58,14 @@ class PinocchioModel:
 
     name = "pinocchio"
 
-    def __init__(self, params: Params | None = None, *, check_workspace: bool = True) -> None:
-        self.params = Params.paper() if params is None else params
+    def __init__(
+        self, params: Params | None = None, *, check_workspace: bool = True, tolerance: float = CLOSURE_TOLERANCE
+    ) -> None:
+        self.params = resolve(params)
         self.check_workspace = check_workspace
-        # closures to 1e-15 m: through the 1e4 N/m flexures a 1e-13 m residual would already be ~1e-9 N
-        self.mechanism = closed_loop.load(generate_urdf(self.params), generate_sidecar(self.params), tolerance=1e-15)
+        self.mechanism = closed_loop.load(
+            generate_urdf(self.params), generate_sidecar(self.params), tolerance=tolerance
+        )
         mech, model = self.mechanism, self.mechanism.model
         self.mechanism.q_reference = self._call(mech.assemble, np.zeros(3))
         self._passive_q = np.array([model.joints[model.getJointId(f"passive_{i}")].idx_q for i in LEGS])
@@ -124,13 +130,68 @@ class PinocchioModel:
 
     def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R = B_R_M (..., 3, 3), P = B_P_M (..., 3) m) of the assembled platform."""
-        q = self.assemble(qa)
-        ff = q[..., self._platform_q : self._platform_q + 7]
-        return quaternion_matrix(ff[..., 3:]), ff[..., :3].copy()
+        return self.tree_pose(self.assemble(qa))
 
     def passive_joints(self, qa: np.ndarray) -> np.ndarray:
         """Passive (flexure) joint displacements q_p (..., 3), m, of the assembled tree."""
-        return self.assemble(qa)[..., self._passive_q]
+        return self.tree_passive(self.assemble(qa))
+
+    def energies(self, qa: np.ndarray, dqa: np.ndarray) -> Energy:
+        r"""Kinetic, gravity and spring energy (J) of the assembled tree: ``pin.computeKineticEnergy``,
+        ``pin.computePotentialEnergy`` (less its value at the home configuration) and the flexure springs
+        :math:`\tfrac12\sum k_i q_{pi}^2` (Eqs. 22, 25, 26)."""
+        mech, model = self.mechanism, self.mechanism.model
+        qa = np.asarray(qa, dtype=float)
+        q, v, _ = self.complete(qa, dqa, np.zeros_like(qa))
+        flat_q, flat_v = q.reshape(-1, mech.nq), v.reshape(-1, mech.nv)
+        data = model.createData()
+        home = pin.computePotentialEnergy(model, data, mech.q_reference)
+        out = np.empty((3, flat_q.shape[0]))
+        for k, (qk, vk) in enumerate(zip(flat_q, flat_v)):
+            out[0, k] = pin.computeKineticEnergy(model, data, qk, vk)
+            out[1, k] = pin.computePotentialEnergy(model, data, qk) - home
+        out[2] = 0.5 * np.sum(self.params.stiffness * flat_q[:, self._passive_q] ** 2, axis=-1)
+        return Energy(*(x.reshape(qa.shape[:-1]) for x in out))
+
+    def stage_dynamics(self):
+        """Forward dynamics of one state at a time for an integrator, ``(qa, dqa, tau) (3,) -> ddqa (3,)``:
+        each call re-assembles the tree warm-started from the previous call's configuration
+        (closure drift is removed at every stage), then ``constraintDynamics``."""
+        mech, last = self.mechanism, [None]
+
+        def f(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
+            q, v, _ = self._call(mech.complete, qa, dqa, None, last[0])
+            last[0] = q
+            return self._call(mech.forward_dynamics, q, v, tau)[0][mech.act_v]
+
+        return f
+
+    def closure_residuals(self, qa: np.ndarray, dqa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Largest closure residual of the re-assembled states, position (...,) m and velocity (...,) m/s."""
+        qa = np.asarray(qa, dtype=float)
+        q, v, _ = self.complete(qa, dqa, np.zeros_like(qa))
+        res = self.residuals(q, v)
+        return np.abs(res.position).max(axis=-1), np.abs(res.velocity).max(axis=-1)
+
+    # --------------------------------------------------- the tree itself
+    @property
+    def tree(self) -> pin.Model:
+        """The cut-open Pinocchio tree (for viewers: joint placements, frames, URDF geometry)."""
+        return self.mechanism.model
+
+    @property
+    def tolerance(self) -> float:
+        """Closure tolerance of the assembly, m."""
+        return self.mechanism.tolerance
+
+    def tree_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B_R_M (..., 3, 3), B_P_M (..., 3) m) read from tree configurations ``q`` (..., 13)."""
+        ff = np.asarray(q)[..., self._platform_q : self._platform_q + 7]
+        return quaternion_matrix(ff[..., 3:]), ff[..., :3].copy()
+
+    def tree_passive(self, q: np.ndarray) -> np.ndarray:
+        """Passive joint displacements (..., 3), m, read from tree configurations ``q`` (..., 13)."""
+        return np.asarray(q)[..., self._passive_q]
 
     def mass_matrix(self, qa: np.ndarray) -> np.ndarray:
         """Reduced mass matrix G^T M G (..., 3, 3), kg."""

@@ -15,17 +15,17 @@ forces, which differs from the motion under the underlying smooth forces by
 :math:`O(\Delta^2)` whatever :math:`h`. Order 4 is seen when every stage time
 :math:`t, t+h/2, t+h` is a sample (forces tabulated every :math:`h/2`, or :math:`h=2\Delta`).
 
-**Models.** Both simulators integrate the state :math:`x = (q_a, \dot q_a)`
-(m, m/s) with :math:`\ddot q_a` from
+**Models.** One :class:`Simulator` integrates the state :math:`x = (q_a, \dot q_a)`
+(m, m/s) of any :class:`~pps3_pin.models.DynamicsModel`, with :math:`\ddot q_a` from its
+``forward_dynamics`` (or, when it has one, its ``stage_dynamics()``, one state at a time):
 
 - ``closed-form``: Eq. (47) solved, :math:`\tilde M\ddot q_a = \tau_a - \tilde C\dot q_a - \tilde N`
-  (:func:`pps3_pin.dynamics.forward_dynamics`);
+  (the kernel's plain-float path);
 - ``pinocchio``: at every stage the tree is *re-assembled* (:math:`e(q)=0` by
-  Gauss-Newton, warm-started from the previous stage), :math:`v = G\dot q_a`
-  (tangent basis, :math:`Jv=0`), then ``pin.constraintDynamics`` gives the tree
-  acceleration :math:`a` with :math:`Ja+\dot Jv=0`, and :math:`\ddot q_a = a_{act}`.
-  Re-assembly removes closure drift: the residuals :math:`e(q)`, :math:`Jv` of
-  every output sample are reported (:attr:`SimulationResult.closure_position`).
+  Gauss-Newton, warm-started from the previous stage), :math:`v = G\dot q_a`, then
+  ``pin.constraintDynamics`` (:meth:`pps3_pin.pinocchio_model.PinocchioModel.stage_dynamics`).
+  Re-assembly removes closure drift: the residuals of every output sample are reported
+  (:attr:`SimulationResult.closure_position`) for a model with ``closure_residuals``.
 
 The energy whose conservation checks both simulators is in :mod:`pps3_pin.energy`.
 """
@@ -39,8 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import dynamics, fast_dynamics, kinematics, passive
+from . import workspace
 from .errors import InputError, WorkspaceError
+from .models import DynamicsModel
 from .params import Params
 
 Forces = Callable[[float], np.ndarray]
@@ -88,7 +89,32 @@ def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarr
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
-# ------------------------------------------------------------------ the two simulators
+def rk4_step_floats(f, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
+    """:func:`rk4_step` for :math:`\dot q = v`, :math:`\dot v = f(q_1..q_3, v_1..v_3, \tau_1..\tau_3)`
+    in plain floats (the same arithmetic, no array overhead per stage)."""
+    q1, q2, q3, v1, v2, v3 = x.tolist()
+    t, h = float(t), float(h)  # numpy scalars would slow every float operation below
+    hh = 0.5 * h
+    tau = forces(t).tolist()
+    a1 = f(q1, q2, q3, v1, v2, v3, *tau)
+    tau = forces(t + hh).tolist()
+    w2 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
+    a2 = f(q1 + hh * v1, q2 + hh * v2, q3 + hh * v3, *w2, *tau)
+    w3 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
+    a3 = f(q1 + hh * w2[0], q2 + hh * w2[1], q3 + hh * w2[2], *w3, *tau)
+    tau = forces(t + h).tolist()
+    w4 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
+    a4 = f(q1 + h * w3[0], q2 + h * w3[1], q3 + h * w3[2], *w4, *tau)
+    h6 = h / 6.0
+    return np.array(
+        [q1 + h6 * (v1 + 2.0 * (w2[0] + w3[0]) + w4[0]), q2 + h6 * (v2 + 2.0 * (w2[1] + w3[1]) + w4[1]),
+         q3 + h6 * (v3 + 2.0 * (w2[2] + w3[2]) + w4[2]),
+         v1 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]), v2 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
+         v3 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])]
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------ the simulator
 @dataclass(frozen=True)
 class SimulationResult:
     """A simulated motion, one row per step (SI units)."""
@@ -117,117 +143,31 @@ class SimulationResult:
 
 
 class Simulator:
-    """A model integrated in the state :math:`x = (q_a, \\dot q_a)` (6,), m and m/s."""
+    r"""Any :class:`~pps3_pin.models.DynamicsModel` integrated in the state :math:`x = (q_a, \dot q_a)` (6,), m and m/s."""
 
-    name = ""
-
-    def __init__(self, params: Params | None = None):
-        self.params = Params.paper() if params is None else params
-
-    def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """:math:`\\ddot q_a` (3,), m/s^2, under actuator forces ``tau`` (3,), N."""
-        raise NotImplementedError
+    def __init__(self, model: DynamicsModel):
+        self.model = model
+        self.name = model.name
+        self.params = model.params
+        scalar = getattr(model, "scalar_stage_dynamics", None)
+        stage = getattr(model, "stage_dynamics", None)
+        self._scalar = scalar() if scalar is not None else None
+        self._acceleration = stage() if stage is not None else model.forward_dynamics
 
     def step(self, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
         """State after one RK4 step of ``h`` seconds from ``x`` (6,) at time ``t`` under ``forces(t)`` (N)."""
-        return rk4_step(lambda s, y: np.concatenate([y[3:], self.acceleration(y[:3], y[3:], forces(s))]), t, x, h)
+        if self._scalar is not None:
+            return rk4_step_floats(self._scalar, t, x, h, forces)
+        acc = self._acceleration
+        return rk4_step(lambda s, y: np.concatenate([y[3:], acc(y[:3], y[3:], forces(s))]), t, x, h)
 
     def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
-        """The outputs of the states ``x`` (n, 6) at times ``t`` (n,)."""
-        raise NotImplementedError
-
-
-class ClosedFormSimulator(Simulator):
-    """:math:`\\ddot q_a` from the closed-form model (Eq. 47), outputs from Eqs. (5)-(17)."""
-
-    name = "closed-form"
-
-    def __init__(self, params: Params | None = None):
-        super().__init__(params)
-        self._fd = fast_dynamics.scalar_forward_dynamics(self.params)
-
-    def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return dynamics.forward_dynamics(qa, dqa, tau, self.params)
-
-    def step(self, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
-        """The RK4 step of :meth:`Simulator.step` in plain floats (the same arithmetic, no array overhead)."""
-        f = self._fd
-        q1, q2, q3, v1, v2, v3 = x.tolist()
-        t, h = float(t), float(h)  # numpy scalars would slow every float operation below
-        hh = 0.5 * h
-        tau = forces(t).tolist()
-        a1 = f(q1, q2, q3, v1, v2, v3, *tau)
-        tau = forces(t + hh).tolist()
-        w2 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
-        a2 = f(q1 + hh * v1, q2 + hh * v2, q3 + hh * v3, *w2, *tau)
-        w3 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
-        a3 = f(q1 + hh * w2[0], q2 + hh * w2[1], q3 + hh * w2[2], *w3, *tau)
-        tau = forces(t + h).tolist()
-        w4 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
-        a4 = f(q1 + h * w3[0], q2 + h * w3[1], q3 + h * w3[2], *w4, *tau)
-        h6 = h / 6.0
-        return np.array(
-            [q1 + h6 * (v1 + 2.0 * (w2[0] + w3[0]) + w4[0]), q2 + h6 * (v2 + 2.0 * (w2[1] + w3[1]) + w4[1]),
-             q3 + h6 * (v3 + 2.0 * (w2[2] + w3[2]) + w4[2]),
-             v1 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]), v2 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
-             v3 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])]
-        )  # fmt: skip
-
-    def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
+        """The outputs of the states ``x`` (n, 6) at times ``t`` (n,), through the model's protocol."""
         qa, dqa = x[:, :3], x[:, 3:]
-        R, P = kinematics.platform_pose(qa, self.params)
-        return SimulationResult(self.name, t, qa, dqa, passive.passive_joints(qa, self.params), R, P)
-
-
-class PinocchioSimulator(Simulator):
-    """:math:`\\ddot q_a` from ``constraintDynamics`` on the re-assembled tree, outputs from the tree."""
-
-    name = "pinocchio"
-
-    def __init__(self, params: Params | None = None, model=None):
-        super().__init__(params)
-        from .pinocchio_model import PinocchioModel  # imports Pinocchio only when asked
-
-        self.model = PinocchioModel(self.params) if model is None else model
-        self.mech = self.model.mechanism
-        self._q = None  # last assembled configuration: the warm start of the next stage
-
-    def acceleration(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        from closed_loop import AssemblyError
-        from closed_loop.assembly import solve
-        mech = self.mech
-        try:
-            s = solve(mech, qa, mech.q_reference if self._q is None else self._q)
-        except AssemblyError as exc:
-            raise WorkspaceError(
-                f"the tree cannot be assembled at qa = {np.round(qa, 9).tolist()} m ({exc.reason}, closure "
-                f"residual {exc.residual:.3g} m)", limit="assembly", excess=exc.residual,
-            ) from None  # fmt: skip
-        self._q = s.q
-        a, _ = mech.forward_dynamics(s.q, s.G.dot(dqa), tau)
-        return a[mech.act_v]
-
-    def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
-        from .pinocchio_model import quaternion_matrix
-
-        qa, dqa = x[:, :3], x[:, 3:]
-        q, v, _ = self.model.complete(qa, dqa, np.zeros_like(qa))
-        res = self.model.residuals(q, v)
-        model = self.mech.model
-        qp = q[:, [model.joints[model.getJointId(f"passive_{i}")].idx_q for i in (1, 2, 3)]]
-        ff = model.joints[model.getJointId("platform")].idx_q
-        R, P = quaternion_matrix(q[:, ff + 3 : ff + 7]), q[:, ff : ff + 3]
-        cp, cv = np.abs(res.position).max(axis=-1), np.abs(res.velocity).max(axis=-1)
-        return SimulationResult(self.name, t, qa, dqa, qp, R, P, cp, cv)
-
-
-def make_simulator(name: str, params: Params | None = None) -> Simulator:
-    """The simulator of model ``name`` (``"closed-form"`` or ``"pinocchio"``)."""
-    if name == "closed-form":
-        return ClosedFormSimulator(params)
-    if name == "pinocchio":
-        return PinocchioSimulator(params)
-    raise InputError(f"unknown model '{name}' (choose from closed-form, pinocchio)")
+        R, P = self.model.platform_pose(qa)
+        residuals = getattr(self.model, "closure_residuals", None)
+        cp, cv = residuals(qa, dqa) if residuals is not None else (None, None)
+        return SimulationResult(self.name, t, qa, dqa, self.model.passive_joints(qa), R, P, cp, cv)
 
 
 def simulate(

@@ -6,13 +6,14 @@ import pytest
 from comparisons.control import OFFSET, Gains, control_section, scaled_params, track
 from comparisons.simulation_checks import simulation_section
 from pps3_pin import dynamics as D
-from pps3_pin.simulation import PinocchioSimulator
+from pps3_pin.models import get_model
+from pps3_pin.simulation import Simulator
 from pps3_pin.trajectory import paper_trajectory
 
 
 @pytest.fixture(scope="module")
 def plant(params):
-    return PinocchioSimulator(params)
+    return Simulator(get_model("pinocchio", params))
 
 
 @pytest.fixture(scope="module")

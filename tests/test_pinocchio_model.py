@@ -9,7 +9,7 @@ import pytest
 
 import closed_loop
 from pps3_pin.errors import WorkspaceError
-from pps3_pin.models import ClosedFormModel
+from pps3_pin.closed_form import ClosedFormModel
 from pps3_pin.pinocchio_model import PinocchioModel
 from pps3_pin.trajectory import paper_trajectory
 

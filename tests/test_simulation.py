@@ -10,15 +10,9 @@ from pps3_cli.main import main
 from pps3_pin import dynamics as D
 from pps3_pin import kinematics as K
 from pps3_pin.errors import InputError, WorkspaceError
-from pps3_pin.energy import closed_form_energy, pinocchio_energy
-from pps3_pin.simulation import (
-    ClosedFormSimulator,
-    PiecewiseLinear,
-    PinocchioSimulator,
-    rk4_step,
-    simulate,
-    time_grid,
-)
+from pps3_pin.energy import closed_form_energy
+from pps3_pin.models import get_model
+from pps3_pin.simulation import PiecewiseLinear, Simulator, rk4_step, simulate, time_grid
 from pps3_pin.trajectory import paper_trajectory
 
 ZERO = lambda t: np.zeros(3)  # noqa: E731
@@ -26,7 +20,7 @@ ZERO = lambda t: np.zeros(3)  # noqa: E731
 
 @pytest.fixture(scope="module")
 def pin_sim(params):
-    return PinocchioSimulator(params)
+    return Simulator(get_model("pinocchio", params))
 
 
 def replay(sim, params, duration, step, table_step):
@@ -72,7 +66,7 @@ def test_rk4_is_fourth_order_on_a_harmonic_oscillator():
 # ------------------------------------------------------------------ feed-forward replay
 def test_closed_form_replay_error_shrinks_like_h4(params):
     """Forces sampled at every RK4 stage time (table step h/2): only the integrator's error remains."""
-    sim = ClosedFormSimulator(params)
+    sim = Simulator(get_model("closed-form", params))
     r1, e1 = replay(sim, params, 0.5, 4e-3, 2e-3)
     r2, e2 = replay(sim, params, 0.5, 2e-3, 1e-3)
     assert 3.5 < math.log2(e1 / e2) < 4.5
@@ -85,7 +79,7 @@ def test_closed_form_replay_error_shrinks_like_h4(params):
 def test_replay_of_a_1ms_force_table_hits_the_interpolation_floor(params):
     """Steps that evaluate the table between samples converge to the piecewise-linear forces' motion:
     the error stops shrinking with the step (O(table step^2)); h = 2 ms only evaluates at samples."""
-    sim = ClosedFormSimulator(params)
+    sim = Simulator(get_model("closed-form", params))
     e_2ms = replay(sim, params, 0.5, 2e-3, 1e-3)[1]
     e_1ms = replay(sim, params, 0.5, 1e-3, 1e-3)[1]
     e_05ms = replay(sim, params, 0.5, 5e-4, 1e-3)[1]
@@ -96,7 +90,7 @@ def test_replay_of_a_1ms_force_table_hits_the_interpolation_floor(params):
 
 
 def test_pinocchio_replay_agrees_with_closed_form_and_keeps_the_loops_closed(params, pin_sim):
-    cf, e_cf = replay(ClosedFormSimulator(params), params, 0.5, 2e-3, 1e-3)
+    cf, e_cf = replay(Simulator(get_model("closed-form", params)), params, 0.5, 2e-3, 1e-3)
     pn, e_pn = replay(pin_sim, params, 0.5, 2e-3, 1e-3)
     assert e_pn < 1e-10
     np.testing.assert_allclose(pn.qa, cf.qa, rtol=0, atol=1e-12)
@@ -115,7 +109,7 @@ def test_free_motion_conserves_energy_and_both_simulators_agree(params):
 
     p = params.replace(gravity=np.zeros(3))
     qa0 = K.inverse(np.array([math.sin(math.radians(6.0)), 0.0, p.H + 0.0125]), p)
-    cf = ClosedFormSimulator(p)
+    cf = Simulator(get_model("closed-form", p))
     runs = {h: simulate(cf, qa0, np.zeros(3), ZERO, 0.0, 0.5, h) for h in (4e-3, 2e-3)}
     drift = {}
     for h, r in runs.items():
@@ -125,9 +119,9 @@ def test_free_motion_conserves_energy_and_both_simulators_agree(params):
     assert drift[2e-3] < 1e-9 * E.total[0]
     assert drift[4e-3] > 8.0 * drift[2e-3]  # the drift is the integrator's (RK4), not a modelling error
     pm = PinocchioModel(p)
-    pn = simulate(PinocchioSimulator(p, pm), qa0, np.zeros(3), ZERO, 0.0, 0.5, 2e-3)
+    pn = simulate(Simulator(pm), qa0, np.zeros(3), ZERO, 0.0, 0.5, 2e-3)
     np.testing.assert_allclose(pn.qa, runs[2e-3].qa, rtol=0, atol=1e-11)
-    Ep = pinocchio_energy(pm, pn.qa[::25], pn.dqa[::25])
+    Ep = pm.energies(pn.qa[::25], pn.dqa[::25])
     Ec = closed_form_energy(pn.qa[::25], pn.dqa[::25], p)
     np.testing.assert_allclose(Ep.kinetic, Ec.kinetic, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(Ep.spring, Ec.spring, rtol=1e-9, atol=1e-15)
@@ -137,14 +131,14 @@ def test_free_motion_conserves_energy_and_both_simulators_agree(params):
 def test_unactuated_fall_under_gravity_is_free_fall_and_conserves_energy(params, pin_sim):
     """From rest at zero tilt with tau = 0, every body falls along +z (gravity (0,0,+g)): qa = qa0 + g t^2/2."""
     qa0, g = np.full(3, 0.004), params.gravity[2]
-    for sim in (ClosedFormSimulator(params), pin_sim):
+    for sim in (Simulator(get_model("closed-form", params)), pin_sim):
         r = simulate(sim, qa0, np.zeros(3), ZERO, 0.0, 0.05, 2e-3)
         np.testing.assert_allclose(r.qa, qa0 + 0.5 * g * r.t[:, None] ** 2 * np.ones(3), rtol=0, atol=1e-13)
         E = closed_form_energy(r.qa, r.dqa, params)
         np.testing.assert_allclose(E.kinetic[-1], params.total_mass * g * (r.qa[-1, 0] - qa0[0]), rtol=1e-12)
         assert np.abs(E.total - E.total[0]).max() < 1e-13
     # Pinocchio's own energies (potential relative to home) are the same numbers
-    Ep = pinocchio_energy(pin_sim.model, r.qa[::5], r.dqa[::5])
+    Ep = pin_sim.model.energies(r.qa[::5], r.dqa[::5])
     np.testing.assert_allclose(Ep.gravity, E.gravity[::5], rtol=0, atol=1e-13)
     np.testing.assert_allclose(Ep.kinetic, E.kinetic[::5], rtol=1e-12, atol=1e-15)
 
@@ -152,12 +146,12 @@ def test_unactuated_fall_under_gravity_is_free_fall_and_conserves_energy(params,
 def test_leaving_the_stroke_stops_with_the_time_and_the_limit(params):
     qa0 = np.full(3, 0.02)  # falls 5 mm to the top of the stroke in sqrt(2 * 0.005 / g) = 31.9 ms
     with pytest.raises(WorkspaceError, match=r"at t = 0\.03[12] s \(active stroke\)") as info:
-        simulate(ClosedFormSimulator(params), qa0, np.zeros(3), ZERO, 0.0, 0.1, 1e-3)
+        simulate(Simulator(get_model("closed-form", params)), qa0, np.zeros(3), ZERO, 0.0, 0.1, 1e-3)
     assert info.value.limit == "active stroke"
     t_exit = math.sqrt(2.0 * 0.005 / params.gravity[2])
     assert abs(float(str(info.value).split("t = ")[1].split(" s")[0]) - t_exit) <= 1e-3
     with pytest.raises(WorkspaceError, match="start state"):
-        simulate(ClosedFormSimulator(params), np.array([0.03, 0.01, 0.01]), np.zeros(3), ZERO, 0.0, 0.1, 1e-3)
+        simulate(Simulator(get_model("closed-form", params)), np.array([0.03, 0.01, 0.01]), np.zeros(3), ZERO, 0.0, 0.1, 1e-3)
 
 
 # ------------------------------------------------------------------ pps3 simulate

@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from pps3_pin.errors import InputError
-    from pps3_pin.simulation import PiecewiseLinear, make_simulator, simulate, time_grid
+    from pps3_pin.models import get_model
+    from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate, time_grid
 
     start = parse_floats(args.start, 6, "--start")
     if not (np.isfinite(args.step) and args.step > 0.0):
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         )
     forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS[1:]))
     n_steps = time_grid(float(t[0]), float(t[-1]), args.step).size - 1
-    simulator = make_simulator(args.model, params)
+    simulator = Simulator(get_model(args.model, params))
     with tqdm(total=n_steps, unit="step", file=sys.stderr, disable=None, leave=False, desc=NAME) as bar:
         result = simulate(simulator, start[:3], start[3:], forces, float(t[0]), float(t[-1]), args.step, bar.update)
     write_columns(path, result.columns())
