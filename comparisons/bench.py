@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from pps3_pin import dynamics
-from pps3_pin.params import Params
+from pps3_pin.params import Params, resolve
 from pps3_pin.models import get_model
 from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
@@ -106,9 +106,7 @@ def _tiled(x: np.ndarray, n: int) -> np.ndarray:
 
 def run_bench(settings: Settings = Settings(), params: Params | None = None, progress=None) -> dict[str, Any]:
     """All measurements as a JSON-ready dictionary (see the module docstring). ``progress(msg)`` is told each step."""
-    from pps3_pin.pinocchio_model import PinocchioModel
-
-    p = Params.paper() if params is None else params
+    p = resolve(params)
     say = progress or (lambda msg: None)
     reps, tmin = settings.repeats, settings.min_time
     tr = paper_trajectory(p)
@@ -128,7 +126,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     cf["forward_dynamics_single_us"] = median_time(lambda: dynamics.forward_dynamics(q1, v1, t1, p), reps, tmin) * 1e6
 
     say("Pinocchio inverse dynamics")
-    model = PinocchioModel(p)
+    model = get_model("pinocchio", p)
     k = settings.pin_samples
     sl = slice(0, k)
     pm["inverse_dynamics_us_per_sample"] = (

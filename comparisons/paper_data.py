@@ -72,15 +72,16 @@ def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRu
     tr = paper_trajectory(params)
     workspace.check_workspace(tr.qa, params, what="trajectory sample")
     start = time.perf_counter()
-    terms = dynamics.force_terms(tr.qa, tr.dqa, tr.ddqa, params)
+    tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params)
     t_cf = time.perf_counter() - start
+    terms = dynamics.force_terms(tr.qa, tr.dqa, tr.ddqa, params)
     ref = get_model(reference, params)
     start = time.perf_counter()
     tau_ref = np.asarray(ref.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa), dtype=float)
     t_ref = time.perf_counter() - start
     comparison = compare(get_model("closed-form", params), ref, trajectory_samples(tr),
                          quantities=QUANTITIES[1:], names=("closed-form", reference))
-    forces = ErrorStats.from_values(QUANTITIES[0], terms.total, tau_ref)
+    forces = ErrorStats.from_values(QUANTITIES[0], tau, tau_ref)
     comparison = dataclasses.replace(comparison, stats={FORCES: forces, **comparison.stats})
     return ValidationRun(
         params=params,
@@ -88,7 +89,7 @@ def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRu
         P=kinematics.platform_pose(tr.qa, params)[1],
         qp=passive.passive_joints(tr.qa, params),
         terms=terms,
-        tau=terms.total,
+        tau=tau,
         tau_ref=tau_ref,
         reference=reference,
         comparison=comparison,

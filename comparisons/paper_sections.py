@@ -149,19 +149,15 @@ def validation_section(out_dir: Path, params: Params) -> Section:
 def _assembly_tolerance_rows(params: Params, samples, baseline: float) -> list[tuple[str, str]]:
     """Worst force disagreement against the Pinocchio closure-assembly tolerance (if it is settable)."""
     from pps3_pin.models import get_model
+    from pps3_pin.pinocchio_model import CLOSURE_TOLERANCE, PinocchioModel
 
     from .harness import QUANTITIES
 
     rows = []
-    model = get_model("pinocchio", params)
-    mech = getattr(model, "mechanism", None)
-    default = getattr(mech, "tolerance", None)
-    if default is None:
-        return rows
+    default = CLOSURE_TOLERANCE
     # looser than the model's setting only: much below 1e-15 m the residual reaches its rounding floor
     for tol in (default * 100.0, default * 10.0):
-        model = get_model("pinocchio", params)
-        model.mechanism.tolerance = tol
+        model = PinocchioModel(params, tolerance=tol)
         r = compare(get_model("closed-form", params), model, samples, quantities=QUANTITIES[:1])
         rows.append((f"{tol:g}", f"{r.worst():.2e}"))
     rows.append((f"{default:g} (the model's setting)", f"{baseline:.2e}"))

@@ -20,11 +20,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from pps3_pin import dynamics, kinematics
-from pps3_pin.params import leg_directions
-from pps3_pin.pinocchio_model import PinocchioModel, quaternion_matrix
+from pps3_pin.geometry import leg_directions
+from pps3_pin.pinocchio_model import PinocchioModel
 
 
 @dataclass(frozen=True)
@@ -55,9 +54,7 @@ def compute_states(model: PinocchioModel, t: np.ndarray, qa: np.ndarray, dqa: np
     p = model.params
     qa = np.atleast_2d(np.asarray(qa, dtype=float))
     q = model.assemble(qa)
-    tree = model.mechanism.model
-    ff = q[:, _idx_q(tree, "platform") : _idx_q(tree, "platform") + 7]  # (P, quaternion x y z w) of M
-    R, P = quaternion_matrix(ff[:, 3:]), ff[:, :3].copy()
+    R, P = model.tree_pose(q)
     R_g, P_g = kinematics.platform_pose(qa, p)
     local = p.r * leg_directions()  # sphere centres in frame M, rows
     offset = np.einsum("nij,kj->nki", R - R_g, local) + (P - P_g)[:, None, :]
@@ -66,14 +63,10 @@ def compute_states(model: PinocchioModel, t: np.ndarray, qa: np.ndarray, dqa: np
         tau, forces = model.inverse_dynamics_with_sphere_forces(qa, dqa, ddqa)
         sphere = np.linalg.norm(forces, axis=-1)
         tau_cf = dynamics.inverse_dynamics(qa, dqa, ddqa, p)
-    qp = q[:, [_idx_q(tree, f"passive_{i}") for i in (1, 2, 3)]]
+    qp = model.tree_passive(q)
     return States(t=np.asarray(t, dtype=float).reshape(-1), qa=qa, q=q, qp=qp, P=P, R_ghost=R_g, P_ghost=P_g,
                   ghost_offset=np.linalg.norm(offset, axis=-1).max(axis=-1), flexure=-p.stiffness * qp,
                   tau=tau, tau_closed_form=tau_cf, sphere_force=sphere, static=static)
-
-
-def _idx_q(tree: pin.Model, joint: str) -> int:
-    return tree.joints[tree.getJointId(joint)].idx_q
 
 
 def frame_columns(states: States) -> dict[str, np.ndarray]:

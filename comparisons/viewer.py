@@ -32,7 +32,7 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from pps3_pin.params import leg_directions
+from pps3_pin.geometry import leg_directions
 from pps3_pin.pinocchio_model import PinocchioModel
 from pps3_pin.urdf import generate_urdf
 
@@ -75,8 +75,8 @@ class MechanismScene:
 
     def __init__(self, vis, model: PinocchioModel, camera: Camera | None = None) -> None:
         self.vis, self.model, p = vis, model, model.params
-        self.geometry = pin.buildGeomFromUrdfString(model.mechanism.model, generate_urdf(p), pin.GeometryType.VISUAL)
-        self.viz = MeshcatVisualizer(model.mechanism.model, None, self.geometry)
+        self.geometry = pin.buildGeomFromUrdfString(model.tree, generate_urdf(p), pin.GeometryType.VISUAL)
+        self.viz = MeshcatVisualizer(model.tree, None, self.geometry)
         self.viz.initViewer(viewer=vis)
         self.viz.loadViewerModel(rootNodeName=ROOT)
         _triad(vis, "pps3/triads/base", 1.5 * p.r, 0.04 * p.r)
