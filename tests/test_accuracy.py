@@ -12,9 +12,9 @@ import json
 import numpy as np
 import pytest
 
-from comparisons.harness import FORCES, compare
-from comparisons.paper_data import trajectory_samples
-from comparisons.samplers import standard_set
+from comparisons.crosscheck.harness import FORCES, compare
+from comparisons.report.paper_data import trajectory_samples
+from comparisons.crosscheck.samplers import standard_set
 from pps3_cli.main import main
 from pps3_pin.models import get_model
 from pps3_pin.trajectory import paper_trajectory

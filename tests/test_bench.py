@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from comparisons.bench import TARGETS, format_report, peak_memory
+from comparisons.bench.timings import TARGETS, format_report, peak_memory
 from pps3_cli.main import main
 
 FIELDS = {

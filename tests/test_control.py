@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from comparisons.control import OFFSET, Gains, control_section, scaled_params, track
-from comparisons.simulation_checks import simulation_section
+from comparisons.control.tracking import OFFSET, Gains, control_section, scaled_params, track
+from comparisons.report.simulation_checks import simulation_section
 from pps3_pin import dynamics as D
 from pps3_pin.models import get_model
 from pps3_pin.simulation import Simulator

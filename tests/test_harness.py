@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from comparisons import harness as H
-from comparisons.samplers import standard_set, uniform
+from comparisons.crosscheck import harness as H
+from comparisons.crosscheck.samplers import standard_set, uniform
 from pps3_cli.main import main
 from pps3_pin.models import get_model
 from pps3_pin.passive import passive_jacobian, passive_joints

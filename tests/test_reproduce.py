@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from matplotlib import image
 
-from comparisons import reproduce as R
-from comparisons.section import Section
+from comparisons.report import reproduce as R
+from comparisons.report.section import Section
 from pps3_cli.main import main
 from pps3_pin import dynamics
 from pps3_pin.trajectory import paper_trajectory
@@ -119,12 +119,12 @@ def test_custom_sections_missing_and_failing_ones(tmp_path, params):
 
     calls = []
     result = R.build_report(tmp_path, params, [plain, "comparisons.no_such_module:section", broken, rich,
-                                               "comparisons.section:no_such_function"],
+                                               "comparisons.report.section:no_such_function"],
                             progress=lambda i, n, name: calls.append((i, n)))
     assert calls == [(i, 5) for i in range(1, 6)]
     assert result.included == ["plain", "rich"] and not result.ok
     assert [n for n, _ in result.skipped] == ["comparisons.no_such_module:section",
-                                              "comparisons.section:no_such_function"]
+                                              "comparisons.report.section:no_such_function"]
     assert result.failed == [("broken", "RuntimeError: boom")]
     text = (tmp_path / "report.md").read_text()
     assert "## Plain" in text and "## Rich" in text and "Section broken failed" in text

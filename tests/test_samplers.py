@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from comparisons import samplers as S
+from comparisons.crosscheck import samplers as S
 from pps3_pin.errors import WorkspaceError
 from pps3_pin.kinematics import forward
 from pps3_pin.workspace import check_workspace

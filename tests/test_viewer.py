@@ -11,8 +11,10 @@ import pytest
 import umsgpack
 from PIL import Image
 
-from comparisons import screenshot, view_states, viewer
-from comparisons.meshcat_page import OfflineWindow
+from comparisons.viewer import screenshot
+from comparisons.viewer import view_states
+from comparisons.viewer import scene as viewer
+from comparisons.viewer.meshcat_page import OfflineWindow
 from pps3_cli.main import main
 from pps3_pin import dynamics, kinematics, passive
 from pps3_pin.params import leg_directions
@@ -302,15 +304,15 @@ def test_browser_shows_the_live_viewer(tmp_path, model, params, chromium, backgr
 
 # ------------------------------------------------------------------ the report section
 def test_report_section_is_registered():
-    from comparisons import reproduce
+    from comparisons.report import reproduce
 
-    entry = "comparisons.viewer_report:report_section"
+    entry = "comparisons.viewer.report_section:report_section"
     assert entry in reproduce.SECTIONS
     assert reproduce._resolve(entry)[1] is not None
 
 
 def test_report_section_without_chromium_is_a_note(tmp_path, params, monkeypatch):
-    from comparisons import viewer_report
+    from comparisons.viewer import report_section as viewer_report
 
     monkeypatch.setattr(screenshot, "find_chromium", lambda: None)
     sec = viewer_report.report_section(tmp_path, params)
@@ -320,7 +322,7 @@ def test_report_section_without_chromium_is_a_note(tmp_path, params, monkeypatch
 
 
 def test_report_section_screenshot_of_the_mid_trajectory_pose(tmp_path, params, chromium, model, background):
-    from comparisons import viewer_report
+    from comparisons.viewer import report_section as viewer_report
 
     sec = viewer_report.report_section(tmp_path, params)
     png = tmp_path / viewer_report.PNG_NAME

@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from comparisons.bench import Settings, format_report, run_bench
+    from comparisons.bench.timings import Settings, format_report, run_bench
 
     from ..common import check_output
 

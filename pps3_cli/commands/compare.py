@@ -62,8 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from comparisons.harness import FORCES, compare, format_table
-    from comparisons.samplers import RateRanges, standard_set
+    from comparisons.crosscheck.harness import FORCES, compare, format_table
+    from comparisons.crosscheck.samplers import RateRanges, standard_set
     from pps3_pin.models import get_model
 
     params = load_params(args)

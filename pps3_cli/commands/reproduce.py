@@ -56,14 +56,14 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise InputError(f"cannot create the output folder '{out}': {exc.strerror or exc}") from None
     start = time.perf_counter()
-    from comparisons.reproduce import build_report  # matplotlib, Pinocchio
+    from comparisons.report.reproduce import build_report  # matplotlib, Pinocchio
 
     result = build_report(out, params, progress=_progress)
     for name, reason in result.skipped:
         print(f"pps3 reproduce: section {name} not included: {reason}", file=sys.stderr)
     for name, error in result.failed:
         print(f"pps3 reproduce: error: section {name} failed: {error}", file=sys.stderr)
-    from comparisons.summary_text import at_a_glance
+    from comparisons.report.summary_text import at_a_glance
 
     print(at_a_glance(result.summary))
     print(f"pps3 reproduce: wrote {len(result.files)} files to {out}/ in {time.perf_counter() - start:.1f} s "

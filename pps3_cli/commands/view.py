@@ -95,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from comparisons import view_states, viewer
+    from comparisons.viewer import view_states
+    from comparisons.viewer import scene as viewer
     from pps3_pin.errors import InputError
     from pps3_pin.pinocchio_model import PinocchioModel
 

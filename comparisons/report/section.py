@@ -1,7 +1,7 @@
 """What a report section builder returns, and Markdown helpers for writing one.
 
 A section builder is a function ``(out_dir: Path, params: Params) -> str | Section``
-(see :mod:`comparisons.reproduce`). Returning a plain string is enough; a
+(see :mod:`comparisons.report.reproduce`). Returning a plain string is enough; a
 :class:`Section` also contributes entries to ``summary.json`` and lists the files it
 wrote, so that the run can check they exist.
 """

@@ -28,7 +28,7 @@ tree) with the true parameters; the controller's model can have its masses,
 inertia and flexure stiffness scaled by :math:`1+\delta` (:func:`scaled_params`).
 
 The report entry :func:`report_section` first shows the simulators' own checks
-(:mod:`comparisons.simulation_checks`: open-loop replay error against the RK4 step,
+(:mod:`comparisons.report.simulation_checks`: open-loop replay error against the RK4 step,
 energy in free motion, agreement of the two simulators), then the control results
 (:func:`control_section`).
 """
@@ -47,8 +47,8 @@ from pps3_pin.models import get_model
 from pps3_pin.simulation import Simulator
 from pps3_pin.trajectory import Trajectory, paper_trajectory
 
-from . import figures as F
-from .section import Section, fmt, md_table
+from ..report import figures as F
+from ..report.section import Section, fmt, md_table
 
 #: default start offset from the trajectory's first sample, m
 OFFSET = (1.0e-3, -0.5e-3, 0.5e-3)
@@ -241,10 +241,10 @@ def control_section(out_dir: Path, params: Params, duration: float = 4.0, step: 
 
 
 def report_section(out_dir: Path, params: Params) -> Section:
-    """The entry of :data:`comparisons.reproduce.SECTIONS`: the simulators' checks
-    (:func:`comparisons.simulation_checks.simulation_section`) then :func:`control_section`
+    """The entry of :data:`comparisons.report.reproduce.SECTIONS`: the simulators' checks
+    (:func:`comparisons.report.simulation_checks.simulation_section`) then :func:`control_section`
     (the paper's 4 s at 1 ms)."""
-    from .simulation_checks import simulation_section
+    from ..report.simulation_checks import simulation_section
 
     sim, ctl = simulation_section(out_dir, params), control_section(out_dir, params)
     return Section(sim.markdown + "\n" + ctl.markdown, {**sim.summary, **ctl.summary}, sim.files + ctl.files)

@@ -4,7 +4,7 @@ meshcat's own server (``meshcat.servers.zmqserver``) binds its ZeroMQ socket to
 127.0.0.1 but its web server (viewer page and websocket) to every interface.
 Here the same bridge is started with the web server bound to 127.0.0.1 too, so
 nothing is reachable from outside the machine. :class:`LoopbackServer` starts it
-(``python -m comparisons.meshcat_server``), reads the two URLs it prints, and
+(``python -m comparisons.viewer.meshcat_server``), reads the two URLs it prints, and
 stops it (SIGKILL to the child it started, then ``wait``) on :meth:`close`.
 """
 
@@ -22,7 +22,7 @@ class LoopbackServer:
 
     def __init__(self) -> None:
         self.process = subprocess.Popen(
-            [sys.executable, "-u", "-m", "comparisons.meshcat_server"],
+            [sys.executable, "-u", "-m", "comparisons.viewer.meshcat_server"],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
             start_new_session=True,  # Ctrl-C in the terminal goes to the command, which then closes us
         )

@@ -22,7 +22,7 @@ from pps3_pin.trajectory import paper_trajectory
 
 from . import figures as F
 from .paper_data import PAPER
-from .samplers import in_workspace
+from ..crosscheck.samplers import in_workspace
 from .section import Section, md_table
 
 ROUNDING_N = 0.005  # the paper gives two decimals

@@ -1,9 +1,9 @@
 """Report section: the viewer's picture of the paper's mid-trajectory pose (t = 2 s).
 
 The validation trajectory (Eqs. 52-54) is sampled at t = 2 s; the scene of
-:mod:`comparisons.viewer` (the mechanism as Pinocchio assembles it, the
+:mod:`comparisons.viewer.scene` (the mechanism as Pinocchio assembles it, the
 closed-form ghost, the values panel with the forces of that instant) is written
-as a static page and rendered by headless Chromium (:mod:`comparisons.screenshot`).
+as a static page and rendered by headless Chromium (:mod:`comparisons.viewer.screenshot`).
 Without Chromium the page is still written and the section says why there is no
 picture instead of failing.
 """
@@ -19,9 +19,10 @@ from pps3_pin.params import Params
 from pps3_pin.pinocchio_model import PinocchioModel
 from pps3_pin.trajectory import paper_trajectory
 
-from . import screenshot, viewer
+from . import screenshot
+from . import scene as viewer
 from .view_states import States, compute_states
-from .section import Section, fmt, md_table
+from ..report.section import Section, fmt, md_table
 
 logger = logging.getLogger(__name__)
 

@@ -6,14 +6,14 @@ Adding a section
 
     def my_section(out_dir: pathlib.Path, params: pps3_pin.params.Params) -> str | Section: ...
 
-It writes its figures (PNG, via :mod:`comparisons.figures`) into ``out_dir`` and returns
-Markdown that starts with a ``## `` heading; returning a :class:`~comparisons.section.Section`
+It writes its figures (PNG, via :mod:`comparisons.report.figures`) into ``out_dir`` and returns
+Markdown that starts with a ``## `` heading; returning a :class:`~comparisons.report.section.Section`
 also adds entries to ``summary.json`` (top-level keys, e.g. ``{"control": {...}}``) and
 lists the files it wrote. An entry of :data:`SECTIONS` is either the function itself or
 a string ``"package.module:function"``, imported only when the report is built: if that
 module is not there (an optional section whose code has not landed), the section is
 skipped and named under *Sections not included*; the rest of the report is unaffected.
-To add one, append to the list (``SECTIONS.append("comparisons.control:report_section")``)
+To add one, append to the list (``SECTIONS.append("comparisons.control.tracking:report_section")``)
 or add a line below. A builder that raises is reported in the report and in
 ``summary.json`` under ``sections.failed``, the other sections still run, and
 :attr:`ReportResult.ok` is False (``pps3 reproduce`` then exits with status 1).
@@ -53,8 +53,8 @@ SECTIONS: list[SectionBuilder | str] = [
     stiffness_component_section,  # Figures 12-14 and the frequency claim
     decomposition_section,  # Eq. (47) split into its parts
     paper_gap_section,  # experiments on the differences from the paper
-    "comparisons.control:report_section",  # model-based tracking control (issue 5), optional
-    "comparisons.viewer_report:report_section",  # viewer screenshot (issue 6), optional
+    "comparisons.control.tracking:report_section",  # model-based tracking control (issue 5), optional
+    "comparisons.viewer.report_section:report_section",  # viewer screenshot (issue 6), optional
 ]
 
 REPORT, SUMMARY = "report.md", "summary.json"

@@ -4,7 +4,7 @@ r"""The paper's validation run (Sec. 3.2) through both models, computed once per
 evaluates on it the closed-form model (forces split as in Eq. 47 into inertial,
 Coriolis/centrifugal, gravity and stiffness parts, :func:`pps3_pin.dynamics.force_terms`)
 and the reference model (default: the constrained Pinocchio tree) with the harness
-of :mod:`comparisons.harness` (forces, poses, passive joints, mass matrices).
+of :mod:`comparisons.crosscheck.harness` (forces, poses, passive joints, mass matrices).
 Results are cached, so that several report sections can share one run.
 
 The paper's reported values are collected in :data:`PAPER` (Sec. 3.2, 4.2, 5).
@@ -24,8 +24,8 @@ from pps3_pin.models import get_model
 from pps3_pin.params import Params
 from pps3_pin.trajectory import Trajectory, paper_trajectory
 
-from .harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare
-from .samplers import SampleSet
+from ..crosscheck.harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare
+from ..crosscheck.samplers import SampleSet
 
 #: Numbers the paper reports (its model against SOLIDWORKS; Fig. 11's sweep).
 PAPER = {

@@ -13,9 +13,9 @@ evenly and the ghost balls sit on the red spheres; a disagreement shifts them.
 
 Trajectories become a meshcat animation (``meshcat.animation.Animation``, clip
 time = sample time - first sample time, s). What each frame shows is computed in
-:mod:`comparisons.view_states`; the static page (:func:`static_page`) carries its
+:mod:`comparisons.viewer.view_states`; the static page (:func:`static_page`) carries its
 values panel. The live viewer (:class:`LiveViewer`) is a meshcat server bound to
-127.0.0.1 (:mod:`comparisons.meshcat_server`).
+127.0.0.1 (:mod:`comparisons.viewer.meshcat_server`).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def _triad(vis, path: str, length: float, radius: float) -> None:
 
 
 class MechanismScene:
-    """The 3PPS drawn in a ``meshcat.Visualizer`` (live or :class:`~comparisons.meshcat_page.OfflineWindow`)."""
+    """The 3PPS drawn in a ``meshcat.Visualizer`` (live or :class:`~comparisons.viewer.meshcat_page.OfflineWindow`)."""
 
     def __init__(self, vis, model: PinocchioModel, camera: Camera | None = None) -> None:
         self.vis, self.model, p = vis, model, model.params

@@ -1,6 +1,6 @@
 """Report sections reproducing the paper's Figures 6-10 (Sec. 3.2) and the workspace cross-check.
 
-Each builder is ``(out_dir, params) -> Section`` (:mod:`comparisons.section`).
+Each builder is ``(out_dir, params) -> Section`` (:mod:`comparisons.report.section`).
 Forces are the closed-form model's (Eq. 47); errors are reference (Pinocchio) minus
 closed form. The paper's MAEs compare *its* model with SOLIDWORKS, a different pair:
 they are set beside ours for scale, not as the same measurement.
@@ -15,9 +15,9 @@ import numpy as np
 from pps3_pin.params import Params
 
 from . import figures as F
-from .harness import FORCES, compare, table_rows
+from ..crosscheck.harness import FORCES, compare, table_rows
 from .paper_data import PAPER, validation_run
-from .samplers import standard_set
+from ..crosscheck.samplers import standard_set
 from .section import Section, fmt, md_table
 
 MM = 1e3  # m -> mm
@@ -151,7 +151,7 @@ def _assembly_tolerance_rows(params: Params, samples, baseline: float) -> list[t
     from pps3_pin.models import get_model
     from pps3_pin.pinocchio_model import CLOSURE_TOLERANCE, PinocchioModel
 
-    from .harness import QUANTITIES
+    from ..crosscheck.harness import QUANTITIES
 
     rows = []
     default = CLOSURE_TOLERANCE

@@ -1,0 +1,1 @@
+"""Timings of both models (``pps3 bench``)."""

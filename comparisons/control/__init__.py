@@ -1,0 +1,1 @@
+"""Model-based tracking control on the Pinocchio plant."""

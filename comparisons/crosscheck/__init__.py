@@ -1,0 +1,1 @@
+"""The two-model cross-check: workspace samplers and the comparison harness."""

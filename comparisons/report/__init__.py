@@ -1,0 +1,1 @@
+"""The paper reproduction report: its sections (data, figures, text), paper data and summary."""
