@@ -18,23 +18,44 @@ class ParameterError(Pps3Error, ValueError):
 class WorkspaceError(Pps3Error, ValueError):
     """A pose or joint vector lies outside the mechanism's workspace.
 
-    Attributes
-    ----------
+    Every field is set where it applies, so that no caller has to parse the message:
+
     limit:
         Name of the violated limit (``"active stroke"``, ``"passive range"``,
-        ``"tilt |u| < 1"``, ``"finite"``).
+        ``"tilt |u| < 1"``, ``"finite"``, ``"shape"``, ``"assembly"``).
     index:
         Flat index of the first offending sample in the batch.
+    coordinate:
+        The offending coordinate (``"qa2"``, ``"qp1"``, ``"tilt"``), or ``""``.
+    value, bound:
+        Its value and the bound it crosses (m, or unitless for the tilt), or None.
     excess:
-        By how much the limit is exceeded, in the limit's unit (m, or unitless
-        for the tilt).
+        By how much the limit is exceeded, in the limit's unit.
+    problem, detail:
+        The message without its subject: ``"<subject> <problem>: <detail>"``
+        (e.g. ``"is outside the active stroke"``, ``"qa2 = 0.026 m is 0.001 m above [0, 0.025] m"``).
     """
 
-    def __init__(self, message: str, *, limit: str = "", index: int = 0, excess: float = 0.0):
+    def __init__(
+        self, message: str, *, limit: str = "", index: int = 0, excess: float = 0.0, coordinate: str = "",
+        value: float | None = None, bound: float | None = None, problem: str = "", detail: str = "",
+    ):  # fmt: skip
         super().__init__(message)
-        self.limit = limit
-        self.index = index
-        self.excess = excess
+        self.limit, self.index, self.excess = limit, index, excess
+        self.coordinate, self.value, self.bound = coordinate, value, bound
+        self.problem, self.detail = problem, detail
+
+    def describe(self, subject: str) -> str:
+        """``"<subject> <problem>: <detail>"`` (the message about another subject), or the message if no problem is set."""
+        if not self.problem:
+            return str(self)
+        return f"{subject} {self.problem}" + (f": {self.detail}" if self.detail else "")
+
+    def reworded(self, message: str, **changes) -> "WorkspaceError":
+        """A copy with another message (and any field in ``changes``), for re-raising with context."""
+        fields = {k: getattr(self, k) for k in ("limit", "index", "excess", "coordinate", "value", "bound",
+                                               "problem", "detail")}  # fmt: skip
+        return WorkspaceError(message, **{**fields, **changes})
 
 
 class InputError(Pps3Error, ValueError):

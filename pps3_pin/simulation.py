@@ -196,7 +196,7 @@ def simulate(
     try:
         workspace.check_workspace(x0[:3], p, what="start state")
     except WorkspaceError as exc:
-        raise WorkspaceError(f"the start state is outside the workspace: {_tail(exc)}", limit=exc.limit) from None
+        raise exc.reworded(f"the start state is outside the workspace: {exc.detail}") from None
     t = time_grid(t0, t1, step)
     x = np.empty((t.size, 6))
     x[0] = x0
@@ -207,8 +207,7 @@ def simulate(
             with np.errstate(all="ignore"):
                 x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
         except WorkspaceError as exc:
-            raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {exc}",
-                                 limit=exc.limit, excess=exc.excess) from None  # fmt: skip
+            raise exc.reworded(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {exc}") from None
         except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
             raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: the state "
                                  "is out of reach or not finite (forces or start velocity too large?)",
@@ -222,17 +221,8 @@ def simulate(
     return simulator.result(t, x)
 
 
-def _tail(exc: Exception) -> str:
-    """The reason part of a :func:`check_workspace` message ("state 0 is outside the X: reason")."""
-    text = str(exc)
-    return text.split(": ", 1)[1] if ": " in text else text
-
-
 def _check(qa: np.ndarray, t: np.ndarray, p: Params) -> None:
     try:
         workspace.check_workspace(qa, p, what="state")
     except WorkspaceError as exc:
-        raise WorkspaceError(
-            f"the simulation left the workspace at t = {t[exc.index]:.6g} s ({exc.limit}): {_tail(exc)}",
-            limit=exc.limit, index=exc.index, excess=exc.excess,
-        ) from None  # fmt: skip
+        raise exc.reworded(f"the simulation left the workspace at t = {t[exc.index]:.6g} s ({exc.limit}): {exc.detail}") from None

@@ -35,20 +35,19 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
     if qa.shape == (3,) and _inside_one(qa.tolist(), p):
         return  # the common single-sample case in plain floats; any doubt goes to the full check below
     if qa.shape[-1:] != (3,):
-        raise WorkspaceError(f"{what} must have 3 components, got shape {qa.shape}", limit="shape")
+        problem = f"must have 3 components, got shape {qa.shape}"
+        raise WorkspaceError(f"{what} {problem}", limit="shape", problem=problem)
     flat = qa.reshape(-1, 3)
     bad = ~np.isfinite(flat).all(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
-        raise WorkspaceError(f"{what} {i} is not finite: {flat[i].tolist()}", limit="finite", index=i)
+        raise _error(what, i, "is not finite", str(flat[i].tolist()), limit="finite")
     pose = forward(flat, p)
     tilt = np.hypot(pose[:, 0], pose[:, 1])
     if (tilt >= 1.0).any():
         i = int(np.argmax(tilt >= 1.0))
-        raise WorkspaceError(
-            f"{what} {i} is out of reach: tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1", index=i,
-            excess=float(tilt[i] - 1.0),
-        )
+        raise _error(what, i, "is out of reach", f"tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1",
+                     coordinate="tilt", value=float(tilt[i]), bound=1.0, excess=float(tilt[i] - 1.0))  # fmt: skip
     _check_range(flat, p.active_stroke, "active stroke", "qa", what)
     _check_range(passive_joints(flat, p), p.passive_range, "passive range", "qp", what)
 
@@ -95,11 +94,14 @@ def _check_range(values: np.ndarray, limits: np.ndarray, name: str, symbol: str,
     if (excess > 0.0).any():
         i = int(np.argmax((excess > 0.0).any(axis=1)))  # the first offending sample,
         j = int(np.argmax(excess[i]))  # and its worst joint
-        side = "below" if values[i, j] < lo else "above"
-        raise WorkspaceError(
-            f"{what} {i} is outside the {name}: {symbol}{j + 1} = {values[i, j]:.9g} m is "
-            f"{excess[i, j]:.3g} m {side} [{lo:g}, {hi:g}] m",
-            limit=name,
-            index=int(i),
-            excess=float(excess[i, j]),
-        )
+        below = values[i, j] < lo
+        detail = (f"{symbol}{j + 1} = {values[i, j]:.9g} m is {excess[i, j]:.3g} m {'below' if below else 'above'} "
+                  f"[{lo:g}, {hi:g}] m")  # fmt: skip
+        raise _error(what, i, f"is outside the {name}", detail, limit=name, coordinate=f"{symbol}{j + 1}",
+                     value=float(values[i, j]), bound=lo if below else hi, excess=float(excess[i, j]))  # fmt: skip
+
+
+def _error(what: str, index: int, problem: str, detail: str, **fields) -> WorkspaceError:
+    """The :class:`WorkspaceError` "<what> <index> <problem>: <detail>" with its fields."""
+    return WorkspaceError(f"{what} {index} {problem}: {detail}", index=int(index), problem=problem, detail=detail,
+                          **fields)  # fmt: skip

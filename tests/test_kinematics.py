@@ -153,6 +153,22 @@ def test_workspace_check_names_limit_and_excess(params):
         W.check_workspace(np.array([0.0, math.nan, 0.0]), params)
 
 
+def test_workspace_error_carries_every_field(params):
+    """Callers read the limit, coordinate, sample, value, bound and excess without parsing the message."""
+    qa = np.array([[0.01, 0.01, 0.01], [0.01, 0.01, 0.01], [0.01, 0.0262, -0.0015]])
+    with pytest.raises(WorkspaceError) as err:
+        W.check_workspace(qa, params, what="row")
+    e = err.value
+    assert (e.limit, e.index, e.coordinate) == ("active stroke", 2, "qa3")  # qa3 is 1.5 mm out, qa2 only 1.2
+    assert (e.value, e.bound) == (-0.0015, 0.0) and e.excess == pytest.approx(1.5e-3, rel=1e-12)
+    assert str(e) == f"row 2 {e.problem}: {e.detail}" and e.describe("pose") == f"pose {e.problem}: {e.detail}"
+    again = e.reworded("context: " + str(e), index=7)
+    assert (again.limit, again.coordinate, again.value, again.index) == ("active stroke", "qa3", -0.0015, 7)
+    with pytest.raises(WorkspaceError) as err:
+        W.check_workspace(np.array([0.0, 0.2, 0.0]), params.replace(active_stroke=np.array([-1.0, 1.0])))
+    assert err.value.coordinate == "tilt" and err.value.bound == 1.0 and err.value.value > 1.0
+
+
 def test_single_sample_check_agrees_with_the_batch_check(params):
     """The float fast path for one sample accepts and rejects exactly what the batch check does."""
     rng = np.random.default_rng(5)

@@ -38,9 +38,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         check_workspace(qa, params, what="sample")
     except WorkspaceError as exc:
-        raise WorkspaceError(
-            f"'{args.input}' line {lines[exc.index]}: {exc}", limit=exc.limit, index=exc.index, excess=exc.excess
-        ) from None
+        raise exc.reworded(f"'{args.input}' line {lines[exc.index]}: {exc}") from None
     with np.errstate(all="ignore"):
         tau = get_model(args.model, params).inverse_dynamics(qa, dqa, ddqa)
     bad = ~np.isfinite(tau).all(axis=1)

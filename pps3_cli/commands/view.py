@@ -41,8 +41,7 @@ def _single(qa, params, flag: str, text: str):
     try:
         check_workspace(qa, params, what="pose")
     except WorkspaceError as exc:
-        msg = str(exc).replace("pose 0 ", "pose ", 1)
-        raise WorkspaceError(f"{flag} {text}: {msg}", limit=exc.limit, excess=exc.excess) from None
+        raise exc.reworded(f"{flag} {text}: {exc.describe('pose')}") from None
     return qa
 
 
@@ -69,7 +68,7 @@ def _motion(args: argparse.Namespace, params):
         try:
             workspace.check_workspace(qa, params, what="sample")
         except WorkspaceError as exc:
-            raise WorkspaceError(f"'{args.trajectory}' line {lines[exc.index]}: {exc}", limit=exc.limit) from None
+            raise exc.reworded(f"'{args.trajectory}' line {lines[exc.index]}: {exc}") from None
         if all(c in cols for c in DERIVATIVE_COLUMNS):
             d = stack(cols, DERIVATIVE_COLUMNS)
             return t, qa, d[:, :3], d[:, 3:], False, f"'{args.trajectory}'"
