@@ -2,24 +2,24 @@ r"""Mechanism parameters of the 3PPS PKM, in SI units.
 
 :class:`Params` is frozen and validated on construction. :meth:`Params.paper`
 is Table 1 of Zhu et al. 2023 read as ``shared/notes/paper-parameters.md``
-says (the extracted table is shifted by one row from the platform COM on):
+says (the extracted table is shifted by one row from the platform COM on); its
+values are written once, in :data:`TABLE_1`:
 
-======================================  ===========================  =========
-quantity                                value                        unit
-======================================  ===========================  =========
-gravity in base frame B, ``g``          (0, 0, +9.80665)             m/s^2
-active slider masses ``m1..m3``         1.26425865111                kg
-passive slider masses ``m4..m6``        0.14013865914                kg
-platform mass ``m7``                    2.06684394668                kg
-platform inertia at COM, axes of M      diag 7.0039e-3, 7.0044e-3,   kg m^2
-                                        3.2562e-3; products 1e-9
-platform COM in frame M                 (0, 0, 0.06481)              m
-circumcircle radius ``r``               0.064                        m
-home distance ``H_BM``                  0.1835                       m
-flexure stiffness ``k_s4..k_s6``        10000                        N/m
-active stroke                           0 .. 0.025                   m
-passive flexure range                   -0.005 .. +0.005             m
-======================================  ===========================  =========
+======================================  ======================  =========
+quantity                                attribute               unit
+======================================  ======================  =========
+gravity in base frame B, ``g``          ``gravity``             m/s^2
+active slider masses ``m1..m3``         ``m_active``            kg
+passive slider masses ``m4..m6``        ``m_passive``           kg
+platform mass ``m7``                    ``m_platform``          kg
+platform inertia at COM, axes of M      ``inertia_platform``    kg m^2
+platform COM in frame M                 ``com_platform``        m
+circumcircle radius ``r``               ``r``                   m
+home distance ``H_BM``                  ``H``                   m
+flexure stiffness ``k_s4..k_s6``        ``stiffness``           N/m
+active stroke                           ``active_stroke``       m
+passive flexure range                   ``passive_range``       m
+======================================  ======================  =========
 
 Gravity points along +z of the base frame (Sec. 3.2: the end-effector hangs
 from a robot); it is a full vector so that any mounting can be modelled.
@@ -57,6 +57,32 @@ TOML_KEYS: dict[str, tuple[str, tuple[int, ...], str]] = {
 }
 
 
+#: Table 1 of Zhu et al. 2023 (as read in ``paper-parameters.md``), attribute -> value in SI units:
+#: the defaults of :class:`Params`.
+TABLE_1: dict[str, Any] = {
+    "gravity": [0.0, 0.0, 9.80665],  # m/s^2, along +z of B (Sec. 3.2: the end-effector hangs from a robot)
+    "m_active": [1.26425865111] * 3,  # kg
+    "m_passive": [0.14013865914] * 3,  # kg
+    "m_platform": 2.06684394668,  # kg
+    "inertia_platform": [  # kg m^2, at the COM, axes of frame M; products of inertia unchanged
+        [7.003898473e-3, 0.701e-9, 3.111e-9],
+        [0.701e-9, 7.004407761e-3, 0.439e-9],
+        [3.111e-9, 0.439e-9, 3.256238466e-3],
+    ],
+    "com_platform": [0.0, 0.0, 64.81e-3],  # m, in frame M
+    "r": 64e-3,  # m
+    "H": 183.5e-3,  # m
+    "stiffness": [10e3] * 3,  # N/m (10 N/mm)
+    "active_stroke": [0.0, 25e-3],  # m
+    "passive_range": [-5e-3, 5e-3],  # m
+}
+
+
+def _paper(name: str):
+    """A dataclass field defaulting to the array of ``TABLE_1[name]``."""
+    return field(default_factory=lambda: np.array(TABLE_1[name], dtype=float))
+
+
 def _frozen_array(value: Any, shape: tuple[int, ...], key: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
@@ -75,25 +101,17 @@ def _frozen_array(value: Any, shape: tuple[int, ...], key: str) -> np.ndarray:
 class Params:
     """Parameters of the 3PPS mechanism (SI units). See the module docstring."""
 
-    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 9.80665]))
-    m_active: np.ndarray = field(default_factory=lambda: np.full(3, 1.26425865111))
-    m_passive: np.ndarray = field(default_factory=lambda: np.full(3, 0.14013865914))
-    m_platform: float = 2.06684394668
-    inertia_platform: np.ndarray = field(
-        default_factory=lambda: np.array(
-            [
-                [7.003898473e-3, 0.701e-9, 3.111e-9],
-                [0.701e-9, 7.004407761e-3, 0.439e-9],
-                [3.111e-9, 0.439e-9, 3.256238466e-3],
-            ]
-        )
-    )
-    com_platform: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 64.81e-3]))
-    r: float = 64e-3
-    H: float = 183.5e-3
-    stiffness: np.ndarray = field(default_factory=lambda: np.full(3, 10e3))
-    active_stroke: np.ndarray = field(default_factory=lambda: np.array([0.0, 25e-3]))
-    passive_range: np.ndarray = field(default_factory=lambda: np.array([-5e-3, 5e-3]))
+    gravity: np.ndarray = _paper("gravity")
+    m_active: np.ndarray = _paper("m_active")
+    m_passive: np.ndarray = _paper("m_passive")
+    m_platform: float = TABLE_1["m_platform"]
+    inertia_platform: np.ndarray = _paper("inertia_platform")
+    com_platform: np.ndarray = _paper("com_platform")
+    r: float = TABLE_1["r"]
+    H: float = TABLE_1["H"]
+    stiffness: np.ndarray = _paper("stiffness")
+    active_stroke: np.ndarray = _paper("active_stroke")
+    passive_range: np.ndarray = _paper("passive_range")
 
     def __post_init__(self) -> None:
         for key, (name, shape, _) in TOML_KEYS.items():

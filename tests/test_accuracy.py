@@ -12,14 +12,14 @@ import json
 import numpy as np
 import pytest
 
-from comparisons.crosscheck.harness import FORCES, compare
+from comparisons.crosscheck.harness import FORCE_TOLERANCE_N, FORCES, compare
 from comparisons.report.paper_data import trajectory_samples
 from comparisons.crosscheck.samplers import standard_set
 from pps3_cli.main import main
 from pps3_pin.models import get_model
 from pps3_pin.trajectory import paper_trajectory
 
-FORCE_TOL_N = 1e-9
+FORCE_TOL_N = FORCE_TOLERANCE_N
 BOUNDS = {
     FORCES: FORCE_TOL_N,
     "forward dynamics": 1e-9,  # m/s^2

@@ -73,6 +73,8 @@ QUANTITIES: tuple[Quantity, ...] = (
              lambda m, qa, dqa, ddqa, tau: m.passive_joints(qa)),
 )
 FORCES = QUANTITIES[0].name
+#: the accuracy bound of the cross-check on the forces, N (issue 4; ``pps3 compare``'s default)
+FORCE_TOLERANCE_N = 1e-9
 
 
 @dataclass(frozen=True)

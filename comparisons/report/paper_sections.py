@@ -15,13 +15,13 @@ import numpy as np
 from pps3_pin.params import Params
 
 from . import figures as F
+from ..crosscheck.harness import FORCE_TOLERANCE_N as TOLERANCE_N
 from ..crosscheck.harness import FORCES, compare, table_rows
 from .paper_data import PAPER, validation_run
 from ..crosscheck.samplers import standard_set
 from .section import Section, fmt, md_table
 
 MM = 1e3  # m -> mm
-TOLERANCE_N = 1e-9  # the accuracy bound of the cross-check (issue 4, `pps3 compare` default)
 
 
 def _motion_figures(out_dir: Path, run) -> list[Path]:

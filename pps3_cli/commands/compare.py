@@ -42,14 +42,15 @@ def _nonnegative(unit: str):
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from comparisons.crosscheck.harness import FORCE_TOLERANCE_N
     from pps3_pin.models import MODEL_NAMES
 
     parser.add_argument("--samples", type=_count, default=2000, metavar="N",
                         help="uniform random workspace samples (default 2000), on top of the grid, edge and "
                         "zero-tilt samples")
     parser.add_argument("--seed", type=_count, default=0, metavar="S", help="random seed (default 0)")
-    parser.add_argument("--tolerance", type=_nonnegative("N"), default=1e-9, metavar="N",
-                        help="largest accepted force disagreement, N (default 1e-9)")
+    parser.add_argument("--tolerance", type=_nonnegative("N"), default=FORCE_TOLERANCE_N, metavar="N",
+                        help=f"largest accepted force disagreement, N (default {FORCE_TOLERANCE_N:g})")
     parser.add_argument("--velocity", type=_nonnegative("m/s"), default=0.2, metavar="M_PER_S",
                         help="joint velocities drawn uniformly in [-V, V] m/s (default 0.2)")
     parser.add_argument("--acceleration", type=_nonnegative("m/s^2"), default=5.0, metavar="M_PER_S2",
