@@ -1,10 +1,12 @@
-"""Shared fixtures: the paper's parameters and seeded random workspace samples."""
+"""Shared fixtures and helpers: the paper's and a second parameter set, seeded random workspace
+samples, and the command line run in-process (``run(capsys, *argv)``, importable from ``conftest``)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from pps3_cli.main import main
 from pps3_pin.params import Params
 from pps3_pin.passive import passive_joints
 
@@ -12,6 +14,25 @@ from pps3_pin.passive import passive_joints
 @pytest.fixture(scope="session")
 def params() -> Params:
     return Params.paper()
+
+
+@pytest.fixture(scope="session")
+def other_params(params: Params) -> Params:
+    """A second parameter set: other geometry, unequal masses and springs, an inertia with products,
+    an offset COM and a tilted gravity vector (checks that nothing holds for the paper's values only)."""
+    return params.replace(
+        r=0.07, H=0.2, m_active=np.array([1.0, 1.1, 1.2]), m_passive=np.array([0.1, 0.2, 0.3]),
+        com_platform=np.array([0.001, -0.002, 0.05]), gravity=np.array([1.0, -2.0, 9.0]),
+        stiffness=np.array([5e3, 1e4, 2e4]),
+        inertia_platform=np.array([[7e-3, 1e-4, -2e-4], [1e-4, 6e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]),
+    )  # fmt: skip
+
+
+def run(capsys, *argv) -> tuple[int, str, str]:
+    """``pps3 *argv`` in-process: (exit status, stdout, stderr); arguments may be paths or numbers."""
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
 
 
 def random_workspace_samples(params: Params, n: int, seed: int = 0) -> tuple[np.ndarray, ...]:

@@ -1,5 +1,6 @@
 """The command line, run in-process: round trips and every bad input of issue 2."""
 
+from conftest import run
 import numpy as np
 import pytest
 
@@ -7,12 +8,6 @@ from pps3_cli.main import main
 from pps3_pin import dynamics as D
 from pps3_pin.params import Params
 from pps3_pin.trajectory import paper_trajectory
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def read_csv(path):

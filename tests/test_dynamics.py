@@ -38,13 +38,8 @@ def test_agrees_with_newton_euler(params, samples):
     np.testing.assert_allclose(D.inverse_dynamics(qa, dqa, ddqa, params), newton_euler_forces(qa, dqa, ddqa, params), rtol=0, atol=1e-12)
 
 
-def test_agrees_with_newton_euler_for_other_parameters(samples, params):
-    p = params.replace(
-        r=0.07, H=0.2, m_active=np.array([1.0, 1.1, 1.2]), m_passive=np.array([0.1, 0.2, 0.3]),
-        com_platform=np.array([0.001, -0.002, 0.05]), gravity=np.array([1.0, -2.0, 9.0]),
-        stiffness=np.array([5e3, 1e4, 2e4]),
-        inertia_platform=np.array([[7e-3, 1e-4, -2e-4], [1e-4, 6e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]),
-    )
+def test_agrees_with_newton_euler_for_other_parameters(samples, other_params):
+    p = other_params
     qa, dqa, ddqa = samples
     np.testing.assert_allclose(D.inverse_dynamics(qa, dqa, ddqa, p), newton_euler_forces(qa, dqa, ddqa, p), atol=1e-12)
 

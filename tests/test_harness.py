@@ -1,5 +1,6 @@
 """The comparison harness and `pps3 compare`, on closed-form models with known differences."""
 
+from conftest import run
 import json
 
 import numpy as np
@@ -119,12 +120,6 @@ def test_table_lists_components_and_matrices(params, samples):
 
 
 # ------------------------------------------------------------------ pps3 compare (closed form only)
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_compare_cli_table_json_and_overwrite(tmp_path, capsys, params):
     path = tmp_path / "c.json"
     argv = ["compare", "--models", "closed-form", "closed-form", "--samples", "150", "--seed", "3", "--json", str(path)]

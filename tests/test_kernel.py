@@ -8,19 +8,9 @@ from pps3_pin import kernel as F
 from pps3_pin.trajectory import paper_trajectory
 
 
-@pytest.fixture(scope="module")
-def other(params):
-    return params.replace(
-        r=0.07, H=0.2, m_active=np.array([1.0, 1.1, 1.2]), m_passive=np.array([0.1, 0.2, 0.3]),
-        com_platform=np.array([0.001, -0.002, 0.05]), gravity=np.array([1.0, -2.0, 9.0]),
-        stiffness=np.array([5e3, 1e4, 2e4]),
-        inertia_platform=np.array([[7e-3, 1e-4, -2e-4], [1e-4, 6e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]),
-    )
-
-
 @pytest.mark.parametrize("which", ["paper", "other"])
-def test_inverse_dynamics_equals_the_paper_route(params, other, samples, which):
-    p = params if which == "paper" else other
+def test_inverse_dynamics_equals_the_paper_route(params, other_params, samples, which):
+    p = params if which == "paper" else other_params
     qa, dqa, ddqa = samples
     ref = D.paper_inverse_dynamics(qa, dqa, ddqa, p)
     np.testing.assert_allclose(F.inverse_dynamics(qa, dqa, ddqa, p), ref, rtol=0, atol=1e-12)
@@ -38,8 +28,8 @@ def test_paper_trajectory_and_zero_tilt(params):
 
 
 @pytest.mark.parametrize("which", ["paper", "other"])
-def test_mass_matrix_and_forward_dynamics(params, other, samples, which):
-    p = params if which == "paper" else other
+def test_mass_matrix_and_forward_dynamics(params, other_params, samples, which):
+    p = params if which == "paper" else other_params
     qa, dqa, ddqa = samples
     np.testing.assert_allclose(F.mass_matrix(qa, p), D.reduced_mass_matrix(qa, p), rtol=0, atol=1e-13)
     np.testing.assert_allclose(F.mass_matrix(qa[0], p), D.reduced_mass_matrix(qa[0], p), rtol=0, atol=1e-13)

@@ -1,12 +1,12 @@
 """Forward simulation (RK4) with both models, energy, and ``pps3 simulate``."""
 
+from conftest import run
 import math
 
 import numpy as np
 import pytest
 
 from pps3_cli.csvio import write_columns
-from pps3_cli.main import main
 from pps3_pin import dynamics as D
 from pps3_pin import kinematics as K
 from pps3_pin.errors import InputError, WorkspaceError
@@ -155,12 +155,6 @@ def test_leaving_the_stroke_stops_with_the_time_and_the_limit(params):
 
 
 # ------------------------------------------------------------------ pps3 simulate
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def write_forces(path, t, tau):
     tau = np.asarray(tau, dtype=float)
     write_columns(path, {"t": np.asarray(t, dtype=float), **{f"tau{i + 1}": tau[:, i] for i in range(3)}})

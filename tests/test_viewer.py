@@ -1,5 +1,6 @@
 """``pps3 view``: the Pinocchio assembly drawn, the closed-form ghost, static pages, a real browser."""
 
+from conftest import run
 import os
 import re
 import urllib.request
@@ -15,7 +16,6 @@ from comparisons.viewer import screenshot
 from comparisons.viewer import view_states
 from comparisons.viewer import scene as viewer
 from comparisons.viewer.meshcat_page import OfflineWindow
-from pps3_cli.main import main
 from pps3_pin import dynamics, kinematics, passive
 from pps3_pin.params import leg_directions
 from pps3_pin.pinocchio_model import PinocchioModel, quaternion_matrix
@@ -27,12 +27,6 @@ TILTED = np.array([0.0, 0.02, 0.0])  # leg 2 raised 20 mm: u = (0.18, 0.10), wit
 @pytest.fixture(scope="module")
 def model():
     return PinocchioModel()
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def scene_of(model, states):
