@@ -90,7 +90,7 @@ def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarr
 
 
 def rk4_step_floats(f, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
-    """:func:`rk4_step` for :math:`\dot q = v`, :math:`\dot v = f(q_1..q_3, v_1..v_3, \tau_1..\tau_3)`
+    r""":func:`rk4_step` for :math:`\dot q = v`, :math:`\dot v = f(q_1..q_3, v_1..v_3, \tau_1..\tau_3)`
     in plain floats (the same arithmetic, no array overhead per stage)."""
     q1, q2, q3, v1, v2, v3 = x.tolist()
     t, h = float(t), float(h)  # numpy scalars would slow every float operation below
