@@ -34,8 +34,7 @@ import numpy as np
 
 from . import kernel
 from .kernel import ForceTerms
-from .kinematics import _params
-from .params import Params
+from .params import Params, resolve
 from .passive import passive_jacobian, passive_jacobian_dot, passive_joints
 from .quasi import QuasiModel
 
@@ -70,14 +69,14 @@ def quasi_jacobian_dot(qa: np.ndarray, dqa: np.ndarray, params: Params | None = 
 
 def reduced_mass_matrix(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\tilde M(q_a) = J_{qa}^\top M J_{qa}`, Eq. (48), (..., 3, 3), kg."""
-    p = _params(params)
+    p = resolve(params)
     J = quasi_jacobian(qa, p)
     return np.swapaxes(J, -1, -2) @ quasi_model(p).mass_matrix(quasi_coordinates(qa, p)) @ J
 
 
 def reduced_coriolis_matrix(qa: np.ndarray, dqa: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\tilde C(q_a,\dot q_a) = J_{qa}^\top M\dot J_{qa} + J_{qa}^\top C J_{qa}`, Eq. (49), (..., 3, 3)."""
-    p = _params(params)
+    p = resolve(params)
     qm = quasi_model(p)
     q = quasi_coordinates(qa, p)
     J = quasi_jacobian(qa, p)
@@ -88,14 +87,14 @@ def reduced_coriolis_matrix(qa: np.ndarray, dqa: np.ndarray, params: Params | No
 
 def reduced_gravity(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\tilde N_G = J_{qa}^\top N_G`, gravity part of Eq. (50), (..., 3), N."""
-    p = _params(params)
+    p = resolve(params)
     J = quasi_jacobian(qa, p)
     return _mv(np.swapaxes(J, -1, -2), quasi_model(p).gravity_vector(np.zeros(J.shape[:-2] + (6,))))
 
 
 def reduced_stiffness(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\tilde N_K = J_{qa2p}^\top(k_{s}\,q_p)`, Eq. (51), (..., 3), N."""
-    p = _params(params)
+    p = resolve(params)
     return _mv(np.swapaxes(passive_jacobian(qa, p), -1, -2), p.stiffness * passive_joints(qa, p))
 
 
@@ -111,7 +110,7 @@ def paper_inverse_dynamics(
 
     The paper's route (6x6 matrices of Eqs. 32-36 reduced by :math:`J_{qa}`), for reference and tests.
     """
-    p = _params(params)
+    p = resolve(params)
     M, C = reduced_mass_matrix(qa, p), reduced_coriolis_matrix(qa, dqa, p)
     return _mv(M, np.asarray(ddqa, dtype=float)) + _mv(C, np.asarray(dqa, dtype=float)) + reduced_potential_forces(qa, p)
 
@@ -121,7 +120,7 @@ def force_terms(
 ) -> ForceTerms:
     """Inertial, Coriolis/centrifugal, gravity and stiffness parts of the active forces (Eq. 47), N,
     from the kernel (:func:`pps3_pin.kernel.force_terms`)."""
-    return kernel.force_terms(qa, dqa, ddqa, _params(params))
+    return kernel.force_terms(qa, dqa, ddqa, resolve(params))
 
 
 def inverse_dynamics(
@@ -133,9 +132,9 @@ def inverse_dynamics(
     fraction of a microsecond per sample in a batch); equal to
     :func:`paper_inverse_dynamics` to rounding (tested).
     """
-    return kernel.inverse_dynamics(qa, dqa, ddqa, _params(params))
+    return kernel.inverse_dynamics(qa, dqa, ddqa, resolve(params))
 
 
 def forward_dynamics(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray, params: Params | None = None) -> np.ndarray:
     r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (Eq. 47 solved), (..., 3), m/s^2."""
-    return kernel.forward_dynamics(qa, dqa, tau, _params(params))
+    return kernel.forward_dynamics(qa, dqa, tau, resolve(params))

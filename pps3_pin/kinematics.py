@@ -41,7 +41,6 @@ from . import geometry
 from .geometry import SQRT3, tilt, tilt_terms  # noqa: F401  (SQRT3: part of this module's API)
 from .params import Params, resolve
 
-_params = resolve  # the name the modules of this package used
 
 
 def pose_matrix(params: Params | None = None) -> np.ndarray:
@@ -156,7 +155,7 @@ def platform_pose(qa: np.ndarray, params: Params | None = None) -> tuple[np.ndar
     Returns R (..., 3, 3) and P (..., 3) in m, including the parasitic
     :math:`P_x=-rR_{21}`, :math:`P_y=r(R_{22}-R_{11})/2`.
     """
-    p = _params(params)
+    p = resolve(params)
     pose = forward(qa, p)
     R = rotation(pose[..., :2])
     P = np.stack([-p.r * R[..., 1, 0], 0.5 * p.r * (R[..., 1, 1] - R[..., 0, 0]), pose[..., 2]], axis=-1)
@@ -172,7 +171,7 @@ def platform_motion(
     and with ``ddqa``: ``alpha`` (rad/s^2), ``a`` (m/s^2). Derivatives of Eq. (5)
     and of the rotation are taken in closed form (module docstring).
     """
-    p = _params(params)
+    p = resolve(params)
     qa = np.asarray(qa, dtype=float)
     A = pose_matrix(p)
     pose = forward(qa, p)

@@ -33,7 +33,7 @@ from typing import Any, Union
 
 import numpy as np
 
-from pps3_pin.params import Params
+from pps3_pin.params import Params, resolve
 
 from .paper_gap import paper_gap_section
 from .paper_sections import validation_section, workspace_section
@@ -139,7 +139,7 @@ def build_report(
     (which must exist). ``progress(i, n, name)`` is called before each section."""
     start = time.perf_counter()
     out_dir = Path(out_dir)
-    params = Params.paper() if params is None else params
+    params = resolve(params)
     entries = SECTIONS if sections is None else sections
     result = ReportResult(out_dir)
     bodies: list[str] = []
