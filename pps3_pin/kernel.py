@@ -24,12 +24,21 @@ actuator. Here :math:`z = (u_x,u_y,u_z)` is the platform normal,
 :math:`\Omega_m = \partial\omega/\partial\dot u_m`, and the passive joints are
 :math:`q_{pi} = r\,c\,u^\top P_iu` (:mod:`pps3_pin.passive`).
 
-Every function here takes components (floats or equally shaped arrays) and
-uses only arithmetic and a square root, so one code path serves a single
-sample (Python floats, microseconds) and a batch (numpy arrays, a fraction of
-a microsecond per sample). Tests check equality with the paper's route. Inputs
-are expected inside the workspace (:func:`pps3_pin.workspace.check_workspace`);
-out of reach (:math:`|u| \ge 1`) both paths give NaN.
+Every function here takes components (floats, equally shaped arrays or symbolic
+objects) and uses only ``+ - * /``, unary minus, the ``sqrt`` it is given and
+attribute/tuple access, with no control flow that depends on the values, so one code
+path serves a single sample (Python floats, microseconds), a batch (numpy arrays, a
+fraction of a microsecond per sample) and code generation. The public scalar entry
+points are :func:`inverse_dynamics_scalar`, :func:`forward_dynamics_scalar` and
+:func:`mass_matrix_scalar` over :func:`constants`; the batched evaluators
+:func:`inverse_dynamics`, :func:`forward_dynamics`, :func:`mass_matrix` and
+:func:`force_terms` (the parts of Eq. 47, by switching gravity, springs, velocities or
+accelerations off) all go through one dispatch, :func:`_batched`. The geometry
+(:math:`A`, :math:`c(s)`, :math:`R`, :math:`P_i`) comes from :mod:`pps3_pin.geometry`.
+Tests hold the kernel to the paper's route (:func:`pps3_pin.dynamics.paper_inverse_dynamics`),
+to an independent Newton-Euler derivation and to Pinocchio. Inputs are expected inside
+the workspace (:func:`pps3_pin.workspace.check_workspace`); out of reach
+(:math:`|u| \ge 1`) both paths give NaN.
 """
 
 from __future__ import annotations
