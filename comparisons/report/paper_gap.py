@@ -5,7 +5,8 @@ The paper reports a maximum absolute active force of 21.95 N at 0 N/mm and 24.57
 gravity direction, which forces the maximum is taken over) and recomputes the peak on
 the trajectory of Eqs. (52)-(54) with the closed-form model, at both ends of the sweep.
 None of them is a fit: every variant is a reading the text allows, or a deliberate
-what-if named as such, and all are shown side by side.
+what-if named as such, and all are shown side by side. :func:`paper_gap` computes a
+:class:`PaperGap`; :func:`paper_gap_section` renders its figure and text from it.
 """
 
 from __future__ import annotations
@@ -163,18 +164,21 @@ def _findings(results: list[dict], paper: dict) -> list[str]:
     return out
 
 
-def paper_gap_section(out_dir: Path, params: Params) -> Section:
-    """The table and figure of :data:`EXPERIMENTS` against the paper's 21.95 N and 24.57 N."""
-    results = [evaluate(e, params) for e in EXPERIMENTS]
-    paper = PAPER["max_abs_force_N"]
-    rows = []
-    for r in results:
-        m = r["max_abs_force_N"]
-        rows.append((r["name"], r["why"], f"{m[ENDS[0]]:.3f}", f"{m[ENDS[0]] - paper[ENDS[0]]:+.3f}",
-                     f"{m[ENDS[1]]:.3f}", f"{m[ENDS[1]] - paper[ENDS[1]]:+.3f}",
-                     f"{m[ENDS[1]] - m[ENDS[0]]:.3f}",
-                     f"{r['max_abs_force_joint1_N'][ENDS[0]]:.3f} / {r['max_abs_force_joint1_N'][ENDS[1]]:.3f}",
-                     "yes" if r["feasible"] else "no: q_a {:.1f}..{:.1f} mm".format(*r["active_range_mm"])))
+@dataclass(frozen=True)
+class PaperGap:
+    """Every experiment's peak forces (the dicts of :func:`evaluate`) beside the paper's values."""
+
+    results: tuple[dict, ...]
+    paper: dict  #: stiffness (N/m) -> the paper's peak force, N
+
+
+def paper_gap(params: Params) -> PaperGap:
+    """:func:`evaluate` for each of :data:`EXPERIMENTS`."""
+    return PaperGap(tuple(evaluate(e, params) for e in EXPERIMENTS), PAPER["max_abs_force_N"])
+
+
+def _figure(out_dir: Path, d: PaperGap) -> Path:
+    results, paper = d.results, d.paper
     names = [r["name"] for r in results]
     y = np.arange(len(results))[::-1]
     fig, ax = F.new_figure(1, 2, "Peak active force on the paper trajectory: readings of the paper vs its values",
@@ -194,7 +198,22 @@ def paper_gap_section(out_dir: Path, params: Params) -> Section:
         a.set_title(f"k_s = {k * 1e-3:g} N/mm (grey: trajectory outside the workspace)", fontsize=9)
         F.label(a, r"max$_t$ $|\tau|$ (N)", None, legend=False)
         a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3)
-    files = (F.finish(fig, out_dir / "fig16_paper_gap_experiments.png"),)
+    return F.finish(fig, out_dir / "fig16_paper_gap_experiments.png")
+
+
+def paper_gap_section(out_dir: Path, params: Params) -> Section:
+    """The table and figure of :data:`EXPERIMENTS` against the paper's 21.95 N and 24.57 N."""
+    d = paper_gap(params)
+    results, paper = list(d.results), d.paper
+    files = (_figure(out_dir, d),)
+    rows = []
+    for r in results:
+        m = r["max_abs_force_N"]
+        rows.append((r["name"], r["why"], f"{m[ENDS[0]]:.3f}", f"{m[ENDS[0]] - paper[ENDS[0]]:+.3f}",
+                     f"{m[ENDS[1]]:.3f}", f"{m[ENDS[1]] - paper[ENDS[1]]:+.3f}",
+                     f"{m[ENDS[1]] - m[ENDS[0]]:.3f}",
+                     f"{r['max_abs_force_joint1_N'][ENDS[0]]:.3f} / {r['max_abs_force_joint1_N'][ENDS[1]]:.3f}",
+                     "yes" if r["feasible"] else "no: q_a {:.1f}..{:.1f} mm".format(*r["active_range_mm"])))
     base = results[0]
     offsets = [base["max_abs_force_N"][k] - paper[k] for k in ENDS]
     md = [

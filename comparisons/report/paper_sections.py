@@ -1,5 +1,8 @@
 """Report sections reproducing the paper's Figures 6-10 (Sec. 3.2) and the workspace cross-check.
 
+Each section computes its data first (:func:`~comparisons.report.paper_data.validation_run`,
+:func:`workspace_check`), then renders its figures and text from it.
+
 Each builder is ``(out_dir, params) -> Section`` (:mod:`comparisons.report.section`).
 Forces are the closed-form model's (Eq. 47); errors are reference (Pinocchio) minus
 closed form. The paper's MAEs compare *its* model with SOLIDWORKS, a different pair:
@@ -8,6 +11,7 @@ they are set beside ours for scale, not as the same measurement.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -146,31 +150,47 @@ def validation_section(out_dir: Path, params: Params) -> Section:
     return Section("\n".join(md), summary, tuple(files))
 
 
-def _assembly_tolerance_rows(params: Params, samples, baseline: float) -> list[tuple[str, str]]:
-    """Worst force disagreement against the Pinocchio closure-assembly tolerance (if it is settable)."""
+def _assembly_tolerances(params: Params, samples) -> dict[float, float]:
+    """Worst force disagreement (N) at looser Pinocchio closure tolerances (m) than the model's setting."""
     from pps3_pin.models import get_model
     from pps3_pin.pinocchio_model import CLOSURE_TOLERANCE, PinocchioModel
 
     from ..crosscheck.harness import QUANTITIES
 
-    rows = []
-    default = CLOSURE_TOLERANCE
+    out = {}
     # looser than the model's setting only: much below 1e-15 m the residual reaches its rounding floor
-    for tol in (default * 100.0, default * 10.0):
-        model = PinocchioModel(params, tolerance=tol)
-        r = compare(get_model("closed-form", params), model, samples, quantities=QUANTITIES[:1])
-        rows.append((f"{tol:g}", f"{r.worst():.2e}"))
-    rows.append((f"{default:g} (the model's setting)", f"{baseline:.2e}"))
-    return rows
+    for tol in (CLOSURE_TOLERANCE * 100.0, CLOSURE_TOLERANCE * 10.0):
+        r = compare(get_model("closed-form", params), PinocchioModel(params, tolerance=tol), samples,
+                    quantities=QUANTITIES[:1])  # fmt: skip
+        out[tol] = r.worst()
+    return out
 
 
-def workspace_section(out_dir: Path, params: Params) -> Section:
-    """The two models across the workspace (issue 4's cross-check, as ``pps3 compare`` runs it)."""
+@dataclass(frozen=True)
+class WorkspaceCheck:
+    """The cross-check of ``pps3 compare --samples 2000 --seed 0``, and the closure-tolerance experiment."""
+
+    samples: object  #: :class:`comparisons.crosscheck.samplers.SampleSet`
+    result: object  #: :class:`comparisons.crosscheck.harness.Comparison`
+    tolerance: float  #: the model's closure tolerance, m
+    looser: dict[float, float]  #: looser closure tolerance (m) -> worst force disagreement (N)
+
+
+def workspace_check(params: Params) -> WorkspaceCheck:
+    """Both models on the standard sample set; the forces again at looser closure tolerances."""
     from pps3_pin.models import get_model
+    from pps3_pin.pinocchio_model import CLOSURE_TOLERANCE
 
     samples = standard_set(params, 2000, seed=0)
     result = compare(get_model("closed-form", params), get_model("pinocchio", params), samples,
                      names=("closed-form", "pinocchio"))
+    return WorkspaceCheck(samples, result, CLOSURE_TOLERANCE, _assembly_tolerances(params, samples))
+
+
+def workspace_section(out_dir: Path, params: Params) -> Section:
+    """The two models across the workspace (issue 4's cross-check, as ``pps3 compare`` runs it)."""
+    d = workspace_check(params)
+    samples, result = d.samples, d.result
     worst = result.stats[FORCES]
     w = result.worst_sample()
     fam = ", ".join(f"{n} {name}" for name, n in samples.families.items())
@@ -187,16 +207,16 @@ def workspace_section(out_dir: Path, params: Params) -> Section:
         f"**{'PASS' if result.passes(TOLERANCE_N) else 'FAIL'}**.",
         "",
     ]
-    tol_rows = _assembly_tolerance_rows(params, samples, worst.worst)
-    if tol_rows:
-        md += [
-            "What sets these residual differences: the Pinocchio model closes the loops by Gauss-Newton "
-            "iterations that stop at a closure residual tolerance (m). A residual of 1e-13 m in a passive joint "
-            "costs k_s x 1e-13 m = 1e-9 N through the flexure spring alone, which is why the model closes them "
-            "to 1e-15 m. The same samples with looser tolerances (an experiment here, not the model's setting):",
-            "",
-            md_table(["closure tolerance (m)", "worst force disagreement (N)"], tol_rows),
-        ]
+    tol_rows = [(f"{tol:g}", f"{e:.2e}") for tol, e in d.looser.items()]
+    tol_rows.append((f"{d.tolerance:g} (the model's setting)", f"{worst.worst:.2e}"))
+    md += [
+        "What sets these residual differences: the Pinocchio model closes the loops by Gauss-Newton "
+        "iterations that stop at a closure residual tolerance (m). A residual of 1e-13 m in a passive joint "
+        "costs k_s x 1e-13 m = 1e-9 N through the flexure spring alone, which is why the model closes them "
+        "to 1e-15 m. The same samples with looser tolerances (an experiment here, not the model's setting):",
+        "",
+        md_table(["closure tolerance (m)", "worst force disagreement (N)"], tol_rows),
+    ]
     summary = {"workspace_check": {**{k: v for k, v in result.to_dict(TOLERANCE_N).items() if k != "quantities"},
                                    "max_abs_error_N": worst.max_abs.tolist(),
                                    "mean_abs_error_N": worst.mean_abs.tolist(),

@@ -38,7 +38,9 @@ from pps3_pin.params import Params, resolve
 from .paper_gap import paper_gap_section
 from .paper_sections import validation_section, workspace_section
 from .section import Section
-from .stiffness_sections import decomposition_section, stiffness_component_section, stiffness_sweep_section
+from .decomposition import decomposition_section
+from .stiffness_components import stiffness_component_section
+from .stiffness_sweep import stiffness_sweep_section
 from .summary_text import at_a_glance
 
 log = logging.getLogger(__name__)

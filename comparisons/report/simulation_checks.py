@@ -9,11 +9,15 @@ r"""The simulators' own checks for the reproduction report (issue 5).
 - *Free motion*: :math:`\tau_a = 0`, gravity off, springs on; the total energy
   (each model's ``energies``, :class:`pps3_pin.models.DynamicsModel`)
   is conserved to the integrator's accuracy and both simulators agree.
+
+:func:`simulation_checks` computes a :class:`SimulationChecks`; :func:`simulation_section`
+renders its figure and text from it.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,31 +40,39 @@ def _replay_error(sim: Simulator, params: Params, duration: float, step: float, 
     return float(np.abs(run.qa - paper_trajectory(params, duration=duration, step=step).qa).max())
 
 
-def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 5e-4)) -> Section:
-    """Feed-forward replay error against the step (both simulators) and energy conservation in free motion."""
-    sims = {name: Simulator(get_model(name, params)) for name in ("closed-form", "pinocchio")}
-    tables = {"1 ms table": lambda h: 1e-3, "table at h/2": lambda h: h / 2.0}
-    errors: dict[str, dict[str, list[float]]] = {}
-    for name, sim in sims.items():
-        use = steps if name == "closed-form" else steps[:2]
-        errors[name] = {k: [_replay_error(sim, params, duration, h, f(h)) for h in use] for k, f in tables.items()}
-    rows = []
-    for name, per in errors.items():
-        for table, e in per.items():
-            cells = [fmt(x, 3) for x in e] + ["-"] * (len(steps) - len(e))
-            orders = ", ".join(f"{math.log2(e[i] / e[i + 1]):.2f}" for i in range(len(e) - 1))
-            rows.append((name, table, *cells, orders if table == "table at h/2" else "floor below 2 ms"))
-    fig, ax = F.new_figure(1, 1, "Open-loop replay of the paper trajectory under its inverse-dynamics forces",
-                           size=(7.0, 4.2))  # fmt: skip
-    for (name, per), colour, mk in zip(errors.items(), ("tab:blue", "tab:orange"), (("o", 5), ("s", 10))):
-        for (table, e), ls in zip(per.items(), ("-", "--")):
-            ax[0, 0].loglog(steps[: len(e)], e, ls, marker=mk[0], ms=mk[1], mfc="none", color=colour,
-                            label=f"{name}, {table}")  # fmt: skip
-    e_ref = errors["closed-form"]["table at h/2"]
-    ax[0, 0].loglog(steps, [e_ref[0] * (h / steps[0]) ** 4 for h in steps], ":", color="grey", label="slope 4")
-    F.label(ax[0, 0], "RK4 step h (s)", f"max |q_a - q_d| over {duration:g} s (m)")
-    files = [F.finish(fig, Path(out_dir) / "simulation_replay.png")]
+@dataclass(frozen=True)
+class FreeMotion:
+    """A free-motion run of one model: its result and energy drift."""
 
+    run: object  #: :class:`pps3_pin.simulation.SimulationResult`
+    drift: float  #: largest |E(t) - E(0)|, J
+    energy: float  #: E(0), J
+
+
+@dataclass(frozen=True)
+class SimulationChecks:
+    """Replay errors against the step and free-motion energy, both simulators."""
+
+    duration: float  #: replay length, s
+    steps: tuple[float, ...]  #: RK4 steps h, s
+    errors: dict[str, dict[str, list[float]]]  #: model -> force table -> max |q_a - q_d| per step, m
+    free: dict[str, FreeMotion]  #: model -> free motion
+    pin_states_drift: float  #: closed-form energy drift of the Pinocchio states, J
+    agree: float  #: largest |q_a| difference between the two free motions, m
+    closure: float  #: largest closure residual of the Pinocchio free motion, m
+    tolerance: float  #: Pinocchio's closure tolerance, m
+
+
+TABLES = {"1 ms table": lambda h: 1e-3, "table at h/2": lambda h: h / 2.0}
+
+
+def simulation_checks(params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 5e-4)) -> SimulationChecks:
+    """Run the replays (Pinocchio at the two larger steps) and the free motions."""
+    errors: dict[str, dict[str, list[float]]] = {}
+    for name in ("closed-form", "pinocchio"):
+        sim = Simulator(get_model(name, params))
+        use = steps if name == "closed-form" else steps[:2]
+        errors[name] = {k: [_replay_error(sim, params, duration, h, f(h)) for h in use] for k, f in TABLES.items()}
     p0 = params.replace(gravity=np.zeros(3))
     qa0 = kinematics.inverse(np.array([math.sin(math.radians(6.0)), 0.0, p0.H + 0.0125]), p0)
     free = {}
@@ -68,11 +80,42 @@ def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, ste
     for name, model in models.items():
         run = simulate(Simulator(model), qa0, np.zeros(3), lambda t: np.zeros(3), 0.0, 1.0, 1e-3)
         E = model.energies(run.qa, run.dqa)
-        free[name] = (run, float(np.abs(E.total - E.total[0]).max()), float(E.total[0]))
-    E = models["closed-form"].energies(free["pinocchio"][0].qa, free["pinocchio"][0].dqa)
-    pin_states_drift = float(np.abs(E.total - E.total[0]).max())
-    agree = float(np.abs(free["closed-form"][0].qa - free["pinocchio"][0].qa).max())
-    closure = float(free["pinocchio"][0].closure_position.max())
+        free[name] = FreeMotion(run, float(np.abs(E.total - E.total[0]).max()), float(E.total[0]))
+    E = models["closed-form"].energies(free["pinocchio"].run.qa, free["pinocchio"].run.dqa)
+    return SimulationChecks(
+        duration, tuple(steps), errors, free,
+        pin_states_drift=float(np.abs(E.total - E.total[0]).max()),
+        agree=float(np.abs(free["closed-form"].run.qa - free["pinocchio"].run.qa).max()),
+        closure=float(free["pinocchio"].run.closure_position.max()),
+        tolerance=models["pinocchio"].tolerance,
+    )  # fmt: skip
+
+
+def _figure(out_dir: Path, d: SimulationChecks) -> Path:
+    steps = d.steps
+    fig, ax = F.new_figure(1, 1, "Open-loop replay of the paper trajectory under its inverse-dynamics forces",
+                           size=(7.0, 4.2))  # fmt: skip
+    for (name, per), colour, mk in zip(d.errors.items(), ("tab:blue", "tab:orange"), (("o", 5), ("s", 10))):
+        for (table, e), ls in zip(per.items(), ("-", "--")):
+            ax[0, 0].loglog(steps[: len(e)], e, ls, marker=mk[0], ms=mk[1], mfc="none", color=colour,
+                            label=f"{name}, {table}")  # fmt: skip
+    e_ref = d.errors["closed-form"]["table at h/2"]
+    ax[0, 0].loglog(steps, [e_ref[0] * (h / steps[0]) ** 4 for h in steps], ":", color="grey", label="slope 4")
+    F.label(ax[0, 0], "RK4 step h (s)", f"max |q_a - q_d| over {d.duration:g} s (m)")
+    return F.finish(fig, Path(out_dir) / "simulation_replay.png")
+
+
+def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 5e-4)) -> Section:
+    """Feed-forward replay error against the step (both simulators) and energy conservation in free motion."""
+    d = simulation_checks(params, duration, steps)
+    files = [_figure(out_dir, d)]
+    rows = []
+    for name, per in d.errors.items():
+        for table, e in per.items():
+            cells = [fmt(x, 3) for x in e] + ["-"] * (len(steps) - len(e))
+            orders = ", ".join(f"{math.log2(e[i] / e[i + 1]):.2f}" for i in range(len(e) - 1))
+            rows.append((name, table, *cells, orders if table == "table at h/2" else "floor below 2 ms"))
+    free = d.free
     md = [
         "## Forward simulation: feed-forward replay and free motion",
         "",
@@ -89,20 +132,20 @@ def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, ste
         "Free motion: tau = 0, gravity set to 0 (with gravity the unactuated platform leaves the 25 mm stroke "
         "within 0.05 s), springs on, from rest at 6 deg tilt and mid-stroke, 1 s at h = 1 ms. Energy "
         "(kinetic + gravity + springs) drift, largest |E(t) - E(0)|: closed form "
-        f"{fmt(free['closed-form'][1], 3)} J, Pinocchio {fmt(free['pinocchio'][1], 3)} J, of E(0) = "
-        f"{fmt(free['closed-form'][2], 4)} J. Pinocchio's energy comes from its own kinetic and potential "
+        f"{fmt(free['closed-form'].drift, 3)} J, Pinocchio {fmt(free['pinocchio'].drift, 3)} J, of E(0) = "
+        f"{fmt(free['closed-form'].energy, 4)} J. Pinocchio's energy comes from its own kinetic and potential "
         "energy and the spring energy of the re-assembled passive joints (closed to "
-        f"{models['pinocchio'].tolerance:g} m); the closed-form energy of the Pinocchio states drifts by "
-        f"{fmt(pin_states_drift, 3)} J. The two simulators agree to {fmt(agree, 3)} m in q_a; the largest "
-        f"closure residual is {fmt(closure, 3)} m.",
+        f"{d.tolerance:g} m); the closed-form energy of the Pinocchio states drifts by "
+        f"{fmt(d.pin_states_drift, 3)} J. The two simulators agree to {fmt(d.agree, 3)} m in q_a; the largest "
+        f"closure residual is {fmt(d.closure, 3)} m.",
         "",
     ]
     summary = {
         "replay_max_error_m": {
-            n: {t: dict(zip(map(str, steps), e)) for t, e in per.items()} for n, per in errors.items()
+            n: {t: dict(zip(map(str, steps), e)) for t, e in per.items()} for n, per in d.errors.items()
         },
-        "free_motion": {"energy_drift_J": {n: v[1] for n, v in free.items()}, "energy_J": free["closed-form"][2],
-                        "closed_form_energy_drift_of_pinocchio_states_J": pin_states_drift,
-                        "max_qa_difference_m": agree, "max_closure_residual_m": closure},
+        "free_motion": {"energy_drift_J": {n: v.drift for n, v in free.items()}, "energy_J": free["closed-form"].energy,
+                        "closed_form_energy_drift_of_pinocchio_states_J": d.pin_states_drift,
+                        "max_qa_difference_m": d.agree, "max_closure_residual_m": d.closure},
     }  # fmt: skip
     return Section("\n".join(md), {"simulation": summary}, tuple(files))
