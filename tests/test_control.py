@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from comparisons.control.tracking import OFFSET, Gains, control_section, scaled_params, track
+from comparisons.control.report_section import control_section
+from comparisons.control.tracking import OFFSET, Gains, scaled_params, track
 from comparisons.report.simulation_checks import simulation_section
 from pps3_pin import dynamics as D
 from pps3_pin.models import get_model

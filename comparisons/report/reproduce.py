@@ -13,7 +13,7 @@ lists the files it wrote. An entry of :data:`SECTIONS` is either the function it
 a string ``"package.module:function"``, imported only when the report is built: if that
 module is not there (an optional section whose code has not landed), the section is
 skipped and named under *Sections not included*; the rest of the report is unaffected.
-To add one, append to the list (``SECTIONS.append("comparisons.control.tracking:report_section")``)
+To add one, append to the list (``SECTIONS.append("comparisons.control.report_section:report_section")``)
 or add a line below. A builder that raises is reported in the report and in
 ``summary.json`` under ``sections.failed``, the other sections still run, and
 :attr:`ReportResult.ok` is False (``pps3 reproduce`` then exits with status 1).
@@ -55,7 +55,7 @@ SECTIONS: list[SectionBuilder | str] = [
     stiffness_component_section,  # Figures 12-14 and the frequency claim
     decomposition_section,  # Eq. (47) split into its parts
     paper_gap_section,  # experiments on the differences from the paper
-    "comparisons.control.tracking:report_section",  # model-based tracking control (issue 5), optional
+    "comparisons.control.report_section:report_section",  # model-based tracking control (issue 5), optional
     "comparisons.viewer.report_section:report_section",  # viewer screenshot (issue 6), optional
 ]
 
