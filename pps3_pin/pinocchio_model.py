@@ -6,7 +6,10 @@ platform_sphere_i, actuated joints active_1..3, flexure springs on passive_1..3,
 gravity ``params.gravity``), loaded by the general :func:`closed_loop.load`.
 Nothing here uses the closed-form kinematics or dynamics except
 :func:`pps3_pin.workspace.check_workspace`, so that both models reject the same
-inputs with the same error; the assembly (Gauss-Newton on the closures,
+inputs with the same error. The model implements :class:`pps3_pin.models.DynamicsModel`
+(plus ``stage_dynamics`` and ``closure_residuals`` for the simulator) and exposes the tree
+only through public methods (:attr:`PinocchioModel.tree`, :meth:`~PinocchioModel.tree_pose`,
+:meth:`~PinocchioModel.tree_passive`); the assembly (Gauss-Newton on the closures,
 :mod:`closed_loop.assembly`) starts from the home configuration, found by
 assembling :math:`q_a = 0` from the tree's neutral configuration and moved along
 its tangent, and then from the previous sample of a batch (so results depend on
@@ -80,7 +83,8 @@ class PinocchioModel:
         if self.check_workspace:
             workspace.check_workspace(qa, self.params)
         elif qa.shape[-1:] != (3,):
-            raise WorkspaceError(f"joint vector must have 3 components, got shape {qa.shape}", limit="shape")
+            problem = f"must have 3 components, got shape {qa.shape}"
+            raise WorkspaceError(f"joint vector {problem}", limit="shape", problem=problem)
         return qa
 
     @staticmethod
