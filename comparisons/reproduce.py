@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
@@ -38,12 +38,16 @@ from pps3_pin.params import Params
 from .paper_gap import paper_gap_section
 from .paper_sections import validation_section, workspace_section
 from .section import Section
-from .stiffness_sections import decomposition_section, stiffness_component_section, stiffness_sweep_section
+from .stiffness_sections import (
+    decomposition_section,
+    stiffness_component_section,
+    stiffness_sweep_section,
+)
 from .summary_text import at_a_glance
 
 log = logging.getLogger(__name__)
 
-SectionBuilder = Callable[[Path, Params], Union[str, Section]]
+SectionBuilder = Callable[[Path, Params], str | Section]
 
 #: The report's sections, in order (see the module docstring).
 SECTIONS: list[SectionBuilder | str] = [
@@ -55,6 +59,8 @@ SECTIONS: list[SectionBuilder | str] = [
     paper_gap_section,  # experiments on the differences from the paper
     "comparisons.control:report_section",  # model-based tracking control (issue 5), optional
     "comparisons.viewer_report:report_section",  # viewer screenshot (issue 6), optional
+    "comparisons.claims:report_section",  # the paper's claims one by one (issue 14)
+    "comparisons.sensitivity:report_section",  # can truncated parameters explain the paper's MAE? (issue 14)
 ]
 
 REPORT, SUMMARY = "report.md", "summary.json"
@@ -156,7 +162,7 @@ def build_report(
         t0 = time.perf_counter()
         try:
             out = builder(out_dir, params)
-        except Exception as exc:  # noqa: BLE001 - one failing section must not lose the others
+        except Exception as exc:
             log.exception("section %s failed", name)
             result.failed.append((name, f"{type(exc).__name__}: {exc}"))
             bodies.append(f"## Section {name} failed\n\n`{type(exc).__name__}: {exc}`\n")
