@@ -162,7 +162,7 @@ def build_report(
         t0 = time.perf_counter()
         try:
             out = builder(out_dir, params)
-        except Exception as exc:
+        except Exception as exc:  # one failing section must not lose the others
             log.exception("section %s failed", name)
             result.failed.append((name, f"{type(exc).__name__}: {exc}"))
             bodies.append(f"## Section {name} failed\n\n`{type(exc).__name__}: {exc}`\n")
