@@ -68,6 +68,7 @@ class Parameter:
     to_si: float  #: printed unit -> SI factor
     nominal: Callable[[Params], float]  #: the value in ``params``, SI
     perturb: Callable[[Params, float], Params]  #: params with the value raised by delta (SI)
+    row: str = ""  #: where the extracted Table 1 prints the value, if not in the parameter's own row
 
     @property
     def half_unit(self) -> float:
@@ -77,11 +78,11 @@ class Parameter:
 
 PARAMETERS: tuple[Parameter, ...] = (
     Parameter("r", "circumcircle radius r", "m", "64", "mm", 1e-3, lambda p: p.r,
-              lambda p, d: p.replace(r=p.r + d)),
+              lambda p, d: p.replace(r=p.r + d), "row '7 COM'"),
     Parameter("com_z", "platform COM height (z in frame M)", "m", "64.81", "mm", 1e-3, lambda p: p.com_platform[2],
               lambda p, d: p.replace(com_platform=p.com_platform + np.array([0.0, 0.0, d]))),
     Parameter("k_s", "flexure stiffness k_s (all three legs)", "N/m", "10", "N/mm", 1e3,
-              lambda p: p.stiffness[0], _add_to_legs("stiffness")),
+              lambda p: p.stiffness[0], _add_to_legs("stiffness"), "row 'Initial distance H_BM'"),
     Parameter("m_7", "platform mass m_7", "kg", "2066.84394668", "g", 1e-3, lambda p: p.m_platform,
               lambda p, d: p.replace(m_platform=p.m_platform + d)),
     Parameter("m_1", "active slider mass m_1..m_3 (all three)", "kg", "1264.25865111", "g", 1e-3,
@@ -186,9 +187,10 @@ def _figure(result: Sensitivity, out_dir: Path) -> Path:
                            "(k_s = 10 N/mm, closed form)", size=(8.0, 5.0))
     a = ax[0, 0]
     for i, par in enumerate(PARAMETERS):
-        colour = f"C{i}"
+        colour, x0 = f"C{i}", result.nominal[par.key]
+        if not x0:  # no relative scale (a parameter file with a zero value): left out of the figure
+            continue
         a.loglog(result.grid, result.curves[par.key], color=colour, label=par.label)
-        x0 = result.nominal[par.key]
         a.plot(result.perturbation[par.key] / x0, result.achieved_mae[par.key], "o", color=colour, ms=6)
         a.plot(result.half_unit[par.key] / x0, result.mae_at_half_unit[par.key], "|", color=colour, ms=14, mew=2)
     a.axhline(result.target_mae, color=F.PAPER_COLOUR, lw=1.5, ls="--",
@@ -206,8 +208,9 @@ def render(result: Sensitivity, out_dir: Path) -> Section:
     rows = []
     for par in PARAMETERS:
         k = par.key
-        rows.append((par.label, f"{par.printed} {par.printed_unit}", f"{fmt(result.nominal[k], 6)} {par.unit}",
-                     f"{fmt(result.perturbation[k])} {par.unit}", f"{fmt(result.perturbation[k] / result.nominal[k])}",
+        relative = fmt(result.perturbation[k] / result.nominal[k]) if result.nominal[k] else "- (nominal 0)"
+        rows.append((par.label, f"{par.printed} {par.printed_unit}" + (f" ({par.row})" if par.row else ""),
+                     f"{fmt(result.nominal[k], 6)} {par.unit}", f"{fmt(result.perturbation[k])} {par.unit}", relative,
                      f"{fmt(result.half_unit[k])} {par.unit}", fmt(result.mae_at_half_unit[k], 3),
                      "yes" if result.explains(k) else "no"))
     md = [
