@@ -73,7 +73,7 @@ class Parameter:
     @property
     def half_unit(self) -> float:
         """Half a unit of the last printed digit, SI: the largest error a rounding of the print hides."""
-        return 0.5 * 10.0 ** Decimal(self.printed).as_tuple().exponent * self.to_si
+        return float(Decimal("0.5").scaleb(Decimal(self.printed).as_tuple().exponent) * Decimal(repr(self.to_si)))
 
 
 PARAMETERS: tuple[Parameter, ...] = (
