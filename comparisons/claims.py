@@ -6,7 +6,9 @@ trajectory (Eqs. 52-54, 4 s at 1 ms): the cached validation run of both models
 sweep (:func:`comparisons.paper_data.trajectory_forces`, as the Figure 11 section
 computes them), the peak-force experiments of :mod:`comparisons.paper_gap`, the spectra
 of :mod:`comparisons.spectra` (as the Figures 12-14 section) and the truncation study of
-:mod:`comparisons.sensitivity`. Nothing is typed in but the paper's own values.
+:mod:`comparisons.sensitivity`. Nothing is typed in but the paper's own values and how its
+qualitative words are read (:data:`CLOSE`, :data:`LOW`, :data:`SAME_TREND_CORRELATION`, each
+stated in the entry).
 
 Spectra use the 4000 samples on [0, 4) s, two whole periods of the 2 s cone swing, so a
 line's phase is that of the exact bin: force i's 0.5 Hz line is
