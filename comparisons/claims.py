@@ -177,7 +177,14 @@ def _stiffness_claims(params: Params, run: ValidationRun) -> list[Claim]:
                                                                       if e.name == "gravity -z")))
     paper = PAPER["max_abs_force_N"]
     m, m1 = base["max_abs_force_N"], base["max_abs_force_joint1_N"]
-    rounds = base["joint1_matches_paper"]
+    if base["matches_paper"]:
+        peak_reason = ""
+    elif base["joint1_matches_paper"]:
+        peak_reason = (f"the maximum over all three forces is {m[ENDS[0]] - paper[ENDS[0]]:+.2f} N and "
+                       f"{m[ENDS[1]] - paper[ENDS[1]]:+.2f} N off; force 1 alone rounds to the paper's values, so the "
+                       "paper most likely gives force 1's maximum (inference)")
+    else:
+        peak_reason = "neither all forces nor force 1 alone round to the paper's values"
     rise = peak[ks.index(10e3)] - peak[0]
     n, dt = _spectrum_n(run)
     fk = [peaks(run.terms.stiffness[:n, i], dt) for i in range(3)]
@@ -196,11 +203,7 @@ def _stiffness_claims(params: Params, run: ValidationRun) -> list[Claim]:
               "21.95 -> 24.57 N",
               f"max over the 3 forces {m[ENDS[0]]:.3f} -> {m[ENDS[1]]:.3f} N; force 1 alone {m1[ENDS[0]]:.3f} -> "
               f"{m1[ENDS[1]]:.3f} N", W_GAP, _check(base["matches_paper"]),
-              "" if base["matches_paper"] else
-              (f"the maximum over all three forces is {m[ENDS[0]] - paper[ENDS[0]]:+.2f} N and "
-               f"{m[ENDS[1]] - paper[ENDS[1]]:+.2f} N off; force 1 "
-               "alone rounds to the paper's values, so the paper most likely gives force 1's maximum (inference)")
-              if rounds else "neither all forces nor force 1 alone round to the paper's values"),
+              peak_reason),
         Claim("the trends of the forces remain the same across the stiffness range", "4.2", "same trends (no value)",
               f"correlation of each force at 0 and 20 N/mm: {', '.join(f'{c:.4f}' for c in corr)}", W_HERE,
               _check(min(corr) >= SAME_TREND_CORRELATION),
