@@ -39,6 +39,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import compiled
 from .params import Params, leg_directions
 
 S3 = math.sqrt(3.0)
@@ -264,6 +265,9 @@ def _batched(func, params: Params, arrays: list[np.ndarray], n_out: int) -> np.n
     """Run ``func(K, *components, sqrt)`` on (..., 3) arrays, chunked; a single sample uses Python floats."""
     K = _constants(params)
     arrays = [np.asarray(a, dtype=float) for a in arrays]
+    res = compiled.dispatch(func, K, arrays)  # the compiled kernel (issue 12) when available, else None
+    if res is not None:
+        return res
     if all(a.shape == (3,) for a in arrays):
         comps = [x for a in arrays for x in a.tolist()]
         try:

@@ -1,0 +1,127 @@
+r"""The closed-form kernel compiled with numba: the same numbers as :mod:`pps3_pin.fast_dynamics`, faster.
+
+:mod:`pps3_pin.compiled_kernel` is straight-line Python generated from the kernel
+(:mod:`pps3_pin.codegen`: Eq. 47 for :math:`\tau_a` and :math:`\ddot q_a`, :math:`\tilde M` of
+Eq. 48, the kernel's operations in the kernel's order, so results are bitwise equal to
+the numpy kernel). numba compiles it on first use (``cache=True``: once per machine,
+later processes load the machine code in well under a second) and is imported only then,
+so importing :mod:`pps3_pin` or running ``pps3 --help`` does not import numba.
+
+:func:`available` says whether the compiled path is used: numba importable and the
+environment variable ``PPS3_COMPILED`` not set to ``0``. Otherwise every function here
+runs the numpy kernel (same results, slower). :func:`dispatch` is the hook through which
+:func:`pps3_pin.fast_dynamics._batched`, hence :func:`pps3_pin.dynamics.inverse_dynamics`
+and :func:`~pps3_pin.dynamics.forward_dynamics`, use the compiled path for single
+samples and batches. Inputs are expected inside the workspace; out of reach
+(:math:`|u|\ge1`) gives NaN, as the numpy kernel does.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import codegen
+
+_module = None  #: the compiled kernel module once loaded, False if unavailable, None before the first try
+_reason = ""
+_functions: dict = {}  #: kernel scalar function -> (generated name, number of outputs)
+_constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
+_SINGLE = [(3,)] * 3
+_ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
+
+
+def _load():
+    """The generated module (numba imported), or None if the compiled path is unavailable."""
+    global _module, _reason
+    if _module is None:
+        if os.environ.get("PPS3_COMPILED", "1").strip() == "0":
+            _module, _reason = False, "disabled by PPS3_COMPILED=0"
+        else:
+            try:
+                from . import compiled_kernel
+            except ImportError as exc:  # numba missing or broken: the numpy kernel stays in use
+                _module, _reason = False, f"numba cannot be imported ({exc})"
+            else:
+                kern = codegen.kernel()
+                for name, attr, _, n_out in codegen.FUNCTIONS:
+                    _functions[getattr(kern, attr)] = (name, n_out)
+                _module = compiled_kernel
+    return _module or None
+
+
+def available() -> bool:
+    """True if the compiled (numba) path is in use; see :func:`reason` otherwise."""
+    return _load() is not None
+
+
+def reason() -> str:
+    """Why the compiled path is unavailable ('' if it is available)."""
+    _load()
+    return _reason
+
+
+def _flat(K) -> np.ndarray:
+    """The kernel constants K as the flat float64 array the generated code takes (cached by identity)."""
+    entry = _constants.get(id(K))
+    if entry is None or entry[0] is not K:
+        if len(_constants) > 64:
+            _constants.clear()
+        entry = _constants[id(K)] = (K, np.array(codegen.flatten_constants(K), dtype=float))
+    return entry[1]
+
+
+def dispatch(func, K, arrays: list[np.ndarray]) -> np.ndarray | None:
+    """``func(K, ...)`` (a kernel scalar function) on float arrays (3,) or (..., 3) compiled, shaped as
+    :func:`pps3_pin.fast_dynamics._batched` returns it; None if the compiled path cannot take the call."""
+    m = _load()
+    if m is None or func not in _functions:
+        return None
+    name, n_out = _functions[func]
+    k = _flat(K)
+    if [a.shape for a in arrays] == _SINGLE[: len(arrays)]:
+        return getattr(m, name + "_arr")(k, *arrays)
+    shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    if shape[-1:] != (3,):
+        return None  # the caller raises its error
+    flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 3)) for a in arrays]
+    out = np.empty((flat[0].shape[0], n_out))
+    getattr(m, name + "_many")(k, *flat, out)
+    return out.reshape(shape[:-1] + (n_out,))
+
+
+def _run(name: str, params, arrays, n_out: int) -> np.ndarray:
+    kern = codegen.kernel()
+    res = dispatch(getattr(kern, _ATTR[name]), kern.constants(params), [np.asarray(a, dtype=float) for a in arrays])
+    if res is None:  # the numpy kernel (numba unavailable, or a shape it reports as an error)
+        return getattr(codegen.kernel_module(), name)(*arrays, params)
+    return res.reshape(res.shape[:-1] + (3, 3)) if n_out == 9 else res
+
+
+def inverse_dynamics(qa, dqa, ddqa, params) -> np.ndarray:
+    r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47) for ``qa`` (m), ``dqa`` (m/s), ``ddqa``
+    (m/s^2), each (3,) or (..., 3); compiled when :func:`available`, else the numpy kernel."""
+    return _run("inverse_dynamics", params, [qa, dqa, ddqa], 3)
+
+
+def forward_dynamics(qa, dqa, tau, params) -> np.ndarray:
+    r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (m/s^2) for ``tau`` (N), (..., 3)."""
+    return _run("forward_dynamics", params, [qa, dqa, tau], 3)
+
+
+def mass_matrix(qa, params) -> np.ndarray:
+    r""":math:`\tilde M(q_a)` (Eq. 48), kg, (..., 3, 3)."""
+    return _run("mass_matrix", params, [qa], 9)
+
+
+def scalar_forward_dynamics(params):
+    """A float function ``f(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)`` (SI units), compiled
+    when :func:`available` (about half a microsecond per call), else the numpy kernel's float path."""
+    kern = codegen.kernel()
+    K = kern.constants(params)
+    m = _load()
+    if m is None:
+        return codegen.kernel_module().scalar_forward_dynamics(params)
+    fd, k = m.forward_dynamics_one, _flat(K)
+    return lambda q1, q2, q3, v1, v2, v3, t1, t2, t3: fd(k, q1, q2, q3, v1, v2, v3, t1, t2, t3)

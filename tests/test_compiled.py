@@ -1,0 +1,159 @@
+"""The compiled kernel (numba, generated from the kernel) gives the numpy kernel's numbers."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comparisons.samplers import standard_set
+from pps3_pin import codegen, compiled, dynamics
+from pps3_pin import fast_dynamics as F
+
+numba_only = pytest.mark.skipif(not compiled.available(), reason=f"compiled path unavailable: {compiled.reason()}")
+
+
+@pytest.fixture(scope="module")
+def other(params):
+    return params.replace(
+        r=0.07, m_active=np.array([1.0, 1.1, 1.2]), m_passive=np.array([0.1, 0.2, 0.3]),
+        com_platform=np.array([0.001, -0.002, 0.05]), gravity=np.array([1.0, -2.0, 9.0]),
+        stiffness=np.array([5e3, 1e4, 2e4]),
+        inertia_platform=np.array([[7e-3, 1e-4, -2e-4], [1e-4, 6e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def workspace(params):
+    s = standard_set(params, n_uniform=3000, seed=7)
+    tau = F.inverse_dynamics(s.qa, s.dqa, s.ddqa, params)
+    return s.qa, s.dqa, s.ddqa, tau
+
+
+def _numpy(fn, *args):
+    """The numpy kernel alone (the compiled hook switched off)."""
+    saved = compiled._module
+    compiled._module = False
+    try:
+        return fn(*args)
+    finally:
+        compiled._module = saved
+
+
+def test_generated_module_is_current():
+    path = Path(codegen.__file__).with_name("compiled_kernel.py")
+    assert path.read_text(encoding="utf-8") == codegen.python_module(), "run: python -m pps3_pin.codegen > " + str(path)
+
+
+def test_generated_python_equals_the_kernel_bitwise(params, other, workspace):
+    """The generated straight-line code run as plain Python (no numba): same floats as the kernel."""
+    ns: dict = {"njit": lambda **options: lambda f: f}  # the decorator made a no-op
+    src = codegen.python_module().replace("from numba import njit\n", "")
+    exec(compile(src, "generated", "exec"), ns)
+    qa, dqa, ddqa, tau = workspace
+    for p in (params, other):
+        K = F._constants(p)
+        k = np.array(codegen.flatten_constants(K))
+        for i in range(0, len(qa), 97):
+            q, v, a, t = qa[i].tolist(), dqa[i].tolist(), ddqa[i].tolist(), tau[i].tolist()
+            assert ns["inverse_dynamics_one"](k, *q, *v, *a) == F._id_kernel(K, *q, *v, *a, np.sqrt)
+            assert ns["forward_dynamics_one"](k, *q, *v, *t) == F._fd_kernel(K, *q, *v, *t, np.sqrt)
+            assert ns["mass_matrix_one"](k, *q) == F._mass_kernel(K, *q, np.sqrt)
+
+
+@numba_only
+@pytest.mark.parametrize("which", ["paper", "other"])
+def test_compiled_equals_numpy_kernel(params, other, workspace, which):
+    p = params if which == "paper" else other
+    qa, dqa, ddqa, tau = workspace
+    ref_id = _numpy(F.inverse_dynamics, qa, dqa, ddqa, p)
+    ref_fd = _numpy(F.forward_dynamics, qa, dqa, tau, p)
+    ref_m = _numpy(F.mass_matrix, qa, p)
+    assert len(qa) > 3000 and np.isfinite(ref_fd).all()
+    np.testing.assert_array_equal(compiled.inverse_dynamics(qa, dqa, ddqa, p), ref_id)
+    np.testing.assert_array_equal(compiled.forward_dynamics(qa, dqa, tau, p), ref_fd)
+    np.testing.assert_array_equal(compiled.mass_matrix(qa, p), ref_m)
+    for i in (0, 1234, len(qa) - 1):  # single samples: the (3,) entry points
+        np.testing.assert_array_equal(compiled.inverse_dynamics(qa[i], dqa[i], ddqa[i], p), ref_id[i])
+        np.testing.assert_array_equal(compiled.forward_dynamics(qa[i], dqa[i], tau[i], p), ref_fd[i])
+        np.testing.assert_array_equal(compiled.mass_matrix(qa[i], p), ref_m[i])
+        f = compiled.scalar_forward_dynamics(p)
+        assert f(*qa[i].tolist(), *dqa[i].tolist(), *tau[i].tolist()) == tuple(ref_fd[i].tolist())
+
+
+@numba_only
+def test_dynamics_uses_the_compiled_path(params, workspace, monkeypatch):
+    qa, dqa, ddqa, tau = workspace
+    calls = []
+    real = compiled.dispatch
+    monkeypatch.setattr(compiled, "dispatch", lambda *a: calls.append(1) or real(*a))
+    out = dynamics.forward_dynamics(qa[5], dqa[5], tau[5], params)
+    assert calls and out.shape == (3,)
+    np.testing.assert_allclose(out, ddqa[5], rtol=0, atol=1e-9)  # round trip through the inverse dynamics
+
+
+@numba_only
+def test_batch_shapes_chunks_and_broadcasting(params, workspace):
+    qa, dqa, ddqa, _ = workspace
+    n = 2 * 512 + 4  # more than two blocks of the generated loops
+    q, v, a = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa))
+    ref = _numpy(F.inverse_dynamics, q, v, a, params)
+    np.testing.assert_array_equal(compiled.inverse_dynamics(q, v, a, params), ref)
+    got = compiled.inverse_dynamics(q.reshape(4, -1, 3), v.reshape(4, -1, 3), a.reshape(4, -1, 3), params)
+    np.testing.assert_array_equal(got, ref.reshape(4, -1, 3))
+    np.testing.assert_array_equal(compiled.inverse_dynamics(q[::2], v[0], a[:1], params),
+                                  _numpy(F.inverse_dynamics, q[::2], v[0], a[:1], params))  # fmt: skip
+    assert compiled.mass_matrix(q[:0], params).shape == (0, 3, 3)
+    with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
+        compiled.inverse_dynamics(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), params)
+
+
+@numba_only
+def test_out_of_reach_gives_nan_like_the_numpy_kernel(params):
+    far = np.array([0.0, 1.0, -1.0])  # |u| > 1
+    assert np.isnan(_numpy(F.inverse_dynamics, far, far, far, params)).all()
+    assert np.isnan(compiled.inverse_dynamics(far, far, far, params)).all()
+    assert np.isnan(compiled.forward_dynamics(np.tile(far, (3, 1)), far, far, params)).all()
+
+
+def test_fallback_without_numba_gives_the_numpy_numbers(params, workspace):
+    qa, dqa, ddqa, tau = workspace
+    ref = F.inverse_dynamics(qa[:50], dqa[:50], ddqa[:50], params)
+    saved = compiled._module, compiled._reason
+    try:
+        compiled._module, compiled._reason = False, "test"
+        assert not compiled.available() and compiled.reason() == "test"
+        np.testing.assert_allclose(compiled.inverse_dynamics(qa[:50], dqa[:50], ddqa[:50], params), ref, atol=1e-12)
+        np.testing.assert_allclose(compiled.forward_dynamics(qa[7], dqa[7], tau[7], params), ddqa[7], atol=1e-9)
+        f = compiled.scalar_forward_dynamics(params)
+        np.testing.assert_allclose(f(*qa[7], *dqa[7], *tau[7]), ddqa[7], atol=1e-9)
+    finally:
+        compiled._module, compiled._reason = saved
+
+
+def test_disabled_by_environment_and_not_imported_by_the_cli():
+    code = (
+        "import sys, numpy as np; from pps3_pin import compiled, dynamics; from pps3_pin.params import Params;"
+        "t = dynamics.inverse_dynamics(np.full(3, 0.01), np.zeros(3), np.zeros(3), Params.paper());"
+        "print(compiled.available(), 'numba' in sys.modules, np.isfinite(t).all())"
+    )
+    env = {**__import__("os").environ, "PPS3_COMPILED": "0"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "True"]
+    code = "import sys; from pps3_cli.main import get_argument_parser; get_argument_parser(); print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_tracer_refuses_value_dependent_branches():
+    g = codegen.Graph()
+    x = g.input("x")
+    with pytest.raises(codegen.CodegenError, match="branches on a value"):
+        if x * 2.0:
+            pass
+    with pytest.raises(codegen.CodegenError, match="converts a traced value"):
+        float(x)
+    assert (x * 1.0) is x and (x + 0.0) is x and (0.0 * x) == 0.0 and (2.0 * 3.0) == 6.0
+    y = x * x + 2.0 * x
+    assert g.count([y]) == {"*": 2, "+": 1} and (x * x).id == (x * x).id  # shared sub-expression
