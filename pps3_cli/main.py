@@ -27,6 +27,7 @@ COMMANDS = (
     "simulate",
     "bench",
     "view",
+    "export_c",
 )
 
 EXIT_BAD_INPUT = 2

@@ -50,7 +50,7 @@ def test_generated_python_equals_the_kernel_bitwise(params, other, workspace):
     """The generated straight-line code run as plain Python (no numba): same floats as the kernel."""
     ns: dict = {"njit": lambda **options: lambda f: f}  # the decorator made a no-op
     src = codegen.python_module().replace("from numba import njit\n", "")
-    exec(compile(src, "generated", "exec"), ns)
+    exec(compile(src, "generated", "exec"), ns)  # noqa: S102 (our own generated code)
     qa, dqa, ddqa, tau = workspace
     for p in (params, other):
         K = F._constants(p)
