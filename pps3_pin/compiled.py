@@ -125,3 +125,38 @@ def scalar_forward_dynamics(params):
         return codegen.kernel_module().scalar_forward_dynamics(params)
     fd, k = m.forward_dynamics_one, _flat(K)
     return lambda q1, q2, q3, v1, v2, v3, t1, t2, t3: fd(k, q1, q2, q3, v1, v2, v3, t1, t2, t3)
+
+
+def simulate(qa0, dqa0, forces, t0: float, t1: float, step: float = 1e-3, params=None):
+    r"""The closed-form RK4 simulation of :func:`pps3_pin.simulation.simulate` with the whole loop compiled.
+
+    Same inputs (m, m/s, forces in N as a :class:`~pps3_pin.simulation.PiecewiseLinear`, times in s),
+    same states and the same :class:`~pps3_pin.errors.WorkspaceError` when a state leaves the
+    workspace (every state is checked, after the run); falls back to the Python loop when the
+    compiled path is unavailable or ``forces`` is another callable.
+    """
+    from . import kinematics, simulation
+    from .errors import InputError, WorkspaceError
+    from .params import Params
+
+    p = Params.paper() if params is None else params
+    sim = simulation.ClosedFormSimulator(p)
+    m = _load()
+    if m is None or not isinstance(forces, simulation.PiecewiseLinear) or forces.values.shape[1:] != (3,):
+        return simulation.simulate(sim, qa0, dqa0, forces, t0, t1, step)
+    from . import compiled_rk4
+
+    x0 = np.concatenate([np.asarray(qa0, dtype=float).ravel(), np.asarray(dqa0, dtype=float).ravel()])
+    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {x0.tolist()}")
+    kinematics.check_workspace(x0[:3], p, what="start state")
+    t = simulation.time_grid(t0, t1, step)
+    x = np.empty((t.size, 6))
+    x[0] = x0
+    lo, hi = (float(v) for v in p.active_stroke)
+    k = _flat(codegen.kernel().constants(p))
+    n = compiled_rk4.integrate(k, t, x, forces.t, forces.values, forces._slopes, lo, hi)
+    simulation._check(x[1:n, :3], t[1:n], p)  # the first state outside the workspace, named with its time
+    if n < t.size:  # pragma: no cover (the check above names any state the loop stopped at)
+        raise WorkspaceError(f"the simulation left the workspace at t = {t[n - 1]:.6g} s", limit="finite")
+    return sim.result(t, x)

@@ -157,3 +157,22 @@ def test_tracer_refuses_value_dependent_branches():
     assert (x * 1.0) is x and (x + 0.0) is x and (0.0 * x) == 0.0 and (2.0 * 3.0) == 6.0
     y = x * x + 2.0 * x
     assert g.count([y]) == {"*": 2, "+": 1} and (x * x).id == (x * x).id  # shared sub-expression
+
+
+@numba_only
+def test_compiled_simulation_equals_the_python_simulator(params):
+    from pps3_pin.errors import WorkspaceError
+    from pps3_pin.simulation import ClosedFormSimulator, PiecewiseLinear, simulate
+    from pps3_pin.trajectory import paper_trajectory
+
+    tr = paper_trajectory(params)
+    forces = PiecewiseLinear(tr.t, F.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
+    ref = _numpy(simulate, ClosedFormSimulator(params), tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3)
+    got = compiled.simulate(tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3, params)
+    assert got.t.shape == (501,)
+    np.testing.assert_allclose(got.qa, ref.qa, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(got.dqa, ref.dqa, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(got.qa[-1], tr.qa[500], atol=1e-7)  # it follows the trajectory (open loop)
+    push = PiecewiseLinear(np.array([0.0, 1.0]), np.full((2, 3), 200.0))  # far beyond the weight: leaves the stroke
+    with pytest.raises(WorkspaceError, match=r"left the workspace at t = 0\.\d+ s \(active stroke\)"):
+        compiled.simulate(np.full(3, 0.012), np.zeros(3), push, 0.0, 1.0, 1e-3, params)
