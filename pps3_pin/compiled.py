@@ -26,9 +26,9 @@ from . import codegen
 
 _module = None  #: the compiled kernel module once loaded, False if unavailable, None before the first try
 _reason = ""
-_functions: dict = {}  #: kernel scalar function -> (generated name, number of outputs)
+_functions: dict = {}  #: kernel scalar function -> (compiled single-sample, batch function, number of outputs)
 _constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
-_SINGLE = [(3,)] * 3
+_S3 = (3,)
 _ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
 
 
@@ -46,7 +46,8 @@ def _load():
             else:
                 kern = codegen.kernel()
                 for name, attr, _, n_out in codegen.FUNCTIONS:
-                    _functions[getattr(kern, attr)] = (name, n_out)
+                    one, many = getattr(compiled_kernel, name + "_arr"), getattr(compiled_kernel, name + "_many")
+                    _functions[getattr(kern, attr)] = (one, many, n_out)
                 _module = compiled_kernel
     return _module or None
 
@@ -75,19 +76,21 @@ def _flat(K) -> np.ndarray:
 def dispatch(func, K, arrays: list[np.ndarray]) -> np.ndarray | None:
     """``func(K, ...)`` (a kernel scalar function) on float arrays (3,) or (..., 3) compiled, shaped as
     :func:`pps3_pin.fast_dynamics._batched` returns it; None if the compiled path cannot take the call."""
-    m = _load()
-    if m is None or func not in _functions:
+    if _module is None:
+        _load()
+    entry = _functions.get(func) if _module else None
+    if entry is None:
         return None
-    name, n_out = _functions[func]
+    one, many, n_out = entry
     k = _flat(K)
-    if [a.shape for a in arrays] == _SINGLE[: len(arrays)]:
-        return getattr(m, name + "_arr")(k, *arrays)
+    if arrays[0].shape == _S3 and arrays[-1].shape == _S3 and arrays[len(arrays) // 2].shape == _S3:  # 1 or 3 arrays
+        return one(k, *arrays)
     shape = np.broadcast_shapes(*(a.shape for a in arrays))
     if shape[-1:] != (3,):
         return None  # the caller raises its error
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 3)) for a in arrays]
     out = np.empty((flat[0].shape[0], n_out))
-    getattr(m, name + "_many")(k, *flat, out)
+    many(k, *flat, out)
     return out.reshape(shape[:-1] + (n_out,))
 
 
