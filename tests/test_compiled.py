@@ -176,3 +176,16 @@ def test_compiled_simulation_equals_the_python_simulator(params):
     push = PiecewiseLinear(np.array([0.0, 1.0]), np.full((2, 3), 200.0))  # far beyond the weight: leaves the stroke
     with pytest.raises(WorkspaceError, match=r"left the workspace at t = 0\.\d+ s \(active stroke\)"):
         compiled.simulate(np.full(3, 0.012), np.zeros(3), push, 0.0, 1.0, 1e-3, params)
+
+
+@numba_only
+def test_bench_rows_have_positive_values(params):
+    from comparisons.compiled_bench import c_export_rows, compiled_rows, format_rows, mujoco_rows
+
+    rows = compiled_rows(params, repeats=1, min_time=1e-3)
+    keys = {r["key"] for r in rows}
+    assert {"compiled_fd_single_us", "compiled_fd_float_us", "compiled_id_batch_4001_us_per_sample",
+            "compiled_simulation_4s_s", "numpy_fd_single_us", "ratio_fd_single_numpy_over_compiled"} <= keys  # fmt: skip
+    rows += c_export_rows(params) + mujoco_rows(params, rows)
+    assert all(np.isfinite(r["value"]) and r["value"] > 0 for r in rows)
+    assert len(format_rows(rows).splitlines()) == len(rows)
