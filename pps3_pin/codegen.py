@@ -198,7 +198,8 @@ def trace(kernel: Callable, K, inputs: Sequence[str], symbolic: bool) -> Trace:
 
 
 # ---------------------------------------------------------------- emitters
-def _literal(x: float, c: bool) -> str:
+def _literal(x: float) -> str:
+    """``repr`` of a finite float (shortest round-trip text, valid in C and Python), negatives in parentheses."""
     if not math.isfinite(x):
         raise CodegenError(f"cannot emit the non-finite literal {x!r}")
     text = repr(x)
@@ -218,7 +219,7 @@ class Emitter:
         if isinstance(x, Expr):
             x = x.id
         if isinstance(x, float):
-            return _literal(x, self.c)
+            return _literal(x)
         return self.names[x]
 
     def emit(self, outputs: Sequence[Operand], indent: str = "    ") -> list[str]:
