@@ -46,7 +46,7 @@ def _load():
             else:
                 kern = codegen.kernel()
                 for name, attr, _, n_out in codegen.FUNCTIONS:
-                    one, many = getattr(compiled_kernel, name + "_arr"), getattr(compiled_kernel, name + "_many")
+                    one, many = getattr(compiled_kernel, name + "_into"), getattr(compiled_kernel, name + "_many")
                     _functions[getattr(kern, attr)] = (one, many, n_out)
                 _module = compiled_kernel
     return _module or None
@@ -84,7 +84,9 @@ def dispatch(func, K, arrays: list[np.ndarray]) -> np.ndarray | None:
     one, many, n_out = entry
     k = _flat(K)
     if arrays[0].shape == _S3 and arrays[-1].shape == _S3 and arrays[len(arrays) // 2].shape == _S3:  # 1 or 3 arrays
-        return one(k, *arrays)
+        out = np.empty(n_out)
+        one(k, *arrays, out)
+        return out
     shape = np.broadcast_shapes(*(a.shape for a in arrays))
     if shape[-1:] != (3,):
         return None  # the caller raises its error
