@@ -165,7 +165,8 @@ def symbolic_constants(graph: Graph, K, name: str = "k") -> tuple[object, list[f
 
     def walk(x):
         if isinstance(x, (tuple, list)):
-            return tuple(walk(y) for y in x)
+            items = [walk(y) for y in x]
+            return type(x)(*items) if hasattr(x, "_fields") else tuple(items)  # NamedTuples keep their type
         flat.append(float(x))
         return graph.input(f"{name}[{len(flat) - 1}]")
 

@@ -189,3 +189,16 @@ def test_bench_rows_have_positive_values(params):
     rows += c_export_rows(params) + mujoco_rows(params, rows)
     assert all(np.isfinite(r["value"]) and r["value"] > 0 for r in rows)
     assert len(format_rows(rows).splitlines()) == len(rows)
+
+
+def test_constants_keep_named_tuples():
+    from typing import NamedTuple
+
+    class Pair(NamedTuple):
+        a: float
+        b: tuple
+
+    g = codegen.Graph()
+    K, flat = codegen.symbolic_constants(g, Pair(1.5, (2.0, 3.0)))
+    assert isinstance(K, Pair) and flat == [1.5, 2.0, 3.0] == codegen.flatten_constants(Pair(1.5, (2.0, 3.0)))
+    assert [g.nodes[x.id][1][0] for x in (K.a, *K.b)] == ["k[0]", "k[1]", "k[2]"]
