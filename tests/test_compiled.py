@@ -180,15 +180,15 @@ def test_compiled_simulation_equals_the_python_simulator(params):
 
 @numba_only
 def test_bench_rows_have_positive_values(params):
-    from comparisons.compiled_bench import c_export_rows, compiled_rows, format_rows, mujoco_rows
+    from comparisons import compiled_bench as cb
 
-    rows = compiled_rows(params, repeats=1, min_time=1e-3)
+    rows = cb.compiled_rows(params, repeats=1, min_time=1e-3)
     keys = {r["key"] for r in rows}
     assert {"compiled_fd_single_us", "compiled_fd_float_us", "compiled_id_batch_4001_us_per_sample",
             "compiled_simulation_4s_s", "numpy_fd_single_us", "ratio_fd_single_numpy_over_compiled"} <= keys  # fmt: skip
-    rows += c_export_rows(params) + mujoco_rows(params, rows)
+    rows += cb.c_export_rows(params) + cb.mujoco_rows(params, rows)
     assert all(np.isfinite(r["value"]) and r["value"] > 0 for r in rows)
-    assert len(format_rows(rows).splitlines()) == len(rows)
+    assert len(cb.format_rows(rows).splitlines()) == len(rows)
 
 
 def test_constants_keep_named_tuples():
