@@ -148,9 +148,10 @@ def test_params_and_stiffness_flags(tmp_path, capsys, params):
     near = rng.uniform(0.01, 0.19, (1500, 1)) + rng.uniform(-0.004, 0.004, (1500, 3))  # mostly inside
     qa = np.concatenate([near, rng.uniform(0.0, 0.2, (1500, 3))])  # mostly out of reach
     dqa, ddqa = rng.uniform(-0.05, 0.05, qa.shape), rng.uniform(-1, 1, qa.shape)
-    codes, tau, _, _ = run(qa, dqa, ddqa)
+    codes, tau, acc, M = run(qa, dqa, ddqa)
     inside = workspace_mask(qa, p)
-    assert 100 < inside.sum() < len(qa) and (inside == (codes[:, 0] == 0)).all()
+    assert 100 < inside.sum() < len(qa) and (inside == (codes[:, 0] == 0)).all() and (codes == codes[:, :1]).all()
+    assert (tau[~inside] == 12345.0).all() and (acc[~inside] == 12345.0).all() and (M[~inside] == 12345.0).all()
     np.testing.assert_allclose(tau[inside], dynamics.inverse_dynamics(qa[inside], dqa[inside], ddqa[inside], p),
                                rtol=0, atol=1e-12)  # fmt: skip
     u = np.hypot((qa[:, 1] - qa[:, 2]) / (np.sqrt(3.0) * p.r), (qa[:, 1] + qa[:, 2] - 2 * qa[:, 0]) / (3.0 * p.r))
