@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from comparisons.samplers import standard_set
-from pps3_pin import codegen, compiled, dynamics
+from pps3_pin import codegen, codegen_python, compiled, dynamics
 from pps3_pin import fast_dynamics as F
 
 numba_only = pytest.mark.skipif(not compiled.available(), reason=f"compiled path unavailable: {compiled.reason()}")
@@ -43,13 +43,13 @@ def _numpy(fn, *args):
 
 def test_generated_module_is_current():
     path = Path(codegen.__file__).with_name("compiled_kernel.py")
-    assert path.read_text(encoding="utf-8") == codegen.python_module(), "run: python -m pps3_pin.codegen > " + str(path)
+    assert path.read_text(encoding="utf-8") == codegen_python.python_module(), "run: python -m pps3_pin.codegen_python > " + str(path)
 
 
 def test_generated_python_equals_the_kernel_bitwise(params, other, workspace):
     """The generated straight-line code run as plain Python (no numba): same floats as the kernel."""
     ns: dict = {"njit": lambda **options: lambda f: f}  # the decorator made a no-op
-    src = codegen.python_module().replace("from numba import njit\n", "")
+    src = codegen_python.python_module().replace("from numba import njit\n", "")
     exec(compile(src, "generated", "exec"), ns)  # noqa: S102 (our own generated code)
     qa, dqa, ddqa, tau = workspace
     for p in (params, other):
