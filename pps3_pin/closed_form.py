@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import energy, kernel, kinematics, passive
+from . import compiled, energy, kernel, kinematics, passive
 from .models import Energy
 from .params import Params, resolve
 
@@ -45,5 +45,10 @@ class ClosedFormModel:
 
     def scalar_stage_dynamics(self):
         """Plain-float forward dynamics ``(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)`` for an
-        integrator (:func:`pps3_pin.kernel.scalar_forward_dynamics`)."""
-        return kernel.scalar_forward_dynamics(self.params)
+        integrator: compiled when numba is there (:func:`pps3_pin.compiled.scalar_forward_dynamics`),
+        else :func:`pps3_pin.kernel.scalar_forward_dynamics`."""
+        return compiled.scalar_forward_dynamics(self.params)
+
+    def compiled_simulation(self, qa0, dqa0, forces, t0: float, t1: float, step: float):
+        """The whole RK4 run compiled (:func:`pps3_pin.compiled.try_simulate`), or None where it cannot run."""
+        return compiled.try_simulate(qa0, dqa0, forces, t0, t1, step, self.params)

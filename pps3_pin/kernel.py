@@ -49,6 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import compiled
 from .geometry import leg_directions, passive_forms, pose_coefficients, quadratic_forms, rotation_entries, tilt, tilt_terms
 from .params import Params
 
@@ -300,6 +301,9 @@ def _batched(func, K: KernelConstants, arrays: list[np.ndarray], n_out: int) -> 
 
     Every evaluator of this module goes through here (the one place for another back end)."""
     arrays = [np.asarray(a, dtype=float) for a in arrays]
+    res = compiled.dispatch(func, K, arrays)  # the compiled kernel (issue 12) when available, else None
+    if res is not None:
+        return res
     if all(a.shape == (3,) for a in arrays):
         comps = [x for a in arrays for x in a.tolist()]
         try:

@@ -189,14 +189,13 @@ def simulate(
     stops the run with a :class:`WorkspaceError` naming the time of the first
     offending step and the limit. ``progress(n)`` is told each batch of ``n`` steps done.
     """
+    fast = getattr(simulator.model, "compiled_simulation", None)  # the closed form's compiled loop
+    if fast is not None and progress is None:
+        res = fast(qa0, dqa0, forces, t0, t1, step)
+        if res is not None:
+            return res
     p = simulator.params
-    x0 = np.concatenate([np.asarray(qa0, dtype=float), np.asarray(dqa0, dtype=float)])
-    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
-        raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {x0.tolist()}")
-    try:
-        workspace.check_workspace(x0[:3], p, what="start state")
-    except WorkspaceError as exc:
-        raise exc.reworded(f"the start state is outside the workspace: {exc.detail}") from None
+    x0 = start_state(qa0, dqa0, p)
     t = time_grid(t0, t1, step)
     x = np.empty((t.size, 6))
     x[0] = x0
@@ -214,14 +213,27 @@ def simulate(
                                  limit="finite") from None  # fmt: skip
         qa = x[k, :3]
         if k - checked >= check_every or k == t.size - 1 or not (lo <= qa.min() and qa.max() <= hi):
-            _check(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)
+            check_states(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)
             if progress is not None:
                 progress(k - checked)
             checked = k
     return simulator.result(t, x)
 
 
-def _check(qa: np.ndarray, t: np.ndarray, p: Params) -> None:
+def start_state(qa0: np.ndarray, dqa0: np.ndarray, p: Params) -> np.ndarray:
+    """The start state ``(qa0, dqa0)`` (6,) checked: finite, inside the workspace (one-line errors)."""
+    x0 = np.concatenate([np.asarray(qa0, dtype=float).ravel(), np.asarray(dqa0, dtype=float).ravel()])
+    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {x0.tolist()}")
+    try:
+        workspace.check_workspace(x0[:3], p, what="start state")
+    except WorkspaceError as exc:
+        raise exc.reworded(f"the start state is outside the workspace: {exc.detail}") from None
+    return x0
+
+
+def check_states(qa: np.ndarray, t: np.ndarray, p: Params) -> None:
+    """Raise a :class:`WorkspaceError` naming the time (s) of the first state ``qa`` (n, 3) outside the workspace."""
     try:
         workspace.check_workspace(qa, p, what="state")
     except WorkspaceError as exc:
