@@ -1,0 +1,26 @@
+"""MuJoCo as an independent engine for any :mod:`closed_loop` mechanism (knows nothing of any mechanism).
+
+:func:`build` turns a :class:`closed_loop.ClosedLoopMechanism` into a
+:class:`MujocoMechanism` (:mod:`.builder`: the same tree, site-based connect/weld
+closures, joint springs, motors, gravity); :mod:`.coordinates` maps Pinocchio's
+coordinates to MuJoCo's; :mod:`.kinematics` assembles and completes motions with
+MuJoCo's kinematics; :mod:`.dynamics` gives inverse dynamics (KKT), hard-constraint
+forward dynamics and the reduced mass matrix; :mod:`.simulate` replays tabulated
+forces with MuJoCo's soft constraints (:mod:`.settings`); :mod:`.costs` times them.
+"""
+
+from .coordinates import CoordinateMap
+from .errors import MujocoAssemblyError, MujocoError
+from .mechanism import MujocoMechanism, build
+from .settings import DEFAULT, HARDENED, ConstraintSettings
+
+__all__ = [
+    "DEFAULT",
+    "HARDENED",
+    "ConstraintSettings",
+    "CoordinateMap",
+    "MujocoAssemblyError",
+    "MujocoError",
+    "MujocoMechanism",
+    "build",
+]
