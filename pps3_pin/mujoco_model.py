@@ -1,0 +1,165 @@
+r"""The 3PPS on MuJoCo: a third engine, independent of the closed form and of Pinocchio's dynamics.
+
+Built from the same URDF and sidecar as :mod:`pps3_pin.pinocchio_model`
+(:func:`pps3_pin.urdf.generate_urdf`, :func:`~pps3_pin.urdf.generate_sidecar`,
+:func:`closed_loop.load`), then :func:`closed_loop_mujoco.build`: the same tree in
+MuJoCo, the three sphere closures as site-based ``connect`` equalities, the flexures
+as joint stiffness on ``passive_1..3``, motors on ``active_1..3``, gravity
+``params.gravity``. Pinocchio only parses the URDF; kinematics (assembly: Newton on
+the closure residuals with :math:`q_a` fixed) and dynamics are MuJoCo's
+(:mod:`closed_loop_mujoco.kinematics`, :mod:`closed_loop_mujoco.dynamics`):
+
+* inverse dynamics: :math:`S^T\tau_a + J^T\lambda = M a + c - \tau_{pass}` (KKT least
+  squares; in actuated coordinates Eq. (47), :math:`\tau_a = G^T \tau_{tree}`), with the
+  flexure force :math:`-k\,q_p` inside MuJoCo's passive force :math:`\tau_{pass}`;
+* forward dynamics: the hard-constraint KKT system, :math:`\ddot q_a = S a`;
+* mass matrix: :math:`G^T M G` (the paper's :math:`\tilde M`, Eq. 48).
+
+:func:`simulate_mujoco` replays tabulated forces with MuJoCo's *soft* constraints
+(:mod:`closed_loop_mujoco.simulate`) at the hardened settings :data:`SIMULATION_SETTINGS`;
+:func:`mujoco_costs` times MuJoCo's per-call costs on the 3PPS. Inputs are checked
+against the workspace exactly as the other two models do.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+import closed_loop
+import closed_loop_mujoco
+from closed_loop_mujoco import simulate as mj_simulate
+from closed_loop_mujoco.costs import costs
+
+from . import kinematics
+from .errors import InputError, WorkspaceError
+from .params import Params
+from .simulation import SimulationResult
+from .urdf import generate_sidecar, generate_urdf
+
+LEGS = (1, 2, 3)
+
+#: Constraint settings of :func:`simulate_mujoco` (``pps3 simulate --model mujoco``): solref
+#: (2e-4 s, 1), solimp (0.9999, 0.9999, 0.001 m, 0.5, 2). The paper trajectory's forces replay to
+#: within 1e-7 m at a 1e-4 s step (tested); MuJoCo needs tc >= 2 step (refsafe).
+SIMULATION_SETTINGS = closed_loop_mujoco.HARDENED
+
+
+def _call(fn, *args):
+    try:
+        return fn(*args)
+    except closed_loop_mujoco.MujocoAssemblyError as exc:
+        raise WorkspaceError(f"MuJoCo assembly failed: {exc}", limit="assembly", index=exc.index,
+                             excess=exc.residual) from None  # fmt: skip
+    except closed_loop.ClosedLoopError as exc:
+        raise InputError(str(exc)) from None
+
+
+class MujocoModel:
+    """The 3PPS closed-loop model on MuJoCo for one parameter set (interface of :mod:`pps3_pin.models`)."""
+
+    name = "mujoco"
+
+    def __init__(self, params: Params | None = None,
+                 settings: closed_loop_mujoco.ConstraintSettings = SIMULATION_SETTINGS) -> None:  # fmt: skip
+        self.params = Params.paper() if params is None else params
+        mech = _call(closed_loop.load, generate_urdf(self.params), generate_sidecar(self.params))
+        self.engine = _call(closed_loop_mujoco.build, mech, settings)
+        m = self.engine.model
+        jnt = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        self._passive_q = np.array([m.jnt_qposadr[jnt(f"passive_{i}")] for i in LEGS])
+        self._platform_q = int(m.jnt_qposadr[jnt("platform")])
+
+    def _check(self, qa: np.ndarray) -> np.ndarray:
+        qa = np.asarray(qa, dtype=float)
+        kinematics.check_workspace(qa, self.params)
+        return qa
+
+    def assemble(self, qa: np.ndarray) -> np.ndarray:
+        """Assembled MuJoCo qpos (..., 13) for active joints ``qa`` (..., 3), m."""
+        return _call(self.engine.assemble, self._check(qa))
+
+    def complete(self, qa, dqa, ddqa) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Consistent MuJoCo (qpos (..., 13), qvel (..., 12), qacc (..., 12)) for the active joint motion."""
+        return _call(self.engine.complete, self._check(qa), dqa, ddqa)
+
+    def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
+        """Active forces (..., 3), N along +z, for positions m, velocities m/s, accelerations m/s^2."""
+        return _call(self.engine.inverse_dynamics, self._check(qa), dqa, ddqa)[0]
+
+    def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N (hard constraints)."""
+        a, _ = _call(self.engine.actuated_forward_dynamics, self._check(qa), dqa, tau)
+        return a[..., self.engine.act_dof]
+
+    def mass_matrix(self, qa: np.ndarray) -> np.ndarray:
+        """Reduced mass matrix G^T M G (..., 3, 3), kg."""
+        return _call(self.engine.mass_matrix, self._check(qa))
+
+    def pose_of(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R = B_R_M (..., 3, 3), P = B_P_M (..., 3) m) of MuJoCo configurations ``qpos`` (..., 13)."""
+        ff = np.asarray(qpos)[..., self._platform_q : self._platform_q + 7]
+        wxyz = ff[..., 3:].reshape(-1, 4)
+        R = Rotation.from_quat(wxyz[:, [1, 2, 3, 0]]).as_matrix().reshape(ff.shape[:-1] + (3, 3))
+        return R, ff[..., :3].copy()
+
+    def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R = B_R_M (..., 3, 3), P = B_P_M (..., 3) m) of the assembled platform."""
+        return self.pose_of(self.assemble(qa))
+
+    def passive_joints(self, qa: np.ndarray) -> np.ndarray:
+        """Passive (flexure) joint displacements q_p (..., 3), m, of the assembled tree."""
+        return self.assemble(qa)[..., self._passive_q]
+
+
+def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start: np.ndarray,
+                    step: float = 1e-4,
+                    settings: closed_loop_mujoco.ConstraintSettings = SIMULATION_SETTINGS,
+                    model: MujocoModel | None = None) -> SimulationResult:  # fmt: skip
+    """Replay forces ``tau`` (n, 3) N tabulated at times ``t`` (n,) s on MuJoCo from
+    ``start = (qa1..3 m, dqa1..3 m/s)`` with RK4 steps of ``step`` s and soft-constraint ``settings``.
+
+    The start state is assembled and completed on MuJoCo (closures exactly closed). Returns
+    the states at every step (:class:`pps3_pin.simulation.SimulationResult`, model "mujoco",
+    ``closure_position``: MuJoCo's closure residual, m; the soft constraints let it grow).
+    Leaving the workspace raises a :class:`WorkspaceError` naming the time.
+    """
+    mj = MujocoModel(params) if model is None else model
+    start = np.asarray(start, dtype=float)
+    if start.shape != (6,) or not np.isfinite(start).all():
+        raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {start.tolist()}")
+    try:
+        kinematics.check_workspace(start[:3], mj.params, what="start state")
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"the start state is outside the workspace: {exc}", limit=exc.limit) from None
+    qpos0, qvel0, _ = _call(mj.engine.complete, start[:3], start[3:], None)
+    run = _call(mj_simulate.replay, mj.engine, t, tau, qpos0, qvel0, step, settings)
+    qa = run.qpos[:, mj.engine.act_qpos]
+    try:
+        kinematics.check_workspace(qa, mj.params, what="state")
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"the simulation left the workspace at t = {run.t[exc.index]:.6g} s: {exc}",
+                             limit=exc.limit, index=exc.index, excess=exc.excess) from None  # fmt: skip
+    R, P = mj.pose_of(run.qpos)
+    return SimulationResult(model="mujoco", t=run.t, qa=qa, dqa=run.qvel[:, mj.engine.act_dof],
+                            qp=run.qpos[:, mj._passive_q], R=R, P=P, closure_position=run.closure_residual,
+                            closure_velocity=np.full(run.t.size, np.nan))  # fmt: skip
+
+
+def mujoco_costs(params: Params | None = None, samples: int = 50, repeat: int = 3) -> dict[str, float]:
+    """MuJoCo's per-call costs on the 3PPS in µs (:func:`closed_loop_mujoco.costs.costs`), at ``samples``
+    points of the paper trajectory (forces of the closed form), plus ``"build_ms"``, the model build."""
+    from . import dynamics
+    from .trajectory import paper_trajectory
+
+    t0 = time.perf_counter()
+    mj = MujocoModel(params)
+    build_ms = (time.perf_counter() - t0) * 1e3
+    tr = paper_trajectory(mj.params)
+    idx = np.linspace(0, tr.t.size - 1, samples).astype(int)
+    qa, dqa, ddqa = tr.qa[idx], tr.dqa[idx], tr.ddqa[idx]
+    tau = dynamics.inverse_dynamics(qa, dqa, ddqa, mj.params)
+    return {**costs(mj.engine, qa, dqa, ddqa, tau, repeat=repeat), "build_ms": build_ms}
