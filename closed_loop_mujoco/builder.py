@@ -34,7 +34,8 @@ coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) when the
 mechanism has it, as joint damping; one motor (gear 1, unlimited) per actuated
 joint, in the order of ``mech.actuated_joints``; gravity ``mech.model.gravity.linear``.
 Joint limits and contacts are off, armature and friction loss zero, the Jacobian
-dense, the integrator RK4.
+dense, the integrator RK4, the compiler's angles radians (``MjSpec`` defaults to degrees,
+which silently turns a hinge ``springref`` in rad into degrees).
 """
 
 from __future__ import annotations
@@ -122,6 +123,7 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
     model = mech.model
     spec = mujoco.MjSpec()
     spec.modelname = "closed_loop"
+    spec.compiler.degree = False  # MjSpec defaults to degrees: a hinge springref 1.2 would become 1.2 deg
     opt = spec.option
     opt.gravity = np.asarray(model.gravity.linear, dtype=float)
     opt.integrator = mujoco.mjtIntegrator.mjINT_RK4

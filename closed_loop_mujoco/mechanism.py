@@ -59,7 +59,8 @@ class MujocoMechanism:
         try:
             self.model = self.spec.compile()
         except ValueError as exc:
-            raise MujocoError(f"MuJoCo cannot compile the mechanism: {str(exc).splitlines()[0]}") from None
+            text = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+            raise MujocoError(f"MuJoCo cannot compile the mechanism: {text}") from None
         self.data = mujoco.MjData(self.model)
         self.map = CoordinateMap(mechanism.model, self.model)
         self.settings = settings

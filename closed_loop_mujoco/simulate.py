@@ -5,7 +5,8 @@ r"""Forward simulation in MuJoCo under tabulated actuator forces, and the constr
 configuration manifold with ``mj_integratePos``), written out here so that the
 actuator forces (``ctrl`` of the motors) are set at every stage time
 :math:`t, t + h/2, t + h/2, t + h`: ``mj_step`` holds ``ctrl`` over the whole step.
-With constant forces one step equals ``mj_step`` (tested). The forces are the
+With constant forces one step equals ``mj_step`` exactly on hinge and slide joints and
+to O(h^3) with free or ball joints (tested). The forces are the
 tabulated samples read piecewise-linearly in time (``numpy.interp``, clamped).
 
 **Constraints** are MuJoCo's soft equalities (:mod:`.settings`): each stage's
