@@ -166,7 +166,7 @@ def test_coordinate_maps_round_trip_and_carry_the_mass_matrix(case):
 
 
 def test_jacobian_is_mujocos_equality_jacobian_and_jdot_v_is_the_derivative(case):
-    mech, mm, (qa, dqa, _) = case
+    _, mm, (qa, dqa, _) = case
     qpos, qvel, _ = mm.complete(qa[:3], dqa[:3], None)
     for q, v in zip(qpos, qvel):
         _, J, Jdv = mm.closure_terms(q, v)
@@ -276,16 +276,25 @@ def test_masked_closures_are_mapped_or_refused(mask, ok):
 
 def test_unsupported_joints_are_refused():
     model = pin.Model()
-    model.addJoint(0, pin.JointModelRUBZ(), _I, "spin")
+    model.addJoint(0, pin.JointModelRUBZ(), _I, "spin")  # unbounded revolute: nq = 2, nv = 1
     model.appendBodyToJoint(1, _inertia(1.0, (0, 0, 0), (1, 1, 1)), _I)
-    with pytest.raises(clm.MujocoError, match="JointModelRUBZ"):
-        clm.build(cl.ClosedLoopMechanism(model, [], ["spin"]) if False else _fake(model))
+    with pytest.raises(clm.MujocoError, match="JointModelRUBZ has no MuJoCo counterpart"):
+        clm.build(_bare(model))
 
 
-def _fake(model):
-    class Mech:  # closed_loop refuses nq != nv actuated joints first; MuJoCo's refusal is what is tested
-        closures, actuated_joints, q_reference = (), (), pin.neutral(model)
-        springs = cl.springs.SpringSet(model, ())
+def _bare(model: pin.Model) -> cl.ClosedLoopMechanism:
+    """A mechanism object closed_loop itself would refuse (no closures, nothing actuated)."""
+    mech = cl.ClosedLoopMechanism.__new__(cl.ClosedLoopMechanism)
+    mech.model, mech.closures, mech.actuated_joints = model, (), ()
+    mech.springs = cl.springs.SpringSet(model, ())
+    return mech
 
-    Mech.model = model
-    return Mech()
+
+def test_free_flyer_below_a_joint_is_refused():
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRZ(), _I, "j1")
+    model.appendBodyToJoint(j1, _inertia(1.0, (0, 0, 0), (1, 1, 1)), _I)
+    ff = model.addJoint(j1, pin.JointModelFreeFlyer(), _I, "ff")
+    model.appendBodyToJoint(ff, _inertia(1.0, (0, 0, 0), (1, 1, 1)), _I)
+    with pytest.raises(clm.MujocoError, match="free joint only on a child of the world"):
+        clm.build(_bare(model))
