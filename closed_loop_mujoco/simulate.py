@@ -46,6 +46,7 @@ class Replay:
     t: np.ndarray  #: s, (n,)
     qpos: np.ndarray  #: (n, nq)
     qvel: np.ndarray  #: (n, nv)
+    qacc: np.ndarray  #: MuJoCo's (soft-constraint) acceleration at each state, (n, nv)
     closure_residual: np.ndarray  #: max |e(q)| over the closures, m (or rad), (n,)
 
 
@@ -71,7 +72,8 @@ def _stage(mm: MujocoMechanism, qpos, qvel, ctrl) -> np.ndarray:
 
 
 def rk4_step(mm: MujocoMechanism, qpos: np.ndarray, qvel: np.ndarray, h: float, ctrl: np.ndarray):
-    """(qpos, qvel) after one RK4 step of ``h`` s with actuator forces ``ctrl`` (4, na) at the four stages."""
+    """(qpos, qvel, qacc at the start) after one RK4 step of ``h`` s with actuator forces ``ctrl`` (4, na)
+    at the four stages."""
     m = mm.model
     vs, accs = [qvel], [_stage(mm, qpos, qvel, ctrl[0])]
     for i, c in enumerate(_A):
@@ -82,7 +84,7 @@ def rk4_step(mm: MujocoMechanism, qpos: np.ndarray, qvel: np.ndarray, h: float, 
         accs.append(_stage(mm, q, v, ctrl[i + 1]))
     q = qpos.copy()
     mujoco.mj_integratePos(m, q, sum(b * v for b, v in zip(_B, vs)), h)
-    return q, qvel + h * sum(b * a for b, a in zip(_B, accs))
+    return q, qvel + h * sum(b * a for b, a in zip(_B, accs)), accs[0]
 
 
 def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray,
@@ -103,15 +105,16 @@ def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarra
     h = np.diff(grid)
     stages = np.stack([grid[:-1], grid[:-1] + h / 2, grid[:-1] + h / 2, grid[1:]], axis=-1)
     ctrl = forces_at(t, tau, stages.ravel()).reshape(stages.shape + (mm.na,))
-    qpos, qvel = np.empty((grid.size, mm.nq)), np.empty((grid.size, mm.nv))
+    qpos, qvel, qacc = np.empty((grid.size, mm.nq)), np.empty((grid.size, mm.nv)), np.empty((grid.size, mm.nv))
     qpos[0], qvel[0] = qpos0, qvel0
     mm.data.qacc_warmstart[:] = 0.0
     for k in range(h.size):
-        qpos[k + 1], qvel[k + 1] = rk4_step(mm, qpos[k], qvel[k], h[k], ctrl[k])
+        qpos[k + 1], qvel[k + 1], qacc[k] = rk4_step(mm, qpos[k], qvel[k], h[k], ctrl[k])
         if not np.isfinite(qvel[k + 1]).all():
             raise MujocoError(f"the MuJoCo simulation diverged at t = {grid[k]:.6g} s")
+    qacc[-1] = _stage(mm, qpos[-1], qvel[-1], ctrl[-1, -1])
     residual = np.array([np.abs(mm.closure_terms(q)[0]).max(initial=0.0) for q in qpos])
-    return Replay(grid, qpos, qvel, residual)
+    return Replay(grid, qpos, qvel, qacc, residual)
 
 
 def hardness_study(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray,

@@ -209,7 +209,7 @@ def test_rk4_step_with_constant_forces_is_mj_step(case, h):
     qpos, qvel, _ = mm.complete(qa[0], dqa[0], None)
     m, ctrl = mm.model, np.full(mm.na, 0.7)
     m.opt.timestep = h
-    q1, v1 = mjs.rk4_step(mm, qpos, qvel, h, np.broadcast_to(ctrl, (4, mm.na)))
+    q1, v1, _ = mjs.rk4_step(mm, qpos, qvel, h, np.broadcast_to(ctrl, (4, mm.na)))
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
     mujoco.mj_step(m, d)
