@@ -48,6 +48,7 @@ class Replay:
     qvel: np.ndarray  #: (n, nv)
     qacc: np.ndarray  #: MuJoCo's (soft-constraint) acceleration at each state, (n, nv)
     closure_residual: np.ndarray  #: max |e(q)| over the closures, m (or rad), (n,)
+    closure_velocity: np.ndarray  #: max |J(q) v| over the closures, m/s (or rad/s), (n,)
 
 
 def time_grid(t0: float, t1: float, step: float) -> np.ndarray:
@@ -113,8 +114,12 @@ def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarra
         if not np.isfinite(qvel[k + 1]).all():
             raise MujocoError(f"the MuJoCo simulation diverged at t = {grid[k]:.6g} s")
     qacc[-1] = _stage(mm, qpos[-1], qvel[-1], ctrl[-1, -1])
-    residual = np.array([np.abs(mm.closure_terms(q)[0]).max(initial=0.0) for q in qpos])
-    return Replay(grid, qpos, qvel, qacc, residual)
+    residual, velocity = np.zeros(grid.size), np.zeros(grid.size)
+    for k, (q, v) in enumerate(zip(qpos, qvel)):
+        e, J, _ = mm.closure_terms(q)
+        if e.size:
+            residual[k], velocity[k] = np.abs(e).max(), np.abs(J @ v).max()
+    return Replay(grid, qpos, qvel, qacc, residual, velocity)
 
 
 def hardness_study(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray,

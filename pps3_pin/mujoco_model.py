@@ -124,7 +124,8 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
 
     The start state is assembled and completed on MuJoCo (closures exactly closed). Returns
     the states at every step (:class:`pps3_pin.simulation.SimulationResult`, model "mujoco",
-    ``closure_position``: MuJoCo's closure residual, m; the soft constraints let it grow).
+    ``closure_position`` / ``closure_velocity``: MuJoCo's closure residuals, m and m/s, which the
+    soft constraints let grow).
     Leaving the workspace raises a :class:`WorkspaceError` naming the time.
     """
     mj = MujocoModel(params) if model is None else model
@@ -146,7 +147,7 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
     R, P = mj.pose_of(run.qpos)
     return SimulationResult(model="mujoco", t=run.t, qa=qa, dqa=run.qvel[:, mj.engine.act_dof],
                             qp=run.qpos[:, mj._passive_q], R=R, P=P, closure_position=run.closure_residual,
-                            closure_velocity=np.full(run.t.size, np.nan))  # fmt: skip
+                            closure_velocity=run.closure_velocity)  # fmt: skip
 
 
 def mujoco_costs(params: Params | None = None, samples: int = 50, repeat: int = 3) -> dict[str, float]:

@@ -97,6 +97,7 @@ def test_hardened_replay_of_the_paper_trajectory_stays_within_1e_7_m(mj, params,
     assert err > 1e-12  # the soft constraints leave a measurable trace
     assert np.abs(run.P[::10] - ClosedFormModel(params).platform_pose(tr.qa)[1]).max() < 1e-6
     assert mj.engine.settings == SIMULATION_SETTINGS
+    assert 0.0 < run.closure_position.max() < 1e-9 and 0.0 < run.closure_velocity.max() < 1e-6
 
 
 def test_default_settings_replay_drifts_far_more(mj, params, paper_forces):
@@ -126,3 +127,19 @@ def test_costs_are_reported_in_microseconds():
                           "inverse_dynamics_us", "forward_dynamics_us", "build_ms"}  # fmt: skip
     assert all(0.0 < v < 1e6 for v in costs.values())
     assert costs["mj_step_rk4_us"] > costs["mj_forward_us"]  # four stages of mj_forward
+
+
+def test_report_section_redoes_figure_10_and_separates_softness_from_model(tmp_path, params):
+    from comparisons.mujoco_section import report_section
+
+    section = report_section(tmp_path, params)
+    assert section.markdown.startswith("## MuJoCo")
+    assert all(p.exists() and p.suffix == ".png" for p in section.files)
+    s = section.summary["mujoco"]
+    assert s["inverse_dynamics_max_diff_N"] < 1e-9
+    mae = [row["force_mae_N"] for row in s["study"]]
+    assert s["study"][0]["label"] == "default" and mae[0] == pytest.approx(np.mean(s["default_force_mae_N"]))
+    assert mae[0] > 100 * mae[-1] and mae[-1] < 1e-4
+    joint = [row["joint_max_m"] for row in s["study"]]
+    assert joint[-1] < 1e-7 < joint[0]
+    assert s["seconds"] < 60.0
