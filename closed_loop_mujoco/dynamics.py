@@ -13,8 +13,8 @@ joint springs :math:`-k(q - q_{ref})` and damping) and the closure rows
   consistent :math:`(q, v, a)` (:mod:`.kinematics`), then the tree force
   :math:`\tau_{tree} = M a + c - \tau_{pass}` (``mj_mulM`` + ``qfrc_bias`` - ``qfrc_passive``,
   the same as ``mj_inverse`` with the equalities disabled) and the KKT least-squares solve
-  :math:`[S^T\ J^T]\,[\tau_a; \lambda] = \tau_{tree}` (``numpy.linalg.lstsq``: with
-  redundant closure rows ``tau_a`` stays unique, ``lambda`` is the least-norm one).
+  :math:`[S^T\ J^T]\,[\tau_a; \lambda] = \tau_{tree}` (LU when square and the rows independent, else ``numpy.linalg.lstsq``:
+  with redundant closure rows ``tau_a`` stays unique, ``lambda`` is the least-norm one).
   In actuated coordinates this is Eq. (47) of the paper, :math:`\tau_a = G^T \tau_{tree}`.
 * **Forward dynamics with hard constraints** (:math:`q, v` assembled and tangent, :math:`\tau_a`):
 
@@ -36,7 +36,7 @@ import numpy as np
 
 from closed_loop._batch import flatten, flatten_like
 
-from .kinematics import iterate_assembly, state, tangent
+from .kinematics import independent_rows, iterate_assembly, solve, state, tangent
 
 if TYPE_CHECKING:
     from .mechanism import MujocoMechanism
@@ -65,10 +65,11 @@ def inverse_dynamics(mm: MujocoMechanism, qa, dqa, ddqa, guess=None) -> tuple[np
     out = np.empty((n, na + mm.nc))
     kkt = np.zeros((mm.nv, na + mm.nc))
     kkt[mm.act_dof, np.arange(na)] = 1.0
+    regular = independent_rows(mm)
     for k, q in enumerate(iterate_assembly(mm, qa_f, guess)):
         _, _, qacc = state(mm, q, dqa_f[k], ddqa_f[k])
         kkt[:, na:] = mm.closure_position()[1].T
-        out[k] = np.linalg.lstsq(kkt, tree_force(mm, qacc), rcond=None)[0]
+        out[k] = solve(kkt, tree_force(mm, qacc), regular)
     return out[:, :na].reshape(lead + (na,)), out[:, na:].reshape(lead + (mm.nc,))
 
 
@@ -84,7 +85,7 @@ def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray) -> tuple[np.ndarr
     rhs[:nv] = d.qfrc_passive - d.qfrc_bias
     rhs[mm.act_dof] += tau_a
     rhs[nv:] = -mm.closure_bias()
-    x = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    x = solve(K, rhs, independent_rows(mm))
     return x[:nv], x[nv:]
 
 

@@ -35,12 +35,40 @@ if TYPE_CHECKING:
     from .mechanism import MujocoMechanism
 
 
+def solve(A: np.ndarray, b: np.ndarray, regular: bool = True) -> np.ndarray:
+    """``A x = b``: LU when ``A`` is square and ``regular`` is true, else (or when LU fails) the
+    least-squares, least-norm solution. A square passive Jacobian J_f is regular wherever the mechanism
+    is assembled (else :func:`tangent` refuses it); a square KKT matrix only when the closure rows are
+    independent (:func:`independent_rows`)."""
+    if regular and A.shape[0] == A.shape[1]:
+        try:
+            return np.linalg.solve(A, b)
+        except np.linalg.LinAlgError:
+            pass
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def independent_rows(mm: MujocoMechanism) -> bool:
+    """Whether the closure rows are linearly independent at the assembled reference (cached on ``mm``):
+    redundant rows (a planar loop closed by a 3D point, a weld on a ball) make square KKT systems singular."""
+    flag = getattr(mm, "_independent_rows", None)
+    if flag is None:
+        q_ref = _reference(mm)[0]
+        J = mm.closure_terms(q_ref)[1]
+        sv = np.linalg.svd(J, compute_uv=False)
+        flag = mm._independent_rows = bool(sv.size == 0 or np.sum(sv > 1e-10 * sv[0]) == mm.nc)
+    return flag
+
+
 def tangent(mm: MujocoMechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(G (nv, na), J_f^+ as a function-free matrix (nf, nc)) of closure Jacobian ``J`` (nc, nv)."""
+    """(G (nv, na), J_f^+ (nf, nc)) of closure Jacobian ``J`` (nc, nv); one SVD of J_f gives the
+    pseudo-inverse and the rank (relative tolerance 1e-10), and a rank below nf is refused."""
     Jf = J[:, mm.free_dof]
-    pinv = np.linalg.pinv(Jf, rcond=1e-12)
-    if mm.nc and np.linalg.matrix_rank(Jf, tol=1e-10 * max(1.0, np.abs(Jf).max())) < mm.free_dof.size:
+    U, sv, Vt = np.linalg.svd(Jf, full_matrices=False)
+    rank = int(np.sum(sv > 1e-10 * sv[0])) if sv.size else 0
+    if mm.nc and rank < mm.free_dof.size:
         raise MujocoError("the closures leave a passive degree of freedom free at this configuration (singular)")
+    pinv = (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T
     G = np.zeros((mm.nv, mm.na))
     G[mm.act_dof] = np.eye(mm.na)
     G[mm.free_dof] = -pinv @ J[:, mm.act_dof]
@@ -59,7 +87,7 @@ def _newton(mm: MujocoMechanism, qpos: np.ndarray, qa: np.ndarray, index: int) -
             return qpos
         if not np.isfinite(worst):
             break
-        step[mm.free_dof] = -np.linalg.lstsq(J[:, mm.free_dof], e, rcond=None)[0]
+        step[mm.free_dof] = -solve(J[:, mm.free_dof], e)
         mujoco.mj_integratePos(mm.model, qpos, step, 1.0)
     raise MujocoAssemblyError(
         f"sample {index}: the closures cannot be closed (residual {worst:.3g} after "
