@@ -64,11 +64,14 @@ def tangent(mm: MujocoMechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     """(G (nv, na), J_f^+ (nf, nc)) of closure Jacobian ``J`` (nc, nv); one SVD of J_f gives the
     pseudo-inverse and the rank (relative tolerance 1e-10), and a rank below nf is refused."""
     Jf = J[:, mm.free_dof]
-    U, sv, Vt = np.linalg.svd(Jf, full_matrices=False)
-    rank = int(np.sum(sv > 1e-10 * sv[0])) if sv.size else 0
-    if mm.nc and rank < mm.free_dof.size:
+    if Jf.size:
+        U, sv, Vt = np.linalg.svd(Jf, full_matrices=False)
+        rank = int(np.sum(sv > 1e-10 * sv[0]))
+        pinv = (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T
+    else:
+        rank, pinv = 0, np.zeros((Jf.shape[1], Jf.shape[0]))
+    if rank < mm.free_dof.size:
         raise MujocoError("the closures leave a passive degree of freedom free at this configuration (singular)")
-    pinv = (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T
     G = np.zeros((mm.nv, mm.na))
     G[mm.act_dof] = np.eye(mm.na)
     G[mm.free_dof] = -pinv @ J[:, mm.act_dof]

@@ -298,3 +298,19 @@ def test_free_flyer_below_a_joint_is_refused():
     model.appendBodyToJoint(ff, _inertia(1.0, (0, 0, 0), (1, 1, 1)), _I)
     with pytest.raises(clm.MujocoError, match="free joint only on a child of the world"):
         clm.build(_bare(model))
+
+
+def test_mechanism_damping_becomes_joint_damping_in_the_passive_force():
+    mech = fourbar()
+    mech.damping = np.array([0.1, 0.2, 0.3])  # N m s/rad per velocity, as a damping-aware closed_loop may carry
+    mm = clm.build(mech)
+    np.testing.assert_array_equal(mm.model.dof_damping, [0.1, 0.2, 0.3])
+    qpos, qvel, _ = mm.complete(np.array([0.4]), np.array([1.5]), None)
+    d = mm.data
+    spring = np.zeros(3)
+    rocker = mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
+    spring[mm.model.jnt_dofadr[rocker]] = -3.0 * (qpos[mm.model.jnt_qposadr[rocker]] - 1.2)
+    np.testing.assert_allclose(d.qfrc_passive, spring - mech.damping * qvel, rtol=0, atol=1e-14)
+    mech.damping = np.array([0.1, 0.2])
+    with pytest.raises(clm.MujocoError, match=r"damping must have shape \(3,\)"):
+        clm.build(mech)
