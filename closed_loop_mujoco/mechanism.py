@@ -73,7 +73,8 @@ class MujocoMechanism:
         self.act_qpos = np.array([m.jnt_qposadr[j] for j in jids], dtype=int)
         self.act_dof = np.array([m.jnt_dofadr[j] for j in jids], dtype=int)
         self.free_dof = np.setdiff1d(np.arange(self.nv), self.act_dof)
-        sid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
+        def sid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
         self._sites = [(sid(a), sid(b)) for a, b in self.site_pairs]
         self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(m.neq)]
         self.nc = sum(6 if w else 3 for w in self._weld)

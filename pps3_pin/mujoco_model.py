@@ -70,7 +70,8 @@ class MujocoModel:
         mech = _call(closed_loop.load, generate_urdf(self.params), generate_sidecar(self.params))
         self.engine = _call(closed_loop_mujoco.build, mech, settings)
         m = self.engine.model
-        jnt = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        def jnt(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
         self._passive_q = np.array([m.jnt_qposadr[jnt(f"passive_{i}")] for i in LEGS])
         self._platform_q = int(m.jnt_qposadr[jnt("platform")])
 
