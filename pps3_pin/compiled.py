@@ -29,6 +29,8 @@ _reason = ""
 _functions: dict = {}  #: kernel scalar function -> (compiled single-sample, batch function, number of outputs)
 _constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
 _S3 = (3,)
+_F8 = np.dtype(np.float64)
+_ST = (8,)  #: strides of a contiguous float64 vector
 _ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
 
 
@@ -73,27 +75,46 @@ def _flat(K) -> np.ndarray:
     return entry[1]
 
 
-def dispatch(func, K, arrays: list[np.ndarray]) -> np.ndarray | None:
-    """``func(K, ...)`` (a kernel scalar function) on float arrays (3,) or (..., 3) compiled, shaped as
-    :func:`pps3_pin.kernel._batched` returns it; None if the compiled path cannot take the call."""
-    if _module is None:
-        _load()
-    entry = _functions.get(func) if _module else None
+def dispatch(func, K, arrays) -> np.ndarray | None:
+    """``func(K, ...)`` (a kernel scalar function) on arrays (3,) or (..., 3) compiled, shaped as
+    :func:`pps3_pin.kernel._batched` returns it; None if the compiled path cannot take the call.
+
+    A single sample of float64 arrays (3,) takes the shortest path (no conversion, no broadcasting)."""
+    entry = _functions.get(func)
     if entry is None:
-        return None
+        if _module is not None:
+            return None
+        _load()
+        return dispatch(func, K, arrays) if _functions else None
     one, many, n_out = entry
     k = _flat(K)
-    if arrays[0].shape == _S3 and arrays[-1].shape == _S3 and arrays[len(arrays) // 2].shape == _S3:  # 1 or 3 arrays
+    if _single(arrays):  # one sample, float64 vectors: numba's own dispatch checks the layout (C code)
         out = np.empty(n_out)
         one(k, *arrays, out)
         return out
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
     shape = np.broadcast_shapes(*(a.shape for a in arrays))
     if shape[-1:] != (3,):
         return None  # the caller raises its error
+    if shape == _S3:
+        out = np.empty(n_out)
+        one(k, *(np.ascontiguousarray(np.broadcast_to(a, shape)) for a in arrays), out)
+        return out
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 3)) for a in arrays]
     out = np.empty((flat[0].shape[0], n_out))
     many(k, *flat, out)
     return out.reshape(shape[:-1] + (n_out,))
+
+
+def _single(arrays) -> bool:
+    """True if ``arrays`` are contiguous numpy float64 vectors (3,) (checked with as few Python operations as possible)."""
+    try:
+        for a in arrays:
+            if a.shape != _S3 or a.dtype is not _F8 or a.strides != _ST:
+                return False
+    except AttributeError:  # not an array
+        return False
+    return True
 
 
 def _run(name: str, params, arrays, n_out: int) -> np.ndarray:

@@ -300,10 +300,10 @@ def _batched(func, K: KernelConstants, arrays: list[np.ndarray], n_out: int) -> 
     """Run ``func(K, *components, sqrt)`` on (..., 3) arrays, chunked; a single sample uses Python floats.
 
     Every evaluator of this module goes through here (the one place for another back end)."""
-    arrays = [np.asarray(a, dtype=float) for a in arrays]
     res = compiled.dispatch(func, K, arrays)  # the compiled kernel (issue 12) when available, else None
     if res is not None:
         return res
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
     if all(a.shape == (3,) for a in arrays):
         comps = [x for a in arrays for x in a.tolist()]
         try:
