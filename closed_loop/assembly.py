@@ -1,37 +1,39 @@
-r"""Assembly: the configuration that closes every loop for given actuated coordinates.
+r"""Assembly: the configuration that closes every loop for given independent coordinates.
 
-For actuated coordinates :math:`q_a` the passive coordinates solve
-:math:`e(q) = 0` (the stacked closure residuals of :mod:`.closures`). Starting
-from a guess with its actuated coordinates replaced by :math:`q_a`, damped
-Gauss-Newton steps move the passive joints only, in the tangent space of the
-configuration manifold (so free-flyer quaternions stay unit):
+For independent coordinates :math:`q_i` (the actuated ones, then those of the joints
+no closure determines, see :mod:`.structure`) the dependent coordinates solve
+:math:`e_k(q) = 0` (the kept closure rows). Starting from a guess with its independent
+coordinates replaced by :math:`q_i`, damped Gauss-Newton steps move the dependent joints
+only, in the tangent space of the configuration manifold (so quaternions stay unit):
 
-.. math::  J_f(q_k)\,\delta_k = -e(q_k), \qquad
+.. math::  J_{k,D}(q_k)\,\delta_k = -e_k(q_k), \qquad
            q_{k+1} = q_k \oplus \alpha_k \delta_k \quad(\texttt{pin.integrate}),
 
-with :math:`\alpha_k = 1, 1/2, 1/4, \dots` until :math:`\|e\|_2` decreases
-(least-squares steps where :math:`J_f` is near singular). It stops when
-:math:`\|e\|_2 \le` ``tolerance`` (so every component is within it) and fails with an
+with :math:`\alpha_k = 1, 1/2, 1/4, \dots` until the residual decreases. It stops when
+the 2-norm of the residual, each row divided by its closure's tolerance (m or rad,
+relative to the mechanism's ``tolerance``), is at most ``tolerance``, and fails with an
 :class:`~closed_loop.errors.AssemblyError` when
 
 * no step decreases the residual any more, or the iteration limit is hit
-  (``"out of reach"``: the loops cannot close, the Gauss-Newton iterate has
-  reached a least-squares minimum with :math:`e \ne 0`);
-* :math:`J_f` is singular at the solution (``"singular"``: the passive joints
-  are not determined by the actuated ones, velocities are not defined), judged
-  by the condition number of the closure system :math:`K = [S; -J]` of
-  :mod:`.linalg`, whose inverse the solution carries for every later solve.
+  (``"out of reach"``: the loops cannot close; the message gives the sample, its
+  independent coordinates and the residual left);
+* :math:`J_{k,D}` is singular at the solution (``"singular"``), judged by the condition
+  number of the closure system :math:`K = [S_i; -J_k]` of :mod:`.linalg`;
+* the solution is on another assembly branch than the reference configuration
+  (``"branch"``): the sign of :math:`\det K` differs from the reference's, and a second
+  solve from the reference lands there too. Two branches are separated by a singularity
+  of :math:`K`, where :math:`\det K` changes sign, so a warm start that jumped branch is
+  detected and re-solved from the reference.
 
-Each iterate is evaluated once (residual and Jacobian together,
-:mod:`.constraints`), so a warm start that needs one Gauss-Newton step costs two
-evaluations, and :math:`K^{-1}` is computed once, at the solution.
+Batches are solved in order; each sample starts from the previous solution moved by
+the first-order predictor :math:`\delta q = G\,\delta q_i` (:mod:`.tangent`), the first
+from ``guess`` or the reference configuration (moved the same way); should that fail,
+from the previous solution, then from the reference. Because every solution is checked
+against the reference's branch, the answer does not depend on the row order beyond rounding.
 
-Batches are solved in order; each sample starts from the previous solution
-moved by the first-order predictor :math:`\delta q = G\,\delta q_a` (see
-:mod:`.tangent`), the first from ``guess`` or the mechanism's ``q_reference``
-(moved the same way when ``q_reference`` is itself assembled); should that
-fail, from the previous solution (or the unmoved ``q_reference``), then from
-``q_reference``. A start depends on the inputs only, never on earlier calls.
+:func:`settle` is the least-squares variant used once, on the reference, before the
+structure is known: minimum-norm steps of every joint over every closure row (so that a
+neutral configuration whose actuated coordinates cannot close the loops still assembles).
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ if TYPE_CHECKING:
     from .mechanism import ClosedLoopMechanism
 
 _MIN_STEP = 1.0 / 1024.0
+_SETTLE_STARTS = 8
 
 
 class Assembled(NamedTuple):
@@ -75,118 +78,215 @@ class Assembled(NamedTuple):
         return self.factor.Gf
 
 
-def assemble(mech: ClosedLoopMechanism, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-    """Assembled configurations (..., nq) for actuated coordinates ``qa`` (..., na).
+def assemble(mech: ClosedLoopMechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+    """Assembled configurations (..., nq) for independent coordinates ``qi`` (..., ni_q).
 
     ``guess`` is one configuration (nq,) to start the first sample from, or one
-    per sample (..., nq) (then no warm start between samples).
+    per sample (..., nq) (then no warm start between samples, and no branch check).
     """
-    flat, lead = flatten(qa, mech.na, "actuated coordinates")
+    flat, lead = flatten(qi, mech.ind_q.size, "independent coordinates")
     out = np.empty((flat.shape[0], mech.nq))
     for k, s in enumerate(iterate(mech, flat, lead, guess)):
         out[k] = s.q
     return out.reshape(lead + (mech.nq,))
 
 
+def _predict(mech: ClosedLoopMechanism, q: np.ndarray, G: np.ndarray, qi_from: np.ndarray, qi: np.ndarray) -> np.ndarray:
+    """``q`` (at independent coordinates ``qi_from``) moved to ``qi`` by the first-order predictor."""
+    if mech.euclidean_independent:
+        return pin.integrate(mech.model, q, G.dot(qi - qi_from))
+    target = q.copy()
+    target[mech.ind_q] = qi
+    dv = G.dot(pin.difference(mech.model, q, target)[mech.ind_v])
+    dv[mech.ind_v] = 0.0
+    return pin.integrate(mech.model, target, dv)
+
+
 def iterate(
-    mech: ClosedLoopMechanism, qa: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None
+    mech: ClosedLoopMechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None
 ) -> Iterator[Assembled]:
-    """Assemble the samples of ``qa`` (N, na) one after the other, warm-starting each from the last."""
+    """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last."""
     g, per_sample = guesses(guess, mech.nq, lead)
-    model, integrate = mech.model, pin.integrate
-    steps = qa[1:] - qa[:-1]
+    model = mech.model
     previous: Assembled | None = None
-    for k in range(qa.shape[0]):
+    reference = mech.reference_tangent()
+    # the branch to stay on: the reference configuration's, or that of the first sample solved from a guess
+    branch = None if (per_sample or g is not None or reference is None) else reference[2]
+    for k in range(qi.shape[0]):
         predicted = False
         if per_sample:
             start = pin.normalize(model, g[k])
         elif previous is not None:
-            start = integrate(model, previous.q, previous.factor.G.dot(steps[k - 1]))
+            start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
         elif g is not None:
             start = pin.normalize(model, g[0])
         else:
-            start, predicted = _reference_start(mech, qa[k])
+            start, predicted = _reference_start(mech, qi[k])
         try:
-            current = _solve(mech, qa[k], start, k)
+            current = _solve(mech, qi[k], start, k)
         except AssemblyError as exc:
             if exc.reason == "singular" or per_sample or (previous is None and not predicted):
                 raise
             # a long jump may throw the predictor off: retry from the last solution (or the
             # unmoved reference configuration), then from the reference configuration
             starts = (mech.q_reference,) if previous is None else (previous.q, mech.q_reference)
-            current = _retry(mech, qa[k], starts, k, exc)
+            current = _retry(mech, qi[k], starts, k, exc)
+        if previous is None and g is not None and not per_sample:
+            branch = current.factor.sign
+        elif branch is not None and current.factor.sign != branch:
+            current = _rebranch(mech, qi[k], k, branch, None if previous is None else first.q)
+        if previous is None:
+            first = current
         previous = current
         yield current
 
 
-def _reference_start(mech: ClosedLoopMechanism, qa: np.ndarray) -> tuple[np.ndarray, bool]:
+def _rebranch(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, branch: int, first: np.ndarray | None) -> Assembled:
+    """Re-solve a sample that landed on another branch from ``first`` then the reference configuration, or refuse it."""
+    starts = (_reference_start(mech, qi)[0], mech.q_reference)
+    for start in starts if first is None else (first, *starts):
+        try:
+            s = _solve(mech, qi, np.array(start), index)
+        except AssemblyError:
+            continue
+        if s.factor.sign == branch:
+            return s
+    raise AssemblyError(
+        f"sample {index}: at independent coordinates {_fmt(qi)} the loops close only on another assembly branch "
+        "than the reference configuration's (det [S; -J] changes sign): give a reference on the branch wanted",
+        reason="branch",
+        index=index,
+    )
+
+
+def _reference_start(mech: ClosedLoopMechanism, qi: np.ndarray) -> tuple[np.ndarray, bool]:
     """(start, moved): ``q_reference``, moved by the first-order predictor when it is itself assembled."""
-    tangent = mech._reference_predictor()
+    tangent = mech.reference_tangent()
     if tangent is None:
         return mech.q_reference.copy(), False
-    qa_ref, G = tangent
-    return pin.integrate(mech.model, mech.q_reference, G.dot(qa - qa_ref)), True
+    qi_ref, G, _ = tangent
+    return _predict(mech, mech.q_reference, G, qi_ref, qi), True
 
 
 def _retry(
-    mech: ClosedLoopMechanism, qa: np.ndarray, starts: tuple[np.ndarray, ...], index: int, error: AssemblyError
+    mech: ClosedLoopMechanism, qi: np.ndarray, starts: tuple[np.ndarray, ...], index: int, error: AssemblyError
 ) -> Assembled:
     for start in starts:
         try:
-            return solve(mech, qa, start, index)
+            return solve(mech, qi, start, index)
         except AssemblyError as exc:
             if exc.reason == "singular":
                 raise
     raise error
 
 
-def solve(mech: ClosedLoopMechanism, qa: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
-    """Assemble one sample: actuated coordinates ``qa`` (na,), Gauss-Newton from ``start`` (nq,; not modified).
+def solve(mech: ClosedLoopMechanism, qi: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
+    """Assemble one sample: independent coordinates ``qi`` (ni_q,), Gauss-Newton from ``start`` (nq,; not modified).
 
     ``index`` is the sample's index reported in an :class:`AssemblyError`.
     """
-    return _solve(mech, qa, np.array(start, dtype=float), index)
+    return _solve(mech, qi, np.array(start, dtype=float), index)
 
 
-def _solve(mech: ClosedLoopMechanism, qa: np.ndarray, q: np.ndarray, index: int) -> Assembled:
+def _err2(mech: ClosedLoopMechanism, e: np.ndarray, scale: np.ndarray | None) -> float:
+    """Squared 2-norm of the residual, rows divided by their relative tolerance ``scale``."""
+    if scale is None:
+        return e.dot(e)
+    x = e / scale
+    return x.dot(x)
+
+
+def converged(mech: ClosedLoopMechanism, e: np.ndarray) -> bool:
+    """True when the kept-row residual ``e`` is within the tolerances."""
+    return _err2(mech, e, mech.row_scale) <= mech.tolerance**2
+
+
+def _solve(mech: ClosedLoopMechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assembled:
     """:func:`solve` from ``q``, a fresh start array (nq,) that it overwrites."""
-    model, free_v, position, integrate = mech.model, mech.free_v, mech._position, pin.integrate
-    tol2 = mech.tolerance**2  # on the squared 2-norm, which bounds every component
-    q[mech.act_q] = qa
+    model, dep_v, position, integrate = mech.model, mech.dep_v, mech.stack.position_kept, pin.integrate
+    scale = mech.row_scale
+    tol2 = mech.tolerance**2  # on the squared (scaled) 2-norm, which bounds every component
+    q[mech.ind_q] = qi
+    if not mech.euclidean_independent:
+        q = pin.normalize(model, q)
     e, J = position(q)
-    err2 = e.dot(e)
+    err2 = _err2(mech, e, scale)
     if not err2 <= tol2:
         dv = np.zeros(mech.nv)
         iteration = 0
         while not err2 <= tol2:
             if iteration == mech.max_iterations or not math.isfinite(err2):
-                _fail(mech, qa, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
+                _fail(mech, qi, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
             iteration += 1
-            step = newton_step(J.take(free_v, 1), e)  # the step is -alpha * this
+            step = newton_step(J.take(dep_v, 1), e)  # the step is -alpha * this
             alpha = 1.0
             while True:
-                dv[free_v] = step
+                dv[dep_v] = step
                 dv *= -alpha
                 qn = integrate(model, q, dv)
                 en, Jn = position(qn)
-                errn2 = en.dot(en)
+                errn2 = _err2(mech, en, scale)
                 if errn2 < err2:
                     break
                 alpha *= 0.5
                 if alpha < _MIN_STEP:
-                    _fail(mech, qa, index, e, "no Gauss-Newton step decreases the closure residual")
+                    _fail(mech, qi, index, e, "no Gauss-Newton step decreases the closure residual")
             q, e, J, err2 = qn, en, Jn, errn2
-    system = mech._layout.system(J)
+    system = mech.layout.system(J)
     if system.singular(mech.rcond_min):
         raise AssemblyError(
-            f"sample {index}: the closures are singular at actuated coordinates {_fmt(qa)} "
+            f"sample {index}: the closures are singular at independent coordinates {_fmt(qi)} "
             f"(closure system reciprocal condition number {system.rcond:.3g} < {mech.rcond_min:g}: "
-            "the passive joints are not determined by the actuated ones)",
+            "the dependent joints are not determined by the independent ones)",
             reason="singular",
             index=index,
             residual=_norm(e),
         )
     return Assembled(q, J, system)
+
+
+def settle(mech: ClosedLoopMechanism, q: np.ndarray) -> np.ndarray:
+    """Least-squares assembly of every closure row, moving every joint (minimum-norm steps).
+
+    Used once on the reference configuration ``q`` (nq,) before the structure is known.
+    A start where the Gauss-Newton steps stall (e.g. an all-zero neutral configuration with
+    every link in line, a saddle of the residual) is retried from a few nearby starts
+    (seeded, so the result is reproducible); returns the best iterate.
+    """
+    rng = np.random.default_rng(0)
+    best, best2 = q, math.inf
+    for attempt in range(_SETTLE_STARTS):
+        start = q if attempt == 0 else pin.integrate(mech.model, q, rng.normal(0.0, 0.1, mech.nv))
+        qs, err2 = _settle(mech, start)
+        if err2 < best2:
+            best, best2 = qs, err2
+        if best2 <= mech.tolerance**2:
+            break
+    return best
+
+
+def _settle(mech: ClosedLoopMechanism, q: np.ndarray) -> tuple[np.ndarray, float]:
+    model, position = mech.model, mech.stack.position
+    scale, tol2 = mech.all_row_scale, mech.tolerance**2
+    e, J = position(q)
+    err2 = _err2(mech, e, scale)
+    dv = np.zeros(mech.nv)
+    for _ in range(mech.max_iterations):
+        if err2 <= tol2 or not mech.nv:
+            break
+        step = np.linalg.lstsq(J, e, rcond=mech.rank_rtol)[0]
+        alpha = 1.0
+        while alpha >= _MIN_STEP:
+            qn = pin.integrate(model, q, -alpha * step)
+            en, Jn = position(qn)
+            errn2 = _err2(mech, en, scale)
+            if errn2 < err2:
+                break
+            alpha *= 0.5
+        else:
+            break
+        q, e, J, err2 = qn, en, Jn, errn2
+    return q, err2
 
 
 def _norm(e: np.ndarray) -> float:
@@ -197,12 +297,12 @@ def _fmt(x: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in x) + "]"
 
 
-def _fail(mech: ClosedLoopMechanism, qa: np.ndarray, index: int, e: np.ndarray, why: str) -> None:
+def _fail(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, e: np.ndarray, why: str) -> None:
     err = _norm(e)
     reason = "not finite" if not math.isfinite(err) else "out of reach"
     raise AssemblyError(
-        f"sample {index}: no assembly at actuated coordinates {_fmt(qa)} ({why}; closure residual "
-        f"{err:.3g} m or rad > tolerance {mech.tolerance:g}): the loops cannot close there (out of reach?)",
+        f"sample {index}: out of reach at independent coordinates {_fmt(qi)}: the loops cannot close there "
+        f"({why}; largest closure residual {err:.3g} m or rad, tolerance {mech.tolerance:g})",
         reason=reason,
         index=index,
         residual=err,

@@ -40,21 +40,32 @@ from .closures import AnchorConstraint
 
 
 class ConstraintStack:
-    """The anchor constraints ``constraints`` of ``model``, evaluated on the shared ``data``.
+    """The anchor constraints of ``built`` on ``model``, evaluated on the shared ``data``.
+
+    ``built`` holds, per closure, its anchor constraints and the indices of its rows
+    among their stacked rows (:meth:`~closed_loop.closures._Closure.build`). The stack
+    exposes the closures' rows (``nc`` of them, all closures in order) and, after
+    :meth:`keep`, the subset of independent rows the mechanism works with.
 
     Attributes
     ----------
     models, datas:
         The concrete constraint models and data (references into the generic containers).
-    sizes:
-        Rows of each constraint; ``nc`` their sum.
+    nc:
+        Closure rows (after the masks).
     """
 
-    def __init__(self, model: pin.Model, data: pin.Data, constraints: Sequence[AnchorConstraint]):
+    def __init__(self, model: pin.Model, data: pin.Data, built: Sequence[tuple[Sequence[AnchorConstraint], np.ndarray]]):
         self.model, self.data = model, data
         self._generic_models = pin.StdVec_ConstraintModel()
-        for cm in constraints:
-            self._generic_models.append(pin.ConstraintModel(cm))
+        select, offset = [], 0
+        for cms, rows in built:
+            size = 0
+            for cm in cms:
+                self._generic_models.append(pin.ConstraintModel(cm))
+                size += 6 if isinstance(cm, pin.FrameAnchorConstraintModel) else 3
+            select += list(offset + np.asarray(rows, dtype=int))
+            offset += size
         self._generic_datas = pin.StdVec_ConstraintData()
         for gm in self._generic_models:
             self._generic_datas.append(gm.createData())
@@ -62,35 +73,72 @@ class ConstraintStack:
         self.datas = tuple(gd.extract() for gd in self._generic_datas)
         self._calls = tuple((cm.calc, cd) for cm, cd in zip(self.models, self.datas))
         self._position_views = tuple(cd.constraint_position_error for cd in self.datas)
+        self._velocity_views = tuple(cd.constraint_velocity_error for cd in self.datas)
         self._acceleration_views = tuple(cd.constraint_acceleration_error for cd in self.datas)
-        self.sizes = tuple(int(v.shape[0]) for v in self._position_views)
-        self.nc = sum(self.sizes)
+        self._select = np.array(select, dtype=int)
+        self.nc = len(select)
+        self._all = None if self.nc == offset else self._select  # None: every stacked row is a closure row
+        self._kept = self._all
         self._empty_jacobian = np.zeros((0, model.nv))
         self._zero_a = np.zeros(model.nv)
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Work with the closure rows ``rows`` only in :meth:`position_kept` and :meth:`bias`."""
+        rows = np.asarray(rows, dtype=int)
+        if rows.size == self.nc and np.array_equal(rows, np.arange(self.nc)):
+            self._kept = self._all
+        else:
+            self._kept = self._select[rows]
 
     def _calc(self) -> None:
         model, data = self.model, self.data
         for calc, cd in self._calls:
             calc(model, data, cd)
 
-    def position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residual e (nc,) and Jacobian J (nc, nv) at configuration ``q`` (fresh arrays)."""
+    def _evaluate(self, q: np.ndarray, select: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if not self.nc:
             return np.zeros(0), self._empty_jacobian.copy()
         pin.computeJointJacobians(self.model, self.data, q)
         self._calc()
         e = np.concatenate(self._position_views)
-        return e, pin.getConstraintsJacobian(self.model, self.data, self._generic_models, self._generic_datas)
+        J = pin.getConstraintsJacobian(self.model, self.data, self._generic_models, self._generic_datas)
+        if select is not None:
+            return e[select], J[select]
+        return e, J
+
+    def position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual e (nc,) and Jacobian J (nc, nv) of every closure row at configuration ``q`` (fresh arrays)."""
+        return self._evaluate(q, self._all)
+
+    def position_kept(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`position` restricted to the kept rows (see :meth:`keep`)."""
+        return self._evaluate(q, self._kept)
 
     def bias(self, q: np.ndarray, v: np.ndarray, head: np.ndarray | None = None) -> np.ndarray:
-        r""":math:`\dot J v` (nc,) at configuration ``q`` (nq,) and velocity ``v`` (nv,) (a fresh array).
+        r""":math:`\dot J v` (kept rows) at configuration ``q`` (nq,) and velocity ``v`` (nv,) (a fresh array).
 
-        With ``head`` (k,), the stacked vector :math:`[\text{head}; \dot J v]` (k + nc,),
-        e.g. the right-hand side :math:`[\ddot q_a; \dot J v]` of :mod:`.linalg`, in the same single copy.
+        With ``head`` (k,), the stacked vector :math:`[\text{head}; \dot J v]`, e.g. the
+        right-hand side :math:`[\ddot q_i; \dot J v]` of :mod:`.linalg`.
         """
-        parts = self._acceleration_views if head is None else (head, *self._acceleration_views)
         if not self.nc:
             return np.zeros(0) if head is None else np.array(head, dtype=float)
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
         self._calc()
-        return np.concatenate(parts)
+        if self._kept is None:
+            parts = self._acceleration_views if head is None else (head, *self._acceleration_views)
+            return np.concatenate(parts)
+        b = np.concatenate(self._acceleration_views)[self._kept]
+        return b if head is None else np.concatenate((head, b))
+
+    def residuals(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """(3, nc): position, velocity and acceleration residuals of every closure row at (q, v, a)."""
+        out = np.zeros((3, self.nc))
+        if not self.nc:
+            return out
+        pin.forwardKinematics(self.model, self.data, q, v, a)
+        pin.computeJointJacobians(self.model, self.data, q)
+        self._calc()
+        for level, views in enumerate((self._position_views, self._velocity_views, self._acceleration_views)):
+            x = np.concatenate(views)
+            out[level] = x if self._all is None else x[self._all]
+        return out

@@ -1,36 +1,38 @@
-r"""Inverse and forward dynamics of a closed-loop mechanism.
+r"""Inverse and forward dynamics of a closed-loop mechanism, in independent coordinates.
 
-Equations of motion of the cut-open tree with the closures' forces (see
-:mod:`.mechanism`):
+Equations of motion of the cut-open tree with the forces of the kept closure rows
+:math:`J` (see :mod:`.mechanism`, :mod:`.structure`):
 
-.. math::  M a + h = S^T \tau_a + \tau_s + J^T \lambda .
+.. math::  M a + h = S_a^T \tau_a + \tau_s + \tau_d + J^T \lambda .
 
-**Inverse dynamics** (given :math:`q_a, \dot q_a, \ddot q_a`): complete to a
-consistent :math:`(q, v, a)` (:mod:`.tangent`), compute the tree's inverse
-dynamics with gravity by RNEA, less the spring forces,
-:math:`\tau_{tree} = \mathrm{RNEA}(q, v, a) - \tau_s(q)`, and solve
+The independent coordinates :math:`q_i` are the actuated ones followed by the unactuated
+ones no closure determines (free joints, floating bases); :math:`S_i` selects them from
+``v``. With :math:`K = [S_i; -J]` (square, :mod:`.linalg`) and :math:`G = K^{-1}[:, :n_i]`:
 
-* ``method="kkt"``: :math:`[S^T\ J^T]\,[\tau_a; \lambda] = \tau_{tree}`, one
-  square LU solve (nv x (na + nc)) or, with redundant closure rows, its
-  least-norm least-squares solution (``tau_a`` is still unique, ``lambda`` is
-  the least-norm one);
-* ``method="tangent"``: the same equations solved with the inverse of the closure
-  system :math:`K = [S; -J]` (:mod:`.linalg`) that the assembly already computed,
-  :math:`[\tau_a; -\lambda] = K^{-T} \tau_{tree}`: its first rows are the projection on
-  the tangent space, :math:`\tau_a = G^T \tau_{tree}` (virtual work: :math:`G^T J^T = 0`),
-  the others solve :math:`J_f^T \lambda = \tau_{tree,f}`. One matrix-vector product, so
-  this is the fast path; ``"kkt"`` is the independent check.
+**Inverse dynamics** (given :math:`q_i, \dot q_i, \ddot q_i`): complete to a consistent
+:math:`(q, v, a)` (:mod:`.tangent`), :math:`\tau_{tree} = \mathrm{RNEA}(q, v, a) - \tau_s - \tau_d`, and solve
+:math:`S_i^T \tau_i + J^T \lambda = \tau_{tree}` for the generalized force :math:`\tau_i` on each
+independent coordinate (on an unactuated one, a non-zero value says the motion is not
+dynamically consistent):
 
-**Forward dynamics** (given :math:`q, v, \tau_a`, or the actuated state
-:math:`q_a, \dot q_a` to assemble first, with :math:`v = G \dot q_a`): Pinocchio's
-``constraintDynamics`` on the closures converted to ``RigidConstraintModel``
-(proximal solver, so redundant rows are fine), with
-:math:`\tau = S^T \tau_a + \tau_s`. Its multipliers ``data.lambda_c`` belong to
-the rigid constraint's Jacobian, which is :math:`-J`; they are returned with the
-sign of :math:`J^T \lambda` above.
+* ``method="kkt"``: :math:`[S_i^T\ J^T]\,[\tau_i; \lambda] = \tau_{tree}`, one square LU solve;
+* ``method="tangent"``: :math:`[\tau_i; -\lambda] = K^{-T} \tau_{tree}` with the inverse the
+  assembly computed (first rows: :math:`\tau_i = G^T \tau_{tree}`, virtual work). The fast path.
 
-**Reduced mass matrix**: :math:`G^T M G` (na x na), the kinetic energy metric in
-actuated coordinates.
+**Forward dynamics** (given :math:`q, v` on the manifold and :math:`\tau_a`): the accelerations
+are :math:`a = G\,\ddot q_i + a_0` with :math:`a_0 = K^{-1} [0; \dot J v]`, and projecting the
+equations of motion on the tangent space (:math:`G^T J^T = 0`) gives the reduced system
+
+.. math::  (G^T M G)\,\ddot q_i = G^T (S_a^T \tau_a + \tau_s + \tau_d - h - M a_0),
+
+the true underactuated dynamics (no actuation on the free coordinates). The multipliers
+follow from :math:`[0; -\lambda] = K^{-T}(M a + h - S_a^T\tau_a - \tau_s - \tau_d)`. This is
+the KKT system of ``constraintDynamics`` solved exactly on the kept rows only (Pinocchio's
+proximal solver works on every declared row, so it cannot drop dependent or masked rows).
+Multipliers are returned per closure row (nc), zero on the dropped rows.
+
+**Reduced mass matrix**: :math:`G^T M G` (ni x ni), the kinetic energy metric in independent
+coordinates.
 """
 
 from __future__ import annotations
@@ -49,7 +51,6 @@ if TYPE_CHECKING:
     from .mechanism import ClosedLoopMechanism
 
 METHODS = ("kkt", "tangent")
-_NO_MULTIPLIERS = np.zeros(0)
 
 
 def inverse_dynamics(
@@ -60,27 +61,29 @@ def inverse_dynamics(
     method: str = "kkt",
     guess: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Actuator forces ``tau_a`` (..., na) and closure multipliers ``lambda`` (..., nc).
+    """Generalized forces ``tau_i`` (..., ni) on the independent coordinates and multipliers (..., nc).
 
-    Inputs (..., na): actuated positions, velocities, accelerations (SI units
+    Inputs: independent positions (..., ni_q), velocities and accelerations (..., ni) (SI units
     of the joints: m, m/s, m/s^2 or rad, ...). Forces in N (prismatic) or N m.
     """
     if method not in METHODS:
         raise ClosedLoopError(f"unknown inverse-dynamics method {method!r} (choose from {', '.join(METHODS)})")
-    qa_f, lead = flatten(qa, mech.na, "actuated coordinates")
-    dqa_f = flatten_like(dqa, mech.na, lead, "actuated velocities")
-    ddqa_f = flatten_like(ddqa, mech.na, lead, "actuated accelerations")
-    model, data, na, rnea, bias = mech.model, mech.data, mech.na, pin.rnea, mech._bias
-    springs = mech.springs
+    ni = mech.ni
+    qa_f, lead = flatten(qa, mech.ind_q.size, "independent coordinates")
+    dqa_f = flatten_like(dqa, ni, lead, "independent velocities")
+    ddqa_f = flatten_like(ddqa, ni, lead, "independent accelerations")
+    model, data, rnea, bias = mech.model, mech.data, pin.rnea, mech.stack.bias
+    springs, damping = mech.springs, mech.damping
     spring_matrix = springs.matrix if springs.idx_v.size else None
+    damped = bool(np.any(damping))
     n = qa_f.shape[0]
-    # per sample [tau_a; -lambda], the solution of K^T x = tau_tree (see .linalg); split after the loop
-    out = np.empty((n, na + mech.nc))
+    # per sample [tau_i; -lambda], the solution of K^T x = tau_tree (see .linalg); split after the loop
+    out = np.empty((n, ni + mech.rank))
     kkt = None
     if method == "kkt":
-        kkt = np.zeros((mech.nv, na + mech.nc))
-        kkt[mech.act_v, np.arange(na)] = 1.0
-        closure_columns = kkt[:, na:]
+        kkt = np.zeros((mech.nv, ni + mech.rank))
+        kkt[mech.ind_v, np.arange(ni)] = 1.0
+        closure_columns = kkt[:, ni:]
     for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
         q, system = s.q, s.factor
         v = system.G.dot(dqa_f[k])
@@ -90,13 +93,34 @@ def inverse_dynamics(
             tau -= spring_matrix.dot(q)
             if springs.any_offset:
                 tau -= springs.offset
+        if damped:
+            tau += damping * v
         if kkt is None:
             out[k] = system.inverse.T.dot(tau)
         else:
             np.negative(s.J.T, out=closure_columns)
             out[k] = least_squares(kkt, tau)
-    out[:, na:] *= -1.0
-    return out[:, :na].reshape(lead + (na,)), out[:, na:].reshape(lead + (mech.nc,))
+    return out[:, :ni].reshape(lead + (ni,)), _multipliers(mech, -out[:, ni:]).reshape(lead + (mech.nc,))
+
+
+def _multipliers(mech: ClosedLoopMechanism, lam_kept: np.ndarray) -> np.ndarray:
+    """Multipliers (N, nc) of every closure row from those of the kept rows (N, rank); zero on the others."""
+    if mech.rank == mech.nc:
+        return lam_kept
+    out = np.zeros((lam_kept.shape[0], mech.nc))
+    out[:, mech.kept_rows] = lam_kept
+    return out
+
+
+def applied_forces(mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> np.ndarray:
+    r"""Generalized applied force :math:`S_a^T \tau_a + \tau_s(q) + \tau_d(v)` (nv,) of one sample."""
+    springs = mech.springs
+    tau = springs.matrix.dot(q)  # tau_s = matrix q + offset
+    if springs.any_offset:
+        tau += springs.offset
+    tau -= mech.damping * v
+    tau[mech.act_v] += tau_a
+    return tau
 
 
 def forward_dynamics(
@@ -112,46 +136,54 @@ def forward_dynamics(
     v_f = flatten_like(v, mech.nv, lead, "velocities")
     tau_f = flatten_like(tau_a, mech.na, lead, "actuator forces")
     n = q_f.shape[0]
-    a_out, lam_out = np.empty((n, mech.nv)), np.empty((n, mech.nc))
+    a_out, lam_out = np.empty((n, mech.nv)), np.empty((n, mech.rank))
     for k in range(n):
-        a_out[k], lam_out[k] = _acceleration(mech, q_f[k], v_f[k], tau_f[k])
-    return a_out.reshape(lead + (mech.nv,)), lam_out.reshape(lead + (mech.nc,))
+        system = mech.layout.system(mech.stack.position_kept(q_f[k])[1])
+        a_out[k], lam_out[k] = _acceleration(mech, q_f[k], v_f[k], tau_f[k], system)
+    return a_out.reshape(lead + (mech.nv,)), _multipliers(mech, lam_out).reshape(lead + (mech.nc,))
 
 
 def actuated_forward_dynamics(
     mech: ClosedLoopMechanism, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`forward_dynamics` from the actuated state: assemble ``qa`` (..., na) (``guess`` as in
-    :mod:`.assembly`), ``v = G dqa``, then accelerations (..., nv) and multipliers (..., nc) under ``tau_a``."""
-    qa_f, lead = flatten(qa, mech.na, "actuated coordinates")
-    dqa_f = flatten_like(dqa, mech.na, lead, "actuated velocities")
+    """:func:`forward_dynamics` from the independent state: assemble ``qa`` (..., ni_q) (``guess`` as in
+    :mod:`.assembly`), ``v = G dqa``, then accelerations (..., nv) and multipliers (..., nc) under ``tau_a`` (..., na)."""
+    qa_f, lead = flatten(qa, mech.ind_q.size, "independent coordinates")
+    dqa_f = flatten_like(dqa, mech.ni, lead, "independent velocities")
     tau_f = flatten_like(tau_a, mech.na, lead, "actuator forces")
     n = qa_f.shape[0]
-    a_out, lam_out = np.empty((n, mech.nv)), np.empty((n, mech.nc))
+    a_out, lam_out = np.empty((n, mech.nv)), np.empty((n, mech.rank))
     for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
-        a_out[k], lam_out[k] = _acceleration(mech, s.q, s.factor.G.dot(dqa_f[k]), tau_f[k])
-    return a_out.reshape(lead + (mech.nv,)), lam_out.reshape(lead + (mech.nc,))
+        a_out[k], lam_out[k] = _acceleration(mech, s.q, s.factor.G.dot(dqa_f[k]), tau_f[k], s.factor)
+    return a_out.reshape(lead + (mech.nv,)), _multipliers(mech, lam_out).reshape(lead + (mech.nc,))
 
 
-def _acceleration(mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray):
-    """(a, lambda) of one sample: ``constraintDynamics`` (``aba`` without closures) under S^T tau_a + tau_s."""
-    springs = mech.springs
-    tau = springs.matrix.dot(q)  # tau_s = matrix q + offset
-    if springs.any_offset:
-        tau += springs.offset
-    tau[mech.act_v] += tau_a
+def _acceleration(mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray, system):
+    """(a (nv,), lambda (rank,)) of one sample by the reduced KKT solve of the module docstring."""
+    model, data = mech.model, mech.data
+    tau = applied_forces(mech, q, v, tau_a)
     if not mech.nc:
-        return pin.aba(mech.model, mech.data, q, v, tau), _NO_MULTIPLIERS
-    a = pin.constraintDynamics(mech.model, mech.data, q, v, tau, mech._rcms, mech._rcds, mech.proximal)
-    return a, -mech.data.lambda_c
+        return pin.aba(model, data, q, v, tau), np.zeros(0)
+    M = _mass(model, data, q)
+    h = pin.nonLinearEffects(model, data, q, v)
+    G, ni = system.G, mech.ni
+    a0 = system.inverse[:, ni:].dot(mech.stack.bias(q, v))
+    rhs = G.T.dot(tau - h - M.dot(a0))
+    a = G.dot(np.linalg.solve(G.T.dot(M).dot(G), rhs)) + a0
+    lam = -system.inverse.T.dot(M.dot(a) + h - tau)[ni:]
+    return a, lam
+
+
+def _mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """The joint-space mass matrix (nv, nv), both triangles (``crba`` fills the upper one)."""
+    M = pin.crba(model, data, q)
+    return np.triu(M) + np.triu(M, 1).T
 
 
 def reduced_mass_matrix(mech: ClosedLoopMechanism, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-    """Mass matrix in actuated coordinates :math:`G^T M(q) G` (..., na, na) at actuated coordinates ``qa``."""
-    qa_f, lead = flatten(qa, mech.na, "actuated coordinates")
-    out = np.empty((qa_f.shape[0], mech.na, mech.na))
+    """Mass matrix in independent coordinates :math:`G^T M(q) G` (..., ni, ni) at independent coordinates ``qa``."""
+    qa_f, lead = flatten(qa, mech.ind_q.size, "independent coordinates")
+    out = np.empty((qa_f.shape[0], mech.ni, mech.ni))
     for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
-        M = pin.crba(mech.model, mech.data, s.q)
-        M = np.triu(M) + np.triu(M, 1).T
-        out[k] = s.G.T.dot(M).dot(s.G)
-    return out.reshape(lead + (mech.na, mech.na))
+        out[k] = s.G.T.dot(_mass(mech.model, mech.data, s.q)).dot(s.G)
+    return out.reshape(lead + (mech.ni, mech.ni))

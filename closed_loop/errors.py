@@ -38,3 +38,22 @@ class AssemblyError(ClosedLoopError):
         self.reason = reason
         self.index = index
         self.residual = residual
+
+
+class FreeJointError(MechanismError):
+    """Joints move without changing any closure, and the operation asked needs them determined.
+
+    ``joints`` names them.
+    """
+
+    def __init__(self, message: str, joints: tuple[str, ...] = ()):
+        super().__init__(message)
+        self.joints = joints
+
+
+class OverconstrainedError(MechanismError):
+    """The closures cannot all hold at once: dependent rows keep a residual (``residual``, m or rad)."""
+
+    def __init__(self, message: str, residual: float = float("nan")):
+        super().__init__(message)
+        self.residual = residual

@@ -43,12 +43,14 @@ from scipy.linalg import lapack
 
 _getrf, _getri, _lange, _gesv = lapack.dgetrf, lapack.dgetri, lapack.dlange, lapack.dgesv
 _EPS = np.finfo(float).eps
+_RANGE = np.arange(4096)
 
 
 class ClosureLayout:
     """The fixed part of :math:`K` for a mechanism: sizes, index sets and work buffers."""
 
     def __init__(self, nv: int, act_v: np.ndarray, nc: int):
+        """``act_v``: the velocities imposed (the independent ones), ``nc`` closure rows (the kept ones)."""
         na = act_v.size
         self.nv, self.na, self.nc = nv, na, nc
         self.act_v = act_v
@@ -72,7 +74,7 @@ class ClosureSystem:
     ``G`` (nv x na) is (a copy of) the first na columns of ``inverse``; ``Gf`` its passive rows.
     """
 
-    __slots__ = ("rcond", "inverse", "G", "_free_v")
+    __slots__ = ("G", "_free_v", "inverse", "rcond", "sign")
 
     def __init__(self, K: np.ndarray, layout: ClosureLayout):
         m, n = K.shape
@@ -84,15 +86,19 @@ class ClosureSystem:
             if info == 0:
                 inv_t, info = _getri(lu, piv)
             if info != 0:  # exactly singular: a zero pivot
-                self.rcond = 0.0
+                self.rcond, self.sign = 0.0, 0
                 inv_t = np.full((m, n), np.nan, order="F")
             else:
                 self.rcond = 1.0 / (_lange("I", KT) * _lange("I", inv_t))
+                # sign of det K (the assembly branch, see .assembly): LU diagonal signs and row swaps
+                swaps = np.count_nonzero(piv != _RANGE[: piv.size])
+                self.sign = -1 if (np.count_nonzero(lu.diagonal() < 0.0) + swaps) % 2 else 1
         else:
             U, s, Vt = np.linalg.svd(K, full_matrices=False)
             self.rcond = float(s[-1] / s[0]) if s[0] > 0.0 else 0.0
             keep = s > s[0] * max(m, n) * _EPS
             inv_t = (U[:, keep] / s[keep]).dot(Vt[keep])
+            self.sign = 0
         inv = inv_t.T
         inv.put(layout._unit_index, layout._unit_values)
         self.inverse = inv

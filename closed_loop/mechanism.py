@@ -1,38 +1,41 @@
-r"""A closed-loop mechanism: a Pinocchio tree, loop closures, actuated joints, springs, gravity.
+r"""A closed-loop mechanism: a Pinocchio tree, loop closures, actuated joints, springs, dampers, gravity.
 
 The tree's configuration ``q`` (nq,) and velocity ``v`` (nv,) are those of
 Pinocchio (free-flyer quaternions included). The closures stack into one
-residual :math:`e(q)` (nc,) and Jacobian :math:`J(q)` (nc x nv); the actuated
-joints (1-dof or any joint with ``nq = nv``) select the rows :math:`S` of
-``v`` (na x nv) driven by the actuators. The equations of motion are
+residual :math:`e(q)` (nc,) and Jacobian :math:`J(q)` (nc x nv), of which the
+:math:`r` independent rows :math:`J_k` are kept (:mod:`.structure`, decided once at the
+assembled reference configuration). The velocities split into *independent*
+ones :math:`\dot q_i` (the actuated joints, then the unactuated ones that no closure
+determines: free joints, floating bases) and :math:`r` *dependent* ones. The
+equations of motion are
 
-.. math::  M(q)\,a + h(q, v) = S^T \tau_a + \tau_s(q) + J^T \lambda,
-           \qquad e(q) = 0,\quad J v = 0,\quad J a + \dot J v = 0
+.. math::  M(q)\,a + h(q, v) = S_a^T \tau_a + \tau_s(q) + \tau_d(v) + J_k^T \lambda,
+           \qquad e_k(q) = 0,\quad J_k v = 0,\quad J_k a + \dot J_k v = 0
 
-with gravity inside :math:`h` and the spring forces :math:`\tau_s`. The
-operations live in :mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics` and
-:mod:`.residuals`, their per-sample kernels in :mod:`.constraints` (:math:`e`,
-:math:`J`, :math:`\dot J v`) and :mod:`.linalg` (the closure system
-:math:`[S; -J]`); this class validates the declaration, owns the Pinocchio
-data objects (re-used for every sample) and exposes those operations as methods.
+with gravity inside :math:`h`, spring forces :math:`\tau_s = -k(q - q_0)` and
+viscous damping :math:`\tau_d = -d\,v` per joint. The operations live in
+:mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics` and :mod:`.residuals`; this
+class validates the declaration, owns the Pinocchio data objects and the kernels
+(:mod:`.constraints`, :mod:`.linalg`) and exposes the operations as methods: in
+*independent* coordinates (``*_independent``, any mechanism) and in *actuated*
+coordinates (when every independent coordinate is actuated; otherwise a
+:class:`~closed_loop.errors.FreeJointError` names the free joints).
 """
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
 from . import assembly, dynamics, residuals, tangent
-from .closures import Closure, FrameClosure, PointClosure
+from .closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from .constraints import ConstraintStack
-from .errors import MechanismError
+from .errors import AssemblyError, FreeJointError, MechanismError, OverconstrainedError
 from .linalg import ClosureLayout
-from .springs import JointSpring, SpringSet, joint_id
-
-log = logging.getLogger(__name__)
+from .springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
+from .structure import RANK_RTOL, analyse
 
 
 class ClosedLoopMechanism:
@@ -41,39 +44,46 @@ class ClosedLoopMechanism:
     Parameters
     ----------
     model:
-        The cut-open tree (copied; the copy's gravity is set from ``gravity``).
+        The cut-open tree (copied; the copy's gravity is set from ``gravity``; its ``damping``
+        (nv,) is used as viscous damping unless ``dampers`` name the joint).
     closures:
-        :class:`PointClosure` / :class:`FrameClosure` declarations (frame names of ``model``).
+        :class:`PointClosure` / :class:`FrameClosure` / :class:`MaskedClosure` (frame names of ``model``).
     actuated_joints:
-        Names of the joints whose coordinates the actuators impose (``nq = nv`` each).
-    springs:
-        :class:`JointSpring` declarations.
+        Names of the joints whose coordinates the actuators impose (``nq = nv`` each); may be empty.
+    springs, dampers:
+        :class:`JointSpring` (N/m or N m/rad) and :class:`JointDamper` (N s/m or N m s/rad) declarations.
     gravity:
         Gravity acceleration vector (3,) in the world frame, m/s^2; ``None`` keeps the model's.
     q_reference:
-        Configuration (nq,) where assemblies start when no guess is given; default the neutral one.
+        Configuration (nq,) defining the assembly branch; default the neutral one. It is
+        assembled (its independent coordinates held) when the mechanism is built.
     tolerance:
-        Assembly succeeds when the 2-norm of the stacked closure residual is at most this (m, or rad).
-    max_iterations:
-        Gauss-Newton iteration limit of one assembly.
-    rcond_min:
-        The closure system :math:`[S; -J]` (:mod:`.linalg`; regular exactly when the passive-joint
-        Jacobian is) counts as singular below this reciprocal condition number.
+        Assembly tolerance: the 2-norm of the closure residual, rows scaled by their closure's own
+        ``tolerance`` (m) / ``angular_tolerance`` (rad) where given, must be at most this.
+    rank_rtol:
+        Relative singular-value tolerance of the closure rank (:mod:`.structure`).
+    redundant_tolerance:
+        Largest residual (m or rad) the dropped (dependent) rows may keep at the reference before
+        the closures count as over-constrained.
+    max_iterations, rcond_min:
+        Gauss-Newton iteration limit; reciprocal condition number below which the closure system
+        :math:`[S_i; -J_k]` is singular.
 
     Attributes
     ----------
-    model, data:
-        The Pinocchio model (a copy, with the gravity set) and the data object every operation re-uses.
-    nq, nv, na, nc:
-        Configuration and velocity sizes of the tree, number of actuated velocities, closure rows.
-    act_q, act_v, free_v:
-        Indices of the actuated coordinates in ``q``, of the actuated and the passive ones in ``v``.
+    model, data, closures, springs (a ``SpringSet``; ``springs.springs`` the declarations), dampers:
+        As given (model copied).
+    damping:
+        Viscous damping (nv,) per velocity, N s/m or N m s/rad.
+    nq, nv, na, nc, rank, ni:
+        Tree sizes, actuated velocities, closure rows, independent rows kept, independent velocities.
+    act_q, act_v, ind_q, ind_v, dep_v:
+        Indices of the actuated and independent coordinates in ``q`` / ``v``, of the dependent velocities.
+    kept_rows, free_joints, independent_joints:
+        Closure rows kept; joints that move without changing any closure; joints of the independent
+        coordinates (actuated first).
     q_reference:
-        Start of assemblies without a guess (settable; e.g. an assembled home configuration:
-        then the first sample starts from it moved along its tangent, see :mod:`.assembly`).
-    proximal:
-        ``pin.ProximalSettings`` of the forward dynamics (accuracy, accuracy, mu = 1e-10, 100
-        iterations): a small mu makes redundant closure rows solvable.
+        The assembled reference configuration (settable).
     """
 
     def __init__(
@@ -84,10 +94,13 @@ class ClosedLoopMechanism:
         springs: Sequence[JointSpring] = (),
         gravity: Sequence[float] | np.ndarray | None = None,
         *,
+        dampers: Sequence[JointDamper] = (),
         q_reference: np.ndarray | None = None,
         tolerance: float = 1e-13,
         max_iterations: int = 50,
         rcond_min: float = 1e-10,
+        rank_rtol: float = RANK_RTOL,
+        redundant_tolerance: float = 1e-5,
     ):
         self.model = pin.Model(model)
         if gravity is not None:
@@ -98,38 +111,28 @@ class ClosedLoopMechanism:
         self.data = self.model.createData()
         if not self.model.check(self.data):
             raise MechanismError("the Pinocchio model fails model.check(data) (joint ordering?)")
+        for name, value in (("tolerance", tolerance), ("rank_rtol", rank_rtol), ("redundant_tolerance", redundant_tolerance)):
+            if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
+                raise MechanismError(f"{name} must be a positive number, got {value!r}")
         self.closures: tuple[Closure, ...] = tuple(closures)
-        self._build_closures()
+        for c in self.closures:
+            if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure)):
+                raise MechanismError(f"closure {c!r} is not a PointClosure, FrameClosure or MaskedClosure")
+        self.stack = ConstraintStack(self.model, self.data, [c.build(self.model) for c in self.closures])
+        self.nc = self.stack.nc
         self.springs = SpringSet(self.model, springs)
+        self.dampers = tuple(dampers)
+        self.damping = damping_vector(self.model, self.dampers)
         self._build_actuation(actuated_joints)
         self.tolerance = float(tolerance)
         self.max_iterations = int(max_iterations)
         self.rcond_min = float(rcond_min)
-        self.q_reference = q_reference  # normalized and checked by the setter
-        self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
+        self.rank_rtol = float(rank_rtol)
+        self.redundant_tolerance = float(redundant_tolerance)
+        self.all_row_scale = self._row_scale()
+        self._build_structure(q_reference)
 
     # -------------------------------------------------------------- building
-    def _build_closures(self) -> None:
-        model = self.model
-        for c in self.closures:
-            if not isinstance(c, (PointClosure, FrameClosure)):
-                raise MechanismError(f"closure {c!r} is not a PointClosure or FrameClosure")
-        self._stack = ConstraintStack(model, self.data, [c.build(model) for c in self.closures])
-        self._cms, self._cds = self._stack.models, self._stack.datas
-        self._pairs = tuple(zip(self._cms, self._cds))
-        self.nc = self._stack.nc
-        self._rcms = pin.StdVec_RigidConstraintModel()
-        for cm in self._cms:
-            self._rcms.append(pin.convertToRigidConstraintModel(model, cm))
-        self._rcds = pin.StdVec_RigidConstraintData()
-        for rcm in self._rcms:
-            self._rcds.append(rcm.createData())
-        if len(self._rcms):
-            pin.initConstraintDynamics(model, self.data, self._rcms, self._rcds)
-        # the per-sample kernels (bound once: they run several times per sample)
-        self._position = self._stack.position
-        self._bias = self._stack.bias
-
     def _build_actuation(self, names: Sequence[str]) -> None:
         model = self.model
         if isinstance(names, str):
@@ -143,22 +146,74 @@ class ClosedLoopMechanism:
                 raise MechanismError(f"actuated joint {name!r} is listed twice")
             act_q += range(joint.idx_q, joint.idx_q + joint.nq)
             act_v += range(joint.idx_v, joint.idx_v + joint.nv)
-        if not act_v:
-            raise MechanismError("a mechanism needs at least one actuated joint")
         self.actuated_joints = tuple(names)
         self.nq, self.nv, self.na = model.nq, model.nv, len(act_v)
         self.act_q = np.array(act_q, dtype=int)
         self.act_v = np.array(act_v, dtype=int)
-        self._layout = ClosureLayout(self.nv, self.act_v, self.nc)
-        self.free_v = self._layout.free_v
-        nf = self.free_v.size
-        if self.nc and not nf:
-            raise MechanismError("every joint is actuated: closures would constrain the actuators themselves")
-        if self.nc < nf:
-            raise MechanismError(
-                f"{self.nc} closure rows cannot determine the {nf} passive degrees of freedom "
-                "(declare more closures or more actuated joints)"
+
+    def _row_scale(self) -> np.ndarray | None:
+        """Per closure row: its tolerance divided by the mechanism's (None when all are the mechanism's)."""
+        scale = []
+        for c in self.closures:
+            lin = self.tolerance if c.tolerance is None else c.tolerance
+            ang = self.tolerance if c.angular_tolerance is None else c.angular_tolerance
+            scale += [ang if a else lin for a in c.angular_rows]
+        scale = np.array(scale) / self.tolerance
+        return None if np.all(scale == 1.0) else scale
+
+    def _build_structure(self, q_reference: np.ndarray | None) -> None:
+        """Assemble the reference in least squares, find the structure there, then assemble it exactly."""
+        q0 = self._reference(q_reference)
+        q_ls = assembly.settle(self, q0)
+        e, J = self.stack.position(q_ls)
+        s = analyse(self.model, J, self.act_v, self.rank_rtol)
+        self.rank, self.kept_rows, self.singular_values = s.rank, s.rows, s.singular_values
+        self.free_joints = s.free_joints
+        self.dep_v, self.ind_v = s.dependent_v, s.independent_v
+        self.ni = self.ind_v.size
+        self.stack.keep(self.kept_rows)
+        self.row_scale = None if self.all_row_scale is None else self.all_row_scale[self.kept_rows]
+        self.layout = ClosureLayout(self.nv, self.ind_v, self.rank)
+        self._index_independent()
+        self._q_reference, self._tangent_cache = q0, False
+        try:
+            solved = assembly.solve(self, q_ls[self.ind_q], q_ls)
+        except AssemblyError as exc:
+            raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
+                                residual=exc.residual) from None  # fmt: skip
+        e = self.stack.position(solved.q)[0]
+        self.residual_at_reference = float(abs(e).max()) if e.size else 0.0
+        if self.residual_at_reference > self.redundant_tolerance:
+            raise OverconstrainedError(
+                f"over-constrained: the {self.nc - self.rank} dependent closure rows keep a least-squares residual "
+                f"of {self.residual_at_reference:.3g} m or rad at the reference configuration "
+                f"(> {self.redundant_tolerance:g}); the closures cannot all hold",
+                residual=self.residual_at_reference,
             )
+        self.q_reference = solved.q
+
+    def _index_independent(self) -> None:
+        """``ind_q`` and the names of the independent coordinates (a 1-dof joint's own name, else ``joint_k``)."""
+        model = self.model
+        owner = [jid for jid in range(1, model.njoints) for _ in range(model.joints[jid].nv)]
+        q_idx, q_names, v_names, joints = [], [], [], []
+        for v in self.ind_v:
+            jid = owner[v]
+            j, name, k = model.joints[jid], model.names[jid], int(v) - model.joints[jid].idx_v
+            v_names.append(name if j.nv == 1 else f"{name}_{k}")
+            joints.append(name)
+            if j.nq == j.nv:
+                q_idx.append(j.idx_q + k)
+                q_names.append(v_names[-1])
+            elif k == 0:  # a joint with nq != nv (free flyer, ball) is independent as a whole
+                q_idx += range(j.idx_q, j.idx_q + j.nq)
+                q_names += [f"{name}_{i}" for i in range(j.nq)]
+        self.ind_q = np.array(q_idx, dtype=int)
+        self.independent_coordinates = tuple(v_names)  # velocity coordinates, in the order of ind_v
+        self.independent_q_names = tuple(q_names)  # position coordinates, in the order of ind_q
+        self.independent_joints = tuple(dict.fromkeys(joints))
+        self.euclidean_independent = self.ind_q.size == self.ni  # positions and velocities are alike (no quaternion)
+        self.free_v = self.dep_v  # the velocities assembly moves (name kept from the actuated-only layout)
 
     @property
     def q_reference(self) -> np.ndarray:
@@ -167,17 +222,17 @@ class ClosedLoopMechanism:
     @q_reference.setter
     def q_reference(self, q: np.ndarray | None) -> None:
         self._q_reference = self._reference(q)
-        self._reference_tangent = None  # (q_a, G) of the reference, computed when first needed; False: none
+        self._tangent_cache = None  # (q_i, G, sign) of the reference, computed when first needed; False: none
 
-    def _reference_predictor(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """(actuated coordinates, tangent basis G) of ``q_reference`` if it is assembled and regular, else None."""
-        if self._reference_tangent is None:
+    def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """(independent coordinates, tangent basis G, branch sign) of ``q_reference`` if assembled and regular."""
+        if self._tangent_cache is None:
             q = self._q_reference
-            e, J = self._position(q)
-            system = self._layout.system(J)
-            ok = e.dot(e) <= self.tolerance**2 and not system.singular(self.rcond_min)
-            self._reference_tangent = (q[self.act_q].copy(), system.G) if ok else False
-        return self._reference_tangent or None
+            e, J = self.stack.position_kept(q)
+            system = self.layout.system(J)
+            ok = assembly.converged(self, e) and not system.singular(self.rcond_min)
+            self._tangent_cache = (q[self.ind_q].copy(), system.G, system.sign) if ok else False
+        return self._tangent_cache or None
 
     def _reference(self, q: np.ndarray | None) -> np.ndarray:
         if q is None:
@@ -187,45 +242,85 @@ class ClosedLoopMechanism:
             raise MechanismError(f"q_reference must be {self.nq} finite numbers, got shape {q.shape}")
         return pin.normalize(self.model, q)
 
-    # ---------------------------------------------------- per-sample kernels
-    # _position(q) -> (e (nc,), J (nc, nv)) and _bias(q, v) -> Jdot v (nc,) are the bound methods of
-    # the mechanism's ConstraintStack (see .constraints), set in _build_closures.
+    def _actuated_only(self, what: str) -> None:
+        if self.ni != self.na:
+            raise FreeJointError(
+                f"{what} in actuated coordinates: joint(s) {', '.join(self.free_joints)} move without changing any "
+                "closure; give the motion of every independent coordinate "
+                f"({', '.join(self.independent_coordinates)}) instead",
+                self.free_joints,
+            )
+
+    # ------------------------------------------------------------ kernels
+    def closure_residual(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual e (nc,) and Jacobian J (nc, nv) of every closure row at one configuration ``q`` (nq,)."""
+        return self.stack.position(q)
+
+    def closure_bias(self, q: np.ndarray, v: np.ndarray, head: np.ndarray | None = None) -> np.ndarray:
+        r""":math:`\dot J_k v` (rank,) of the kept rows at one ``q`` (nq,), ``v`` (nv,); ``head`` is prepended."""
+        return self.stack.bias(q, v, head)
 
     # ------------------------------------------------------------ operations
+    def assemble_from(self, qi: np.ndarray, start: np.ndarray, index: int = 0) -> assembly.Assembled:
+        """One assembly: independent coordinates ``qi`` (ni_q,), Gauss-Newton from ``start`` (nq,);
+        ``index`` is the sample index reported in an error. Returns q, J and the tangent basis G."""
+        return assembly.solve(self, np.asarray(qi, dtype=float), start, index)
+
+    def assemble_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Configurations (..., nq) at independent coordinates ``qi`` (..., ni_q). See :mod:`.assembly`."""
+        return assembly.assemble(self, qi, guess)
+
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Configurations (..., nq) closing every loop at actuated coordinates ``qa`` (..., na); :mod:`.assembly`."""
+        self._actuated_only("assembly")
         return assembly.assemble(self, qa, guess)
 
     def tangent_basis(self, q: np.ndarray) -> np.ndarray:
-        """Tangent basis G (..., nv, na) of assembled configurations ``q`` (..., nq). See :mod:`.tangent`."""
+        """Tangent basis G (..., nv, ni) of assembled configurations ``q`` (..., nq). See :mod:`.tangent`."""
         return tangent.tangent_basis(self, q)
+
+    def complete_independent(self, qi, dqi, ddqi, guess=None):
+        """Consistent (q, v, a) from independent positions (..., ni_q), velocities and accelerations (..., ni)."""
+        return tangent.complete(self, qi, dqi, ddqi, guess)
 
     def complete(
         self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray | None, guess: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Consistent (q, v, a) from actuated positions, velocities, accelerations (``a`` is ``None``
         when ``ddqa`` is). See :mod:`.tangent`."""
+        self._actuated_only("completion")
         return tangent.complete(self, qa, dqa, ddqa, guess)
+
+    def inverse_dynamics_independent(self, qi, dqi, ddqi, method: str = "kkt", guess=None):
+        """Generalized forces (..., ni) on the independent coordinates and multipliers (..., nc)."""
+        return dynamics.inverse_dynamics(self, qi, dqi, ddqi, method, guess)
 
     def inverse_dynamics(
         self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, method: str = "kkt", guess: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Actuator forces (..., na) and closure multipliers (..., nc). See :mod:`.dynamics`."""
+        self._actuated_only("inverse dynamics")
         return dynamics.inverse_dynamics(self, qa, dqa, ddqa, method, guess)
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Accelerations (..., nv) and closure multipliers (..., nc). See :mod:`.dynamics`."""
+        """Accelerations (..., nv) and closure multipliers (..., nc) under actuator forces (..., na)."""
         return dynamics.forward_dynamics(self, q, v, tau_a)
+
+    def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None):
+        """Accelerations (..., nv) and multipliers (..., nc) from independent positions (..., ni_q) and
+        velocities (..., ni) under actuator forces (..., na). See :mod:`.dynamics`."""
+        return dynamics.actuated_forward_dynamics(self, qi, dqi, tau_a, guess)
 
     def actuated_forward_dynamics(
         self, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Accelerations (..., nv) and multipliers (..., nc) from actuated positions, velocities and
         actuator forces (..., na): assembly, v = G dqa, forward dynamics. See :mod:`.dynamics`."""
+        self._actuated_only("forward dynamics")
         return dynamics.actuated_forward_dynamics(self, qa, dqa, tau_a, guess)
 
     def mass_matrix(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """Mass matrix in actuated coordinates, G^T M G (..., na, na). See :mod:`.dynamics`."""
+        """Mass matrix in independent (= actuated, if no joint is free) coordinates, G^T M G (..., ni, ni)."""
         return dynamics.reduced_mass_matrix(self, qa, guess)
 
     def residuals(
@@ -240,9 +335,29 @@ class ClosedLoopMechanism:
         flat = q.reshape(-1, self.nq)
         return np.array([self.springs.force(x, self.nv) for x in flat]).reshape(q.shape[:-1] + (self.nv,))
 
+    def describe(self) -> dict:
+        """Plain-data view: joints, actuated / independent / free coordinates, closures, rank, residual."""
+        m = self.model
+        return {
+            "joints": [m.names[j] for j in range(1, m.njoints)],
+            "actuated": list(self.actuated_joints),
+            "independent": list(self.independent_coordinates),
+            "free": list(self.free_joints),
+            "closures": [{"type": c.kind, "frame_a": c.frame_a, "frame_b": c.frame_b, "mask": list(c.mask)}
+                         for c in self.closures],
+            "closure_rows": self.nc,
+            "rank": self.rank,
+            "redundant_rows": self.nc - self.rank,
+            "residual_at_reference": self.residual_at_reference,
+            "gravity": m.gravity.linear.tolist(),
+            "springs": [{"joint": s.joint, "stiffness": s.stiffness, "rest": s.rest} for s in self.springs.springs],
+            "damping": {m.names[j]: self.damping[m.joints[j].idx_v] for j in range(1, m.njoints)
+                        if m.joints[j].nv == 1 and self.damping[m.joints[j].idx_v]},
+        }
+
     def __repr__(self) -> str:
         kinds = ", ".join(f"{c.kind} {c.frame_a}-{c.frame_b}" for c in self.closures)
         return (
             f"ClosedLoopMechanism(nq={self.nq}, nv={self.nv}, actuated={list(self.actuated_joints)}, "
-            f"closures=[{kinds}], springs={len(self.springs.springs)})"
+            f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.rank}, springs={len(self.springs.springs)})"
         )

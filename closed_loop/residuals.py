@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from ._batch import flatten, flatten_like
 
@@ -46,18 +45,8 @@ def residuals(
     v_f = zeros if v is None else flatten_like(v, mech.nv, lead, "velocities")
     a_f = zeros if a is None else flatten_like(a, mech.nv, lead, "accelerations")
     out = np.zeros((3, n, mech.nc))
-    model, data = mech.model, mech.data
     for k in range(n):
-        pin.forwardKinematics(model, data, q_f[k], v_f[k], a_f[k])
-        pin.computeJointJacobians(model, data, q_f[k])
-        row = 0
-        for cm, cd in mech._pairs:
-            cm.calc(model, data, cd)
-            size = cd.constraint_position_error.shape[0]
-            out[0, k, row : row + size] = cd.constraint_position_error
-            out[1, k, row : row + size] = cd.constraint_velocity_error
-            out[2, k, row : row + size] = cd.constraint_acceleration_error
-            row += size
+        out[:, k] = mech.stack.residuals(q_f[k], v_f[k], a_f[k])
     shape = lead + (mech.nc,)
     return Residuals(
         out[0].reshape(shape),

@@ -1,4 +1,4 @@
-r"""Linear joint springs (Pinocchio models have no joint stiffness).
+r"""Linear joint springs (Pinocchio models have no joint stiffness) and viscous joint dampers.
 
 A :class:`JointSpring` on a 1-dof joint (prismatic or revolute, ``nq = nv = 1``)
 exerts the generalized force
@@ -6,8 +6,10 @@ exerts the generalized force
 .. math::  \tau_{s} = -k\,(q - q_0)
 
 (N for a prismatic joint with ``k`` in N/m; N m for a revolute joint with ``k``
-in N m/rad). The equations of motion of the tree then read
-:math:`M a + h = S^T \tau_a + \tau_s + J^T \lambda`.
+in N m/rad). A :class:`JointDamper` on any joint exerts :math:`\tau_d = -d\,v` on each of
+its velocities (``d`` in N s/m or N m s/rad); without one, a joint keeps the damping of the
+Pinocchio model (``model.damping``, e.g. from an MJCF ``damping`` attribute). The equations of
+motion of the tree then read :math:`M a + h = S^T \tau_a + \tau_s + \tau_d + J^T \lambda`.
 """
 
 from __future__ import annotations
@@ -31,11 +33,53 @@ class JointSpring:
     rest: float = 0.0
 
 
+@dataclass(frozen=True)
+class JointDamper:
+    """Viscous damper of coefficient ``coefficient`` (N s/m or N m s/rad) on every velocity of ``joint``."""
+
+    joint: str
+    coefficient: float
+
+
+def damping_vector(model: pin.Model, dampers: Sequence[JointDamper]) -> np.ndarray:
+    """Damping coefficient per velocity (nv,): ``model.damping``, replaced on the joints of ``dampers``."""
+    d = np.array(model.damping, dtype=float).reshape(-1) if len(model.damping) == model.nv else np.zeros(model.nv)
+    seen = set()
+    for damper in dampers:
+        if not isinstance(damper, JointDamper):
+            raise MechanismError(f"damper {damper!r} is not a JointDamper")
+        c = number(damper.coefficient, f"damper on joint {damper.joint!r}: coefficient")
+        if c < 0.0:
+            raise MechanismError(f"damper on joint {damper.joint!r}: coefficient must be >= 0, got {c:g}")
+        jid = joint_id(model, damper.joint, "damper")
+        if jid in seen:
+            raise MechanismError(f"joint {damper.joint!r} carries two dampers")
+        seen.add(jid)
+        j = model.joints[jid]
+        d[j.idx_v : j.idx_v + j.nv] = c
+    if not np.all(np.isfinite(d)) or np.any(d < 0):
+        raise MechanismError("the model's joint damping must be finite and >= 0")
+    return d
+
+
+def number(value, what: str) -> float:
+    """``value`` as a finite float, or a one-line :class:`MechanismError` naming ``what``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise MechanismError(f"{what} must be a finite number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        raise MechanismError(f"{what} must be a finite number, got an integer of {len(str(abs(value)))} digits") from None
+    if not math.isfinite(x):
+        raise MechanismError(f"{what} must be a finite number, got {value!r}")
+    return x
+
+
 class SpringSet:
     """The springs of a model, gathered into index and value arrays for a vectorized force."""
 
     def __init__(self, model: pin.Model, springs: Sequence[JointSpring]):
-        idx_q, idx_v, k, rest = [], [], [], []
+        idx_q, idx_v, k, rests = [], [], [], []
         for s in springs:
             if not isinstance(s, JointSpring):
                 raise MechanismError(f"spring {s!r} is not a JointSpring")
@@ -43,22 +87,21 @@ class SpringSet:
             joint = model.joints[jid]
             if joint.nq != 1 or joint.nv != 1:
                 raise MechanismError(f"spring on joint {s.joint!r}: only 1-dof joints (nq = nv = 1) can carry a spring")
-            for name, value in (("stiffness", s.stiffness), ("rest", s.rest)):
-                if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                    raise MechanismError(f"spring on joint {s.joint!r}: {name} must be a finite number, got {value!r}")
-            if s.stiffness < 0.0:
+            stiffness = number(s.stiffness, f"spring on joint {s.joint!r}: stiffness")
+            rest_value = number(s.rest, f"spring on joint {s.joint!r}: rest")
+            if stiffness < 0.0:
                 raise MechanismError(f"spring on joint {s.joint!r}: stiffness must be >= 0, got {s.stiffness}")
             if joint.idx_v in idx_v:
                 raise MechanismError(f"joint {s.joint!r} carries two springs")
             idx_q.append(joint.idx_q)
             idx_v.append(joint.idx_v)
-            k.append(float(s.stiffness))
-            rest.append(float(s.rest))
+            k.append(stiffness)
+            rests.append(rest_value)
         self.springs = tuple(springs)
         self.idx_q = np.array(idx_q, dtype=int)
         self.idx_v = np.array(idx_v, dtype=int)
         self.stiffness = np.array(k)
-        self.rest = np.array(rest)
+        self.rest = np.array(rests)
         # tau_s = matrix q + offset, the same force as one product (for the per-sample loops)
         self.matrix = np.zeros((model.nv, model.nq))
         self.matrix[self.idx_v, self.idx_q] = -self.stiffness

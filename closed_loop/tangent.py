@@ -4,12 +4,13 @@ Differentiating :math:`e(q) = 0` once and twice along a motion gives
 
 .. math::  J v = 0, \qquad J a + \dot J v = 0 .
 
-With :math:`J = [J_a\ J_f]` split into actuated and passive columns, the
+(:math:`J` the kept rows, :mod:`.structure`). With :math:`J = [J_a\ J_f]` split into
+independent (index a) and dependent (index f) columns, the
 velocities are :math:`v = G\,\dot q_a` with the tangent basis
 
 .. math::  G = \begin{bmatrix} I_{n_a} \\ G_f \end{bmatrix}, \qquad J_f G_f = -J_a
 
-(rows placed at the actuated and passive velocity indices), and the accelerations
+(rows placed at the independent and dependent velocity indices), and the accelerations
 
 .. math::  a = G\,\ddot q_a + a_0, \qquad a_{0,a} = 0, \quad J_f\,a_{0,f} = -\dot J v .
 
@@ -20,8 +21,8 @@ whose inverse every assembled sample carries:
 :math:`\dot J v` is Pinocchio's closure acceleration residual evaluated with
 ``a = 0`` (``constraint_acceleration_error`` of the anchor constraints after
 ``forwardKinematics(q, v, 0)``), which is the exact second time derivative of
-:math:`e` along ``v``. Redundant closure rows (``nc > nf``) are handled by the
-pseudo-inverse; the systems are consistent by construction.
+:math:`e` along ``v``. Redundant closure rows are dropped before (:mod:`.structure`),
+so :math:`K` is square.
 """
 
 from __future__ import annotations
@@ -37,28 +38,20 @@ if TYPE_CHECKING:
     from .mechanism import ClosedLoopMechanism
 
 
-def basis(mech: ClosedLoopMechanism, Gf: np.ndarray) -> np.ndarray:
-    """The full tangent basis G (nv, na) from its passive rows ``Gf`` (nf, na)."""
-    G = np.zeros((mech.nv, mech.na))
-    G[mech.act_v, np.arange(mech.na)] = 1.0
-    G[mech.free_v] = Gf
-    return G
-
-
 def tangent_basis(mech: ClosedLoopMechanism, q: np.ndarray) -> np.ndarray:
-    """Tangent bases G (..., nv, na) at configurations ``q`` (..., nq), which should be assembled."""
+    """Tangent bases G (..., nv, ni) at configurations ``q`` (..., nq), which should be assembled."""
     flat, lead = flatten(q, mech.nq, "configurations")
-    out = np.empty((flat.shape[0], mech.nv, mech.na))
+    out = np.empty((flat.shape[0], mech.nv, mech.ni))
     for k, x in enumerate(flat):
-        out[k] = mech._layout.system(mech._position(x)[1]).G
-    return out.reshape(lead + (mech.nv, mech.na))
+        out[k] = mech.layout.system(mech.stack.position_kept(x)[1]).G
+    return out.reshape(lead + (mech.nv, mech.ni))
 
 
 def motion(mech: ClosedLoopMechanism, s: Assembled, dqa: np.ndarray, ddqa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v, a) (nv,) of one assembled sample ``s`` for actuated velocity ``dqa`` and acceleration ``ddqa``."""
+    """(v, a) (nv,) of one assembled sample ``s`` for independent velocity ``dqa`` and acceleration ``ddqa``."""
     system = s.factor
     v = system.G.dot(dqa)
-    return v, system.inverse.dot(mech._bias(s.q, v, ddqa))
+    return v, system.inverse.dot(mech.stack.bias(s.q, v, ddqa))
 
 
 def complete(
@@ -68,16 +61,16 @@ def complete(
     ddqa: np.ndarray | None,
     guess: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    r"""Consistent (q (..., nq), v (..., nv), a (..., nv)) for actuated ``qa``, ``dqa``, ``ddqa`` (..., na).
+    r"""Consistent (q (..., nq), v (..., nv), a (..., nv)) for independent ``qa`` (..., ni_q), ``dqa``, ``ddqa`` (..., ni).
 
     ``q`` is assembled (:mod:`.assembly`, ``guess`` as there); ``v`` and ``a``
-    satisfy :math:`J v = 0` and :math:`J a + \dot J v = 0` with the actuated
+    satisfy :math:`J v = 0` and :math:`J a + \dot J v = 0` with the independent
     components equal to ``dqa`` and ``ddqa``. With ``ddqa=None`` only ``(q, v)``
     are computed (``a`` is ``None``): the state that forward dynamics starts from.
     """
-    qa_f, lead = flatten(qa, mech.na, "actuated coordinates")
-    dqa_f = flatten_like(dqa, mech.na, lead, "actuated velocities")
-    ddqa_f = None if ddqa is None else flatten_like(ddqa, mech.na, lead, "actuated accelerations")
+    qa_f, lead = flatten(qa, mech.ind_q.size, "independent coordinates")
+    dqa_f = flatten_like(dqa, mech.ni, lead, "independent velocities")
+    ddqa_f = None if ddqa is None else flatten_like(ddqa, mech.ni, lead, "independent accelerations")
     n = qa_f.shape[0]
     q, v = np.empty((n, mech.nq)), np.empty((n, mech.nv))
     a = None if ddqa_f is None else np.empty((n, mech.nv))

@@ -23,13 +23,10 @@ def slider_pin(spin_offset: float) -> cl.ClosedLoopMechanism:
     return cl.ClosedLoopMechanism(model, [cl.PointClosure("target", "tip")], ["s"])
 
 
-def test_a_passive_joint_the_closure_cannot_see_is_singular():
-    # the tip sits on the spin axis: the loop closes (p = 0.2) but the spin angle is undetermined
-    with pytest.raises(cl.AssemblyError) as info:
-        slider_pin(0.0).assemble(np.array([0.3]))
-    assert info.value.reason == "singular"
-    assert info.value.residual < 1e-13
-    assert "singular" in str(info.value)
+def test_a_closure_that_fixes_the_actuator_is_refused_when_built():
+    # the tip sits on the spin axis: the closure fixes s = 0.3 itself, and the spin is free
+    with pytest.raises(cl.MechanismError, match="constrain the actuated joints themselves"):
+        slider_pin(0.0)
 
 
 def test_the_same_mechanism_with_an_offset_tip_assembles():

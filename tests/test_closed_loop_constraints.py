@@ -17,7 +17,8 @@ def _configuration(mech: cl.ClosedLoopMechanism, rng: np.random.Generator) -> np
 
 
 def two_closures() -> cl.ClosedLoopMechanism:
-    """A free body held by a frame closure (6 rows) and a point closure (3 rows) to a 3-joint arm."""
+    """A free body welded to a 3-joint arm (frame closure, 6 rows) whose grip is held at a fixed point
+    (point closure, 3 rows): a rigid structure, no actuator."""
     model = pin.Model()
     j1 = model.addJoint(0, pin.JointModelRZ(), _I, "j1")
     model.appendBodyToJoint(j1, _BODY, _I)
@@ -27,13 +28,16 @@ def two_closures() -> cl.ClosedLoopMechanism:
     model.appendBodyToJoint(j3, _BODY, _I)
     body = model.addJoint(0, pin.JointModelFreeFlyer(), _I, "body")
     model.appendBodyToJoint(body, _BODY, _I)
-    frames = (("tip", j2, [0.1, 0.0, 0.05]), ("grip", j3, [0.0, 0.1, 0.0]), ("a", body, [0.0, 0.0, 0.1]),
-              ("b", body, [0.05, -0.02, 0.0]))  # fmt: skip
+    frames = (("tip", j2, [0.1, 0.0, 0.05]), ("grip", j3, [0.0, 0.1, 0.0]), ("a", body, [0.0, 0.0, 0.1]))
     for name, joint, p in frames:
         rotation = pin.utils.rpyToMatrix(*(3.0 * np.array(p)))  # some rotation, different per frame
         model.addFrame(pin.Frame(name, joint, pin.SE3(rotation, np.array(p)), pin.FrameType.OP_FRAME))
-    closures = [cl.FrameClosure("tip", "a"), cl.PointClosure("grip", "b")]
-    return cl.ClosedLoopMechanism(model, closures, ["j1", "j2", "j3"])
+    data = model.createData()  # the fixed point: where the grip is at arm angles (0.3, 0.2) and slide 0.1
+    pin.framesForwardKinematics(model, data, np.r_[0.3, 0.2, 0.1, np.zeros(6), 1.0])
+    target = pin.SE3(np.eye(3), data.oMf[model.getFrameId("grip")].translation.copy())
+    model.addFrame(pin.Frame("fixed", 0, target, pin.FrameType.OP_FRAME))
+    closures = [cl.FrameClosure("tip", "a"), cl.PointClosure("fixed", "grip")]
+    return cl.ClosedLoopMechanism(model, closures, [])
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +48,7 @@ def mech():
 def _one_by_one(mech: cl.ClosedLoopMechanism, q: np.ndarray, v: np.ndarray):
     """(e, J, Jdot v) from fresh Pinocchio constraint objects, stacked by hand."""
     model, data = mech.model, mech.model.createData()
-    cms = [c.build(model) for c in mech.closures]
+    cms = [cm for c in mech.closures for cm in c.build(model)[0]]
     cds = [cm.createData() for cm in cms]
     pin.computeJointJacobians(model, data, q)
     e, J = [], []
@@ -67,13 +71,13 @@ def test_stacked_residual_jacobian_and_bias(mech):
     for _ in range(3):
         q = _configuration(mech, rng)
         v = rng.normal(size=mech.nv)
-        e, J = mech._position(q)
+        e, J = mech.closure_residual(q)
         e_ref, J_ref, b_ref = _one_by_one(mech, q, v)
         np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-15)
         np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(mech._bias(q, v), b_ref, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(mech.closure_bias(q, v), b_ref, rtol=0, atol=1e-13)
         head = np.array([1.0, -2.0])
-        np.testing.assert_array_equal(mech._bias(q, v, head), np.concatenate([head, mech._bias(q, v)]))
+        np.testing.assert_array_equal(mech.closure_bias(q, v, head), np.concatenate([head, mech.closure_bias(q, v)]))
         assert np.abs(e).max() > 1e-3 and np.abs(b_ref).max() > 1e-3  # not vacuous
         if first is None:
             first = (q, e.copy(), J.copy(), e, J)
@@ -86,12 +90,12 @@ def test_stacked_residual_jacobian_and_bias(mech):
 def test_the_point_rows_are_the_derivative_of_the_residual(mech):
     # (a frame closure's rows are the derivative of its log6 residual only where it vanishes)
     q = _configuration(mech, np.random.default_rng(5))
-    _, J = mech._position(q)
+    _, J = mech.closure_residual(q)
     h = 1e-7
     for i in range(mech.nv):
         dv = np.zeros(mech.nv)
         dv[i] = h
-        ep, _ = mech._position(pin.integrate(mech.model, q, dv))
-        em, _ = mech._position(pin.integrate(mech.model, q, -dv))
+        ep, _ = mech.closure_residual(pin.integrate(mech.model, q, dv))
+        em, _ = mech.closure_residual(pin.integrate(mech.model, q, -dv))
         np.testing.assert_allclose((ep - em)[6:] / (2 * h), J[6:, i], rtol=0, atol=5e-6)
     assert np.abs(J[6:]).max() > 0.1

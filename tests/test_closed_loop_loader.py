@@ -104,7 +104,7 @@ def test_gravity_is_optional_and_keeps_pinocchio_s_default():
     "edit, message",
     [
         (("frame_b = \"rocker_tip\"", "frame_b = \"nowhere\""), "unknown frame 'nowhere'"),
-        (("type = \"point\"", "type = \"ball\""), "type must be one of point, frame"),
+        (("type = \"point\"", "type = \"ball\""), "type must be one of point, frame, masked"),
         (("type = \"point\"", "type = \"point\"\nframe_c = \"x\""), "unknown key 'frame_c'"),
         (("actuated_joints = [\"crank\"]", "actuated_joints = [\"crank\", \"crank\"]"), "listed twice"),
         (("actuated_joints = [\"crank\"]", "actuated_joints = [\"elbow\"]"), "unknown joint 'elbow'"),
@@ -114,7 +114,6 @@ def test_gravity_is_optional_and_keeps_pinocchio_s_default():
         (("stiffness = 3.0", "stiffness = \"soft\""), "stiffness must be a finite number"),
         (("gravity_m_per_s2 = [0.0, -9.81, 0.0]", "gravity_m_per_s2 = [0.0, 9.81]"), "gravity must be 3 finite"),
         (("[[closures]]", "colsures = 1\n[[closures]]"), "unknown key 'colsures'"),
-        ((_CLOSURE_BLOCK, ""), "0 closure rows cannot determine the 2 passive"),
         (("frame_a = \"coupler_tip\"", "frame_a = \"rocker\""), "both frames are on joint 'rocker'"),
     ],
 )

@@ -1,0 +1,133 @@
+r"""Which closure rows are independent, which coordinates are independent, and which joints move freely.
+
+At an assembled configuration with closure Jacobian :math:`J` (:math:`n_c \times n_v`):
+
+* **Rank.** One rank-revealing factorization (SVD) with one relative tolerance:
+  :math:`r = \#\{\sigma_i > \text{rtol}\,\sigma_1\}`. The :math:`r` rows kept are those
+  picked first by a column-pivoted QR of :math:`J^T` (Businger-Golub); the others are
+  *redundant* (a planar loop closed by a 3D or 6D closure) or *numerically
+  over-constraining* (axes that meet only nearly); every later operation uses the
+  kept rows :math:`J_k` only.
+* **Free joints.** With the actuated velocities held, the passive velocities
+  :math:`v_p` that keep the closures satisfied are the null space of
+  :math:`J_{k,p}`; the joints with a component in it move without changing any closure
+  (a rod spinning between two balls, a body between coaxial revolutes, a floating base,
+  a sprung joint that no loop determines).
+* **Independent coordinates.** The :math:`r` *dependent* velocities :math:`D` are
+  chosen by a column-pivoted QR of :math:`J_{k,p}` (multi-dof joints with
+  :math:`n_q \ne n_v`, e.g. free flyers or balls, are dependent as a whole, or
+  independent as a whole when no closure sees them); the *independent* ones are the
+  actuated velocities followed by the remaining passive ones, so that
+  :math:`J_{k,D}` (:math:`r \times r`) is regular and every motion is
+  :math:`v = G\,\dot q_i`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import qr
+
+from .errors import FreeJointError, MechanismError
+
+#: Default relative rank tolerance: rows whose singular values fall below 1e-5 of the largest
+#: (e.g. a CAD model whose axes meet only to ~3e-7 m: 2e-7..7e-6) count as dependent.
+RANK_RTOL = 1e-5
+
+
+class Structure(NamedTuple):
+    """The result of :func:`analyse` (indices into the closure rows and into ``v``)."""
+
+    rank: int
+    rows: np.ndarray
+    singular_values: np.ndarray
+    dependent_v: np.ndarray
+    independent_v: np.ndarray
+    free_joints: tuple[str, ...]
+
+
+def rank(J: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
+    """(rank, singular values) of ``J`` with the relative tolerance ``rtol``."""
+    if J.size == 0:
+        return 0, np.zeros(0)
+    s = np.linalg.svd(J, compute_uv=False)
+    return int(np.count_nonzero(s > rtol * s[0])) if s[0] > 0 else 0, s
+
+
+def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RANK_RTOL) -> Structure:
+    """The row and coordinate structure of the closures of ``model`` with Jacobian ``J`` (nc, nv)."""
+    nv = model.nv
+    r, s = rank(J, rtol)
+    if r:
+        _, _, piv = qr(J.T, mode="economic", pivoting=True)
+        rows = np.sort(piv[:r])
+    else:
+        rows = np.zeros(0, dtype=int)
+    Jk = J[rows]
+    passive = np.setdiff1d(np.arange(nv), act_v)
+    Jp = Jk[:, passive]
+    floor = rtol * (s[0] if s.size else 1.0)
+    rp = _count(Jp, floor)
+    if rp < r:
+        raise MechanismError(
+            f"the closures constrain the actuated joints themselves (closure rank {r}, of which the passive "
+            f"joints carry {rp}): declare fewer actuated joints"
+        )
+    free = _free_joints(model, Jp, passive, r)
+    forced, optional, loose = [], [], []
+    passive_set = set(passive.tolist())
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        vs = [v for v in range(j.idx_v, j.idx_v + j.nv) if v in passive_set]
+        if not vs:
+            continue
+        if j.nq != j.nv:
+            seen = bool(r) and np.linalg.norm(Jk[:, vs]) > floor
+            (forced if seen else loose).extend(vs)
+        else:
+            optional.extend(vs)
+    dependent = list(forced)
+    if forced:
+        Jf = Jk[:, forced]
+        if _count(Jf, floor) < len(forced):
+            names = sorted({model.names[_joint_of(model, v)] for v in forced})
+            raise FreeJointError(
+                f"joint(s) {', '.join(names)} move without changing any closure within a multi-dof joint; "
+                "write such a joint as 1-dof joints so that the free motion gets a coordinate"
+            )
+    need = r - len(forced)
+    if need > 0:
+        A = Jk[:, optional]
+        if forced:
+            Q, _ = np.linalg.qr(Jk[:, forced])
+            A = A - Q @ (Q.T @ A)
+        _, _, piv = qr(A, mode="economic", pivoting=True)
+        dependent += [optional[i] for i in piv[:need]]
+    dependent_v = np.sort(np.array(dependent, dtype=int))
+    rest = np.setdiff1d(passive, dependent_v)
+    independent_v = np.concatenate([np.asarray(act_v, dtype=int), rest]).astype(int)
+    return Structure(r, rows, s, dependent_v, independent_v, free)
+
+
+def _count(A: np.ndarray, floor: float) -> int:
+    """Number of singular values of ``A`` above ``floor``."""
+    return int(np.count_nonzero(np.linalg.svd(A, compute_uv=False) > floor)) if A.size else 0
+
+
+def _joint_of(model: pin.Model, v: int) -> int:
+    return next(j for j in range(1, model.njoints) if model.joints[j].idx_v <= v < model.joints[j].idx_v + model.joints[j].nv)
+
+
+def _free_joints(model: pin.Model, Jp: np.ndarray, passive: np.ndarray, r: int) -> tuple[str, ...]:
+    """Joints with a component in the null space of the passive closure Jacobian ``Jp`` of rank ``r``."""
+    if passive.size == r:
+        return ()
+    if Jp.shape[0]:
+        _, _, Vt = np.linalg.svd(Jp, full_matrices=True)
+        N = Vt[r:].T
+    else:
+        N = np.eye(passive.size)
+    moving = np.linalg.norm(N, axis=1) > 1e-6
+    return tuple(sorted({model.names[_joint_of(model, int(v))] for v in passive[moving]}))
