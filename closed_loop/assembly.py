@@ -109,6 +109,7 @@ def iterate(
     g, per_sample = guesses(guess, mech.nq, lead)
     model = mech.model
     previous: Assembled | None = None
+    first: Assembled | None = None
     reference = mech.reference_tangent()
     # the branch to stay on: the reference configuration's, or that of the first sample solved from a guess
     branch = None if (per_sample or g is not None or reference is None) else reference[2]
@@ -134,7 +135,7 @@ def iterate(
         if previous is None and g is not None and not per_sample:
             branch = current.factor.sign
         elif branch is not None and current.factor.sign != branch:
-            current = _rebranch(mech, qi[k], k, branch, None if previous is None else first.q)
+            current = _rebranch(mech, qi[k], k, branch, None if first is None else first.q)
         if previous is None:
             first = current
         previous = current
@@ -270,7 +271,6 @@ def _settle(mech: ClosedLoopMechanism, q: np.ndarray) -> tuple[np.ndarray, float
     scale, tol2 = mech.all_row_scale, mech.tolerance**2
     e, J = position(q)
     err2 = _err2(mech, e, scale)
-    dv = np.zeros(mech.nv)
     for _ in range(mech.max_iterations):
         if err2 <= tol2 or not mech.nv:
             break

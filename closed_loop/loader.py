@@ -7,16 +7,25 @@ joint becomes a Pinocchio free flyer) and the rest from a sidecar file::
     gravity_m_per_s2 = [0.0, 0.0, -9.81]           # optional (default: Pinocchio's)
 
     [[closures]]                                   # any number
-    type = "point"                                 # "point" (3D ball) or "frame" (6D weld)
+    type = "point"                                 # "point" (3D ball), "frame" (6D weld) or "masked"
     frame_a = "link_a_tip"                         # frame (URDF link) names of the tree
     frame_b = "link_b_tip"
+    # mask = [true, true, true, true, true, false] # "masked" only: linear x y z, angular x y z (frame_a axes)
+    # tolerance_m = 1e-12                          # optional assembly tolerances of this closure
+    # tolerance_rad = 1e-12
 
     [[springs]]                                    # any number, on 1-dof joints
     joint = "passive_1"
     stiffness = 10000.0                            # N/m (prismatic) or N m/rad (revolute)
     rest = 0.0                                     # m or rad (optional, default 0)
 
-Unknown keys are rejected, so that a typo cannot silently drop a closure.
+    [[dampers]]                                    # any number (URDF <dynamics damping> is read too)
+    joint = "passive_1"
+    damping = 2.0                                  # N s/m (prismatic) or N m s/rad (revolute)
+
+``actuated_joints`` may be empty (a passive mechanism). Unknown keys are rejected, so
+that a typo cannot silently drop a closure. The reference configuration is the neutral
+one, assembled.
 """
 
 from __future__ import annotations
@@ -28,14 +37,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .closures import CLOSURE_TYPES
+from .closures import CLOSURE_TYPES, MaskedClosure
 from .errors import MechanismError
 from .mechanism import ClosedLoopMechanism
-from .springs import JointSpring
+from .springs import JointDamper, JointSpring, number
 
-_TOP_KEYS = {"actuated_joints", "gravity_m_per_s2", "closures", "springs"}
-_CLOSURE_KEYS = {"type", "frame_a", "frame_b"}
+_TOP_KEYS = {"actuated_joints", "gravity_m_per_s2", "closures", "springs", "dampers"}
+_CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
 _SPRING_KEYS = {"joint", "stiffness", "rest"}
+_DAMPER_KEYS = {"joint", "damping"}
 
 
 def load(urdf: str | Path, sidecar: str | Path | dict[str, Any], **options: Any) -> ClosedLoopMechanism:
@@ -78,24 +88,44 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
     actuated = spec["actuated_joints"]
     if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
         raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {actuated!r}")
-    closures = []
-    for i, c in enumerate(_tables(spec, "closures")):
-        where = f"sidecar closures[{i}]"
-        _check_keys(c, _CLOSURE_KEYS, where, required=_CLOSURE_KEYS)
-        if c["type"] not in CLOSURE_TYPES:
-            raise MechanismError(f"{where}: type must be one of {', '.join(CLOSURE_TYPES)}, got {c['type']!r}")
-        closures.append(CLOSURE_TYPES[c["type"]](c["frame_a"], c["frame_b"]))
+    closures = [_closure(c, f"sidecar closures[{i}]") for i, c in enumerate(_tables(spec, "closures"))]
     springs = []
     for i, s in enumerate(_tables(spec, "springs")):
         _check_keys(s, _SPRING_KEYS, f"sidecar springs[{i}]", required={"joint", "stiffness"})
         springs.append(JointSpring(s["joint"], s["stiffness"], s.get("rest", 0.0)))
+    dampers = []
+    for i, d in enumerate(_tables(spec, "dampers")):
+        _check_keys(d, _DAMPER_KEYS, f"sidecar dampers[{i}]", required=_DAMPER_KEYS)
+        dampers.append(JointDamper(d["joint"], d["damping"]))
     gravity = spec.get("gravity_m_per_s2")
     if gravity is not None:
-        try:
-            gravity = np.array(gravity, dtype=float)
-        except (TypeError, ValueError):
-            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}") from None
+        if not isinstance(gravity, list) or len(gravity) != 3:
+            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}")
+        gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
+    options.setdefault("dampers", dampers)
     return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+
+
+def _closure(c: dict[str, Any], where: str):
+    """One closure of the sidecar."""
+    _check_keys(c, _CLOSURE_KEYS, where, required={"type", "frame_a", "frame_b"})
+    kind = c["type"]
+    if kind not in CLOSURE_TYPES:
+        raise MechanismError(f"{where}: type must be one of {', '.join(CLOSURE_TYPES)}, got {kind!r}")
+    tolerances = {}
+    for key, name in (("tolerance_m", "tolerance"), ("tolerance_rad", "angular_tolerance")):
+        if key in c:
+            tolerances[name] = number(c[key], f"{where}: '{key}'")
+    if kind == "masked":
+        if "mask" not in c:
+            raise MechanismError(f"{where}: missing key 'mask'")
+        mask = c["mask"]
+        if not isinstance(mask, list) or not all(isinstance(x, bool) for x in mask):
+            raise MechanismError(f"{where}: mask must be 6 booleans, got {mask!r}")
+        return MaskedClosure(c["frame_a"], c["frame_b"], mask, **tolerances)
+    if "mask" in c:
+        raise MechanismError(f"{where}: 'mask' belongs to type \"masked\" only")
+    return CLOSURE_TYPES[kind](c["frame_a"], c["frame_b"], **tolerances)
 
 
 def _text(source: str | Path, what: str, is_text) -> str:
@@ -106,6 +136,8 @@ def _text(source: str | Path, what: str, is_text) -> str:
         return path.read_text(encoding="utf-8")
     except OSError as exc:
         raise MechanismError(f"cannot read {what} file '{path}': {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise MechanismError(f"{what} file '{path}' is not UTF-8 text (byte {exc.start}): is it binary?") from None
 
 
 def _tables(spec: dict[str, Any], key: str) -> list[dict[str, Any]]:
