@@ -154,3 +154,22 @@ def _check_keys(table: dict[str, Any], known: set[str], where: str, required: se
     missing = sorted(required - set(table))
     if missing:
         raise MechanismError(f"{where}: missing key '{missing[0]}'")
+
+
+def load_path(model: str | Path, loops: str | Path | None = None, **options: Any) -> ClosedLoopMechanism:
+    """The mechanism of a model file: ``NAME.urdf`` with its sidecar (``loops``, default ``NAME.loops.toml``
+    beside it) or an MJCF ``NAME.xml`` (:mod:`.mjcf`; ``loops`` must then be None)."""
+    path = Path(model)
+    suffix = path.suffix.lower()
+    if suffix == ".urdf":
+        sidecar = path.with_suffix(".loops.toml") if loops is None else Path(loops)
+        if not sidecar.is_file():
+            raise MechanismError(f"no loop sidecar '{sidecar}' for '{path}' (give one with --loops)")
+        return load(path, sidecar, **options)
+    if suffix == ".xml":
+        if loops is not None:
+            raise MechanismError(f"'{path}' is MJCF: its closures are its <equality> elements, --loops does not apply")
+        from .mjcf import load_mjcf
+
+        return load_mjcf(path, **options)
+    raise MechanismError(f"'{path}': a model is a .urdf (with a .loops.toml sidecar) or an MJCF .xml file")

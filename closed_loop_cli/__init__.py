@@ -1,0 +1,1 @@
+"""The ``closed-loop`` command line: structure, inverse and forward dynamics of any closed-loop model file."""
