@@ -28,7 +28,8 @@ relative to the mechanism's ``tolerance``), is at most ``tolerance``, and fails 
 Batches are solved in order; each sample starts from the previous solution moved by
 the first-order predictor :math:`\delta q = G\,\delta q_i` (:mod:`.tangent`), the first
 from ``guess`` or the reference configuration (moved the same way); should that fail,
-from the previous solution, then from the reference. Because every solution is checked
+from the previous solution, then from the reference, then by continuation from the reference
+(8, then 64 warm-started steps along the straight line in independent coordinates). Because every solution is checked
 against the reference's branch, the answer does not depend on the row order beyond rounding.
 
 :func:`settle` is the least-squares variant used once, on the reference, before the
@@ -54,6 +55,7 @@ if TYPE_CHECKING:
 
 _MIN_STEP = 1.0 / 1024.0
 _SETTLE_STARTS = 8
+_CONTINUATION_STEPS = (8, 64)
 
 
 class Assembled(NamedTuple):
@@ -131,7 +133,10 @@ def iterate(
             # a long jump may throw the predictor off: retry from the last solution (or the
             # unmoved reference configuration), then from the reference configuration
             starts = (mech.q_reference,) if previous is None else (previous.q, mech.q_reference)
-            current = _retry(mech, qi[k], starts, k, exc)
+            try:
+                current = _retry(mech, qi[k], starts, k, exc)
+            except AssemblyError:
+                current = _continuation(mech, qi[k], k, exc)
         if previous is None and g is not None and not per_sample:
             branch = current.factor.sign
         elif branch is not None and current.factor.sign != branch:
@@ -152,12 +157,38 @@ def _rebranch(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, branch: int
             continue
         if s.factor.sign == branch:
             return s
+    s = _continuation(mech, qi, index, None)
+    if s is not None and s.factor.sign == branch:
+        return s
     raise AssemblyError(
         f"sample {index}: at independent coordinates {_fmt(qi)} the loops close only on another assembly branch "
         "than the reference configuration's (det [S; -J] changes sign): give a reference on the branch wanted",
         reason="branch",
         index=index,
     )
+
+
+def _continuation(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled:
+    """Follow the reference's branch to ``qi`` in small steps of the independent coordinates (8, then 64).
+
+    Raises ``error`` (or returns None if ``error`` is None) when no path closes, e.g. across a
+    singularity or out of reach."""
+    tangent = mech.reference_tangent()
+    if tangent is not None and mech.euclidean_independent:
+        qi_ref, _, _ = tangent
+        for n in _CONTINUATION_STEPS:
+            q, G, here = mech.q_reference, tangent[1], qi_ref
+            try:
+                for t in np.linspace(0.0, 1.0, n + 1)[1:]:
+                    target = qi_ref + t * (qi - qi_ref)
+                    s = _solve(mech, target, _predict(mech, q, G, here, target), index)
+                    q, G, here = s.q, s.factor.G, target
+                return s
+            except AssemblyError:
+                continue
+    if error is None:
+        return None
+    raise error
 
 
 def _reference_start(mech: ClosedLoopMechanism, qi: np.ndarray) -> tuple[np.ndarray, bool]:

@@ -75,7 +75,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from .files import CliError
 
-    args = get_argument_parser().parse_args(argv)
+    try:
+        args = get_argument_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, or a bad flag (already reported in one line)
+        return int(exc.code or 0)
     error = None
     try:
         with _quiet_stderr():
