@@ -167,6 +167,14 @@ class ClosedLoopMechanism:
         q_ls = assembly.settle(self, q0)
         e, J = self.stack.position(q_ls)
         s = analyse(self.model, J, self.act_v, self.rank_rtol)
+        if s.passive_rank < s.rank:
+            residual = float(abs(e).max())
+            if residual > self.redundant_tolerance:
+                self._overconstrained(residual)
+            raise MechanismError(
+                f"the closures constrain the actuated joints themselves (closure rank {s.rank}, of which the "
+                f"passive joints carry {s.passive_rank}): declare fewer actuated joints"
+            )
         self.rank, self.kept_rows, self.singular_values = s.rank, s.rows, s.singular_values
         self.free_joints = s.free_joints
         self.dep_v, self.ind_v = s.dependent_v, s.independent_v
@@ -184,13 +192,15 @@ class ClosedLoopMechanism:
         e = self.stack.position(solved.q)[0]
         self.residual_at_reference = float(abs(e).max()) if e.size else 0.0
         if self.residual_at_reference > self.redundant_tolerance:
-            raise OverconstrainedError(
-                f"over-constrained: the {self.nc - self.rank} dependent closure rows keep a least-squares residual "
-                f"of {self.residual_at_reference:.3g} m or rad at the reference configuration "
-                f"(> {self.redundant_tolerance:g}); the closures cannot all hold",
-                residual=self.residual_at_reference,
-            )
+            self._overconstrained(self.residual_at_reference)
         self.q_reference = solved.q
+
+    def _overconstrained(self, residual: float) -> None:
+        raise OverconstrainedError(
+            f"over-constrained: the closures cannot all hold, a least-squares residual of {residual:.3g} m or rad "
+            f"stays at the reference configuration (> redundant_tolerance {self.redundant_tolerance:g})",
+            residual=residual,
+        )
 
     def _index_independent(self) -> None:
         """``ind_q`` and the names of the independent coordinates (a 1-dof joint's own name, else ``joint_k``)."""

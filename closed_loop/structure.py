@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import qr
 
-from .errors import FreeJointError, MechanismError
+from .errors import FreeJointError
 
 #: Default relative rank tolerance: rows whose singular values fall below 1e-5 of the largest
 #: (e.g. a CAD model whose axes meet only to ~3e-7 m: 2e-7..7e-6) count as dependent.
@@ -46,6 +46,7 @@ class Structure(NamedTuple):
     dependent_v: np.ndarray
     independent_v: np.ndarray
     free_joints: tuple[str, ...]
+    passive_rank: int
 
 
 def rank(J: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
@@ -70,11 +71,8 @@ def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RA
     Jp = Jk[:, passive]
     floor = rtol * (s[0] if s.size else 1.0)
     rp = _count(Jp, floor)
-    if rp < r:
-        raise MechanismError(
-            f"the closures constrain the actuated joints themselves (closure rank {r}, of which the passive "
-            f"joints carry {rp}): declare fewer actuated joints"
-        )
+    if rp < r:  # the closures restrict the actuated joints: the caller tells over-constraint from over-actuation
+        return Structure(r, rows, s, np.zeros(0, dtype=int), np.asarray(act_v), (), rp)
     free = _free_joints(model, Jp, passive, r)
     forced, optional, loose = [], [], []
     passive_set = set(passive.tolist())
@@ -108,7 +106,7 @@ def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RA
     dependent_v = np.sort(np.array(dependent, dtype=int))
     rest = np.setdiff1d(passive, dependent_v)
     independent_v = np.concatenate([np.asarray(act_v, dtype=int), rest]).astype(int)
-    return Structure(r, rows, s, dependent_v, independent_v, free)
+    return Structure(r, rows, s, dependent_v, independent_v, free, rp)
 
 
 def _count(A: np.ndarray, floor: float) -> int:
