@@ -99,7 +99,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
         dampers.append(JointDamper(d["joint"], d["damping"]))
     gravity = spec.get("gravity_m_per_s2")
     if gravity is not None:
-        if not isinstance(gravity, list) or len(gravity) != 3:
+        if not isinstance(gravity, list):
             raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}")
         gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
     options.setdefault("dampers", dampers)

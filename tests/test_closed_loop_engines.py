@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from mujoco_oracle import MujocoOracle
 
 import closed_loop as cl
 from closed_loop.mjcf import load_mjcf
-from mujoco_oracle import MujocoOracle
 
 FIXTURES = Path(__file__).parent / "fixtures" / "closed_loop"
 NAMES = ("delta", "fivebar", "spm", "leg", "floating")
@@ -83,7 +83,7 @@ def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
 
 def test_inverse_then_forward_dynamics_is_the_identity(case):
     # the actuated forces of a motion whose unactuated coordinates follow their own dynamics
-    name, mech, _ = case
+    _, mech, _ = case
     qi, dqi, _ = samples(mech, 2, seed=7)
     tau_a = np.random.default_rng(2).normal(0.0, 1.0, (2, mech.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)

@@ -94,7 +94,7 @@ def reference(th2: float, w2: float, al2: float) -> dict[str, float]:
     ]
     tau = sum(m * (aG - g) @ dv + I * al * dw for m, I, aG, dv, al, dw in bodies)
     tau += K_SPRING * (th4 - REST) * h4
-    return dict(th2=th2, th3=th3, th4=th4, w3=w3, w4=w4, al3=al3, al4=al4, tau=tau)
+    return {"th2": th2, "th3": th3, "th4": th4, "w3": w3, "w4": w4, "al3": al3, "al4": al4, "tau": tau}
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +110,7 @@ def sweep():
 
 
 def test_assembly_matches_geometry_and_closes_the_loop(sweep):
-    th2, w2, al2, ref, guess = sweep
+    th2, _, _, ref, guess = sweep
     mech = fourbar()
     q = mech.assemble(th2, guess)
     assert q.shape == (73, 3)

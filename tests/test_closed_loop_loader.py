@@ -62,9 +62,9 @@ def _by_hand() -> cl.ClosedLoopMechanism:
     model = pin.Model()
     parent = {"crank": 0, "coupler": 1, "rocker": 0}
     x = {"crank": 0.0, "coupler": A, "rocker": D}
-    for name in MASS:
+    for name, m in MASS.items():
         j = model.addJoint(parent[name], pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([x[name], 0, 0])), name)
-        m, L = MASS[name], LENGTH[name]
+        L = LENGTH[name]
         inertia = pin.Inertia(m, np.array([L / 2, 0, 0]), np.diag([1e-6, m * L**2 / 12, m * L**2 / 12]))
         model.appendBodyToJoint(j, inertia, pin.SE3.Identity())
     model.addFrame(pin.Frame("coupler_tip", 2, pin.SE3(np.eye(3), np.array([B, 0, 0])), pin.FrameType.OP_FRAME))
@@ -115,6 +115,14 @@ def test_gravity_is_optional_and_keeps_pinocchio_s_default():
         (("gravity_m_per_s2 = [0.0, -9.81, 0.0]", "gravity_m_per_s2 = [0.0, 9.81]"), "gravity must be 3 finite"),
         (("[[closures]]", "colsures = 1\n[[closures]]"), "unknown key 'colsures'"),
         (("frame_a = \"coupler_tip\"", "frame_a = \"rocker\""), "both frames are on joint 'rocker'"),
+        (("stiffness = 3.0", "stiffness = 1" + "0" * 400), "stiffness must be a finite number, got an integer of 401"),
+        (("[0.0, -9.81, 0.0]", "[0.0, -9" + "9" * 400 + ", 0.0]"), "gravity_m_per_s2. must be a finite number, got an integer of 401 digits"),
+        (("type = \"point\"", "type = \"masked\""), "missing key 'mask'"),
+        (("type = \"point\"", "type = \"masked\"\nmask = [true, false]"), "mask must be 6 booleans"),
+        (("type = \"point\"", "type = \"point\"\nmask = [true, true, true, false, false, false]"), "belongs to type"),
+        (("type = \"point\"", "type = \"point\"\ntolerance_m = -1.0"), "tolerance must be > 0"),
+        (("rest = 1.2", "rest = 1.2\n[[dampers]]\njoint = \"rocker\"\ndamping = -1.0"), "coefficient must be >= 0"),
+        (("rest = 1.2", "rest = 1.2\n[[dampers]]\njoint = \"rocker\""), "missing key 'damping'"),
     ],
 )
 def test_bad_sidecars_are_rejected_with_the_offending_item(edit, message):
@@ -127,6 +135,9 @@ def test_bad_sidecars_are_rejected_with_the_offending_item(edit, message):
 def test_bad_files_and_inputs(tmp_path):
     with pytest.raises(cl.MechanismError, match="cannot read URDF file"):
         cl.load(tmp_path / "missing.urdf", FOURBAR_SIDECAR)
+    (tmp_path / "binary.urdf").write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(cl.MechanismError, match="URDF file '.*binary.urdf' is not UTF-8 text"):
+        cl.load(tmp_path / "binary.urdf", FOURBAR_SIDECAR)
     with pytest.raises(cl.MechanismError, match="not valid TOML"):
         cl.load(FOURBAR_URDF, "actuated_joints = [")
     mech = cl.load(FOURBAR_URDF, FOURBAR_SIDECAR)
