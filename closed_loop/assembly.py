@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -49,9 +49,7 @@ import pinocchio as pin
 from ._batch import flatten, guesses
 from .errors import AssemblyError
 from .linalg import ClosureSystem, newton_step
-
-if TYPE_CHECKING:
-    from .mechanism import ClosedLoopMechanism
+from .protocol import Mechanism
 
 _MIN_STEP = 1.0 / 1024.0
 _SETTLE_STARTS = 8
@@ -80,7 +78,7 @@ class Assembled(NamedTuple):
         return self.factor.Gf
 
 
-def assemble(mech: ClosedLoopMechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+def assemble(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
     """Assembled configurations (..., nq) for independent coordinates ``qi`` (..., ni_q).
 
     ``guess`` is one configuration (nq,) to start the first sample from, or one
@@ -93,7 +91,7 @@ def assemble(mech: ClosedLoopMechanism, qi: np.ndarray, guess: np.ndarray | None
     return out.reshape(lead + (mech.nq,))
 
 
-def _predict(mech: ClosedLoopMechanism, q: np.ndarray, G: np.ndarray, qi_from: np.ndarray, qi: np.ndarray) -> np.ndarray:
+def _predict(mech: Mechanism, q: np.ndarray, G: np.ndarray, qi_from: np.ndarray, qi: np.ndarray) -> np.ndarray:
     """``q`` (at independent coordinates ``qi_from``) moved to ``qi`` by the first-order predictor."""
     if mech.euclidean_independent:
         return pin.integrate(mech.model, q, G.dot(qi - qi_from))
@@ -105,7 +103,7 @@ def _predict(mech: ClosedLoopMechanism, q: np.ndarray, G: np.ndarray, qi_from: n
 
 
 def iterate(
-    mech: ClosedLoopMechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None
+    mech: Mechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None
 ) -> Iterator[Assembled]:
     """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last."""
     g, per_sample = guesses(guess, mech.nq, lead)
@@ -147,7 +145,7 @@ def iterate(
         yield current
 
 
-def _rebranch(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, branch: int, first: np.ndarray | None) -> Assembled:
+def _rebranch(mech: Mechanism, qi: np.ndarray, index: int, branch: int, first: np.ndarray | None) -> Assembled:
     """Re-solve a sample that landed on another branch from ``first`` then the reference configuration, or refuse it."""
     starts = (_reference_start(mech, qi)[0], mech.q_reference)
     for start in starts if first is None else (first, *starts):
@@ -168,7 +166,7 @@ def _rebranch(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, branch: int
     )
 
 
-def _continuation(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled:
+def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled:
     """Follow the reference's branch to ``qi`` in small steps of the independent coordinates (8, then 64).
 
     Raises ``error`` (or returns None if ``error`` is None) when no path closes, e.g. across a
@@ -191,7 +189,7 @@ def _continuation(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, error: 
     raise error
 
 
-def _reference_start(mech: ClosedLoopMechanism, qi: np.ndarray) -> tuple[np.ndarray, bool]:
+def _reference_start(mech: Mechanism, qi: np.ndarray) -> tuple[np.ndarray, bool]:
     """(start, moved): ``q_reference``, moved by the first-order predictor when it is itself assembled."""
     tangent = mech.reference_tangent()
     if tangent is None:
@@ -201,7 +199,7 @@ def _reference_start(mech: ClosedLoopMechanism, qi: np.ndarray) -> tuple[np.ndar
 
 
 def _retry(
-    mech: ClosedLoopMechanism, qi: np.ndarray, starts: tuple[np.ndarray, ...], index: int, error: AssemblyError
+    mech: Mechanism, qi: np.ndarray, starts: tuple[np.ndarray, ...], index: int, error: AssemblyError
 ) -> Assembled:
     for start in starts:
         try:
@@ -212,7 +210,7 @@ def _retry(
     raise error
 
 
-def solve(mech: ClosedLoopMechanism, qi: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
+def solve(mech: Mechanism, qi: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
     """Assemble one sample: independent coordinates ``qi`` (ni_q,), Gauss-Newton from ``start`` (nq,; not modified).
 
     ``index`` is the sample's index reported in an :class:`AssemblyError`.
@@ -220,7 +218,7 @@ def solve(mech: ClosedLoopMechanism, qi: np.ndarray, start: np.ndarray, index: i
     return _solve(mech, qi, np.array(start, dtype=float), index)
 
 
-def _err2(mech: ClosedLoopMechanism, e: np.ndarray, scale: np.ndarray | None) -> float:
+def _err2(mech: Mechanism, e: np.ndarray, scale: np.ndarray | None) -> float:
     """Squared 2-norm of the residual, rows divided by their relative tolerance ``scale``."""
     if scale is None:
         return e.dot(e)
@@ -228,12 +226,12 @@ def _err2(mech: ClosedLoopMechanism, e: np.ndarray, scale: np.ndarray | None) ->
     return x.dot(x)
 
 
-def converged(mech: ClosedLoopMechanism, e: np.ndarray) -> bool:
+def converged(mech: Mechanism, e: np.ndarray) -> bool:
     """True when the kept-row residual ``e`` is within the tolerances."""
     return _err2(mech, e, mech.row_scale) <= mech.tolerance**2
 
 
-def _solve(mech: ClosedLoopMechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assembled:
+def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assembled:
     """:func:`solve` from ``q``, a fresh start array (nq,) that it overwrites."""
     model, dep_v, position, integrate = mech.model, mech.dep_v, mech.stack.position_kept, pin.integrate
     scale = mech.row_scale
@@ -277,7 +275,7 @@ def _solve(mech: ClosedLoopMechanism, qi: np.ndarray, q: np.ndarray, index: int)
     return Assembled(q, J, system)
 
 
-def settle(mech: ClosedLoopMechanism, q: np.ndarray) -> np.ndarray:
+def settle(mech: Mechanism, q: np.ndarray) -> np.ndarray:
     """Least-squares assembly of every closure row, moving every joint (minimum-norm steps).
 
     Used once on the reference configuration ``q`` (nq,) before the structure is known.
@@ -297,7 +295,7 @@ def settle(mech: ClosedLoopMechanism, q: np.ndarray) -> np.ndarray:
     return best
 
 
-def _settle(mech: ClosedLoopMechanism, q: np.ndarray) -> tuple[np.ndarray, float]:
+def _settle(mech: Mechanism, q: np.ndarray) -> tuple[np.ndarray, float]:
     model, position = mech.model, mech.stack.position
     scale, tol2 = mech.all_row_scale, mech.tolerance**2
     e, J = position(q)
@@ -328,7 +326,7 @@ def _fmt(x: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in x) + "]"
 
 
-def _fail(mech: ClosedLoopMechanism, qi: np.ndarray, index: int, e: np.ndarray, why: str) -> None:
+def _fail(mech: Mechanism, qi: np.ndarray, index: int, e: np.ndarray, why: str) -> None:
     err = _norm(e)
     reason = "not finite" if not math.isfinite(err) else "out of reach"
     raise AssemblyError(

@@ -37,8 +37,6 @@ coordinates.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import pinocchio as pin
 
@@ -46,15 +44,13 @@ from ._batch import flatten, flatten_like
 from .assembly import iterate
 from .errors import ClosedLoopError
 from .linalg import least_squares
-
-if TYPE_CHECKING:
-    from .mechanism import ClosedLoopMechanism
+from .protocol import Mechanism
 
 METHODS = ("kkt", "tangent")
 
 
 def inverse_dynamics(
-    mech: ClosedLoopMechanism,
+    mech: Mechanism,
     qa: np.ndarray,
     dqa: np.ndarray,
     ddqa: np.ndarray,
@@ -103,7 +99,7 @@ def inverse_dynamics(
     return out[:, :ni].reshape(lead + (ni,)), _multipliers(mech, -out[:, ni:]).reshape(lead + (mech.nc,))
 
 
-def _multipliers(mech: ClosedLoopMechanism, lam_kept: np.ndarray) -> np.ndarray:
+def _multipliers(mech: Mechanism, lam_kept: np.ndarray) -> np.ndarray:
     """Multipliers (N, nc) of every closure row from those of the kept rows (N, rank); zero on the others."""
     if mech.rank == mech.nc:
         return lam_kept
@@ -112,7 +108,7 @@ def _multipliers(mech: ClosedLoopMechanism, lam_kept: np.ndarray) -> np.ndarray:
     return out
 
 
-def applied_forces(mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> np.ndarray:
+def applied_forces(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> np.ndarray:
     r"""Generalized applied force :math:`S_a^T \tau_a + \tau_s(q) + \tau_d(v)` (nv,) of one sample."""
     springs = mech.springs
     tau = springs.matrix.dot(q)  # tau_s = matrix q + offset
@@ -124,12 +120,12 @@ def applied_forces(mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_
 
 
 def forward_dynamics(
-    mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray
+    mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""Accelerations ``a`` (..., nv) and multipliers ``lambda`` (..., nc) for actuator forces ``tau_a`` (..., na).
 
     ``q`` (..., nq) should be assembled and ``v`` (..., nv) tangent (:math:`J v = 0`),
-    e.g. from :meth:`~closed_loop.mechanism.ClosedLoopMechanism.complete`; the
+    e.g. from :meth:`~closed_loop.mechanism.Mechanism.complete`; the
     resulting ``a`` then satisfies :math:`J a + \dot J v = 0` (no Baumgarte terms).
     """
     q_f, lead = flatten(q, mech.nq, "configurations")
@@ -144,7 +140,7 @@ def forward_dynamics(
 
 
 def actuated_forward_dynamics(
-    mech: ClosedLoopMechanism, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
+    mech: Mechanism, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`forward_dynamics` from the independent state: assemble ``qa`` (..., ni_q) (``guess`` as in
     :mod:`.assembly`), ``v = G dqa``, then accelerations (..., nv) and multipliers (..., nc) under ``tau_a`` (..., na)."""
@@ -158,7 +154,7 @@ def actuated_forward_dynamics(
     return a_out.reshape(lead + (mech.nv,)), _multipliers(mech, lam_out).reshape(lead + (mech.nc,))
 
 
-def _acceleration(mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray, system):
+def _acceleration(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray, system):
     """(a (nv,), lambda (rank,)) of one sample by the reduced KKT solve of the module docstring."""
     model, data = mech.model, mech.data
     tau = applied_forces(mech, q, v, tau_a)
@@ -180,7 +176,7 @@ def _mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     return np.triu(M) + np.triu(M, 1).T
 
 
-def reduced_mass_matrix(mech: ClosedLoopMechanism, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+def reduced_mass_matrix(mech: Mechanism, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
     """Mass matrix in independent coordinates :math:`G^T M(q) G` (..., ni, ni) at independent coordinates ``qa``."""
     qa_f, lead = flatten(qa, mech.ind_q.size, "independent coordinates")
     out = np.empty((qa_f.shape[0], mech.ni, mech.ni))

@@ -12,14 +12,12 @@ the stacked residuals of the closures (:mod:`.closures`) are
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from ._batch import flatten, flatten_like
-
-if TYPE_CHECKING:
-    from .mechanism import ClosedLoopMechanism
+from .protocol import Mechanism
 
 
 class Residuals(NamedTuple):
@@ -36,7 +34,7 @@ class Residuals(NamedTuple):
 
 
 def residuals(
-    mech: ClosedLoopMechanism, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None
+    mech: Mechanism, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None
 ) -> Residuals:
     """Closure residuals at ``q`` (..., nq) and, if given, ``v`` and ``a`` (..., nv; ``v`` defaults to 0)."""
     q_f, lead = flatten(q, mech.nq, "configurations")

@@ -27,18 +27,14 @@ so :math:`K` is square.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from ._batch import flatten, flatten_like
 from .assembly import Assembled, iterate
-
-if TYPE_CHECKING:
-    from .mechanism import ClosedLoopMechanism
+from .protocol import Mechanism
 
 
-def tangent_basis(mech: ClosedLoopMechanism, q: np.ndarray) -> np.ndarray:
+def tangent_basis(mech: Mechanism, q: np.ndarray) -> np.ndarray:
     """Tangent bases G (..., nv, ni) at configurations ``q`` (..., nq), which should be assembled."""
     flat, lead = flatten(q, mech.nq, "configurations")
     out = np.empty((flat.shape[0], mech.nv, mech.ni))
@@ -47,7 +43,7 @@ def tangent_basis(mech: ClosedLoopMechanism, q: np.ndarray) -> np.ndarray:
     return out.reshape(lead + (mech.nv, mech.ni))
 
 
-def motion(mech: ClosedLoopMechanism, s: Assembled, dqa: np.ndarray, ddqa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def motion(mech: Mechanism, s: Assembled, dqa: np.ndarray, ddqa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(v, a) (nv,) of one assembled sample ``s`` for independent velocity ``dqa`` and acceleration ``ddqa``."""
     system = s.factor
     v = system.G.dot(dqa)
@@ -55,7 +51,7 @@ def motion(mech: ClosedLoopMechanism, s: Assembled, dqa: np.ndarray, ddqa: np.nd
 
 
 def complete(
-    mech: ClosedLoopMechanism,
+    mech: Mechanism,
     qa: np.ndarray,
     dqa: np.ndarray,
     ddqa: np.ndarray | None,

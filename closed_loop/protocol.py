@@ -1,0 +1,51 @@
+"""What the operation modules (:mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics`, :mod:`.residuals`) read
+of a mechanism: the public attributes of :class:`~closed_loop.mechanism.ClosedLoopMechanism`.
+
+Written as a :class:`typing.Protocol` so that those modules need not import the mechanism
+module, which imports them (no import circle). Units: m or rad, m/s or rad/s, N or N m.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from .constraints import ConstraintStack
+from .linalg import ClosureLayout
+from .springs import SpringSet
+
+
+class Mechanism(Protocol):
+    """The attributes an operation uses (see :class:`~closed_loop.mechanism.ClosedLoopMechanism`)."""
+
+    model: pin.Model
+    data: pin.Data
+    nq: int
+    nv: int
+    na: int
+    nc: int
+    ni: int
+    rank: int
+    act_v: np.ndarray
+    ind_q: np.ndarray
+    ind_v: np.ndarray
+    dep_v: np.ndarray
+    kept_rows: np.ndarray
+    stack: ConstraintStack
+    layout: ClosureLayout
+    springs: SpringSet
+    damping: np.ndarray
+    tolerance: float
+    row_scale: np.ndarray | None
+    all_row_scale: np.ndarray | None
+    max_iterations: int
+    rcond_min: float
+    rank_rtol: float
+    euclidean_independent: bool
+
+    @property
+    def q_reference(self) -> np.ndarray: ...
+
+    def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int] | None: ...
