@@ -90,3 +90,13 @@ def test_inverse_then_forward_dynamics_is_the_identity(case):
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, a[:, mech.ind_v], method="tangent")
     np.testing.assert_allclose(tau[:, : mech.na], tau_a, rtol=0, atol=1e-9)
     np.testing.assert_allclose(tau[:, mech.na :], 0.0, rtol=0, atol=1e-9)  # no force on the free coordinates
+
+
+def test_the_fixture_files_are_those_make_fixtures_writes():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_fixtures", FIXTURES / "make_fixtures.py")
+    make = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make)
+    for name, text in make.files().items():
+        assert (FIXTURES / name).read_text() == text, name
