@@ -94,7 +94,9 @@ def assemble(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -
 def _predict(mech: Mechanism, q: np.ndarray, G: np.ndarray, qi_from: np.ndarray, qi: np.ndarray) -> np.ndarray:
     """``q`` (at independent coordinates ``qi_from``) moved to ``qi`` by the first-order predictor."""
     if mech.euclidean_independent:
-        return pin.integrate(mech.model, q, G.dot(qi - qi_from))
+        step = qi - qi_from
+        # no move: q itself (pin.integrate by zero would round a quaternion through a rotation matrix)
+        return pin.integrate(mech.model, q, G.dot(step)) if step.any() else q.copy()
     target = q.copy()
     target[mech.ind_q] = qi
     dv = G.dot(pin.difference(mech.model, q, target)[mech.ind_v])

@@ -79,6 +79,7 @@ class ConstraintStack:
         self.nc = len(select)
         self._all = None if self.nc == offset else self._select  # None: every stacked row is a closure row
         self._kept = self._all
+        self.unmasked = self._all is None  # every row of every anchor constraint is a closure row
         self._empty_jacobian = np.zeros((0, model.nv))
         self._zero_a = np.zeros(model.nv)
 

@@ -27,9 +27,11 @@ equations of motion on the tangent space (:math:`G^T J^T = 0`) gives the reduced
 
 the true underactuated dynamics (no actuation on the free coordinates). The multipliers
 follow from :math:`[0; -\lambda] = K^{-T}(M a + h - S_a^T\tau_a - \tau_s - \tau_d)`. This is
-the KKT system of ``constraintDynamics`` solved exactly on the kept rows only (Pinocchio's
-proximal solver works on every declared row, so it cannot drop dependent or masked rows).
-Multipliers are returned per closure row (nc), zero on the dropped rows.
+the KKT system of Pinocchio's ``constraintDynamics``, solved on the kept rows only; when every
+closure row is kept and unmasked, ``constraintDynamics`` itself is used (proximal solver,
+``mech.proximal``; its multipliers belong to the rigid constraint Jacobian :math:`-J`), since it
+cannot drop dependent or masked rows. Multipliers are returned per closure row (nc), zero on
+the dropped rows.
 
 **Reduced mass matrix**: :math:`G^T M G` (ni x ni), the kinetic energy metric in independent
 coordinates.
@@ -160,6 +162,9 @@ def _acceleration(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarr
     tau = applied_forces(mech, q, v, tau_a)
     if not mech.nc:
         return pin.aba(model, data, q, v, tau), np.zeros(0)
+    if mech.rigid_constraints is not None:
+        a = pin.constraintDynamics(model, data, q, v, tau, *mech.rigid_constraints, mech.proximal)
+        return a, -data.lambda_c
     M = _mass(model, data, q)
     h = pin.nonLinearEffects(model, data, q, v)
     G, ni = system.G, mech.ni

@@ -84,6 +84,9 @@ class ClosedLoopMechanism:
         coordinates (actuated first).
     q_reference:
         The assembled reference configuration (settable).
+    rigid_constraints, proximal:
+        ``(RigidConstraintModel, RigidConstraintData)`` vectors and ``pin.ProximalSettings`` for Pinocchio's
+        ``constraintDynamics`` when every closure row is kept unmasked (else None: reduced solve, :mod:`.dynamics`).
     """
 
     def __init__(
@@ -183,9 +186,13 @@ class ClosedLoopMechanism:
         self.row_scale = None if self.all_row_scale is None else self.all_row_scale[self.kept_rows]
         self.layout = ClosureLayout(self.nv, self.ind_v, self.rank)
         self._index_independent()
+        self._build_rigid_constraints()
         self._q_reference, self._tangent_cache = q0, False
         try:
-            solved = assembly.solve(self, q_ls[self.ind_q], q_ls)
+            try:  # the reference's own independent coordinates first, from the reference itself
+                solved = assembly.solve(self, q0[self.ind_q], q0)
+            except AssemblyError:
+                solved = assembly.solve(self, q_ls[self.ind_q], q_ls)
         except AssemblyError as exc:
             raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
                                 residual=exc.residual) from None  # fmt: skip
@@ -201,6 +208,20 @@ class ClosedLoopMechanism:
             f"stays at the reference configuration (> redundant_tolerance {self.redundant_tolerance:g})",
             residual=residual,
         )
+
+    def _build_rigid_constraints(self) -> None:
+        """``rigid_constraints`` (models, datas) for ``constraintDynamics`` when every closure row is kept as it is."""
+        self.rigid_constraints = None
+        if self.rank == self.nc and self.nc and self.stack.unmasked:
+            models = pin.StdVec_RigidConstraintModel()
+            for cm in self.stack.models:
+                models.append(pin.convertToRigidConstraintModel(self.model, cm))
+            datas = pin.StdVec_RigidConstraintData()
+            for rcm in models:
+                datas.append(rcm.createData())
+            pin.initConstraintDynamics(self.model, self.data, models, datas)
+            self.rigid_constraints = (models, datas)
+        self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
 
     def _index_independent(self) -> None:
         """``ind_q`` and the names of the independent coordinates (a 1-dof joint's own name, else ``joint_k``)."""

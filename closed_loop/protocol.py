@@ -44,6 +44,8 @@ class Mechanism(Protocol):
     rcond_min: float
     rank_rtol: float
     euclidean_independent: bool
+    rigid_constraints: tuple | None
+    proximal: pin.ProximalSettings
 
     @property
     def q_reference(self) -> np.ndarray: ...
