@@ -98,7 +98,7 @@ def _predict(mech: Mechanism, q: np.ndarray, G: np.ndarray, qi_from: np.ndarray,
         # no move: q itself (pin.integrate by zero would round a quaternion through a rotation matrix)
         return pin.integrate(mech.model, q, G.dot(step)) if step.any() else q.copy()
     target = q.copy()
-    target[mech.ind_q] = qi
+    mech.set_independent(target, qi)
     dv = G.dot(pin.difference(mech.model, q, target)[mech.ind_v])
     dv[mech.ind_v] = 0.0
     return pin.integrate(mech.model, target, dv)
@@ -238,8 +238,10 @@ def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assemb
     model, dep_v, position, integrate = mech.model, mech.dep_v, mech.stack.position_kept, pin.integrate
     scale = mech.row_scale
     tol2 = mech.tolerance**2  # on the squared (scaled) 2-norm, which bounds every component
-    q[mech.ind_q] = qi
-    if not mech.euclidean_independent:
+    if mech.euclidean_independent:
+        q[mech.ind_q] = qi
+    else:
+        mech.set_independent(q, qi)
         q = pin.normalize(model, q)
     e, J = position(q)
     err2 = _err2(mech, e, scale)

@@ -78,7 +78,8 @@ class ClosedLoopMechanism:
     nq, nv, na, nc, rank, ni:
         Tree sizes, actuated velocities, closure rows, independent rows kept, independent velocities.
     act_q, act_v, ind_q, ind_v, dep_v:
-        Indices of the actuated and independent coordinates in ``q`` / ``v``, of the dependent velocities.
+        Indices of the actuated and independent coordinates in ``q`` / ``v``, of the dependent velocities
+        (an unbounded revolute, ``nq = 2``, is one coordinate, its angle: see :meth:`independent_positions`).
     kept_rows, free_joints, independent_joints:
         Closure rows kept; joints that move without changing any closure; joints of the independent
         coordinates (actuated first).
@@ -143,11 +144,13 @@ class ClosedLoopMechanism:
         act_q, act_v = [], []
         for name in names:
             joint = model.joints[joint_id(model, name, "actuated joint")]
-            if joint.nq != joint.nv:
-                raise MechanismError(f"actuated joint {name!r}: only joints with nq = nv can be actuated")
+            if joint.nq != joint.nv and joint.nv != 1:
+                raise MechanismError(
+                    f"actuated joint {name!r}: only 1-dof joints or joints with nq = nv (no quaternion) can be actuated"
+                )
             if joint.idx_v in act_v:
                 raise MechanismError(f"actuated joint {name!r} is listed twice")
-            act_q += range(joint.idx_q, joint.idx_q + joint.nq)
+            act_q += range(joint.idx_q, joint.idx_q + joint.nv)  # an unbounded revolute: its cos slot
             act_v += range(joint.idx_v, joint.idx_v + joint.nv)
         self.actuated_joints = tuple(names)
         self.nq, self.nv, self.na = model.nq, model.nv, len(act_v)
@@ -190,9 +193,9 @@ class ClosedLoopMechanism:
         self._q_reference, self._tangent_cache = q0, False
         try:
             try:  # the reference's own independent coordinates first, from the reference itself
-                solved = assembly.solve(self, q0[self.ind_q], q0)
+                solved = assembly.solve(self, self.independent_positions(q0), q0)
             except AssemblyError:
-                solved = assembly.solve(self, q_ls[self.ind_q], q_ls)
+                solved = assembly.solve(self, self.independent_positions(q_ls), q_ls)
         except AssemblyError as exc:
             raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
                                 residual=exc.residual) from None  # fmt: skip
@@ -227,24 +230,41 @@ class ClosedLoopMechanism:
         """``ind_q`` and the names of the independent coordinates (a 1-dof joint's own name, else ``joint_k``)."""
         model = self.model
         owner = [jid for jid in range(1, model.njoints) for _ in range(model.joints[jid].nv)]
-        q_idx, q_names, v_names, joints = [], [], [], []
+        q_idx, q_names, v_names, joints, angles = [], [], [], [], []
         for v in self.ind_v:
             jid = owner[v]
             j, name, k = model.joints[jid], model.names[jid], int(v) - model.joints[jid].idx_v
             v_names.append(name if j.nv == 1 else f"{name}_{k}")
             joints.append(name)
-            if j.nq == j.nv:
+            if j.nq == j.nv or j.nv == 1:
+                if j.nq == 2:  # an unbounded revolute (cos, sin): its coordinate is the angle, rad
+                    angles.append((len(q_idx), j.idx_q))
                 q_idx.append(j.idx_q + k)
                 q_names.append(v_names[-1])
             elif k == 0:  # a joint with nq != nv (free flyer, ball) is independent as a whole
                 q_idx += range(j.idx_q, j.idx_q + j.nq)
                 q_names += [f"{name}_{i}" for i in range(j.nq)]
         self.ind_q = np.array(q_idx, dtype=int)
+        self._angles = tuple(angles)
         self.independent_coordinates = tuple(v_names)  # velocity coordinates, in the order of ind_v
         self.independent_q_names = tuple(q_names)  # position coordinates, in the order of ind_q
         self.independent_joints = tuple(dict.fromkeys(joints))
-        self.euclidean_independent = self.ind_q.size == self.ni  # positions and velocities are alike (no quaternion)
+        # positions and velocities are alike (no quaternion, no unbounded revolute): q[ind_q] = qi directly
+        self.euclidean_independent = self.ind_q.size == self.ni and not angles
         self.free_v = self.dep_v  # the velocities assembly moves (name kept from the actuated-only layout)
+
+    def independent_positions(self, q: np.ndarray) -> np.ndarray:
+        """Independent coordinates (ni_q,) of one configuration ``q`` (nq,): q[ind_q], angles of unbounded revolutes."""
+        qi = q[self.ind_q].copy()
+        for slot, iq in self._angles:
+            qi[slot] = np.arctan2(q[iq + 1], q[iq])
+        return qi
+
+    def set_independent(self, q: np.ndarray, qi: np.ndarray) -> None:
+        """Write independent coordinates ``qi`` (ni_q,) into configuration ``q`` (nq,) in place."""
+        q[self.ind_q] = qi
+        for slot, iq in self._angles:
+            q[iq], q[iq + 1] = np.cos(qi[slot]), np.sin(qi[slot])
 
     @property
     def q_reference(self) -> np.ndarray:
@@ -262,7 +282,7 @@ class ClosedLoopMechanism:
             e, J = self.stack.position_kept(q)
             system = self.layout.system(J)
             ok = assembly.converged(self, e) and not system.singular(self.rcond_min)
-            self._tangent_cache = (q[self.ind_q].copy(), system.G, system.sign) if ok else False
+            self._tangent_cache = (self.independent_positions(q), system.G, system.sign) if ok else False
         return self._tangent_cache or None
 
     def _reference(self, q: np.ndarray | None) -> np.ndarray:

@@ -86,7 +86,7 @@ class SpringSet:
             jid = joint_id(model, s.joint, "spring")
             joint = model.joints[jid]
             if joint.nq != 1 or joint.nv != 1:
-                raise MechanismError(f"spring on joint {s.joint!r}: only 1-dof joints (nq = nv = 1) can carry a spring")
+                raise MechanismError(f"spring on joint {s.joint!r}: only 1-dof joints with nq = nv = 1 (not an unbounded revolute) can carry a spring")
             stiffness = number(s.stiffness, f"spring on joint {s.joint!r}: stiffness")
             rest_value = number(s.rest, f"spring on joint {s.joint!r}: rest")
             if stiffness < 0.0:

@@ -14,7 +14,7 @@ At an assembled configuration with closure Jacobian :math:`J` (:math:`n_c \times
   (a rod spinning between two balls, a body between coaxial revolutes, a floating base,
   a sprung joint that no loop determines).
 * **Independent coordinates.** The :math:`r` *dependent* velocities :math:`D` are
-  chosen by a column-pivoted QR of :math:`J_{k,p}` (multi-dof joints with
+  chosen by a column-pivoted QR of :math:`J_{k,p}` (joints of several velocities with
   :math:`n_q \ne n_v`, e.g. free flyers or balls, are dependent as a whole, or
   independent as a whole when no closure sees them); the *independent* ones are the
   actuated velocities followed by the remaining passive ones, so that
@@ -81,7 +81,7 @@ def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RA
         vs = [v for v in range(j.idx_v, j.idx_v + j.nv) if v in passive_set]
         if not vs:
             continue
-        if j.nq != j.nv:
+        if j.nq != j.nv and j.nv > 1:
             seen = bool(r) and np.linalg.norm(Jk[:, vs]) > floor
             (forced if seen else loose).extend(vs)
         else:

@@ -162,3 +162,21 @@ def test_urdf_dynamics_damping_is_used():
     tau_0 = ref.inverse_dynamics_independent(ref.q_reference[ref.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]
     G = ref.tangent_basis(q)
     np.testing.assert_allclose(tau_d - tau_0, G.T @ (0.7 * v * (np.arange(ref.nv) == j.idx_v)), atol=1e-12)
+
+
+def test_unbounded_revolutes_are_one_coordinate_their_angle():
+    # URDF 'continuous' joints become Pinocchio's unbounded revolutes (nq = 2: cos, sin; nv = 1)
+    text = (FIXTURES / "leg.urdf").read_text()
+    for joint in ("hip", "rod_end_z", "back_top"):
+        text = text.replace(f'<joint name="{joint}" type="revolute">', f'<joint name="{joint}" type="continuous">')
+    mech, ref = cl.load(text, FIXTURES / "leg.loops.toml"), cl.load_path(FIXTURES / "leg.urdf")
+    assert mech.nq == ref.nq + 3 and mech.independent_coordinates == ref.independent_coordinates == (
+        "hip", "knee_motor", "rod_end_z")  # fmt: skip
+    qi, dqi, ddqi = np.array([[0.03, 0.02, 0.4]]), np.array([[0.5, -1.0, 2.0]]), np.array([[1.0, 2.0, -3.0]])
+    np.testing.assert_allclose(mech.inverse_dynamics_independent(qi, dqi, ddqi)[0],
+                               ref.inverse_dynamics_independent(qi, dqi, ddqi)[0], rtol=1e-12, atol=1e-12)  # fmt: skip
+    tau = np.array([[0.2, -0.1]])
+    a, a_ref = mech.forward_dynamics_independent(qi, dqi, tau)[0], ref.forward_dynamics_independent(qi, dqi, tau)[0]
+    np.testing.assert_allclose(a, a_ref, rtol=1e-11, atol=1e-11)
+    q = mech.assemble_independent(qi)[0]
+    np.testing.assert_allclose(mech.independent_positions(q), qi[0], rtol=0, atol=1e-15)
