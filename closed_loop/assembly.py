@@ -109,7 +109,7 @@ def iterate(
 ) -> Iterator[Assembled]:
     """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last."""
     g, per_sample = guesses(guess, mech.nq, lead)
-    model = mech.model
+    model, integrate, euclidean = mech.model, pin.integrate, mech.euclidean_independent
     previous: Assembled | None = None
     first: Assembled | None = None
     reference = mech.reference_tangent()
@@ -120,7 +120,11 @@ def iterate(
         if per_sample:
             start = pin.normalize(model, g[k])
         elif previous is not None:
-            start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
+            if euclidean:  # _predict, inline: this runs once per sample
+                step = qi[k] - qi[k - 1]
+                start = integrate(model, previous.q, previous.factor.G.dot(step)) if step.any() else previous.q.copy()
+            else:
+                start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
         elif g is not None:
             start = pin.normalize(model, g[0])
         else:
@@ -244,7 +248,7 @@ def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assemb
         mech.set_independent(q, qi)
         q = pin.normalize(model, q)
     e, J = position(q)
-    err2 = _err2(mech, e, scale)
+    err2 = e.dot(e) if scale is None else _err2(mech, e, scale)
     if not err2 <= tol2:
         dv = np.zeros(mech.nv)
         iteration = 0
@@ -259,7 +263,7 @@ def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assemb
                 dv *= -alpha
                 qn = integrate(model, q, dv)
                 en, Jn = position(qn)
-                errn2 = _err2(mech, en, scale)
+                errn2 = en.dot(en) if scale is None else _err2(mech, en, scale)
                 if errn2 < err2:
                     break
                 alpha *= 0.5

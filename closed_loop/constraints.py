@@ -90,6 +90,8 @@ class ConstraintStack:
             self._kept = self._all
         else:
             self._kept = self._select[rows]
+        if self._kept is None and self.nc:  # the hot path of a mechanism without dropped rows: no selection
+            self.position_kept = self._position_unselected
 
     def _calc(self) -> None:
         model, data = self.model, self.data
@@ -106,6 +108,13 @@ class ConstraintStack:
         if select is not None:
             return e[select], J[select]
         return e, J
+
+    def _position_unselected(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pin.computeJointJacobians(self.model, self.data, q)
+        for calc, cd in self._calls:
+            calc(self.model, self.data, cd)
+        e = np.concatenate(self._position_views)
+        return e, pin.getConstraintsJacobian(self.model, self.data, self._generic_models, self._generic_datas)
 
     def position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual e (nc,) and Jacobian J (nc, nv) of every closure row at configuration ``q`` (fresh arrays)."""

@@ -73,7 +73,7 @@ def inverse_dynamics(
     model, data, rnea, bias = mech.model, mech.data, pin.rnea, mech.stack.bias
     springs, damping = mech.springs, mech.damping
     spring_matrix = springs.matrix if springs.idx_v.size else None
-    damped = bool(np.any(damping))
+    damped = mech.damped
     n = qa_f.shape[0]
     # per sample [tau_i; -lambda], the solution of K^T x = tau_tree (see .linalg); split after the loop
     out = np.empty((n, ni + mech.rank))
@@ -116,7 +116,8 @@ def applied_forces(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndar
     tau = springs.matrix.dot(q)  # tau_s = matrix q + offset
     if springs.any_offset:
         tau += springs.offset
-    tau -= mech.damping * v
+    if mech.damped:
+        tau -= mech.damping * v
     tau[mech.act_v] += tau_a
     return tau
 

@@ -43,7 +43,6 @@ from scipy.linalg import lapack
 
 _getrf, _getri, _lange, _gesv = lapack.dgetrf, lapack.dgetri, lapack.dlange, lapack.dgesv
 _EPS = np.finfo(float).eps
-_RANGE = np.arange(4096)
 
 
 class ClosureLayout:
@@ -56,6 +55,7 @@ class ClosureLayout:
         self.act_v = act_v
         self.free_v = np.setdiff1d(np.arange(nv), act_v)
         self._K = np.zeros((na + nc, nv))
+        self._range = np.arange(na + nc, dtype=np.int32)  # LAPACK's pivots when no row is swapped
         self._K[np.arange(na), act_v] = 1.0
         self._closure_rows = self._K[na:]  # a view: -J is written here
         # the exact actuated rows of K^{-1}, [I 0], as flat (C-order) indices and values for ndarray.put
@@ -90,9 +90,9 @@ class ClosureSystem:
                 inv_t = np.full((m, n), np.nan, order="F")
             else:
                 self.rcond = 1.0 / (_lange("I", KT) * _lange("I", inv_t))
-                # sign of det K (the assembly branch, see .assembly): LU diagonal signs and row swaps
-                swaps = np.count_nonzero(piv != _RANGE[: piv.size])
-                self.sign = -1 if (np.count_nonzero(lu.diagonal() < 0.0) + swaps) % 2 else 1
+                # sign of det K (the assembly branch, see .assembly): product of the LU diagonal, row swaps
+                odd = np.count_nonzero(piv != layout._range) % 2
+                self.sign = -1 if (lu.diagonal().prod() < 0.0) != odd else 1
         else:
             U, s, Vt = np.linalg.svd(K, full_matrices=False)
             self.rcond = float(s[-1] / s[0]) if s[0] > 0.0 else 0.0

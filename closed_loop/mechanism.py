@@ -73,8 +73,8 @@ class ClosedLoopMechanism:
     ----------
     model, data, closures, springs (a ``SpringSet``; ``springs.springs`` the declarations), dampers:
         As given (model copied).
-    damping:
-        Viscous damping (nv,) per velocity, N s/m or N m s/rad.
+    damping, damped:
+        Viscous damping (nv,) per velocity, N s/m or N m s/rad; whether any is non-zero.
     nq, nv, na, nc, rank, ni:
         Tree sizes, actuated velocities, closure rows, independent rows kept, independent velocities.
     act_q, act_v, ind_q, ind_v, dep_v:
@@ -265,6 +265,19 @@ class ClosedLoopMechanism:
         q[self.ind_q] = qi
         for slot, iq in self._angles:
             q[iq], q[iq + 1] = np.cos(qi[slot]), np.sin(qi[slot])
+
+    @property
+    def damping(self) -> np.ndarray:
+        return self._damping
+
+    @damping.setter
+    def damping(self, d: np.ndarray) -> None:
+        d = np.array(d, dtype=float)
+        if d.shape != (self.model.nv,) or not np.all(np.isfinite(d)) or np.any(d < 0):
+            raise MechanismError(f"damping must be {self.model.nv} finite numbers >= 0 (N s/m or N m s/rad)")
+        self._damping = d
+        self._damping.flags.writeable = False  # set the whole vector, so that `damped` stays right
+        self.damped = bool(np.any(d))
 
     @property
     def q_reference(self) -> np.ndarray:

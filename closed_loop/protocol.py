@@ -37,6 +37,7 @@ class Mechanism(Protocol):
     layout: ClosureLayout
     springs: SpringSet
     damping: np.ndarray
+    damped: bool
     tolerance: float
     row_scale: np.ndarray | None
     all_row_scale: np.ndarray | None
