@@ -3,7 +3,8 @@ r"""Load a closed-loop mechanism from an MJCF (MuJoCo XML) file.
 What is read (everything else, e.g. geoms, limits, contacts, is ignored):
 
 * the body tree: ``<body pos quat|euler|axisangle|xyaxes|zaxis>``, ``<inertial pos quat mass
-  diaginertia|fullinertia>`` (a body without one is massless), ``hinge`` / ``slide`` /
+  diaginertia|fullinertia>`` (a body without one is massless; one with geoms but no inertial is
+  refused unless ``inertiafromgeom="false"``, since MuJoCo would derive its inertia from them), ``hinge`` / ``slide`` /
   ``ball`` / ``free`` joints (several per body chain in order, each about its ``pos`` and
   ``axis``), ``<site>`` (frames named by the site), with ``<default>`` classes and
   ``<compiler angle eulerseq>``;
@@ -15,6 +16,9 @@ What is read (everything else, e.g. geoms, limits, contacts, is ignored):
 * ``<actuator>`` elements with a ``joint`` transmission: their joints are the actuated ones;
 * ``<option gravity>`` (default MuJoCo's (0, 0, -9.81) m/s^2);
 * the first ``<keyframe><key qpos>`` as the reference configuration (else ``qpos0``).
+
+Refused with a one-line error: ``<tendon>``, ``<include>``, ``<frame>``, joint equalities,
+non-joint actuator transmissions, non-zero ``ref`` or ``armature``. Contacts are ignored.
 
 The tree is built here, not with Pinocchio's MJCF parser: Pinocchio 4.1 merges the joints
 of one body into one composite joint (so they cannot be named, actuated or sprung one by
@@ -66,8 +70,13 @@ class MjcfReader:
         for el in root.iter():
             if el.tag in _UNSUPPORTED:
                 raise MechanismError(f"MJCF file '{path}': <{el.tag}> is not supported; expand it first")
+        if root.find("tendon") is not None and len(root.find("tendon")):
+            raise MechanismError(f"MJCF file '{path}': <tendon> is not supported (its forces would be left out)")
         self.path = path
         compiler = root.find("compiler")
+        self.inertia_from_geoms = "auto" if compiler is None else compiler.get("inertiafromgeom", "auto")
+        if self.inertia_from_geoms == "true":
+            raise MechanismError(f"MJCF file '{path}': inertiafromgeom=\"true\" is not supported (give <inertial> elements)")
         self.degrees = compiler is None or compiler.get("angle", "degree") == "degree"
         self.eulerseq = "xyz" if compiler is None else compiler.get("eulerseq", "xyz")
         self._chains, self._joint_defaults = _defaults(root)
@@ -162,6 +171,11 @@ class MjcfReader:
         for el in joints:
             here, parent = self._joint(el, parent, here, cls, name, body)
         inertial = body.find("inertial")
+        if inertial is None and self.inertia_from_geoms != "false" and body.find("geom") is not None:
+            raise MechanismError(
+                f"{self._where(body)}: no <inertial>, so MuJoCo would compute one from its geoms, which this loader "
+                "does not; add an <inertial> or set <compiler inertiafromgeom=\"false\"> (massless)"
+            )
         if inertial is not None:
             mass = float(self._vector(inertial, "mass", None, 1)[0])
             if inertial.get("fullinertia") is not None:
