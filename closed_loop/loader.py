@@ -23,7 +23,9 @@ joint becomes a Pinocchio free flyer) and the rest from a sidecar file::
     joint = "passive_1"
     damping = 2.0                                  # N s/m (prismatic) or N m s/rad (revolute)
 
-``actuated_joints`` may be empty (a passive mechanism). Unknown keys are rejected, so
+``actuated_joints`` may be empty (a passive mechanism). An optional
+``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
+coordinates where the closures leave a choice (free spins, floating bases, sprung joints). Unknown keys are rejected, so
 that a typo cannot silently drop a closure. The reference configuration is the neutral
 one, assembled.
 """
@@ -42,7 +44,7 @@ from .errors import MechanismError
 from .mechanism import ClosedLoopMechanism
 from .springs import JointDamper, JointSpring, number
 
-_TOP_KEYS = {"actuated_joints", "gravity_m_per_s2", "closures", "springs", "dampers"}
+_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers"}
 _CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
 _SPRING_KEYS = {"joint", "stiffness", "rest"}
 _DAMPER_KEYS = {"joint", "damping"}
@@ -103,6 +105,10 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
             raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}")
         gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
     options.setdefault("dampers", dampers)
+    independent = spec.get("independent_joints", [])
+    if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
+        raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")
+    options.setdefault("independent_joints", independent)
     return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
 
 

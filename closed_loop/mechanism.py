@@ -35,7 +35,7 @@ from .constraints import ConstraintStack
 from .errors import AssemblyError, FreeJointError, MechanismError, OverconstrainedError
 from .linalg import ClosureLayout
 from .springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
-from .structure import RANK_RTOL, analyse
+from .structure import RANK_RTOL, analyse, joint_of
 
 
 class ClosedLoopMechanism:
@@ -52,6 +52,9 @@ class ClosedLoopMechanism:
         Names of the joints whose coordinates the actuators impose (``nq = nv`` each); may be empty.
     springs, dampers:
         :class:`JointSpring` (N/m or N m/rad) and :class:`JointDamper` (N s/m or N m s/rad) declarations.
+    independent_joints:
+        Unactuated joints to take as independent coordinates where the closures leave a choice
+        (e.g. which revolute of a ball-ended rod carries its free spin); default: chosen by pivoted QR.
     gravity:
         Gravity acceleration vector (3,) in the world frame, m/s^2; ``None`` keeps the model's.
     q_reference:
@@ -99,6 +102,7 @@ class ClosedLoopMechanism:
         gravity: Sequence[float] | np.ndarray | None = None,
         *,
         dampers: Sequence[JointDamper] = (),
+        independent_joints: Sequence[str] = (),
         q_reference: np.ndarray | None = None,
         tolerance: float = 1e-13,
         max_iterations: int = 50,
@@ -128,6 +132,7 @@ class ClosedLoopMechanism:
         self.dampers = tuple(dampers)
         self.damping = damping_vector(self.model, self.dampers)
         self._build_actuation(actuated_joints)
+        self._prefer = self._preferred(independent_joints)
         self.tolerance = float(tolerance)
         self.max_iterations = int(max_iterations)
         self.rcond_min = float(rcond_min)
@@ -157,6 +162,20 @@ class ClosedLoopMechanism:
         self.act_q = np.array(act_q, dtype=int)
         self.act_v = np.array(act_v, dtype=int)
 
+    def _preferred(self, names: Sequence[str]) -> np.ndarray:
+        """Velocity indices of the joints the user wants independent (unactuated, 1-dof or nq = nv)."""
+        if isinstance(names, str):
+            raise MechanismError(f"independent_joints must be a list of joint names, got {names!r}")
+        out = []
+        for name in names:
+            j = self.model.joints[joint_id(self.model, name, "independent joint")]
+            if j.nq != j.nv and j.nv != 1:
+                raise MechanismError(f"independent joint {name!r}: only 1-dof joints or joints with nq = nv")
+            if j.idx_v in self.act_v:
+                raise MechanismError(f"independent joint {name!r} is actuated (actuated joints are independent anyway)")
+            out += range(j.idx_v, j.idx_v + j.nv)
+        return np.array(out, dtype=int)
+
     def _row_scale(self) -> np.ndarray | None:
         """Per closure row: its tolerance divided by the mechanism's (None when all are the mechanism's)."""
         scale = []
@@ -172,7 +191,12 @@ class ClosedLoopMechanism:
         q0 = self._reference(q_reference)
         q_ls = assembly.settle(self, q0)
         e, J = self.stack.position(q_ls)
-        s = analyse(self.model, J, self.act_v, self.rank_rtol)
+        s = analyse(self.model, J, self.act_v, self.rank_rtol, self._prefer)
+        taken = sorted({self.model.names[joint_of(self.model, v)] for v in np.intersect1d(self._prefer, s.dependent_v)})
+        if taken:
+            raise MechanismError(
+                f"independent joint(s) {', '.join(taken)}: the closures determine them at the reference configuration"
+            )
         if s.passive_rank < s.rank:
             residual = float(abs(e).max())
             if residual > self.redundant_tolerance:

@@ -17,7 +17,8 @@ At an assembled configuration with closure Jacobian :math:`J` (:math:`n_c \times
   chosen by a column-pivoted QR of :math:`J_{k,p}` (joints of several velocities with
   :math:`n_q \ne n_v`, e.g. free flyers or balls, are dependent as a whole, or
   independent as a whole when no closure sees them); the *independent* ones are the
-  actuated velocities followed by the remaining passive ones, so that
+  actuated velocities followed by the remaining passive ones (those the user prefers
+  independent are picked last as dependent ones), so that
   :math:`J_{k,D}` (:math:`r \times r`) is regular and every motion is
   :math:`v = G\,\dot q_i`.
 """
@@ -57,8 +58,14 @@ def rank(J: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
     return int(np.count_nonzero(s > rtol * s[0])) if s[0] > 0 else 0, s
 
 
-def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RANK_RTOL) -> Structure:
-    """The row and coordinate structure of the closures of ``model`` with Jacobian ``J`` (nc, nv)."""
+def analyse(
+    model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RANK_RTOL, prefer_v: np.ndarray = ()
+) -> Structure:
+    """The row and coordinate structure of the closures of ``model`` with Jacobian ``J`` (nc, nv).
+
+    ``prefer_v``: unactuated velocities to make independent if the closures allow it (their columns
+    enter the pivoted QR scaled by 1e-9, so that it picks them last).
+    """
     nv = model.nv
     r, s = rank(J, rtol)
     if r:
@@ -90,7 +97,7 @@ def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RA
     if forced:
         Jf = Jk[:, forced]
         if _count(Jf, floor) < len(forced):
-            names = sorted({model.names[_joint_of(model, v)] for v in forced})
+            names = sorted({model.names[joint_of(model, v)] for v in forced})
             raise FreeJointError(
                 f"joint(s) {', '.join(names)} move without changing any closure within a multi-dof joint; "
                 "write such a joint as 1-dof joints so that the free motion gets a coordinate"
@@ -101,6 +108,7 @@ def analyse(model: pin.Model, J: np.ndarray, act_v: np.ndarray, rtol: float = RA
         if forced:
             Q, _ = np.linalg.qr(Jk[:, forced])
             A = A - Q @ (Q.T @ A)
+        A = A * np.where(np.isin(optional, prefer_v), 1e-9, 1.0)
         _, _, piv = qr(A, mode="economic", pivoting=True)
         dependent += [optional[i] for i in piv[:need]]
     dependent_v = np.sort(np.array(dependent, dtype=int))
@@ -114,7 +122,8 @@ def _count(A: np.ndarray, floor: float) -> int:
     return int(np.count_nonzero(np.linalg.svd(A, compute_uv=False) > floor)) if A.size else 0
 
 
-def _joint_of(model: pin.Model, v: int) -> int:
+def joint_of(model: pin.Model, v: int) -> int:
+    """The joint of velocity index ``v``."""
     return next(j for j in range(1, model.njoints) if model.joints[j].idx_v <= v < model.joints[j].idx_v + model.joints[j].nv)
 
 
@@ -128,4 +137,4 @@ def _free_joints(model: pin.Model, Jp: np.ndarray, passive: np.ndarray, r: int) 
     else:
         N = np.eye(passive.size)
     moving = np.linalg.norm(N, axis=1) > 1e-6
-    return tuple(sorted({model.names[_joint_of(model, int(v))] for v in passive[moving]}))
+    return tuple(sorted({model.names[joint_of(model, int(v))] for v in passive[moving]}))

@@ -205,3 +205,20 @@ def test_mjcf_refusals(tmp_path, edit, message):
         return
     with pytest.raises(cl.MechanismError, match=message):
         cl.load_mjcf(path)
+
+
+def test_the_user_chooses_which_joint_carries_a_free_spin():
+    sidecar = cl.loader.read_sidecar(FIXTURES / "leg.loops.toml")
+    tree = build_tree(FIXTURES / "leg.urdf")
+    default = cl.loader.from_spec(tree, sidecar)
+    chosen = cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["rod_end_x"]})
+    assert default.independent_coordinates[2] == "rod_end_z" and chosen.independent_coordinates[2] == "rod_end_x"
+    # the same motion of the actuated joints with the spin at rest: the same actuator forces
+    qi = np.array([[0.02, 0.01, 0.0]])
+    z = np.zeros((1, 3))
+    np.testing.assert_allclose(chosen.inverse_dynamics_independent(qi, z, z)[0][:, :2],
+                               default.inverse_dynamics_independent(qi, z, z)[0][:, :2], rtol=1e-9)  # fmt: skip
+    with pytest.raises(cl.MechanismError, match="the closures determine them"):
+        cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["front_top"]})
+    with pytest.raises(cl.MechanismError, match="is actuated"):
+        cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["hip"]})
