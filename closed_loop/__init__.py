@@ -12,6 +12,7 @@ independent (actuated, then free) and dependent ones and drops dependent closure
 
 from .assembly import Assembled
 from .closures import FrameClosure, MaskedClosure, PointClosure
+from .constraint_models import from_constraints
 from .errors import (
     AssemblyError,
     ClosedLoopError,
@@ -20,7 +21,7 @@ from .errors import (
     OverconstrainedError,
 )
 from .loader import load, load_path
-from .mechanism import ClosedLoopMechanism, from_constraints
+from .mechanism import ClosedLoopMechanism
 from .mjcf import load_mjcf
 from .residuals import Residuals
 from .springs import JointDamper, JointSpring

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from . import assembly, dynamics, residuals, tangent
+from . import assembly, coordinates, dynamics, residuals, tangent
 from .closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from .constraints import ConstraintStack
 from .errors import AssemblyError, FreeJointError, MechanismError, OverconstrainedError
@@ -132,7 +132,7 @@ class ClosedLoopMechanism:
         self.dampers = tuple(dampers)
         self.damping = damping_vector(self.model, self.dampers)
         self._build_actuation(actuated_joints)
-        self._prefer = self._preferred(independent_joints)
+        self._prefer = coordinates.preferred(self.model, independent_joints, self.act_v)
         self.tolerance = float(tolerance)
         self.max_iterations = int(max_iterations)
         self.rcond_min = float(rcond_min)
@@ -161,20 +161,6 @@ class ClosedLoopMechanism:
         self.nq, self.nv, self.na = model.nq, model.nv, len(act_v)
         self.act_q = np.array(act_q, dtype=int)
         self.act_v = np.array(act_v, dtype=int)
-
-    def _preferred(self, names: Sequence[str]) -> np.ndarray:
-        """Velocity indices of the joints the user wants independent (unactuated, 1-dof or nq = nv)."""
-        if isinstance(names, str):
-            raise MechanismError(f"independent_joints must be a list of joint names, got {names!r}")
-        out = []
-        for name in names:
-            j = self.model.joints[joint_id(self.model, name, "independent joint")]
-            if j.nq != j.nv and j.nv != 1:
-                raise MechanismError(f"independent joint {name!r}: only 1-dof joints or joints with nq = nv")
-            if j.idx_v in self.act_v:
-                raise MechanismError(f"independent joint {name!r} is actuated (actuated joints are independent anyway)")
-            out += range(j.idx_v, j.idx_v + j.nv)
-        return np.array(out, dtype=int)
 
     def _row_scale(self) -> np.ndarray | None:
         """Per closure row: its tolerance divided by the mechanism's (None when all are the mechanism's)."""
@@ -251,30 +237,13 @@ class ClosedLoopMechanism:
         self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
 
     def _index_independent(self) -> None:
-        """``ind_q`` and the names of the independent coordinates (a 1-dof joint's own name, else ``joint_k``)."""
-        model = self.model
-        owner = [jid for jid in range(1, model.njoints) for _ in range(model.joints[jid].nv)]
-        q_idx, q_names, v_names, joints, angles = [], [], [], [], []
-        for v in self.ind_v:
-            jid = owner[v]
-            j, name, k = model.joints[jid], model.names[jid], int(v) - model.joints[jid].idx_v
-            v_names.append(name if j.nv == 1 else f"{name}_{k}")
-            joints.append(name)
-            if j.nq == j.nv or j.nv == 1:
-                if j.nq == 2:  # an unbounded revolute (cos, sin): its coordinate is the angle, rad
-                    angles.append((len(q_idx), j.idx_q))
-                q_idx.append(j.idx_q + k)
-                q_names.append(v_names[-1])
-            elif k == 0:  # a joint with nq != nv (free flyer, ball) is independent as a whole
-                q_idx += range(j.idx_q, j.idx_q + j.nq)
-                q_names += [f"{name}_{i}" for i in range(j.nq)]
-        self.ind_q = np.array(q_idx, dtype=int)
-        self._angles = tuple(angles)
-        self.independent_coordinates = tuple(v_names)  # velocity coordinates, in the order of ind_v
-        self.independent_q_names = tuple(q_names)  # position coordinates, in the order of ind_q
-        self.independent_joints = tuple(dict.fromkeys(joints))
+        c = coordinates.independent(self.model, self.ind_v)
+        self.ind_q, self._angles = c.ind_q, c.angles
+        self.independent_coordinates = c.names_v  # velocity coordinates, in the order of ind_v
+        self.independent_q_names = c.names_q  # position coordinates, in the order of ind_q
+        self.independent_joints = c.joints
         # positions and velocities are alike (no quaternion, no unbounded revolute): q[ind_q] = qi directly
-        self.euclidean_independent = self.ind_q.size == self.ni and not angles
+        self.euclidean_independent = self.ind_q.size == self.ni and not c.angles
         self.free_v = self.dep_v  # the velocities assembly moves (name kept from the actuated-only layout)
 
     def independent_positions(self, q: np.ndarray) -> np.ndarray:
@@ -449,30 +418,3 @@ class ClosedLoopMechanism:
             f"ClosedLoopMechanism(nq={self.nq}, nv={self.nv}, actuated={list(self.actuated_joints)}, "
             f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.rank}, springs={len(self.springs.springs)})"
         )
-
-
-def from_constraints(
-    model: pin.Model, constraints, actuated_joints: Sequence[str], springs: Sequence[JointSpring] = (), gravity=None,
-    **options,
-) -> ClosedLoopMechanism:  # fmt: skip
-    """A mechanism from a Pinocchio model and Pinocchio constraint models.
-
-    ``constraints``: ``PointAnchorConstraintModel`` / ``FrameAnchorConstraintModel`` (e.g. from
-    ``pin.buildModelAndConstraintsFromMJCF``) or ``RigidConstraintModel`` (``CONTACT_3D`` as a
-    point closure, ``CONTACT_6D`` as a frame closure). Each anchor becomes an operational frame
-    ``closure_K_a`` / ``closure_K_b`` of a copy of ``model``; ``options`` as in :class:`ClosedLoopMechanism`.
-    """
-    model = pin.Model(model)
-    closures: list[Closure] = []
-    for k, cm in enumerate(constraints):
-        if isinstance(cm, pin.RigidConstraintModel):
-            kind = {pin.ContactType.CONTACT_3D: PointClosure, pin.ContactType.CONTACT_6D: FrameClosure}.get(cm.type)
-        else:
-            kind = {pin.PointAnchorConstraintModel: PointClosure, pin.FrameAnchorConstraintModel: FrameClosure}.get(type(cm))
-        if kind is None:
-            raise MechanismError(f"constraint {k} ({type(cm).__name__}) is not a point or frame anchor constraint")
-        names = (f"closure_{k}_a", f"closure_{k}_b")
-        for name, joint, placement in zip(names, (cm.joint1_id, cm.joint2_id), (cm.joint1_placement, cm.joint2_placement)):
-            model.addFrame(pin.Frame(name, int(joint), pin.SE3(placement), pin.FrameType.OP_FRAME))
-        closures.append(kind(*names))
-    return ClosedLoopMechanism(model, closures, actuated_joints, springs, gravity, **options)
