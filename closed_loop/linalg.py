@@ -49,11 +49,13 @@ class ClosureLayout:
     """The fixed part of :math:`K` for a mechanism: sizes, index sets and work buffers."""
 
     def __init__(self, nv: int, act_v: np.ndarray, nc: int):
+        """``act_v``: the velocities imposed (the independent ones), ``nc`` closure rows (the kept ones)."""
         na = act_v.size
         self.nv, self.na, self.nc = nv, na, nc
         self.act_v = act_v
         self.free_v = np.setdiff1d(np.arange(nv), act_v)
         self._K = np.zeros((na + nc, nv))
+        self._range = np.arange(na + nc, dtype=np.int32)  # LAPACK's pivots when no row is swapped
         self._K[np.arange(na), act_v] = 1.0
         self._closure_rows = self._K[na:]  # a view: -J is written here
         # the exact actuated rows of K^{-1}, [I 0], as flat (C-order) indices and values for ndarray.put
@@ -72,7 +74,7 @@ class ClosureSystem:
     ``G`` (nv x na) is (a copy of) the first na columns of ``inverse``; ``Gf`` its passive rows.
     """
 
-    __slots__ = ("rcond", "inverse", "G", "_free_v")
+    __slots__ = ("G", "_free_v", "inverse", "rcond", "sign")
 
     def __init__(self, K: np.ndarray, layout: ClosureLayout):
         m, n = K.shape
@@ -84,15 +86,19 @@ class ClosureSystem:
             if info == 0:
                 inv_t, info = _getri(lu, piv)
             if info != 0:  # exactly singular: a zero pivot
-                self.rcond = 0.0
+                self.rcond, self.sign = 0.0, 0
                 inv_t = np.full((m, n), np.nan, order="F")
             else:
                 self.rcond = 1.0 / (_lange("I", KT) * _lange("I", inv_t))
+                # sign of det K (the assembly branch, see .assembly): product of the LU diagonal, row swaps
+                odd = np.count_nonzero(piv != layout._range) % 2
+                self.sign = -1 if (lu.diagonal().prod() < 0.0) != odd else 1
         else:
             U, s, Vt = np.linalg.svd(K, full_matrices=False)
             self.rcond = float(s[-1] / s[0]) if s[0] > 0.0 else 0.0
             keep = s > s[0] * max(m, n) * _EPS
             inv_t = (U[:, keep] / s[keep]).dot(Vt[keep])
+            self.sign = 0
         inv = inv_t.T
         inv.put(layout._unit_index, layout._unit_values)
         self.inverse = inv

@@ -30,8 +30,7 @@ joint's body), :class:`~closed_loop.PointClosure` -> ``connect``,
 ``mask`` attribute (6 booleans, linear then angular) is accepted when it selects
 all six axes (weld) or exactly the three linear ones (connect), else refused.
 Springs :math:`-k (q - q_0)` are joint ``stiffness`` (first of MuJoCo 4's three
-coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) when the
-mechanism has it, as joint damping; one motor (gear 1, unlimited) per actuated
+coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) as joint damping; one motor (gear 1, unlimited) per actuated
 joint, in the order of ``mech.actuated_joints``; gravity ``mech.model.gravity.linear``.
 Joint limits and contacts are off, armature and friction loss zero, the Jacobian
 dense, the integrator RK4, the compiler's angles radians (``MjSpec`` defaults to degrees,
@@ -130,10 +129,7 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
     opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
     opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_LIMIT
     opt.tolerance, opt.iterations = settings.solver_tolerance, settings.solver_iterations
-    damping = getattr(mech, "damping", None)
-    damping = np.zeros(model.nv) if damping is None else np.asarray(damping, dtype=float)
-    if damping.shape != (model.nv,):
-        raise MujocoError(f"mechanism damping must have shape ({model.nv},), got {damping.shape}")
+    damping = mech.damping  # (nv,), validated by closed_loop
     bodies = {0: spec.worldbody}
     placeholders: list[str] = []
     for j in range(1, model.njoints):

@@ -261,17 +261,12 @@ def test_massless_body_gets_a_placeholder():
 
 @pytest.mark.parametrize("mask, ok", [((True,) * 3 + (False,) * 3, True), ((True,) * 2 + (False,) * 4, False)])
 def test_masked_closures_are_mapped_or_refused(mask, ok):
-    mech = welded()
-    closure = mech.closures[0]
-    object.__setattr__(closure, "mask", mask)  # a masked closure of the future closed_loop
-    try:
-        if ok:
-            assert clm.builder._equality_kind(closure) == mujoco.mjtEq.mjEQ_CONNECT
-        else:
-            with pytest.raises(clm.MujocoError, match="mask"):
-                clm.builder._equality_kind(closure)
-    finally:
-        object.__delattr__(closure, "mask")
+    closure = cl.MaskedClosure("tip", "anchor", mask)
+    if ok:
+        assert clm.builder._equality_kind(closure) == mujoco.mjtEq.mjEQ_CONNECT
+    else:
+        with pytest.raises(clm.MujocoError, match="mask"):
+            clm.builder._equality_kind(closure)
 
 
 def test_unsupported_joints_are_refused():
@@ -311,6 +306,5 @@ def test_mechanism_damping_becomes_joint_damping_in_the_passive_force():
     rocker = mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
     spring[mm.model.jnt_dofadr[rocker]] = -3.0 * (qpos[mm.model.jnt_qposadr[rocker]] - 1.2)
     np.testing.assert_allclose(d.qfrc_passive, spring - mech.damping * qvel, rtol=0, atol=1e-14)
-    mech.damping = np.array([0.1, 0.2])
-    with pytest.raises(clm.MujocoError, match=r"damping must have shape \(3,\)"):
-        clm.build(mech)
+    with pytest.raises(cl.MechanismError, match="damping must be 3 finite numbers"):
+        mech.damping = np.array([0.1, 0.2])  # closed_loop refuses a wrong shape before MuJoCo sees it
