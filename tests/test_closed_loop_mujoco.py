@@ -282,6 +282,7 @@ def _bare(model: pin.Model) -> cl.ClosedLoopMechanism:
     mech = cl.ClosedLoopMechanism.__new__(cl.ClosedLoopMechanism)
     mech.model, mech.closures, mech.actuated_joints = model, (), ()
     mech.springs = cl.springs.SpringSet(model, ())
+    mech.damping = np.zeros(model.nv)
     return mech
 
 
