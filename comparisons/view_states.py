@@ -77,15 +77,15 @@ def _idx_q(tree: pin.Model, joint: str) -> int:
 
 
 def frame_columns(states: States) -> dict[str, np.ndarray]:
-    """Per-frame values as named columns (units in the names), for a CSV table."""
-    cols: dict[str, np.ndarray] = {"t_s": states.t}
-    groups = [("qa", "m", states.qa), ("qp", "m", states.qp), ("tau", "N", states.tau),
-              ("tau_closed_form", "N", states.tau_closed_form), ("flexure", "N", states.flexure),
-              ("sphere_force", "N", states.sphere_force)]
-    for name, unit, arr in groups:
+    """Per-frame values as named columns, for a CSV table: the bare names of the command line's one
+    vocabulary (``pps3_cli.columns``: t s, qa/qp m, tau/tau_closed_form/flexure/sphere_force N, ghost_offset m)."""
+    cols: dict[str, np.ndarray] = {"t": states.t}
+    groups = [("qa", states.qa), ("qp", states.qp), ("tau", states.tau), ("tau_closed_form", states.tau_closed_form),
+              ("flexure", states.flexure), ("sphere_force", states.sphere_force)]
+    for name, arr in groups:
         if arr is not None:
-            cols.update({f"{name}{i + 1}_{unit}": arr[:, i] for i in range(3)})
-    cols["ghost_offset_m"] = states.ghost_offset
+            cols.update({f"{name}{i + 1}": arr[:, i] for i in range(3)})
+    cols["ghost_offset"] = states.ghost_offset
     return cols
 
 

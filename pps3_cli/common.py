@@ -1,4 +1,10 @@
-"""Options and checks shared by several sub-commands."""
+"""Options and checks shared by the sub-commands: parameters, stiffness, outputs, numbers.
+
+The same flag means the same thing in every command: ``--params FILE.toml`` and
+``--stiffness K`` (see :mod:`pps3_cli.units`) on every command that computes,
+``-o/--output`` (alias ``--out``) and ``--force`` on every command that writes, ``-``
+for standard input / output, ``--model`` defaulting to ``closed-form``.
+"""
 
 from __future__ import annotations
 
@@ -6,51 +12,59 @@ import argparse
 import math
 from pathlib import Path
 
+from cli_io.atomic import check_output as _check_output
 from pps3_pin.errors import InputError
 from pps3_pin.params import Params
 
+from . import progress
+from .units import STIFFNESS_RANGE_N_PER_M, UnitError, parse_stiffness
 
-def add_params_arguments(parser: argparse.ArgumentParser, stiffness: bool = True) -> None:
-    """``--params FILE.toml`` and (optionally) ``--stiffness N_PER_M``."""
+STIFFNESS_HELP = (
+    "flexure stiffness of the three legs (one value) or of legs 1,2,3 (three comma-separated values), "
+    "with a unit: 10N/mm, 1e4N/m, 10kN/m; a bare number is N/m (range "
+    f"{STIFFNESS_RANGE_N_PER_M[0]:g}..{STIFFNESS_RANGE_N_PER_M[1]:g} N/m); overrides --params"
+)
+
+
+def add_params_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--params FILE.toml`` and ``--stiffness K``."""
     parser.add_argument(
         "--params", metavar="FILE.toml", help="mechanism parameters (TOML, SI units; default: the paper's Table 1)"
     )
-    if stiffness:
-        parser.add_argument(
-            "--stiffness",
-            metavar="N_PER_M",
-            type=float,
-            help="set all three flexure stiffnesses, N/m (overrides the parameters)",
-        )
+    parser.add_argument("--stiffness", metavar="K[N/mm|N/m]", help=STIFFNESS_HELP)
+
+
+def add_model_argument(parser: argparse.ArgumentParser, help: str = "dynamic model") -> None:
+    from pps3_pin.models import MODEL_NAMES
+
+    parser.add_argument("--model", choices=MODEL_NAMES, default="closed-form", help=f"{help} (default closed-form)")
 
 
 def load_params(args: argparse.Namespace) -> Params:
     """The parameters the flags ask for: ``--params`` file (or Table 1), then ``--stiffness``."""
     params = Params.from_toml(args.params) if getattr(args, "params", None) else Params.paper()
-    k = getattr(args, "stiffness", None)
-    if k is not None:
-        if not math.isfinite(k) or k < 0.0:
-            raise InputError(f"--stiffness must be a finite value >= 0 N/m, got {k}")
-        params = params.with_stiffness(k)
+    text = getattr(args, "stiffness", None)
+    if text is not None:
+        try:
+            k = parse_stiffness(text)
+        except UnitError as exc:
+            raise InputError(str(exc)) from None
+        progress.notice(k.notice)
+        params = params.with_stiffness(k.per_leg())
     return params
 
 
-def add_output_arguments(parser: argparse.ArgumentParser, what: str = "output CSV") -> None:
-    parser.add_argument("--output", "-o", required=True, metavar="FILE", help=what)
-    parser.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
+def add_output_arguments(parser: argparse.ArgumentParser, what: str = "output CSV", required: bool = True,
+                         metavar: str = "FILE.csv") -> None:
+    """``-o/--output`` (alias ``--out``; ``-`` = standard output) and ``--force``."""
+    parser.add_argument("--output", "-o", "--out", dest="output", required=required, metavar=metavar,
+                        help=f"{what}; '-' writes to standard output")
+    parser.add_argument("--force", action="store_true", help="overwrite output files that exist")
 
 
-def check_output(path: str | Path, force: bool) -> Path:
-    """Refuse to overwrite an existing file without ``--force``; the folder must exist."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"output path '{path}' is a directory")
-    if path.exists() and not force:
-        raise InputError(f"output file '{path}' exists; pass --force to overwrite it")
-    if not path.parent.is_dir():
-        what = "is not a folder" if path.parent.exists() else "does not exist"
-        raise InputError(f"output folder '{path.parent}' {what}")
-    return path
+def check_output(path: str | Path, force: bool, flag: str = "output") -> Path:
+    """Refuse a folder, an existing file without ``--force``, a dangling link, a missing or read-only folder."""
+    return _check_output(path, force, flag)
 
 
 def parse_floats(text: str, n: int, flag: str) -> list[float]:
@@ -59,6 +73,8 @@ def parse_floats(text: str, n: int, flag: str) -> list[float]:
     if len(parts) != n:
         raise InputError(f"{flag} takes {n} comma-separated numbers, got {text!r}")
     try:
+        if any("_" in p for p in parts):
+            raise ValueError
         values = [float(p) for p in parts]
     except ValueError:
         raise InputError(f"{flag} takes {n} comma-separated numbers, got {text!r}") from None

@@ -3,18 +3,28 @@
 Each sub-command lives in :mod:`pps3_cli.commands` as a module with ``NAME``,
 ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``; heavy imports
 (Pinocchio, matplotlib, meshcat) happen inside ``run`` so that ``pps3 --help``
-stays fast. Errors of pps3-pin (:class:`pps3_pin.errors.Pps3Error`) and bad flags
-print one line on stderr and exit with status 2.
+stays fast. Errors of pps3-pin (:class:`pps3_pin.errors.Pps3Error`), of
+:mod:`cli_io` (:class:`cli_io.CliIOError`: unreadable input, unwritable output)
+and bad flags print one line on stderr and exit with status 2. Numpy floating-point
+warnings are silenced (the commands check their results for finiteness instead).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
+import warnings
 from collections.abc import Sequence
 
+from cli_io import CliIOError
+from cli_io.errors import describe
 from pps3_pin.errors import Pps3Error
+
+from . import progress
+from .columns import help_table
 
 #: Sub-command modules, in the order ``pps3 --help`` lists them.
 COMMANDS = (
@@ -32,6 +42,16 @@ COMMANDS = (
 EXIT_BAD_INPUT = 2
 
 
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("pps3-pin")
+    except PackageNotFoundError:  # run from a source tree that is not installed
+        return "0+unknown"
+
+
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line and exit with status 2."""
 
@@ -40,27 +60,60 @@ class _Parser(argparse.ArgumentParser):
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pps3", description="Dynamics of the 3PPS parallel kinematic mechanism (SI units).")
+    parser = _Parser(prog="pps3", description="Dynamics of the 3PPS parallel kinematic mechanism (SI units).",
+                     epilog=help_table(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"pps3 (pps3-pin) {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
         module = importlib.import_module(f"pps3_cli.commands.{name}")
-        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP,
+                           epilog=getattr(module, "EPILOG", None), formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
 
 
+def _stdout_lost() -> None:
+    """Standard output cannot be written: stop Python from complaining again at exit."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = get_argument_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args._run(args) or 0)
-    except Pps3Error as exc:
-        print(f"pps3 {args.command}: error: {exc}", file=sys.stderr)
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help and --version (0), a flag error (2, its one line already printed)
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    progress.begin(args.command)
+    prefix = f"pps3 {args.command}"
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            import numpy as np
+
+            with np.errstate(all="ignore"):
+                code = int(args._run(args) or 0)
+        sys.stdout.flush()
+        progress.flush()
+        return code
+    except (Pps3Error, CliIOError) as exc:
+        progress.discard()
+        print(f"{prefix}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # standard output on a full disk or a closed pipe
+        progress.discard()
+        _stdout_lost()
+        print(f"{prefix}: error: cannot write to standard output: {describe(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        progress.discard()
+        print(f"{prefix}: error: out of memory; ask for fewer samples, rows or frames", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print(f"pps3 {args.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
 
 

@@ -108,9 +108,7 @@ def test_unreadable_file_bad_params_and_bad_flags(tmp_path, capsys, traj_csv):
     assert code == 2 and "unknown parameter" not in err and "missing parameter" in err
     code, _, err = run(capsys, "inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--stiffness", "-5")
     assert code == 2 and "--stiffness" in err
-    with pytest.raises(SystemExit) as exc:
-        main(["inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--model", "sph"])
-    assert exc.value.code == 2
+    assert main(["inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--model", "sph"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "invalid choice" in err
 

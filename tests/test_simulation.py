@@ -191,7 +191,7 @@ def test_cli_simulate_replays_the_trajectory(tmp_path, capsys, forces_csv, model
     names = list(data.dtype.names)
     assert names[:7] == ["t", "qa1", "qa2", "qa3", "dqa1", "dqa2", "dqa3"]
     assert {"qp1", "R11", "R33", "Px", "Pz"} <= set(names)
-    assert ("closure_position_m" in names) == (model == "pinocchio")
+    assert ("closure_position" in names) == (model == "pinocchio")
     np.testing.assert_allclose(data["t"], tr.t[::2], atol=1e-15)
     np.testing.assert_allclose(data["qa2"], tr.qa[::2, 1], rtol=0, atol=1e-11)
     np.testing.assert_allclose(data["Pz"], K.forward(tr.qa[::2])[:, 2], rtol=0, atol=1e-11)
@@ -218,6 +218,9 @@ def test_cli_simulate_bad_inputs_exit_2_with_one_line(tmp_path, capsys, forces_c
         code, _, err = run(capsys, *argv)
         assert code == 2, (argv, err)
         assert needle in err and err.count("\n") == 1, err
+        if needle == "at t = 0.03":  # leaving the workspace keeps the rows up to the last valid step (issue 13)
+            assert "rows up to the last valid step" in err and out.read_text().count("\n") > 1
+            out.unlink()
         assert not out.exists()
     out.write_text("keep")
     code, _, err = run(capsys, *base, "--start", good)

@@ -155,14 +155,14 @@ def test_view_trajectory_csv_with_per_frame_table(tmp_path, capsys, model):
     code, out, err = run(capsys, "view", "--trajectory", str(traj), "--html", str(page), "--table", str(table))
     assert code == 0, err
     data = np.genfromtxt(table, delimiter=",", names=True)
-    np.testing.assert_allclose(data["t_s"], np.arange(6) * 0.04, atol=1e-12)
+    np.testing.assert_allclose(data["t"], np.arange(6) * 0.04, atol=1e-12)
     raw = np.genfromtxt(traj, delimiter=",", names=True)
-    rows = [int(round(t / 0.01)) for t in data["t_s"]]
+    rows = [int(round(t / 0.01)) for t in data["t"]]
     qa = np.stack([raw[f"qa{i}"][rows] for i in (1, 2, 3)], -1)
     dqa = np.stack([raw[f"dqa{i}"][rows] for i in (1, 2, 3)], -1)
     ddqa = np.stack([raw[f"ddqa{i}"][rows] for i in (1, 2, 3)], -1)
     tau = model.inverse_dynamics(qa, dqa, ddqa)
-    np.testing.assert_allclose(np.stack([data[f"tau{i}_N"] for i in (1, 2, 3)], -1), tau, atol=1e-12)
+    np.testing.assert_allclose(np.stack([data[f"tau{i}"] for i in (1, 2, 3)], -1), tau, atol=1e-12)
     assert "6 frames" in out
 
     short = tmp_path / "positions.csv"  # no dqa/ddqa: shown, but without forces

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
+
+from .. import progress
+from ..common import add_params_arguments, check_output, load_params
 
 NAME = "bench"
 HELP = (
@@ -13,21 +15,24 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", metavar="FILE", help="also write every measurement as JSON (s, us, bytes)")
+    parser.add_argument("--json", "-o", "--output", "--out", dest="json", metavar="FILE.json",
+                        help="also write every measurement as JSON (s, us, bytes); '-' = standard output")
     parser.add_argument("--quick", action="store_true", help="small sizes and few repeats (a CI smoke run, seconds)")
     parser.add_argument("--force", action="store_true", help="overwrite the JSON file if it exists")
+    add_params_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from cli_io.atomic import write_text
     from comparisons.bench import Settings, format_report, run_bench
 
-    from ..common import check_output
-
-    path = check_output(args.json, args.force) if args.json else None
-    results = run_bench(Settings.for_mode(args.quick), progress=lambda msg: print(f"bench: {msg} ...", file=sys.stderr))
+    params = load_params(args)
+    if args.json:
+        check_output(args.json, args.force)  # before the run, not after it
+    results = run_bench(Settings.for_mode(args.quick), params, progress=lambda msg: progress.step(f"{msg} ..."))
     print(format_report(results))
-    if path is not None:
-        path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    if args.json:
+        write_text(args.json, json.dumps(results, indent=2) + "\n", args.force)
     return 0

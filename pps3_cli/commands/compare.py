@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import math
-import sys
 
+from .. import progress
 from ..common import add_params_arguments, check_output, load_params
+from ..units import bounded, format_stiffness
 
 NAME = "compare"
 HELP = (
@@ -14,77 +14,56 @@ HELP = (
     "workspace samples; print per-joint max/mean/RMS errors, exit 1 if the worst force "
     "disagreement exceeds --tolerance (N)"
 )
-#: On a terminal, the progress bar appears once a run has lasted this long, s.
-PROGRESS_DELAY_S = 0.5
-
-
-def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {n}")
-    return n
-
-
-def _nonnegative(unit: str):
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number in {unit}, got {text!r}") from None
-        if not (math.isfinite(x) and x >= 0.0):
-            raise argparse.ArgumentTypeError(f"must be a finite value >= 0 {unit}, got {text!r}")
-        return x
-
-    return parse
+#: accepted ranges of the numeric flags
+SAMPLES_MAX = 1_000_000
+VELOCITY_MAX_M_PER_S = 1e3
+ACCELERATION_MAX_M_PER_S2 = 1e5
+TOLERANCE_MAX_N = 1e6
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from pps3_pin.models import MODEL_NAMES
 
-    parser.add_argument("--samples", type=_count, default=2000, metavar="N",
-                        help="uniform random workspace samples (default 2000), on top of the grid, edge and "
-                        "zero-tilt samples")
-    parser.add_argument("--seed", type=_count, default=0, metavar="S", help="random seed (default 0)")
-    parser.add_argument("--tolerance", type=_nonnegative("N"), default=1e-9, metavar="N",
-                        help="largest accepted force disagreement, N (default 1e-9)")
-    parser.add_argument("--velocity", type=_nonnegative("m/s"), default=0.2, metavar="M_PER_S",
-                        help="joint velocities drawn uniformly in [-V, V] m/s (default 0.2)")
-    parser.add_argument("--acceleration", type=_nonnegative("m/s^2"), default=5.0, metavar="M_PER_S2",
-                        help="joint accelerations drawn uniformly in [-A, A] m/s^2 (default 5)")
+    parser.add_argument("--samples", type=bounded(int, 0, SAMPLES_MAX, ""), default=2000, metavar="COUNT",
+                        help=f"uniform random workspace samples, 0..{SAMPLES_MAX:.0e} (default 2000), on top of the "
+                        "grid, edge and zero-tilt samples")
+    parser.add_argument("--seed", type=bounded(int, 0, 2**63 - 1, ""), default=0, metavar="SEED",
+                        help="random seed, a whole number >= 0 (default 0)")
+    parser.add_argument("--tolerance", type=bounded(float, 0.0, TOLERANCE_MAX_N, "N"), default=1e-9, metavar="NEWTONS",
+                        help=f"largest accepted force disagreement, N, 0..{TOLERANCE_MAX_N:g} (default 1e-9)")
+    parser.add_argument("--velocity", type=bounded(float, 0.0, VELOCITY_MAX_M_PER_S, "m/s"), default=0.2,
+                        metavar="M_PER_S",
+                        help=f"joint velocities drawn uniformly in [-V, V] m/s, V in 0..{VELOCITY_MAX_M_PER_S:g} "
+                        "(default 0.2)")
+    parser.add_argument("--acceleration", type=bounded(float, 0.0, ACCELERATION_MAX_M_PER_S2, "m/s^2"), default=5.0,
+                        metavar="M_PER_S2",
+                        help=f"joint accelerations drawn uniformly in [-A, A] m/s^2, A in "
+                        f"0..{ACCELERATION_MAX_M_PER_S2:g} (default 5)")
     parser.add_argument("--models", nargs=2, choices=MODEL_NAMES, default=["closed-form", "pinocchio"],
                         metavar=("A", "B"), help="the two models (default: closed-form pinocchio); error = B - A")
-    parser.add_argument("--json", metavar="FILE", help="also write the full result as JSON")
+    parser.add_argument("--json", "-o", "--output", "--out", dest="json", metavar="FILE.json",
+                        help="also write the full result as JSON; '-' writes it to standard output")
     parser.add_argument("--force", action="store_true", help="overwrite the JSON file if it exists")
     add_params_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    from cli_io.atomic import write_text
     from comparisons.harness import FORCES, compare, format_table
     from comparisons.samplers import RateRanges, standard_set
     from pps3_pin.models import get_model
 
     params = load_params(args)
-    json_path = check_output(args.json, args.force) if args.json else None
+    if args.json:
+        check_output(args.json, args.force)
     samples = standard_set(params, args.samples, args.seed, RateRanges(args.velocity, args.acceleration))
     a, b = args.models
     models = get_model(a, params), get_model(b, params)
-    bar = None
-    if sys.stderr.isatty():  # long runs only: tqdm shows nothing before PROGRESS_DELAY_S
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(samples), unit="sample", desc="pps3 compare", file=sys.stderr, leave=False,
-                   delay=PROGRESS_DELAY_S)
-    try:
-        result = compare(*models, samples, progress=bar.update if bar else None, names=(a, b))
-    finally:
-        if bar is not None:
-            bar.close()
+    bar = progress.Fraction(f"comparing {a} and {b} on {len(samples)} samples", len(samples))
+    result = compare(*models, samples, progress=bar.update, names=(a, b))
     families = ", ".join(f"{n} {name}" for name, n in samples.families.items())
     print(f"{b} - {a}: {len(samples)} samples ({families}; seed {args.seed}), "
-          f"flexure stiffness {', '.join(f'{k:g}' for k in params.stiffness)} N/m")
+          f"flexure stiffness {', '.join(f'{k:g}' for k in params.stiffness)} N/m ({format_stiffness(params.stiffness)})")
     print(format_table(result))
     if result.skipped:
         print(f"not compared (a model lacks it): {', '.join(result.skipped)}")
@@ -94,6 +73,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"worst force disagreement: {worst.worst:.3e} N ({worst.worst_component}, sample {w['index']}, "
           f"{w['family']}, qa = ({', '.join(f'{x:.6g}' for x in w['qa'])}) m); "
           f"tolerance {args.tolerance:g} N: {'PASS' if ok else 'FAIL'}")
-    if json_path is not None:
-        result.to_json(json_path, tolerance=args.tolerance)
+    if args.json:
+        write_text(args.json, result.to_json(tolerance=args.tolerance), args.force)
     return 0 if ok else 1

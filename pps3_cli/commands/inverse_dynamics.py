@@ -1,25 +1,31 @@
-"""``pps3 inverse-dynamics``: active forces for joint-space samples read from CSV."""
+"""``pps3 inverse-dynamics``: active forces for joint-space samples read from CSV, streamed in chunks."""
 
 from __future__ import annotations
 
 import argparse
 
-from ..common import add_output_arguments, add_params_arguments, check_output, load_params
-from ..csvio import JOINT_COLUMNS, read_columns, stack, write_columns
+from ..common import (
+    add_model_argument,
+    add_output_arguments,
+    add_params_arguments,
+    check_output,
+    load_params,
+)
+from ..csvio import JOINT_COLUMNS
 
 NAME = "inverse-dynamics"
 HELP = (
     "active joint forces tau1..tau3 (N, along +z) for samples qa1..qa3 (m), dqa1..dqa3 (m/s), "
-    "ddqa1..ddqa3 (m/s^2) read from CSV; an optional t column (s) is carried through"
+    "ddqa1..ddqa3 (m/s^2) read from CSV; an optional t column (s) is carried through; "
+    "the file is streamed (memory does not grow with its length)"
 )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pps3_pin.models import MODEL_NAMES
-
-    parser.add_argument("--input", "-i", required=True, metavar="IN.csv", help="input CSV (header row required)")
+    parser.add_argument("--input", "-i", required=True, metavar="IN.csv",
+                        help="input CSV (header row required); '-' reads standard input")
     add_output_arguments(parser, "output CSV with t (if given) and tau1,tau2,tau3 in N")
-    parser.add_argument("--model", choices=MODEL_NAMES, default="closed-form", help="model (default closed-form)")
+    add_model_argument(parser)
     add_params_arguments(parser)
 
 
@@ -30,27 +36,34 @@ def run(args: argparse.Namespace) -> int:
     from pps3_pin.kinematics import check_workspace
     from pps3_pin.models import get_model
 
+    from ..csvio import CsvReader, CsvWriter, open_output
+
     params = load_params(args)
-    path = check_output(args.output, args.force)
-    cols, lines = read_columns(args.input, JOINT_COLUMNS, optional=["t"])
-    x = stack(cols, JOINT_COLUMNS)
-    qa, dqa, ddqa = x[:, 0:3], x[:, 3:6], x[:, 6:9]
-    try:
-        check_workspace(qa, params, what="sample")
-    except WorkspaceError as exc:
-        raise WorkspaceError(
-            f"'{args.input}' line {lines[exc.index]}: {exc}", limit=exc.limit, index=exc.index, excess=exc.excess
-        ) from None
-    with np.errstate(all="ignore"):
-        tau = get_model(args.model, params).inverse_dynamics(qa, dqa, ddqa)
-    bad = ~np.isfinite(tau).all(axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise InputError(
-            f"'{args.input}' line {lines[i]}: the forces overflow (not finite) for these velocities and "
-            "accelerations; check their size and units (m/s, m/s^2)"
-        )
-    out = {"t": cols["t"]} if "t" in cols else {}
-    out.update({f"tau{i + 1}": tau[:, i] for i in range(3)})
-    write_columns(path, out)
+    check_output(args.output, args.force)
+    model = get_model(args.model, params)
+    with CsvReader(args.input, JOINT_COLUMNS, optional=["t"]) as reader, open_output(args.output, args.force) as fh:
+        has_t = "t" in reader.columns
+        writer = CsvWriter(fh, (["t"] if has_t else []) + [f"tau{i}" for i in (1, 2, 3)])
+        for chunk in reader:
+            if not len(chunk.lines):
+                continue
+            x = chunk.data
+            qa, dqa, ddqa = x[:, 0:3], x[:, 3:6], x[:, 6:9]
+            try:
+                check_workspace(qa, params, what="sample")
+            except WorkspaceError as exc:
+                raise WorkspaceError(
+                    f"'{reader.shown}' line {chunk.lines[exc.index]}: {exc}", limit=exc.limit, index=exc.index,
+                    excess=exc.excess,
+                ) from None  # fmt: skip
+            tau = model.inverse_dynamics(qa, dqa, ddqa)
+            bad = ~np.isfinite(tau).all(axis=1)
+            if bad.any():
+                raise InputError(
+                    f"'{reader.shown}' line {chunk.lines[int(np.argmax(bad))]}: the forces overflow (not finite) for "
+                    "these velocities and accelerations; check their size and units (m/s, m/s^2)"
+                )
+            writer.write(np.concatenate([x[:, 9:10], tau], axis=1) if has_t else tau)
+        if reader.rows == 0:
+            raise InputError(f"'{reader.shown}' has a header but no data rows")
     return 0

@@ -3,24 +3,28 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from ..common import add_params_arguments, check_output, load_params
+from ..common import (
+    add_output_arguments,
+    add_params_arguments,
+    check_output,
+    load_params,
+)
 
 NAME = "params"
-HELP = "print the mechanism parameters as TOML (default: the paper's Table 1, SI units)"
+HELP = "print the mechanism parameters as TOML (default: the paper's Table 1, SI units; keys carry their unit)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
-    parser.add_argument("--output", "-o", metavar="FILE.toml", help="write to FILE instead of stdout")
-    parser.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
+    add_output_arguments(parser, "write the TOML to FILE instead of standard output", required=False,
+                         metavar="FILE.toml")
 
 
 def run(args: argparse.Namespace) -> int:
-    text = load_params(args).to_toml()
-    if args.output:
-        check_output(args.output, args.force).write_text(text, encoding="utf-8")
-    else:
-        sys.stdout.write(text)
+    from cli_io.atomic import write_text
+
+    out = args.output or "-"
+    check_output(out, args.force)
+    write_text(out, load_params(args).to_toml(), args.force)
     return 0

@@ -1,4 +1,9 @@
-"""``pps3 reproduce``: the paper reproduction report (report.md, PNG figures, summary.json)."""
+"""``pps3 reproduce``: the paper reproduction report (report.md, PNG figures, summary.json).
+
+The report is built in a hidden folder beside DIR and swapped in only when complete
+(:func:`cli_io.folder.build_aside`): a run killed at any moment leaves the previous
+report whole, never a mix of two runs.
+"""
 
 from __future__ import annotations
 
@@ -7,30 +12,37 @@ import sys
 import time
 from pathlib import Path
 
-from ..common import add_params_arguments, load_params
+from .. import progress
+from ..common import add_output_arguments, add_params_arguments, load_params
 
 NAME = "reproduce"
 HELP = (
     "reproduce the paper's Figures 6-14 with both models and write report.md, PNG figures and "
     "summary.json into DIR (default results/; DIR must be new, empty or hold an earlier report, "
-    "whose files are replaced, unless --force)"
+    "which is replaced as a whole, unless --force)"
 )
+
+#: what each report section computes, in words (progress lines)
+SECTION_WORDS = {
+    "validation_section": "Figures 6-10: the paper's trajectory with both models",
+    "workspace_section": "cross-check of the two models across the workspace",
+    "stiffness_sweep_section": "Figure 11: forces for flexure stiffnesses 0 to 20 N/mm",
+    "stiffness_component_section": "Figures 12-14: flexure forces and their spectra",
+    "decomposition_section": "the force split into inertial, Coriolis, gravity and spring parts",
+    "paper_gap_section": "experiments on the differences from the paper",
+    "comparisons.control:report_section": "forward simulation and tracking control in the Pinocchio plant",
+    "comparisons.viewer_report:report_section": "viewer screenshot (headless browser)",
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="results", metavar="DIR",
-                        help="output folder, created if missing (default: results)")
-    parser.add_argument("--force", action="store_true",
-                        help="write into DIR even if it holds files that are not an earlier pps3 report")
-    add_params_arguments(parser, stiffness=False)
-
-
-def _progress(i: int, n: int, name: str) -> None:
-    print(f"pps3 reproduce: [{i}/{n}] {name}", file=sys.stderr, flush=True)
+    add_output_arguments(parser, "output folder (default: results)", required=False, metavar="DIR")
+    parser.set_defaults(output="results")
+    add_params_arguments(parser)
 
 
 def _earlier_report(out: Path) -> bool:
-    """True when ``out`` holds a summary.json written by ``pps3 reproduce`` (its files may be replaced)."""
+    """True when ``out`` holds a summary.json written by ``pps3 reproduce`` (it may be replaced)."""
     import json
 
     try:
@@ -40,32 +52,46 @@ def _earlier_report(out: Path) -> bool:
     return isinstance(summary, dict) and {"validation", "stiffness_sweep", "files"} <= summary.keys()
 
 
-def run(args: argparse.Namespace) -> int:
-    from pps3_pin.errors import InputError
+def _replaceable(out: Path, force: bool) -> bool:
+    return force or not any(out.iterdir()) or _earlier_report(out)
 
-    out = Path(args.out)
+
+def _progress(i: int, n: int, name: str) -> None:
+    progress.step(f"[{i}/{n}] {SECTION_WORDS.get(name, name.rsplit(':', 1)[0].rsplit('.', 1)[-1].replace('_', ' '))}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cli_io.atomic import is_stdio
+    from cli_io.folder import build_aside
+    from pps3_pin.errors import InputError
+    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.trajectory import paper_trajectory
+
+    if is_stdio(args.output):
+        raise InputError("--output '-': reproduce writes a folder, give its name")
+    out = Path(args.output)
     if out.exists() and not out.is_dir():
-        raise InputError(f"--out '{out}' exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not args.force and not _earlier_report(out):
+        raise InputError(f"--output '{out}' exists and is not a folder")
+    if out.is_dir() and not _replaceable(out, args.force):
         raise InputError(
-            f"--out '{out}' is not empty and holds no earlier pps3 report; pass --force to write into it"
+            f"--output '{out}' is not empty and holds no earlier pps3 report; pass --force to replace it"
         )
     params = load_params(args)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the output folder '{out}': {exc.strerror or exc}") from None
+    check_workspace(paper_trajectory(params).qa, params, what="paper trajectory sample")
     start = time.perf_counter()
+    progress.step("loading Pinocchio and matplotlib ...")
     from comparisons.reproduce import build_report  # matplotlib, Pinocchio
 
-    result = build_report(out, params, progress=_progress)
+    with build_aside(out, lambda p: _replaceable(p, args.force), "--output folder") as build:
+        result = build_report(build, params, progress=_progress)
     for name, reason in result.skipped:
-        print(f"pps3 reproduce: section {name} not included: {reason}", file=sys.stderr)
+        progress.step(f"section {SECTION_WORDS.get(name, name)} not included: {reason}")
     for name, error in result.failed:
-        print(f"pps3 reproduce: error: section {name} failed: {error}", file=sys.stderr)
+        progress.step(f"error: section {SECTION_WORDS.get(name, name)} failed: {error}")
     from comparisons.summary_text import at_a_glance
 
     print(at_a_glance(result.summary))
-    print(f"pps3 reproduce: wrote {len(result.files)} files to {out}/ in {time.perf_counter() - start:.1f} s "
-          f"({out / 'report.md'})", file=sys.stderr)
+    progress.step(f"wrote {len(result.files)} files to {out}/ in {time.perf_counter() - start:.1f} s "
+                  f"({out / 'report.md'})")
+    sys.stdout.flush()
     return 0 if result.ok else 1

@@ -4,36 +4,57 @@ from __future__ import annotations
 
 import argparse
 
-from ..common import add_output_arguments, add_params_arguments, check_output, load_params
-from ..csvio import JOINT_COLUMNS, write_columns
+from ..common import (
+    add_output_arguments,
+    add_params_arguments,
+    check_output,
+    load_params,
+)
+from ..units import bounded
 
 NAME = "trajectory"
 HELP = (
     "write the paper's validation trajectory (Eqs. 52-54, 4 s at 1 ms) as CSV with columns "
-    "t (s), qa1..qa3 (m), dqa1..dqa3 (m/s), ddqa1..ddqa3 (m/s^2), the input of inverse-dynamics"
+    "t (s), qa1..qa3 (m), dqa1..dqa3 (m/s), ddqa1..ddqa3 (m/s^2), the input of inverse-dynamics; "
+    "samples at 0, step, 2 step, ... up to the duration (never past it)"
 )
+#: accepted ranges (s) and the largest number of rows
+STEP_RANGE_S = (1e-6, 10.0)
+DURATION_RANGE_S = (0.0, 3600.0)
+MAX_ROWS = 2_000_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_output_arguments(parser, "output CSV file")
-    add_params_arguments(parser, stiffness=False)
-    parser.add_argument("--step", type=float, default=1e-3, metavar="S", help="sample step, s (default 0.001)")
-    parser.add_argument("--duration", type=float, default=4.0, metavar="S", help="duration, s (default 4)")
+    add_params_arguments(parser)
+    parser.add_argument("--step", type=bounded(float, *STEP_RANGE_S, "s"), default=1e-3, metavar="SECONDS",
+                        help=f"sample step, s, {STEP_RANGE_S[0]:g}..{STEP_RANGE_S[1]:g} (default 0.001)")
+    parser.add_argument("--duration", type=bounded(float, *DURATION_RANGE_S, "s", lo_open=True), default=4.0,
+                        metavar="SECONDS",
+                        help=f"duration, s, up to {DURATION_RANGE_S[1]:g} (default 4); at most {MAX_ROWS:.0e} rows")
 
 
 def run(args: argparse.Namespace) -> int:
+    import math
+
     import numpy as np
 
     from pps3_pin.errors import InputError
     from pps3_pin.kinematics import check_workspace
     from pps3_pin.trajectory import paper_trajectory
 
-    if not (args.step > 0.0 and args.duration > 0.0) or args.step > args.duration:
-        raise InputError(f"--step and --duration must be positive with step <= duration, got {args.step}, {args.duration}")
+    from ..csvio import JOINT_COLUMNS, write_columns
+
+    if args.step > args.duration:
+        raise InputError(f"--step {args.step:g} s is longer than --duration {args.duration:g} s")
+    intervals = math.floor(args.duration / args.step * (1.0 + 1e-12))  # the last sample is not after the duration
+    if intervals + 1 > MAX_ROWS:
+        raise InputError(f"--duration {args.duration:g} s at --step {args.step:g} s gives {intervals + 1:.3g} rows, "
+                         f"more than {MAX_ROWS:.0e}; use a larger step or a shorter duration")
     path = check_output(args.output, args.force)
     params = load_params(args)
-    tr = paper_trajectory(params, duration=args.duration, step=args.step)
+    tr = paper_trajectory(params, duration=intervals * args.step, step=args.step)
     check_workspace(tr.qa, params, what="trajectory sample")
     motion = np.concatenate([tr.qa, tr.dqa, tr.ddqa], axis=1)
-    write_columns(path, {"t": tr.t, **{name: motion[:, j] for j, name in enumerate(JOINT_COLUMNS)}})
+    write_columns(path, {"t": tr.t, **{name: motion[:, j] for j, name in enumerate(JOINT_COLUMNS)}}, args.force)
     return 0

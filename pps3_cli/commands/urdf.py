@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from ..common import add_output_arguments, add_params_arguments, check_output, load_params
+from ..common import (
+    add_output_arguments,
+    add_params_arguments,
+    check_output,
+    load_params,
+)
 
 NAME = "urdf"
 HELP = "write the 3PPS URDF tree and its loop sidecar <stem>.loops.toml next to it (SI units)"
@@ -12,15 +17,22 @@ HELP = "write the 3PPS URDF tree and its loop sidecar <stem>.loops.toml next to 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
-    add_output_arguments(parser, what="output URDF file; the sidecar <stem>.loops.toml is written next to it")
+    add_output_arguments(parser, what="output URDF file; the sidecar <stem>.loops.toml is written next to it",
+                         metavar="FILE.urdf")
 
 
 def run(args: argparse.Namespace) -> int:
+    from cli_io.atomic import is_stdio, write_text
     from pps3_pin import urdf
+    from pps3_pin.errors import InputError
 
+    if is_stdio(args.output):
+        raise InputError("--output '-': the URDF comes with a sidecar file, give a file name")
     params = load_params(args)
     out = check_output(args.output, args.force)
-    check_output(urdf.sidecar_path(out), args.force)
-    urdf_path, side = urdf.write(params, out)
-    print(f"wrote {urdf_path} and {side}")
+    side = check_output(urdf.sidecar_path(out), args.force, "sidecar")
+    urdf_text, side_text = urdf.generate_urdf(params), urdf.generate_sidecar(params)
+    write_text(side, side_text, args.force, "sidecar")  # the sidecar first: a URDF never lacks its loops
+    write_text(out, urdf_text, args.force)
+    print(f"wrote {out} and {side}")
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..common import add_params_arguments, check_output, load_params, parse_floats
+from ..units import bounded
 
 NAME = "view"
 HELP = (
@@ -13,6 +14,9 @@ HELP = (
     "on 127.0.0.1 until Ctrl-C, or writes a self-contained HTML page with --html"
 )
 DERIVATIVE_COLUMNS = [f"{p}qa{i}" for p in ("d", "dd") for i in (1, 2, 3)]
+RATE_RANGE_HZ = (0.0, 1000.0)
+#: the most frames a scene holds (each is a Pinocchio assembly and a meshcat keyframe)
+MAX_FRAMES = 20_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,11 +30,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     src.add_argument("--paper", action="store_true", help="animate the paper's validation trajectory (Eqs. 52-54)")
     add_params_arguments(parser)
-    parser.add_argument("--html", metavar="FILE", help="write the scene as a self-contained HTML page instead of serving it")
-    parser.add_argument("--table", metavar="FILE.csv", help="also write the values of every shown frame as CSV")
+    parser.add_argument("--html", "-o", "--output", "--out", dest="html", metavar="FILE.html",
+                        help="write the scene as a self-contained HTML page instead of serving it ('-' = standard output)")
+    parser.add_argument("--table", metavar="FILE.csv",
+                        help="also write the values of every shown frame as CSV: t, qa1..3, dqa1..3, ddqa1..3 "
+                        "(readable by inverse-dynamics and view --trajectory), then qp, tau, tau_closed_form, flexure, "
+                        "sphere_force, ghost_offset")
     parser.add_argument("--force", action="store_true", help="overwrite --html / --table files if they exist")
-    parser.add_argument("--rate", type=float, default=25.0, metavar="HZ",
-                        help="animation frames per second of trajectory time (default 25)")
+    parser.add_argument("--rate", type=bounded(float, *RATE_RANGE_HZ, "Hz", lo_open=True), default=25.0,
+                        metavar="HZ", help=f"animation frames per second of trajectory time, up to "
+                        f"{RATE_RANGE_HZ[1]:g} (default 25); at most {MAX_FRAMES} frames")
     parser.add_argument("--open", action="store_true", help="open the viewer (or the HTML page) in the web browser")
 
 
@@ -70,6 +79,9 @@ def _motion(args: argparse.Namespace, params):
             kinematics.check_workspace(qa, params, what="sample")
         except WorkspaceError as exc:
             raise WorkspaceError(f"'{args.trajectory}' line {lines[exc.index]}: {exc}", limit=exc.limit) from None
+        if (float(t[-1]) - float(t[0])) * args.rate > MAX_FRAMES:
+            raise InputError(f"'{args.trajectory}' spans {float(t[-1]) - float(t[0]):.6g} s: at --rate {args.rate:g} Hz "
+                             f"that is more than {MAX_FRAMES} frames; use a lower --rate")
         if all(c in cols for c in DERIVATIVE_COLUMNS):
             d = stack(cols, DERIVATIVE_COLUMNS)
             return t, qa, d[:, :3], d[:, 3:], False, f"'{args.trajectory}'"
@@ -95,35 +107,37 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from cli_io.atomic import is_stdio, write_text
     from comparisons import view_states, viewer
     from pps3_pin.errors import InputError
     from pps3_pin.pinocchio_model import PinocchioModel
 
     from ..csvio import write_columns
 
-    if not (np.isfinite(args.rate) and args.rate > 0.0):
-        raise InputError(f"--rate must be a positive number of frames per second, got {args.rate}")
     params = load_params(args)
     html = check_output(args.html, args.force) if args.html else None
     table = check_output(args.table, args.force) if args.table else None
-    if html is not None and table is not None and html.resolve() == table.resolve():
+    if html is not None and table is not None and not is_stdio(html) and html.resolve() == table.resolve():
         raise InputError("--html and --table name the same file")
     t, qa, dqa, ddqa, static, label = _motion(args, params)
     idx = view_states.frame_indices(t, args.rate)
-    pick = (lambda a: None if a is None else a[idx])  # noqa: E731
+    pick = (lambda a: None if a is None else a[idx])
     model = PinocchioModel(params)
     states = view_states.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
     if table is not None:
-        try:
-            write_columns(table, view_states.frame_columns(states))
-        except OSError as exc:
-            raise InputError(f"cannot write '{table}': {exc.strerror or exc}") from None
+        zero = np.zeros_like(states.qa)
+        joints = {f"{p}qa{i + 1}": a[:, i] for p, a in (("d", zero if dqa is None else dqa[idx]),
+                                                       ("dd", zero if ddqa is None else ddqa[idx])) for i in range(3)}
+        frames = view_states.frame_columns(states)
+        names = list(frames)
+        at = names.index("qa3") + 1
+        write_columns(table, {n: frames[n] for n in names[:at]} | joints | {n: frames[n] for n in names[at:]},
+                      args.force)
     summary = view_states.summary(states)
     if html is not None:
-        try:
-            html.write_text(viewer.static_page(model, states, title=f"pps3 view: {label}"), encoding="utf-8")
-        except OSError as exc:
-            raise InputError(f"cannot write '{html}': {exc.strerror or exc}") from None
+        write_text(html, viewer.static_page(model, states, title=f"pps3 view: {label}"), args.force)
+        if is_stdio(html):
+            return 0
         print(f"wrote {html}: {label}, {len(states)} frame(s); open it in a web browser (no server needed)")
         print(summary)
         if args.open:
