@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pps3_pin.errors import WorkspaceError
 from pps3_pin.kinematics import inverse, workspace_mask
 from pps3_pin.params import Params
 
@@ -53,7 +54,7 @@ class SampleSet:
     def __len__(self) -> int:
         return int(self.qa.shape[0])
 
-    def __getitem__(self, index: slice | np.ndarray) -> "SampleSet":
+    def __getitem__(self, index: slice | np.ndarray) -> SampleSet:
         return SampleSet(self.qa[index], self.dqa[index], self.ddqa[index], self.family[index])
 
     @property
@@ -63,9 +64,13 @@ class SampleSet:
         return {str(names[i]): int(counts[i]) for i in np.argsort(first)}
 
     @staticmethod
-    def concatenate(sets: list["SampleSet"]) -> "SampleSet":
+    def concatenate(sets: list[SampleSet]) -> SampleSet:
         return SampleSet(*(np.concatenate([getattr(s, f) for s in sets]) for f in ("qa", "dqa", "ddqa", "family")))
 
+
+#: the uniform sampler gives up below this fraction of draws inside the workspace (after MIN_DRAWS draws)
+MIN_ACCEPTANCE = 1e-3
+MIN_DRAWS = 100_000
 
 #: boolean mask of the samples inside the workspace (the test of ``check_workspace``)
 in_workspace = workspace_mask
@@ -82,16 +87,28 @@ def _with_rates(qa: np.ndarray, name: str, rng: np.random.Generator, rates: Rate
 
 
 def uniform(n: int, params: Params, seed: int = 0, rates: RateRanges = RateRanges()) -> SampleSet:
-    """``n`` samples uniform in the workspace: the stroke box, rejected outside the flexure range."""
+    """``n`` samples uniform in the workspace: the stroke box, rejected outside the flexure range.
+
+    The rejection loop is bounded: if fewer than one draw in :data:`MIN_ACCEPTANCE` lands in the
+    workspace (parameters that leave almost none), a :class:`~pps3_pin.errors.WorkspaceError` says so.
+    """
     rng = np.random.default_rng(seed)
     lo, hi = params.active_stroke
     kept: list[np.ndarray] = [np.empty((0, 3))]
-    count = 0
+    count = drawn = 0
     while count < n:
-        qa = rng.uniform(lo, hi, (max(2 * (n - count), 64), 3))
+        if drawn > n / MIN_ACCEPTANCE + MIN_DRAWS:
+            raise WorkspaceError(
+                f"the workspace is too small to sample: {count} of {n} uniform samples in {drawn} draws in the "
+                "stroke box; check the radius, the stroke and the passive range of the parameters",
+                limit="workspace size",
+            )
+        size = max(2 * (n - count), 64)
+        qa = rng.uniform(lo, hi, (size, 3))
         qa = qa[in_workspace(qa, params)]
         kept.append(qa)
         count += len(qa)
+        drawn += size
     return _with_rates(np.concatenate(kept)[:n], "uniform", rng, rates)
 
 

@@ -1,8 +1,8 @@
 r"""Mechanism parameters of the 3PPS PKM, in SI units.
 
 :class:`Params` is frozen and validated on construction. :meth:`Params.paper`
-is Table 1 of Zhu et al. 2023 read as ``shared/notes/paper-parameters.md``
-says (the extracted table is shifted by one row from the platform COM on):
+is Table 1 of Zhu et al. 2023 read as ``docs/table1-reading.md``
+explains (the extracted table is shifted by one row from the platform COM on):
 
 ======================================  ===========================  =========
 quantity                                value                        unit
@@ -60,6 +60,8 @@ TOML_KEYS: dict[str, tuple[str, tuple[int, ...], str]] = {
 def _frozen_array(value: Any, shape: tuple[int, ...], key: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
+    except OverflowError:  # a TOML integer too big for a float (hundreds of digits)
+        raise ParameterError(f"parameter '{key}' holds a number too large for a float (more than ~1.8e308)") from None
     except (TypeError, ValueError):
         raise ParameterError(f"parameter '{key}' must be numeric, got {value!r}") from None
     if arr.shape != shape:
@@ -144,7 +146,7 @@ class Params:
     # ------------------------------------------------------------ constructors
     @classmethod
     def paper(cls) -> "Params":
-        """Table 1 of Zhu et al. 2023 (as read in ``paper-parameters.md``)."""
+        """Table 1 of Zhu et al. 2023 (as read in ``docs/table1-reading.md``)."""
         return cls()
 
     def replace(self, **changes: Any) -> "Params":
