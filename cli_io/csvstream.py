@@ -30,8 +30,9 @@ import numpy as np
 from .atomic import is_stdio
 from .errors import CliIOError, describe
 
-#: rows per chunk: ~5 MB of float64 for 10 columns
+#: rows per chunk of the careful (quoted) path; the fast path reads blocks of BLOCK_CHARS characters
 CHUNK_ROWS = 65536
+BLOCK_CHARS = 8 << 20
 
 
 @dataclass(frozen=True)
@@ -72,10 +73,10 @@ class CsvReader:
     """
 
     def __init__(self, path: str | os.PathLike, required: Sequence[str], optional: Sequence[str] = (),
-                 chunk_rows: int = CHUNK_ROWS):
+                 chunk_rows: int = CHUNK_ROWS, block_chars: int = BLOCK_CHARS):
         self._stdin = is_stdio(path)
         self.shown = "standard input" if self._stdin else os.fspath(path)
-        self.chunk_rows = chunk_rows
+        self.chunk_rows, self.block_chars = chunk_rows, block_chars
         try:
             if is_stdio(path):
                 self._fh = io.TextIOWrapper(sys.stdin.buffer, encoding="utf-8-sig", newline="")
@@ -111,7 +112,6 @@ class CsvReader:
         self.header = header
         self.columns = list(required) + [c for c in optional if c in header and c not in required]
         self._index = [header.index(c) for c in self.columns]
-        self._quoted = False
 
     def close(self) -> None:
         if self._stdin:
@@ -151,26 +151,21 @@ class CsvReader:
         self.rows += len(lines)
         return Chunk(data, np.array(lines, dtype=np.int64))
 
-    def _fast(self, raw: list[str], first: int) -> Chunk | None:
-        """``raw`` (no quotes) through numpy.loadtxt, or None when it needs the careful path."""
-        text = [s.rstrip("\r\n") for s in raw]
-        keep = np.array([s.strip(" \t,") != "" for s in text])
-        if not keep.any():
-            return Chunk(np.empty((0, len(self.columns))), np.empty(0, dtype=np.int64))
-        rows = [s for s, k in zip(text, keep) if k]
-        if any("_" in s for s in rows):
-            return None
+    def _fast(self, text: str, first: int, n_lines: int) -> Chunk | None:
+        """A block of whole lines (no quote) through numpy.loadtxt, or None when it needs the careful path:
+        anything loadtxt refuses (``1_0``, a lone CR, an empty cell, ...), a blank row (loadtxt skips it,
+        so the row count differs) or a non-finite value."""
         try:
-            a = np.loadtxt(rows, delimiter=",", comments=None, dtype=float, ndmin=2)
+            a = np.loadtxt(io.StringIO(text), delimiter=",", comments=None, dtype=float, ndmin=2)
         except ValueError:
             return None
-        if a.shape[1] != len(self.header):
+        if a.shape != (n_lines, len(self.header)):
             return None
         a = a[:, self._index]
         if not np.isfinite(a).all():
             return None
         self.rows += a.shape[0]
-        return Chunk(np.ascontiguousarray(a), first + np.flatnonzero(keep))
+        return Chunk(np.ascontiguousarray(a), first + np.arange(n_lines, dtype=np.int64))
 
     def _careful(self, raw: list[str], first: int) -> Chunk:
         out: list[list[float]] = []
@@ -179,19 +174,36 @@ class CsvReader:
             self._record(row, first + k, out, lines)
         return self._chunk(out, lines)
 
+    def _block(self) -> str:
+        """About :attr:`block_chars` characters of whole lines (empty at the end of the file)."""
+        try:
+            text = self._fh.read(self.block_chars)
+            if text and not text.endswith(("\n", "\r")):
+                text += self._fh.readline()
+        except UnicodeDecodeError:
+            raise CliIOError(f"'{self.shown}' is not UTF-8 text (after line {self._lines.count})") from None
+        except OSError as exc:
+            raise CliIOError(f"cannot read '{self.shown}': {describe(exc)}") from None
+        return text
+
     def __iter__(self) -> Iterator[Chunk]:
-        src = self._lines
-        while not self._quoted:
-            first = src.count + 1
-            raw = [line for _, line in zip(range(self.chunk_rows), src)]
-            if not raw:
+        while True:
+            first = self._lines.count + 1
+            text = self._block()
+            if not text:
                 return
-            if any('"' in s for s in raw):
-                self._quoted = True
+            n_lines = text.count("\n") + (not text.endswith("\n"))
+            chunk = None if '"' in text else self._fast(text, first, n_lines)
+            if chunk is not None:
+                self._lines.count += n_lines
+                yield chunk
+                continue
+            raw = io.StringIO(text, newline="").readlines()  # lines as csv and the file count them
+            self._lines.count += len(raw)
+            if '"' in text:
                 yield from self._quoted_rows(raw, first)
                 return
-            chunk = self._fast(raw, first)
-            yield self._careful(raw, first) if chunk is None else chunk
+            yield self._careful(raw, first)
 
     def _quoted_rows(self, buffered: list[str], first: int) -> Iterator[Chunk]:
         """The rest of the file through :mod:`csv` (quoted fields may span lines), still in chunks."""
