@@ -62,8 +62,12 @@ def check_output(path: str | os.PathLike, force: bool, flag: str = "output") -> 
     if not parent.is_dir():
         what = "is not a folder" if parent.exists() else "does not exist"
         raise CliIOError(f"{flag} folder '{path.parent}' {what}")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise CliIOError(f"cannot write '{path}': the folder '{path.parent}' is not writable")
+    try:  # a real probe (permission bits do not stop root; a read-only mount does)
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise CliIOError(f"cannot write '{path}': {describe(exc)} (folder '{path.parent}')") from None
     return path
 
 

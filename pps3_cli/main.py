@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import logging
 import os
 import sys
 import warnings
@@ -81,7 +82,16 @@ def _stdout_lost() -> None:
         os.dup2(devnull, sys.stdout.fileno())
 
 
+def _quiet_logging() -> None:
+    """Library log records (e.g. a report section's traceback) never reach stderr; the commands say what
+    happened in one line each. A handler on the root logger keeps logging's last-resort printer silent."""
+    root = logging.getLogger()
+    if not any(isinstance(h, logging.NullHandler) for h in root.handlers):
+        root.addHandler(logging.NullHandler())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    _quiet_logging()
     parser = get_argument_parser()
     try:
         args = parser.parse_args(argv)

@@ -78,11 +78,14 @@ def run(args: argparse.Namespace) -> int:
         )
     params = load_params(args)
     check_workspace(paper_trajectory(params).qa, params, what="paper trajectory sample")
-    start = time.perf_counter()
-    progress.step("loading Pinocchio and matplotlib ...")
-    from comparisons.reproduce import build_report  # matplotlib, Pinocchio
+    from comparisons.samplers import uniform
 
+    uniform(1, params)  # a workspace too small to sample: one line now, not a failed section later
+    start = time.perf_counter()
     with build_aside(out, lambda p: _replaceable(p, args.force), "--output folder") as build:
+        progress.step("loading Pinocchio and matplotlib ...")
+        from comparisons.reproduce import build_report  # matplotlib, Pinocchio
+
         result = build_report(build, params, progress=_progress)
     for name, reason in result.skipped:
         progress.step(f"section {SECTION_WORDS.get(name, name)} not included: {reason}")
