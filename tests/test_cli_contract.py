@@ -95,9 +95,9 @@ def test_every_written_column_is_in_the_vocabulary_and_feeds_the_readers(tmp_pat
     words = vocabulary()
     for path in (traj, tau, state):
         assert set(header(path)) <= words, (path, set(header(path)) - words)
-    # the simulated state (t, qa) is a trajectory the viewer's reader takes; its rows match the input motion
+    # replaying the forces gives the motion back (to the interpolation error of forces tabulated every 10 ms)
     sim = np.genfromtxt(state, delimiter=",", names=True)
-    np.testing.assert_allclose(sim["qa1"], data["qa1"], atol=1e-9)
+    np.testing.assert_allclose(sim["qa1"], data["qa1"], rtol=0, atol=1e-6)  # forces tabulated at the step: O(h^2)
 
 
 def test_view_table_feeds_inverse_dynamics(tmp_path, capsys):
@@ -122,7 +122,7 @@ def test_dash_pipes_through_stdin_and_stdout(capsys, monkeypatch, tmp_path):
     assert code == 0, err
     assert tau.splitlines()[0] == "t,tau1,tau2,tau3" and len(tau.splitlines()) == 12
     code, out, _ = run(capsys, "compare", "--models", "closed-form", "closed-form", "--samples", "3", "--json", "-")
-    assert code == 0 and json.loads(out[out.index("{"):])["stats"]
+    assert code == 0 and json.loads(out[out.index("\n{") + 1 :])["families"]["uniform"] == 3
 
 
 def test_trajectory_never_ends_past_its_duration(tmp_path, capsys):
