@@ -83,7 +83,7 @@ HEADER = "qa1,qa2,qa3,dqa1,dqa2,dqa3,ddqa1,ddqa2,ddqa3"
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, capsys, content, message):
     f = tmp_path / "in.csv"
     f.write_text(content)
-    code, out, err = run(capsys, "inverse-dynamics", "-i", str(f), "-o", str(tmp_path / "o.csv"))
+    code, _out, err = run(capsys, "inverse-dynamics", "-i", str(f), "-o", str(tmp_path / "o.csv"))
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "o.csv").exists()

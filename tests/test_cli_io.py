@@ -1,8 +1,8 @@
 """cli_io: atomic file writes, the folder swap and the streaming CSV reader/writer."""
 
 import io
-import re
 import os
+import re
 import sys
 
 import numpy as np
@@ -41,7 +41,7 @@ def test_a_failure_inside_the_block_keeps_the_old_file(tmp_path):
     f.write_text("old")
     with pytest.raises(ZeroDivisionError), open_output(f, force=True) as fh:
         fh.write("half of the new")
-        1 / 0
+        raise ZeroDivisionError
     assert f.read_text() == "old" and leftovers(tmp_path) == []
 
 

@@ -77,10 +77,10 @@ def test_per_leg_flag_equals_the_same_values_in_params(tmp_path, capsys, params)
 def test_notice_after_success_only_and_never_beside_an_error(tmp_path, capsys):
     traj = tmp_path / "traj.csv"
     assert run(capsys, "trajectory", "-o", traj, "--duration", "0.01")[0] == 0
-    code, out, err = run(capsys, "inverse-dynamics", "-i", traj, "-o", tmp_path / "o.csv", "--stiffness", "10")
+    code, _, err = run(capsys, "inverse-dynamics", "-i", traj, "-o", tmp_path / "o.csv", "--stiffness", "10")
     assert code == 0 and err.strip().splitlines() == [
         "pps3 inverse-dynamics: note: --stiffness 10 is read in N/m, i.e. 0.01 N/mm; write 10N/mm if you meant N/mm"]
-    code, out, err = run(capsys, "inverse-dynamics", "-i", tmp_path / "none.csv", "-o", tmp_path / "p.csv",
+    code, _out, err = run(capsys, "inverse-dynamics", "-i", tmp_path / "none.csv", "-o", tmp_path / "p.csv",
                          "--stiffness", "10")
     assert code == 2 and len(err.strip().splitlines()) == 1 and "cannot read" in err
 
