@@ -224,6 +224,7 @@ def test_sigkill_during_a_large_write_leaves_the_old_file_or_the_new_one(tmp_pat
         text = out.read_text()
         if text == "old\n":
             seen.add("old")
+            assert any(p.name.startswith(".tau.csv.") for p in tmp_path.iterdir())  # killed while writing aside
         else:
             lines = text.splitlines()
             assert len(lines) == n + 1 and text.endswith("\n") and lines[-1] == lines[1], "a partial file"
@@ -239,6 +240,7 @@ def test_sigkill_during_reproduce_leaves_the_earlier_report_whole(tmp_path):
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     _kill_after(["reproduce", "-o", out, "--stiffness", "20N/mm"], 6.0)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert any(p.name.startswith(".results.build-") for p in tmp_path.iterdir())  # it was killed mid-build
 
 
 def test_numpy_warnings_never_reach_stderr(files, capsys):
