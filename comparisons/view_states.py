@@ -94,16 +94,20 @@ def _num(x: float, fmt: str) -> str:
 
 
 def frame_text(states: States, i: int) -> str:
-    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form")."""
+    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form");
+    columns are separated by at least one space whatever the size of the numbers."""
     s = states
     head = "static pose" if s.static else f"t = {s.t[i]:.3f} s" + (f", frame {i + 1}/{len(s)}" if len(s) > 1 else "")
+    na = np.full(3, np.nan)
+    cells = [[str(k + 1), _num(s.qa[i, k], ".6f"), _num(s.qp[i, k], ".2e"),
+              _num(s.tau[i, k], ".3f") if s.tau is not None else "n/a", _num(s.flexure[i, k], ".3f"),
+              _num((s.sphere_force[i] if s.sphere_force is not None else na)[k], ".3f")
+              if s.sphere_force is not None else "n/a"] for k in range(3)]
+    names = ["leg", "qa (m)", "qp (m)", "tau (N)", "flex (N)", "|Fs| (N)"]
+    width = [max(len(n), *(len(r[j]) for r in cells)) for j, n in enumerate(names)]
     lines = [f"3PPS as Pinocchio assembles it; {head}",
-             f"{'leg':<3}{'qa (m)':>9}{'qp (m)':>11}{'tau (N)':>9}{'flex (N)':>9}{'|Fs| (N)':>9}"]
-    for k in range(3):
-        tau = _num(s.tau[i, k], "9.3f") if s.tau is not None else f"{'n/a':>9}"
-        fs = _num(s.sphere_force[i, k], "9.3f") if s.sphere_force is not None else f"{'n/a':>9}"
-        lines.append(f"{k + 1:<3}{_num(s.qa[i, k], '9.6f')}{_num(s.qp[i, k], '11.2e')}{tau}"
-                     f"{_num(s.flexure[i, k], '9.3f')}{fs}")
+             " ".join(f"{n:<{w}}" if j == 0 else f"{n:>{w}}" for j, (n, w) in enumerate(zip(names, width)))]
+    lines += [" ".join(f"{c:<{w}}" if j == 0 else f"{c:>{w}}" for j, (c, w) in enumerate(zip(r, width))) for r in cells]
     if s.tau_closed_form is not None:
         lines.append("closed-form tau (N): " + " ".join(_num(x, ".3f") for x in s.tau_closed_form[i]))
     else:
@@ -124,10 +128,11 @@ def summary(states: States, max_rows: int = 11) -> str:
     cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], "11.2e") for k in (1, 2, 3)]
     if s.tau is not None:
         cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], "10.3f") for k in (1, 2, 3)]
-    width = [max(len(name) + 1, len(_num(0.0, fmt))) for name, _, fmt in cols]
+    width = [1 + max(len(name), *(len(_num(a[i, 0], fmt.lstrip("0123456789"))) for i in rows))
+             for name, a, fmt in cols]  # at least one space between columns, whatever the numbers
     lines = ["".join(f"{name:>{w}}" for (name, _, _), w in zip(cols, width))]
     for i in rows:
-        lines.append("".join(f"{_num(a[i, 0], fmt):>{w}}" for (_, a, fmt), w in zip(cols, width)))
+        lines.append("".join(f"{_num(a[i, 0], fmt.lstrip('0123456789')):>{w}}" for (_, a, fmt), w in zip(cols, width)))
     tail = f"{len(s)} frames; closed-form ghost offset <= {s.ghost_offset.max():.1e} m"
     if s.tau is not None:
         tail += f"; max |tau - tau closed form| = {np.abs(s.tau - s.tau_closed_form).max():.2e} N"

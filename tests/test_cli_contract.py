@@ -161,3 +161,15 @@ def test_progress_lines_are_words_and_rate_limited(capsys):
     quiet = progress.Fraction("x", 10)  # default: nothing in the first 2 s
     quiet.update(10)
     assert capsys.readouterr().err == ""
+
+
+def test_view_tables_keep_columns_apart_for_large_forces(model):
+    from comparisons import view_states
+
+    qa = np.array([[0.01, 0.012, 0.011]] * 3)
+    st = view_states.compute_states(model, np.arange(3.0), qa, np.full((3, 3), 3.0), np.full((3, 3), -3e4))
+    assert np.abs(st.tau).min() > 1e4
+    table = view_states.summary(st).splitlines()
+    assert all(len(row.split()) == 10 for row in table[1:4])  # t, qa1..3, qp1..3, tau1..3 stay apart
+    panel = view_states.frame_text(st, 0).splitlines()
+    assert all(len(row.split()) == 6 for row in panel[2:5])
