@@ -163,9 +163,11 @@ def test_progress_lines_are_words_and_rate_limited(capsys):
     assert capsys.readouterr().err == ""
 
 
-def test_view_tables_keep_columns_apart_for_large_forces(model):
+def test_view_tables_keep_columns_apart_for_large_forces(params):
     from comparisons import view_states
+    from pps3_pin.pinocchio_model import PinocchioModel
 
+    model = PinocchioModel(params)
     qa = np.array([[0.01, 0.012, 0.011]] * 3)
     st = view_states.compute_states(model, np.arange(3.0), qa, np.full((3, 3), 3.0), np.full((3, 3), -3e4))
     assert np.abs(st.tau).min() > 1e4
