@@ -32,7 +32,7 @@ from .errors import CliIOError, describe
 
 #: rows per chunk of the careful (quoted) path; the fast path reads blocks of BLOCK_CHARS characters
 CHUNK_ROWS = 65536
-BLOCK_CHARS = 8 << 20
+BLOCK_CHARS = 2 << 20
 
 
 @dataclass(frozen=True)
