@@ -77,6 +77,7 @@ class CsvReader:
         self._stdin = is_stdio(path)
         self.shown = "standard input" if self._stdin else os.fspath(path)
         self.chunk_rows, self.block_chars = chunk_rows, block_chars
+        self.chars = 0  #: characters read so far (progress: compare with the file size)
         try:
             if is_stdio(path):
                 self._fh = io.TextIOWrapper(sys.stdin.buffer, encoding="utf-8-sig", newline="")
@@ -180,6 +181,7 @@ class CsvReader:
             text = self._fh.read(self.block_chars)
             if text and not text.endswith(("\n", "\r")):
                 text += self._fh.readline()
+            self.chars += len(text)
         except UnicodeDecodeError:
             raise CliIOError(f"'{self.shown}' is not UTF-8 text (after line {self._lines.count})") from None
         except OSError as exc:

@@ -40,6 +40,9 @@ COMMANDS = (
     "view",
 )
 
+#: commands that read or write CSV: their --help ends with the column table
+CSV_COMMANDS = ("trajectory", "inverse_dynamics", "simulate", "view")
+
 EXIT_BAD_INPUT = 2
 
 
@@ -69,7 +72,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     for name in COMMANDS:
         module = importlib.import_module(f"pps3_cli.commands.{name}")
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP,
-                           epilog=getattr(module, "EPILOG", None), formatter_class=argparse.RawDescriptionHelpFormatter)
+                           epilog=help_table() if name in CSV_COMMANDS else None,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser

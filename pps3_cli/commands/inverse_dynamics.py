@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from .. import progress
 from ..common import (
     add_model_argument,
     add_output_arguments,
@@ -30,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
+
     import numpy as np
 
     from pps3_pin.errors import InputError, WorkspaceError
@@ -42,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, args.force)
     model = get_model(args.model, params)
     with CsvReader(args.input, JOINT_COLUMNS, optional=["t"]) as reader, open_output(args.output, args.force) as fh:
+        size = 0 if reader.shown == "standard input" else os.path.getsize(args.input)
+        bar = progress.Fraction(f"inverse dynamics ({args.model}) of {reader.shown}", size or 1)
         has_t = "t" in reader.columns
         writer = CsvWriter(fh, (["t"] if has_t else []) + [f"tau{i}" for i in (1, 2, 3)])
         for chunk in reader:
@@ -64,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
                     "these velocities and accelerations; check their size and units (m/s, m/s^2)"
                 )
             writer.write(np.concatenate([x[:, 9:10], tau], axis=1) if has_t else tau)
+            bar.update(reader.chars - bar.done if size else 0)
         if reader.rows == 0:
             raise InputError(f"'{reader.shown}' has a header but no data rows")
     return 0
