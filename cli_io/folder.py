@@ -59,11 +59,17 @@ def swap_in(build: Path, dest: Path) -> None:
 
 @contextlib.contextmanager
 def build_aside(dest: str | os.PathLike, replaceable: Callable[[Path], bool] = lambda p: True,
-                flag: str = "output folder") -> Iterator[Path]:
-    """Yield an empty folder to build ``dest`` in; swap it in when the block succeeds (see the module docstring)."""
+                flag: str = "output folder", parents: bool = False) -> Iterator[Path]:
+    """Yield an empty folder to build ``dest`` in; swap it in when the block succeeds (see the module
+    docstring). ``parents``: create missing parent folders first (they are not removed on failure)."""
     dest = Path(os.path.abspath(dest))
     if dest.exists() and not dest.is_dir():
         raise CliIOError(f"{flag} '{dest}' exists and is not a folder")
+    if parents and not dest.parent.exists():
+        try:
+            dest.parent.mkdir(parents=True)
+        except OSError as exc:
+            raise CliIOError(f"cannot create {flag} '{dest}': {describe(exc)}") from None
     if not dest.parent.is_dir():
         raise CliIOError(f"{flag} '{dest}': the folder '{dest.parent}' does not exist")
     try:

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
 
     uniform(1, params)  # a workspace too small to sample: one line now, not a failed section later
     start = time.perf_counter()
-    with build_aside(out, lambda p: _replaceable(p, args.force), "--output folder") as build:
+    with build_aside(out, lambda p: _replaceable(p, args.force), "--output folder", parents=True) as build:
         progress.step("loading Pinocchio and matplotlib ...")
         from comparisons.reproduce import build_report  # matplotlib, Pinocchio
 
