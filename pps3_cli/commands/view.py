@@ -121,7 +121,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--html and --table name the same file")
     t, qa, dqa, ddqa, static, label = _motion(args, params)
     idx = view_states.frame_indices(t, args.rate)
-    pick = (lambda a: None if a is None else a[idx])
+
+    def pick(a):
+        return None if a is None else a[idx]
+
     model = PinocchioModel(params)
     states = view_states.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
     if table is not None:
