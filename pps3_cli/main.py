@@ -38,6 +38,7 @@ COMMANDS = (
     "simulate",
     "bench",
     "view",
+    "export_c",
 )
 
 #: commands that read or write CSV: their --help ends with the column table

@@ -16,8 +16,10 @@ import math
 import numpy as np
 
 from .errors import WorkspaceError
-from .kinematics import SQRT3, _params, forward
-from .params import Params
+from .geometry import pose_coefficients, quadratic_forms, tilt
+from .kinematics import forward
+from .params import Params, resolve
+from .passive import passive_joints
 
 
 def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "joint vector") -> None:
@@ -28,27 +30,24 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
     sample (flat index; ``WorkspaceError.index``), the limit and by how much its worst
     joint exceeds it. :func:`workspace_mask` is the same test as a boolean mask.
     """
-    from .passive import passive_joints  # local: passive imports this module
-
-    p = _params(params)
+    p = resolve(params)
     qa = np.asarray(qa, dtype=float)
     if qa.shape == (3,) and _inside_one(qa.tolist(), p):
         return  # the common single-sample case in plain floats; any doubt goes to the full check below
     if qa.shape[-1:] != (3,):
-        raise WorkspaceError(f"{what} must have 3 components, got shape {qa.shape}", limit="shape")
+        problem = f"must have 3 components, got shape {qa.shape}"
+        raise WorkspaceError(f"{what} {problem}", limit="shape", problem=problem)
     flat = qa.reshape(-1, 3)
     bad = ~np.isfinite(flat).all(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
-        raise WorkspaceError(f"{what} {i} is not finite: {flat[i].tolist()}", limit="finite", index=i)
+        raise _error(what, i, "is not finite", str(flat[i].tolist()), limit="finite")
     pose = forward(flat, p)
     tilt = np.hypot(pose[:, 0], pose[:, 1])
     if (tilt >= 1.0).any():
         i = int(np.argmax(tilt >= 1.0))
-        raise WorkspaceError(
-            f"{what} {i} is out of reach: tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1", index=i,
-            excess=float(tilt[i] - 1.0),
-        )
+        raise _error(what, i, "is out of reach", f"tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1",
+                     coordinate="tilt", value=float(tilt[i]), bound=1.0, excess=float(tilt[i] - 1.0))  # fmt: skip
     _check_range(flat, p.active_stroke, "active stroke", "qa", what)
     _check_range(passive_joints(flat, p), p.passive_range, "passive range", "qp", what)
 
@@ -56,9 +55,7 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
 def workspace_mask(qa: np.ndarray, params: Params | None = None, margin: float = 0.0) -> np.ndarray:
     """Boolean mask (...,) of the samples :func:`check_workspace` accepts, each limit shrunk by
     ``margin`` (m) on both sides."""
-    from .passive import passive_joints
-
-    p = _params(params)
+    p = resolve(params)
     qa = np.asarray(qa, dtype=float)
     ok = np.isfinite(qa).all(axis=-1)
     qa = np.where(ok[..., None], qa, 0.0)
@@ -74,20 +71,18 @@ def workspace_mask(qa: np.ndarray, params: Params | None = None, margin: float =
 
 def _inside_one(q: list[float], p: Params) -> bool:
     """True if one sample is certainly inside every limit of :func:`check_workspace` (same formulas)."""
-    from .passive import P_FORMS
-
     lo, hi = float(p.active_stroke[0]), float(p.active_stroke[1])
     if not all(lo <= x <= hi for x in q):  # also False for NaN
         return False
     q1, q2, q3 = q
-    ux, uy = (q2 - q3) / (SQRT3 * p.r), (-2.0 * q1 + q2 + q3) / (3.0 * p.r)
+    ux, uy = tilt(q1, q2, q3, *pose_coefficients(p.r))
     s = ux * ux + uy * uy
     if not s < 1.0:
         return False
     c = 1.0 / (1.0 + math.sqrt(1.0 - s))
     plo, phi = float(p.passive_range[0]), float(p.passive_range[1])
-    for (a, b), (_, d) in P_FORMS.tolist():
-        qp = p.r * c * (a * ux * ux + 2.0 * b * ux * uy + d * uy * uy)
+    for g in quadratic_forms(ux, uy):
+        qp = p.r * c * g
         if not plo <= qp <= phi:
             return False
     return True
@@ -99,11 +94,14 @@ def _check_range(values: np.ndarray, limits: np.ndarray, name: str, symbol: str,
     if (excess > 0.0).any():
         i = int(np.argmax((excess > 0.0).any(axis=1)))  # the first offending sample,
         j = int(np.argmax(excess[i]))  # and its worst joint
-        side = "below" if values[i, j] < lo else "above"
-        raise WorkspaceError(
-            f"{what} {i} is outside the {name}: {symbol}{j + 1} = {values[i, j]:.9g} m is "
-            f"{excess[i, j]:.3g} m {side} [{lo:g}, {hi:g}] m",
-            limit=name,
-            index=int(i),
-            excess=float(excess[i, j]),
-        )
+        below = values[i, j] < lo
+        detail = (f"{symbol}{j + 1} = {values[i, j]:.9g} m is {excess[i, j]:.3g} m {'below' if below else 'above'} "
+                  f"[{lo:g}, {hi:g}] m")  # fmt: skip
+        raise _error(what, i, f"is outside the {name}", detail, limit=name, coordinate=f"{symbol}{j + 1}",
+                     value=float(values[i, j]), bound=lo if below else hi, excess=float(excess[i, j]))  # fmt: skip
+
+
+def _error(what: str, index: int, problem: str, detail: str, **fields) -> WorkspaceError:
+    """The :class:`WorkspaceError` "<what> <index> <problem>: <detail>" with its fields."""
+    return WorkspaceError(f"{what} {index} {problem}: {detail}", index=int(index), problem=problem, detail=detail,
+                          **fields)  # fmt: skip

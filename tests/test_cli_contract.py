@@ -12,11 +12,13 @@ import pytest
 from pps3_cli import progress
 from pps3_cli.columns import COLUMN_TABLE, JOINT_COLUMNS, markdown_table
 from pps3_cli.main import get_argument_parser, main
-from pps3_pin.kinematics import check_workspace
-from pps3_pin.simulation import ClosedFormSimulator, PiecewiseLinear, simulate
+from pps3_pin.workspace import check_workspace
+from pps3_pin.models import get_model
+from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 
 README = Path(__file__).resolve().parents[1] / "README.md"
-COMPUTING = ["params", "trajectory", "inverse-dynamics", "urdf", "compare", "reproduce", "simulate", "bench", "view"]
+COMPUTING = ["params", "trajectory", "inverse-dynamics", "urdf", "compare", "reproduce", "simulate", "bench", "view",
+             "export-c"]
 WRITING = COMPUTING  # every command writes something it can be told where to put
 
 
@@ -62,7 +64,8 @@ def test_version(capsys):
 @pytest.mark.parametrize("name", COMPUTING)
 def test_same_flags_everywhere(name):
     opts = options(subparsers()[name])
-    assert {"--params", "--stiffness", "--force"} <= opts.keys(), name
+    assert {"--params", "--stiffness"} <= opts.keys(), name
+    assert "--force" in opts or name == "export-c"  # export-c only writes into a new or empty folder
     assert {"-o", "--output", "--out"} <= opts.keys(), name
     assert opts["-o"].dest == opts["--out"].dest == opts["--output"].dest
     if "--model" in opts:
@@ -145,7 +148,8 @@ def test_simulate_keeps_the_rows_up_to_the_last_valid_step(tmp_path, capsys, par
     qa = np.stack([rows[f"qa{i}"] for i in (1, 2, 3)], -1)
     check_workspace(qa, params)  # every kept row is valid
     zero = PiecewiseLinear(np.array([0.0, 0.2]), np.zeros((2, 3)))
-    ref = simulate(ClosedFormSimulator(params), np.full(3, 0.02), np.zeros(3), zero, 0.0, float(rows["t"][-1]), 1e-3)
+    ref = simulate(Simulator(get_model("closed-form", params)), np.full(3, 0.02), np.zeros(3), zero, 0.0,
+                   float(rows["t"][-1]), 1e-3, progress=lambda n: None)  # the library's stepping loop
     np.testing.assert_array_equal(qa, ref.qa)  # the same numbers as the library's run to that time
 
 
@@ -164,7 +168,7 @@ def test_progress_lines_are_words_and_rate_limited(capsys):
 
 
 def test_view_tables_keep_columns_apart_for_large_forces(params):
-    from comparisons import view_states
+    from comparisons.viewer import view_states
     from pps3_pin.pinocchio_model import PinocchioModel
 
     model = PinocchioModel(params)

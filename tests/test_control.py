@@ -3,16 +3,18 @@
 import numpy as np
 import pytest
 
-from comparisons.control import OFFSET, Gains, control_section, scaled_params, track
-from comparisons.simulation_checks import simulation_section
+from comparisons.control.report_section import control_section
+from comparisons.control.tracking import OFFSET, Gains, scaled_params, track
+from comparisons.report.simulation_checks import simulation_section
 from pps3_pin import dynamics as D
-from pps3_pin.simulation import PinocchioSimulator
+from pps3_pin.models import get_model
+from pps3_pin.simulation import Simulator
 from pps3_pin.trajectory import paper_trajectory
 
 
 @pytest.fixture(scope="module")
 def plant(params):
-    return PinocchioSimulator(params)
+    return Simulator(get_model("pinocchio", params))
 
 
 @pytest.fixture(scope="module")

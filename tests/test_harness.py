@@ -1,12 +1,13 @@
 """The comparison harness and `pps3 compare`, on closed-form models with known differences."""
 
+from conftest import run
 import json
 
 import numpy as np
 import pytest
 
-from comparisons import harness as H
-from comparisons.samplers import standard_set, uniform
+from comparisons.crosscheck import harness as H
+from comparisons.crosscheck.samplers import standard_set, uniform
 from pps3_cli.main import main
 from pps3_pin.models import get_model
 from pps3_pin.passive import passive_jacobian, passive_joints
@@ -119,12 +120,6 @@ def test_table_lists_components_and_matrices(params, samples):
 
 
 # ------------------------------------------------------------------ pps3 compare (closed form only)
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_compare_cli_table_json_and_overwrite(tmp_path, capsys, params):
     path = tmp_path / "c.json"
     argv = ["compare", "--models", "closed-form", "closed-form", "--samples", "150", "--seed", "3", "--json", str(path)]

@@ -55,10 +55,12 @@ def writers(f, out):
         "bench": ["bench", "--quick", "-o", out],
         "view": ["view", "--joints", "0.01,0.01,0.01", "-o", out],
         "reproduce": ["reproduce", "-o", out],
+        "export-c": ["export-c", "-o", out],
     }
 
 
-COMMANDS = ["params", "trajectory", "inverse-dynamics", "urdf", "compare", "simulate", "bench", "view", "reproduce"]
+COMMANDS = ["params", "trajectory", "inverse-dynamics", "urdf", "compare", "simulate", "bench", "view", "reproduce",
+            "export-c"]
 
 
 # ------------------------------------------------------------------ units and flags
@@ -143,6 +145,10 @@ def test_existing_output_is_never_overwritten_without_force(files, capsys, name)
         (keep / "notes.txt").write_text("precious\n")
         assert "holds no earlier pps3 report" in one_line(capsys, *writers(files, keep)[name])
         assert [p.name for p in keep.iterdir()] == ["notes.txt"]
+        return
+    if name == "export-c":  # a folder of two files: an existing file or a non-empty folder is refused
+        assert "is not a folder" in one_line(capsys, *writers(files, keep)[name])
+        assert keep.read_text() == "precious\n"
         return
     assert "--force" in one_line(capsys, *writers(files, keep)[name])
     assert keep.read_text() == "precious\n"

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from comparisons import samplers as S
+from comparisons.crosscheck import samplers as S
 from pps3_pin.errors import WorkspaceError
-from pps3_pin.kinematics import check_workspace, forward
+from pps3_pin.kinematics import forward
+from pps3_pin.workspace import check_workspace
 from pps3_pin.passive import passive_joints
 
 

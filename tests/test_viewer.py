@@ -1,5 +1,6 @@
 """``pps3 view``: the Pinocchio assembly drawn, the closed-form ghost, static pages, a real browser."""
 
+from conftest import run
 import os
 import re
 import urllib.request
@@ -11,9 +12,10 @@ import pytest
 import umsgpack
 from PIL import Image
 
-from comparisons import screenshot, view_states, viewer
-from comparisons.meshcat_page import OfflineWindow
-from pps3_cli.main import main
+from comparisons.viewer import screenshot
+from comparisons.viewer import view_states
+from comparisons.viewer import scene as viewer
+from comparisons.viewer.meshcat_page import OfflineWindow
 from pps3_pin import dynamics, kinematics, passive
 from pps3_pin.params import leg_directions
 from pps3_pin.pinocchio_model import PinocchioModel, quaternion_matrix
@@ -25,12 +27,6 @@ TILTED = np.array([0.0, 0.02, 0.0])  # leg 2 raised 20 mm: u = (0.18, 0.10), wit
 @pytest.fixture(scope="module")
 def model():
     return PinocchioModel()
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def scene_of(model, states):
@@ -302,15 +298,15 @@ def test_browser_shows_the_live_viewer(tmp_path, model, params, chromium, backgr
 
 # ------------------------------------------------------------------ the report section
 def test_report_section_is_registered():
-    from comparisons import reproduce
+    from comparisons.report import reproduce
 
-    entry = "comparisons.viewer_report:report_section"
+    entry = "comparisons.viewer.report_section:report_section"
     assert entry in reproduce.SECTIONS
     assert reproduce._resolve(entry)[1] is not None
 
 
 def test_report_section_without_chromium_is_a_note(tmp_path, params, monkeypatch):
-    from comparisons import viewer_report
+    from comparisons.viewer import report_section as viewer_report
 
     monkeypatch.setattr(screenshot, "find_chromium", lambda: None)
     sec = viewer_report.report_section(tmp_path, params)
@@ -320,7 +316,7 @@ def test_report_section_without_chromium_is_a_note(tmp_path, params, monkeypatch
 
 
 def test_report_section_screenshot_of_the_mid_trajectory_pose(tmp_path, params, chromium, model, background):
-    from comparisons import viewer_report
+    from comparisons.viewer import report_section as viewer_report
 
     sec = viewer_report.report_section(tmp_path, params)
     png = tmp_path / viewer_report.PNG_NAME

@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from cli_io.atomic import write_text
-    from comparisons.bench import Settings, format_report, run_bench
+    from comparisons.bench.timings import Settings, format_report, run_bench
 
     params = load_params(args)
     if args.json:

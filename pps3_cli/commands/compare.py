@@ -22,6 +22,7 @@ TOLERANCE_MAX_N = 1e6
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from comparisons.crosscheck.harness import FORCE_TOLERANCE_N
     from pps3_pin.models import MODEL_NAMES
 
     parser.add_argument("--samples", type=bounded(int, 0, SAMPLES_MAX, ""), default=2000, metavar="COUNT",
@@ -29,8 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "grid, edge and zero-tilt samples")
     parser.add_argument("--seed", type=bounded(int, 0, 2**63 - 1, ""), default=0, metavar="SEED",
                         help="random seed, a whole number >= 0 (default 0)")
-    parser.add_argument("--tolerance", type=bounded(float, 0.0, TOLERANCE_MAX_N, "N"), default=1e-9, metavar="NEWTONS",
-                        help=f"largest accepted force disagreement, N, 0..{TOLERANCE_MAX_N:g} (default 1e-9)")
+    parser.add_argument("--tolerance", type=bounded(float, 0.0, TOLERANCE_MAX_N, "N"), default=FORCE_TOLERANCE_N,
+                        metavar="NEWTONS", help=f"largest accepted force disagreement, N, 0..{TOLERANCE_MAX_N:g} "
+                        f"(default {FORCE_TOLERANCE_N:g})")
     parser.add_argument("--velocity", type=bounded(float, 0.0, VELOCITY_MAX_M_PER_S, "m/s"), default=0.2,
                         metavar="M_PER_S",
                         help=f"joint velocities drawn uniformly in [-V, V] m/s, V in 0..{VELOCITY_MAX_M_PER_S:g} "
@@ -49,8 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from cli_io.atomic import write_text
-    from comparisons.harness import FORCES, compare, format_table
-    from comparisons.samplers import RateRanges, standard_set
+    from comparisons.crosscheck.harness import FORCES, compare, format_table
+    from comparisons.crosscheck.samplers import RateRanges, standard_set
     from pps3_pin.models import get_model
 
     params = load_params(args)

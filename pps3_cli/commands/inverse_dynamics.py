@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from pps3_pin.errors import InputError, WorkspaceError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
     from pps3_pin.models import get_model
 
     from ..csvio import CsvReader, CsvWriter, open_output
@@ -57,10 +57,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 check_workspace(qa, params, what="sample")
             except WorkspaceError as exc:
-                raise WorkspaceError(
-                    f"'{reader.shown}' line {chunk.lines[exc.index]}: {exc}", limit=exc.limit, index=exc.index,
-                    excess=exc.excess,
-                ) from None  # fmt: skip
+                raise exc.reworded(f"'{reader.shown}' line {chunk.lines[exc.index]}: {exc}") from None
             tau = model.inverse_dynamics(qa, dqa, ddqa)
             bad = ~np.isfinite(tau).all(axis=1)
             if bad.any():

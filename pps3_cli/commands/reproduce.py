@@ -30,8 +30,11 @@ SECTION_WORDS = {
     "stiffness_component_section": "Figures 12-14: flexure forces and their spectra",
     "decomposition_section": "the force split into inertial, Coriolis, gravity and spring parts",
     "paper_gap_section": "experiments on the differences from the paper",
-    "comparisons.control:report_section": "forward simulation and tracking control in the Pinocchio plant",
-    "comparisons.viewer_report:report_section": "viewer screenshot (headless browser)",
+    "comparisons.control.report_section:report_section": "forward simulation and tracking control in the "
+    "Pinocchio plant",
+    "comparisons.viewer.report_section:report_section": "viewer screenshot (headless browser)",
+    "comparisons.report.claims:report_section": "the paper's claims one by one",
+    "comparisons.report.sensitivity:report_section": "sensitivity of the forces to truncated parameters",
 }
 
 
@@ -64,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from cli_io.atomic import is_stdio
     from cli_io.folder import build_aside
     from pps3_pin.errors import InputError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
     from pps3_pin.trajectory import paper_trajectory
 
     if is_stdio(args.output):
@@ -78,20 +81,20 @@ def run(args: argparse.Namespace) -> int:
         )
     params = load_params(args)
     check_workspace(paper_trajectory(params).qa, params, what="paper trajectory sample")
-    from comparisons.samplers import uniform
+    from comparisons.crosscheck.samplers import uniform
 
     uniform(1, params)  # a workspace too small to sample: one line now, not a failed section later
     start = time.perf_counter()
     with build_aside(out, lambda p: _replaceable(p, args.force), "--output folder", parents=True) as build:
         progress.step("loading Pinocchio and matplotlib ...")
-        from comparisons.reproduce import build_report  # matplotlib, Pinocchio
+        from comparisons.report.reproduce import build_report  # matplotlib, Pinocchio
 
         result = build_report(build, params, progress=_progress)
     for name, reason in result.skipped:
         progress.step(f"section {SECTION_WORDS.get(name, name)} not included: {reason}")
     for name, error in result.failed:
         progress.step(f"error: section {SECTION_WORDS.get(name, name)} failed: {error}")
-    from comparisons.summary_text import at_a_glance
+    from comparisons.report.summary_text import at_a_glance
 
     print(at_a_glance(result.summary))
     progress.step(f"wrote {len(result.files)} files to {out}/ in {time.perf_counter() - start:.1f} s "

@@ -53,54 +53,50 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _steps(simulator, x0, forces, t0: float, t1: float, h: float, n: int):
-    """Chunks ``(t, x)`` of the RK4 run (the grid of :func:`pps3_pin.simulation.time_grid`, built chunk by
-    chunk); the stroke is checked at every step, every limit once per chunk. On leaving the workspace the
-    valid rows of the chunk are yielded, then the :class:`WorkspaceError` is raised."""
+    """Chunks ``(t, x)`` of the RK4 run on the grid of :func:`pps3_pin.simulation.time_grid` (built chunk by
+    chunk, the same numbers); the stroke is checked at every step and every limit once per chunk
+    (:func:`pps3_pin.simulation.check_states`). On leaving the workspace the valid rows of the chunk are
+    yielded, then the :class:`WorkspaceError` is raised."""
     import numpy as np
 
     from pps3_pin.errors import WorkspaceError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.simulation import check_states
 
-    p = simulator.params
-    lo, hi = p.active_stroke
-    x_prev, t_prev = x0, t0
-    first = 0
+    lo, hi = simulator.params.active_stroke
+    x_prev, t_prev, first = x0, t0, 0
     while first <= n:
         last = min(first + CHUNK_STEPS, n + 1)
         t = t0 + h * np.arange(first, last, dtype=float)
         if last == n + 1:
             t[-1] = t1
         x = np.empty((t.size, 6))
-        error = None
-        k = 0
+        error, valid = None, t.size
         for k in range(t.size):
             if first + k == 0:
                 x[0] = x0
                 continue
-            tk_prev = t_prev if k == 0 else t[k - 1]
+            tk, xk = (t_prev, x_prev) if k == 0 else (t[k - 1], x[k - 1])
             try:
-                x[k] = simulator.step(tk_prev, x_prev if k == 0 else x[k - 1], t[k] - tk_prev, forces)
+                x[k] = simulator.step(tk, xk, t[k] - tk, forces)
             except WorkspaceError as exc:
-                error = f"at t = {tk_prev:.6g} s: {exc}"
-            except (ValueError, OverflowError, ZeroDivisionError):
-                error = f"at t = {tk_prev:.6g} s: the state is out of reach or not finite (forces or start too large?)"
-            if error is None and not (np.isfinite(x[k]).all() and lo <= x[k, :3].min() and x[k, :3].max() <= hi):
-                k += 1  # let the full check below name the limit
+                error, valid = exc.reworded(f"the simulation left the workspace at t = {tk:.6g} s: {exc}"), k
                 break
-            if error is not None:
+            except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
+                error = WorkspaceError(f"the simulation left the workspace at t = {tk:.6g} s: the state is out of "
+                                       "reach or not finite (forces or start velocity too large?)", limit="finite")
+                valid = k
                 break
-        else:
-            k = t.size
-        valid = k
+            if not (np.isfinite(x[k]).all() and lo <= x[k, :3].min() and x[k, :3].max() <= hi):
+                valid = k + 1  # the check below names the limit
+                break
         try:
-            check_workspace(x[:valid, :3], p, what="state")
+            check_states(x[:valid, :3], t[:valid], simulator.params)
         except WorkspaceError as exc:
-            valid = exc.index
-            error = f"at t = {t[exc.index]:.6g} s ({exc.limit}): {str(exc).split(': ', 1)[-1]}"
+            error, valid = exc, exc.index
         if valid:
             yield t[:valid], x[:valid]
         if error is not None:
-            raise WorkspaceError(error)
+            raise error
         x_prev, t_prev, first = x[-1], t[-1], last
 
 
@@ -108,8 +104,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from pps3_pin.errors import InputError, WorkspaceError
-    from pps3_pin.kinematics import check_workspace
-    from pps3_pin.simulation import PiecewiseLinear, make_simulator
+    from pps3_pin.models import get_model
+    from pps3_pin.simulation import PiecewiseLinear, Simulator, start_state
 
     from ..csvio import CsvWriter, open_output, read_columns, stack
 
@@ -132,20 +128,16 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             f"{span:g} s at --step {args.step:g} s would take more than {MAX_STEPS:.0e} steps; use a larger step"
         )
-    try:
-        check_workspace(np.array(start[:3]), params, what="start state")
-    except WorkspaceError as exc:
-        raise WorkspaceError(f"--start: the start state is outside the workspace: {str(exc).split(': ', 1)[-1]}",
-                             limit=exc.limit) from None
+    x0 = start_state(np.array(start[:3]), np.array(start[3:]), params)
     forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS[1:]))
     n = max(1, int(np.ceil(span / args.step - 1e-9)))  # as pps3_pin.simulation.time_grid
-    simulator = make_simulator(args.model, params)
+    simulator = Simulator(get_model(args.model, params))
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
     with open_output(args.output, args.force) as fh:
         writer = None
         try:
-            for tc, xc in _steps(simulator, np.array(start), forces, t0, t1, args.step, n):
+            for tc, xc in _steps(simulator, x0, forces, t0, t1, args.step, n):
                 columns = {RENAMED.get(k, k): v for k, v in simulator.result(tc, xc).columns().items()}
                 if writer is None:
                     writer = CsvWriter(fh, list(columns))
@@ -155,6 +147,5 @@ def run(args: argparse.Namespace) -> int:
             failure = exc
         rows = 0 if writer is None else writer.rows
     if failure is not None:
-        raise WorkspaceError(f"the simulation left the workspace {failure}; "
-                             f"{args.output} holds the {rows} rows up to the last valid step", limit=failure.limit)
+        raise failure.reworded(f"{failure}; {args.output} holds the {rows} rows up to the last valid step")
     return 0

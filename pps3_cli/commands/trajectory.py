@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from pps3_pin.errors import InputError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
     from pps3_pin.trajectory import paper_trajectory
 
     from ..csvio import JOINT_COLUMNS, write_columns

@@ -45,13 +45,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _single(qa, params, flag: str, text: str):
     from pps3_pin.errors import WorkspaceError
-    from pps3_pin.kinematics import check_workspace
+    from pps3_pin.workspace import check_workspace
 
     try:
         check_workspace(qa, params, what="pose")
     except WorkspaceError as exc:
-        msg = str(exc).replace("pose 0 ", "pose ", 1)
-        raise WorkspaceError(f"{flag} {text}: {msg}", limit=exc.limit, excess=exc.excess) from None
+        raise exc.reworded(f"{flag} {text}: {exc.describe('pose')}") from None
     return qa
 
 
@@ -59,7 +58,7 @@ def _motion(args: argparse.Namespace, params):
     """(t, qa, dqa, ddqa, static, label) of what to show; dqa, ddqa None when unknown."""
     import numpy as np
 
-    from pps3_pin import kinematics
+    from pps3_pin import kinematics, workspace
     from pps3_pin.errors import InputError, WorkspaceError
     from pps3_pin.trajectory import paper_trajectory
 
@@ -67,7 +66,7 @@ def _motion(args: argparse.Namespace, params):
 
     if args.paper:
         tr = paper_trajectory(params)
-        kinematics.check_workspace(tr.qa, params, what="trajectory sample")
+        workspace.check_workspace(tr.qa, params, what="trajectory sample")
         return tr.t, tr.qa, tr.dqa, tr.ddqa, False, "the paper's validation trajectory"
     if args.trajectory:
         cols, lines = read_columns(args.trajectory, ["t", "qa1", "qa2", "qa3"], optional=DERIVATIVE_COLUMNS)
@@ -76,9 +75,9 @@ def _motion(args: argparse.Namespace, params):
         if bad.size:
             raise InputError(f"'{args.trajectory}' line {lines[bad[0] + 1]}: t must increase (got {float(t[bad[0] + 1])!r} s)")
         try:
-            kinematics.check_workspace(qa, params, what="sample")
+            workspace.check_workspace(qa, params, what="sample")
         except WorkspaceError as exc:
-            raise WorkspaceError(f"'{args.trajectory}' line {lines[exc.index]}: {exc}", limit=exc.limit) from None
+            raise exc.reworded(f"'{args.trajectory}' line {lines[exc.index]}: {exc}") from None
         if (float(t[-1]) - float(t[0])) * args.rate > MAX_FRAMES:
             raise InputError(f"'{args.trajectory}' spans {float(t[-1]) - float(t[0]):.6g} s: at --rate {args.rate:g} Hz "
                              f"that is more than {MAX_FRAMES} frames; use a lower --rate")
@@ -108,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from cli_io.atomic import is_stdio, write_text
-    from comparisons import view_states, viewer
+    from comparisons.viewer import scene as viewer
+    from comparisons.viewer import view_states
     from pps3_pin.errors import InputError
     from pps3_pin.pinocchio_model import PinocchioModel
 

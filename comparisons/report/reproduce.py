@@ -6,14 +6,14 @@ Adding a section
 
     def my_section(out_dir: pathlib.Path, params: pps3_pin.params.Params) -> str | Section: ...
 
-It writes its figures (PNG, via :mod:`comparisons.figures`) into ``out_dir`` and returns
-Markdown that starts with a ``## `` heading; returning a :class:`~comparisons.section.Section`
+It writes its figures (PNG, via :mod:`comparisons.report.figures`) into ``out_dir`` and returns
+Markdown that starts with a ``## `` heading; returning a :class:`~comparisons.report.section.Section`
 also adds entries to ``summary.json`` (top-level keys, e.g. ``{"control": {...}}``) and
 lists the files it wrote. An entry of :data:`SECTIONS` is either the function itself or
 a string ``"package.module:function"``, imported only when the report is built: if that
 module is not there (an optional section whose code has not landed), the section is
 skipped and named under *Sections not included*; the rest of the report is unaffected.
-To add one, append to the list (``SECTIONS.append("comparisons.control:report_section")``)
+To add one, append to the list (``SECTIONS.append("comparisons.control.report_section:report_section")``)
 or add a line below. A builder that raises is reported in the report and in
 ``summary.json`` under ``sections.failed``, the other sections still run, and
 :attr:`ReportResult.ok` is False (``pps3 reproduce`` then exits with status 1).
@@ -29,21 +29,23 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
-from pps3_pin.params import Params
+from pps3_pin.params import Params, resolve
 
 from .paper_gap import paper_gap_section
 from .paper_sections import validation_section, workspace_section
 from .section import Section
-from .stiffness_sections import decomposition_section, stiffness_component_section, stiffness_sweep_section
+from .decomposition import decomposition_section
+from .stiffness_components import stiffness_component_section
+from .stiffness_sweep import stiffness_sweep_section
 from .summary_text import at_a_glance
 
 log = logging.getLogger(__name__)
 
-SectionBuilder = Callable[[Path, Params], Union[str, Section]]
+SectionBuilder = Callable[[Path, Params], str | Section]
 
 #: The report's sections, in order (see the module docstring).
 SECTIONS: list[SectionBuilder | str] = [
@@ -53,8 +55,10 @@ SECTIONS: list[SectionBuilder | str] = [
     stiffness_component_section,  # Figures 12-14 and the frequency claim
     decomposition_section,  # Eq. (47) split into its parts
     paper_gap_section,  # experiments on the differences from the paper
-    "comparisons.control:report_section",  # model-based tracking control (issue 5), optional
-    "comparisons.viewer_report:report_section",  # viewer screenshot (issue 6), optional
+    "comparisons.control.report_section:report_section",  # model-based tracking control (issue 5), optional
+    "comparisons.viewer.report_section:report_section",  # viewer screenshot (issue 6), optional
+    "comparisons.report.claims:report_section",  # the paper's claims one by one (issue 14)
+    "comparisons.report.sensitivity:report_section",  # can truncated parameters explain the paper's MAE? (issue 14)
 ]
 
 REPORT, SUMMARY = "report.md", "summary.json"
@@ -139,7 +143,7 @@ def build_report(
     (which must exist). ``progress(i, n, name)`` is called before each section."""
     start = time.perf_counter()
     out_dir = Path(out_dir)
-    params = Params.paper() if params is None else params
+    params = resolve(params)
     entries = SECTIONS if sections is None else sections
     result = ReportResult(out_dir)
     bodies: list[str] = []
@@ -156,7 +160,7 @@ def build_report(
         t0 = time.perf_counter()
         try:
             out = builder(out_dir, params)
-        except Exception as exc:  # noqa: BLE001 - one failing section must not lose the others
+        except Exception as exc:  # one failing section must not lose the others
             log.exception("section %s failed", name)
             result.failed.append((name, f"{type(exc).__name__}: {exc}"))
             bodies.append(f"## Section {name} failed\n\n`{type(exc).__name__}: {exc}`\n")

@@ -4,7 +4,7 @@ r"""The paper's validation run (Sec. 3.2) through both models, computed once per
 evaluates on it the closed-form model (forces split as in Eq. 47 into inertial,
 Coriolis/centrifugal, gravity and stiffness parts, :func:`pps3_pin.dynamics.force_terms`)
 and the reference model (default: the constrained Pinocchio tree) with the harness
-of :mod:`comparisons.harness` (forces, poses, passive joints, mass matrices).
+of :mod:`comparisons.crosscheck.harness` (forces, poses, passive joints, mass matrices).
 Results are cached, so that several report sections can share one run.
 
 The paper's reported values are collected in :data:`PAPER` (Sec. 3.2, 4.2, 5).
@@ -19,13 +19,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from pps3_pin import dynamics, kinematics, passive
+from pps3_pin import dynamics, kinematics, passive, workspace
 from pps3_pin.models import get_model
 from pps3_pin.params import Params
 from pps3_pin.trajectory import Trajectory, paper_trajectory
 
-from .harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare
-from .samplers import SampleSet
+from ..crosscheck.harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare
+from ..crosscheck.samplers import SampleSet
 
 #: Numbers the paper reports (its model against SOLIDWORKS; Fig. 11's sweep).
 PAPER = {
@@ -70,17 +70,18 @@ def trajectory_samples(tr: Trajectory) -> SampleSet:
 def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRun:
     """Closed-form and ``reference`` model on the paper trajectory for ``params`` (cached)."""
     tr = paper_trajectory(params)
-    kinematics.check_workspace(tr.qa, params, what="trajectory sample")
+    workspace.check_workspace(tr.qa, params, what="trajectory sample")
     start = time.perf_counter()
-    terms = dynamics.force_terms(tr.qa, tr.dqa, tr.ddqa, params)
+    tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params)
     t_cf = time.perf_counter() - start
+    terms = dynamics.force_terms(tr.qa, tr.dqa, tr.ddqa, params)
     ref = get_model(reference, params)
     start = time.perf_counter()
     tau_ref = np.asarray(ref.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa), dtype=float)
     t_ref = time.perf_counter() - start
     comparison = compare(get_model("closed-form", params), ref, trajectory_samples(tr),
                          quantities=QUANTITIES[1:], names=("closed-form", reference))
-    forces = ErrorStats.from_values(QUANTITIES[0], terms.total, tau_ref)
+    forces = ErrorStats.from_values(QUANTITIES[0], tau, tau_ref)
     comparison = dataclasses.replace(comparison, stats={FORCES: forces, **comparison.stats})
     return ValidationRun(
         params=params,
@@ -88,7 +89,7 @@ def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRu
         P=kinematics.platform_pose(tr.qa, params)[1],
         qp=passive.passive_joints(tr.qa, params),
         terms=terms,
-        tau=terms.total,
+        tau=tau,
         tau_ref=tau_ref,
         reference=reference,
         comparison=comparison,

@@ -13,9 +13,9 @@ evenly and the ghost balls sit on the red spheres; a disagreement shifts them.
 
 Trajectories become a meshcat animation (``meshcat.animation.Animation``, clip
 time = sample time - first sample time, s). What each frame shows is computed in
-:mod:`comparisons.view_states`; the static page (:func:`static_page`) carries its
+:mod:`comparisons.viewer.view_states`; the static page (:func:`static_page`) carries its
 values panel. The live viewer (:class:`LiveViewer`) is a meshcat server bound to
-127.0.0.1 (:mod:`comparisons.meshcat_server`).
+127.0.0.1 (:mod:`comparisons.viewer.meshcat_server`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from pps3_pin.params import leg_directions
+from pps3_pin.geometry import leg_directions
 from pps3_pin.pinocchio_model import PinocchioModel
 from pps3_pin.urdf import generate_urdf
 
@@ -71,12 +71,12 @@ def _triad(vis, path: str, length: float, radius: float) -> None:
 
 
 class MechanismScene:
-    """The 3PPS drawn in a ``meshcat.Visualizer`` (live or :class:`~comparisons.meshcat_page.OfflineWindow`)."""
+    """The 3PPS drawn in a ``meshcat.Visualizer`` (live or :class:`~comparisons.viewer.meshcat_page.OfflineWindow`)."""
 
     def __init__(self, vis, model: PinocchioModel, camera: Camera | None = None) -> None:
         self.vis, self.model, p = vis, model, model.params
-        self.geometry = pin.buildGeomFromUrdfString(model.mechanism.model, generate_urdf(p), pin.GeometryType.VISUAL)
-        self.viz = MeshcatVisualizer(model.mechanism.model, None, self.geometry)
+        self.geometry = pin.buildGeomFromUrdfString(model.tree, generate_urdf(p), pin.GeometryType.VISUAL)
+        self.viz = MeshcatVisualizer(model.tree, None, self.geometry)
         self.viz.initViewer(viewer=vis)
         self.viz.loadViewerModel(rootNodeName=ROOT)
         _triad(vis, "pps3/triads/base", 1.5 * p.r, 0.04 * p.r)

@@ -35,8 +35,9 @@ from typing import Any
 import numpy as np
 
 from pps3_pin import dynamics
-from pps3_pin.params import Params
-from pps3_pin.simulation import ClosedFormSimulator, PiecewiseLinear, PinocchioSimulator, simulate
+from pps3_pin.params import Params, resolve
+from pps3_pin.models import get_model
+from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
 
 #: (key, description, unit, comparison, target value)
@@ -105,9 +106,7 @@ def _tiled(x: np.ndarray, n: int) -> np.ndarray:
 
 def run_bench(settings: Settings = Settings(), params: Params | None = None, progress=None) -> dict[str, Any]:
     """All measurements as a JSON-ready dictionary (see the module docstring). ``progress(msg)`` is told each step."""
-    from pps3_pin.pinocchio_model import PinocchioModel
-
-    p = Params.paper() if params is None else params
+    p = resolve(params)
     say = progress or (lambda msg: None)
     reps, tmin = settings.repeats, settings.min_time
     tr = paper_trajectory(p)
@@ -127,7 +126,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     cf["forward_dynamics_single_us"] = median_time(lambda: dynamics.forward_dynamics(q1, v1, t1, p), reps, tmin) * 1e6
 
     say("Pinocchio inverse dynamics")
-    model = PinocchioModel(p)
+    model = get_model("pinocchio", p)
     k = settings.pin_samples
     sl = slice(0, k)
     pm["inverse_dynamics_us_per_sample"] = (
@@ -140,7 +139,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     forces = PiecewiseLinear(tr.t, tau_tr)
     x0 = np.concatenate([qa[0], dqa[0]])
     n_sim = int(round(settings.sim_duration / 1e-3))
-    for out, sim in ((cf, ClosedFormSimulator(p)), (pm, PinocchioSimulator(p, model))):
+    for out, sim in ((cf, Simulator(get_model("closed-form", p))), (pm, Simulator(model))):
         out["rk4_step_us"] = median_time(lambda: sim.step(0.0, x0, 1e-3, forces), reps, tmin) * 1e6
         times = []
         for _ in range(settings.sim_repeats):
