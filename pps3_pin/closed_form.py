@@ -49,6 +49,6 @@ class ClosedFormModel:
         else :func:`pps3_pin.kernel.scalar_forward_dynamics`."""
         return compiled.scalar_forward_dynamics(self.params)
 
-    def compiled_simulation(self, qa0, dqa0, forces, t0: float, t1: float, step: float):
-        """The whole RK4 run compiled (:func:`pps3_pin.compiled.try_simulate`), or None where it cannot run."""
+    def native_simulation(self, qa0, dqa0, forces, t0: float, t1: float, step: float):
+        """The model's own integrator for :func:`pps3_pin.simulation.simulate`: the whole RK4 run compiled (:func:`pps3_pin.compiled.try_simulate`), or None where it cannot run."""
         return compiled.try_simulate(qa0, dqa0, forces, t0, t1, step, self.params)

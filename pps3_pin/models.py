@@ -29,6 +29,7 @@ from .params import Params, resolve
 MODELS: dict[str, str] = {
     "closed-form": "pps3_pin.closed_form:ClosedFormModel",
     "pinocchio": "pps3_pin.pinocchio_model:PinocchioModel",
+    "mujoco": "pps3_pin.mujoco_model:MujocoModel",
 }
 MODEL_NAMES = tuple(MODELS)
 

@@ -189,10 +189,12 @@ def simulate(
     stops the run with a :class:`WorkspaceError` naming the time of the first
     offending step and the limit. ``progress(n)`` is told each batch of ``n`` steps done.
     """
-    fast = getattr(simulator.model, "compiled_simulation", None)  # the closed form's compiled loop
-    if fast is not None and progress is None:
-        res = fast(qa0, dqa0, forces, t0, t1, step)
+    native = getattr(simulator.model, "native_simulation", None)  # a model's own integrator, if it has one
+    if native is not None:
+        res = native(qa0, dqa0, forces, t0, t1, step)
         if res is not None:
+            if progress is not None:
+                progress(res.t.size - 1)
             return res
     p = simulator.params
     x0 = start_state(qa0, dqa0, p)

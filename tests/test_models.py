@@ -16,13 +16,13 @@ from pps3_pin.trajectory import paper_trajectory
 
 
 def test_registry_is_lazy_and_every_entry_is_a_dynamics_model(params):
-    assert MODEL_NAMES == tuple(MODELS) == ("closed-form", "pinocchio")
+    assert MODEL_NAMES == tuple(MODELS) == ("closed-form", "pinocchio", "mujoco")
     assert all(isinstance(v, str) and v.count(":") == 1 for v in MODELS.values())
     for name in MODEL_NAMES:
         model = get_model(name, params)
         assert isinstance(model, DynamicsModel) and model.name == name and model.params is params
-    with pytest.raises(InputError, match="unknown model 'mujoco' \\(choose from closed-form, pinocchio\\)"):
-        get_model("mujoco", params)
+    with pytest.raises(InputError, match="unknown model 'adams' \\(choose from closed-form, pinocchio, mujoco\\)"):
+        get_model("adams", params)
 
 
 def test_a_third_engine_is_one_registry_line(params, monkeypatch):
@@ -38,7 +38,7 @@ class ProtocolOnly:
         self.name, self.params = "protocol-only", params
 
     def __getattr__(self, attr):
-        if attr in ("stage_dynamics", "scalar_stage_dynamics", "closure_residuals"):
+        if attr in ("stage_dynamics", "scalar_stage_dynamics", "closure_residuals", "native_simulation"):
             raise AttributeError(attr)
         return getattr(self._m, attr)
 

@@ -57,6 +57,7 @@ SECTIONS: list[SectionBuilder | str] = [
     paper_gap_section,  # experiments on the differences from the paper
     "comparisons.control.report_section:report_section",  # model-based tracking control (issue 5), optional
     "comparisons.viewer.report_section:report_section",  # viewer screenshot (issue 6), optional
+    "comparisons.report.mujoco_engine:report_section",  # the paper's Figure 10 redone against MuJoCo (issue 11)
     "comparisons.report.claims:report_section",  # the paper's claims one by one (issue 14)
     "comparisons.report.sensitivity:report_section",  # can truncated parameters explain the paper's MAE? (issue 14)
 ]
