@@ -255,3 +255,17 @@ def test_numpy_warnings_never_reach_stderr(files, capsys):
     line = one_line(capsys, "inverse-dynamics", "-i", f, "-o", files["dir"] / "o.csv")
     assert "Warning" not in line and "overflow" in line
     assert np.geterr()["over"] == "warn"  # the command's errstate did not leak
+
+
+@pytest.mark.parametrize("model", ["pinocchio", "mujoco"])
+def test_other_models_keep_the_contract(files, capsys, model):
+    f = files["dir"] / "in.csv"
+    f.write_text("t,qa1,qa2,qa3,dqa1,dqa2,dqa3,ddqa1,ddqa2,ddqa3\n0,0.01,0.01,0.01,0,0,0,0,0,0\n0,0.03,0.01,0.01,0,0,0,0,0,0\n")
+    assert "line 3" in one_line(capsys, "inverse-dynamics", "--model", model, "-i", f, "-o", files["keep"], "--force")
+    assert files["keep"].read_text() == "precious\n"
+    zero = files["dir"] / "zero.csv"
+    zero.write_text("t,tau1,tau2,tau3\n0,0,0,0\n0.2,0,0,0\n")
+    out = files["dir"] / f"fall_{model}.csv"
+    line = one_line(capsys, "simulate", "--model", model, "--forces", zero, "--start", "0.02,0.02,0.02,0,0,0",
+                    "-o", out)
+    assert "rows up to the last valid step" in line and out.read_text().count("\n") > 10
