@@ -122,6 +122,8 @@ def open_output(path: str | os.PathLike, force: bool = False, flag: str = "outpu
         try:
             yield sys.stdout
             sys.stdout.flush()
+        except BrokenPipeError:
+            raise  # the reader stopped reading (``| head``): the caller decides, usually quietly
         except OSError as exc:
             raise CliIOError(f"cannot write to standard output: {describe(exc)}") from None
         return

@@ -45,6 +45,7 @@ COMMANDS = (
 CSV_COMMANDS = ("trajectory", "inverse_dynamics", "simulate", "view")
 
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer killed by a closed pipe
 
 
 def version() -> str:
@@ -118,9 +119,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         progress.discard()
         print(f"{prefix}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except OSError as exc:  # standard output on a full disk or a closed pipe
+    except OSError as exc:  # standard output on a full disk or a closed pipe; a file a library opened itself
         progress.discard()
+        if exc.filename is not None:
+            print(f"{prefix}: error: cannot use '{exc.filename}': {describe(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
         _stdout_lost()
+        if isinstance(exc, BrokenPipeError):  # the reader stopped (``| head``): quiet, as SIGPIPE would be
+            return EXIT_BROKEN_PIPE
         print(f"{prefix}: error: cannot write to standard output: {describe(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MemoryError:

@@ -269,3 +269,12 @@ def test_other_models_keep_the_contract(files, capsys, model):
     line = one_line(capsys, "simulate", "--model", model, "--forces", zero, "--start", "0.02,0.02,0.02,0,0,0",
                     "-o", out)
     assert "rows up to the last valid step" in line and out.read_text().count("\n") > 10
+
+
+def test_a_reader_that_stops_early_is_no_error():
+    proc = subprocess.Popen([*PPS3, "trajectory", "-o", "-"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.read(10) == b"t,qa1,qa2,"
+    proc.stdout.close()  # like `| head -c 10`
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141 and err == ""
