@@ -1,8 +1,8 @@
 r"""Mechanism parameters of the 3PPS PKM, in SI units.
 
 :class:`Params` is frozen and validated on construction. :meth:`Params.paper`
-is Table 1 of Zhu et al. 2023 read as ``shared/notes/paper-parameters.md``
-says (the extracted table is shifted by one row from the platform COM on); its
+is Table 1 of Zhu et al. 2023 read as ``docs/table1-reading.md``
+explains (the extracted table is shifted by one row from the platform COM on); its
 values are written once, in :data:`TABLE_1`:
 
 ======================================  ======================  =========
@@ -57,7 +57,7 @@ TOML_KEYS: dict[str, tuple[str, tuple[int, ...], str]] = {
 }
 
 
-#: Table 1 of Zhu et al. 2023 (as read in ``paper-parameters.md``), attribute -> value in SI units:
+#: Table 1 of Zhu et al. 2023 (as read in ``docs/table1-reading.md``), attribute -> value in SI units:
 #: the defaults of :class:`Params`.
 TABLE_1: dict[str, Any] = {
     "gravity": [0.0, 0.0, 9.80665],  # m/s^2, along +z of B (Sec. 3.2: the end-effector hangs from a robot)
@@ -86,6 +86,8 @@ def _paper(name: str):
 def _frozen_array(value: Any, shape: tuple[int, ...], key: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
+    except OverflowError:  # a TOML integer too big for a float (hundreds of digits)
+        raise ParameterError(f"parameter '{key}' holds a number too large for a float (more than ~1.8e308)") from None
     except (TypeError, ValueError):
         raise ParameterError(f"parameter '{key}' must be numeric, got {value!r}") from None
     if arr.shape != shape:
@@ -162,7 +164,7 @@ class Params:
     # ------------------------------------------------------------ constructors
     @classmethod
     def paper(cls) -> "Params":
-        """Table 1 of Zhu et al. 2023 (as read in ``paper-parameters.md``)."""
+        """Table 1 of Zhu et al. 2023 (as read in ``docs/table1-reading.md``)."""
         return cls()
 
     def replace(self, **changes: Any) -> "Params":

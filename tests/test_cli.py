@@ -78,7 +78,7 @@ HEADER = "qa1,qa2,qa3,dqa1,dqa2,dqa3,ddqa1,ddqa2,ddqa3"
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, capsys, content, message):
     f = tmp_path / "in.csv"
     f.write_text(content)
-    code, out, err = run(capsys, "inverse-dynamics", "-i", str(f), "-o", str(tmp_path / "o.csv"))
+    code, _out, err = run(capsys, "inverse-dynamics", "-i", str(f), "-o", str(tmp_path / "o.csv"))
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "o.csv").exists()
@@ -103,9 +103,7 @@ def test_unreadable_file_bad_params_and_bad_flags(tmp_path, capsys, traj_csv):
     assert code == 2 and "unknown parameter" not in err and "missing parameter" in err
     code, _, err = run(capsys, "inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--stiffness", "-5")
     assert code == 2 and "--stiffness" in err
-    with pytest.raises(SystemExit) as exc:
-        main(["inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--model", "sph"])
-    assert exc.value.code == 2
+    assert main(["inverse-dynamics", "-i", str(traj_csv), "-o", str(tmp_path / "o.csv"), "--model", "sph"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "invalid choice" in err
 
