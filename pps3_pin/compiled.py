@@ -192,7 +192,11 @@ def try_simulate(qa0, dqa0, forces, t0: float, t1: float, step: float = 1e-3, pa
     lo, hi = (float(v) for v in p.active_stroke)
     k = _flat(codegen.kernel().constants(p))
     n = compiled_rk4.integrate(k, t, x, forces.t, forces.values, forces._slopes, lo, hi)
-    simulation.check_states(x[1:n, :3], t[1:n], p)  # the first state outside the workspace, named with its time
-    if n < t.size:  # pragma: no cover (the check above names any state the loop stopped at)
-        raise WorkspaceError(f"the simulation left the workspace at t = {t[n - 1]:.6g} s", limit="finite")
+    try:
+        simulation.check_states(x[1:n, :3], t[1:n], p)  # the first state outside the workspace, named with its time
+        if n < t.size:  # pragma: no cover (the check above names any state the loop stopped at)
+            raise WorkspaceError(f"the simulation left the workspace at t = {t[n - 1]:.6g} s", limit="finite", index=n - 1)
+    except WorkspaceError as exc:
+        valid = exc.index + 1  # rows 0 .. valid - 1 are inside
+        raise exc.reworded(str(exc), partial=sim.result(t[:valid], x[:valid])) from None
     return sim.result(t, x)

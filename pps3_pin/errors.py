@@ -34,16 +34,21 @@ class WorkspaceError(Pps3Error, ValueError):
     problem, detail:
         The message without its subject: ``"<subject> <problem>: <detail>"``
         (e.g. ``"is outside the active stroke"``, ``"qa2 = 0.026 m is 0.001 m above [0, 0.025] m"``).
+    partial:
+        For a simulation that left the workspace: the
+        :class:`~pps3_pin.simulation.SimulationResult` of the steps before it did, else None.
     """
 
     def __init__(
         self, message: str, *, limit: str = "", index: int = 0, excess: float = 0.0, coordinate: str = "",
         value: float | None = None, bound: float | None = None, problem: str = "", detail: str = "",
+        partial=None,
     ):  # fmt: skip
         super().__init__(message)
         self.limit, self.index, self.excess = limit, index, excess
         self.coordinate, self.value, self.bound = coordinate, value, bound
         self.problem, self.detail = problem, detail
+        self.partial = partial
 
     def describe(self, subject: str) -> str:
         """``"<subject> <problem>: <detail>"`` (the message about another subject), or the message if no problem is set."""
@@ -54,9 +59,22 @@ class WorkspaceError(Pps3Error, ValueError):
     def reworded(self, message: str, **changes) -> "WorkspaceError":
         """A copy with another message (and any field in ``changes``), for re-raising with context."""
         fields = {k: getattr(self, k) for k in ("limit", "index", "excess", "coordinate", "value", "bound",
-                                               "problem", "detail")}  # fmt: skip
+                                               "problem", "detail", "partial")}  # fmt: skip
         return WorkspaceError(message, **{**fields, **changes})
 
 
 class InputError(Pps3Error, ValueError):
     """An input file or flag cannot be used (missing column, not a number, ...)."""
+
+
+def triples(x, what: str):
+    """``x`` as a float array shaped (..., 3), or an :class:`InputError` naming ``what`` and the shape it has."""
+    import numpy as np
+
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be numbers shaped (..., 3), got {type(x).__name__}") from None
+    if a.ndim == 0 or a.shape[-1] != 3:
+        raise InputError(f"{what} must be shaped (..., 3), got shape {a.shape}")
+    return a

@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import geometry
+from .errors import triples
 from .geometry import SQRT3, tilt, tilt_terms  # noqa: F401  (SQRT3: part of this module's API)
 from .params import Params, resolve
 
@@ -51,7 +52,7 @@ def pose_matrix(params: Params | None = None) -> np.ndarray:
 def forward(qa: np.ndarray, params: Params | None = None) -> np.ndarray:
     r"""Forward displacement, Eqs. (7)-(9): :math:`q_a` (m) -> :math:`(u_x, u_y, M_z)` (-, -, m)."""
     p = resolve(params)
-    qa = np.asarray(qa, dtype=float)
+    qa = triples(qa, "the active joints qa")
     q1, q2, q3 = qa[..., 0], qa[..., 1], qa[..., 2]
     ux, uy = tilt(q1, q2, q3, *geometry.pose_coefficients(p.r))
     return np.stack([ux, uy, p.H + (q1 + q2 + q3) / 3.0], axis=-1)
@@ -65,14 +66,14 @@ def inverse(pose: np.ndarray, params: Params | None = None) -> np.ndarray:
         q_{a2,3} = M_z - H_{BM} + \tfrac r2(\pm\sqrt3 u_x + u_y)
     """
     p = resolve(params)
-    pose = np.asarray(pose, dtype=float)
+    pose = triples(pose, "the pose (ux, uy, Mz)")
     return np.stack(geometry.joints_from_tilt(pose[..., 0], pose[..., 1], pose[..., 2] - p.H, p.r), axis=-1)
 
 
 def inverse_rates(dpose: np.ndarray, params: Params | None = None) -> np.ndarray:
     r"""Eqs. (10)-(12) differentiated: :math:`(\dot u_x,\dot u_y,\dot M_z)` -> :math:`\dot q_a`
     (the map is linear, so this also maps second derivatives to :math:`\ddot q_a`)."""
-    d = np.asarray(dpose, dtype=float)
+    d = triples(dpose, "the pose rates")
     return np.stack(geometry.joints_from_tilt(d[..., 0], d[..., 1], d[..., 2], resolve(params).r), axis=-1)
 
 

@@ -174,15 +174,19 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
     qpos0, qvel0, _ = _call(mj.engine.complete, start[:3], start[3:], None)
     run = _call(mj_simulate.replay, mj.engine, t, tau, qpos0, qvel0, step, settings)
     qa = run.qpos[:, mj.engine.act_qpos]
+
+    def result(n: int) -> SimulationResult:  # the first n steps
+        R, P = mj.pose_of(run.qpos[:n])
+        return SimulationResult(model="mujoco", t=run.t[:n], qa=qa[:n], dqa=run.qvel[:n, mj.engine.act_dof],
+                                qp=run.qpos[:n, mj._passive_q], R=R, P=P, closure_position=run.closure_residual[:n],
+                                closure_velocity=run.closure_velocity[:n])  # fmt: skip
+
     try:
         workspace.check_workspace(qa, mj.params, what="state")
     except WorkspaceError as exc:
-        raise WorkspaceError(f"the simulation left the workspace at t = {run.t[exc.index]:.6g} s: {exc}",
-                             limit=exc.limit, index=exc.index, excess=exc.excess) from None  # fmt: skip
-    R, P = mj.pose_of(run.qpos)
-    return SimulationResult(model="mujoco", t=run.t, qa=qa, dqa=run.qvel[:, mj.engine.act_dof],
-                            qp=run.qpos[:, mj._passive_q], R=R, P=P, closure_position=run.closure_residual,
-                            closure_velocity=run.closure_velocity)  # fmt: skip
+        raise exc.reworded(f"the simulation left the workspace at t = {run.t[exc.index]:.6g} s: {exc}",
+                           partial=result(exc.index)) from None
+    return result(run.t.size)
 
 
 def mujoco_costs(params: Params | None = None, samples: int = 50, repeat: int = 3) -> dict[str, float]:

@@ -142,7 +142,7 @@ class Params:
                 f"parameter 'flexure_stiffness_N_per_m' must be >= 0, got {self.stiffness.tolist()}"
             )
         I = self.inertia_platform
-        if not np.allclose(I, I.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(I).max())):
+        if not np.allclose(I, I.T, rtol=0.0, atol=1e-12 * np.abs(I).max()):  # relative to the largest entry
             raise ParameterError("parameter 'platform_inertia_kg_m2' must be symmetric")
         eig = np.linalg.eigvalsh(I)
         if eig[0] <= 0.0:

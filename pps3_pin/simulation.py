@@ -68,13 +68,18 @@ class PiecewiseLinear:
         return self.values[i] + (t - self._times[i]) * self._slopes[i]
 
 
-def time_grid(t0: float, t1: float, step: float) -> np.ndarray:
-    """``t0, t0+h, ...`` up to ``t1`` (included); the last step is shorter if ``h`` does not divide the span."""
+def step_count(t0: float, t1: float, step: float) -> int:
+    """The number of steps of :func:`time_grid` (checked: a positive step, t1 after t0)."""
     if not (math.isfinite(step) and step > 0.0):
         raise InputError(f"the step must be a positive number of seconds, got {step!r}")
     if not t1 > t0:
         raise InputError(f"the end time must come after the start time, got {t0!r} .. {t1!r}")
-    n = max(1, math.ceil((t1 - t0) / step - 1e-9))
+    return max(1, math.ceil((t1 - t0) / step - 1e-9))
+
+
+def time_grid(t0: float, t1: float, step: float) -> np.ndarray:
+    """``t0, t0+h, ...`` up to ``t1`` (included); the last step is shorter if ``h`` does not divide the span."""
+    n = step_count(t0, t1, step)
     grid = t0 + step * np.arange(n + 1)
     grid[-1] = t1
     return grid
@@ -196,30 +201,64 @@ def simulate(
             if progress is not None:
                 progress(res.t.size - 1)
             return res
-    p = simulator.params
-    x0 = start_state(qa0, dqa0, p)
-    t = time_grid(t0, t1, step)
-    x = np.empty((t.size, 6))
-    x[0] = x0
-    lo, hi = p.active_stroke
-    checked = 0
-    for k in range(1, t.size):
-        try:
-            with np.errstate(all="ignore"):
-                x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
-        except WorkspaceError as exc:
-            raise exc.reworded(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {exc}") from None
-        except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
-            raise WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: the state "
-                                 "is out of reach or not finite (forces or start velocity too large?)",
-                                 limit="finite") from None  # fmt: skip
-        qa = x[k, :3]
-        if k - checked >= check_every or k == t.size - 1 or not (lo <= qa.min() and qa.max() <= hi):
-            check_states(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)
+    pieces: list[tuple[np.ndarray, np.ndarray]] = []
+    try:
+        for piece in steps(simulator, start_state(qa0, dqa0, simulator.params), forces, t0, t1, step, check_every):
+            pieces.append(piece)
             if progress is not None:
-                progress(k - checked)
-            checked = k
-    return simulator.result(t, x)
+                progress(piece[0].size - (len(pieces) == 1))
+    except WorkspaceError as exc:
+        partial = simulator.result(*(np.concatenate(a) for a in zip(*pieces))) if pieces else None
+        raise exc.reworded(str(exc), partial=partial) from None
+    return simulator.result(*(np.concatenate(a) for a in zip(*pieces)))
+
+
+def steps(simulator: Simulator, x0: np.ndarray, forces: Forces, t0: float, t1: float, step: float,
+          check_every: int = 50, chunk: int = 2000):  # fmt: skip
+    """The RK4 run of :func:`simulate` from the state ``x0`` (6,) as consecutive pieces ``(t (n,), x (n, 6))``
+    of at most ``chunk`` steps, on the grid of :func:`time_grid` (built piece by piece: memory does not grow
+    with the run). The stroke is checked at every step, every limit every ``check_every`` steps; on leaving
+    the workspace the rows before it are yielded, then a :class:`WorkspaceError` naming the time is raised."""
+    p = simulator.params
+    n = step_count(t0, t1, step)
+    lo, hi = p.active_stroke
+    x_prev, first = np.asarray(x0, dtype=float), 0
+    while first <= n:
+        last = min(first + chunk, n + 1)
+        t = t0 + step * np.arange(max(first - 1, 0), last, dtype=float)  # the previous row, then this piece
+        if last == n + 1:
+            t[-1] = t1
+        x = np.empty((t.size, 6))
+        x[0] = x_prev
+        checked, error = 0, None
+        for k in range(1, t.size):
+            try:
+                with np.errstate(all="ignore"):
+                    x[k] = simulator.step(t[k - 1], x[k - 1], t[k] - t[k - 1], forces)
+            except WorkspaceError as exc:
+                error = exc.reworded(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: {exc}")
+            except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
+                error = WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: the state "
+                                       "is out of reach or not finite (forces or start velocity too large?)",
+                                       limit="finite")  # fmt: skip
+            if error is None:
+                qa = x[k, :3]
+                if k - checked < check_every and k < t.size - 1 and lo <= qa.min() and qa.max() <= hi:
+                    continue
+                try:
+                    check_states(x[checked + 1 : k + 1, :3], t[checked + 1 : k + 1], p)
+                except WorkspaceError as exc:
+                    error, k = exc, checked + 1 + exc.index
+                else:
+                    checked = k
+                    continue
+            head = 0 if first == 0 else 1  # the previous piece's last row is not repeated
+            if k > head:
+                yield t[head:k], x[head:k]
+            raise error
+        head = 0 if first == 0 else 1
+        yield t[head:], x[head:]
+        x_prev, first = x[-1], last
 
 
 def start_state(qa0: np.ndarray, dqa0: np.ndarray, p: Params) -> np.ndarray:

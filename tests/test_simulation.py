@@ -213,3 +213,35 @@ def test_cli_simulate_bad_inputs_exit_2_with_one_line(tmp_path, capsys, forces_c
     out.write_text("keep")
     code, _, err = run(capsys, *base, "--start", good)
     assert code == 2 and "--force" in err and out.read_text() == "keep"
+
+
+class _NoNative:
+    """The closed form without its own integrator: the simulator's generic RK4 loop."""
+
+    def __init__(self, model):
+        self._m, self.name, self.params = model, model.name, model.params
+
+    def __getattr__(self, attr):
+        if attr == "native_simulation":
+            raise AttributeError(attr)
+        return getattr(self._m, attr)
+
+
+@pytest.mark.parametrize("name", ["closed-form", "mujoco"])
+def test_native_runs_keep_the_steps_before_leaving_the_workspace(params, name):
+    from pps3_pin.workspace import workspace_mask
+
+    push = PiecewiseLinear(np.array([0.0, 1.0]), np.full((2, 3), 200.0))  # far beyond the weight: leaves the stroke
+    model = get_model(name, params)
+    with pytest.raises(WorkspaceError, match=r"left the workspace at t = 0\.\d+ s") as info:
+        simulate(Simulator(model), np.full(3, 0.012), np.zeros(3), push, 0.0, 1.0, 1e-3)
+    part = info.value.partial
+    assert part is not None and part.model == name and 10 < part.t.size < 1000
+    assert workspace_mask(part.qa, params).all()  # every kept state is inside, the next one is not
+    np.testing.assert_allclose(np.diff(part.t), 1e-3, rtol=1e-9)
+    if name == "closed-form":  # the compiled loop keeps exactly the rows of the generic loop
+        with pytest.raises(WorkspaceError) as generic:
+            simulate(Simulator(_NoNative(model)), np.full(3, 0.012), np.zeros(3), push, 0.0, 1.0, 1e-3)
+        assert str(generic.value) == str(info.value)
+        np.testing.assert_array_equal(generic.value.partial.t, part.t)
+        np.testing.assert_allclose(generic.value.partial.qa, part.qa, rtol=0, atol=1e-15)

@@ -32,6 +32,9 @@ STEP_RANGE_S = (1e-7, 1.0)
 #: the longest run accepted
 MAX_STEPS = 10_000_000
 CHUNK_STEPS = 2000
+#: runs up to this many steps use the model's own integrator in one piece when it has one (the closed
+#: form's compiled RK4 loop, MuJoCo's soft-constraint replay): at most ~60 MB of states
+NATIVE_MAX_STEPS = 200_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,52 +55,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
 
 
-def _steps(simulator, x0, forces, t0: float, t1: float, h: float, n: int):
-    """Chunks ``(t, x)`` of the RK4 run on the grid of :func:`pps3_pin.simulation.time_grid` (built chunk by
-    chunk, the same numbers); the stroke is checked at every step and every limit once per chunk
-    (:func:`pps3_pin.simulation.check_states`). On leaving the workspace the valid rows of the chunk are
-    yielded, then the :class:`WorkspaceError` is raised."""
-    import numpy as np
-
+def _native(simulator, x0, forces, t0: float, t1: float, h: float):
+    """The model's own integrator in one piece (:func:`pps3_pin.simulation.simulate`), yielded as one
+    result; on leaving the workspace the steps before it are yielded, then the error is raised."""
     from pps3_pin.errors import WorkspaceError
-    from pps3_pin.simulation import check_states
+    from pps3_pin.simulation import simulate
 
-    lo, hi = simulator.params.active_stroke
-    x_prev, t_prev, first = x0, t0, 0
-    while first <= n:
-        last = min(first + CHUNK_STEPS, n + 1)
-        t = t0 + h * np.arange(first, last, dtype=float)
-        if last == n + 1:
-            t[-1] = t1
-        x = np.empty((t.size, 6))
-        error, valid = None, t.size
-        for k in range(t.size):
-            if first + k == 0:
-                x[0] = x0
-                continue
-            tk, xk = (t_prev, x_prev) if k == 0 else (t[k - 1], x[k - 1])
-            try:
-                x[k] = simulator.step(tk, xk, t[k] - tk, forces)
-            except WorkspaceError as exc:
-                error, valid = exc.reworded(f"the simulation left the workspace at t = {tk:.6g} s: {exc}"), k
-                break
-            except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
-                error = WorkspaceError(f"the simulation left the workspace at t = {tk:.6g} s: the state is out of "
-                                       "reach or not finite (forces or start velocity too large?)", limit="finite")
-                valid = k
-                break
-            if not (np.isfinite(x[k]).all() and lo <= x[k, :3].min() and x[k, :3].max() <= hi):
-                valid = k + 1  # the check below names the limit
-                break
-        try:
-            check_states(x[:valid, :3], t[:valid], simulator.params)
-        except WorkspaceError as exc:
-            error, valid = exc, exc.index
-        if valid:
-            yield t[:valid], x[:valid]
-        if error is not None:
-            raise error
-        x_prev, t_prev, first = x[-1], t[-1], last
+    try:
+        yield simulate(simulator, x0[:3], x0[3:], forces, t0, t1, h)
+    except WorkspaceError as exc:
+        if exc.partial is not None and exc.partial.t.size:
+            yield exc.partial
+        raise
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
 
     from pps3_pin.errors import InputError, WorkspaceError
     from pps3_pin.models import get_model
-    from pps3_pin.simulation import PiecewiseLinear, Simulator, start_state
+    from pps3_pin.simulation import PiecewiseLinear, Simulator, start_state, step_count, steps
 
     from ..csvio import CsvWriter, open_output, read_columns, stack
 
@@ -130,19 +99,25 @@ def run(args: argparse.Namespace) -> int:
         )
     x0 = start_state(np.array(start[:3]), np.array(start[3:]), params)
     forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS[1:]))
-    n = max(1, int(np.ceil(span / args.step - 1e-9)))  # as pps3_pin.simulation.time_grid
+    n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
+    native = getattr(simulator.model, "native_simulation", None) is not None and n <= NATIVE_MAX_STEPS
+    if args.model == "mujoco" and not native:
+        raise InputError(f"--model mujoco runs at most {NATIVE_MAX_STEPS:.0e} steps (its soft-constraint state "
+                         f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
     with open_output(args.output, args.force) as fh:
         writer = None
         try:
-            for tc, xc in _steps(simulator, x0, forces, t0, t1, args.step, n):
-                columns = {RENAMED.get(k, k): v for k, v in simulator.result(tc, xc).columns().items()}
+            for result in _native(simulator, x0, forces, t0, t1, args.step) if native else (
+                simulator.result(tc, xc) for tc, xc in steps(simulator, x0, forces, t0, t1, args.step, chunk=CHUNK_STEPS)
+            ):  # fmt: skip
+                columns = {RENAMED.get(k, k): v for k, v in result.columns().items()}
                 if writer is None:
                     writer = CsvWriter(fh, list(columns))
                 writer.write_columns(columns)
-                bar.update(len(tc))
+                bar.update(result.t.size)
         except WorkspaceError as exc:
             failure = exc
         rows = 0 if writer is None else writer.rows
