@@ -11,9 +11,19 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 stamp="$venv/.pps3-installed${extras:+-$extras}"
 if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
-    echo "pps3: installing pps3-pin${extras:+[$extras]} into $venv" >&2
+    start=$SECONDS
+    echo "pps3: installing pps3-pin${extras:+[$extras]} and its dependencies into $venv" >&2
+    echo "pps3: (a first install downloads about 1.2 GB: Pinocchio, MuJoCo, numba, matplotlib...; 1-3 minutes)" >&2
     "$venv/bin/python" -m pip install --quiet --upgrade pip >&2
-    "$venv/bin/python" -m pip install --quiet -e "$root${extras:+[$extras]}" >&2
+    # pip's own progress: one line per package it collects, so a long first install is not silent
+    log="$venv/pip-install.log"
+    set +o pipefail
+    "$venv/bin/python" -m pip install --progress-bar off -e "$root${extras:+[$extras]}" 2>&1 | tee "$log" \
+        | { grep --line-buffered -E '^(Collecting|Successfully installed)' || true; } | sed -u 's/^/pps3:   /' >&2
+    status=${PIPESTATUS[0]}
+    set -o pipefail
+    [ "$status" -eq 0 ] || { tail -n 20 "$log" >&2; echo "pps3: pip install failed (log: $log)" >&2; exit 1; }
+    echo "pps3: installed in $((SECONDS - start)) s" >&2
     touch "$stamp"
 fi
 export PATH="$venv/bin:$PATH"
