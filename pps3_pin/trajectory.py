@@ -44,10 +44,14 @@ def paper_trajectory(
     heave_amplitude: float = 2e-3,
     heave_hz: float = 1.0,
     heave_mean: float = 195.5e-3,
+    first: int = 0,
+    count: int | None = None,
 ) -> Trajectory:
-    """Eqs. (52)-(54) sampled every ``step`` seconds on [0, duration]."""
+    """Eqs. (52)-(54) sampled every ``step`` seconds on [0, duration]; with ``first`` and ``count``, only the
+    samples ``first .. first + count - 1`` of that grid (a piece of a long trajectory, same numbers)."""
     n = int(round(duration / step)) + 1
-    t = np.arange(n) * step
+    count = n - first if count is None else count
+    t = np.arange(first, first + count) * step
     s, ws, wh = math.sin(math.radians(tilt_deg)), 2.0 * math.pi * swing_hz, 2.0 * math.pi * heave_hz
     cs, ss = np.cos(ws * t), np.sin(ws * t)
     ch, sh = np.cos(wh * t), np.sin(wh * t)

@@ -78,7 +78,7 @@ def test_ambiguous_or_bad_stiffness_in_every_command(files, capsys, name):
     (["trajectory", "--step", "1e-300"], "--step"),
     (["trajectory", "--step", "1e-9"], "--step"),
     (["trajectory", "--step", "nan"], "--step"),
-    (["trajectory", "--step", "1e-5", "--duration", "3000"], "rows, more than 2e+06"),
+    (["trajectory", "--step", "1e-5", "--duration", "3000"], "rows, more than 1e+07"),
     (["trajectory", "--step", "2", "--duration", "1"], "longer than --duration"),
     (["compare", "--velocity", "1e308"], "--velocity"),
     (["compare", "--acceleration", "1e308"], "--acceleration"),

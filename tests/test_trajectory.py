@@ -5,6 +5,7 @@ import numpy as np
 from pps3_pin import kinematics as K
 from pps3_pin import workspace as W
 from pps3_pin.flexure import flexure_stiffness, leaf_width_for_stiffness
+from pps3_pin.params import Params
 from pps3_pin.trajectory import paper_trajectory
 
 import pytest
@@ -49,3 +50,10 @@ def test_eq55_flexure_stiffness():
     assert flexure_stiffness(140e9, 20e-3, 0.5e-3, 30e-3) == pytest.approx(4 * k, rel=1e-14, abs=0)  # linear in E, b
     with pytest.raises(ParameterError, match="'L'"):
         flexure_stiffness(70e9, 10e-3, 0.5e-3, 0.0)
+
+
+def test_a_piece_of_the_trajectory_is_the_same_samples():
+    whole = paper_trajectory(Params.paper())
+    piece = paper_trajectory(Params.paper(), first=1000, count=500)
+    for name in ("t", "pose", "qa", "dqa", "ddqa"):
+        np.testing.assert_array_equal(getattr(piece, name), getattr(whole, name)[1000:1500])

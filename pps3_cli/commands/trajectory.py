@@ -21,7 +21,8 @@ HELP = (
 #: accepted ranges (s) and the largest number of rows
 STEP_RANGE_S = (1e-6, 10.0)
 DURATION_RANGE_S = (0.0, 3600.0)
-MAX_ROWS = 2_000_000
+MAX_ROWS = 10_000_000
+CHUNK_ROWS = 65536  #: rows computed and written at a time
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,11 +40,11 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from pps3_pin.errors import InputError
+    from pps3_pin.errors import InputError, WorkspaceError
     from pps3_pin.workspace import check_workspace
     from pps3_pin.trajectory import paper_trajectory
 
-    from ..csvio import JOINT_COLUMNS, write_columns
+    from ..csvio import JOINT_COLUMNS, CsvWriter, open_output
 
     if args.step > args.duration:
         raise InputError(f"--step {args.step:g} s is longer than --duration {args.duration:g} s")
@@ -51,10 +52,17 @@ def run(args: argparse.Namespace) -> int:
     if intervals + 1 > MAX_ROWS:
         raise InputError(f"--duration {args.duration:g} s at --step {args.step:g} s gives {intervals + 1:.3g} rows, "
                          f"more than {MAX_ROWS:.0e}; use a larger step or a shorter duration")
-    path = check_output(args.output, args.force)
+    check_output(args.output, args.force)
     params = load_params(args)
-    tr = paper_trajectory(params, duration=intervals * args.step, step=args.step)
-    check_workspace(tr.qa, params, what="trajectory sample")
-    motion = np.concatenate([tr.qa, tr.dqa, tr.ddqa], axis=1)
-    write_columns(path, {"t": tr.t, **{name: motion[:, j] for j, name in enumerate(JOINT_COLUMNS)}}, args.force)
+    n = intervals + 1
+    with open_output(args.output, args.force) as fh:  # written piece by piece: memory does not grow with n
+        writer = CsvWriter(fh, ["t", *JOINT_COLUMNS])
+        for lo in range(0, n, CHUNK_ROWS):
+            tr = paper_trajectory(params, duration=intervals * args.step, step=args.step, first=lo,
+                                  count=min(CHUNK_ROWS, n - lo))  # fmt: skip
+            try:
+                check_workspace(tr.qa, params, what="trajectory sample")
+            except WorkspaceError as exc:
+                raise exc.reworded(exc.describe(f"trajectory sample {lo + exc.index}"), index=lo + exc.index) from None
+            writer.write(np.column_stack([tr.t, tr.qa, tr.dqa, tr.ddqa]))
     return 0
