@@ -46,6 +46,8 @@ from pps3_pin.models import get_model
 from pps3_pin.simulation import Simulator
 from pps3_pin.trajectory import Trajectory, paper_trajectory
 
+from ..report import progress as P
+
 
 #: default start offset from the trajectory's first sample, m
 OFFSET = (1.0e-3, -0.5e-3, 0.5e-3)
@@ -125,6 +127,7 @@ def track(
     """Track ``desired`` (sampled at the control instants) with the plant starting at ``desired.qa[0] + offset``.
 
     The step of the plant's RK4 integrator is the control period ``desired.t[1] - desired.t[0]``.
+    Progress ("forward simulation, Pinocchio plant, <label>: 40 %") goes to :mod:`comparisons.report.progress`.
     """
     t = desired.t
     n = t.size
@@ -133,11 +136,14 @@ def track(
     x[0, 3:] = desired.dqa[0]
     workspace.check_workspace(x[0, :3], plant.params, what="start state")
     tau = np.empty((n, 3))
+    plant_name = "Pinocchio plant" if plant.name == "pinocchio" else f"{plant.name} plant"
+    advance = P.counter(n - 1, f"forward simulation, {plant_name}" + (f", {label}" if label else ""))
     for k in range(n - 1):
         qa, dqa = x[k, :3], x[k, 3:]
         command = desired.ddqa[k] + gains.kd * (desired.dqa[k] - dqa) + gains.kp * (desired.qa[k] - qa)
         tau[k] = dynamics.inverse_dynamics(qa, dqa, command, model_params)
         x[k + 1] = plant.step(t[k], x[k], t[k + 1] - t[k], lambda s, held=tau[k]: held)  # zero-order hold
+        advance(1)
     tau[-1] = tau[-2]
     workspace.check_workspace(x[:, :3], plant.params, what="closed-loop state")
     tau_ff = dynamics.inverse_dynamics(desired.qa, desired.dqa, desired.ddqa, plant.params)

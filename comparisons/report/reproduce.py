@@ -35,6 +35,8 @@ import numpy as np
 
 from pps3_pin.params import Params, resolve
 
+from . import figures as F
+from . import progress as P
 from .paper_gap import paper_gap_section
 from .paper_sections import validation_section, workspace_section
 from .section import Section
@@ -61,6 +63,22 @@ SECTIONS: list[SectionBuilder | str] = [
     "comparisons.report.claims:report_section",  # the paper's claims one by one (issue 14)
     "comparisons.report.sensitivity:report_section",  # can truncated parameters explain the paper's MAE? (issue 14)
 ]
+
+#: What each section does, in words a person knows, for the progress messages (name -> title).
+#: A section not listed here is announced by its name.
+TITLES: dict[str, str] = {
+    "validation_section": "validation trajectory, closed form and Pinocchio (Figures 6-10)",
+    "workspace_section": "cross-check of the models across the workspace",
+    "stiffness_sweep_section": "stiffness sweep (Figure 11)",
+    "stiffness_component_section": "stiffness-related forces and their spectra (Figures 12-14)",
+    "decomposition_section": "force decomposition (Figure 15)",
+    "paper_gap_section": "differences from the paper (Figure 16)",
+    "comparisons.control.report_section:report_section": "simulation checks and tracking control",
+    "comparisons.viewer.report_section:report_section": "viewer picture at t = 2 s (headless Chromium)",
+    "comparisons.report.mujoco_engine:report_section": "Figure 10 against MuJoCo",
+    "comparisons.report.claims:report_section": "the paper's claims one by one (Figure 17)",
+    "comparisons.report.sensitivity:report_section": "sensitivity of the MAE to rounded parameters (Figure 18)",
+}
 
 REPORT, SUMMARY = "report.md", "summary.json"
 
@@ -141,7 +159,12 @@ def build_report(
     progress: Callable[[int, int, str], None] | None = None,
 ) -> ReportResult:
     """Run ``sections`` (default :data:`SECTIONS`) and write report.md and summary.json in ``out_dir``
-    (which must exist). ``progress(i, n, name)`` is called before each section."""
+    (which must exist).
+
+    ``progress(i, n, text)`` is told what section ``i`` of ``n`` does, in words (:data:`TITLES`), before
+    it runs, and again with ``"<title>: <what now>"`` whenever the section reports progress inside it
+    (:mod:`comparisons.report.progress`, e.g. ``"...: forward simulation, Pinocchio plant, exact model: 40 %"``).
+    The library prints nothing itself."""
     start = time.perf_counter()
     out_dir = Path(out_dir)
     params = resolve(params)
@@ -152,15 +175,19 @@ def build_report(
     seconds: dict[str, float] = {}
     for i, entry in enumerate(entries):
         name, builder, reason = _resolve(entry)
+        title = TITLES.get(name, name)
         if progress is not None:
-            progress(i + 1, len(entries), name)
+            progress(i + 1, len(entries), title)
         if builder is None:
             result.skipped.append((name, reason))
             log.info("section %s skipped: %s", name, reason)
             continue
         t0 = time.perf_counter()
+        inner = None if progress is None else (
+            lambda text, i=i, title=title: progress(i + 1, len(entries), f"{title}: {text}"))
         try:
-            out = builder(out_dir, params)
+            with P.listening(inner):
+                out = builder(out_dir, params)
         except Exception as exc:  # one failing section must not lose the others
             log.exception("section %s failed", name)
             result.failed.append((name, f"{type(exc).__name__}: {exc}"))
@@ -170,7 +197,7 @@ def build_report(
         section = out if isinstance(out, Section) else Section(str(out))
         bodies.append(section.markdown.rstrip() + "\n")
         summary.update(section.summary)
-        result.files.extend(Path(f) for f in section.files)
+        result.files.extend(F.figure_files(section.files))  # each figure's SVG after its PNG
         result.included.append(name)
     result.seconds = time.perf_counter() - start
     summary["sections"] = {"included": result.included,

@@ -29,14 +29,21 @@ from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
 
 from . import figures as F
+from . import progress as P
 from .section import Section, fmt, md_table
 
 
-def _replay_error(sim: Simulator, params: Params, duration: float, step: float, table_step: float) -> float:
-    """Largest |q_a - q_d| (m) replaying the paper trajectory open loop under forces tabulated every ``table_step``."""
+#: the simulators' names in progress messages
+PLANTS = {"closed-form": "closed-form model", "pinocchio": "Pinocchio plant"}
+
+
+def _replay_error(sim: Simulator, params: Params, duration: float, step: float, table_step: float,
+                  progress=None) -> float:
+    """Largest |q_a - q_d| (m) replaying the paper trajectory open loop under forces tabulated every
+    ``table_step``; ``progress(n)`` is told the steps done (as in :func:`pps3_pin.simulation.simulate`)."""
     tab = paper_trajectory(params, duration=duration, step=table_step)
     forces = PiecewiseLinear(tab.t, dynamics.inverse_dynamics(tab.qa, tab.dqa, tab.ddqa, params))
-    run = simulate(sim, tab.qa[0], tab.dqa[0], forces, 0.0, duration, step)
+    run = simulate(sim, tab.qa[0], tab.dqa[0], forces, 0.0, duration, step, progress=progress)
     return float(np.abs(run.qa - paper_trajectory(params, duration=duration, step=step).qa).max())
 
 
@@ -72,13 +79,17 @@ def simulation_checks(params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 
     for name in ("closed-form", "pinocchio"):
         sim = Simulator(get_model(name, params))
         use = steps if name == "closed-form" else steps[:2]
-        errors[name] = {k: [_replay_error(sim, params, duration, h, f(h)) for h in use] for k, f in TABLES.items()}
+        advance = P.counter(len(TABLES) * sum(round(duration / h) for h in use),
+                            f"open-loop replays, {PLANTS.get(name, name)}")
+        errors[name] = {k: [_replay_error(sim, params, duration, h, f(h), advance) for h in use]
+                        for k, f in TABLES.items()}
     p0 = params.replace(gravity=np.zeros(3))
     qa0 = kinematics.inverse(np.array([math.sin(math.radians(6.0)), 0.0, p0.H + 0.0125]), p0)
     free = {}
     models = {name: get_model(name, p0) for name in ("closed-form", "pinocchio")}
     for name, model in models.items():
-        run = simulate(Simulator(model), qa0, np.zeros(3), lambda t: np.zeros(3), 0.0, 1.0, 1e-3)
+        advance = P.counter(1000, f"free motion, {PLANTS.get(name, name)}")
+        run = simulate(Simulator(model), qa0, np.zeros(3), lambda t: np.zeros(3), 0.0, 1.0, 1e-3, progress=advance)
         E = model.energies(run.qa, run.dqa)
         free[name] = FreeMotion(run, float(np.abs(E.total - E.total[0]).max()), float(E.total[0]))
     E = models["closed-form"].energies(free["pinocchio"].run.qa, free["pinocchio"].run.dqa)
