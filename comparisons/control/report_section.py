@@ -19,6 +19,9 @@ from ..report import figures as F
 from ..report.section import Section, fmt, md_table
 from .tracking import OFFSET, ControlRun, Gains, control_cases
 
+#: length of the zoom on the start transient in control_forces.png, s
+ZOOM_S = 0.3
+
 
 def _figures(out_dir: Path, runs: list[ControlRun]) -> list[Path]:
     fig, ax = F.new_figure(len(runs), 1, "Computed-torque tracking error (closed-form model, Pinocchio plant)")
@@ -30,13 +33,28 @@ def _figures(out_dir: Path, runs: list[ControlRun]) -> list[Path]:
         F.label(a, None, "|q_d - q_a| (um)")
     F.label(ax[-1, 0], "t (s)")
     err = F.finish(fig, out_dir / "control_errors.png")
-    fig, ax = F.new_figure(len(runs) + 1, 1, "Computed-torque actuator forces and their feedback part")
-    for i in range(3):
-        ax[0, 0].plot(runs[0].t, runs[0].tau[:, i], color=F.LEG_COLOURS[i], label=f"$\\tau_{i + 1}$")
-        ax[0, 0].plot(runs[0].t, runs[0].tau_ff[:, i], color=F.LEG_COLOURS[i], ls=":", lw=1)
-    ax[0, 0].set_title(f"{runs[0].label}: applied (solid) and feed-forward of the desired motion (dotted)", fontsize=9)
-    F.label(ax[0, 0], None, "force (N)")
-    for a, run in zip(ax[1:, 0], runs):
+    fig, ax = F.new_figure(len(runs) + 2, 1, "Computed-torque actuator forces and their feedback part",
+                           sharex=False)
+    run = runs[0]
+    steady = run.t >= ZOOM_S
+    lo, hi = run.tau_ff.min(), run.tau_ff.max()
+    for a, window in ((ax[0, 0], slice(None)), (ax[1, 0], run.t <= ZOOM_S)):
+        for i in range(3):  # applied: wide and pale; feed-forward: dark dashes on top, visible where they coincide
+            a.plot(run.t[window], run.tau[window, i], color=F.LEG_COLOURS[i], lw=3.5, alpha=0.35,
+                   label=f"$\\tau_{i + 1}$ applied")
+            a.plot(run.t[window], run.tau_ff[window, i], color=F.LEG_COLOURS[i], ls=(0, (4, 2)), lw=1.1,
+                   label=f"$\\tau_{i + 1}$ feed-forward")
+        F.label(a, None, "force (N)", legend=False)
+    span = max(hi - lo, np.abs(run.tau[steady] - run.tau_ff[steady]).max())
+    ax[0, 0].set_ylim(lo - 0.15 * span, hi + 0.15 * span)  # the start transient is in the panel below
+    ax[0, 0].set_title(f"{run.label}: applied (pale, wide) and feed-forward (dashed); start transient: below",
+                       fontsize=9)
+    ax[1, 0].set_xlim(0.0, ZOOM_S)
+    ax[1, 0].set_title(f"{run.label}: the first {ZOOM_S:g} s (start offset corrected by the feedback)", fontsize=9)
+    F.label(ax[1, 0], "t (s)", None, legend=False)
+    ax[1, 0].legend(fontsize=8, loc="upper right", ncol=3)
+    for a, run in zip(ax[2:, 0], runs):
+        a.sharex(ax[0, 0])
         for i in range(3):
             a.plot(run.t[:-1], (run.tau - run.tau_ff)[:-1, i], color=F.LEG_COLOURS[i], label=f"joint {i + 1}")
         a.set_yscale("symlog", linthresh=1e-2)
@@ -93,8 +111,9 @@ def control_section(out_dir: Path, params: Params, duration: float = 4.0, step: 
                   "max abs force (N)", f"max abs (tau - tau_ff), {after} (N)"], rows),
         *(F.markdown_image(p, c) for p, c in zip(files, (
             "Tracking error per joint (log scale, um).",
-            "Actuator forces (top) and, per case, the applied force minus the inverse dynamics of the desired "
-            "motion with the true parameters (symmetric log scale, linear below 0.01 N).",
+            f"Actuator forces of the exact-model case over the whole run and its first {ZOOM_S:g} s (applied: pale "
+            "and wide; feed-forward of the desired motion: dashed) and, per case, the applied force minus the "
+            "inverse dynamics of the desired motion with the true parameters (symmetric log scale, linear below 0.01 N).",
         ))),
     ]  # fmt: skip
     summary = {"gains": {"kp_per_s2": gains.kp, "kd_per_s": gains.kd}, "step_s": step, "duration_s": duration,

@@ -178,6 +178,8 @@ def paper_gap(params: Params) -> PaperGap:
 
 
 def _figure(out_dir: Path, d: PaperGap) -> Path:
+    """Dot plot of each variant's peak force, a segment from the paper's value to it (its length is the
+    difference from the paper); the force axis is cut (it does not start at 0 N), which the figure says."""
     results, paper = d.results, d.paper
     names = [r["name"] for r in results]
     y = np.arange(len(results))[::-1]
@@ -185,20 +187,35 @@ def _figure(out_dir: Path, d: PaperGap) -> Path:
                            size=(12.0, 0.45 * len(results) + 1.8), sharex=False)
     for col, k in enumerate(ENDS):
         a = ax[0, col]
-        vals = [r["max_abs_force_N"][k] for r in results]
-        colours = ["tab:blue" if r["feasible"] else "lightgray" for r in results]
-        a.barh(y, vals, color=colours, height=0.6, label="max over the 3 forces")
-        a.plot([r["max_abs_force_joint1_N"][k] for r in results], y, "kD", ms=4, label="force 1 only")
+        vals = np.array([r["max_abs_force_N"][k] for r in results])
+        joint1 = np.array([r["max_abs_force_joint1_N"][k] for r in results])
+        feasible = np.array([r["feasible"] for r in results])
+        a.hlines(y, paper[k], vals, color=np.where(feasible, "tab:blue", "darkgray"), lw=2.5)
+        for mask, colour, text in ((feasible, "tab:blue", "max over the 3 forces"),
+                                   (~feasible, "darkgray", "max over the 3 forces, outside the workspace")):
+            if mask.any():
+                a.plot(vals[mask], y[mask], "o", color=colour, ms=8, label=text)
+        a.plot(joint1, y, "kD", ms=4, mfc="white", label="force 1 only")
         a.axvline(paper[k], color=F.PAPER_COLOUR, lw=2, label=f"paper: {paper[k]:.2f} N")
         for yy, v in zip(y, vals):
-            a.text(v, yy, f" {v:.2f}", va="center", fontsize=8)
+            a.annotate(f"{v:.2f}", (v, yy), xytext=(0, 6), textcoords="offset points", ha="center", va="bottom",
+                       fontsize=8)
         a.set_yticks(y, names if col == 0 else [""] * len(names))
-        lo = min(min(vals), paper[k], min(r["max_abs_force_joint1_N"][k] for r in results))
-        a.set_xlim(lo - 1.5, max(max(vals), paper[k]) + 1.0)
-        a.set_title(f"k_s = {k * 1e-3:g} N/mm (grey: trajectory outside the workspace)", fontsize=9)
-        F.label(a, r"max$_t$ $|\tau|$ (N)", None, legend=False)
-        a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3)
+        lo = min(vals.min(), paper[k], joint1.min())
+        a.set_xlim(lo - 1.0, max(vals.max(), paper[k]) + 1.0)
+        a.set_ylim(y.min() - 0.7, y.max() + 0.7)
+        _cut_axis_mark(a)
+        a.set_title(f"k_s = {k * 1e-3:g} N/mm", fontsize=9)
+        F.label(a, rf"max$_t$ $|\tau|$ (N); axis cut, starts at {a.get_xlim()[0]:.1f} N, not 0", None, legend=False)
+        a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2)
     return F.finish(fig, out_dir / "fig16_paper_gap_experiments.png")
+
+
+def _cut_axis_mark(ax) -> None:
+    """The broken-axis sign (two short slashes) at the left end of the x axis: it does not start at 0."""
+    kw = dict(transform=ax.transAxes, color="k", lw=1.2, clip_on=False)
+    for dx in (-0.012, 0.004):
+        ax.plot([dx, dx + 0.016], [-0.018, 0.018], **kw)
 
 
 def paper_gap_section(out_dir: Path, params: Params) -> Section:
@@ -231,7 +248,8 @@ def paper_gap_section(out_dir: Path, params: Params) -> Section:
         "",
         md_table(["variant", "what changes", "0 N/mm (N)", "vs paper", "20 N/mm (N)", "vs paper", "increase (N)",
                   "joint 1 only: 0 / 20 N/mm (N)", "trajectory in workspace"], rows, "llrrrrrrl"),
-        F.markdown_image(files[0], "Peak force of each variant at both ends of the sweep; red: the paper's value."),
+        F.markdown_image(files[0], "Peak force of each variant at both ends of the sweep (dots; each segment runs from the "
+                         "paper's value, red, to it); the force axis is cut and does not start at 0 N."),
         *_findings(results, paper),
         "",
     ]

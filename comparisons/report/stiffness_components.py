@@ -85,11 +85,16 @@ def _figure(out_dir: Path, d: StiffnessComponents, i: int) -> Path:
              fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2)
     f = leg.frequency
     c, e = ax[1, 0], ax[1, 0].twinx()
-    for axis, amp, scale, colour, marker, dx in ((c, leg.force_amplitude, 1.0, F.LEG_COLOURS[i], "o", -0.02),
-                                                 (e, leg.passive_amplitude, MM, "k", "s", 0.02)):
+    # both series at their true frequencies; where lines coincide the filled circle on a solid stem and the
+    # open square on a dashed stem both stay visible
+    for axis, amp, scale, colour, marker, ls, fill in ((c, leg.force_amplitude, 1.0, F.LEG_COLOURS[i], "o", "-",
+                                                        F.LEG_COLOURS[i]),
+                                                       (e, leg.passive_amplitude, MM, "k", "s", "--", "none")):
         sel = (f <= 4.0) & (amp >= 1e-6 * amp.max())  # the lines, not the round-off floor
-        markers, stems, _ = axis.stem(f[sel] + dx, amp[sel] * scale, markerfmt=marker, basefmt=" ")
+        markers, stems, _ = axis.stem(f[sel], amp[sel] * scale, markerfmt=marker, linefmt=ls, basefmt=" ")
         markers.set_color(colour)
+        markers.set_markerfacecolor(fill)
+        markers.set_markersize(7 if marker == "o" else 10)
         stems.set_color(colour)
         axis.set_ylim(0.0, 1.15 * amp.max() * scale)
     c.set_xlim(0.0, 4.0)

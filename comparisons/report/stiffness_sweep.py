@@ -62,14 +62,20 @@ def _figures(out_dir: Path, d: StiffnessSweep) -> list[Path]:
     files = [F.finish(fig, out_dir / "fig11_stiffness_sweep.png")]
 
     fig, ax = F.new_figure(1, 1, "Figure 11 (summary) - maximum absolute active force", size=(7.0, 3.8))
-    kk = np.array(ks) * N_PER_MM
-    ax[0, 0].plot(kk, maxima.max(1), "ko-", label="this model, max over the 3 joints")
+    kk, a = np.array(ks) * N_PER_MM, ax[0, 0]
+    a.plot(kk, maxima.max(1), "-", color="0.55", lw=7, alpha=0.45, solid_capstyle="round",
+           label="this model, max over the 3 joints")  # a wide band under the joints' markers, hiding none
+    styles = ({"marker": "x", "ms": 7, "ls": "--"}, {"marker": "o", "ms": 9, "mfc": "none", "mew": 1.5, "ls": ":"},
+              {"marker": "+", "ms": 9, "mew": 1.5, "ls": ":"})  # open circle with a cross inside: both show
     for i in range(3):
-        ax[0, 0].plot(kk, maxima[:, i], "x--", color=F.LEG_COLOURS[i], lw=0.8, label=rf"this model, $|\tau_{i + 1}|$")
+        same = [j + 1 for j in range(3) if j != i and np.allclose(maxima[:, j], maxima[:, i], rtol=0, atol=5e-4)]
+        note = f" (= $|\\tau_{same[0]}|$ here)" if same else ""
+        a.plot(kk, maxima[:, i], color=F.LEG_COLOURS[i], lw=0.9, label=rf"this model, $|\tau_{i + 1}|${note}",
+               **styles[i])
     pk = list(PAPER["max_abs_force_N"])
-    ax[0, 0].plot(np.array(pk) * N_PER_MM, [PAPER["max_abs_force_N"][k] for k in pk], "s", color=F.PAPER_COLOUR,
-                  ms=9, mfc="none", mew=2, label="paper (Sec. 4.2)")
-    F.label(ax[0, 0], "flexure stiffness $k_s$ (N/mm)", r"max$_t$ $|\tau|$ (N)", loc="upper left")
+    a.plot(np.array(pk) * N_PER_MM, [PAPER["max_abs_force_N"][k] for k in pk], "s", color=F.PAPER_COLOUR,
+           ms=11, mfc="none", mew=2, label="paper (Sec. 4.2)")
+    F.label(a, "flexure stiffness $k_s$ (N/mm)", r"max$_t$ $|\tau|$ (N)", loc="upper left")
     files.append(F.finish(fig, out_dir / "fig11b_max_force_vs_stiffness.png"))
     return files
 
