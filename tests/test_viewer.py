@@ -1,6 +1,7 @@
 """``pps3 view``: the Pinocchio assembly drawn, the closed-form ghost, static pages, a real browser."""
 
 from conftest import run
+import json
 import os
 import re
 import urllib.request
@@ -15,7 +16,7 @@ from PIL import Image
 from comparisons.viewer import screenshot
 from comparisons.viewer import view_states
 from comparisons.viewer import scene as viewer
-from comparisons.viewer.meshcat_page import OfflineWindow
+from comparisons.viewer.meshcat_page import OVERLAY_URL, OfflineWindow
 from pps3_pin import dynamics, kinematics, passive
 from pps3_pin.params import leg_directions
 from pps3_pin.pinocchio_model import PinocchioModel, quaternion_matrix
@@ -79,12 +80,75 @@ def test_drawn_loops_are_closed_and_ghost_is_placed(model, params):
     assert not np.allclose(platform[:3, :3], np.eye(3), atol=0.05)  # really tilted
 
 
-def test_camera_fits_the_mechanism_in_the_frame(model):
+def test_camera_frames_the_whole_stroke_whatever_is_shown(model, params):
     _, _, scene = scene_of(model, static(model, HOME))
-    px = scene.camera.project(scene.outline(model.assemble(HOME)), 800, 600)
-    assert px[:, 0].min() >= 0 and px[:, 0].max() <= 800 and px[:, 1].min() >= 0 and px[:, 1].max() <= 600
-    assert np.ptp(px[:, 1]) > 0.85 * 600  # fills the height
+    lo, hi = params.active_stroke
+    px = scene.camera.project(scene.envelope(), 800, 600)
+    margin = viewer.CAMERA_MARGIN * 300 * 0.9  # of the half-height, less the perspective's slack
+    assert px[:, 0].min() >= 0 and px[:, 0].max() <= 800
+    assert px[:, 1].min() >= margin and px[:, 1].max() <= 600 - margin  # top of the tool at full stroke included
+    assert np.ptp(px[:, 1]) > 0.8 * 600  # fills the height
+    for qa in (np.full(3, hi), np.array([hi, lo, hi]), np.array([0.0, 0.02, 0.01])):  # every pose stays inside
+        q = scene.camera.project(scene.outline(model.assemble(qa)), 800, 600)
+        assert q[:, 1].min() > 0 and q[:, 1].max() < 600 and q[:, 0].min() > 0 and q[:, 0].max() < 800, qa
     np.testing.assert_allclose(scene.camera.project(scene.camera.target, 800, 600), [400, 300], atol=1e-9)
+    _, _, other = scene_of(model, static(model, np.full(3, hi)))
+    np.testing.assert_array_equal(other.camera.position, scene.camera.position)  # not fitted to the pose
+
+
+def test_ghost_is_the_platform_at_true_size_as_a_wireframe(model, params):
+    window, _, scene = scene_of(model, static(model, TILTED))
+    objects = {c["path"]: c["object"] for c in decoded(window) if c["type"] == "set_object"}
+    assert not any(p.startswith(f"/meshcat/{viewer.GHOST}/") and p != f"/meshcat/{viewer.GHOST}/outline"
+                   for p in objects)  # no solid ghost
+    ghost = objects[f"/meshcat/{viewer.GHOST}/outline"]
+    assert ghost["object"]["type"] == "LineSegments"
+    position = ghost["geometries"][0]["data"]["attributes"]["position"]["array"]
+    pts = np.frombuffer(position.data, np.float32).reshape(-1, 3)
+    shapes = {g.name: g.geometry for g in scene.geometry.geometryObjects}
+    disc, ball = shapes["platform_0"], shapes["sphere_1_0"]
+    radius = np.hypot(pts[:, 0], pts[:, 1])
+    np.testing.assert_allclose(radius.max(), disc.radius, rtol=1e-6)  # the rim is the green disc's, not larger
+    assert np.sum(np.abs(radius - disc.radius) < 1e-7) >= 2 * 96  # both rims
+    np.testing.assert_allclose(np.abs(pts[:, 2]).max(), max(disc.halfLength, ball.radius), rtol=1e-6)
+    for e in leg_directions():  # spokes end at the sphere centres r e_i
+        assert np.min(np.linalg.norm(pts - params.r * e, axis=1)) < 1e-7
+
+
+def test_static_page_is_byte_equal_from_run_to_run(model):
+    st = view_states.compute_states(model, [0.0, 0.5], [[0.0, 0.0, 0.0], [0.01, 0.02, 0.0]], np.zeros((2, 3)),
+                                    np.zeros((2, 3)))
+    first, second = viewer.static_page(model, st), viewer.static_page(model, st)
+    assert first == second
+    ids = set(re.findall(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}", first))
+    assert not ids  # meshcat's random ids are inside the base64 blobs, replaced by fixed ones
+    blobs = [umsgpack.unpackb(b) for b in meshcat_page_commands(model, st)]
+    uuids = {b["object"]["object"]["uuid"] for b in blobs if b["type"] == "set_object"}
+    assert all(u.startswith("00000000-0000-0000-0000-") for u in uuids) and len(uuids) > 10
+
+
+def meshcat_page_commands(model, states):
+    window, _, _ = scene_of(model, states)
+    return window.commands()
+
+
+def test_panel_and_table_columns_stay_apart_at_large_forces(model):
+    import dataclasses
+
+    qa = np.array([[0.01, 0.01, 0.01], [0.012, 0.01, 0.008], [0.005, 0.015, 0.01]])
+    st = view_states.compute_states(model, np.arange(3) * 0.1, qa, np.zeros((3, 3)), np.zeros((3, 3)))
+    big = dataclasses.replace(st, tau=st.tau * np.array([[1.0], [-60.0], [700.0]]),
+                              sphere_force=st.sphere_force * np.array([[1.0], [1e2], [1e4]]))
+    assert np.abs(big.tau).max() > 1e4 and big.sphere_force.max() > 1e4
+    panel = [view_states.frame_text(big, i).splitlines()[1:5] for i in range(3)]  # header and the 3 legs
+    table = view_states.summary(big).splitlines()[:4]  # header and the 3 frames
+    for lines, columns in [(p, 6) for p in panel] + [(table, 10)]:
+        rows = lines[1:]
+        assert all(len(r.split()) == columns for r in rows), rows  # no two numbers run together
+        ends = [[m.end() for m in re.finditer(r"\S+", r)] for r in rows]
+        assert all(e == ends[0] for e in ends) and len({len(x) for x in lines}) == 1, lines  # fixed-width columns
+        assert all(lines[0][e - 1] != " " for e in ends[0]), lines  # each header ends over its column
+    assert panel[0] != panel[2] and [len(x) for x in panel[0]] == [len(x) for x in panel[2]]  # same width each frame
 
 
 def test_trajectory_is_a_meshcat_animation_through_the_assembled_poses(model):
@@ -189,6 +253,9 @@ def test_view_serves_on_loopback_until_ctrl_c(monkeypatch, capsys):
         opener = urllib.request.build_opener(urllib.request.ProxyHandler({}))  # never a proxy
         with opener.open(started[0].url, timeout=10) as resp:
             fetched["page"] = resp.read().decode("utf-8", "replace")
+        root = started[0].url.split("/static/")[0]
+        with opener.open(root + OVERLAY_URL, timeout=10) as resp:
+            fetched["overlay"] = json.loads(resp.read())
         ports = [int(u.split(":")[2].split("/")[0]) for u in (started[0].url, started[0].server.zmq_url)]
         fetched["listening"] = [a for port in ports for a in listening_addresses(port)]
         raise KeyboardInterrupt
@@ -203,6 +270,8 @@ def test_view_serves_on_loopback_until_ctrl_c(monkeypatch, capsys):
     assert code == 0, err
     assert started[0].url.startswith("http://127.0.0.1:") and started[0].url in out
     assert "<html" in fetched["page"].lower() and "tau (N)" in out
+    assert 'id="pps3-overlay"' in fetched["page"] and "viewer.connect()" in fetched["page"]  # the values panel
+    assert fetched["overlay"]["t"] == [0.0] and fetched["overlay"]["text"][0] in out  # the printed frame's values
     assert started[0].process.poll() is not None  # the server is gone
     assert len(fetched["listening"]) >= 2 and all(a.startswith("127.") for a in fetched["listening"])  # loopback only
 
@@ -294,6 +363,7 @@ def test_browser_shows_the_live_viewer(tmp_path, model, params, chromium, backgr
         viewer.populate(live.vis, model, st)
         img = shoot(live.url, tmp_path / "live.png", chromium)
     assert_platform_drawn(img, empty, camera, st, params)
+    assert (img[12:110, 12:300].max(axis=-1) < 90).sum() > 500  # the values panel's text, top left
 
 
 # ------------------------------------------------------------------ the report section

@@ -13,7 +13,14 @@ with no server and fetches nothing from the network.
 On top of meshcat's page, an optional text panel (top left) shows per-frame
 lines: the panel reads the animation clock (``viewer.animator.time``, s) and
 shows the last frame whose time is not later, so the numbers follow the
-animation controls (play, pause, time scrubber).
+animation controls (play, pause, time scrubber). :func:`page` builds both the
+offline page (scene and panel data inlined) and the live viewer's page
+(:mod:`comparisons.viewer.meshcat_server`: the scene over the websocket, the panel
+data fetched from the server, :data:`OVERLAY_URL`).
+
+meshcat names every geometry, material and texture with a random UUID; the
+recorder replaces them, in order of first appearance, by fixed ones
+(:func:`stable_ids`), so the same scene always gives the same page, byte for byte.
 """
 
 from __future__ import annotations
@@ -21,11 +28,16 @@ from __future__ import annotations
 import html
 import json
 import os
+import re
+import uuid
 from collections.abc import Sequence
 
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+
+#: where the live viewer's page fetches the panel's frames (JSON ``{"t": [...], "text": [...]}``)
+OVERLAY_URL = "/pps3/overlay.json"
 
 _PAGE = """<!DOCTYPE html>
 <html>
@@ -33,9 +45,7 @@ _PAGE = """<!DOCTYPE html>
 <body>
 <div id="meshcat-pane"></div>
 {overlay}
-<script>
-{viewer_js}
-</script>
+{viewer_script}
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 {commands}
@@ -45,7 +55,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 body {{margin: 0;}}
 #meshcat-pane {{width: 100vw; height: 100vh; overflow: hidden;}}
 #pps3-overlay {{position: absolute; left: 8px; top: 8px; margin: 0; padding: 6px 8px; z-index: 10;
-  font: 11px/1.25 monospace; color: #111; background: rgba(255, 255, 255, 0.7); pointer-events: none;}}
+  font: 10px/1.25 monospace; color: #111; background: rgba(255, 255, 255, 0.7); pointer-events: none;}}
 </style>
 </body>
 </html>
@@ -54,18 +64,73 @@ body {{margin: 0;}}
 _OVERLAY_JS = """<script>
 (function () {
   var frames = %s;
+  var source = %s;
   var panel = document.getElementById("pps3-overlay");
   var shown = -1;
   function update() {
+    if (!frames.text.length) { return; }
     var t = (viewer.animator && viewer.animator.time) || 0.0;
     var i = 0;
     while (i + 1 < frames.t.length && frames.t[i + 1] <= t + 1e-9) { i++; }
-    if (i !== shown) { panel.textContent = frames.text[i]; shown = i; }
+    if (i !== shown) { panel.textContent = frames.text[i]; panel.style.display = ""; shown = i; }
   }
+  function load() {
+    fetch(source, {cache: "no-store"}).then(function (r) { return r.ok ? r.json() : null; })
+      .then(function (f) { if (f && f.text && f.text.length) { frames = f; shown = -1; update(); } })
+      .catch(function () {});
+  }
+  if (source) { load(); setInterval(load, 1000); }
   update();
   setInterval(update, 50);
 })();
 </script>"""
+
+
+def _js_data(x) -> str:
+    """``x`` as a JavaScript literal safe inside a <script> element."""
+    return json.dumps(x).replace("</", "<\\/")
+
+
+def page(title: str, commands: str, texts: Sequence[str] = (), times: Sequence[float] = (),
+         live: bool = False) -> str:
+    """The viewer page: meshcat's viewer, ``commands`` (JavaScript run after it is created) and the panel.
+
+    Offline (``live=False``) meshcat's JavaScript and the panel's frames (``times`` in s, one of
+    ``texts`` each; none = no panel) are inlined. Live, the page loads ``main.min.js`` from the
+    server beside it and fetches the frames from :data:`OVERLAY_URL` (the panel stays hidden until
+    there are some)."""
+    if live:
+        viewer_script = '<script src="main.min.js"></script>'
+        frames: dict = {"t": [], "text": []}
+    else:
+        with open(os.path.join(VIEWER_ROOT, "main.min.js"), encoding="utf-8") as fh:
+            viewer_script = f"<script>\n{fh.read()}\n</script>"
+        frames = {"t": [float(t) for t in times], "text": [str(x) for x in texts]}
+    overlay = overlay_js = ""
+    if live or frames["text"]:
+        first = frames["text"][0] if frames["text"] else ""
+        hidden = "" if first else ' style="display: none"'
+        overlay = f'<pre id="pps3-overlay"{hidden}>{html.escape(first)}</pre>'
+        overlay_js = _OVERLAY_JS % (_js_data(frames), _js_data(OVERLAY_URL if live else None))
+    return _PAGE.format(title=html.escape(title), overlay=overlay, viewer_script=viewer_script,
+                        commands=commands, overlay_js=overlay_js)
+
+
+_UUID = re.compile(rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+
+
+def stable_ids(data, ids: dict[str, str]):
+    """``data`` (a meshcat command as nested dicts and lists) with every UUID string replaced by a fixed
+    one, numbered in order of first appearance (``ids`` maps the originals and is updated)."""
+    if isinstance(data, dict):
+        return {k: stable_ids(v, ids) for k, v in data.items()}
+    if isinstance(data, list):
+        return [stable_ids(v, ids) for v in data]
+    if isinstance(data, str) and len(data) == 36 and _UUID.fullmatch(data.encode()):
+        if data not in ids:
+            ids[data] = str(uuid.UUID(int=len(ids) + 1))
+        return ids[data]
+    return data
 
 
 class OfflineWindow:
@@ -81,6 +146,7 @@ class OfflineWindow:
         self.overlay_times: list[float] = []
         self.overlay_text: list[str] = []
         self.web_url = None  # no server
+        self._ids: dict[str, str] = {}
 
     def set_overlay(self, times: Sequence[float], text: Sequence[str]) -> None:
         if len(times) != len(text) or not text:
@@ -90,7 +156,7 @@ class OfflineWindow:
 
     def send(self, command) -> None:
         """Record one meshcat command (what the server's ``handle_zmq`` stores)."""
-        data = command.lower()
+        data = stable_ids(command.lower(), self._ids)
         kind = data["type"]
         path = [p for p in data["path"].split("/") if p]
         blob = umsgpack.packb(data)
@@ -129,20 +195,8 @@ class OfflineWindow:
 
     def get_scene(self) -> str:
         """The static HTML page of the recorded scene (what ``Visualizer.static_html()`` returns)."""
-        with open(os.path.join(VIEWER_ROOT, "main.min.js"), encoding="utf-8") as fh:
-            viewer_js = fh.read()
-        overlay = overlay_js = ""
-        if self.overlay_text:
-            overlay = f'<pre id="pps3-overlay">{html.escape(self.overlay_text[0])}</pre>'
-            frames = json.dumps({"t": self.overlay_times, "text": self.overlay_text})
-            overlay_js = _OVERLAY_JS % frames.replace("</", "<\\/")
-        return _PAGE.format(
-            title=html.escape(self.title),
-            overlay=overlay,
-            viewer_js=viewer_js,
-            commands="".join(create_command(blob) for blob in self.commands()),
-            overlay_js=overlay_js,
-        )
+        commands = "".join(create_command(blob) for blob in self.commands())
+        return page(self.title, commands, self.overlay_text, self.overlay_times)
 
     def close(self) -> None:  # same interface as a live window
         pass

@@ -6,15 +6,42 @@ Here the same bridge is started with the web server bound to 127.0.0.1 too, so
 nothing is reachable from outside the machine. :class:`LoopbackServer` starts it
 (``python -m comparisons.viewer.meshcat_server``), reads the two URLs it prints, and
 stops it (SIGKILL to the child it started, then ``wait``) on :meth:`close`.
+
+The page it serves at ``/static/`` is meshcat's viewer with the values panel of the
+offline page (:func:`comparisons.viewer.meshcat_page.page`); the panel's frames are sent
+by :meth:`LoopbackWindow.set_overlay` (a ZeroMQ command of this server only,
+:data:`OVERLAY_COMMAND`) and fetched by the page from
+:data:`~comparisons.viewer.meshcat_page.OVERLAY_URL`.
 """
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from collections.abc import Sequence
+
+from meshcat.visualizer import ViewerWindow
 
 HOST = "127.0.0.1"
 START_TIMEOUT_S = 30.0
+#: the ZeroMQ command that sets the panel's frames (JSON ``{"t": [...], "text": [...]}``); ours only
+OVERLAY_COMMAND = b"pps3_overlay"
+
+
+class LoopbackWindow(ViewerWindow):
+    """meshcat's client window for :class:`LoopbackServer`, which also takes the values panel's frames."""
+
+    def __init__(self, zmq_url: str) -> None:
+        super().__init__(zmq_url, start_server=False, server_args=[])
+
+    def set_overlay(self, times: Sequence[float], text: Sequence[str]) -> None:
+        """Show ``text[i]`` in the page's panel from animation time ``times[i]`` (s) on."""
+        if len(times) != len(text) or not text:
+            raise ValueError("overlay needs one text per frame time, at least one")
+        frames = {"t": [float(t) for t in times], "text": [str(x) for x in text]}
+        self.zmq_socket.send_multipart([OVERLAY_COMMAND, b"", json.dumps(frames).encode("utf-8")])
+        self.zmq_socket.recv()
 
 
 class LoopbackServer:
@@ -55,12 +82,46 @@ def main() -> None:
         warnings.simplefilter("ignore", DeprecationWarning)
         from meshcat.servers import zmqserver
 
+    import tornado.web
+
+    from .meshcat_page import OVERLAY_URL, page
+
+    class LivePage(tornado.web.RequestHandler):
+        def get(self):
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            self.set_header("Cache-Control", "no-store")
+            self.write(page("pps3 view", "viewer.connect();", live=True))
+
+    class Overlay(tornado.web.RequestHandler):
+        def initialize(self, bridge):
+            self.bridge = bridge
+
+        def get(self):
+            self.set_header("Content-Type", "application/json")
+            self.set_header("Cache-Control", "no-store")
+            self.write(self.bridge.overlay)
+
     class Bridge(zmqserver.ZMQWebSocketBridge):
+        overlay = b'{"t": [], "text": []}'
+
         def make_app(self):
-            app = super().make_app()
+            app = tornado.web.Application([  # meshcat's routes (make_app), our page and panel data first
+                (r"/static/(?:index\.html)?", LivePage),
+                (OVERLAY_URL.replace(".", r"\."), Overlay, {"bridge": self}),
+                (r"/static/(.*)", zmqserver.StaticFileHandlerNoCache,
+                 {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML}),
+                (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
+            ])
             listen = app.listen
             app.listen = lambda port, **kw: listen(port, address=HOST, **kw)
             return app
+
+        def handle_zmq(self, frames):
+            if frames[0] == OVERLAY_COMMAND:
+                self.overlay = frames[2]
+                self.zmq_socket.send(b"ok")
+            else:
+                super().handle_zmq(frames)
 
     bridge = Bridge(host=HOST)
     print(f"zmq_url={bridge.zmq_url}")

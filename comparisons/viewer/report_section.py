@@ -2,7 +2,7 @@
 
 The validation trajectory (Eqs. 52-54) is sampled at t = 2 s; the scene of
 :mod:`comparisons.viewer.scene` (the mechanism as Pinocchio assembles it, the
-closed-form ghost, the values panel with the forces of that instant) is written
+closed-form platform as a true-size wireframe, the values panel with the forces of that instant) is written
 as a static page and rendered by headless Chromium (:mod:`comparisons.viewer.screenshot`).
 Without Chromium the page is still written and the section says why there is no
 picture instead of failing.
@@ -58,8 +58,10 @@ def report_section(out_dir: Path, params: Params) -> Section:
         "",
         f"`pps3 view --paper` at t = {st.t[0]:g} s: the mechanism as the Pinocchio model assembles it (grey base and "
         "rails, blue active sliders, orange flexures, red sphere joints, green platform with its tool; base and "
-        "platform frames as x/y/z = red/green/blue triads), with the closed-form pose of Eqs. (5)-(12) as the "
-        "translucent magenta ghost disc and balls. The panel lists the values of the frame. "
+        "platform frames as x/y/z = red/green/blue triads), with the platform at the closed-form pose of "
+        "Eqs. (5)-(12) as a magenta wireframe of its true size (disc rims, spokes, rings the size of the "
+        "spheres): it traces the green disc's edges where the two models agree. The panel lists the values "
+        "of the frame. "
         f"Largest distance between the two models' sphere centres: {st.ghost_offset[0]:.1e} m.",
         "",
         picture,

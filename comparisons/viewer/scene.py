@@ -6,10 +6,12 @@ where Pinocchio places them for the assembled tree configuration
 (``pinocchio.visualize.MeshcatVisualizer`` loads them; :meth:`MechanismScene.placements`
 runs the forward kinematics). The base frame B and the platform frame M are axis
 triads (x red, y green, z blue). The closed-form pose of Eqs. (5)-(12)
-(:func:`pps3_pin.kinematics.platform_pose`) is overlaid as a larger translucent
-magenta ghost disc with ghost balls at the closed-form sphere centres
-:math:`r e_i` (frame M): where the models agree the ghost rim rings the platform
-evenly and the ghost balls sit on the red spheres; a disagreement shifts them.
+(:func:`pps3_pin.kinematics.platform_pose`) is overlaid as a magenta wireframe of the
+platform at its true size (:func:`ghost_outline`: the rims of the disc, spokes to the
+closed-form sphere centres :math:`r e_i` of frame M and three rings around each, the
+size of the red spheres): where the models agree it traces the green disc's edges
+and the red spheres exactly; a disagreement shifts it off them. The values panel
+says what it is.
 
 Trajectories become a meshcat animation (``meshcat.animation.Animation``, clip
 time = sample time - first sample time, s). What each frame shows is computed in
@@ -38,17 +40,19 @@ from pps3_pin.urdf import generate_urdf
 
 from .camera import Camera, fit_camera
 from .meshcat_page import OfflineWindow
-from .meshcat_server import LoopbackServer
+from .meshcat_server import LoopbackServer, LoopbackWindow
 from .view_states import States, frame_text
 
 logger = logging.getLogger(__name__)
 
 ROOT = "pps3"
 GHOST = "pps3/ghost"
+PLATFORM_DISC, SPHERE_BALL = "platform_0", "sphere_1_0"  #: URDF visuals the ghost copies the size of
 PLATFORM_FRAME = "pps3/triads/platform"  # not pps3/frames: MeshcatVisualizer hides that group
 BACKGROUND = ([0.98, 0.98, 0.98], [0.72, 0.75, 0.80])  #: top and bottom colours, RGB in 0-1
-GHOST_COLOR, GHOST_OPACITY = 0xFF00FF, 0.35
+GHOST_COLOR = 0xFF00FF  #: magenta
 VIEW_DIRECTION = (10.0, 28.0)  #: camera azimuth, elevation, deg
+CAMERA_MARGIN = 0.06  #: free fraction of the half-frame around the mechanism (the panel and controls sit in corners)
 
 
 def _homogeneous(R: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -70,6 +74,27 @@ def _triad(vis, path: str, length: float, radius: float) -> None:
         node.set_transform(_homogeneous(_axis_rotation(k), 0.5 * length * np.eye(3)[k]))
 
 
+def _circle(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: float, n: int) -> np.ndarray:
+    """Line-segment vertex pairs (2n, 3) of a circle of ``radius`` about ``centre`` in the plane of ``u``, ``v``."""
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    ring = centre + radius * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v)
+    return np.stack([ring[:-1], ring[1:]], axis=1).reshape(-1, 3)
+
+
+def ghost_outline(disc_radius: float, disc_half_thickness: float, sphere_centres: np.ndarray,
+                  sphere_radius: float) -> np.ndarray:
+    """Vertex pairs (k, 3), m, frame M, of the closed-form platform's wireframe at true size: the disc's two
+    rims (radius ``disc_radius`` at z = +-``disc_half_thickness``), a spoke from the centre to each of
+    ``sphere_centres`` (3, 3) and three orthogonal rings of ``sphere_radius`` around each."""
+    ex, ey, ez = np.eye(3)
+    parts = [_circle(np.array([0.0, 0.0, z]), ex, ey, disc_radius, 96)
+             for z in (-disc_half_thickness, disc_half_thickness)]
+    for c in np.asarray(sphere_centres, dtype=float):
+        parts.append(np.stack([np.array([0.0, 0.0, disc_half_thickness]), c]))
+        parts += [_circle(c, u, v, sphere_radius, 32) for u, v in ((ex, ey), (ey, ez), (ez, ex))]
+    return np.concatenate(parts)
+
+
 class MechanismScene:
     """The 3PPS drawn in a ``meshcat.Visualizer`` (live or :class:`~comparisons.viewer.meshcat_page.OfflineWindow`)."""
 
@@ -81,17 +106,16 @@ class MechanismScene:
         self.viz.loadViewerModel(rootNodeName=ROOT)
         _triad(vis, "pps3/triads/base", 1.5 * p.r, 0.04 * p.r)
         _triad(vis, PLATFORM_FRAME, 1.8 * p.r, 0.04 * p.r)
-        ghost = mg.MeshLambertMaterial(color=GHOST_COLOR, transparent=True, opacity=GHOST_OPACITY)
-        vis[f"{GHOST}/disc"].set_object(mg.Cylinder(0.02 * p.r, 1.3 * p.r), ghost)
-        vis[f"{GHOST}/disc"].set_transform(_homogeneous(_axis_rotation(2), np.zeros(3)))
-        for i, e in enumerate(leg_directions(), start=1):
-            vis[f"{GHOST}/ball_{i}"].set_object(mg.Sphere(0.16 * p.r), ghost)
-            vis[f"{GHOST}/ball_{i}"].set_transform(_homogeneous(np.eye(3), p.r * e))
+        shapes = {g.name: g.geometry for g in self.geometry.geometryObjects}
+        disc, ball = shapes[PLATFORM_DISC], shapes[SPHERE_BALL]  # the ghost has the platform's true size
+        lines = ghost_outline(disc.radius, disc.halfLength, p.r * leg_directions(), ball.radius)
+        vis[f"{GHOST}/outline"].set_object(mg.LineSegments(mg.PointsGeometry(lines.T.astype(np.float32)),
+                                                           mg.LineBasicMaterial(color=GHOST_COLOR)))
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
         vis["/Background"].set_property("top_color", BACKGROUND[0])
         vis["/Background"].set_property("bottom_color", BACKGROUND[1])
-        self.camera = camera or fit_camera(self.outline(self.model.assemble(np.zeros(3))), *VIEW_DIRECTION)
+        self.camera = camera or fit_camera(self.envelope(), *VIEW_DIRECTION, margin=CAMERA_MARGIN)
         self.camera.apply(vis, ROOT)
 
     def placements(self, q: np.ndarray, R_ghost: np.ndarray, P_ghost: np.ndarray) -> dict[str, np.ndarray]:
@@ -122,6 +146,12 @@ class MechanismScene:
             pts.append(local @ M.rotation.T + M.translation)
         return np.concatenate(pts)
 
+    def envelope(self) -> np.ndarray:
+        """Outline points (n, 3), m, at the bottom and the top of the active stroke: the camera frames these,
+        so every pose of the stroke is in view and the camera does not depend on what is shown."""
+        lo, hi = self.model.params.active_stroke
+        return np.concatenate([self.outline(self.model.assemble(np.full(3, q))) for q in (lo, hi)])
+
     def show(self, states: States, i: int = 0) -> None:
         """Place the scene at frame ``i``."""
         for path, T in self.placements(states.q[i], states.R_ghost[i], states.P_ghost[i]).items():
@@ -140,12 +170,17 @@ class MechanismScene:
 
 
 def populate(vis, model: PinocchioModel, states: States, repetitions: int = 1) -> MechanismScene:
-    """Draw ``states`` into ``vis``: one pose, or an animation (playing) when there are several frames."""
+    """Draw ``states`` into ``vis``: one pose, or an animation (playing) when there are several frames, and
+    give the values panel its frames (:func:`~comparisons.viewer.view_states.frame_text`) when the window
+    takes them (``set_overlay``: :class:`OfflineWindow`, and :class:`LiveViewer`'s window)."""
     scene = MechanismScene(vis, model)
     if len(states) > 1:
         scene.animate(states, play=True, repetitions=repetitions)
     else:
         scene.show(states, 0)
+    set_overlay = getattr(vis.window, "set_overlay", None)  # the offline page and the live viewer's server
+    if set_overlay is not None:
+        set_overlay(states.t - states.t[0], [frame_text(states, i) for i in range(len(states))])
     return scene
 
 
@@ -154,7 +189,6 @@ def static_page(model: PinocchioModel, states: States, title: str = "pps3 view")
     window = OfflineWindow(title)
     vis = meshcat.Visualizer(window=window)
     populate(vis, model, states, repetitions=1000)
-    window.set_overlay(states.t - states.t[0], [frame_text(states, i) for i in range(len(states))])
     return vis.static_html()
 
 
@@ -165,7 +199,7 @@ class LiveViewer:
         self.server = LoopbackServer()
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
-                self.vis = meshcat.Visualizer(zmq_url=self.server.zmq_url)
+                self.vis = meshcat.Visualizer(window=LoopbackWindow(self.server.zmq_url))
         except Exception:
             self.server.close()
             raise

@@ -86,42 +86,64 @@ def _num(x: float, fmt: str) -> str:
     return format(float(np.round(x, 12)) + 0.0, fmt)  # never "-0.000"
 
 
+def _width(values: np.ndarray | None, fmt: str, header: str) -> int:
+    """Characters that every value of ``values`` (any shape) formatted with ``fmt``, and ``header``, fit in."""
+    if values is None:
+        return max(len(header), 3)  # "n/a"
+    v = np.asarray(values, dtype=float).reshape(-1)
+    probes = [v.min(), v.max()]
+    nonzero = np.abs(v[v != 0.0])
+    if nonzero.size:  # the longest signed forms of an e format (a 3-digit exponent)
+        probes += [-nonzero.min(), -nonzero.max()]
+    return max(len(header), *(len(_num(x, fmt)) for x in probes))
+
+
+#: the values panel's columns: header, States attribute, format (SI units)
+PANEL_COLUMNS = (("qa (m)", "qa", ".6f"), ("qp (m)", "qp", ".2e"), ("tau (N)", "tau", ".3f"),
+                 ("flex (N)", "flexure", ".3f"), ("|Fs| (N)", "sphere_force", ".3f"))
+GAP = "  "  #: between columns
+
+
 def frame_text(states: States, i: int) -> str:
-    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form")."""
+    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form").
+
+    Each column is as wide as its widest value over all frames plus :data:`GAP`, so columns never run
+    together (forces of 1000 N and more included) and do not move from frame to frame."""
     s = states
     head = "static pose" if s.static else f"t = {s.t[i]:.3f} s" + (f", frame {i + 1}/{len(s)}" if len(s) > 1 else "")
+    cols = [(h, getattr(s, attr), f) for h, attr, f in PANEL_COLUMNS]
+    widths = [_width(a, f, h) for h, a, f in cols]
     lines = [f"3PPS as Pinocchio assembles it; {head}",
-             f"{'leg':<3}{'qa (m)':>9}{'qp (m)':>11}{'tau (N)':>9}{'flex (N)':>9}{'|Fs| (N)':>9}"]
+             "leg" + "".join(f"{GAP}{h:>{w}}" for (h, _, _), w in zip(cols, widths))]
     for k in range(3):
-        tau = _num(s.tau[i, k], "9.3f") if s.tau is not None else f"{'n/a':>9}"
-        fs = _num(s.sphere_force[i, k], "9.3f") if s.sphere_force is not None else f"{'n/a':>9}"
-        lines.append(f"{k + 1:<3}{_num(s.qa[i, k], '9.6f')}{_num(s.qp[i, k], '11.2e')}{tau}"
-                     f"{_num(s.flexure[i, k], '9.3f')}{fs}")
+        cells = [f"{'n/a' if a is None else _num(a[i, k], f):>{w}}" for (_, a, f), w in zip(cols, widths)]
+        lines.append(f"{k + 1:<3}" + "".join(GAP + c for c in cells))
     if s.tau_closed_form is not None:
         lines.append("closed-form tau (N): " + " ".join(_num(x, ".3f") for x in s.tau_closed_form[i]))
     else:
         lines.append("forces need the dqa1..3 and ddqa1..3 columns")
     lines.append("platform P (m): " + " ".join(_num(x, ".6f") for x in s.P[i]))
-    lines.append(f"closed-form ghost offset: {s.ghost_offset[i]:.1e} m")
-    lines.append("flex = -k qp (flexure); |Fs| = sphere joint force")
+    lines.append(f"magenta: closed-form platform, off by {s.ghost_offset[i]:.1e} m")
+    lines.append("flex = -k qp; |Fs| = sphere joint force")
     return "\n".join(lines)
 
 
 def summary(states: States, max_rows: int = 11) -> str:
-    """The printed table: :func:`frame_text` for one frame, else every k-th frame (at most ``max_rows``)."""
+    """The printed table: :func:`frame_text` for one frame, else every k-th frame (at most ``max_rows``),
+    in columns as wide as their widest value over all frames plus :data:`GAP`."""
     s = states
     if len(s) == 1:
         return frame_text(s, 0)
     rows = np.unique(np.linspace(0, len(s) - 1, min(max_rows, len(s))).round().astype(int))
-    cols = [("t (s)", s.t[:, None], "8.3f")] + [(f"qa{k} (m)", s.qa[:, k - 1 : k], "10.6f") for k in (1, 2, 3)]
-    cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], "11.2e") for k in (1, 2, 3)]
+    cols = [("t (s)", s.t[:, None], ".3f")] + [(f"qa{k} (m)", s.qa[:, k - 1 : k], ".6f") for k in (1, 2, 3)]
+    cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], ".2e") for k in (1, 2, 3)]
     if s.tau is not None:
-        cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], "10.3f") for k in (1, 2, 3)]
-    width = [max(len(name) + 1, len(_num(0.0, fmt))) for name, _, fmt in cols]
+        cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], ".3f") for k in (1, 2, 3)]
+    width = [_width(a, fmt, name) + len(GAP) for name, a, fmt in cols]
     lines = ["".join(f"{name:>{w}}" for (name, _, _), w in zip(cols, width))]
     for i in rows:
         lines.append("".join(f"{_num(a[i, 0], fmt):>{w}}" for (_, a, fmt), w in zip(cols, width)))
-    tail = f"{len(s)} frames; closed-form ghost offset <= {s.ghost_offset.max():.1e} m"
+    tail = f"{len(s)} frames; closed-form platform offset <= {s.ghost_offset.max():.1e} m"
     if s.tau is not None:
         tail += f"; max |tau - tau closed form| = {np.abs(s.tau - s.tau_closed_form).max():.2e} N"
     else:
