@@ -5,6 +5,7 @@ import pytest
 
 from comparisons.control.report_section import control_section
 from comparisons.control.tracking import OFFSET, Gains, scaled_params, track
+from comparisons.report import progress as P
 from comparisons.report.simulation_checks import simulation_section
 from pps3_pin import dynamics as D
 from pps3_pin.models import get_model
@@ -74,7 +75,13 @@ def test_mismatch_leaves_the_predicted_quasi_static_error(params, plant, desired
 
 
 def test_control_section_writes_its_figures_and_summary(tmp_path, params):
-    sec = control_section(tmp_path, params, duration=0.3, step=3e-3)
+    said = []
+    with P.listening(said.append):
+        sec = control_section(tmp_path, params, duration=0.3, step=3e-3)
+    for label in ("exact model", "model +10 %", "model -10 %"):  # progress inside the section, in words
+        what = f"forward simulation, Pinocchio plant, {label}"
+        mine = [m for m in said if m.startswith(what + ": ")]
+        assert mine[0] == f"{what}: 0 %" and mine[-1] == f"{what}: 100 %", said
     assert sec.markdown.startswith("## Model-based tracking control")
     assert len(sec.files) == 2 and all(p.exists() and p.stat().st_size > 1000 for p in sec.files)
     cases = sec.summary["control"]["cases"]
@@ -85,7 +92,12 @@ def test_control_section_writes_its_figures_and_summary(tmp_path, params):
 
 
 def test_simulation_section_reports_fourth_order_and_the_interpolation_floor(tmp_path, params):
-    sec = simulation_section(tmp_path, params, duration=0.3, steps=(4e-3, 2e-3, 1e-3))
+    said = []
+    with P.listening(said.append):
+        sec = simulation_section(tmp_path, params, duration=0.3, steps=(4e-3, 2e-3, 1e-3))
+    for what in ("open-loop replays, closed-form model", "open-loop replays, Pinocchio plant",
+                 "free motion, closed-form model", "free motion, Pinocchio plant"):
+        assert f"{what}: 0 %" in said and f"{what}: 100 %" in said, said
     assert sec.markdown.startswith("## Forward simulation")
     assert all(p.exists() for p in sec.files)
     rep = sec.summary["simulation"]["replay_max_error_m"]

@@ -53,6 +53,27 @@ def test_every_promised_file_exists_and_every_figure_is_a_real_png(report):
         assert (grey < 0.5).mean() > 0.01 and len(np.unique(np.round(grey, 2))) > 20, name  # drawn, not blank
     linked = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (out / "report.md").read_text()))
     assert set(pngs) <= linked and all((out / f).is_file() for f in linked)
+    for name in pngs:  # every figure also as SVG, listed right after its PNG and linked from the report
+        svg = name[:-4] + ".svg"
+        assert files[files.index(name) + 1] == svg, name
+        text = (out / svg).read_text(encoding="utf-8")
+        assert text.startswith("<?xml") and "<svg" in text and "<path" in text and "Date" not in text, svg
+        assert f"]({svg})" in (out / "report.md").read_text()
+
+
+def test_figures_are_byte_equal_from_run_to_run(tmp_path):
+    from comparisons.report import figures as F
+
+    def draw(name):
+        fig, ax = F.new_figure(1, 1, "t")
+        ax[0, 0].plot([0.0, 1.0, 2.0], [1.0, 3.0, 2.0], label="x")
+        F.label(ax[0, 0], "t (s)", "x (m)")
+        return F.finish(fig, tmp_path / name)
+
+    a, b = draw("a.png"), draw("b.png")
+    assert a.read_bytes() == b.read_bytes()
+    assert F.svg_path(a).read_bytes() == F.svg_path(b).read_bytes()
+    assert F.figure_files([a, tmp_path / "x.txt"]) == [a, tmp_path / "a.svg", tmp_path / "x.txt"]
 
 
 def test_summary_schema_and_values(report, params):
@@ -133,6 +154,32 @@ def test_custom_sections_missing_and_failing_ones(tmp_path, params):
     assert s["rich"] == {"mass_kg": params.total_mass, "bad": None}
     assert s["files"] == ["report.md", "summary.json", "extra.txt"]
     assert s["sections"]["failed"] == [{"section": "broken", "error": "RuntimeError: boom"}]
+
+
+def test_progress_names_each_section_in_words_and_reports_inside_it(tmp_path, params):
+    from comparisons.report import progress as P
+
+    ticks = iter([0.0, 0.5, 1.2, 1.4, 2.6, 9.0])  # a clock, s: the 2nd and 4th steps come too soon
+
+    def slow(out_dir, p):
+        P.say("warming up")
+        advance = P.counter(5, "forward simulation, Pinocchio plant", step=0.2, clock=lambda: next(ticks))
+        for _ in range(5):
+            advance(1)
+        return "## Slow\n"
+
+    calls = []
+    R.build_report(tmp_path, params, [R.stiffness_sweep_section, slow], progress=lambda *a: calls.append(a))
+    title = R.TITLES["stiffness_sweep_section"]
+    assert title == "stiffness sweep (Figure 11)" and calls[0] == (1, 2, title)
+    assert calls[1:] == [(2, 2, "slow"), (2, 2, "slow: warming up")] + [
+        (2, 2, f"slow: forward simulation, Pinocchio plant: {p} %") for p in (0, 40, 80, 100)]
+    said = []
+    with P.listening(said.append):
+        P.say("outside")
+    P.say("nobody listens")  # no listener: nothing happens, nothing raised
+    assert said == ["outside"]
+    assert all(R.TITLES.get(e if isinstance(e, str) else e.__name__) for e in R.SECTIONS)  # every default one
 
 
 def test_every_optional_section_of_the_default_list_resolves():

@@ -191,6 +191,9 @@ def test_view_html_of_a_pose_and_no_overwrite(tmp_path, capsys, model):
     code, _, err = run(capsys, "view", "--joints", "0,0.02,0", "--html", str(page))
     assert code == 2 and err.count("\n") == 1 and "pass --force" in err
     assert run(capsys, "view", "--pose", "0.05,0.02,0.19", "--html", str(page), "--force")[0] == 0
+    again = tmp_path / "again.html"
+    assert run(capsys, "view", "--pose", "0.05,0.02,0.19", "--html", str(again))[0] == 0
+    assert again.read_bytes() == page.read_bytes()  # no random ids: two runs write the same page
 
 
 @pytest.mark.parametrize(
