@@ -259,6 +259,8 @@ def test_view_serves_on_loopback_until_ctrl_c(monkeypatch, capsys):
         root = started[0].url.split("/static/")[0]
         with opener.open(root + OVERLAY_URL, timeout=10) as resp:
             fetched["overlay"] = json.loads(resp.read())
+        with opener.open(f"{root}{OVERLAY_URL}?since={fetched['overlay']['version']}", timeout=10) as resp:
+            fetched["unchanged"] = resp.status, resp.read()
         ports = [int(u.split(":")[2].split("/")[0]) for u in (started[0].url, started[0].server.zmq_url)]
         fetched["listening"] = [a for port in ports for a in listening_addresses(port)]
         raise KeyboardInterrupt
@@ -274,7 +276,9 @@ def test_view_serves_on_loopback_until_ctrl_c(monkeypatch, capsys):
     assert started[0].url.startswith("http://127.0.0.1:") and started[0].url in out
     assert "<html" in fetched["page"].lower() and "tau (N)" in out
     assert 'id="pps3-overlay"' in fetched["page"] and "viewer.connect()" in fetched["page"]  # the values panel
-    assert fetched["overlay"]["t"] == [0.0] and fetched["overlay"]["text"][0] in out  # the printed frame's values
+    frames = fetched["overlay"]["frames"]
+    assert frames["t"] == [0.0] and frames["text"][0] in out  # the printed frame's values
+    assert fetched["unchanged"] == (204, b"")  # polled again: nothing to send
     assert started[0].process.poll() is not None  # the server is gone
     assert len(fetched["listening"]) >= 2 and all(a.startswith("127.") for a in fetched["listening"])  # loopback only
 

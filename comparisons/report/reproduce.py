@@ -1,4 +1,4 @@
-"""The reproduction report of Zhu et al. 2023 (``pps3 reproduce``): report.md, PNG figures, summary.json.
+"""The reproduction report of Zhu et al. 2023 (``pps3 reproduce``): report.md, figures (PNG and SVG), summary.json.
 
 Adding a section
 ----------------
@@ -6,7 +6,7 @@ Adding a section
 
     def my_section(out_dir: pathlib.Path, params: pps3_pin.params.Params) -> str | Section: ...
 
-It writes its figures (PNG, via :mod:`comparisons.report.figures`) into ``out_dir`` and returns
+It writes its figures (PNG and SVG, via :mod:`comparisons.report.figures`) into ``out_dir`` and returns
 Markdown that starts with a ``## `` heading; returning a :class:`~comparisons.report.section.Section`
 also adds entries to ``summary.json`` (top-level keys, e.g. ``{"control": {...}}``) and
 lists the files it wrote. An entry of :data:`SECTIONS` is either the function itself or
@@ -17,6 +17,9 @@ To add one, append to the list (``SECTIONS.append("comparisons.control.report_se
 or add a line below. A builder that raises is reported in the report and in
 ``summary.json`` under ``sections.failed``, the other sections still run, and
 :attr:`ReportResult.ok` is False (``pps3 reproduce`` then exits with status 1).
+
+Progress: :data:`TITLES` names each section in words for the ``progress`` callback of
+:func:`build_report`; a long section reports inside it through :mod:`comparisons.report.progress`.
 """
 
 from __future__ import annotations

@@ -36,7 +36,8 @@ import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
-#: where the live viewer's page fetches the panel's frames (JSON ``{"t": [...], "text": [...]}``)
+#: where the live viewer's page fetches the panel's frames: ``?since=V`` answers 204 (no content) while the
+#: frames are still those of version V, else JSON ``{"version": V, "frames": {"t": [...], "text": [...]}}``
 OVERLAY_URL = "/pps3/overlay.json"
 
 _PAGE = """<!DOCTYPE html>
@@ -74,9 +75,13 @@ _OVERLAY_JS = """<script>
     while (i + 1 < frames.t.length && frames.t[i + 1] <= t + 1e-9) { i++; }
     if (i !== shown) { panel.textContent = frames.text[i]; panel.style.display = ""; shown = i; }
   }
-  function load() {
-    fetch(source, {cache: "no-store"}).then(function (r) { return r.ok ? r.json() : null; })
-      .then(function (f) { if (f && f.text && f.text.length) { frames = f; shown = -1; update(); } })
+  var version = -1;
+  function load() {  // the server answers 204 while its frames are those of `version`
+    fetch(source + "?since=" + version, {cache: "no-store"})
+      .then(function (r) { return r.status === 200 ? r.json() : null; })
+      .then(function (d) {
+        if (d && d.frames && d.frames.text) { version = d.version; frames = d.frames; shown = -1; update(); }
+      })
       .catch(function () {});
   }
   if (source) { load(); setInterval(load, 1000); }

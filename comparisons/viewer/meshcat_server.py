@@ -97,12 +97,16 @@ def main() -> None:
             self.bridge = bridge
 
         def get(self):
-            self.set_header("Content-Type", "application/json")
             self.set_header("Cache-Control", "no-store")
-            self.write(self.bridge.overlay)
+            version, frames = self.bridge.overlay
+            if self.get_argument("since", None) == str(version):
+                self.set_status(204)  # unchanged: the page keeps what it has (the frames can be megabytes)
+                return
+            self.set_header("Content-Type", "application/json")
+            self.write(b'{"version": %d, "frames": %s}' % (version, frames))
 
     class Bridge(zmqserver.ZMQWebSocketBridge):
-        overlay = b'{"t": [], "text": []}'
+        overlay = (0, b'{"t": [], "text": []}')  #: (version, frames as JSON)
 
         def make_app(self):
             app = tornado.web.Application([  # meshcat's routes (make_app), our page and panel data first
@@ -118,7 +122,7 @@ def main() -> None:
 
         def handle_zmq(self, frames):
             if frames[0] == OVERLAY_COMMAND:
-                self.overlay = frames[2]
+                self.overlay = (self.overlay[0] + 1, frames[2])
                 self.zmq_socket.send(b"ok")
             else:
                 super().handle_zmq(frames)

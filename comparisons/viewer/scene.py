@@ -15,9 +15,11 @@ says what it is.
 
 Trajectories become a meshcat animation (``meshcat.animation.Animation``, clip
 time = sample time - first sample time, s). What each frame shows is computed in
-:mod:`comparisons.viewer.view_states`; the static page (:func:`static_page`) carries its
-values panel. The live viewer (:class:`LiveViewer`) is a meshcat server bound to
-127.0.0.1 (:mod:`comparisons.viewer.meshcat_server`).
+:mod:`comparisons.viewer.view_states`; the static page (:func:`static_page`) and the live
+viewer's page both carry its values panel (:func:`populate` hands the frames to either). The
+live viewer (:class:`LiveViewer`) is a meshcat server bound to 127.0.0.1
+(:mod:`comparisons.viewer.meshcat_server`). The camera (:meth:`MechanismScene.envelope`) frames
+the mechanism at both ends of the active stroke, whatever pose is shown.
 """
 
 from __future__ import annotations
