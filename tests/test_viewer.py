@@ -140,6 +140,7 @@ def test_panel_and_table_columns_stay_apart_at_large_forces(model):
     big = dataclasses.replace(st, tau=st.tau * np.array([[1.0], [-60.0], [700.0]]),
                               sphere_force=st.sphere_force * np.array([[1.0], [1e2], [1e4]]))
     assert np.abs(big.tau).max() > 1e4 and big.sphere_force.max() > 1e4
+    assert view_states.frame_texts(big) == [view_states.frame_text(big, i) for i in range(3)]
     panel = [view_states.frame_text(big, i).splitlines()[1:5] for i in range(3)]  # header and the 3 legs
     table = view_states.summary(big).splitlines()[:4]  # header and the 3 frames
     for lines, columns in [(p, 6) for p in panel] + [(table, 10)]:

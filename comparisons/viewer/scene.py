@@ -43,7 +43,7 @@ from pps3_pin.urdf import generate_urdf
 from .camera import Camera, fit_camera
 from .meshcat_page import OfflineWindow
 from .meshcat_server import LoopbackServer, LoopbackWindow
-from .view_states import States, frame_text
+from .view_states import States, frame_texts
 
 logger = logging.getLogger(__name__)
 
@@ -173,7 +173,7 @@ class MechanismScene:
 
 def populate(vis, model: PinocchioModel, states: States, repetitions: int = 1) -> MechanismScene:
     """Draw ``states`` into ``vis``: one pose, or an animation (playing) when there are several frames, and
-    give the values panel its frames (:func:`~comparisons.viewer.view_states.frame_text`) when the window
+    give the values panel its frames (:func:`~comparisons.viewer.view_states.frame_texts`) when the window
     takes them (``set_overlay``: :class:`OfflineWindow`, and :class:`LiveViewer`'s window)."""
     scene = MechanismScene(vis, model)
     if len(states) > 1:
@@ -182,7 +182,7 @@ def populate(vis, model: PinocchioModel, states: States, repetitions: int = 1) -
         scene.show(states, 0)
     set_overlay = getattr(vis.window, "set_overlay", None)  # the offline page and the live viewer's server
     if set_overlay is not None:
-        set_overlay(states.t - states.t[0], [frame_text(states, i) for i in range(len(states))])
+        set_overlay(states.t - states.t[0], frame_texts(states))
     return scene
 
 

@@ -10,7 +10,7 @@ the closed-form pose :math:`(R, P)` of Eqs. (5)-(12) (the ghost), the closed-for
 forces of Eq. (47), the flexure forces :math:`-k_i q_{p_i}` (N) and the largest
 distance between the two models' sphere centres :math:`\max_i |(R - R_{cf}) r e_i + P - P_{cf}|` (m).
 
-:func:`frame_text` is the values panel of one frame, :func:`summary` the printed
+:func:`frame_text` is the values panel of one frame (:func:`frame_texts` of all), :func:`summary` the printed
 table, :func:`frame_columns` the per-frame CSV columns, :func:`frame_indices` the
 resampling of a trajectory to the animation's frame rate.
 """
@@ -104,15 +104,20 @@ PANEL_COLUMNS = (("qa (m)", "qa", ".6f"), ("qp (m)", "qp", ".2e"), ("tau (N)", "
 GAP = "  "  #: between columns
 
 
-def frame_text(states: States, i: int) -> str:
+def _panel_widths(states: States) -> list[int]:
+    return [_width(getattr(states, attr), f, h) for h, attr, f in PANEL_COLUMNS]
+
+
+def frame_text(states: States, i: int, widths: list[int] | None = None) -> str:
     """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form").
 
     Each column is as wide as its widest value over all frames plus :data:`GAP`, so columns never run
-    together (forces of 1000 N and more included) and do not move from frame to frame."""
+    together (forces of 1000 N and more included) and do not move from frame to frame (``widths``:
+    those column widths if already known, see :func:`frame_texts`)."""
     s = states
     head = "static pose" if s.static else f"t = {s.t[i]:.3f} s" + (f", frame {i + 1}/{len(s)}" if len(s) > 1 else "")
     cols = [(h, getattr(s, attr), f) for h, attr, f in PANEL_COLUMNS]
-    widths = [_width(a, f, h) for h, a, f in cols]
+    widths = widths or _panel_widths(s)
     lines = [f"3PPS as Pinocchio assembles it; {head}",
              "leg" + "".join(f"{GAP}{h:>{w}}" for (h, _, _), w in zip(cols, widths))]
     for k in range(3):
@@ -126,6 +131,12 @@ def frame_text(states: States, i: int) -> str:
     lines.append(f"magenta: closed-form platform, off by {s.ghost_offset[i]:.1e} m")
     lines.append("flex = -k qp; |Fs| = sphere joint force")
     return "\n".join(lines)
+
+
+def frame_texts(states: States) -> list[str]:
+    """:func:`frame_text` of every frame (the column widths computed once)."""
+    widths = _panel_widths(states)
+    return [frame_text(states, i, widths) for i in range(len(states))]
 
 
 def summary(states: States, max_rows: int = 11) -> str:
