@@ -193,3 +193,51 @@ def test_every_optional_section_of_the_default_list_resolves():
 def test_default_section_list_is_appendable():
     assert R.SECTIONS[0] is R.validation_section
     assert all(callable(e) or (isinstance(e, str) and ":" in e) for e in R.SECTIONS)
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The figures a section draws, by file name."""
+    from comparisons.report import figures as F
+
+    figs, finish = {}, F.finish
+
+    def keep(fig, path):
+        figs[path.name] = fig  # finish closes it; the Figure object stays readable
+        return finish(fig, path)
+
+    monkeypatch.setattr(F, "finish", keep)
+    return figs
+
+
+def test_spectrum_stems_are_at_the_true_frequencies(tmp_path, params, drawn):
+    from comparisons.report.stiffness_components import stiffness_component_section, stiffness_components
+
+    stiffness_component_section(tmp_path, params)
+    d = stiffness_components(params)
+    for i, leg in enumerate(d.legs):
+        fig = drawn[f"fig{12 + i}_stiffness_force_leg{i + 1}.png"]
+        lower = [a for a in fig.axes if a.containers]  # the spectrum and its twin
+        xs = [c.markerline.get_xdata() for a in lower for c in a.containers]
+        assert len(xs) == 2
+        assert leg.force_peaks.dominant in xs[0] and leg.passive_peaks.dominant in xs[1]
+        for x in xs:  # every stem on a bin of the 0.25 Hz grid, none shifted
+            np.testing.assert_allclose(np.asarray(x) / 0.25, np.round(np.asarray(x) / 0.25), atol=1e-12)
+
+
+def test_figure_16_says_its_axis_is_cut_and_figure_11b_hides_no_marker(tmp_path, params, drawn):
+    from comparisons.report.paper_gap import paper_gap_section
+
+    paper_gap_section(tmp_path, params)
+    for a in drawn["fig16_paper_gap_experiments.png"].axes:
+        lo = a.get_xlim()[0]
+        assert lo > 0 and f"starts at {lo:.1f} N, not 0" in a.get_xlabel()
+        assert not a.patches  # no bars: lengths from a cut axis would mislead
+    R.stiffness_sweep_section(tmp_path, params)
+    ax = drawn["fig11b_max_force_vs_stiffness.png"].axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    band = lines["this model, max over the 3 joints"]
+    assert band.get_marker() in ("None", "", None) and band.get_zorder() <= min(ln.get_zorder() for ln in lines.values())
+    joints = [ln for label, ln in lines.items() if "|$\\tau" in label or "$|\\tau" in label]
+    assert len(joints) == 3 and len({ln.get_marker() for ln in joints}) == 3  # coinciding joints stay apart
+    assert all(ln.get_markerfacecolor() == "none" for ln in joints if ln.get_marker() == "o")
