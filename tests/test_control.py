@@ -74,10 +74,30 @@ def test_mismatch_leaves_the_predicted_quasi_static_error(params, plant, desired
     assert run.max_error_after(0.3) < 0.5 * np.abs(OFFSET).max()
 
 
-def test_control_section_writes_its_figures_and_summary(tmp_path, params):
-    said = []
+def test_control_section_writes_its_figures_and_summary(tmp_path, params, monkeypatch):
+    from comparisons.control import report_section as C
+    from comparisons.report import figures as F
+
+    said, figs, finish = [], {}, F.finish
+
+    def keep(fig, path):
+        figs[path.name] = fig
+        return finish(fig, path)
+
+    monkeypatch.setattr(F, "finish", keep)
     with P.listening(said.append):
-        sec = control_section(tmp_path, params, duration=0.3, step=3e-3)
+        sec = control_section(tmp_path, params, duration=0.6, step=3e-3)
+    top, zoom = figs["control_forces.png"].axes[:2]
+    for a in (top, zoom):  # the feed-forward: dashed, narrower and drawn over the applied force, so both show
+        applied = [ln for ln in a.get_lines() if ln.get_label().endswith("applied")]
+        ff = [ln for ln in a.get_lines() if ln.get_label().endswith("feed-forward")]
+        assert len(applied) == len(ff) == 3
+        assert all(f.get_linestyle() != "-" and f.get_linewidth() < b.get_linewidth() for f, b in zip(ff, applied))
+        assert all(a.get_lines().index(f) > a.get_lines().index(b) for f, b in zip(ff, applied))
+    assert zoom.get_xlim() == (0.0, C.ZOOM_S)
+    lo, hi = top.get_ylim()
+    run_ff = np.concatenate([ln.get_ydata() for ln in top.get_lines() if ln.get_label().endswith("feed-forward")])
+    assert lo < run_ff.min() and run_ff.max() < hi and hi - lo < 2 * np.ptp(run_ff)  # zoomed on the feed-forward
     for label in ("exact model", "model +10 %", "model -10 %"):  # progress inside the section, in words
         what = f"forward simulation, Pinocchio plant, {label}"
         mine = [m for m in said if m.startswith(what + ": ")]

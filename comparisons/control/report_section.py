@@ -36,9 +36,10 @@ def _figures(out_dir: Path, runs: list[ControlRun]) -> list[Path]:
     fig, ax = F.new_figure(len(runs) + 2, 1, "Computed-torque actuator forces and their feedback part",
                            sharex=False)
     run = runs[0]
-    steady = run.t >= ZOOM_S
+    zoom = min(ZOOM_S, float(run.t[-1]) / 2.0)  # a short run still has a steady part
+    steady = run.t >= zoom
     lo, hi = run.tau_ff.min(), run.tau_ff.max()
-    for a, window in ((ax[0, 0], slice(None)), (ax[1, 0], run.t <= ZOOM_S)):
+    for a, window in ((ax[0, 0], slice(None)), (ax[1, 0], run.t <= zoom)):
         for i in range(3):  # applied: wide and pale; feed-forward: dark dashes on top, visible where they coincide
             a.plot(run.t[window], run.tau[window, i], color=F.LEG_COLOURS[i], lw=3.5, alpha=0.35,
                    label=f"$\\tau_{i + 1}$ applied")
@@ -49,8 +50,8 @@ def _figures(out_dir: Path, runs: list[ControlRun]) -> list[Path]:
     ax[0, 0].set_ylim(lo - 0.15 * span, hi + 0.15 * span)  # the start transient is in the panel below
     ax[0, 0].set_title(f"{run.label}: applied (pale, wide) and feed-forward (dashed); start transient: below",
                        fontsize=9)
-    ax[1, 0].set_xlim(0.0, ZOOM_S)
-    ax[1, 0].set_title(f"{run.label}: the first {ZOOM_S:g} s (start offset corrected by the feedback)", fontsize=9)
+    ax[1, 0].set_xlim(0.0, zoom)
+    ax[1, 0].set_title(f"{run.label}: the first {zoom:g} s (start offset corrected by the feedback)", fontsize=9)
     F.label(ax[1, 0], "t (s)", None, legend=False)
     ax[1, 0].legend(fontsize=8, loc="upper right", ncol=3)
     for a, run in zip(ax[2:, 0], runs):
@@ -111,7 +112,7 @@ def control_section(out_dir: Path, params: Params, duration: float = 4.0, step: 
                   "max abs force (N)", f"max abs (tau - tau_ff), {after} (N)"], rows),
         *(F.markdown_image(p, c) for p, c in zip(files, (
             "Tracking error per joint (log scale, um).",
-            f"Actuator forces of the exact-model case over the whole run and its first {ZOOM_S:g} s (applied: pale "
+            f"Actuator forces of the exact-model case over the whole run and its first {min(ZOOM_S, duration / 2):g} s (applied: pale "
             "and wide; feed-forward of the desired motion: dashed) and, per case, the applied force minus the "
             "inverse dynamics of the desired motion with the true parameters (symmetric log scale, linear below 0.01 N).",
         ))),
