@@ -53,6 +53,27 @@ def test_every_promised_file_exists_and_every_figure_is_a_real_png(report):
         assert (grey < 0.5).mean() > 0.01 and len(np.unique(np.round(grey, 2))) > 20, name  # drawn, not blank
     linked = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (out / "report.md").read_text()))
     assert set(pngs) <= linked and all((out / f).is_file() for f in linked)
+    for name in pngs:  # every figure also as SVG, listed right after its PNG and linked from the report
+        svg = name[:-4] + ".svg"
+        assert files[files.index(name) + 1] == svg, name
+        text = (out / svg).read_text(encoding="utf-8")
+        assert text.startswith("<?xml") and "<svg" in text and "<path" in text and "Date" not in text, svg
+        assert f"]({svg})" in (out / "report.md").read_text()
+
+
+def test_figures_are_byte_equal_from_run_to_run(tmp_path):
+    from comparisons.report import figures as F
+
+    def draw(name):
+        fig, ax = F.new_figure(1, 1, "t")
+        ax[0, 0].plot([0.0, 1.0, 2.0], [1.0, 3.0, 2.0], label="x")
+        F.label(ax[0, 0], "t (s)", "x (m)")
+        return F.finish(fig, tmp_path / name)
+
+    a, b = draw("a.png"), draw("b.png")
+    assert a.read_bytes() == b.read_bytes()
+    assert F.svg_path(a).read_bytes() == F.svg_path(b).read_bytes()
+    assert F.figure_files([a, tmp_path / "x.txt"]) == [a, tmp_path / "a.svg", tmp_path / "x.txt"]
 
 
 def test_summary_schema_and_values(report, params):
@@ -135,6 +156,32 @@ def test_custom_sections_missing_and_failing_ones(tmp_path, params):
     assert s["sections"]["failed"] == [{"section": "broken", "error": "RuntimeError: boom"}]
 
 
+def test_progress_names_each_section_in_words_and_reports_inside_it(tmp_path, params):
+    from comparisons.report import progress as P
+
+    ticks = iter([0.0, 0.5, 1.2, 1.4, 2.6, 9.0])  # a clock, s: the 2nd and 4th steps come too soon
+
+    def slow(out_dir, p):
+        P.say("warming up")
+        advance = P.counter(5, "forward simulation, Pinocchio plant", step=0.2, clock=lambda: next(ticks))
+        for _ in range(5):
+            advance(1)
+        return "## Slow\n"
+
+    calls = []
+    R.build_report(tmp_path, params, [R.stiffness_sweep_section, slow], progress=lambda *a: calls.append(a))
+    title = R.TITLES["stiffness_sweep_section"]
+    assert title == "stiffness sweep (Figure 11)" and calls[0] == (1, 2, title)
+    assert calls[1:] == [(2, 2, "slow"), (2, 2, "slow: warming up")] + [
+        (2, 2, f"slow: forward simulation, Pinocchio plant: {p} %") for p in (0, 40, 80, 100)]
+    said = []
+    with P.listening(said.append):
+        P.say("outside")
+    P.say("nobody listens")  # no listener: nothing happens, nothing raised
+    assert said == ["outside"]
+    assert all(R.TITLES.get(e if isinstance(e, str) else e.__name__) for e in R.SECTIONS)  # every default one
+
+
 def test_every_optional_section_of_the_default_list_resolves():
     """A renamed module or function would silently drop its section from the report."""
     for entry in R.SECTIONS:
@@ -146,3 +193,51 @@ def test_every_optional_section_of_the_default_list_resolves():
 def test_default_section_list_is_appendable():
     assert R.SECTIONS[0] is R.validation_section
     assert all(callable(e) or (isinstance(e, str) and ":" in e) for e in R.SECTIONS)
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The figures a section draws, by file name."""
+    from comparisons.report import figures as F
+
+    figs, finish = {}, F.finish
+
+    def keep(fig, path):
+        figs[path.name] = fig  # finish closes it; the Figure object stays readable
+        return finish(fig, path)
+
+    monkeypatch.setattr(F, "finish", keep)
+    return figs
+
+
+def test_spectrum_stems_are_at_the_true_frequencies(tmp_path, params, drawn):
+    from comparisons.report.stiffness_components import stiffness_component_section, stiffness_components
+
+    stiffness_component_section(tmp_path, params)
+    d = stiffness_components(params)
+    for i, leg in enumerate(d.legs):
+        fig = drawn[f"fig{12 + i}_stiffness_force_leg{i + 1}.png"]
+        lower = [a for a in fig.axes if a.containers]  # the spectrum and its twin
+        xs = [c.markerline.get_xdata() for a in lower for c in a.containers]
+        assert len(xs) == 2
+        assert leg.force_peaks.dominant in xs[0] and leg.passive_peaks.dominant in xs[1]
+        for x in xs:  # every stem on a bin of the 0.25 Hz grid, none shifted
+            np.testing.assert_allclose(np.asarray(x) / 0.25, np.round(np.asarray(x) / 0.25), atol=1e-12)
+
+
+def test_figure_16_says_its_axis_is_cut_and_figure_11b_hides_no_marker(tmp_path, params, drawn):
+    from comparisons.report.paper_gap import paper_gap_section
+
+    paper_gap_section(tmp_path, params)
+    for a in drawn["fig16_paper_gap_experiments.png"].axes:
+        lo = a.get_xlim()[0]
+        assert lo > 0 and f"starts at {lo:.1f} N, not 0" in a.get_xlabel()
+        assert not a.patches  # no bars: lengths from a cut axis would mislead
+    R.stiffness_sweep_section(tmp_path, params)
+    ax = drawn["fig11b_max_force_vs_stiffness.png"].axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    band = lines["this model, max over the 3 joints"]
+    assert band.get_marker() in ("None", "", None) and band.get_zorder() <= min(ln.get_zorder() for ln in lines.values())
+    joints = [ln for label, ln in lines.items() if "|$\\tau" in label or "$|\\tau" in label]
+    assert len(joints) == 3 and len({ln.get_marker() for ln in joints}) == 3  # coinciding joints stay apart
+    assert all(ln.get_markerfacecolor() == "none" for ln in joints if ln.get_marker() == "o")

@@ -10,7 +10,7 @@ the closed-form pose :math:`(R, P)` of Eqs. (5)-(12) (the ghost), the closed-for
 forces of Eq. (47), the flexure forces :math:`-k_i q_{p_i}` (N) and the largest
 distance between the two models' sphere centres :math:`\max_i |(R - R_{cf}) r e_i + P - P_{cf}|` (m).
 
-:func:`frame_text` is the values panel of one frame, :func:`summary` the printed
+:func:`frame_text` is the values panel of one frame (:func:`frame_texts` of all), :func:`summary` the printed
 table, :func:`frame_columns` the per-frame CSV columns, :func:`frame_indices` the
 resampling of a trajectory to the animation's frame rate.
 """
@@ -86,47 +86,75 @@ def _num(x: float, fmt: str) -> str:
     return format(float(np.round(x, 12)) + 0.0, fmt)  # never "-0.000"
 
 
-def frame_text(states: States, i: int) -> str:
-    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form");
-    columns are separated by at least one space whatever the size of the numbers."""
+def _width(values: np.ndarray | None, fmt: str, header: str) -> int:
+    """Characters that every value of ``values`` (any shape) formatted with ``fmt``, and ``header``, fit in."""
+    if values is None:
+        return max(len(header), 3)  # "n/a"
+    v = np.asarray(values, dtype=float).reshape(-1)
+    probes = [v.min(), v.max()]
+    nonzero = np.abs(v[v != 0.0])
+    if nonzero.size:  # the longest signed forms of an e format (a 3-digit exponent)
+        probes += [-nonzero.min(), -nonzero.max()]
+    return max(len(header), *(len(_num(x, fmt)) for x in probes))
+
+
+#: the values panel's columns: header, States attribute, format (SI units)
+PANEL_COLUMNS = (("qa (m)", "qa", ".6f"), ("qp (m)", "qp", ".2e"), ("tau (N)", "tau", ".3f"),
+                 ("flex (N)", "flexure", ".3f"), ("|Fs| (N)", "sphere_force", ".3f"))
+GAP = "  "  #: between columns
+
+
+def _panel_widths(states: States) -> list[int]:
+    return [_width(getattr(states, attr), f, h) for h, attr, f in PANEL_COLUMNS]
+
+
+def frame_text(states: States, i: int, widths: list[int] | None = None) -> str:
+    """The values of frame ``i`` as a small fixed-width table (SI units; Pinocchio unless "closed form").
+
+    Each column is as wide as its widest value over all frames plus :data:`GAP`, so columns never run
+    together (forces of 1000 N and more included) and do not move from frame to frame (``widths``:
+    those column widths if already known, see :func:`frame_texts`)."""
     s = states
     head = "static pose" if s.static else f"t = {s.t[i]:.3f} s" + (f", frame {i + 1}/{len(s)}" if len(s) > 1 else "")
-    na = np.full(3, np.nan)
-    cells = [[str(k + 1), _num(s.qa[i, k], ".6f"), _num(s.qp[i, k], ".2e"),
-              _num(s.tau[i, k], ".3f") if s.tau is not None else "n/a", _num(s.flexure[i, k], ".3f"),
-              _num((s.sphere_force[i] if s.sphere_force is not None else na)[k], ".3f")
-              if s.sphere_force is not None else "n/a"] for k in range(3)]
-    names = ["leg", "qa (m)", "qp (m)", "tau (N)", "flex (N)", "|Fs| (N)"]
-    width = [max(len(n), *(len(r[j]) for r in cells)) for j, n in enumerate(names)]
+    cols = [(h, getattr(s, attr), f) for h, attr, f in PANEL_COLUMNS]
+    widths = widths or _panel_widths(s)
     lines = [f"3PPS as Pinocchio assembles it; {head}",
-             " ".join(f"{n:<{w}}" if j == 0 else f"{n:>{w}}" for j, (n, w) in enumerate(zip(names, width)))]
-    lines += [" ".join(f"{c:<{w}}" if j == 0 else f"{c:>{w}}" for j, (c, w) in enumerate(zip(r, width))) for r in cells]
+             "leg" + "".join(f"{GAP}{h:>{w}}" for (h, _, _), w in zip(cols, widths))]
+    for k in range(3):
+        cells = [f"{'n/a' if a is None else _num(a[i, k], f):>{w}}" for (_, a, f), w in zip(cols, widths)]
+        lines.append(f"{k + 1:<3}" + "".join(GAP + c for c in cells))
     if s.tau_closed_form is not None:
         lines.append("closed-form tau (N): " + " ".join(_num(x, ".3f") for x in s.tau_closed_form[i]))
     else:
         lines.append("forces need the dqa1..3 and ddqa1..3 columns")
     lines.append("platform P (m): " + " ".join(_num(x, ".6f") for x in s.P[i]))
-    lines.append(f"closed-form ghost offset: {s.ghost_offset[i]:.1e} m")
-    lines.append("flex = -k qp (flexure); |Fs| = sphere joint force")
+    lines.append(f"magenta: closed-form platform, off by {s.ghost_offset[i]:.1e} m")
+    lines.append("flex = -k qp; |Fs| = sphere joint force")
     return "\n".join(lines)
 
 
+def frame_texts(states: States) -> list[str]:
+    """:func:`frame_text` of every frame (the column widths computed once)."""
+    widths = _panel_widths(states)
+    return [frame_text(states, i, widths) for i in range(len(states))]
+
+
 def summary(states: States, max_rows: int = 11) -> str:
-    """The printed table: :func:`frame_text` for one frame, else every k-th frame (at most ``max_rows``)."""
+    """The printed table: :func:`frame_text` for one frame, else every k-th frame (at most ``max_rows``),
+    in columns as wide as their widest value over all frames plus :data:`GAP`."""
     s = states
     if len(s) == 1:
         return frame_text(s, 0)
     rows = np.unique(np.linspace(0, len(s) - 1, min(max_rows, len(s))).round().astype(int))
-    cols = [("t (s)", s.t[:, None], "8.3f")] + [(f"qa{k} (m)", s.qa[:, k - 1 : k], "10.6f") for k in (1, 2, 3)]
-    cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], "11.2e") for k in (1, 2, 3)]
+    cols = [("t (s)", s.t[:, None], ".3f")] + [(f"qa{k} (m)", s.qa[:, k - 1 : k], ".6f") for k in (1, 2, 3)]
+    cols += [(f"qp{k} (m)", s.qp[:, k - 1 : k], ".2e") for k in (1, 2, 3)]
     if s.tau is not None:
-        cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], "10.3f") for k in (1, 2, 3)]
-    width = [1 + max(len(name), *(len(_num(a[i, 0], fmt.lstrip("0123456789"))) for i in rows))
-             for name, a, fmt in cols]  # at least one space between columns, whatever the numbers
+        cols += [(f"tau{k} (N)", s.tau[:, k - 1 : k], ".3f") for k in (1, 2, 3)]
+    width = [_width(a, fmt, name) + len(GAP) for name, a, fmt in cols]
     lines = ["".join(f"{name:>{w}}" for (name, _, _), w in zip(cols, width))]
     for i in rows:
-        lines.append("".join(f"{_num(a[i, 0], fmt.lstrip('0123456789')):>{w}}" for (_, a, fmt), w in zip(cols, width)))
-    tail = f"{len(s)} frames; closed-form ghost offset <= {s.ghost_offset.max():.1e} m"
+        lines.append("".join(f"{_num(a[i, 0], fmt):>{w}}" for (_, a, fmt), w in zip(cols, width)))
+    tail = f"{len(s)} frames; closed-form platform offset <= {s.ghost_offset.max():.1e} m"
     if s.tau is not None:
         tail += f"; max |tau - tau closed form| = {np.abs(s.tau - s.tau_closed_form).max():.2e} N"
     else:
