@@ -1,4 +1,4 @@
-"""``pps3 reproduce``: the paper reproduction report (report.md, PNG figures, summary.json).
+"""``pps3 reproduce``: the paper reproduction report (report.md, PNG and SVG figures, summary.json).
 
 The report is built in a hidden folder beside DIR and swapped in only when complete
 (:func:`cli_io.folder.build_aside`): a run killed at any moment leaves the previous
@@ -17,26 +17,11 @@ from ..common import add_output_arguments, add_params_arguments, load_params
 
 NAME = "reproduce"
 HELP = (
-    "reproduce the paper's Figures 6-14 with both models and write report.md, PNG figures and "
+    "reproduce the paper's Figures 6-16 and claims with the three engines (closed form, Pinocchio, MuJoCo) and "
+    "write report.md, PNG and SVG figures and "
     "summary.json into DIR (default results/; DIR must be new, empty or hold an earlier report, "
     "which is replaced as a whole, unless --force)"
 )
-
-#: what each report section computes, in words (progress lines)
-SECTION_WORDS = {
-    "validation_section": "Figures 6-10: the paper's trajectory with both models",
-    "workspace_section": "cross-check of the two models across the workspace",
-    "stiffness_sweep_section": "Figure 11: forces for flexure stiffnesses 0 to 20 N/mm",
-    "stiffness_component_section": "Figures 12-14: flexure forces and their spectra",
-    "decomposition_section": "the force split into inertial, Coriolis, gravity and spring parts",
-    "paper_gap_section": "experiments on the differences from the paper",
-    "comparisons.control.report_section:report_section": "forward simulation and tracking control in the "
-    "Pinocchio plant",
-    "comparisons.viewer.report_section:report_section": "viewer screenshot (headless browser)",
-    "comparisons.report.claims:report_section": "the paper's claims one by one",
-    "comparisons.report.sensitivity:report_section": "sensitivity of the forces to truncated parameters",
-}
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_output_arguments(parser, "output folder (default: results)", required=False, metavar="DIR")
@@ -59,8 +44,9 @@ def _replaceable(out: Path, force: bool) -> bool:
     return force or not any(out.iterdir()) or _earlier_report(out)
 
 
-def _progress(i: int, n: int, name: str) -> None:
-    progress.step(f"[{i}/{n}] {SECTION_WORDS.get(name, name.rsplit(':', 1)[0].rsplit('.', 1)[-1].replace('_', ' '))}")
+def _progress(i: int, n: int, text: str) -> None:
+    """``build_report``'s progress (``text``: the section's title in words, then what it does now)."""
+    progress.step(f"section {i}/{n}: {text}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -87,13 +73,13 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with build_aside(out, lambda p: _replaceable(p, args.force), "--output folder", parents=True) as build:
         progress.step("loading Pinocchio and matplotlib ...")
-        from comparisons.report.reproduce import build_report  # matplotlib, Pinocchio
+        from comparisons.report.reproduce import TITLES, build_report  # matplotlib, Pinocchio
 
         result = build_report(build, params, progress=_progress)
     for name, reason in result.skipped:
-        progress.step(f"section {SECTION_WORDS.get(name, name)} not included: {reason}")
+        progress.step(f"section {TITLES.get(name, name)} not included: {reason}")
     for name, error in result.failed:
-        progress.step(f"error: section {SECTION_WORDS.get(name, name)} failed: {error}")
+        progress.step(f"error: section {TITLES.get(name, name)} failed: {error}")
     from comparisons.report.summary_text import at_a_glance
 
     print(at_a_glance(result.summary))

@@ -1,4 +1,4 @@
-"""``pps3 view``: the mechanism as Pinocchio assembles it, in meshcat, with the closed-form ghost."""
+"""``pps3 view``: the mechanism as Pinocchio assembles it, in meshcat, with the closed-form platform as a wireframe."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from ..units import bounded
 NAME = "view"
 HELP = (
     "show a pose, a joint vector or a trajectory in meshcat: the mechanism as the Pinocchio model "
-    "assembles it, with the closed-form platform pose as a translucent magenta ghost; serves the viewer "
+    "assembles it, with the closed-form platform as a magenta wireframe at true size; serves the viewer "
     "on 127.0.0.1 until Ctrl-C, or writes a self-contained HTML page with --html"
 )
 DERIVATIVE_COLUMNS = [f"{p}qa{i}" for p in ("d", "dd") for i in (1, 2, 3)]
