@@ -71,7 +71,7 @@ def reduced_mass_matrix(qa: np.ndarray, params: Params | None = None) -> np.ndar
     r""":math:`\tilde M(q_a) = J_{qa}^\top M J_{qa}`, Eq. (48), (..., 3, 3), kg."""
     p = resolve(params)
     J = quasi_jacobian(qa, p)
-    return np.swapaxes(J, -1, -2) @ quasi_model(p).mass_matrix(quasi_coordinates(qa, p)) @ J
+    return np.swapaxes(J, -1, -2) @ quasi_model(p).quasi_mass_matrix(quasi_coordinates(qa, p)) @ J
 
 
 def reduced_coriolis_matrix(qa: np.ndarray, dqa: np.ndarray, params: Params | None = None) -> np.ndarray:
@@ -82,7 +82,7 @@ def reduced_coriolis_matrix(qa: np.ndarray, dqa: np.ndarray, params: Params | No
     J = quasi_jacobian(qa, p)
     dq = _mv(J, np.asarray(dqa, dtype=float))
     JT = np.swapaxes(J, -1, -2)
-    return JT @ qm.mass_matrix(q) @ quasi_jacobian_dot(qa, dqa, p) + JT @ qm.coriolis_matrix(q, dq) @ J
+    return JT @ qm.quasi_mass_matrix(q) @ quasi_jacobian_dot(qa, dqa, p) + JT @ qm.coriolis_matrix(q, dq) @ J
 
 
 def reduced_gravity(qa: np.ndarray, params: Params | None = None) -> np.ndarray:

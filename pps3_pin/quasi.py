@@ -184,7 +184,7 @@ class QuasiModel:
         dI = dI + np.swapaxes(dI, -1, -2)
         return term + np.swapaxes(term, -1, -2) + JwT @ dI @ Jw[..., None, :, :]
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+    def quasi_mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """:math:`M(q)` of Eq. (33), (..., 6, 6)."""
         return np.diag(self.slider_mass) + self.D7(q)
 
@@ -212,7 +212,7 @@ class QuasiModel:
 
     def kinetic_energy(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         r""":math:`T = \tfrac12\dot q^\top M(q)\dot q`, Eq. (22), J."""
-        return 0.5 * np.einsum("...i,...ij,...j->...", dq, self.mass_matrix(q), dq)
+        return 0.5 * np.einsum("...i,...ij,...j->...", dq, self.quasi_mass_matrix(q), dq)
 
     def potential_energy(self, q: np.ndarray) -> np.ndarray:
         r""":math:`U = U_g + U_s`, Eqs. (25)-(26), J, with :math:`U_g = -\sum m_i g^\top r_i`

@@ -40,11 +40,11 @@ def test_D7_partials_against_finite_differences(params, samples):
 
 def test_mass_matrix_structure_eq33(params, samples):
     qm = QuasiModel(params)
-    M = qm.mass_matrix(D.quasi_coordinates(samples[0], params))
+    M = qm.quasi_mass_matrix(D.quasi_coordinates(samples[0], params))
     np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), atol=1e-18)
     assert np.all(np.linalg.eigvalsh(M) > 0)
     q0 = np.zeros(6)
-    M0 = qm.mass_matrix(q0) - qm.D7(q0)
+    M0 = qm.quasi_mass_matrix(q0) - qm.D7(q0)
     np.testing.assert_allclose(M0, np.diag(np.r_[params.m_active + params.m_passive, params.m_passive]), atol=1e-15)
 
 
@@ -77,4 +77,4 @@ def test_slider_jacobians_and_D_sum_to_the_diagonal_of_eq33(params):
     v = J @ dq  # (6 bodies, 6)
     np.testing.assert_array_equal(v[:, :3], 0.0)  # sliders do not rotate
     np.testing.assert_allclose(v[4, 3:], [0.0, 0.0, -0.2] + 0.02 * np.array([-np.sqrt(3) / 2, -0.5, 0.0]), atol=1e-16)
-    np.testing.assert_allclose(qm.slider_D().sum(axis=0), qm.mass_matrix(np.zeros(6)) - qm.D7(np.zeros(6)), atol=1e-15)
+    np.testing.assert_allclose(qm.slider_D().sum(axis=0), qm.quasi_mass_matrix(np.zeros(6)) - qm.D7(np.zeros(6)), atol=1e-15)
