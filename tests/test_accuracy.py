@@ -1,4 +1,5 @@
-"""The accuracy suite: the closed-form model against the Pinocchio model (issue 4).
+"""The accuracy suite: the closed-form model against the Pinocchio model (issue 4), and `pps3 compare`
+of all three models (closed form, Pinocchio, MuJoCo; issue 11).
 
 The forces must agree within 1e-9 N on >= 2000 random workspace samples (plus the
 grid, edge and zero-tilt samples) and on the paper's trajectory at 0, 10 and 20 N/mm.
@@ -60,16 +61,34 @@ def test_models_agree_on_the_paper_trajectory(params, stiffness):
         assert r.stats[quantity].worst <= bound, (quantity, r.stats[quantity].worst)
 
 
-def test_compare_cli_exit_codes_against_pinocchio(tmp_path, capsys):
+def test_compare_cli_all_three_models_every_pair(tmp_path, capsys):
     path = tmp_path / "c.json"
-    code = main(["compare", "--samples", "200", "--json", str(path)])
+    code = main(["compare", "--samples", "100", "--json", str(path)])
     out, err = capsys.readouterr()
     assert code == 0, err
-    assert "pinocchio - closed-form" in out and "PASS" in out
+    pairs = ("pinocchio - closed-form", "mujoco - closed-form", "mujoco - pinocchio")
+    assert all(f"{p}:" in out for p in pairs) and out.count("PASS") == 4
     data = json.loads(path.read_text())
-    assert data["model_a"] == "closed-form" and data["model_b"] == "pinocchio"
-    assert 0.0 < data["quantities"][FORCES]["worst"] <= FORCE_TOL_N
+    assert data["models"] == ["closed-form", "pinocchio", "mujoco"] and data["passes"] is True
+    assert [p["name"] for p in data["pairs"]] == list(pairs)
+    for p in data["pairs"]:
+        assert p["skipped"] == [] and 0.0 < p["quantities"][FORCES]["worst"] <= FORCE_TOL_N
+        assert p["n_samples"] == data["n_samples"] > 100
+    assert data["worst_force_N"] == max(p["quantities"][FORCES]["worst"] for p in data["pairs"])
+
+
+def test_compare_cli_exit_codes_against_pinocchio(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    code = main(["compare", "--samples", "200", "--models", "closed-form,pinocchio", "--json", str(path)])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "pinocchio - closed-form" in out and "PASS" in out and "mujoco" not in out
+    data = json.loads(path.read_text())
+    assert data["models"] == ["closed-form", "pinocchio"] and len(data["pairs"]) == 1
+    pair = data["pairs"][0]
+    assert pair["model_a"] == "closed-form" and pair["model_b"] == "pinocchio"
+    assert 0.0 < pair["quantities"][FORCES]["worst"] <= FORCE_TOL_N
     # round-off differences are real: a zero tolerance must fail, with exit status 1
-    code = main(["compare", "--samples", "200", "--tolerance", "0"])
+    code = main(["compare", "--samples", "200", "--models", "closed-form,mujoco", "--tolerance", "0"])
     out, _ = capsys.readouterr()
-    assert code == 1 and "FAIL" in out
+    assert code == 1 and "FAIL" in out and "mujoco - closed-form" in out

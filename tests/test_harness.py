@@ -119,6 +119,55 @@ def test_table_lists_components_and_matrices(params, samples):
     assert float(row.split()[-3]) == pytest.approx(r.stats[H.FORCES].max_abs[1], rel=1e-3)
 
 
+# ------------------------------------------------------------------ several models, every pair
+def test_compare_all_pairs_are_the_two_model_comparisons(params, samples):
+    """Each pair of compare_all is compare() of the two models fed the first model's forces, and the
+    pairs' differences add up (c - a = (b - a) + (c - b))."""
+    a = get_model("closed-form", params)
+    b = get_model("closed-form", params.with_stiffness(params.stiffness + 50.0))
+    c = get_model("closed-form", params.replace(m_platform=params.m_platform * 1.002))
+    models = [("a", a), ("b", b), ("c", c), ("forces only", ForcesOnly(params))]
+    r = H.compare_all(models, samples, chunk=211, keep_values=True)
+    assert r.models == ("a", "b", "c", "forces only")
+    assert [(p.model_a, p.model_b) for p in r.pairs] == [("a", "b"), ("a", "c"), ("a", "forces only"), ("b", "c"),
+                                                          ("b", "forces only"), ("c", "forces only")]  # fmt: skip
+    for x, y in (("a", "b"), ("a", "c")):
+        single = H.compare(dict(models)[x], dict(models)[y], samples, names=(x, y))
+        for name, st in single.stats.items():
+            np.testing.assert_array_equal(r.pair(x, y).stats[name].max_abs, st.max_abs)
+    # forward dynamics of b and c are fed a's forces, not b's
+    tau_a = a.inverse_dynamics(samples.qa, samples.dqa, samples.ddqa)
+    fb, fc = r.pair("b", "c").values["forward dynamics"]
+    np.testing.assert_array_equal(fb, b.forward_dynamics(samples.qa, samples.dqa, tau_a))
+    np.testing.assert_array_equal(fc, c.forward_dynamics(samples.qa, samples.dqa, tau_a))
+    ab, ac, bc = (r.pair(*p).values[H.FORCES] for p in (("a", "b"), ("a", "c"), ("b", "c")))
+    np.testing.assert_allclose(ac[1] - ac[0], (ab[1] - ab[0]) + (bc[1] - bc[0]), atol=1e-12)
+    assert r.pair("c", "b") is r.pair("b", "c")
+    assert set(r.pair("a", "forces only").skipped) == {q.name for q in H.QUANTITIES[1:]}
+    worst = max(p.worst() for p in r.pairs)
+    assert r.worst() == worst and r.worst_pair().worst() == worst and worst > 0
+    assert r.passes(worst) and not r.passes(worst * 0.999)
+    data = json.loads(r.to_json(tolerance=worst))
+    assert data["models"] == list(r.models) and data["passes"] is True and data["worst_force_N"] == worst
+    assert [p["name"] for p in data["pairs"]] == [f"{p.model_b} - {p.model_a}" for p in r.pairs]
+    assert data["pairs"][3]["quantities"][H.FORCES]["max_abs"] == r.pairs[3].stats[H.FORCES].max_abs.tolist()
+    with pytest.raises(ValueError, match="two models"):
+        H.compare_all(models[:1], samples)
+
+
+def test_compare_all_given_forces_and_a_failing_pair(params):
+    s = uniform(40, params, seed=9)
+    a, b = get_model("closed-form", params), get_model("closed-form", params)
+    tau = a.inverse_dynamics(s.qa, s.dqa, s.ddqa) + 1.0  # 1 N more: other accelerations, same in both
+    r = H.compare_all([("a", a), ("b", b), ("bad", ForcesOnly(params, lambda qa: np.full_like(qa, 1e-6)))], s,
+                      forces=tau, keep_values=True)  # fmt: skip
+    fa, _ = r.pair("a", "b").values["forward dynamics"]
+    np.testing.assert_array_equal(fa, a.forward_dynamics(s.qa, s.dqa, tau))
+    assert r.pair("a", "b").worst() == 0.0 and r.pair("a", "b").passes(0.0)
+    assert r.worst_pair().model_b == "bad" and r.worst() == pytest.approx(1e-6, rel=1e-6)
+    assert not r.passes(1e-9) and r.passes(2e-6)
+
+
 # ------------------------------------------------------------------ pps3 compare (closed form only)
 def test_compare_cli_table_json_and_overwrite(tmp_path, capsys, params):
     path = tmp_path / "c.json"
@@ -141,7 +190,7 @@ def test_compare_cli_stiffness_and_rates_reach_the_models(tmp_path, capsys):
                          "--stiffness", "0", "--velocity", "0", "--acceleration", "0", "--json", str(path))
     assert code == 0, err
     assert "stiffness 0, 0, 0 N/m" in out
-    w = json.loads(path.read_text())["quantities"][H.FORCES]["worst_sample_values"]
+    w = json.loads(path.read_text())["pairs"][0]["quantities"][H.FORCES]["worst_sample_values"]
     assert w["dqa"] == [0.0, 0.0, 0.0] and w["ddqa"] == [0.0, 0.0, 0.0]
 
 
@@ -154,6 +203,9 @@ def test_compare_cli_stiffness_and_rates_reach_the_models(tmp_path, capsys):
         (["--tolerance", "-1e-9"], "--tolerance"),
         (["--tolerance", "nan"], "--tolerance"),
         (["--models", "closed-form", "bogus"], "--models"),
+        (["--models", "closed-form,bogus"], "bogus"),
+        (["--models", "closed-form"], "at least two models"),
+        (["--models", ","], "--models"),
         (["--velocity", "inf"], "--velocity"),
         (["--stiffness", "-5", "--models", "closed-form", "closed-form"], "--stiffness"),
         (["--params", "/nonexistent.toml", "--models", "closed-form", "closed-form"], "nonexistent"),

@@ -1,4 +1,4 @@
-r"""Side-by-side evaluation of two models on one sample set.
+r"""Side-by-side evaluation of two or more models on one sample set, every pair.
 
 A *model* is anything with the interface of :func:`pps3_pin.models.get_model`:
 ``inverse_dynamics(qa, dqa, ddqa) -> tau`` (required) and, optionally,
@@ -14,9 +14,11 @@ error :math:`e_{kj} = x^B_{kj} - x^A_{kj}` is summarised per component by
     \sqrt{\tfrac1n\textstyle\sum_k e_{kj}^2},
 
 and the worst sample :math:`(k^*, j^*) = \arg\max|e_{kj}|`. Forward dynamics is
-compared on :math:`\ddot q_a = FD(q_a,\dot q_a,\tau^A)`, both models fed the forces
-of model A. :meth:`Comparison.passes` checks the worst error of a quantity against a
-tolerance (default: the forces).
+compared on :math:`\ddot q_a = FD(q_a,\dot q_a,\tau^A)`, every model fed the forces
+of the first model A. :meth:`Comparison.passes` checks the worst error of a quantity against a
+tolerance (default: the forces). :func:`compare` takes two models; :func:`compare_all` takes
+several, evaluates each once and compares every pair (:class:`MultiComparison`, which passes
+when every pair does).
 """
 
 from __future__ import annotations
@@ -189,6 +191,122 @@ def model_name(model: Any) -> str:
     return str(getattr(model, "name", type(model).__name__))
 
 
+@dataclass(frozen=True)
+class MultiComparison:
+    """The outcome of :func:`compare_all`: every pair of several models on one sample set.
+
+    :attr:`pairs` holds one :class:`Comparison` per pair ``(i, j)``, ``i < j`` in the order of
+    :attr:`models` (error = model j - model i).
+    """
+
+    models: tuple[str, ...]
+    samples: SampleSet
+    pairs: tuple[Comparison, ...]
+
+    def pair(self, a: str, b: str) -> Comparison:
+        """The comparison of models ``a`` and ``b`` (error b - a), in either order of the arguments."""
+        for c in self.pairs:
+            if (c.model_a, c.model_b) in ((a, b), (b, a)):
+                return c
+        raise KeyError(f"no pair {a} / {b} among {', '.join(self.models)}")
+
+    def worst_pair(self, quantity: str = FORCES) -> Comparison:
+        """The pair with the largest disagreement of ``quantity`` (a non-finite one counts as the largest)."""
+        def score(c: Comparison) -> float:
+            w = c.worst(quantity) if quantity in c.stats else 0.0
+            return w if math.isfinite(w) else math.inf
+
+        return max(self.pairs, key=score)
+
+    def worst(self, quantity: str = FORCES) -> float:
+        """The largest disagreement of ``quantity`` over every pair, samples and components."""
+        return self.worst_pair(quantity).worst(quantity)
+
+    def passes(self, tolerance: float, quantity: str = FORCES) -> bool:
+        """True when every pair passes (:meth:`Comparison.passes`)."""
+        return all(c.passes(tolerance, quantity) for c in self.pairs)
+
+    def to_dict(self, tolerance: float | None = None) -> dict[str, Any]:
+        worst = self.worst_pair()
+        out: dict[str, Any] = {
+            "models": list(self.models),
+            "pairs": [{"name": f"{c.model_b} - {c.model_a}", **c.to_dict(tolerance)} for c in self.pairs],
+            "error": "model_b - model_a",
+            "n_samples": len(self.samples),
+            "families": self.samples.families,
+            "worst_pair": f"{worst.model_b} - {worst.model_a}",
+            "worst_force_N": _float(worst.worst()),
+        }
+        if tolerance is not None:
+            out["tolerance_N"] = tolerance
+            out["passes"] = self.passes(tolerance)
+        return out
+
+    def to_json(self, path: str | Path | None = None, tolerance: float | None = None) -> str:
+        """The :meth:`to_dict` as indented JSON text, also written to ``path`` if given."""
+        text = json.dumps(self.to_dict(tolerance), indent=2) + "\n"
+        if path is not None:
+            Path(path).write_text(text, encoding="utf-8")
+        return text
+
+
+def compare_all(
+    models: list[tuple[str, Any]],
+    samples: SampleSet,
+    quantities: tuple[Quantity, ...] = QUANTITIES,
+    chunk: int = 500,
+    progress: Callable[[int], None] | None = None,
+    keep_values: bool = False,
+    forces: np.ndarray | None = None,
+) -> MultiComparison:
+    """Evaluate every model of ``models`` (``(name, model)`` pairs, at least two) once on ``samples``,
+    in chunks of ``chunk`` samples, and compare every pair.
+
+    Forward dynamics is evaluated by every model on the same forces: ``forces`` (n, 3) N if given,
+    else the first model's inverse dynamics (so the pair of models 0 and j is exactly
+    :func:`compare` of them). ``progress(k)`` is called after each chunk with the number of samples
+    it held; ``keep_values`` keeps each pair's values (``Comparison.values``).
+    """
+    if len(models) < 2:
+        raise ValueError(f"compare_all needs at least two models, got {len(models)}")
+    objs = [m for _, m in models]
+    # a quantity is evaluated on a model if it has the method and at least one other model has it too
+    has = [[hasattr(m, q.method) for q in quantities] for m in objs]
+    wanted = [[h[k] and sum(o[k] for o in has) >= 2 for k in range(len(quantities))] for h in has]
+    values: list[dict[str, list[np.ndarray]]] = [{} for _ in objs]
+    for start in range(0, len(samples), chunk):
+        s = samples[start:start + chunk]
+        tau_in = (_flat(objs[0].inverse_dynamics(s.qa, s.dqa, s.ddqa)) if forces is None
+                  else _flat(forces[start:start + chunk]))  # fmt: skip
+        for i, model in enumerate(objs):
+            raw: dict[str, Any] = {"inverse_dynamics": tau_in} if i == 0 and forces is None else {}
+            for q, want in zip(quantities, wanted[i]):
+                if want:
+                    if q.method not in raw:
+                        raw[q.method] = q.call(model, s.qa, s.dqa, s.ddqa, tau_in)
+                    values[i].setdefault(q.name, []).append(q.extract(raw[q.method]))
+        if progress is not None:
+            progress(len(s))
+
+    def joined(i: int, q: Quantity) -> np.ndarray:
+        v = values[i].get(q.name, [])
+        return np.concatenate(v) if v else np.zeros((0, len(q.labels)))
+
+    pairs = []
+    for i in range(len(objs)):
+        for j in range(i + 1, len(objs)):
+            present = [q for k, q in enumerate(quantities) if has[i][k] and has[j][k]]
+            stats, kept = {}, {}
+            for q in present:
+                a, b = joined(i, q), joined(j, q)
+                stats[q.name] = ErrorStats.from_values(q, a, b)
+                kept[q.name] = (a, b)
+            pairs.append(Comparison(models[i][0], models[j][0], samples, stats,
+                                    tuple(q.name for q in quantities if q not in present),
+                                    kept if keep_values else None))  # fmt: skip
+    return MultiComparison(tuple(name for name, _ in models), samples, tuple(pairs))
+
+
 def compare(
     model_a: Any,
     model_b: Any,
@@ -199,34 +317,16 @@ def compare(
     names: tuple[str, str] | None = None,
     keep_values: bool = False,
 ) -> Comparison:
-    """Evaluate both models on ``samples`` in chunks of ``chunk`` samples and compare them.
+    """Evaluate both models on ``samples`` in chunks of ``chunk`` samples and compare them
+    (:func:`compare_all` of the two; forward dynamics fed model A's forces).
 
     ``progress(k)`` is called after each chunk with the number of samples it held;
     ``names`` labels the models (default: their ``name`` attribute or class name);
     ``keep_values`` keeps both models' values (``Comparison.values``).
     """
-    present = [q for q in quantities if hasattr(model_a, q.method) and hasattr(model_b, q.method)]
-    skipped = tuple(q.name for q in quantities if q not in present)
-    values: dict[str, list[list[np.ndarray]]] = {q.name: [[], []] for q in present}
-    for start in range(0, len(samples), chunk):
-        s = samples[start:start + chunk]
-        tau_a = _flat(model_a.inverse_dynamics(s.qa, s.dqa, s.ddqa))
-        for side, model in enumerate((model_a, model_b)):
-            raw: dict[str, Any] = {"inverse_dynamics": tau_a} if side == 0 else {}
-            for q in present:
-                if q.method not in raw:
-                    raw[q.method] = q.call(model, s.qa, s.dqa, s.ddqa, tau_a)
-                values[q.name][side].append(q.extract(raw[q.method]))
-        if progress is not None:
-            progress(len(s))
-    stats, kept = {}, {}
-    for q in present:
-        a, b = (np.concatenate(v) if v else np.zeros((0, len(q.labels))) for v in values[q.name])
-        stats[q.name] = ErrorStats.from_values(q, a, b)
-        if keep_values:
-            kept[q.name] = (a, b)
     name_a, name_b = names if names is not None else (model_name(model_a), model_name(model_b))
-    return Comparison(name_a, name_b, samples, stats, skipped, kept if keep_values else None)
+    return compare_all([(name_a, model_a), (name_b, model_b)], samples, quantities, chunk, progress,
+                       keep_values).pairs[0]  # fmt: skip
 
 
 def table_rows(result: Comparison) -> list[tuple[str, ...]]:
