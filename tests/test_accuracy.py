@@ -92,3 +92,30 @@ def test_compare_cli_exit_codes_against_pinocchio(tmp_path, capsys):
     code = main(["compare", "--samples", "200", "--models", "closed-form,mujoco", "--tolerance", "0"])
     out, _ = capsys.readouterr()
     assert code == 1 and "FAIL" in out and "mujoco - closed-form" in out
+
+
+def test_every_pair_of_engines_on_the_paper_trajectory(params):
+    """The report's validation data (pps3 reproduce): every pair of the three engines within the bounds,
+    the closed-form pairs are the validation runs, the third pair is the difference of the two runs' forces."""
+    from comparisons.report.paper_sections import ENGINES, trajectory_pairs
+    from comparisons.report.summary_text import at_a_glance
+
+    tp = trajectory_pairs(params)
+    assert ENGINES == ("closed-form", "pinocchio", "mujoco")
+    assert [(c.model_a, c.model_b) for c in tp.pairs] == [("closed-form", "pinocchio"), ("closed-form", "mujoco"),
+                                                           ("pinocchio", "mujoco")]  # fmt: skip
+    for c in tp.pairs:
+        assert len(c.samples) == 4001 and c.skipped == ()
+        for quantity, bound in BOUNDS.items():
+            assert 0.0 <= c.stats[quantity].worst <= bound, (c.model_b, c.model_a, quantity)
+    assert tp.pairs[0] is tp.primary.comparison and tp.primary.reference == "pinocchio"
+    e = tp.runs["mujoco"].tau_ref - tp.runs["pinocchio"].tau_ref
+    np.testing.assert_array_equal(tp.pairs[2].stats[FORCES].max_abs, np.abs(e).max(0))
+    assert np.abs(e).max() > 0.0  # two independent engines: rounding differs
+    text = at_a_glance({"validation": {"models": list(ENGINES), "error": "pinocchio - closed-form",
+                                       "mae_N": [1e-15] * 3, "max_abs_error_N": [2e-15] * 3, "paper_mae_N": [7e-4] * 3,
+                                       "pairs": [{"name": "pinocchio - closed-form"},
+                                                 {"name": "mujoco - closed-form", "mae_N": [3e-15] * 3,
+                                                  "max_abs_error_N": [4e-15] * 3}]}})  # fmt: skip
+    assert "`closed-form`, `pinocchio`, `mujoco`" in text and "mujoco - closed-form (N) | 3.00e-15" in text
+    assert "4.00e-15" in text

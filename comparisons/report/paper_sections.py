@@ -4,14 +4,17 @@ Each section computes its data first (:func:`~comparisons.report.paper_data.vali
 :func:`workspace_check`), then renders its figures and text from it.
 
 Each builder is ``(out_dir, params) -> Section`` (:mod:`comparisons.report.section`).
-Forces are the closed-form model's (Eq. 47); errors are reference (Pinocchio) minus
-closed form. The paper's MAEs compare *its* model with SOLIDWORKS, a different pair:
-they are set beside ours for scale, not as the same measurement.
+Forces are the closed-form model's (Eq. 47). Three engines are compared, every pair
+(:data:`ENGINES`: closed form, Pinocchio, MuJoCo); the first pair, Pinocchio minus closed
+form, keeps the report's earlier numbers and Figure 10. The paper's MAEs compare *its*
+model with SOLIDWORKS, a different pair: they are set beside ours for scale, not as the
+same measurement.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +23,54 @@ from pps3_pin.params import Params
 
 from . import figures as F
 from ..crosscheck.harness import FORCE_TOLERANCE_N as TOLERANCE_N
-from ..crosscheck.harness import FORCES, compare, table_rows
-from .paper_data import PAPER, validation_run
+from ..crosscheck.harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare, compare_all, table_rows
+from .paper_data import PAPER, ValidationRun, trajectory_samples, validation_run
 from ..crosscheck.samplers import standard_set
 from .section import Section, fmt, md_table
 
 MM = 1e3  # m -> mm
+#: the engines compared, every pair (error = later - earlier); the closed form first
+ENGINES = ("closed-form", "pinocchio", "mujoco")
+
+
+def _pair_name(c: Comparison) -> str:
+    return f"{c.model_b} - {c.model_a}"
+
+
+@dataclass(frozen=True)
+class TrajectoryPairs:
+    """The paper trajectory through every engine: one validation run per reference engine
+    (reference - closed form) and every pair of :data:`ENGINES` (:class:`Comparison`, forces included)."""
+
+    runs: dict[str, ValidationRun]  #: reference engine -> its run against the closed form
+    pairs: tuple[Comparison, ...]  #: (closed-form, pinocchio), (closed-form, mujoco), (pinocchio, mujoco)
+
+    @property
+    def primary(self) -> ValidationRun:
+        """The Pinocchio run: Figures 6-10 and the report's earlier numbers."""
+        return self.runs[ENGINES[1]]
+
+
+@lru_cache(maxsize=4)
+def trajectory_pairs(params: Params) -> TrajectoryPairs:
+    """Every pair of :data:`ENGINES` on the paper trajectory (cached). The closed form's pairs are the
+    cached :func:`~comparisons.report.paper_data.validation_run`; the pairs between the reference engines
+    are computed with :func:`~comparisons.crosscheck.harness.compare_all`, forward dynamics fed the
+    closed-form forces as in the runs."""
+    from pps3_pin.models import get_model
+
+    refs = ENGINES[1:]
+    runs = {r: validation_run(params, r) for r in refs}
+    tau = runs[refs[0]].tau
+    samples = trajectory_samples(runs[refs[0]].trajectory)
+    pairs = [runs[r].comparison for r in refs]
+    if len(refs) > 1:
+        rest = compare_all([(r, get_model(r, params)) for r in refs], samples, quantities=QUANTITIES[1:],
+                           forces=tau)  # fmt: skip
+        for c in rest.pairs:
+            forces = ErrorStats.from_values(QUANTITIES[0], runs[c.model_a].tau_ref, runs[c.model_b].tau_ref)
+            pairs.append(Comparison(c.model_a, c.model_b, samples, {FORCES: forces, **c.stats}, c.skipped))
+    return TrajectoryPairs(runs, tuple(pairs))
 
 
 def _motion_figures(out_dir: Path, run) -> list[Path]:
@@ -61,34 +106,60 @@ def _motion_figures(out_dir: Path, run) -> list[Path]:
     return paths
 
 
-def _force_figures(out_dir: Path, run, mae: np.ndarray) -> list[Path]:
+def _force_figures(out_dir: Path, tp: TrajectoryPairs) -> list[Path]:
+    run = tp.primary
     t = run.t
     fig, ax = F.new_figure(1, 1, "Figure 9 - required active forces (Eq. 47)", size=(8.0, 3.8))
     for i in range(3):
         ax[0, 0].plot(t, run.tau[:, i], color=F.LEG_COLOURS[i], label=rf"$\tau_{i + 1}$ closed form")
-    for i in range(3):
-        ax[0, 0].plot(t, run.tau_ref[:, i], "k:", lw=1.0, label=f"{run.reference}" if i == 0 else None)
+    for (name, r), (ls, colour) in zip(tp.runs.items(), ((":", "k"), ("--", "grey"))):
+        for i in range(3):
+            ax[0, 0].plot(t, r.tau_ref[:, i], ls=ls, color=colour, lw=1.0, label=name if i == 0 else None)
     F.label(ax[0, 0], "time t (s)", r"active force $\tau_i$ (N, along +z)", legend=False)
     F.legend_outside(ax[0, 0])
     paths = [F.finish(fig, out_dir / "fig09_active_forces.png")]
 
-    fig, ax = F.new_figure(3, 1, f"Figure 10 - force error, {run.reference} minus closed form")
-    for i in range(3):
-        a = ax[i, 0]
-        a.plot(t, run.error[:, i], color=F.LEG_COLOURS[i], lw=0.8, label=f"joint {i + 1}")
-        a.text(0.01, 0.95, f"MAE {mae[i]:.2e} N (paper, its model vs SOLIDWORKS: {PAPER['mae_N'][i]:.4e} N)",
-               transform=a.transAxes, va="top", fontsize=8, bbox={"fc": "white", "alpha": 0.8, "lw": 0})
-        a.ticklabel_format(axis="y", style="sci", scilimits=(0, 0))
-        F.label(a, "time t (s)" if i == 2 else None, r"$\Delta\tau_%d$ (N)" % (i + 1), loc="lower right")
+    refs = list(tp.runs)
+    fig, ax = F.new_figure(3, len(refs), f"Figure 10 - force error, {' and '.join(refs)} minus closed form",
+                           size=(6.0 * len(refs), 8.6))  # fmt: skip
+    for col, name in enumerate(refs):
+        r = tp.runs[name]
+        mae = r.comparison.stats[FORCES].mean_abs
+        for i in range(3):
+            a = ax[i, col]
+            a.plot(t, r.error[:, i], color=F.LEG_COLOURS[i], lw=0.8, label=f"joint {i + 1}, {name}")
+            a.text(0.01, 0.95, f"MAE {mae[i]:.2e} N (paper, its model vs SOLIDWORKS: {PAPER['mae_N'][i]:.4e} N)",
+                   transform=a.transAxes, va="top", fontsize=8, bbox={"fc": "white", "alpha": 0.8, "lw": 0})
+            a.ticklabel_format(axis="y", style="sci", scilimits=(0, 0))
+            F.label(a, "time t (s)" if i == 2 else None, r"$\Delta\tau_%d$ (N)" % (i + 1), loc="lower right")
     paths.append(F.finish(fig, out_dir / "fig10_force_error.png"))
     return paths
 
 
+def _pair_rows(pairs) -> list[tuple[str, ...]]:
+    """One row per pair: its force MAE per joint, largest and RMS force error (N)."""
+    rows = []
+    for c in pairs:
+        st = c.stats[FORCES]
+        rows.append((_pair_name(c), *(fmt(x, 3) for x in st.mean_abs), fmt(st.worst, 3),
+                     fmt(float(np.sqrt(np.mean(st.rms**2))), 3)))  # fmt: skip
+    return rows
+
+
+def _other_rows(pairs) -> list[tuple[str, ...]]:
+    """One row per quantity other than the forces, its largest absolute difference in each pair."""
+    names = [n for n in pairs[0].stats if n != FORCES]
+    return [(n, pairs[0].stats[n].unit, *(fmt(c.stats[n].worst, 3) if n in c.stats else "-" for c in pairs))
+            for n in names]
+
+
 def validation_section(out_dir: Path, params: Params) -> Section:
-    """Figures 6-10: the validation trajectory, its joint motions, forces and model errors."""
-    run = validation_run(params)
+    """Figures 6-10: the validation trajectory, its joint motions, forces and the errors between every pair of
+    engines (:func:`trajectory_pairs`)."""
+    tp = trajectory_pairs(params)
+    run = tp.primary
     st = run.comparison.stats[FORCES]
-    files = _motion_figures(out_dir, run) + _force_figures(out_dir, run, st.mean_abs)
+    files = _motion_figures(out_dir, run) + _force_figures(out_dir, tp)
     paper_mae = np.array(PAPER["mae_N"])
     rows = [
         (f"tau{i + 1}", fmt(st.mean_abs[i], 3), fmt(st.max_abs[i], 3), fmt(st.rms[i], 3), fmt(paper_mae[i], 5),
@@ -97,13 +168,15 @@ def validation_section(out_dir: Path, params: Params) -> Section:
         for i in range(3)
     ]
     others = {name: s for name, s in run.comparison.stats.items() if name != FORCES}
-    other_rows = [(name, s.unit, fmt(s.worst, 3)) for name, s in others.items()]
     qa, qp = run.trajectory.qa * MM, run.qp * MM
+    refs = list(tp.runs)
+    seconds = {"closed-form": run.seconds["closed-form"], **{r: tp.runs[r].seconds[r] for r in refs}}
     md = [
         "## Validation trajectory: Figures 6-10 (paper Sec. 3.2)",
         "",
         f"The trajectory of Eqs. (52)-(54) ({len(run.t)} samples, 1 ms) through the closed-form model and, "
-        f"independently, the constrained rigid-body tree in Pinocchio (model `{run.reference}`). Active joints span "
+        f"independently, two constrained rigid-body trees built from the same URDF: Pinocchio (`{refs[0]}`, "
+        "Figures 9-10 and the first table) and MuJoCo (`mujoco`, hard closures). Active joints span "
         f"{qa.min():.3f}..{qa.max():.3f} mm (stroke 0..25 mm), passive joints {qp.min():.4f}..{qp.max():.4f} mm "
         "(the paper: within 25 mm and smaller than 1 mm).",
         "",
@@ -111,10 +184,10 @@ def validation_section(out_dir: Path, params: Params) -> Section:
             "Figure 6: platform tilt vector, heave and parasitic translation.",
             "Figure 7: active joint displacements with the stroke limits.",
             "Figure 8: passive (flexure) joint displacements.",
-            f"Figure 9: active forces, closed form (colour) and {run.reference} (dotted).",
-            f"Figure 10: force error {run.reference} - closed form, with the MAE per joint.",
+            f"Figure 9: active forces, closed form (colour), {refs[0]} (dotted) and {', '.join(refs[1:])} (dashed).",
+            f"Figure 10: force error {' and '.join(refs)} - closed form (one column each), with the MAE per joint.",
         ))),
-        f"**Errors between the two models** ({run.reference} - closed form) beside the paper's MAE. The paper's "
+        f"**Errors between closed form and {run.reference}** ({run.reference} - closed form) beside the paper's MAE. The paper's "
         "numbers compare *its* model with SOLIDWORKS (a numerical simulation with its own solver tolerances); "
         "ours compare two independent formulations of the same rigid-body model in double precision, so the "
         "column 'paper MAE / ours' says how much tighter this cross-check is, not that either model is "
@@ -122,16 +195,21 @@ def validation_section(out_dir: Path, params: Params) -> Section:
         "",
         md_table(["force", "MAE (N)", "max abs error (N)", "RMS error (N)", "paper MAE (N)", "paper MAE / ours",
                   "max abs force (N)", "mean force (N)"], rows),
-        f"Other outputs on the trajectory, largest absolute difference ({run.reference} - closed form):",
+        f"**Every pair of the {len(ENGINES)} engines** on the trajectory (error = second named minus first; "
+        "forward dynamics fed the closed-form forces):",
         "",
-        md_table(["quantity", "unit", "max abs difference"], other_rows),
-        f"Run time on the 4001 samples: closed form {run.seconds['closed-form'] * 1e3:.1f} ms, "
-        f"{run.reference} {run.seconds[run.reference] * 1e3:.1f} ms.",
+        md_table(["pair", "MAE tau1 (N)", "MAE tau2 (N)", "MAE tau3 (N)", "max abs error (N)", "RMS error (N)"],
+                 _pair_rows(tp.pairs), "lrrrrr"),
+        "Other outputs on the trajectory, largest absolute difference in each pair:",
+        "",
+        md_table(["quantity", "unit", *(_pair_name(c) for c in tp.pairs)], _other_rows(tp.pairs)),
+        "Run time of the inverse dynamics on the 4001 samples: "
+        + ", ".join(f"{name} {t * 1e3:.1f} ms" for name, t in seconds.items()) + ".",
         "",
     ]
     summary = {
         "validation": {
-            "models": ["closed-form", run.reference],
+            "models": list(ENGINES),
             "error": f"{run.reference} - closed-form",
             "n_samples": len(run.t),
             "mae_N": st.mean_abs.tolist(),
@@ -144,9 +222,15 @@ def validation_section(out_dir: Path, params: Params) -> Section:
             "active_joint_range_m": [run.trajectory.qa.min(0).tolist(), run.trajectory.qa.max(0).tolist()],
             "passive_joint_range_m": [run.qp.min(0).tolist(), run.qp.max(0).tolist()],
             "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst} for n, s in others.items()},
-            "runtime_s": run.seconds,
+            "runtime_s": seconds,
+            "pairs": [{"name": _pair_name(c), "models": [c.model_a, c.model_b],
+                       "mae_N": c.stats[FORCES].mean_abs.tolist(), "max_abs_error_N": c.stats[FORCES].max_abs.tolist(),
+                       "rms_error_N": c.stats[FORCES].rms.tolist(),
+                       "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst}
+                                                    for n, s in c.stats.items() if n != FORCES}}
+                      for c in tp.pairs],
         }
-    }
+    }  # fmt: skip
     return Section("\n".join(md), summary, tuple(files))
 
 
@@ -171,40 +255,61 @@ class WorkspaceCheck:
     """The cross-check of ``pps3 compare --samples 2000 --seed 0``, and the closure-tolerance experiment."""
 
     samples: object  #: :class:`comparisons.crosscheck.samplers.SampleSet`
-    result: object  #: :class:`comparisons.crosscheck.harness.Comparison`
+    result: object  #: :class:`comparisons.crosscheck.harness.Comparison`, pinocchio - closed form
     tolerance: float  #: the model's closure tolerance, m
     looser: dict[float, float]  #: looser closure tolerance (m) -> worst force disagreement (N)
+    every: object = None  #: :class:`comparisons.crosscheck.harness.MultiComparison` of all :data:`ENGINES`
 
 
 def workspace_check(params: Params) -> WorkspaceCheck:
-    """Both models on the standard sample set; the forces again at looser closure tolerances."""
+    """All engines on the standard sample set, every pair; the Pinocchio forces again at looser closure
+    tolerances."""
     from pps3_pin.models import get_model
     from pps3_pin.pinocchio_model import CLOSURE_TOLERANCE
 
     samples = standard_set(params, 2000, seed=0)
-    result = compare(get_model("closed-form", params), get_model("pinocchio", params), samples,
-                     names=("closed-form", "pinocchio"))
-    return WorkspaceCheck(samples, result, CLOSURE_TOLERANCE, _assembly_tolerances(params, samples))
+    every = compare_all([(name, get_model(name, params)) for name in ENGINES], samples)
+    result = every.pair(*ENGINES[:2])
+    return WorkspaceCheck(samples, result, CLOSURE_TOLERANCE, _assembly_tolerances(params, samples), every)
+
+
+def _pair_summary(c: Comparison) -> dict:
+    st = c.stats[FORCES]
+    return {"name": _pair_name(c), "models": [c.model_a, c.model_b], "max_abs_error_N": st.max_abs.tolist(),
+            "mean_abs_error_N": st.mean_abs.tolist(), "worst_N": st.worst, "passes": c.passes(TOLERANCE_N),
+            "worst_sample": c.worst_sample(),
+            "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst} for n, s in c.stats.items()
+                                         if n != FORCES}}  # fmt: skip
 
 
 def workspace_section(out_dir: Path, params: Params) -> Section:
-    """The two models across the workspace (issue 4's cross-check, as ``pps3 compare`` runs it)."""
+    """The engines across the workspace, every pair (issue 4's cross-check, as ``pps3 compare`` runs it)."""
     d = workspace_check(params)
-    samples, result = d.samples, d.result
+    samples, result, every = d.samples, d.result, d.every
     worst = result.stats[FORCES]
     w = result.worst_sample()
     fam = ", ".join(f"{n} {name}" for name, n in samples.families.items())
+    pair_rows = [(_pair_name(c), fmt(c.stats[FORCES].worst, 3), *(fmt(c.stats[n].worst, 3) for n in list(c.stats)[1:]),
+                  "PASS" if c.passes(TOLERANCE_N) else "FAIL") for c in every.pairs]  # fmt: skip
+    quantity_heads = [f"{n} ({result.stats[n].unit})" for n in list(result.stats)[1:]]
     md = [
-        "## The two models across the workspace",
+        f"## The {len(ENGINES)} engines across the workspace",
         "",
-        f"{len(samples)} samples ({fam}; seed 0; |dq_a| <= 0.2 m/s, |ddq_a| <= 5 m/s^2), the same set as "
-        "`pps3 compare --samples 2000 --seed 0`. Error = pinocchio - closed form.",
+        f"{len(samples)} samples ({fam}; seed 0; |dq_a| <= 0.2 m/s, |ddq_a| <= 5 m/s^2), the same set and "
+        "engines as `pps3 compare --samples 2000 --seed 0`. Largest absolute difference of every pair "
+        f"(error = second named minus first; forward dynamics fed the closed-form forces), bound {TOLERANCE_N:g} N "
+        "on the forces:",
+        "",
+        md_table(["pair", "forces (N)", *quantity_heads, "verdict"], pair_rows),
+        "Per component, pinocchio - closed form:",
         "",
         md_table(["quantity", "unit", "component", "max abs error", "mean abs error", "RMS error"],
                  table_rows(result), "lllrrr"),
         f"Worst force disagreement {worst.worst:.3e} N ({worst.worst_component}, {w['family']} sample at "
         f"q_a = ({', '.join(f'{x * MM:.4g}' for x in w['qa'])}) mm); bound {TOLERANCE_N:g} N: "
-        f"**{'PASS' if result.passes(TOLERANCE_N) else 'FAIL'}**.",
+        f"**{'PASS' if result.passes(TOLERANCE_N) else 'FAIL'}**. Over every pair: "
+        f"{every.worst():.3e} N ({_pair_name(every.worst_pair())}), "
+        f"**{'PASS' if every.passes(TOLERANCE_N) else 'FAIL'}**.",
         "",
     ]
     tol_rows = [(f"{tol:g}", f"{e:.2e}") for tol, e in d.looser.items()]
@@ -220,5 +325,8 @@ def workspace_section(out_dir: Path, params: Params) -> Section:
     summary = {"workspace_check": {**{k: v for k, v in result.to_dict(TOLERANCE_N).items() if k != "quantities"},
                                    "max_abs_error_N": worst.max_abs.tolist(),
                                    "mean_abs_error_N": worst.mean_abs.tolist(),
-                                   "worst_sample": w}}
+                                   "worst_sample": w,
+                                   "models": list(every.models),
+                                   "pairs": [_pair_summary(c) for c in every.pairs],
+                                   "passes_all_pairs": every.passes(TOLERANCE_N)}}  # fmt: skip
     return Section("\n".join(md), summary)

@@ -28,6 +28,10 @@ def at_a_glance(summary: dict[str, Any]) -> str:
                      ", ".join(f"{x:.2e}" for x in v["mae_N"]) + f" ({v['error']})",
                      ", ".join(f"{x:.4e}" for x in v["paper_mae_N"]) + " (paper model - SOLIDWORKS)"))
         rows.append(("max abs force error, paper trajectory (N)", f"{max(v['max_abs_error_N']):.2e}", "-"))
+        for pair in v.get("pairs", [])[1:]:  # the first pair is the one above
+            rows.append((f"MAE / max abs force error, paper trajectory, {pair['name']} (N)",
+                         ", ".join(f"{x:.2e}" for x in pair["mae_N"]) + f" / {max(pair['max_abs_error_N']):.2e}",
+                         "-"))
         if "active_joint_range_m" in v:
             (alo, ahi), (plo, phi) = v["active_joint_range_m"], v["passive_joint_range_m"]
             rows.append(("active / passive joint range, paper trajectory (mm)",
@@ -38,10 +42,13 @@ def at_a_glance(summary: dict[str, Any]) -> str:
                          + ", ".join(f"{x:.3f}" for x in v["mean_force_N"]), "-"))
     w = summary.get("workspace_check")
     if w:
-        worst = max(w["max_abs_error_N"])
-        verdict = "PASS" if w.get("passes") else "FAIL"
-        rows.append((f"max abs force error, {w['n_samples']} workspace samples (N)",
-                     f"{worst:.2e} ({verdict} at {w.get('tolerance_N', float('nan')):g} N)", "-"))
+        tol = w.get("tolerance_N", float("nan"))
+        pairs = w.get("pairs") or [{"name": f"{w.get('model_b')} - {w.get('model_a')}", "max_abs_error_N": w["max_abs_error_N"],
+                                    "passes": w.get("passes")}]  # fmt: skip
+        for pair in pairs:
+            rows.append((f"max abs force error, {w['n_samples']} workspace samples, {pair['name']} (N)",
+                         f"{max(pair['max_abs_error_N']):.2e} ({'PASS' if pair['passes'] else 'FAIL'} at {tol:g} N)",
+                         "-"))
     sweep = summary.get("stiffness_sweep")
     if sweep:
         for s in sweep:
@@ -58,6 +65,9 @@ def at_a_glance(summary: dict[str, Any]) -> str:
                      "F_K at half the frequency of q_p"))
     gap = _get(summary, "paper_gap", "experiments")
     lines = ["## At a glance", ""]
+    engines = _get(summary, "validation", "models") or _get(summary, "workspace_check", "models")
+    if engines:
+        lines += [f"Engines compared, every pair: {', '.join(f'`{e}`' for e in engines)}.", ""]
     if rows:
         lines.append(md_table(["quantity", "this reproduction", "paper"], rows, "lll"))
     paper = _get(summary, "paper_gap", "paper_max_abs_force_N")
