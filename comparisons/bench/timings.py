@@ -1,9 +1,10 @@
-r"""Timings of both models on this machine (``pps3 bench``): medians of repeats after a warm-up.
+r"""Timings of the three engines on this machine (``pps3 bench``): medians of repeats after a warm-up.
 
 Measured in one run:
 
-- closed-form inverse dynamics (:func:`pps3_pin.dynamics.inverse_dynamics`) per sample in
-  batches of N = 4001 and 100000, and for one sample called from Python ((3,) arrays);
+- closed-form inverse dynamics (:func:`pps3_pin.dynamics.inverse_dynamics`, compiled when numba is
+  there) per sample in batches of N = 4001, 10000 and 100000, and for one sample called from
+  Python ((3,) arrays); forward dynamics per sample in a batch of 4001;
 - Pinocchio closed-loop inverse dynamics (:class:`pps3_pin.pinocchio_model.PinocchioModel`)
   per sample over a batch of the paper trajectory's samples;
 - forward dynamics: one call of each model's ``forward_dynamics`` for one sample, and one
@@ -11,7 +12,9 @@ Measured in one run:
   re-assembles warm-started from the previous stage);
 - the paper trajectory's 4 s at 1 ms simulated open loop under its feed-forward forces;
 - the ratios between them, and the closed-form batch time and peak traced memory
-  (``tracemalloc``) for N = 1 .. 1e6, with the log-log slope of time over N (1 = linear).
+  (``tracemalloc``) for N = 1 .. 1e6, with the log-log slope of time over N (1 = linear);
+- the compiled path's rows, the exported C's per-call times, MuJoCo's per-call costs on the
+  same mechanism, their ratios and issue 12's targets (:mod:`comparisons.bench.engines`).
 
 Every timing: one warm-up call, then ``repeats`` runs of ``number`` calls (``number``
 chosen so that a run lasts about ``min_time``), the median of the per-call times.
@@ -116,7 +119,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
 
     say("closed-form inverse dynamics")
     batch = {}
-    for n in (4001, 100_000):
+    for n in (4001, 10_000, 100_000):
         x = [_tiled(a, n) for a in (qa, dqa, ddqa)]
         batch[str(n)] = median_time(lambda: dynamics.inverse_dynamics(*x, p), reps, tmin) / n * 1e6
     cf["inverse_dynamics_batch_us_per_sample"] = batch
@@ -124,6 +127,10 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     cf["inverse_dynamics_single_us"] = median_time(lambda: dynamics.inverse_dynamics(q1, v1, a1, p), reps, tmin) * 1e6
     t1 = tau_tr[1234].copy()
     cf["forward_dynamics_single_us"] = median_time(lambda: dynamics.forward_dynamics(q1, v1, t1, p), reps, tmin) * 1e6
+    fx = [_tiled(a, 4001) for a in (qa, dqa, tau_tr)]
+    cf["forward_dynamics_batch_4001_us_per_sample"] = (
+        median_time(lambda: dynamics.forward_dynamics(*fx, p), reps, tmin) / 4001 * 1e6
+    )
 
     say("Pinocchio inverse dynamics")
     model = get_model("pinocchio", p)
@@ -141,6 +148,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     n_sim = int(round(settings.sim_duration / 1e-3))
     for out, sim in ((cf, Simulator(get_model("closed-form", p))), (pm, Simulator(model))):
         out["rk4_step_us"] = median_time(lambda: sim.step(0.0, x0, 1e-3, forces), reps, tmin) * 1e6
+        simulate(sim, qa[0], dqa[0], forces, 0.0, 2e-3, 1e-3)  # warm-up: a compiled loop loads on first use
         times = []
         for _ in range(settings.sim_repeats):
             t0 = time.perf_counter()
@@ -183,12 +191,9 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
         "speedup_batch_vs_pinocchio": ratios["inverse_dynamics_pinocchio_over_closed_form_batch"],
         "cf_simulation_4s_s": cf["simulation"]["seconds_per_4s"],
     }
-    targets = []
-    for key, what, unit, op, value in TARGETS:
-        m = measured[key]
-        met = m <= value if op == "<=" else m >= value if op == ">=" else m < value
-        targets.append({"name": key, "description": what, "unit": unit, "measured": m, "target": f"{op} {value:g}",
-                        "met": bool(met)})  # fmt: skip
+    from .engines import check_targets, engine_results
+
+    engines = engine_results(p, cf, pm, reps, tmin, settings.quick, say)
     return {
         "machine": _machine(),
         "settings": {"quick": settings.quick, "repeats": reps, "min_time_s": tmin, "sim_repeats": settings.sim_repeats},
@@ -196,17 +201,25 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
         "pinocchio": pm,
         "ratios": ratios,
         "scaling": scaling,
-        "targets": targets,
+        "targets": check_targets(TARGETS, measured),
+        **engines,
     }
 
 
 def _machine() -> dict[str, Any]:
     import pinocchio as pin
 
+    try:
+        import mujoco
+
+        mj_version = mujoco.__version__
+    except ImportError:
+        mj_version = None
     return {
         "python": platform.python_version(),
         "numpy": np.__version__,
         "pinocchio": pin.__version__,
+        "mujoco": mj_version,
         "cpus": os.cpu_count(),
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
@@ -220,16 +233,20 @@ def format_report(results: dict[str, Any]) -> str:
     lines = [
         f"pps3 bench ({'quick' if results['settings']['quick'] else 'full'}; medians of "
         f"{results['settings']['repeats']} repeats; {results['machine']['cpus']} CPUs, numpy "
-        f"{results['machine']['numpy']}, pinocchio {results['machine']['pinocchio']})",
+        f"{results['machine']['numpy']}, pinocchio {results['machine']['pinocchio']}, mujoco "
+        f"{results['machine']['mujoco']})",
         "",
         f"{'measurement':<58}{'closed form':>14}{'Pinocchio':>14}",
         f"{'inverse dynamics, batch N=4001 (us/sample)':<58}{b['4001']:>14.3f}{'':>14}",
+        f"{'inverse dynamics, batch N=10000 (us/sample)':<58}{b['10000']:>14.3f}{'':>14}",
         f"{'inverse dynamics, batch N=100000 (us/sample)':<58}{b['100000']:>14.3f}{'':>14}",
         f"{'inverse dynamics, one sample from Python (us)':<58}{cf['inverse_dynamics_single_us']:>14.2f}{'':>14}",
         f"{'inverse dynamics, per sample of a ' + str(pm['samples']) + '-sample batch (us)':<58}{'':>14}"
         f"{pm['inverse_dynamics_us_per_sample']:>14.2f}",
         f"{'forward dynamics, one call (us)':<58}{cf['forward_dynamics_single_us']:>14.2f}"
         f"{pm['forward_dynamics_single_us']:>14.2f}",
+        f"{'forward dynamics, batch N=4001 (us/sample)':<58}{cf['forward_dynamics_batch_4001_us_per_sample']:>14.3f}"
+        f"{'':>14}",
         f"{'one RK4 step of the simulator (us)':<58}{cf['rk4_step_us']:>14.2f}{pm['rk4_step_us']:>14.2f}",
         f"{'simulation of ' + format(cf['simulation']['duration_s'], 'g') + ' s at 1 ms (s)':<58}"
         f"{cf['simulation']['seconds']:>14.3f}{pm['simulation']['seconds']:>14.3f}",
@@ -245,11 +262,11 @@ def format_report(results: dict[str, Any]) -> str:
         f"at N={sc['n'][-1]}: {sc['peak_bytes'][-1] / 1e6:.1f} MB, output alone "
         f"{sc['output_bytes_largest_n'] / 1e6:.1f} MB",
         "",
-        f"{'target':<58}{'measured':>12}{'target':>10}  met",
     ]
-    for t in results["targets"]:
-        lines.append(f"{t['description'] + ' (' + t['unit'] + ')':<58}{t['measured']:>12.3f}{t['target']:>10}  "
-                     f"{'yes' if t['met'] else 'NO'}")  # fmt: skip
+    from .engines import format_engines, format_targets
+
+    lines += format_targets(results["targets"])
+    lines += ["", *format_engines(results)]
     if results["settings"]["quick"]:
         lines.append("(quick mode: small sizes, short simulation scaled to 4 s; not for reporting)")
     return "\n".join(lines)
