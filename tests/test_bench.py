@@ -93,6 +93,9 @@ def test_bench_quick_engine_rows_ratios_and_issue12_targets(quick, capsys):
         assert [r["key"] for r in data["c_export"]] == ["c_inverse_dynamics_us", "c_forward_dynamics_us",
                                                         "c_mass_matrix_us"]  # fmt: skip
     mj, cf, ratios = data["mujoco"], data["closed_form"], data["mujoco_ratios"]
+    # the default path is the compiled one: one figure per measurement, not two
+    assert rows["compiled_id_single_us"]["value"] == cf["inverse_dynamics_single_us"]
+    assert rows["compiled_id_batch_10000_us_per_sample"]["value"] == cf["inverse_dynamics_batch_us_per_sample"]["10000"]
     assert all(positive(v) for v in mj.values()) and all(positive(v) for v in ratios.values())
     # each ratio is MuJoCo's cost over the closed form's, both from this run
     assert math.isclose(ratios["mj_forward_over_closed_form_forward_single"],

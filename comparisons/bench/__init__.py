@@ -1,1 +1,1 @@
-"""Timings of both models (``pps3 bench``)."""
+"""Timings of the three engines (``pps3 bench``): closed form (numpy, compiled, C export), Pinocchio, MuJoCo."""

@@ -65,8 +65,14 @@ def _timings(p: Params, repeats: int, min_time: float) -> dict[str, float]:
     return out
 
 
-def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: float = 0.2) -> list[dict]:
-    """The compiled path's single calls, batches and simulation, the numpy kernel's, and their ratios."""
+def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: float = 0.2,
+                  known: dict[str, float] | None = None) -> list[dict]:  # fmt: skip
+    """The compiled path's single calls, batches and simulation, the numpy kernel's, and their ratios.
+
+    ``known``: the compiled path's figures already measured in this process (the keys of
+    ``_timings``: ``id_single_us``, ``fd_single_us``, ``id_batch_N`` for N in :data:`BATCHES`, µs),
+    reused instead of measured again (``pps3 bench`` passes its own, so that one run prints one figure
+    per measurement)."""
     p = Params.paper() if params is None else params
     if not compiled.available():
         return [_row("compiled_available", f"compiled path unavailable: {compiled.reason()}", "", 0.0)]
@@ -74,7 +80,7 @@ def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: floa
     tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, p)
     forces = PiecewiseLinear(tr.t, tau)
     compiled.simulate(tr.qa[0], tr.dqa[0], forces, 0.0, 0.01, 1e-3, p)  # load every compiled function first
-    c = _timings(p, repeats, min_time)
+    c = dict(known) if known is not None else _timings(p, repeats, min_time)
     n = _numpy_kernel(lambda: _timings(p, repeats, min_time))
     f = compiled.scalar_forward_dynamics(p)
     x = [*tr.qa[1234].tolist(), *tr.dqa[1234].tolist(), *tau[1234].tolist()]

@@ -3,7 +3,9 @@ r"""The bench's engine rows (``pps3 bench``): the compiled closed form, its C ex
 :func:`engine_results` adds to :func:`comparisons.bench.timings.run_bench`'s measurements:
 
 - ``compiled``: rows of :func:`comparisons.bench.compiled.compiled_rows` (single calls, the float
-  entry, batches, the compiled 4 s simulation, the numpy kernel beside them);
+  entry, batches, the compiled 4 s simulation, the numpy kernel beside them); the single calls and
+  batches through :mod:`pps3_pin.dynamics` are the bench's own closed-form figures (that path *is*
+  the compiled one when numba is there), not measured twice;
 - ``c_export``: rows of :func:`comparisons.bench.compiled.c_export_rows` (none without a C compiler);
 - ``mujoco``: MuJoCo's per-call costs on the same mechanism (:func:`pps3_pin.mujoco_model.mujoco_costs`,
   µs: ``mj_forward`` with the three closures, ``mj_inverse``, one RK4 ``mj_step``, ...);
@@ -22,9 +24,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from pps3_pin import compiled
 from pps3_pin.params import Params
 
-from .compiled import c_export_rows, compiled_rows
+from .compiled import BATCHES, c_export_rows, compiled_rows
 
 #: (key, description, unit, comparison, target) of issue 12, measured by :func:`engine_results`
 TARGETS_ISSUE12 = (
@@ -61,15 +64,17 @@ def engine_results(p: Params, closed_form: dict[str, Any], pinocchio: dict[str, 
 
     ``closed_form`` / ``pinocchio`` are :func:`~comparisons.bench.timings.run_bench`'s sections, measured
     in the same process; ``quick`` measures MuJoCo on fewer samples."""
+    cf = closed_form
+    batch = cf["inverse_dynamics_batch_us_per_sample"]
     say("compiled closed form")
-    comp = compiled_rows(p, repeats, min_time)
+    known = {"id_single_us": cf["inverse_dynamics_single_us"], "fd_single_us": cf["forward_dynamics_single_us"],
+             **{f"id_batch_{n}": batch[str(n)] for n in BATCHES}}  # the default path is the compiled one
+    comp = compiled_rows(p, repeats, min_time, known if compiled.available() else None)
     say("exported C")
     c_rows = c_export_rows(p)
     say("MuJoCo per-call costs")
     mj = _mujoco_costs(p, 10 if quick else 50, repeats)
     have = {r["key"]: r["value"] for r in comp}
-    cf = closed_form
-    batch = cf["inverse_dynamics_batch_us_per_sample"]
     sim_s = have.get("compiled_simulation_4s_s", cf["simulation"]["seconds_per_4s"])
     fwd, inv, step = mj.get("mj_forward_us"), mj.get("mj_inverse_us"), mj.get("mj_step_rk4_us")
     ratios = {

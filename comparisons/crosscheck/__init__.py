@@ -1,1 +1,1 @@
-"""The two-model cross-check: workspace samplers and the comparison harness."""
+"""The cross-check of several models, every pair: workspace samplers and the comparison harness."""

@@ -1,4 +1,4 @@
-"""``pps3 bench``: timings of both models (warm-up, repeats, medians) against the project's targets."""
+"""``pps3 bench``: timings of the three engines (warm-up, repeats, medians) against the project's targets."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import sys
 
 NAME = "bench"
 HELP = (
-    "benchmark the closed-form and Pinocchio models on this machine (medians of repeats after a warm-up) and "
-    "print the measurements beside the targets; --json also writes them to a file"
+    "benchmark the closed-form (numpy and compiled, exported C), Pinocchio and MuJoCo engines on this machine "
+    "(medians of repeats after a warm-up) and print the measurements, ratios and targets; --json also writes "
+    "them to a file"
 )
 
 
