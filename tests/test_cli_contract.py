@@ -179,3 +179,14 @@ def test_view_tables_keep_columns_apart_for_large_forces(params):
     assert all(len(row.split()) == 10 for row in table[1:4])  # t, qa1..3, qp1..3, tau1..3 stay apart
     panel = view_states.frame_text(st, 0).splitlines()
     assert all(len(row.split()) == 6 for row in panel[2:5])
+
+
+@pytest.mark.parametrize("argv", [["compare", "--samples", "5", "--models", "closed-form,pinocchio"],
+                                  ["bench", "--quick"]])
+def test_json_on_standard_output_is_alone_there(capsys, argv):
+    import json
+
+    code, out, err = run(capsys, *argv, "-o", "-")
+    assert code == 0
+    data = json.loads(out)  # nothing but the JSON on stdout; the human-readable text went to stderr
+    assert isinstance(data, dict) and err.strip()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .. import progress
 from ..common import add_params_arguments, check_output, load_params
@@ -33,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         check_output(args.json, args.force)  # before the run, not after it
     results = run_bench(Settings.for_mode(args.quick), params, progress=lambda msg: progress.step(f"{msg} ..."))
-    print(format_report(results))
+    print(format_report(results), file=sys.stderr if args.json == "-" else sys.stdout)  # JSON on stdout: text beside
     if args.json:
         write_text(args.json, json.dumps(results, indent=2) + "\n", args.force)
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from .. import progress
 from ..common import add_params_arguments, check_output, load_params
@@ -79,24 +80,25 @@ def run(args: argparse.Namespace) -> int:
     models = [(n, get_model(n, params)) for n in names]
     bar = progress.Fraction(f"comparing {', '.join(names)} on {len(samples)} samples", len(samples))
     result = compare_all(models, samples, progress=bar.update)
+    out = sys.stderr if args.json == "-" else sys.stdout  # the JSON on standard output: the table beside it
     families = ", ".join(f"{n} {name}" for name, n in samples.families.items())
     print(f"models {', '.join(names)}: {len(samples)} samples ({families}; seed {args.seed}), "
           f"flexure stiffness {', '.join(f'{k:g}' for k in params.stiffness)} N/m ({format_stiffness(params.stiffness)}); "
-          f"forward dynamics fed the {names[0]} forces")
+          f"forward dynamics fed the {names[0]} forces", file=out)
     for pair in result.pairs:
-        print(f"\n{pair.model_b} - {pair.model_a}:")
-        print(format_table(pair))
+        print(f"\n{pair.model_b} - {pair.model_a}:", file=out)
+        print(format_table(pair), file=out)
         if pair.skipped:
-            print(f"not compared (a model lacks it): {', '.join(pair.skipped)}")
+            print(f"not compared (a model lacks it): {', '.join(pair.skipped)}", file=out)
         worst = pair.stats[FORCES]
         w = pair.worst_sample()
         print(f"worst force disagreement: {worst.worst:.3e} N ({worst.worst_component}, sample {w['index']}, "
               f"{w['family']}, qa = ({', '.join(f'{x:.6g}' for x in w['qa'])}) m); "
-              f"tolerance {args.tolerance:g} N: {'PASS' if pair.passes(args.tolerance) else 'FAIL'}")
+              f"tolerance {args.tolerance:g} N: {'PASS' if pair.passes(args.tolerance) else 'FAIL'}", file=out)
     ok = result.passes(args.tolerance)
     worst = result.worst_pair()
     print(f"\n{len(result.pairs)} pair(s), worst force disagreement {worst.worst():.3e} N "
-          f"({worst.model_b} - {worst.model_a}); tolerance {args.tolerance:g} N: {'PASS' if ok else 'FAIL'}")
+          f"({worst.model_b} - {worst.model_a}); tolerance {args.tolerance:g} N: {'PASS' if ok else 'FAIL'}", file=out)
     if args.json:
         write_text(args.json, json.dumps(result.to_dict(args.tolerance), indent=2) + "\n", args.force)
     return 0 if ok else 1
