@@ -29,8 +29,6 @@ _reason = ""
 _functions: dict = {}  #: kernel scalar function -> (compiled single-sample, batch function, number of outputs)
 _constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
 _S3 = (3,)
-_F8 = np.dtype(np.float64)
-_ST = (8,)  #: strides of a contiguous float64 vector
 _ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
 
 
@@ -79,7 +77,7 @@ def dispatch(func, K, arrays) -> np.ndarray | None:
     """``func(K, ...)`` (a kernel scalar function) on arrays (3,) or (..., 3) compiled, shaped as
     :func:`pps3_pin.kernel._batched` returns it; None if the compiled path cannot take the call.
 
-    A single sample of float64 arrays (3,) takes the shortest path (no conversion, no broadcasting)."""
+    A single sample of arrays (3,) takes the shortest path (no conversion, no broadcasting)."""
     entry = _functions.get(func)
     if entry is None:
         if _module is not None:
@@ -88,7 +86,7 @@ def dispatch(func, K, arrays) -> np.ndarray | None:
         return dispatch(func, K, arrays) if _functions else None
     one, many, n_out = entry
     k = _flat(K)
-    if _single(arrays):  # one sample, float64 vectors: numba's own dispatch checks the layout (C code)
+    if _single(arrays):  # one sample: straight to the compiled function
         out = np.empty(n_out)
         one(k, *arrays, out)
         return out
@@ -107,10 +105,11 @@ def dispatch(func, K, arrays) -> np.ndarray | None:
 
 
 def _single(arrays) -> bool:
-    """True if ``arrays`` are contiguous numpy float64 vectors (3,) (checked with as few Python operations as possible)."""
+    """True if ``arrays`` are numpy vectors (3,): one sample. numba's own dispatch (C code) checks the dtype
+    and layout; an unusual one (not float64, not contiguous) is compiled once on its first call."""
     try:
         for a in arrays:
-            if a.shape != _S3 or a.dtype is not _F8 or a.strides != _ST:
+            if a.shape != _S3:
                 return False
     except AttributeError:  # not an array
         return False
