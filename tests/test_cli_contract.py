@@ -125,7 +125,7 @@ def test_dash_pipes_through_stdin_and_stdout(capsys, monkeypatch, tmp_path):
     assert code == 0, err
     assert tau.splitlines()[0] == "t,tau1,tau2,tau3" and len(tau.splitlines()) == 12
     code, out, _ = run(capsys, "compare", "--models", "closed-form", "closed-form", "--samples", "3", "--json", "-")
-    assert code == 0 and json.loads(out[out.index("\n{") + 1 :])["families"]["uniform"] == 3
+    assert code == 0 and json.loads(out)["families"]["uniform"] == 3  # the JSON alone on stdout
 
 
 def test_trajectory_never_ends_past_its_duration(tmp_path, capsys):

@@ -86,9 +86,7 @@ def test_non_finite_values_fail_and_serialise_as_null(params, tmp_path):
     st = r.stats[H.FORCES]
     assert st.worst_sample == 17 and st.worst_component == "tau2"
     assert not r.passes(1e300)
-    path = tmp_path / "r.json"
-    r.to_json(path, tolerance=1e-9)
-    data = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    data = json.loads(r.to_json(tolerance=1e-9), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     q = data["quantities"][H.FORCES]
     assert q["max_abs"][1] is None and q["max_abs"][0] == 0.0 and q["worst"] is None
     assert data["passes"] is False and data["n_samples"] == 50

@@ -27,7 +27,6 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -179,12 +178,9 @@ class Comparison:
             out["passes"] = self.passes(tolerance)
         return out
 
-    def to_json(self, path: str | Path | None = None, tolerance: float | None = None) -> str:
-        """The :meth:`to_dict` as indented JSON text, also written to ``path`` if given."""
-        text = json.dumps(self.to_dict(tolerance), indent=2) + "\n"
-        if path is not None:
-            Path(path).write_text(text, encoding="utf-8")
-        return text
+    def to_json(self, tolerance: float | None = None) -> str:
+        """The :meth:`to_dict` as indented JSON text (NaN and infinities written as null)."""
+        return json.dumps(self.to_dict(tolerance), indent=2) + "\n"
 
 
 def model_name(model: Any) -> str:
@@ -242,12 +238,9 @@ class MultiComparison:
             out["passes"] = self.passes(tolerance)
         return out
 
-    def to_json(self, path: str | Path | None = None, tolerance: float | None = None) -> str:
-        """The :meth:`to_dict` as indented JSON text, also written to ``path`` if given."""
-        text = json.dumps(self.to_dict(tolerance), indent=2) + "\n"
-        if path is not None:
-            Path(path).write_text(text, encoding="utf-8")
-        return text
+    def to_json(self, tolerance: float | None = None) -> str:
+        """The :meth:`to_dict` as indented JSON text (NaN and infinities written as null)."""
+        return json.dumps(self.to_dict(tolerance), indent=2) + "\n"
 
 
 def compare_all(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from .. import progress
@@ -100,5 +99,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"\n{len(result.pairs)} pair(s), worst force disagreement {worst.worst():.3e} N "
           f"({worst.model_b} - {worst.model_a}); tolerance {args.tolerance:g} N: {'PASS' if ok else 'FAIL'}", file=out)
     if args.json:
-        write_text(args.json, json.dumps(result.to_dict(args.tolerance), indent=2) + "\n", args.force)
+        write_text(args.json, result.to_json(args.tolerance), args.force)
     return 0 if ok else 1
