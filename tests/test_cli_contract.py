@@ -11,7 +11,8 @@ import pytest
 
 from pps3_cli import progress
 from pps3_cli.columns import COLUMN_TABLE, JOINT_COLUMNS, markdown_table
-from pps3_cli.main import get_argument_parser, main
+from conftest import run
+from pps3_cli.main import get_argument_parser
 from pps3_pin.workspace import check_workspace
 from pps3_pin.models import get_model
 from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
@@ -20,12 +21,6 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 COMPUTING = ["params", "trajectory", "inverse-dynamics", "urdf", "compare", "reproduce", "simulate", "bench", "view",
              "export-c"]
 WRITING = COMPUTING  # every command writes something it can be told where to put
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def subparsers():

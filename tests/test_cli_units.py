@@ -3,16 +3,10 @@
 import numpy as np
 import pytest
 
-from pps3_cli.main import main
+from conftest import run
 from pps3_cli.units import UnitError, format_stiffness, parse_stiffness
 from pps3_pin import dynamics as D
 from pps3_pin.trajectory import paper_trajectory
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize("text, values", [
