@@ -1,4 +1,4 @@
-"""Branch safety on the 3PPS: with a wider valid parameter set, Pinocchio gives the closed form's forces in any row order.
+"""Branch safety on the 3PPS: with a wider valid parameter set, Pinocchio and MuJoCo give the closed form's forces in any row order.
 
 With a stroke of 0..0.2 m and a flexure range of +-0.1 m, a warm start from the previous
 sample can land on the upside-down platform (another assembly branch); closed_loop detects
@@ -8,21 +8,23 @@ it by the sign of det [S; -J] and re-solves from the reference configuration.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pps3_pin import dynamics, kinematics  # noqa: F401 (kinematics before workspace: import order)
+from pps3_pin.models import get_model
 from pps3_pin.params import Params
-from pps3_pin.pinocchio_model import PinocchioModel
 from pps3_pin.workspace import workspace_mask
 
 
-def test_wide_workspace_forces_in_any_row_order():
+@pytest.mark.parametrize("engine", ["pinocchio", "mujoco"])
+def test_wide_workspace_forces_in_any_row_order(engine):
     p = Params.paper().replace(active_stroke=(0.0, 0.2), passive_range=(-0.1, 0.1))
     rng = np.random.default_rng(1)
     qa = rng.uniform(0.0, 0.2, (4000, 3))
     qa = qa[workspace_mask(qa, p)][:400]
     dqa, ddqa = rng.uniform(-0.05, 0.05, qa.shape), rng.uniform(-1.0, 1.0, qa.shape)
     ref = dynamics.inverse_dynamics(qa, dqa, ddqa, p)
-    model = PinocchioModel(p)
+    model = get_model(engine, p)
     for order in (np.arange(len(qa)), rng.permutation(len(qa)), np.arange(len(qa))[::-1]):
         tau = np.empty_like(ref)
         tau[order] = model.inverse_dynamics(qa[order], dqa[order], ddqa[order])
