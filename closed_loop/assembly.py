@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ._batch import flatten, guesses
+from .batch import flatten, guesses
 from .errors import AssemblyError
 from .linalg import ClosureSystem, newton_step
 from .protocol import Mechanism

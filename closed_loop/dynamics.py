@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ._batch import flatten, flatten_like
+from .batch import flatten, flatten_like
 from .assembly import iterate
 from .errors import ClosedLoopError
 from .linalg import least_squares

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._batch import flatten, flatten_like
+from .batch import flatten, flatten_like
 from .protocol import Mechanism
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._batch import flatten, flatten_like
+from .batch import flatten, flatten_like
 from .assembly import Assembled, iterate
 from .protocol import Mechanism
 

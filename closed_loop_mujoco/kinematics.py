@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from closed_loop._batch import flatten, flatten_like
+from closed_loop.batch import flatten, flatten_like
 
 from .errors import MujocoAssemblyError, MujocoError
 

@@ -19,6 +19,7 @@ samples and batches. Inputs are expected inside the workspace; out of reach
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -29,12 +30,15 @@ _reason = ""
 _functions: dict = {}  #: kernel scalar function -> (compiled single-sample, batch function, number of outputs)
 _constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
 _S3 = (3,)
+_enabled = True  #: False inside :func:`disabled`
 _ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
 
 
 def _load():
-    """The generated module (numba imported), or None if the compiled path is unavailable."""
+    """The generated module (numba imported), or None if the compiled path is unavailable or :func:`disabled`."""
     global _module, _reason
+    if not _enabled:
+        return None
     if _module is None:
         if os.environ.get("PPS3_COMPILED", "1").strip() == "0":
             _module, _reason = False, "disabled by PPS3_COMPILED=0"
@@ -50,6 +54,18 @@ def _load():
                     _functions[getattr(kern, attr)] = (one, many, n_out)
                 _module = compiled_kernel
     return _module or None
+
+
+@contextmanager
+def disabled():
+    """Inside this block every function here (and the kernel's dispatch) runs the numpy kernel: for
+    comparing the two paths and for benchmarks."""
+    global _enabled
+    saved, _enabled = _enabled, False
+    try:
+        yield
+    finally:
+        _enabled = saved
 
 
 def available() -> bool:
@@ -78,9 +94,9 @@ def dispatch(func, K, arrays) -> np.ndarray | None:
     :func:`pps3_pin.kernel._batched` returns it; None if the compiled path cannot take the call.
 
     A single sample of arrays (3,) takes the shortest path (no conversion, no broadcasting)."""
-    entry = _functions.get(func)
+    entry = _functions.get(func) if _enabled else None
     if entry is None:
-        if _module is not None:
+        if not _enabled or _module is not None:
             return None
         _load()
         return dispatch(func, K, arrays) if _functions else None
@@ -190,7 +206,7 @@ def try_simulate(qa0, dqa0, forces, t0: float, t1: float, step: float = 1e-3, pa
     x[0] = x0
     lo, hi = (float(v) for v in p.active_stroke)
     k = _flat(codegen.kernel().constants(p))
-    n = compiled_rk4.integrate(k, t, x, forces.t, forces.values, forces._slopes, lo, hi)
+    n = compiled_rk4.integrate(k, t, x, forces.t, forces.values, forces.slopes, lo, hi)
     try:
         simulation.check_states(x[1:n, :3], t[1:n], p)  # the first state outside the workspace, named with its time
         if n < t.size:  # pragma: no cover (the check above names any state the loop stopped at)

@@ -61,11 +61,11 @@ class PiecewiseLinear:
             raise InputError(f"sample times must increase strictly: t[{i + 1}] = {t[i + 1]!r} <= t[{i}] = {t[i]!r}")
         self.t, self.values = t, values
         self._times = t.tolist()
-        self._slopes = np.diff(values, axis=0) / np.diff(t).reshape((-1,) + (1,) * (values.ndim - 1))
+        self.slopes = np.diff(values, axis=0) / np.diff(t).reshape((-1,) + (1,) * (values.ndim - 1))
 
     def __call__(self, t: float) -> np.ndarray:
         i = min(max(bisect.bisect_right(self._times, t) - 1, 0), len(self._times) - 2)
-        return self.values[i] + (t - self._times[i]) * self._slopes[i]
+        return self.values[i] + (t - self._times[i]) * self.slopes[i]
 
 
 def step_count(t0: float, t1: float, step: float) -> int:

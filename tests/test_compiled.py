@@ -33,12 +33,8 @@ def workspace(params):
 
 def _numpy(fn, *args):
     """The numpy kernel alone (the compiled hook switched off)."""
-    saved = compiled._module
-    compiled._module = False
-    try:
+    with compiled.disabled():
         return fn(*args)
-    finally:
-        compiled._module = saved
 
 
 def test_generated_module_is_current():
@@ -118,18 +114,40 @@ def test_out_of_reach_gives_nan_like_the_numpy_kernel(params):
 
 
 def test_fallback_without_numba_gives_the_numpy_numbers(params, workspace):
+    import json
+    import subprocess
+    import sys
+
     qa, dqa, ddqa, tau = workspace
-    ref = F.inverse_dynamics(qa[:50], dqa[:50], ddqa[:50], params)
-    saved = compiled._module, compiled._reason
-    try:
-        compiled._module, compiled._reason = False, "test"
-        assert not compiled.available() and compiled.reason() == "test"
-        np.testing.assert_allclose(compiled.inverse_dynamics(qa[:50], dqa[:50], ddqa[:50], params), ref, atol=1e-12)
-        np.testing.assert_allclose(compiled.forward_dynamics(qa[7], dqa[7], tau[7], params), ddqa[7], atol=1e-9)
-        f = compiled.scalar_forward_dynamics(params)
-        np.testing.assert_allclose(f(*qa[7], *dqa[7], *tau[7]), ddqa[7], atol=1e-9)
-    finally:
-        compiled._module, compiled._reason = saved
+    code = (  # a process where numba cannot be imported
+        "import sys, json; sys.modules['numba'] = None\n"
+        "import numpy as np\n"
+        "from pps3_pin import compiled, dynamics\n"
+        "from pps3_pin.params import Params\n"
+        "x = np.array(json.loads(sys.stdin.read()))\n"
+        "p = Params.paper()\n"
+        "f = compiled.scalar_forward_dynamics(p)\n"
+        "print(json.dumps({'available': compiled.available(), 'reason': compiled.reason(),\n"
+        "  'id': dynamics.inverse_dynamics(x[0], x[1], x[2], p).tolist(),\n"
+        "  'fd': compiled.forward_dynamics(x[0][7], x[1][7], x[3][7], p).tolist(),\n"
+        "  'fd_float': list(f(*x[0][7], *x[1][7], *x[3][7]))}))\n"
+    )  # fmt: skip
+    data = json.dumps([qa[:50].tolist(), dqa[:50].tolist(), ddqa[:50].tolist(), tau[:50].tolist()])
+    out = subprocess.run([sys.executable, "-c", code], input=data, capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout)
+    assert got["available"] is False and "numba cannot be imported" in got["reason"]
+    np.testing.assert_array_equal(got["id"], F.inverse_dynamics(qa[:50], dqa[:50], ddqa[:50], params))  # bitwise
+    np.testing.assert_allclose(got["fd"], ddqa[7], atol=1e-9)
+    np.testing.assert_allclose(got["fd_float"], ddqa[7], atol=1e-9)
+
+
+def test_disabled_switches_to_the_numpy_kernel(params, workspace):
+    qa, dqa, ddqa, _ = workspace
+    with compiled.disabled():
+        assert not compiled.available()
+        assert compiled.dispatch(F.inverse_dynamics_scalar, F.constants(params), [qa[:5], dqa[:5], ddqa[:5]]) is None
+    assert compiled.available() and compiled.dispatch(F.inverse_dynamics_scalar, F.constants(params),
+                                                       [qa[:5], dqa[:5], ddqa[:5]]) is not None  # fmt: skip
 
 
 def test_disabled_by_environment_and_not_imported_by_the_cli():

@@ -43,12 +43,8 @@ def _row(key: str, description: str, unit: str, value: float) -> dict:
 
 def _numpy_kernel(fn):
     """``fn()`` with the compiled path switched off (the numpy kernel alone)."""
-    saved = compiled._module
-    compiled._module = False
-    try:
+    with compiled.disabled():
         return fn()
-    finally:
-        compiled._module = saved
 
 
 def _timings(p: Params, repeats: int, min_time: float) -> dict[str, float]:
