@@ -1,20 +1,36 @@
 r"""The sub-commands of ``closed-loop``: ``info``, ``inverse-dynamics``, ``forward-dynamics``.
 
-Coordinates are named by joint: a 1-dof joint ``J`` gives the columns ``q_J`` (m or rad),
-``dq_J`` (m/s or rad/s), ``ddq_J`` (m/s^2 or rad/s^2), ``tau_J`` (N or N m); a joint with
-several coordinates gives ``J_0``, ``J_1``, ... (a free flyer: position x y z and quaternion
-x y z w, then velocities in its own frame, Pinocchio's convention).
+Coordinates are named by joint (:mod:`closed_loop.coordinates`): a 1-dof joint ``J`` gives the
+columns ``q_J`` (m or rad), ``dq_J`` (m/s or rad/s), ``ddq_J`` (m/s^2 or rad/s^2), ``tau_J``
+(N or N m); a joint with several coordinates gives ``J_0``, ``J_1``, ... (a free flyer:
+position x y z and quaternion x y z w, then velocities in its own frame, Pinocchio's convention).
+
+The two dynamics commands solve, for every row, the equations of motion of
+:class:`closed_loop.ClosedLoopMechanism` in independent coordinates :math:`q_i`:
+
+* ``inverse-dynamics``: :math:`\tau_i = G^T (M a + h - \tau_s - \tau_d)` with the motion completed from
+  :math:`(q_i, \dot q_i, \ddot q_i)` (tangent-space projection, :mod:`closed_loop.dynamics`);
+* ``forward-dynamics``: :math:`\ddot q_i` under the actuator forces :math:`\tau_a` (zero on the others).
+
+Files go through :mod:`cli_io`: the input is read in chunks (rows in input order, extra columns
+ignored, a ``t`` column (s) carried through, ``-`` = standard input), the output is written to a
+temporary file renamed into place at the end (``-`` = standard output; an existing file only with
+``--force``, checked before any work and again at the rename).
 """
 
 from __future__ import annotations
 
 import json
+import re
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 import closed_loop
+from cli_io.atomic import check_output, open_output, write_text
+from cli_io.csvstream import CsvReader, CsvWriter
 
-from .files import check_output, read_table, table_text, write_atomically
+_SAMPLE = re.compile(r"^sample (\d+): ")
 
 
 def load(args) -> closed_loop.ClosedLoopMechanism:
@@ -22,10 +38,15 @@ def load(args) -> closed_loop.ClosedLoopMechanism:
 
 
 def info(args) -> int:
-    """Print the structure of the mechanism; with ``--json``, write it as JSON too."""
-    out = None if args.json is None else check_output(args.json, args.force)
+    """Print the structure of the mechanism; with ``--json FILE``, write it as JSON (``-``: only the JSON, on stdout)."""
+    if args.json is not None:
+        check_output(args.json, args.force, "--json")
     mech = load(args)
     d = mech.describe()
+    text = json.dumps(d, indent=2) + "\n"
+    if args.json == "-":
+        write_text("-", text)
+        return 0
     lines = [
         f"model: {args.model}",
         f"joints ({len(d['joints'])}): {', '.join(d['joints'])}",
@@ -36,51 +57,78 @@ def info(args) -> int:
          f"{d['redundant_rows']} redundant rows dropped"),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
         f"gravity: {d['gravity']} m/s^2",
-    ]
-    print("\n".join(lines))
-    if out is not None:
-        write_atomically(out, json.dumps(d, indent=2) + "\n")
+    ]  # fmt: skip
+    if args.json is not None:
+        write_text(args.json, text, args.force, "--json")
+    write_text("-", "\n".join(lines) + "\n")
     return 0
 
 
-def _columns(prefix: str, names) -> list[str]:
+def columns(prefix: str, names: Sequence[str]) -> list[str]:
+    """``prefix_J`` for every coordinate name ``J``."""
     return [f"{prefix}_{n}" for n in names]
 
 
-def _state(mech, table: dict[str, np.ndarray]):
-    qi = np.column_stack([table[c] for c in _columns("q", mech.independent_q_names)])
-    dqi = np.column_stack([table[c] for c in _columns("dq", mech.independent_coordinates)])
-    return qi, dqi
+def _at_line(exc: closed_loop.AssemblyError, shown: str, lines: np.ndarray) -> closed_loop.ClosedLoopError:
+    """The error of sample ``exc.index`` of a chunk, its "sample k: " replaced by the file and line of that row."""
+    if not 0 <= exc.index < len(lines):
+        return exc
+    return closed_loop.ClosedLoopError(f"'{shown}' line {lines[exc.index]}: {_SAMPLE.sub('', str(exc))}")
 
 
-def _actuated_names(mech) -> list[str]:
-    """Names of the actuated velocity coordinates (the first na independent ones)."""
-    return list(mech.independent_coordinates[: mech.na])
+def _stream(args, inputs: Sequence[str], outputs: Sequence[str],
+            compute: Callable[[np.ndarray], np.ndarray]) -> int:  # fmt: skip
+    """Read ``inputs`` (and ``t``) chunk by chunk, write ``t`` and ``outputs`` = ``compute(chunk)`` row for row."""
+    with CsvReader(args.input, inputs, optional=["t"]) as reader, open_output(args.output, args.force) as fh:
+        has_t = "t" in reader.columns
+        writer = CsvWriter(fh, (["t"] if has_t else []) + list(outputs))
+        n = len(inputs)
+        for chunk in reader:
+            if not len(chunk.lines):
+                continue
+            try:
+                out = compute(chunk.data[:, :n])
+            except closed_loop.AssemblyError as exc:
+                raise _at_line(exc, reader.shown, chunk.lines) from None
+            bad = ~np.isfinite(out).all(axis=1)
+            if bad.any():
+                raise closed_loop.ClosedLoopError(
+                    f"'{reader.shown}' line {chunk.lines[int(np.argmax(bad))]}: the result is not finite; "
+                    "check the size and units of the inputs (SI: m or rad, per s, per s^2, N or N m)")  # fmt: skip
+            writer.write(np.concatenate([chunk.data[:, n:], out], axis=1) if has_t else out)
+        if reader.rows == 0:
+            raise closed_loop.ClosedLoopError(f"'{reader.shown}' has a header but no data rows")
+    return 0
+
+
+def _state_columns(mech) -> list[str]:
+    return columns("q", mech.independent_q_names) + columns("dq", mech.independent_coordinates)
 
 
 def inverse_dynamics(args) -> int:
-    """tau_J for every independent coordinate from q_J, dq_J, ddq_J."""
-    out = check_output(args.output, args.force)
+    """tau_J (N or N m) for every independent coordinate from q_J, dq_J, ddq_J."""
+    check_output(args.output, args.force)
     mech = load(args)
-    ddq = _columns("ddq", mech.independent_coordinates)
-    needed = _columns("q", mech.independent_q_names) + _columns("dq", mech.independent_coordinates) + ddq
-    table = read_table(args.input, needed)
-    qi, dqi = _state(mech, table)
-    ddqi = np.column_stack([table[c] for c in ddq])
-    tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi, method="tangent")
-    write_atomically(out, table_text(dict(zip(_columns("tau", mech.independent_coordinates), tau.T))))
-    return 0
+    nq, ni = len(mech.independent_q_names), mech.ni
+    inputs = _state_columns(mech) + columns("ddq", mech.independent_coordinates)
+
+    def compute(x: np.ndarray) -> np.ndarray:
+        tau, _ = mech.inverse_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :], method="tangent")
+        return tau
+
+    return _stream(args, inputs, columns("tau", mech.independent_coordinates), compute)
 
 
 def forward_dynamics(args) -> int:
-    """ddq_J for every independent coordinate from q_J, dq_J and tau_J of every actuated coordinate."""
-    out = check_output(args.output, args.force)
+    """ddq_J for every independent coordinate from q_J, dq_J and tau_J (N or N m) of every actuated coordinate."""
+    check_output(args.output, args.force)
     mech = load(args)
-    tau_cols = _columns("tau", _actuated_names(mech))
-    needed = _columns("q", mech.independent_q_names) + _columns("dq", mech.independent_coordinates) + tau_cols
-    table = read_table(args.input, needed)
-    qi, dqi = _state(mech, table)
-    tau = np.column_stack([table[c] for c in tau_cols]) if tau_cols else np.zeros((len(qi), 0))
-    a, _ = mech.forward_dynamics_independent(qi, dqi, tau)
-    write_atomically(out, table_text(dict(zip(_columns("ddq", mech.independent_coordinates), a[:, mech.ind_v].T))))
-    return 0
+    nq, ni = len(mech.independent_q_names), mech.ni
+    actuated = list(mech.independent_coordinates[: mech.na])  # the actuated velocities come first
+    inputs = _state_columns(mech) + columns("tau", actuated)
+
+    def compute(x: np.ndarray) -> np.ndarray:
+        a, _ = mech.forward_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :])
+        return a[:, mech.ind_v]
+
+    return _stream(args, inputs, columns("ddq", mech.independent_coordinates), compute)

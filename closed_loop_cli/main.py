@@ -1,20 +1,25 @@
 """Entry point of the ``closed-loop`` command line (also ``python -m closed_loop_cli``).
 
-Bad input (flags, files, models, samples that cannot be assembled) prints exactly one line on
-stderr and exits with status 2. Library chatter on stderr (e.g. a parser's warnings written by
-C++ code) is silenced while a command runs, so that the one line is the only one.
+Bad input (flags, files, models, samples that cannot be assembled: :class:`closed_loop.ClosedLoopError`;
+unreadable inputs, unwritable outputs: :class:`cli_io.CliIOError`) prints exactly one line on stderr
+and exits with status 2. Library chatter on stderr (a parser's warnings written by C++ code, numpy
+floating-point warnings, log records) is silenced while a command runs, so that the one line is the
+only one. A reader of standard output that stops early (``| head``) ends the command quietly with
+status 141, as SIGPIPE would.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
 import os
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
 
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
 
 class _Parser(argparse.ArgumentParser):
@@ -24,10 +29,21 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("pps3-pin")
+    except PackageNotFoundError:  # run from a source tree that is not installed
+        return "0+unknown"
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     from . import commands
 
     parser = _Parser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).")
+    parser.add_argument("--version", action="version", version=f"closed-loop (pps3-pin) {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     model_help = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"
@@ -43,11 +59,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
         p.add_argument("model", metavar="MODEL", help=model_help)
         p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
         if name == "info":
-            p.add_argument("--json", metavar="FILE", help="also write the structure as JSON")
+            p.add_argument("--json", metavar="FILE.json",
+                           help="also write the structure as JSON; '-' writes only the JSON, to standard output")
         else:
-            p.add_argument("-i", "--input", required=True, metavar="IN.csv", help="input samples (CSV with a header)")
-            p.add_argument("-o", "--output", required=True, metavar="OUT.csv", help="output CSV, rows in input order")
-        p.add_argument("--force", action="store_true", help="overwrite an existing output")
+            p.add_argument("-i", "--input", required=True, metavar="IN.csv",
+                           help="input samples (CSV with a header row, SI units; extra columns are ignored, "
+                                "a t column (s) is carried through); '-' reads standard input")
+            p.add_argument("-o", "--output", "--out", dest="output", required=True, metavar="OUT.csv",
+                           help="output CSV, rows in input order; '-' writes to standard output")
+        p.add_argument("--force", action="store_true", help="overwrite an output file that exists")
         p.set_defaults(_run=run)
     return parser
 
@@ -70,28 +90,52 @@ def _quiet_stderr() -> Iterator[None]:
         os.close(devnull)
 
 
+def _stdout_lost() -> None:
+    """Standard output cannot be written: stop Python from complaining again at exit."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
+def _run(args) -> int:
+    import numpy as np
+
+    with _quiet_stderr(), np.errstate(all="ignore"):
+        status = int(args._run(args) or 0)
+        sys.stdout.flush()
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from cli_io import CliIOError
+    from cli_io.errors import describe
     from closed_loop import ClosedLoopError
 
-    from .files import CliError
-
+    logging.getLogger().addHandler(logging.NullHandler())  # no log record reaches stderr
     try:
         args = get_argument_parser().parse_args(argv)
-    except SystemExit as exc:  # --help, or a bad flag (already reported in one line)
-        return int(exc.code or 0)
-    error = None
+    except SystemExit as exc:  # --help, --version (0), or a bad flag (2, already reported in one line)
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    prefix = f"closed-loop {args.command}"
     try:
-        with _quiet_stderr():
-            status = int(args._run(args) or 0)
-    except (ClosedLoopError, CliError) as exc:
+        return _run(args)
+    except (ClosedLoopError, CliIOError) as exc:
         error = str(exc).replace("\n", " ")
+    except OSError as exc:  # standard output on a full disk or a closed pipe; a file a library opened
+        if exc.filename is not None:
+            error = f"cannot use '{exc.filename}': {describe(exc)}"
+        else:
+            _stdout_lost()
+            if isinstance(exc, BrokenPipeError):
+                return EXIT_BROKEN_PIPE
+            error = f"cannot write to standard output: {describe(exc)}"
+    except MemoryError:
+        error = "out of memory"
     except KeyboardInterrupt:
-        print(f"closed-loop {args.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
-    if error is not None:
-        print(f"closed-loop {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    return status
+    print(f"{prefix}: error: {error}", file=sys.stderr)
+    return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -83,7 +83,8 @@ def test_inverse_then_forward_dynamics_in_any_row_order(capfd, tmp_path):
     _write(tmp_path / "fwd.csv", fwd)
     assert run(capfd, "forward-dynamics", FIXTURES / "delta.urdf", "-i", tmp_path / "fwd.csv", "-o", tmp_path / "a.csv")[0] == 0
     a = _read(tmp_path / "a.csv")
-    assert set(a) == {f"ddq_{n}" for n in names}
+    assert list(a) == ["t"] + [f"ddq_{n}" for n in names]  # t carried through, then every independent coordinate
+    np.testing.assert_array_equal(a["t"], np.arange(6.0))
     expected, _ = mech.forward_dynamics_independent(qi, dqi, np.column_stack([tau[f"tau_{n}"] for n in mech.actuated_joints]))
     for k, n in enumerate(names):
         np.testing.assert_allclose(a[f"ddq_{n}"], expected[:, mech.ind_v[k]], rtol=1e-12, atol=1e-12)
@@ -94,8 +95,8 @@ def test_bad_inputs_give_one_line_and_exit_2(capfd, tmp_path):
     good = "q_motor_1,q_motor_2,dq_motor_1,dq_motor_2,ddq_motor_1,ddq_motor_2\n0,0,0,0,0,0\n"
     cases = {
         "missing column 'ddq_motor_2'": good.replace(",ddq_motor_2", "").replace("0,0,0,0,0,0", "0,0,0,0,0"),
-        "line 3, column 'dq_motor_1': not a number": good + "0,0,zero,0,0,0\n",
-        "not a finite number": good + "0,0,nan,0,0,0\n",
+        "line 3: column 'dq_motor_1' is not a number": good + "0,0,zero,0,0,0\n",
+        "line 3: column 'dq_motor_1' is nan (must be finite)": good + "0,0,nan,0,0,0\n",
     }
     for message, text in cases.items():
         (tmp_path / "in.csv").write_text(text)
@@ -106,12 +107,12 @@ def test_bad_inputs_give_one_line_and_exit_2(capfd, tmp_path):
     (tmp_path / "in.csv").write_text(spm)
     code, _, err = run(capfd, "inverse-dynamics", FIXTURES / "spm.xml", "-i", tmp_path / "in.csv", "-o", tmp_path / "out.csv")
     # the warm start from sample 0 lands on another branch; neither the reference nor continuation reach it
-    assert "sample 1: at independent coordinates [1, -1, 0] the loops close only on another assembly branch" in \
-        one_line_error(code, err)  # fmt: skip
+    assert f"'{tmp_path / 'in.csv'}' line 3: at independent coordinates [1, -1, 0] the loops close only on " \
+        "another assembly branch" in one_line_error(code, err)  # fmt: skip
     (tmp_path / "in.csv").write_text(good)
     (tmp_path / "out.csv").write_text("keep me")
     code, _, err = run(capfd, "inverse-dynamics", model, "-i", tmp_path / "in.csv", "-o", tmp_path / "out.csv")
-    assert "use --force" in one_line_error(code, err)
+    assert "pass --force" in one_line_error(code, err)
     assert (tmp_path / "out.csv").read_text() == "keep me"
     assert run(capfd, "inverse-dynamics", model, "-i", tmp_path / "in.csv", "-o", tmp_path / "out.csv", "--force")[0] == 0
     assert (tmp_path / "out.csv").read_text().startswith("tau_motor_1,tau_motor_2\n")
