@@ -21,6 +21,7 @@ temporary file renamed into place at the end (``-`` = standard output; an existi
 from __future__ import annotations
 
 import json
+import os
 import re
 from collections.abc import Callable, Sequence
 
@@ -34,6 +35,11 @@ _SAMPLE = re.compile(r"^sample (\d+): ")
 
 
 def load(args) -> closed_loop.ClosedLoopMechanism:
+    """The mechanism of MODEL (and ``--loops``); a missing file is named as such."""
+    for flag, path in (("model", args.model), ("--loops", args.loops)):
+        if path is not None and not os.path.isfile(path):
+            what = "is a folder" if os.path.isdir(path) else "does not exist"
+            raise closed_loop.MechanismError(f"{flag} file '{path}' {what}")
     return closed_loop.load_path(args.model, args.loops)
 
 
@@ -81,7 +87,7 @@ def _stream(args, inputs: Sequence[str], outputs: Sequence[str],
     """Read ``inputs`` (and ``t``) chunk by chunk, write ``t`` and ``outputs`` = ``compute(chunk)`` row for row."""
     with CsvReader(args.input, inputs, optional=["t"]) as reader, open_output(args.output, args.force) as fh:
         has_t = "t" in reader.columns
-        writer = CsvWriter(fh, (["t"] if has_t else []) + list(outputs))
+        writer = None  # the header waits for the first computed chunk: a bad first chunk leaves stdout empty
         n = len(inputs)
         for chunk in reader:
             if not len(chunk.lines):
@@ -95,6 +101,8 @@ def _stream(args, inputs: Sequence[str], outputs: Sequence[str],
                 raise closed_loop.ClosedLoopError(
                     f"'{reader.shown}' line {chunk.lines[int(np.argmax(bad))]}: the result is not finite; "
                     "check the size and units of the inputs (SI: m or rad, per s, per s^2, N or N m)")  # fmt: skip
+            if writer is None:
+                writer = CsvWriter(fh, (["t"] if has_t else []) + list(outputs))
             writer.write(np.concatenate([chunk.data[:, n:], out], axis=1) if has_t else out)
         if reader.rows == 0:
             raise closed_loop.ClosedLoopError(f"'{reader.shown}' has a header but no data rows")
