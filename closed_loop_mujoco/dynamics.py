@@ -2,29 +2,32 @@ r"""Inverse dynamics, hard-constraint forward dynamics and the reduced mass matr
 
 MuJoCo's equations of motion of the cut-open tree with the closure forces read
 
-.. math::  M a + c = \tau_{pass} + S^T \tau_a + J^T \lambda
+.. math::  M a + c = \tau_{pass} + S_a^T \tau_a + J^T \lambda
 
 with ``M`` (``mj_fullM`` of ``data.M``), the bias :math:`c` (``qfrc_bias``: Coriolis,
 centrifugal and gravity), the passive forces :math:`\tau_{pass}` (``qfrc_passive``:
-joint springs :math:`-k(q - q_{ref})` and damping) and the closure rows
-:math:`J`, :math:`\dot J v` of :mod:`.mechanism`; :math:`S` selects the actuated dofs.
+joint springs :math:`-k(q - q_{ref})` and damping :math:`-d\,v`) and the closure rows
+:math:`J`, :math:`\dot J v` of :mod:`.mechanism`; :math:`S_a` selects the actuated dofs,
+:math:`S_i` the independent ones (:mod:`.kinematics`; the actuated ones when nothing is free).
 
-* **Inverse dynamics** (:math:`q_a, \dot q_a, \ddot q_a` given): complete to a
+* **Inverse dynamics** (:math:`q_i, \dot q_i, \ddot q_i` given): complete to a
   consistent :math:`(q, v, a)` (:mod:`.kinematics`), then the tree force
   :math:`\tau_{tree} = M a + c - \tau_{pass}` (``mj_mulM`` + ``qfrc_bias`` - ``qfrc_passive``,
   the same as ``mj_inverse`` with the equalities disabled) and the KKT least-squares solve
-  :math:`[S^T\ J^T]\,[\tau_a; \lambda] = \tau_{tree}` (LU when square and the rows independent, else ``numpy.linalg.lstsq``:
-  with redundant closure rows ``tau_a`` stays unique, ``lambda`` is the least-norm one).
-  In actuated coordinates this is Eq. (47) of the paper, :math:`\tau_a = G^T \tau_{tree}`.
+  :math:`[S_i^T\ J^T]\,[\tau_i; \lambda] = \tau_{tree}` (LU when square and the rows independent, else
+  ``numpy.linalg.lstsq``: with redundant closure rows :math:`\tau_i` stays unique, :math:`\lambda` is the
+  least-norm one). In independent coordinates this is Eq. (47) of the paper, :math:`\tau_i = G^T \tau_{tree}`;
+  a non-zero force on an unactuated independent coordinate says the motion is not its free motion.
+  Forces on a free joint are mapped to Pinocchio's axes (:meth:`.coordinates.CoordinateMap.force_from_mujoco`).
 * **Forward dynamics with hard constraints** (:math:`q, v` assembled and tangent, :math:`\tau_a`):
 
   .. math::  \begin{bmatrix} M & -J^T \\ J & 0 \end{bmatrix}
              \begin{bmatrix} a \\ \lambda \end{bmatrix} =
-             \begin{bmatrix} S^T\tau_a + \tau_{pass} - c \\ -\dot J v \end{bmatrix}
+             \begin{bmatrix} S_a^T\tau_a + \tau_{pass} - c \\ -\dot J v \end{bmatrix}
 
   (least squares as above) -- not MuJoCo's soft solver: the exact constrained acceleration.
-* **Reduced mass matrix**: :math:`G^T M G` (na x na), invariant under the change of
-  velocity coordinates (:mod:`.coordinates`), so equal to Pinocchio's.
+* **Reduced mass matrix**: :math:`G^T M G` (ni x ni), in MuJoCo's independent velocities (Pinocchio's
+  when no free joint is independent).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ import numpy as np
 
 from closed_loop._batch import flatten, flatten_like
 
-from .kinematics import independent_rows, iterate_assembly, solve, state, tangent
+from .kinematics import _mapped_positions, independent_rows, iterate_assembly, iterate_states, solve, tangent
 
 if TYPE_CHECKING:
     from .mechanism import MujocoMechanism
@@ -56,21 +59,25 @@ def full_mass_matrix(mm: MujocoMechanism) -> np.ndarray:
     return M
 
 
-def inverse_dynamics(mm: MujocoMechanism, qa, dqa, ddqa, guess=None) -> tuple[np.ndarray, np.ndarray]:
-    """Actuator forces (..., na) (N or N m) and closure multipliers (..., nc) for the actuated motion (..., na)."""
-    qa_f, lead = flatten(qa, mm.na, "actuated coordinates")
-    dqa_f = flatten_like(dqa, mm.na, lead, "actuated velocities")
-    ddqa_f = flatten_like(ddqa, mm.na, lead, "actuated accelerations")
-    n, na = qa_f.shape[0], mm.na
-    out = np.empty((n, na + mm.nc))
-    kkt = np.zeros((mm.nv, na + mm.nc))
-    kkt[mm.act_dof, np.arange(na)] = 1.0
+def inverse_dynamics(mm: MujocoMechanism, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
+    """Generalized forces (..., ni) (N or N m, Pinocchio's axes) on the independent coordinates and closure
+    multipliers (..., nc) for the independent motion: positions (..., ni_q), velocities, accelerations (..., ni)."""
+    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
+    dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
+    ddqi_f = flatten_like(ddqi, mm.ni, lead, "independent accelerations")
+    n, ni = qi_f.shape[0], mm.ni
+    out = np.empty((n, ni + mm.nc))
+    kkt = np.zeros((mm.nv, ni + mm.nc))
+    kkt[mm.ind_dof, np.arange(ni)] = 1.0
     regular = independent_rows(mm)
-    for k, q in enumerate(iterate_assembly(mm, qa_f, guess)):
-        _, _, qacc = state(mm, q, dqa_f[k], ddqa_f[k])
-        kkt[:, na:] = mm.closure_position()[1].T
+    for k, (qpos, _, qacc) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
+        kkt[:, ni:] = mm.closure_position()[1].T
         out[k] = solve(kkt, tree_force(mm, qacc), regular)
-    return out[:, :na].reshape(lead + (na,)), out[:, na:].reshape(lead + (mm.nc,))
+        if not mm.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
+            f = np.zeros(mm.nv)
+            f[mm.ind_dof] = out[k, :ni]
+            out[k, :ni] = mm.map.force_from_mujoco(mm.map.q_from_mujoco(qpos), f)[mm.mechanism.ind_v]
+    return out[:, :ni].reshape(lead + (ni,)), out[:, ni:].reshape(lead + (mm.nc,))
 
 
 def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,26 +112,42 @@ def forward_dynamics(mm: MujocoMechanism, qpos, qvel, tau_a) -> tuple[np.ndarray
     return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
+def independent_forward_dynamics(mm: MujocoMechanism, qi, dqi, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`forward_dynamics` from the independent state: assemble ``qi`` (..., ni_q), ``v = G dqi``
+    (..., ni), then (accelerations (..., nv) in Pinocchio's coordinates, multipliers (..., nc)) under
+    ``tau_a`` (..., na)."""
+    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
+    dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
+    tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
+    nv = mm.mechanism.model.nv
+    a_out, lam_out = np.empty((qi_f.shape[0], nv)), np.empty((qi_f.shape[0], mm.nc))
+    for k, (qpos, qvel, _) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
+        qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k])
+        q = mm.map.q_from_mujoco(qpos)
+        a_out[k] = mm.map.a_from_mujoco(q, mm.map.v_from_mujoco(q, qvel), qacc)
+    return a_out.reshape(lead + (nv,)), lam_out.reshape(lead + (mm.nc,))
+
+
 def actuated_forward_dynamics(mm: MujocoMechanism, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`forward_dynamics` from the actuated state: assemble ``qa`` (..., na), ``v = G dqa``, then
-    (qacc (..., nv), multipliers (..., nc)) under ``tau_a`` (..., na)."""
+    """:func:`forward_dynamics` from the actuated state (nothing free: the independent coordinates are the
+    actuated ones): assemble ``qa`` (..., na), ``v = G dqa``, then (qacc (..., nv), multipliers (..., nc))
+    in MuJoCo's coordinates under ``tau_a`` (..., na)."""
     qa_f, lead = flatten(qa, mm.na, "actuated coordinates")
     dqa_f = flatten_like(dqa, mm.na, lead, "actuated velocities")
     tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
     a_out, lam_out = np.empty((qa_f.shape[0], mm.nv)), np.empty((qa_f.shape[0], mm.nc))
-    for k, q in enumerate(iterate_assembly(mm, qa_f, guess)):
-        state(mm, q, dqa_f[k], None)
+    for k, _ in enumerate(iterate_states(mm, qa_f, dqa_f, None, guess)):
         a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k])
     return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
-def reduced_mass_matrix(mm: MujocoMechanism, qa, guess=None) -> np.ndarray:
-    """Mass matrix in actuated coordinates :math:`G^T M G` (..., na, na) at actuated coordinates ``qa``."""
-    qa_f, lead = flatten(qa, mm.na, "actuated coordinates")
-    out = np.empty((qa_f.shape[0], mm.na, mm.na))
-    for k, q in enumerate(iterate_assembly(mm, qa_f, guess)):
+def reduced_mass_matrix(mm: MujocoMechanism, qi, guess=None) -> np.ndarray:
+    """Mass matrix in independent coordinates :math:`G^T M G` (..., ni, ni) at independent positions ``qi``."""
+    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
+    out = np.empty((qi_f.shape[0], mm.ni, mm.ni))
+    for k, q in enumerate(iterate_assembly(mm, _mapped_positions(mm, qi_f), guess)):
         mm.data.qpos[:] = q
         mujoco.mj_fwdPosition(mm.model, mm.data)
         G = tangent(mm, mm.closure_position()[1])[0]
         out[k] = G.T @ full_mass_matrix(mm) @ G
-    return out.reshape(lead + (mm.na, mm.na))
+    return out.reshape(lead + (mm.ni, mm.ni))

@@ -29,6 +29,9 @@ from .coordinates import CoordinateMap
 from .errors import MujocoError
 from .settings import DEFAULT, ConstraintSettings
 
+_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+_QPOS = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4, **dict.fromkeys(_ONE_DOF, 1)}
+
 
 class MujocoMechanism:
     """The MuJoCo model of a :class:`closed_loop.ClosedLoopMechanism` (build it with :func:`build`).
@@ -43,17 +46,24 @@ class MujocoMechanism:
         :class:`~.coordinates.CoordinateMap` between the Pinocchio and MuJoCo coordinates.
     nq, nv, na, nc:
         MuJoCo's qpos and qvel sizes, actuated velocities, closure rows.
-    act_qpos, act_dof, free_dof:
-        qpos / dof indices of the actuated joints (order of ``mechanism.actuated_joints``),
-        dof indices of the others.
+    act_qpos, act_dof:
+        qpos / dof indices of the actuated joints (order of ``mechanism.actuated_joints``).
+    ni, ni_q, ind_dof, ind_qpos, dep_dof, euclidean:
+        The independent coordinates of ``mechanism`` (``ind_v``: actuated first, then free spins,
+        floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
+        order of ``mechanism.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
+        their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
+        ``free_dof`` is ``dep_dof`` (the name of the actuated-only layout).
     placeholders:
         Names of the massless bodies given a placeholder mass (:mod:`.builder`).
-    tolerance, max_iterations:
-        Assembly stops when every closure residual component is at most ``tolerance`` (m, rad).
+    tolerance, max_iterations, redundant_tolerance:
+        Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or when
+        its step is below ``tolerance`` with a residual below ``redundant_tolerance`` (default: the
+        mechanism's), the least-squares assembly of numerically over-constrained closures.
     """
 
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
-                 max_iterations: int = 30):  # fmt: skip
+                 max_iterations: int = 30, redundant_tolerance: float | None = None):  # fmt: skip
         self.mechanism = mechanism
         self.spec, self.placeholders, self.site_pairs = build_spec(mechanism, settings)
         try:
@@ -72,15 +82,32 @@ class MujocoMechanism:
             raise MujocoError("only hinge and slide joints can be actuated on MuJoCo")
         self.act_qpos = np.array([m.jnt_qposadr[j] for j in jids], dtype=int)
         self.act_dof = np.array([m.jnt_dofadr[j] for j in jids], dtype=int)
-        self.free_dof = np.setdiff1d(np.arange(self.nv), self.act_dof)
+        self._index_independent(mechanism)
         def sid(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
         self._sites = [(sid(a), sid(b)) for a, b in self.site_pairs]
         self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(m.neq)]
         self.nc = sum(6 if w else 3 for w in self._weld)
         self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
+        if redundant_tolerance is None:
+            redundant_tolerance = getattr(mechanism, "redundant_tolerance", 1e-5)
+        self.redundant_tolerance = float(redundant_tolerance)
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self.qpos_reference = self.map.q_to_mujoco(mechanism.q_reference)
+
+    def _index_independent(self, mech) -> None:
+        m = self.model
+        ind_v = np.asarray(getattr(mech, "ind_v", np.array([mech.model.joints[mech.model.getJointId(n)].idx_v
+                                                            for n in mech.actuated_joints], dtype=int)))  # fmt: skip
+        self.ind_dof = self.map.dof[ind_v].astype(int)
+        self.dep_dof = np.setdiff1d(np.arange(self.nv), self.ind_dof)
+        self.free_dof = self.dep_dof
+        self.ni = self.ind_dof.size
+        owners = dict.fromkeys(int(m.dof_jntid[d]) for d in self.ind_dof)
+        self.ind_qpos = np.concatenate([np.arange(m.jnt_qposadr[j], m.jnt_qposadr[j] + _QPOS[int(m.jnt_type[j])])
+                                        for j in owners]).astype(int) if owners else np.zeros(0, dtype=int)  # fmt: skip
+        self.euclidean = all(int(m.jnt_type[j]) in _ONE_DOF for j in owners)
+        self.ni_q = self.ind_qpos.size if self.euclidean else len(getattr(mech, "ind_q", ()))
 
     def set_settings(self, settings: ConstraintSettings) -> None:
         """Use ``settings`` (solref, solimp of every closure, solver tolerance/iterations) from now on."""
@@ -140,16 +167,42 @@ class MujocoMechanism:
         return (*self.closure_position(), self.closure_bias())
 
     # ------------------------------------------------------------ operations (batched, (..., n))
+    def _actuated_only(self, what: str) -> None:
+        if self.ni != self.na:
+            free = sorted(set(self.mechanism.independent_joints) - set(self.mechanism.actuated_joints))
+            raise MujocoError(f"{what} in actuated coordinates: joint(s) {', '.join(free)} move without changing "
+                              "any closure; use the *_independent operations")  # fmt: skip
+
+    def assemble_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Assembled qpos (..., nq) at independent coordinates ``qi`` (..., ni_q), Pinocchio's convention."""
+        return kinematics.assemble(self, qi, guess)
+
+    def complete_independent(self, qi, dqi, ddqi=None, guess=None):
+        """Consistent (qpos, qvel, qacc) from the independent motion; see :mod:`.kinematics`."""
+        return kinematics.complete(self, qi, dqi, ddqi, guess)
+
+    def inverse_dynamics_independent(self, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
+        """(generalized forces (..., ni) on the independent coordinates, Pinocchio's axes, multipliers (..., nc))."""
+        return dynamics.inverse_dynamics(self, qi, dqi, ddqi, guess)
+
+    def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
+        """Hard-constraint (accelerations (..., nv) in Pinocchio's coordinates, multipliers (..., nc)) from the
+        independent state under actuator forces ``tau_a`` (..., na); see :mod:`.dynamics`."""
+        return dynamics.independent_forward_dynamics(self, qi, dqi, tau_a, guess)
+
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Assembled qpos (..., nq) at actuated coordinates ``qa`` (..., na); see :mod:`.kinematics`."""
+        self._actuated_only("assembly")
         return kinematics.assemble(self, qa, guess)
 
     def complete(self, qa, dqa, ddqa=None, guess=None):
         """Consistent (qpos, qvel, qacc) from the actuated motion; see :mod:`.kinematics`."""
+        self._actuated_only("completion")
         return kinematics.complete(self, qa, dqa, ddqa, guess)
 
     def inverse_dynamics(self, qa, dqa, ddqa, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """(actuator forces (..., na), multipliers (..., nc)); see :mod:`.dynamics`."""
+        self._actuated_only("inverse dynamics")
         return dynamics.inverse_dynamics(self, qa, dqa, ddqa, guess)
 
     def forward_dynamics(self, qpos, qvel, tau_a) -> tuple[np.ndarray, np.ndarray]:
@@ -158,11 +211,12 @@ class MujocoMechanism:
 
     def actuated_forward_dynamics(self, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """Hard-constraint (qacc, multipliers) from the actuated state; see :mod:`.dynamics`."""
+        self._actuated_only("forward dynamics")
         return dynamics.actuated_forward_dynamics(self, qa, dqa, tau_a, guess)
 
-    def mass_matrix(self, qa, guess=None) -> np.ndarray:
-        """Reduced mass matrix G^T M G (..., na, na); see :mod:`.dynamics`."""
-        return dynamics.reduced_mass_matrix(self, qa, guess)
+    def mass_matrix(self, qi, guess=None) -> np.ndarray:
+        """Reduced mass matrix G^T M G (..., ni, ni) in MuJoCo's independent velocities; see :mod:`.dynamics`."""
+        return dynamics.reduced_mass_matrix(self, qi, guess)
 
     def __repr__(self) -> str:
         return f"MujocoMechanism(nq={self.nq}, nv={self.nv}, na={self.na}, nc={self.nc}, settings={self.settings})"
