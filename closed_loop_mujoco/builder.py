@@ -27,8 +27,13 @@ Closures become *site*-based equalities (a body-based ``connect`` takes its anch
 at ``qpos0``): a site at each closure frame (``frame.placement`` in its parent
 joint's body), :class:`~closed_loop.PointClosure` -> ``connect``,
 :class:`~closed_loop.FrameClosure` -> ``weld`` (torquescale 1). A closure with a
-``mask`` attribute (6 booleans, linear then angular) is accepted when it selects
-all six axes (weld) or exactly the three linear ones (connect), else refused.
+``mask`` attribute (6 booleans, linear then angular, in ``frame_a`` axes) is accepted when
+it selects all six axes (weld), exactly the three linear ones (connect), or the three
+linear ones and two angular ones (a revolute closure about the remaining ``frame_a`` axis
+:math:`u`: two connects, at the frame origins and at points :data:`AXIS_OFFSET` m along
+:math:`u` in each frame, which coincide exactly when the origins do and :math:`R_b u = R_a u`;
+6 rows of rank 5, the same constraint manifold); other masks have no MuJoCo equality and
+are refused with a one-line :class:`~.errors.MujocoError`.
 Springs :math:`-k (q - q_0)` are joint ``stiffness`` (first of MuJoCo 4's three
 coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) as joint damping; one motor (gear 1, unlimited) per actuated
 joint, in the order of ``mech.actuated_joints``; gravity ``mech.model.gravity.linear``.
@@ -57,6 +62,7 @@ PLACEHOLDER_INERTIA = 1e-14  #: kg m^2, principal moments of the placeholder
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 _ALL = (True,) * 6
+AXIS_OFFSET = 0.1  #: m, the second site pair of a revolute (masked) closure, along its axis
 _LINEAR = (True,) * 3 + (False,) * 3
 
 
@@ -100,21 +106,32 @@ def _inertial(body, inertia: pin.Inertia, name: str, placeholders: list[str]) ->
     body.iquat = _quat(axes)
 
 
-def _equality_kind(closure) -> mujoco.mjtEq:
+def equalities(closure) -> list[tuple[mujoco.mjtEq, np.ndarray]]:
+    """The MuJoCo equalities of one closure: (kind, offset (3,) of both sites along ``frame_a``'s axes, m)."""
+    origin = np.zeros(3)
     mask = getattr(closure, "mask", None)
     where = f"{closure.kind} closure {closure.frame_a!r}-{closure.frame_b!r}"
     if mask is not None:
         mask = tuple(bool(m) for m in mask)
         if mask == _LINEAR:
-            return mujoco.mjtEq.mjEQ_CONNECT
-        if mask == _ALL and isinstance(closure, FrameClosure):
-            return mujoco.mjtEq.mjEQ_WELD
-        raise MujocoError(f"{where}: mask {list(mask)} has no MuJoCo equality (all six axes or the 3 linear only)")
+            return [(mujoco.mjtEq.mjEQ_CONNECT, origin)]
+        if mask == _ALL:
+            return [(mujoco.mjtEq.mjEQ_WELD, origin)]
+        if mask[:3] == (True,) * 3 and sum(mask[3:]) == 2:  # a revolute closure about the free angular axis
+            axis = np.eye(3)[mask[3:].index(False)] * AXIS_OFFSET
+            return [(mujoco.mjtEq.mjEQ_CONNECT, origin), (mujoco.mjtEq.mjEQ_CONNECT, axis)]
+        raise MujocoError(f"{where}: mask {list(mask)} has no MuJoCo equality (MuJoCo closes all six axes, "
+                          "the three linear ones, or the three linear and two angular ones)")  # fmt: skip
     if isinstance(closure, PointClosure):
-        return mujoco.mjtEq.mjEQ_CONNECT
+        return [(mujoco.mjtEq.mjEQ_CONNECT, origin)]
     if isinstance(closure, FrameClosure):
-        return mujoco.mjtEq.mjEQ_WELD
+        return [(mujoco.mjtEq.mjEQ_WELD, origin)]
     raise MujocoError(f"closure {closure!r} is neither a PointClosure nor a FrameClosure")
+
+
+def _equality_kind(closure) -> mujoco.mjtEq:
+    """The kind of the first equality of ``closure`` (see :func:`equalities`)."""
+    return equalities(closure)[0][0]
 
 
 def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[str], list[tuple[str, str]]]:
@@ -157,23 +174,25 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
         mj_joint = spec.joint(s.joint)
         mj_joint.stiffness = [float(s.stiffness), 0.0, 0.0]
         mj_joint.springref = float(s.rest)
-    sites: dict[str, str] = {}
+    sites: set[str] = set()
     names: list[tuple[str, str]] = []
     for i, c in enumerate(mech.closures):
-        kind = _equality_kind(c)
-        pair = []
-        for frame_name in (c.frame_a, c.frame_b):
-            if frame_name not in sites:
-                frame = find_frame(model, frame_name, f"{c.kind} closure")
-                sites[frame_name] = frame_name
-                bodies[int(frame.parentJoint)].add_site(
-                    name=frame_name, pos=frame.placement.translation, quat=_quat(frame.placement.rotation)
-                )
-            pair.append(sites[frame_name])
-        eq = spec.add_equality(name=f"closure_{i}", type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE)
-        eq.name1, eq.name2 = pair
-        eq.solref, eq.solimp = settings.solref, settings.solimp
-        names.append((pair[0], pair[1]))
+        for k, (kind, offset) in enumerate(equalities(c)):
+            pair = []
+            for frame_name in (c.frame_a, c.frame_b):
+                site = frame_name if not offset.any() else f"{frame_name}@closure_{i}_{k}"
+                if site not in sites:
+                    frame = find_frame(model, frame_name, f"{c.kind} closure")
+                    placement = frame.placement * pin.SE3(np.eye(3), offset)
+                    sites.add(site)
+                    bodies[int(frame.parentJoint)].add_site(name=site, pos=placement.translation,
+                                                            quat=_quat(placement.rotation))  # fmt: skip
+                pair.append(site)
+            eq = spec.add_equality(name=f"closure_{i}" + (f"_{k}" if k else ""), type=kind,
+                                   objtype=mujoco.mjtObj.mjOBJ_SITE)  # fmt: skip
+            eq.name1, eq.name2 = pair
+            eq.solref, eq.solimp = settings.solref, settings.solimp
+            names.append((pair[0], pair[1]))
     for name in mech.actuated_joints:
         act = spec.add_actuator(name=f"motor_{name}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()

@@ -25,7 +25,9 @@ joint springs :math:`-k(q - q_{ref})` and damping :math:`-d\,v`) and the closure
              \begin{bmatrix} a \\ \lambda \end{bmatrix} =
              \begin{bmatrix} S_a^T\tau_a + \tau_{pass} - c \\ -\dot J v \end{bmatrix}
 
-  (least squares as above) -- not MuJoCo's soft solver: the exact constrained acceleration.
+  (least squares as above; rows dependent to within ``rank_rtol`` replaced by their independent
+  combinations, :func:`independent_combinations`) -- not MuJoCo's soft solver: the exact
+  constrained acceleration.
 * **Reduced mass matrix**: :math:`G^T M G` (ni x ni), in MuJoCo's independent velocities (Pinocchio's
   when no free joint is independent).
 """
@@ -80,10 +82,25 @@ def inverse_dynamics(mm: MujocoMechanism, qi, dqi, ddqi, guess=None) -> tuple[np
     return out[:, :ni].reshape(lead + (ni,)), out[:, ni:].reshape(lead + (mm.nc,))
 
 
+def independent_combinations(mm: MujocoMechanism, J: np.ndarray, b: np.ndarray):
+    """(J_r, b_r, U_r): ``J`` (nc, nv) and ``b`` (nc,) reduced to their r numerically independent row
+    combinations :math:`U_r^T J`, :math:`U_r^T b` (SVD, singular values above ``mm.rank_rtol`` of the largest),
+    or ``J``, ``b``, None when every row is independent. Rows dependent to within the tolerance but not
+    exactly (closures over-constrained by a CAD tolerance) would otherwise lock the mechanism."""
+    if not J.size:
+        return J, b, None
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    r = int(np.sum(sv > mm.rank_rtol * sv[0]))
+    if r == J.shape[0]:
+        return J, b, None
+    return sv[:r, None] * Vt[:r], U[:, :r].T @ b, U[:, :r]
+
+
 def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(a, lambda) at the state of ``mm.data`` (after ``mj_fwdVelocity``)."""
-    nv, nc, d = mm.nv, mm.nc, mm.data
-    J = mm.closure_position()[1]
+    nv, d = mm.nv, mm.data
+    J, b, U = independent_combinations(mm, mm.closure_position()[1], -mm.closure_bias())
+    nc = J.shape[0]
     K = np.zeros((nv + nc, nv + nc))
     K[:nv, :nv] = full_mass_matrix(mm)
     K[:nv, nv:] = -J.T
@@ -91,9 +108,9 @@ def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray) -> tuple[np.ndarr
     rhs = np.empty(nv + nc)
     rhs[:nv] = d.qfrc_passive - d.qfrc_bias
     rhs[mm.act_dof] += tau_a
-    rhs[nv:] = -mm.closure_bias()
-    x = solve(K, rhs, independent_rows(mm))
-    return x[:nv], x[nv:]
+    rhs[nv:] = b
+    x = solve(K, rhs, U is not None or independent_rows(mm))
+    return x[:nv], (x[nv:] if U is None else U @ x[nv:])
 
 
 def forward_dynamics(mm: MujocoMechanism, qpos, qvel, tau_a) -> tuple[np.ndarray, np.ndarray]:

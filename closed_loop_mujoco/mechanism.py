@@ -60,6 +60,9 @@ class MujocoMechanism:
         Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or when
         its step is below ``tolerance`` with a residual below ``redundant_tolerance`` (default: the
         mechanism's), the least-squares assembly of numerically over-constrained closures.
+    rank_rtol:
+        Relative singular-value tolerance below which closure rows count as dependent in forward dynamics
+        (the mechanism's, 1e-5 by default).
     """
 
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
@@ -92,6 +95,7 @@ class MujocoMechanism:
         if redundant_tolerance is None:
             redundant_tolerance = getattr(mechanism, "redundant_tolerance", 1e-5)
         self.redundant_tolerance = float(redundant_tolerance)
+        self.rank_rtol = float(getattr(mechanism, "rank_rtol", 1e-5))
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self.qpos_reference = self.map.q_to_mujoco(mechanism.q_reference)
 
