@@ -16,7 +16,7 @@ import logging
 import os
 import sys
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 EXIT_BAD_INPUT = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
@@ -73,16 +73,22 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
 
 @contextlib.contextmanager
-def _quiet_stderr() -> Iterator[None]:
-    """Send file descriptor 2 (C and C++ writes included) and Python warnings to nowhere."""
+def _quiet_stderr(prefix: str) -> Iterator[Callable[[str], None]]:
+    """Send file descriptor 2 (C and C++ writes included) and Python warnings to nowhere; yield a function that
+    writes one progress line ``PREFIX: text`` to the real stderr."""
     sys.stderr.flush()
     saved = os.dup(2)
     devnull = os.open(os.devnull, os.O_WRONLY)
+
+    def tell(text: str) -> None:
+        with contextlib.suppress(OSError):
+            os.write(saved, f"{prefix}: {text}\n".encode())
+
     try:
         os.dup2(devnull, 2)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            yield
+            yield tell
     finally:
         sys.stderr.flush()
         os.dup2(saved, 2)
@@ -97,10 +103,11 @@ def _stdout_lost() -> None:
         os.dup2(devnull, sys.stdout.fileno())
 
 
-def _run(args) -> int:
+def _run(args, prefix: str) -> int:
     import numpy as np
 
-    with _quiet_stderr(), np.errstate(all="ignore"):
+    with _quiet_stderr(prefix) as tell, np.errstate(all="ignore"):
+        args.tell = tell
         status = int(args._run(args) or 0)
         sys.stdout.flush()
     return status
@@ -118,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     prefix = f"closed-loop {args.command}"
     try:
-        return _run(args)
+        return _run(args, prefix)
     except (ClosedLoopError, CliIOError) as exc:
         error = str(exc).replace("\n", " ")
     except OSError as exc:  # standard output on a full disk or a closed pipe; a file a library opened
