@@ -29,6 +29,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 import closed_loop
+from cli_io import CliIOError
 from cli_io.atomic import check_output, open_output, write_text
 from cli_io.csvstream import CsvReader, CsvWriter
 
@@ -50,6 +51,9 @@ def info(args) -> int:
         check_output(args.json, args.force, "--json")
     mech = load(args)
     d = mech.describe()
+    d["columns"] = {name: {"input": inputs, "output": outputs} for name, (inputs, outputs) in table_columns(mech).items()}
+    d["reference"] = dict(zip(columns("q", mech.independent_q_names),
+                              mech.independent_positions(mech.q_reference).tolist()))  # fmt: skip
     text = json.dumps(d, indent=2) + "\n"
     if args.json == "-":
         write_text("-", text)
@@ -64,6 +68,8 @@ def info(args) -> int:
          f"{d['redundant_rows']} redundant rows dropped"),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
         f"gravity: {d['gravity']} m/s^2",
+        *(f"{name}: columns {', '.join(c['input'])} -> {', '.join(c['output'])}" for name, c in d["columns"].items()),
+        "independent positions at the reference: " + ", ".join(f"{k}={v:.6g}" for k, v in d["reference"].items()),
     ]  # fmt: skip
     if args.json is not None:
         write_text(args.json, text, args.force, "--json")
@@ -98,10 +104,29 @@ class Progress:
             self.tell(f"{self.label}: {100.0 * min(done, self.total) / self.total:.0f} %")
 
 
-def _stream(args, inputs: Sequence[str], outputs: Sequence[str],
+_MISSING = re.compile(r"missing column '([^']*)'")
+
+
+def _open(path: str, inputs: Sequence[str], mech) -> CsvReader:
+    """The reader of ``inputs``; a missing column of an unactuated coordinate says why it is needed."""
+    try:
+        return CsvReader(path, inputs, optional=["t"])
+    except CliIOError as exc:
+        match = _MISSING.search(str(exc))
+        column = "" if match is None else match.group(1)
+        coordinate = column.split("_", 1)[-1]
+        if match is None or column.startswith("tau_") or coordinate in mech.actuated_joints:
+            raise
+        joint = coordinate if coordinate in mech.independent_joints else coordinate.rsplit("_", 1)[0]
+        hint = (f"{match.group(0)} (joint {joint} is an unactuated independent coordinate: "
+                "the closures leave it free, so its motion is an input)")  # fmt: skip
+        raise CliIOError(str(exc).replace(match.group(0), hint)) from None
+
+
+def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
             compute: Callable[[np.ndarray], np.ndarray]) -> int:  # fmt: skip
     """Read ``inputs`` (and ``t``) chunk by chunk, write ``t`` and ``outputs`` = ``compute(chunk)`` row for row."""
-    with CsvReader(args.input, inputs, optional=["t"]) as reader, open_output(args.output, args.force) as fh:
+    with _open(args.input, inputs, mech) as reader, open_output(args.output, args.force) as fh:
         stdin = reader.shown == "standard input"
         bar = Progress(getattr(args, "tell", lambda text: None), f"{args.command.replace('-', ' ')} of "
                        f"{reader.shown if stdin else repr(reader.shown)}", 0 if stdin else os.path.getsize(args.input))
@@ -130,8 +155,15 @@ def _stream(args, inputs: Sequence[str], outputs: Sequence[str],
     return 0
 
 
-def _state_columns(mech) -> list[str]:
-    return columns("q", mech.independent_q_names) + columns("dq", mech.independent_coordinates)
+def table_columns(mech) -> dict[str, tuple[list[str], list[str]]]:
+    """{command: (input columns, output columns)} of the two dynamics commands (``t`` optional, not listed)."""
+    state = columns("q", mech.independent_q_names) + columns("dq", mech.independent_coordinates)
+    actuated = list(mech.independent_coordinates[: mech.na])  # the actuated velocities come first
+    return {
+        "inverse-dynamics": (state + columns("ddq", mech.independent_coordinates),
+                             columns("tau", mech.independent_coordinates)),
+        "forward-dynamics": (state + columns("tau", actuated), columns("ddq", mech.independent_coordinates)),
+    }  # fmt: skip
 
 
 def inverse_dynamics(args) -> int:
@@ -139,13 +171,13 @@ def inverse_dynamics(args) -> int:
     check_output(args.output, args.force)
     mech = load(args)
     nq, ni = len(mech.independent_q_names), mech.ni
-    inputs = _state_columns(mech) + columns("ddq", mech.independent_coordinates)
+    inputs, outputs = table_columns(mech)["inverse-dynamics"]
 
     def compute(x: np.ndarray) -> np.ndarray:
         tau, _ = mech.inverse_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :], method="tangent")
         return tau
 
-    return _stream(args, inputs, columns("tau", mech.independent_coordinates), compute)
+    return _stream(args, mech, inputs, outputs, compute)
 
 
 def forward_dynamics(args) -> int:
@@ -153,11 +185,10 @@ def forward_dynamics(args) -> int:
     check_output(args.output, args.force)
     mech = load(args)
     nq, ni = len(mech.independent_q_names), mech.ni
-    actuated = list(mech.independent_coordinates[: mech.na])  # the actuated velocities come first
-    inputs = _state_columns(mech) + columns("tau", actuated)
+    inputs, outputs = table_columns(mech)["forward-dynamics"]
 
     def compute(x: np.ndarray) -> np.ndarray:
         a, _ = mech.forward_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :])
         return a[:, mech.ind_v]
 
-    return _stream(args, inputs, columns("ddq", mech.independent_coordinates), compute)
+    return _stream(args, mech, inputs, outputs, compute)

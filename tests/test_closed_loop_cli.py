@@ -40,6 +40,29 @@ def test_info_json(capfd, tmp_path, model):
     assert (d["closure_rows"], d["rank"], d["redundant_rows"]) == (6, 5, 1)
     assert d["residual_at_reference"] < 1e-12
     assert "rank 5" in out
+    inverse = d["columns"]["inverse-dynamics"]
+    assert inverse["output"] == [f"tau_{n}" for n in d["independent"]]
+    assert inverse["input"] == [f"{p}_{n}" for p in ("q", "dq", "ddq") for n in d["independent"]]
+    assert d["columns"]["forward-dynamics"]["input"][-2:] == ["tau_hip", "tau_knee_motor"]
+    mech = cl.load_path(FIXTURES / model)
+    np.testing.assert_array_equal(list(d["reference"].values()), mech.independent_positions(mech.q_reference))
+
+
+def test_floating_base_columns_and_values(capfd, tmp_path):
+    # the floating base is independent as a whole: 7 positions (x y z, quaternion x y z w), 6 velocities
+    mech = cl.load_path(FIXTURES / "floating.xml")
+    qi, dqi, ddqi = _inputs(mech, 3, seed=4)
+    qi[:, 4:8] = [0.0, 0.0, np.sin(0.1), np.cos(0.1)]  # a unit quaternion for the base
+    names_q, names_v = mech.independent_q_names, mech.independent_coordinates
+    assert (len(names_q), len(names_v)) == (8, 7)
+    cols = {**{f"q_{n}": qi[:, k] for k, n in enumerate(names_q)}, **{f"dq_{n}": dqi[:, k] for k, n in enumerate(names_v)},
+            **{f"ddq_{n}": ddqi[:, k] for k, n in enumerate(names_v)}}  # fmt: skip
+    _write(tmp_path / "in.csv", cols)
+    assert run(capfd, "inverse-dynamics", FIXTURES / "floating.xml", "-i", tmp_path / "in.csv", "-o", tmp_path / "tau.csv")[0] == 0
+    tau = _read(tmp_path / "tau.csv")
+    expected, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi, method="tangent")
+    np.testing.assert_allclose(np.column_stack([tau[f"tau_{n}"] for n in names_v]), expected, rtol=1e-12, atol=1e-12)
+    assert np.abs(expected[:, 1:]).max() > 0.1  # the base carries a force: this motion is not its free motion
 
 
 def _inputs(mech: cl.ClosedLoopMechanism, n: int, seed: int = 0):

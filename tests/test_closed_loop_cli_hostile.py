@@ -131,8 +131,8 @@ def test_free_coordinates_out_of_reach_rows_and_forward_inputs(capfd, tmp_path):
     # the free spins are coordinates of their own: a file with only the actuated ones names what is missing
     (tmp_path / "act.csv").write_text(",".join(f"{p}_shoulder_{i}" for p in ("q", "dq", "ddq") for i in range(3)) +
                                       "\n" + ",".join(["0"] * 9) + "\n")  # fmt: skip
-    assert "missing column 'q_elbow_0_x'" in one_line(capfd, "inverse-dynamics", delta, "-i", tmp_path / "act.csv",
-                                                       "-o", tmp_path / "o.csv")  # fmt: skip
+    line = one_line(capfd, "inverse-dynamics", delta, "-i", tmp_path / "act.csv", "-o", tmp_path / "o.csv")
+    assert "missing column 'q_elbow_0_x' (joint elbow_0_x is an unactuated independent coordinate" in line
     # forward dynamics needs tau of the actuated coordinates only, not of the free ones
     line = one_line(capfd, "forward-dynamics", delta, "-i", tmp_path / "act.csv", "-o", tmp_path / "o.csv")
     assert "missing column 'q_elbow_0_x'" in line
