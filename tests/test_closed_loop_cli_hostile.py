@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -53,6 +54,11 @@ def bad_models(tmp_path: Path) -> list[tuple[Path, str]]:
     (tmp_path / "cut.xml").write_text((FIXTURES / "fivebar.xml").read_text()[:300])
     (tmp_path / "nosite.xml").write_text((FIXTURES / "fivebar.xml").read_text().replace('site1="tip_1"', 'site1="nope"'))
     (tmp_path / "folder.urdf").mkdir()
+    balls = (FIXTURES / "delta.xml").read_text()
+    for i in range(3):  # each rod on one ball joint: its spin is free inside a 3-dof joint
+        balls = re.sub(rf'<joint name="elbow_{i}_x"[^>]*/>\s*<joint name="elbow_{i}_y"[^>]*/>\s*<joint name="elbow_{i}_z"[^>]*/>',
+                       f'<joint name="elbow_{i}" type="ball"/>', balls)  # fmt: skip
+    (tmp_path / "balls.xml").write_text(balls)
     spm = make.spm(1e-3)  # axes 1 mm off: the closures cannot all hold
     over_actuated = fivebar_toml.replace('["motor_1", "motor_2"]', '["motor_1", "motor_2", "elbow_1"]')
     too_wide = make.fivebar()
@@ -71,6 +77,7 @@ def bad_models(tmp_path: Path) -> list[tuple[Path, str]]:
         (tmp_path / "binary.xml", "not"),
         (tmp_path / "cut.xml", "is not valid XML"),
         (tmp_path / "nosite.xml", "nope"),
+        (tmp_path / "balls.xml", "joint(s) elbow_0, elbow_1, elbow_2 move without changing any closure within a multi-dof joint"),
         (model_files(tmp_path, "spm", make.urdf("spm", spm), make.sidecar("spm", spm)), "over-constrained"),
         (model_files(tmp_path, "overact", fivebar_urdf, over_actuated), "declare fewer actuated joints"),
         (model_files(tmp_path, "wide", make.urdf("wide", too_wide), make.sidecar("wide", too_wide)),
