@@ -2,10 +2,12 @@
 
 :func:`build` turns a :class:`closed_loop.ClosedLoopMechanism` into a
 :class:`MujocoMechanism` (:mod:`.builder`: the same tree, site-based connect/weld
-closures, joint springs, motors, gravity); :mod:`.coordinates` maps Pinocchio's
-coordinates to MuJoCo's; :mod:`.kinematics` assembles and completes motions with
-MuJoCo's kinematics; :mod:`.dynamics` gives inverse dynamics (KKT), hard-constraint
-forward dynamics and the reduced mass matrix; :mod:`.simulate` replays tabulated
+closures (a masked revolute closure as two connects), joint springs and dampers, motors,
+gravity); :mod:`.coordinates` maps Pinocchio's coordinates to MuJoCo's; :mod:`.kinematics`
+assembles and completes motions with MuJoCo's kinematics in the mechanism's independent
+coordinates (actuated joints, free spins, floating bases); :mod:`.dynamics` gives inverse
+dynamics (KKT), hard-constraint forward dynamics and the reduced mass matrix
+(``*_independent`` methods for any mechanism, the actuated ones when nothing is free); :mod:`.simulate` replays tabulated
 forces with MuJoCo's soft constraints (:mod:`.settings`); :mod:`.costs` times them.
 """
 
