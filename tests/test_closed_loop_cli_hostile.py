@@ -217,3 +217,19 @@ def test_sigkill_mid_run_leaves_the_previous_output(tmp_path):
     p.wait()
     p.stderr.close()
     assert out.read_text() == "previous output\n"  # never a partial file at the path
+
+
+def test_closed_pipe_is_quiet_and_a_full_stdout_is_one_line(tmp_path):
+    big = tmp_path / "big.csv"
+    _delta_csv(big, [0.1, -0.05, 0.02], rows=40_000)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    argv = [sys.executable, "-m", "closed_loop_cli", "inverse-dynamics", str(FIXTURES / "delta.urdf"), "-i", str(big), "-o", "-"]
+    p = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert p.stdout.readline().startswith(b"tau_shoulder_0,")  # the reader stops after one line (| head -1)
+    p.stdout.close()
+    assert (p.wait(timeout=120), p.stderr.read()) == (141, b"")
+    p.stderr.close()
+    with open("/dev/full", "w") as full:
+        r = subprocess.run(argv, env=env, stdout=full, stderr=subprocess.PIPE, text=True, check=False)
+    assert r.returncode == 2 and r.stderr.splitlines() == [
+        "closed-loop inverse-dynamics: error: cannot write to standard output: no space left on the device"]
