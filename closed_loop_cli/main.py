@@ -19,6 +19,17 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 
 EXIT_BAD_INPUT = 2
+
+COLUMNS_HELP = """\
+CSV columns (header row required, SI units; J = joint name, see 'closed-loop info MODEL'):
+  q_J      m or rad            position of an independent coordinate
+  dq_J     m/s or rad/s        its velocity
+  ddq_J    m/s^2 or rad/s^2    its acceleration
+  tau_J    N or N m            the generalized force on it (forward-dynamics reads the actuated ones)
+  t        s                   optional, carried through
+A floating base J has q_J_0..q_J_6 (x y z, quaternion x y z w) and dq_J_0..dq_J_5 (linear, angular
+velocity in its own frame). Extra columns are ignored; rows are written in input order; '-' is
+standard input or output."""
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
 
@@ -42,7 +53,8 @@ def version() -> str:
 def get_argument_parser() -> argparse.ArgumentParser:
     from . import commands
 
-    parser = _Parser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).")
+    parser = _Parser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).",
+                     epilog=COLUMNS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"closed-loop (pps3-pin) {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
@@ -55,7 +67,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
          "ddq_J of every independent coordinate from q_J, dq_J and tau_J of every actuated one"),
     )  # fmt: skip
     for name, run, text in specs:
-        p = sub.add_parser(name, help=text, description=text)
+        p = sub.add_parser(name, help=text, description=text, epilog=None if name == "info" else COLUMNS_HELP,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
         p.add_argument("model", metavar="MODEL", help=model_help)
         p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
         if name == "info":
