@@ -112,13 +112,14 @@ def test_mujoco_inverse_of_closed_loop_forward_dynamics_gives_back_the_forces(ca
     np.testing.assert_allclose(tau[:, mech.na :], 0.0, rtol=0, atol=10 * bound(variant) * scale)
 
 
-def test_reduced_mass_matrix_matches_closed_loop_where_coordinates_agree(case):
+def test_reduced_mass_matrix_matches_closed_loop(case):
     variant, mech, mm = case
-    if not mm.euclidean:
-        pytest.skip("a free joint's velocity axes differ between the engines")
     qi, _, _ = samples(mech, 2, seed=4)
     M_cl, M_mj = mech.mass_matrix(qi), mm.mass_matrix(qi)  # G^T M G in the independent coordinates
     assert M_mj.shape == (2, mech.ni, mech.ni)
+    for k, q in enumerate(mech.assemble_independent(qi)):  # MuJoCo's velocities of a free joint: T v (world axes)
+        T = mm.map.velocity_matrix(q)[np.ix_(mm.ind_dof, mech.ind_v)]
+        M_mj[k] = T.T @ M_mj[k] @ T
     assert rel(M_mj, M_cl) < bound(variant)
 
 
@@ -137,3 +138,36 @@ def test_closures_mujoco_cannot_express_are_refused_in_one_line(mask):
     with pytest.raises(clm.MujocoError, match="has no MuJoCo equality") as info:
         clm.build(mech)
     assert "\n" not in str(info.value)
+
+
+def test_the_terms_are_mujocos_own(case):
+    # the closure rows span MuJoCo's own equality Jacobian efc_J, and the tree force M a + c - tau_pass is
+    # mj_inverse with the equalities disabled, at states MuJoCo assembled and completed itself
+    import mujoco
+
+    from closed_loop_mujoco import dynamics as mjd
+
+    variant, mech, mm = case
+    qi, dqi, ddqi = samples(mech, 2, seed=9)
+    qpos, qvel, qacc = mm.complete_independent(qi, dqi, ddqi)
+    m, d = mm.model, mujoco.MjData(mm.model)
+    for q, v, a in zip(qpos, qvel, qacc):
+        J = mm.closure_terms(q, v)[1]
+        data = mm.data
+        efc = data.efc_J.reshape(data.nefc, mm.nv)[data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
+        def rank(A):  # closed_loop's relative tolerance, which also drops the SPM's near-dependent rows
+            sv = np.linalg.svd(A, compute_uv=False)
+            return int(np.sum(sv > mech.rank_rtol * sv[0]))
+
+        assert rank(J) == rank(np.vstack([J, efc])) == mech.rank
+        tol = 1e-6 if variant.startswith("spm") else 1e-12  # the SPM's v is tangent in least squares
+        assert np.abs(J @ v).max() < tol and np.abs(efc @ v).max() < tol  # tangent in MuJoCo's own terms
+        flags = m.opt.disableflags
+        try:
+            m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_EQUALITY
+            d.qpos[:], d.qvel[:], d.qacc[:] = q, v, a
+            mujoco.mj_inverse(m, d)
+        finally:
+            m.opt.disableflags = flags
+        tree = mjd.tree_force(mm, a)
+        assert np.abs(tree - d.qfrc_inverse).max() <= 1e-12 * max(1.0, np.abs(tree).max())
