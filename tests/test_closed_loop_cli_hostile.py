@@ -107,6 +107,7 @@ def test_bad_model_files(capfd, tmp_path):
     (GOOD + "0,0,nan,0,0,0\n", "line 3: column 'dq_motor_1' is nan (must be finite)"),
     (GOOD + "0,0,0,-inf,0,0\n", "line 3: column 'dq_motor_2' is -inf (must be finite)"),
     (GOOD + "0,0,0,0,0\n", "line 3 has 5 cells, the header has 6"),
+    (GOOD + "0,0,1e200,0,0,0\n", "line 3: the result is not finite; check the size and units"),
     (HEADER + ",q_motor_1\n" + "0,0,0,0,0,0,0\n", "column 'q_motor_1' appears 2 times"),
     ('"a\nb",' + HEADER + "\n1,0,0,0,0,0,x\n", "line 3: column 'ddq_motor_2' is not a number: 'x'"),
 ])  # fmt: skip
