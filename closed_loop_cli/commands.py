@@ -1,31 +1,63 @@
 r"""The sub-commands of ``closed-loop``: ``info``, ``inverse-dynamics``, ``forward-dynamics``.
 
-Coordinates are named by joint: a 1-dof joint ``J`` gives the columns ``q_J`` (m or rad),
-``dq_J`` (m/s or rad/s), ``ddq_J`` (m/s^2 or rad/s^2), ``tau_J`` (N or N m); a joint with
-several coordinates gives ``J_0``, ``J_1``, ... (a free flyer: position x y z and quaternion
-x y z w, then velocities in its own frame, Pinocchio's convention).
+Coordinates are named by joint (:mod:`closed_loop.coordinates`): a 1-dof joint ``J`` gives the
+columns ``q_J`` (m or rad), ``dq_J`` (m/s or rad/s), ``ddq_J`` (m/s^2 or rad/s^2), ``tau_J``
+(N or N m); a joint with several coordinates gives ``J_0``, ``J_1``, ... (a free flyer:
+position x y z and quaternion x y z w, then velocities in its own frame, Pinocchio's convention).
+
+The two dynamics commands solve, for every row, the equations of motion of
+:class:`closed_loop.ClosedLoopMechanism` in independent coordinates :math:`q_i`:
+
+* ``inverse-dynamics``: :math:`\tau_i = G^T (M a + h - \tau_s - \tau_d)` with the motion completed from
+  :math:`(q_i, \dot q_i, \ddot q_i)` (tangent-space projection, :mod:`closed_loop.dynamics`);
+* ``forward-dynamics``: :math:`\ddot q_i` under the actuator forces :math:`\tau_a` (zero on the others).
+
+Files go through :mod:`cli_io`: the input is read in chunks (rows in input order, extra columns
+ignored, a ``t`` column (s) carried through, ``-`` = standard input), the output is written to a
+temporary file renamed into place at the end (``-`` = standard output; an existing file only with
+``--force``, checked before any work and again at the rename).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import re
+import time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 import closed_loop
+from cli_io import CliIOError
+from cli_io.atomic import check_output, open_output, write_text
+from cli_io.csvstream import CsvReader, CsvWriter
 
-from .files import check_output, read_table, table_text, write_atomically
+_SAMPLE = re.compile(r"^sample (\d+): ")
 
 
 def load(args) -> closed_loop.ClosedLoopMechanism:
+    """The mechanism of MODEL (and ``--loops``); a missing file is named as such."""
+    for flag, path in (("model", args.model), ("--loops", args.loops)):
+        if path is not None and not os.path.isfile(path):
+            what = "is a folder" if os.path.isdir(path) else "does not exist"
+            raise closed_loop.MechanismError(f"{flag} file '{path}' {what}")
     return closed_loop.load_path(args.model, args.loops)
 
 
 def info(args) -> int:
-    """Print the structure of the mechanism; with ``--json``, write it as JSON too."""
-    out = None if args.json is None else check_output(args.json, args.force)
+    """Print the structure of the mechanism; with ``--json FILE``, write it as JSON (``-``: only the JSON, on stdout)."""
+    if args.json is not None:
+        check_output(args.json, args.force, "--json")
     mech = load(args)
     d = mech.describe()
+    d["columns"] = {name: {"input": inputs, "output": outputs} for name, (inputs, outputs) in table_columns(mech).items()}
+    d["reference"] = dict(zip(columns("q", mech.independent_q_names),
+                              mech.independent_positions(mech.q_reference).tolist()))  # fmt: skip
+    text = json.dumps(d, indent=2) + "\n"
+    if args.json == "-":
+        write_text("-", text)
+        return 0
     lines = [
         f"model: {args.model}",
         f"joints ({len(d['joints'])}): {', '.join(d['joints'])}",
@@ -36,51 +68,127 @@ def info(args) -> int:
          f"{d['redundant_rows']} redundant rows dropped"),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
         f"gravity: {d['gravity']} m/s^2",
-    ]
-    print("\n".join(lines))
-    if out is not None:
-        write_atomically(out, json.dumps(d, indent=2) + "\n")
+        *(f"{name}: columns {', '.join(c['input'])} -> {', '.join(c['output'])}" for name, c in d["columns"].items()),
+        "independent positions at the reference: " + ", ".join(f"{k}={v:.6g}" for k, v in d["reference"].items()),
+    ]  # fmt: skip
+    if args.json is not None:
+        write_text(args.json, text, args.force, "--json")
+    write_text("-", "\n".join(lines) + "\n")
     return 0
 
 
-def _columns(prefix: str, names) -> list[str]:
+def columns(prefix: str, names: Sequence[str]) -> list[str]:
+    """``prefix_J`` for every coordinate name ``J``."""
     return [f"{prefix}_{n}" for n in names]
 
 
-def _state(mech, table: dict[str, np.ndarray]):
-    qi = np.column_stack([table[c] for c in _columns("q", mech.independent_q_names)])
-    dqi = np.column_stack([table[c] for c in _columns("dq", mech.independent_coordinates)])
-    return qi, dqi
+def _at_line(exc: closed_loop.AssemblyError, shown: str, lines: np.ndarray) -> closed_loop.ClosedLoopError:
+    """The error of sample ``exc.index`` of a chunk, its "sample k: " replaced by the file and line of that row."""
+    if not 0 <= exc.index < len(lines):
+        return exc
+    return closed_loop.ClosedLoopError(f"'{shown}' line {lines[exc.index]}: {_SAMPLE.sub('', str(exc))}")
 
 
-def _actuated_names(mech) -> list[str]:
-    """Names of the actuated velocity coordinates (the first na independent ones)."""
-    return list(mech.independent_coordinates[: mech.na])
+class Progress:
+    """``LABEL: 40 %`` lines through ``tell`` for ``total`` units of work, at most one every ``every_s`` s
+    (none in the first ``every_s`` s, so that a short run prints nothing)."""
+
+    def __init__(self, tell: Callable[[str], None], label: str, total: int, every_s: float = 2.0):
+        self.tell, self.label, self.total, self.every_s = tell, label, max(int(total), 1), every_s
+        self._last = time.monotonic()
+
+    def at(self, done: int) -> None:
+        now = time.monotonic()
+        if now - self._last >= self.every_s:
+            self._last = now
+            self.tell(f"{self.label}: {100.0 * min(done, self.total) / self.total:.0f} %")
+
+
+_MISSING = re.compile(r"missing column '([^']*)'")
+
+
+def _open(path: str, inputs: Sequence[str], mech) -> CsvReader:
+    """The reader of ``inputs``; a missing column of an unactuated coordinate says why it is needed."""
+    try:
+        return CsvReader(path, inputs, optional=["t"])
+    except CliIOError as exc:
+        match = _MISSING.search(str(exc))
+        column = "" if match is None else match.group(1)
+        coordinate = column.split("_", 1)[-1]
+        if match is None or column.startswith("tau_") or coordinate in mech.actuated_joints:
+            raise
+        joint = coordinate if coordinate in mech.independent_joints else coordinate.rsplit("_", 1)[0]
+        hint = (f"{match.group(0)} (joint {joint} is an unactuated independent coordinate: "
+                "the closures leave it free, so its motion is an input)")  # fmt: skip
+        raise CliIOError(str(exc).replace(match.group(0), hint)) from None
+
+
+def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
+            compute: Callable[[np.ndarray], np.ndarray]) -> int:  # fmt: skip
+    """Read ``inputs`` (and ``t``) chunk by chunk, write ``t`` and ``outputs`` = ``compute(chunk)`` row for row."""
+    with _open(args.input, inputs, mech) as reader, open_output(args.output, args.force) as fh:
+        stdin = reader.shown == "standard input"
+        bar = Progress(getattr(args, "tell", lambda text: None), f"{args.command.replace('-', ' ')} of "
+                       f"{reader.shown if stdin else repr(reader.shown)}", 0 if stdin else os.path.getsize(args.input))
+        has_t = "t" in reader.columns
+        writer = None  # the header waits for the first computed chunk: a bad first chunk leaves stdout empty
+        n = len(inputs)
+        for chunk in reader:
+            if not len(chunk.lines):
+                continue
+            try:
+                out = compute(chunk.data[:, :n])
+            except closed_loop.AssemblyError as exc:
+                raise _at_line(exc, reader.shown, chunk.lines) from None
+            bad = ~np.isfinite(out).all(axis=1)
+            if bad.any():
+                raise closed_loop.ClosedLoopError(
+                    f"'{reader.shown}' line {chunk.lines[int(np.argmax(bad))]}: the result is not finite; "
+                    "check the size and units of the inputs (SI: m or rad, per s, per s^2, N or N m)")  # fmt: skip
+            if writer is None:
+                writer = CsvWriter(fh, (["t"] if has_t else []) + list(outputs))
+            writer.write(np.concatenate([chunk.data[:, n:], out], axis=1) if has_t else out)
+            if not stdin:
+                bar.at(reader.chars)
+        if reader.rows == 0:
+            raise closed_loop.ClosedLoopError(f"'{reader.shown}' has a header but no data rows")
+    return 0
+
+
+def table_columns(mech) -> dict[str, tuple[list[str], list[str]]]:
+    """{command: (input columns, output columns)} of the two dynamics commands (``t`` optional, not listed)."""
+    state = columns("q", mech.independent_q_names) + columns("dq", mech.independent_coordinates)
+    actuated = list(mech.independent_coordinates[: mech.na])  # the actuated velocities come first
+    return {
+        "inverse-dynamics": (state + columns("ddq", mech.independent_coordinates),
+                             columns("tau", mech.independent_coordinates)),
+        "forward-dynamics": (state + columns("tau", actuated), columns("ddq", mech.independent_coordinates)),
+    }  # fmt: skip
 
 
 def inverse_dynamics(args) -> int:
-    """tau_J for every independent coordinate from q_J, dq_J, ddq_J."""
-    out = check_output(args.output, args.force)
+    """tau_J (N or N m) for every independent coordinate from q_J, dq_J, ddq_J."""
+    check_output(args.output, args.force)
     mech = load(args)
-    ddq = _columns("ddq", mech.independent_coordinates)
-    needed = _columns("q", mech.independent_q_names) + _columns("dq", mech.independent_coordinates) + ddq
-    table = read_table(args.input, needed)
-    qi, dqi = _state(mech, table)
-    ddqi = np.column_stack([table[c] for c in ddq])
-    tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi, method="tangent")
-    write_atomically(out, table_text(dict(zip(_columns("tau", mech.independent_coordinates), tau.T))))
-    return 0
+    nq, ni = len(mech.independent_q_names), mech.ni
+    inputs, outputs = table_columns(mech)["inverse-dynamics"]
+
+    def compute(x: np.ndarray) -> np.ndarray:
+        tau, _ = mech.inverse_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :], method="tangent")
+        return tau
+
+    return _stream(args, mech, inputs, outputs, compute)
 
 
 def forward_dynamics(args) -> int:
-    """ddq_J for every independent coordinate from q_J, dq_J and tau_J of every actuated coordinate."""
-    out = check_output(args.output, args.force)
+    """ddq_J for every independent coordinate from q_J, dq_J and tau_J (N or N m) of every actuated coordinate."""
+    check_output(args.output, args.force)
     mech = load(args)
-    tau_cols = _columns("tau", _actuated_names(mech))
-    needed = _columns("q", mech.independent_q_names) + _columns("dq", mech.independent_coordinates) + tau_cols
-    table = read_table(args.input, needed)
-    qi, dqi = _state(mech, table)
-    tau = np.column_stack([table[c] for c in tau_cols]) if tau_cols else np.zeros((len(qi), 0))
-    a, _ = mech.forward_dynamics_independent(qi, dqi, tau)
-    write_atomically(out, table_text(dict(zip(_columns("ddq", mech.independent_coordinates), a[:, mech.ind_v].T))))
-    return 0
+    nq, ni = len(mech.independent_q_names), mech.ni
+    inputs, outputs = table_columns(mech)["forward-dynamics"]
+
+    def compute(x: np.ndarray) -> np.ndarray:
+        a, _ = mech.forward_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :])
+        return a[:, mech.ind_v]
+
+    return _stream(args, mech, inputs, outputs, compute)
