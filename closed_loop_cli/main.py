@@ -18,7 +18,8 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 
-EXIT_BAD_INPUT = 2
+from cli_io.cli import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, OneLineParser, stdout_lost, version
+
 
 COLUMNS_HELP = """\
 CSV columns (header row required, SI units; J = joint name, see 'closed-loop info MODEL'):
@@ -30,33 +31,17 @@ CSV columns (header row required, SI units; J = joint name, see 'closed-loop inf
 A floating base J has q_J_0..q_J_6 (x y z, quaternion x y z w) and dq_J_0..dq_J_5 (linear, angular
 velocity in its own frame). Extra columns are ignored; rows are written in input order; '-' is
 standard input or output."""
-EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
 
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line and exit with status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
-
-
-def version() -> str:
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as dist_version
-
-    try:
-        return dist_version("pps3-pin")
-    except PackageNotFoundError:  # run from a source tree that is not installed
-        return "0+unknown"
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
     from . import commands
 
-    parser = _Parser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).",
+    parser = OneLineParser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).",
                      epilog=COLUMNS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"closed-loop (pps3-pin) {version()}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     model_help = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"
     specs = (
@@ -109,12 +94,6 @@ def _quiet_stderr(prefix: str) -> Iterator[Callable[[str], None]]:
         os.close(devnull)
 
 
-def _stdout_lost() -> None:
-    """Standard output cannot be written: stop Python from complaining again at exit."""
-    with contextlib.suppress(OSError, ValueError, AttributeError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-
 
 def _run(args, prefix: str) -> int:
     import numpy as np
@@ -145,7 +124,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if exc.filename is not None:
             error = f"cannot use '{exc.filename}': {describe(exc)}"
         else:
-            _stdout_lost()
+            stdout_lost()
             if isinstance(exc, BrokenPipeError):
                 return EXIT_BROKEN_PIPE
             error = f"cannot write to standard output: {describe(exc)}"

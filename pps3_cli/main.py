@@ -12,15 +12,14 @@ warnings are silenced (the commands check their results for finiteness instead).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
 import logging
-import os
 import sys
 import warnings
 from collections.abc import Sequence
 
 from cli_io import CliIOError
+from cli_io.cli import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, OneLineParser, stdout_lost, version
 from cli_io.errors import describe
 from pps3_pin.errors import Pps3Error
 
@@ -44,32 +43,15 @@ COMMANDS = (
 #: commands that read or write CSV: their --help ends with the column table
 CSV_COMMANDS = ("trajectory", "inverse_dynamics", "simulate", "view")
 
-EXIT_BAD_INPUT = 2
-EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer killed by a closed pipe
 
 
-def version() -> str:
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as dist_version
-
-    try:
-        return dist_version("pps3-pin")
-    except PackageNotFoundError:  # run from a source tree that is not installed
-        return "0+unknown"
-
-
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line and exit with status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pps3", description="Dynamics of the 3PPS parallel kinematic mechanism (SI units).",
+    parser = OneLineParser(prog="pps3", description="Dynamics of the 3PPS parallel kinematic mechanism (SI units).",
                      epilog=help_table(), formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"pps3 (pps3-pin) {version()}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMANDS:
         module = importlib.import_module(f"pps3_cli.commands.{name}")
@@ -80,12 +62,6 @@ def get_argument_parser() -> argparse.ArgumentParser:
         p.set_defaults(_run=module.run)
     return parser
 
-
-def _stdout_lost() -> None:
-    """Standard output cannot be written: stop Python from complaining again at exit."""
-    with contextlib.suppress(OSError, ValueError, AttributeError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
 
 
 def _quiet_logging() -> None:
@@ -124,7 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if exc.filename is not None:
             print(f"{prefix}: error: cannot use '{exc.filename}': {describe(exc)}", file=sys.stderr)
             return EXIT_BAD_INPUT
-        _stdout_lost()
+        stdout_lost()
         if isinstance(exc, BrokenPipeError):  # the reader stopped (``| head``): quiet, as SIGPIPE would be
             return EXIT_BROKEN_PIPE
         print(f"{prefix}: error: cannot write to standard output: {describe(exc)}", file=sys.stderr)
