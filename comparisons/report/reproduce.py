@@ -70,7 +70,7 @@ SECTIONS: list[SectionBuilder | str] = [
 #: What each section does, in words a person knows, for the progress messages (name -> title).
 #: A section not listed here is announced by its name.
 TITLES: dict[str, str] = {
-    "validation_section": "validation trajectory, closed form and Pinocchio (Figures 6-10)",
+    "validation_section": "validation trajectory, the three engines (Figures 6-10)",
     "workspace_section": "cross-check of the models across the workspace",
     "stiffness_sweep_section": "stiffness sweep (Figure 11)",
     "stiffness_component_section": "stiffness-related forces and their spectra (Figures 12-14)",
