@@ -39,3 +39,28 @@ def stdout_lost() -> None:
     with contextlib.suppress(OSError, ValueError, AttributeError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
+
+
+class Fraction:
+    """``LABEL: 40 %`` lines through ``tell`` for ``total`` units of work (rows, bytes, steps), at most one
+    every ``every_s`` s and none in the first ``every_s`` s, so that a short run prints nothing."""
+
+    def __init__(self, tell, label: str, total: int, every_s: float = 2.0):
+        import time
+
+        self._clock = time.monotonic
+        self.tell, self.label, self.total, self.every_s = tell, label, max(int(total), 1), every_s
+        self.done = 0
+        self._last = self._clock()
+
+    def update(self, n: int = 1) -> None:
+        """``n`` more units are done."""
+        self.at(self.done + n)
+
+    def at(self, done: int) -> None:
+        """``done`` units are done in all."""
+        self.done = done
+        now = self._clock()
+        if now - self._last >= self.every_s:
+            self._last = now
+            self.tell(f"{self.label}: {100.0 * min(done, self.total) / self.total:.0f} %")

@@ -23,7 +23,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -31,6 +30,7 @@ import numpy as np
 import closed_loop
 from cli_io import CliIOError
 from cli_io.atomic import check_output, open_output, write_text
+from cli_io.cli import Fraction
 from cli_io.csvstream import CsvReader, CsvWriter
 
 _SAMPLE = re.compile(r"^sample (\d+): ")
@@ -89,21 +89,6 @@ def _at_line(exc: closed_loop.AssemblyError, shown: str, lines: np.ndarray) -> c
     return closed_loop.ClosedLoopError(f"'{shown}' line {lines[exc.index]}: {_SAMPLE.sub('', str(exc))}")
 
 
-class Progress:
-    """``LABEL: 40 %`` lines through ``tell`` for ``total`` units of work, at most one every ``every_s`` s
-    (none in the first ``every_s`` s, so that a short run prints nothing)."""
-
-    def __init__(self, tell: Callable[[str], None], label: str, total: int, every_s: float = 2.0):
-        self.tell, self.label, self.total, self.every_s = tell, label, max(int(total), 1), every_s
-        self._last = time.monotonic()
-
-    def at(self, done: int) -> None:
-        now = time.monotonic()
-        if now - self._last >= self.every_s:
-            self._last = now
-            self.tell(f"{self.label}: {100.0 * min(done, self.total) / self.total:.0f} %")
-
-
 _MISSING = re.compile(r"missing column '([^']*)'")
 
 
@@ -128,7 +113,7 @@ def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
     """Read ``inputs`` (and ``t``) chunk by chunk, write ``t`` and ``outputs`` = ``compute(chunk)`` row for row."""
     with _open(args.input, inputs, mech) as reader, open_output(args.output, args.force) as fh:
         stdin = reader.shown == "standard input"
-        bar = Progress(getattr(args, "tell", lambda text: None), f"{args.command.replace('-', ' ')} of "
+        bar = Fraction(getattr(args, "tell", lambda text: None), f"{args.command.replace('-', ' ')} of "
                        f"{reader.shown if stdin else repr(reader.shown)}", 0 if stdin else os.path.getsize(args.input))
         has_t = "t" in reader.columns
         writer = None  # the header waits for the first computed chunk: a bad first chunk leaves stdout empty

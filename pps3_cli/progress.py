@@ -12,7 +12,8 @@ line every :data:`EVERY_S` seconds, after the first :data:`EVERY_S`).
 from __future__ import annotations
 
 import sys
-import time
+
+from cli_io import cli
 
 EVERY_S = 2.0
 _pending: list[str] = []
@@ -54,16 +55,8 @@ def step(text: str) -> None:
     _print(text)
 
 
-class Fraction:
-    """``label: 40 %`` lines for ``total`` units of work, told ``update(n)`` as they are done."""
+class Fraction(cli.Fraction):
+    """``label: 40 %`` progress lines on stderr (:func:`step`) for ``total`` units, told ``update(n)``."""
 
     def __init__(self, label: str, total: int, every_s: float = EVERY_S):
-        self.label, self.total, self.done, self.every_s = label, max(int(total), 1), 0, every_s
-        self._start = self._last = time.monotonic()
-
-    def update(self, n: int = 1) -> None:
-        self.done += n
-        now = time.monotonic()
-        if now - self._last >= self.every_s:
-            self._last = now
-            step(f"{self.label}: {100.0 * min(self.done, self.total) / self.total:.0f} %")
+        super().__init__(step, label, total, every_s)

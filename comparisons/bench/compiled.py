@@ -1,7 +1,7 @@
 r"""Bench rows of the compiled closed form (issue 12), beside the numpy kernel, MuJoCo and the C export.
 
 Each function returns rows ``{"key", "description", "unit", "value"}`` measured in this process
-(medians of :func:`comparisons.bench.median_time`, warm-up first; the compiled path is loaded
+(medians of :func:`comparisons.bench.measure.median_time`, warm-up first; the compiled path is loaded
 before anything is timed), on the paper trajectory's samples (Eqs. 52-54):
 
 - :func:`compiled_rows`: one inverse- and one forward-dynamics call through
@@ -32,7 +32,7 @@ from pps3_pin.params import Params
 from pps3_pin.simulation import PiecewiseLinear
 from pps3_pin.trajectory import paper_trajectory
 
-from .timings import _tiled, median_time
+from .measure import median_time, tiled
 
 BATCHES = (4001, 10_000, 100_000)
 
@@ -56,7 +56,7 @@ def _timings(p: Params, repeats: int, min_time: float) -> dict[str, float]:
         "fd_single_us": median_time(lambda: dynamics.forward_dynamics(q, v, t, p), repeats, min_time) * 1e6,
     }
     for n in BATCHES:
-        x = [_tiled(y, n) for y in (tr.qa, tr.dqa, tr.ddqa)]
+        x = [tiled(y, n) for y in (tr.qa, tr.dqa, tr.ddqa)]
         out[f"id_batch_{n}"] = median_time(lambda x=x: dynamics.inverse_dynamics(*x, p), repeats, min_time) / n * 1e6
     return out
 

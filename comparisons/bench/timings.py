@@ -24,14 +24,10 @@ never the values.
 
 from __future__ import annotations
 
-import gc
-import math
 import os
 import platform
 import statistics
 import time
-import tracemalloc
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,6 +38,9 @@ from pps3_pin.params import Params, resolve
 from pps3_pin.models import get_model
 from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
+
+from .engines import check_targets, engine_results, format_engines, format_targets
+from .measure import median_time, peak_memory, tiled
 
 #: (key, description, unit, comparison, target value)
 TARGETS = (
@@ -72,41 +71,6 @@ class Settings:
         return cls(True, 3, 0.01, 50, 0.05, 1, (1, 10, 100, 1000, 10_000))
 
 
-def median_time(fn: Callable[[], Any], repeats: int, min_time: float) -> float:
-    """Median seconds per call of ``fn`` over ``repeats`` runs, after a warm-up call that sets the loop count."""
-    t0 = time.perf_counter()
-    fn()
-    first = max(time.perf_counter() - t0, 1e-9)
-    number = max(1, math.ceil(min_time / first))
-    times = []
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(number):
-                fn()
-            times.append((time.perf_counter() - t0) / number)
-    finally:
-        if enabled:
-            gc.enable()
-    return statistics.median(times)
-
-
-def peak_memory(fn: Callable[[], Any]) -> int:
-    """Peak bytes traced by ``tracemalloc`` during one call of ``fn`` (inputs allocated before)."""
-    tracemalloc.start()
-    try:
-        fn()
-        return int(tracemalloc.get_traced_memory()[1])
-    finally:
-        tracemalloc.stop()
-
-
-def _tiled(x: np.ndarray, n: int) -> np.ndarray:
-    return np.ascontiguousarray(np.resize(x, (n, 3)))
-
-
 def run_bench(settings: Settings = Settings(), params: Params | None = None, progress=None) -> dict[str, Any]:
     """All measurements as a JSON-ready dictionary (see the module docstring). ``progress(msg)`` is told each step."""
     p = resolve(params)
@@ -120,14 +84,14 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     say("closed-form inverse dynamics")
     batch = {}
     for n in (4001, 10_000, 100_000):
-        x = [_tiled(a, n) for a in (qa, dqa, ddqa)]
+        x = [tiled(a, n) for a in (qa, dqa, ddqa)]
         batch[str(n)] = median_time(lambda: dynamics.inverse_dynamics(*x, p), reps, tmin) / n * 1e6
     cf["inverse_dynamics_batch_us_per_sample"] = batch
     q1, v1, a1 = qa[1234].copy(), dqa[1234].copy(), ddqa[1234].copy()
     cf["inverse_dynamics_single_us"] = median_time(lambda: dynamics.inverse_dynamics(q1, v1, a1, p), reps, tmin) * 1e6
     t1 = tau_tr[1234].copy()
     cf["forward_dynamics_single_us"] = median_time(lambda: dynamics.forward_dynamics(q1, v1, t1, p), reps, tmin) * 1e6
-    fx = [_tiled(a, 4001) for a in (qa, dqa, tau_tr)]
+    fx = [tiled(a, 4001) for a in (qa, dqa, tau_tr)]
     cf["forward_dynamics_batch_4001_us_per_sample"] = (
         median_time(lambda: dynamics.forward_dynamics(*fx, p), reps, tmin) / 4001 * 1e6
     )
@@ -161,7 +125,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     say("batch scaling")
     scaling = {"n": [], "seconds": [], "us_per_sample": [], "peak_bytes": []}
     for n in settings.scaling:
-        x = [_tiled(a, n) for a in (qa, dqa, ddqa)]
+        x = [tiled(a, n) for a in (qa, dqa, ddqa)]
         s = median_time(lambda: dynamics.inverse_dynamics(*x, p), max(3, reps // 2), tmin)
         scaling["n"].append(n)
         scaling["seconds"].append(s)
@@ -191,7 +155,6 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
         "speedup_batch_vs_pinocchio": ratios["inverse_dynamics_pinocchio_over_closed_form_batch"],
         "cf_simulation_4s_s": cf["simulation"]["seconds_per_4s"],
     }
-    from .engines import check_targets, engine_results
 
     engines = engine_results(p, cf, pm, reps, tmin, settings.quick, say)
     return {
@@ -263,7 +226,6 @@ def format_report(results: dict[str, Any]) -> str:
         f"{sc['output_bytes_largest_n'] / 1e6:.1f} MB",
         "",
     ]
-    from .engines import format_engines, format_targets
 
     lines += format_targets(results["targets"])
     lines += ["", *format_engines(results)]
