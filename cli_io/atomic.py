@@ -150,6 +150,8 @@ def open_output(path: str | os.PathLike, force: bool = False, flag: str = "outpu
     except OSError as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if exc.filename is not None and os.fspath(exc.filename) not in (name, os.fspath(dest)):
+            raise  # about another file (an input read inside the block): not a write error of this output
         raise CliIOError(f"cannot write '{shown}': {describe(exc)}") from None
     except BaseException:
         with contextlib.suppress(OSError):

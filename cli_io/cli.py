@@ -22,7 +22,7 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def version(distribution: str = "pps3-pin") -> str:
+def version(distribution: str) -> str:
     """The installed version of ``distribution`` (``0+unknown`` from a source tree that is not installed)."""
     from importlib.metadata import PackageNotFoundError
     from importlib.metadata import version as dist_version

@@ -179,7 +179,7 @@ class CsvReader:
         """About :attr:`block_chars` characters of whole lines (empty at the end of the file)."""
         try:
             text = self._fh.read(self.block_chars)
-            if text and not text.endswith(("\n", "\r")):
+            if text and not text.endswith("\n"):  # also a block cut between the \r and \n of a CRLF line end
                 text += self._fh.readline()
             self.chars += len(text)
         except UnicodeDecodeError:

@@ -53,7 +53,12 @@ def swap_in(build: Path, dest: Path) -> None:
         return
     old = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.old-"))
     os.rename(dest, old / dest.name)
-    os.rename(build, dest)
+    try:
+        os.rename(build, dest)
+    except OSError:
+        os.rename(old / dest.name, dest)  # put the previous folder back, whole
+        shutil.rmtree(old, ignore_errors=True)
+        raise
     shutil.rmtree(old, ignore_errors=True)
 
 

@@ -40,7 +40,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
     parser = OneLineParser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).",
                      epilog=COLUMNS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"closed-loop (pps3-pin) {version()}")
+    parser.add_argument("--version", action="version", version=f"closed-loop (pps3-pin) {version('pps3-pin')}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     model_help = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"

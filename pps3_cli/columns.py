@@ -28,8 +28,6 @@ COLUMN_TABLE: list[tuple[str, str, str, str]] = [
 #: joint-motion columns (m, m/s, m/s^2): what ``trajectory`` writes and ``inverse-dynamics`` reads
 JOINT_COLUMNS = [f"{p}qa{i}" for p in ("", "d", "dd") for i in (1, 2, 3)]
 FORCE_COLUMNS = ["tau1", "tau2", "tau3"]
-#: old names of earlier versions -> the vocabulary (files written before the change still read)
-RENAMED = {"closure_position_m": "closure_position", "closure_velocity_m_per_s": "closure_velocity"}
 
 
 def help_table() -> str:

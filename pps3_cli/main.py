@@ -50,7 +50,7 @@ CSV_COMMANDS = ("trajectory", "inverse_dynamics", "simulate", "view")
 def get_argument_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="pps3", description="Dynamics of the 3PPS parallel kinematic mechanism (SI units).",
                      epilog=help_table(), formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"pps3 (pps3-pin) {version()}")
+    parser.add_argument("--version", action="version", version=f"pps3 (pps3-pin) {version('pps3-pin')}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMANDS:

@@ -103,7 +103,7 @@ def _function(name: str, params: Params, K) -> str:
     geo = kern.geometry(K, *xs[:3], g.sqrt)  # recorded first; the kernel's identical operations share its nodes
     outs = list(getattr(kern, attr)(K, *xs, g.sqrt))
     (tilt_arg,) = codegen.sqrt_arguments(codegen.Trace(g, list(inputs), outs))  # 1 - |u|^2, must be > 0
-    qp = [K[0] * geo[4] * leg[2] for leg in geo[14]]  # q_pi = r c g_i
+    qp = [K.r * geo.c * leg[2] for leg in geo.legs]  # q_pi = r c g_i
     em = codegen.Emitter(g, c=True)
     lo, hi = (repr(float(x)) for x in params.active_stroke)
     plo, phi = (repr(float(x)) for x in params.passive_range)

@@ -3,7 +3,8 @@ r"""The closed-form kernel compiled with numba: the same numbers as :mod:`pps3_p
 :mod:`pps3_pin.compiled_kernel` is straight-line Python generated from the kernel
 (:mod:`pps3_pin.codegen`: Eq. 47 for :math:`\tau_a` and :math:`\ddot q_a`, :math:`\tilde M` of
 Eq. 48, the kernel's operations in the kernel's order, so results are bitwise equal to
-the numpy kernel). numba compiles it on first use (``cache=True``: once per machine,
+the numpy kernel inside the workspace; the tracer folds x*1 = x, x+0 = 0+x = x and 0*x = 0, which
+differ only for NaN, infinities and the sign of a zero, i.e. out of reach). numba compiles it on first use (``cache=True``: once per machine,
 later processes load the machine code in well under a second) and is imported only then,
 so importing :mod:`pps3_pin` or running ``pps3 --help`` does not import numba.
 
@@ -30,6 +31,7 @@ _reason = ""
 _functions: dict = {}  #: kernel scalar function -> (compiled single-sample, batch function, number of outputs)
 _constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
 _S3 = (3,)
+_F8 = np.dtype(np.float64)
 _enabled = True  #: False inside :func:`disabled`
 _ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
 
@@ -121,11 +123,12 @@ def dispatch(func, K, arrays) -> np.ndarray | None:
 
 
 def _single(arrays) -> bool:
-    """True if ``arrays`` are numpy vectors (3,): one sample. numba's own dispatch (C code) checks the dtype
-    and layout; an unusual one (not float64, not contiguous) is compiled once on its first call."""
+    """True if ``arrays`` are float64 numpy vectors (3,): one sample. numba's own dispatch (C code) checks
+    the layout (a non-contiguous vector is compiled once, on its first call); other dtypes are converted
+    to float64 first, as the numpy kernel does."""
     try:
         for a in arrays:
-            if a.shape != _S3:
+            if a.shape != _S3 or a.dtype is not _F8:
                 return False
     except AttributeError:  # not an array
         return False

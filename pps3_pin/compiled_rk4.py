@@ -1,10 +1,10 @@
-r"""The RK4 loop of :class:`pps3_pin.simulation.ClosedFormSimulator` compiled with numba.
+r"""The closed form's RK4 loop compiled with numba.
 
-The same arithmetic as :meth:`ClosedFormSimulator.step` (classical RK4, module docstring of
+The same arithmetic as :func:`pps3_pin.simulation.rk4_step_floats` (classical RK4, module docstring of
 :mod:`pps3_pin.simulation`), forces read as :class:`~pps3_pin.simulation.PiecewiseLinear`
 (:math:`\tau(t) = v_i + (t - t_i)s_i` on the clamped interval :math:`i`), and
 :math:`\ddot q_a` from the generated kernel (:mod:`pps3_pin.compiled_kernel`, Eq. 47), so a
-run gives the Python simulator's states. Imported (with numba) by :func:`pps3_pin.compiled.simulate` only.
+run gives the Python simulator's states. Imported (with numba) by :func:`pps3_pin.compiled.try_simulate` only.
 """
 
 import numpy as np

@@ -85,6 +85,7 @@ def constants(params: Params) -> KernelConstants:
     )  # fmt: skip
 
 
+@lru_cache(maxsize=64)
 def switched(K: KernelConstants, *, gravity: bool = True, springs: bool = True) -> KernelConstants:
     """``K`` with gravity and/or the flexure springs switched off (zero), for :func:`force_terms`."""
     zero = (0.0, 0.0, 0.0)

@@ -37,8 +37,8 @@ from closed_loop_mujoco.costs import costs
 from . import workspace
 from .errors import InputError, WorkspaceError
 from .models import Energy
-from .params import Params
-from .simulation import PiecewiseLinear, SimulationResult
+from .params import Params, resolve
+from .simulation import PiecewiseLinear, SimulationResult, check_states, start_state
 from .urdf import generate_sidecar, generate_urdf
 
 LEGS = (1, 2, 3)
@@ -66,7 +66,7 @@ class MujocoModel:
 
     def __init__(self, params: Params | None = None,
                  settings: closed_loop_mujoco.ConstraintSettings = SIMULATION_SETTINGS) -> None:  # fmt: skip
-        self.params = Params.paper() if params is None else params
+        self.params = resolve(params)
         mech = _call(closed_loop.load, generate_urdf(self.params), generate_sidecar(self.params))
         self.engine = _call(closed_loop_mujoco.build, mech, settings)
         m = self.engine.model
@@ -122,7 +122,8 @@ class MujocoModel:
         to the home pose (:math:`q_a = 0`) as in the other models (Eqs. 22, 25, 26)."""
         qpos, qvel, _ = self.complete(qa, dqa, np.zeros_like(np.asarray(qa, dtype=float)))
         m, d = self.engine.model, mujoco.MjData(self.engine.model)
-        m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+        flags = m.opt.enableflags
+        m.opt.enableflags = flags | mujoco.mjtEnableBit.mjENBL_ENERGY
         k = self.params.stiffness
         lead = qpos.shape[:-1]
         flat_q, flat_v = qpos.reshape(-1, qpos.shape[-1]), qvel.reshape(-1, qvel.shape[-1])
@@ -133,8 +134,11 @@ class MujocoModel:
             spring = 0.5 * float(np.sum(k * qp[self._passive_q] ** 2))
             return d.energy[1], d.energy[0] - spring, spring
 
-        home = energy(self.assemble(np.zeros(3)), np.zeros(m.nv))[1]
-        out = np.array([energy(qp, qv) for qp, qv in zip(flat_q, flat_v)]).reshape(lead + (3,))
+        try:
+            home = energy(self.assemble(np.zeros(3)), np.zeros(m.nv))[1]
+            out = np.array([energy(qp, qv) for qp, qv in zip(flat_q, flat_v)]).reshape(lead + (3,))
+        finally:
+            m.opt.enableflags = flags  # the shared engine as it was
         return Energy(out[..., 0], out[..., 1] - home, out[..., 2])
 
     def native_simulation(self, qa0, dqa0, forces, t0: float, t1: float, step: float) -> SimulationResult | None:
@@ -164,13 +168,7 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
     Leaving the workspace raises a :class:`WorkspaceError` naming the time.
     """
     mj = MujocoModel(params) if model is None else model
-    start = np.asarray(start, dtype=float)
-    if start.shape != (6,) or not np.isfinite(start).all():
-        raise InputError(f"the start state must be 6 finite numbers (qa in m, dqa in m/s), got {start.tolist()}")
-    try:
-        workspace.check_workspace(start[:3], mj.params, what="start state")
-    except WorkspaceError as exc:
-        raise WorkspaceError(f"the start state is outside the workspace: {exc}", limit=exc.limit) from None
+    start = start_state(np.ravel(start)[:3], np.ravel(start)[3:], mj.params)
     qpos0, qvel0, _ = _call(mj.engine.complete, start[:3], start[3:], None)
     run = _call(mj_simulate.replay, mj.engine, t, tau, qpos0, qvel0, step, settings)
     qa = run.qpos[:, mj.engine.act_qpos]
@@ -182,10 +180,9 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
                                 closure_velocity=run.closure_velocity[:n])  # fmt: skip
 
     try:
-        workspace.check_workspace(qa, mj.params, what="state")
+        check_states(qa, run.t, mj.params)
     except WorkspaceError as exc:
-        raise exc.reworded(f"the simulation left the workspace at t = {run.t[exc.index]:.6g} s: {exc}",
-                           partial=result(exc.index)) from None
+        raise exc.reworded(str(exc), partial=result(exc.index)) from None
     return result(run.t.size)
 
 

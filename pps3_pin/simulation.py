@@ -142,8 +142,8 @@ class SimulationResult:
         cols.update({f"R{i + 1}{j + 1}": self.R[:, i, j] for i in range(3) for j in range(3)})
         cols.update({f"P{a}": self.P[:, i] for i, a in enumerate("xyz")})
         if self.closure_position is not None:
-            cols["closure_position_m"] = self.closure_position
-            cols["closure_velocity_m_per_s"] = self.closure_velocity
+            cols["closure_position"] = self.closure_position  # m
+            cols["closure_velocity"] = self.closure_velocity  # m/s
         return cols
 
 

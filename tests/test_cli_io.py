@@ -199,3 +199,15 @@ def test_dash_reads_standard_input(monkeypatch):
     monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(b"a,b\n1,2\n3,4\n")))
     cols, lines = read_all("-", ["b"])
     assert cols["b"].tolist() == [2.0, 4.0] and lines.tolist() == [2, 3]
+
+
+def test_line_numbers_stay_right_in_crlf_files_whatever_the_block_size(tmp_path):
+    rows = ["t,a,b"] + [f"{i},{i * 0.5},{i * 2}" for i in range(1, 60)]
+    rows[40] = "40,oops,3"  # line 41 of the file
+    path = tmp_path / "crlf.csv"
+    path.write_bytes(("\r\n".join(rows) + "\r\n").encode())
+    for block in range(7, 200, 13):  # blocks that end between a \r and its \n, and others
+        with pytest.raises(CliIOError, match=r"line 41\b"):
+            with CsvReader(str(path), ["a", "b"], block_chars=block, chunk_rows=5) as reader:
+                for _ in reader:
+                    pass

@@ -12,7 +12,7 @@ from ..common import (
     check_output,
     load_params,
 )
-from ..csvio import JOINT_COLUMNS
+from ..columns import FORCE_COLUMNS, JOINT_COLUMNS
 
 NAME = "inverse-dynamics"
 HELP = (
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         size = 0 if reader.shown == "standard input" else os.path.getsize(args.input)
         bar = progress.Fraction(f"inverse dynamics ({args.model}) of {reader.shown}", size or 1)
         has_t = "t" in reader.columns
-        writer = CsvWriter(fh, (["t"] if has_t else []) + [f"tau{i}" for i in (1, 2, 3)])
+        writer = CsvWriter(fh, (["t"] if has_t else []) + FORCE_COLUMNS)
         for chunk in reader:
             if not len(chunk.lines):
                 continue

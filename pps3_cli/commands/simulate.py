@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 
 from .. import progress
-from ..columns import RENAMED
+from ..columns import FORCE_COLUMNS
 from ..common import (
     add_model_argument,
     add_output_arguments,
@@ -27,7 +27,6 @@ HELP = (
     "piecewise linear in t, from a start state; writes t, qa1..3 (m), dqa1..3 (m/s), qp1..3 (m), the platform "
     "pose R11..R33 and Px,Py,Pz (m) and, for pinocchio, closure_position (m) and closure_velocity (m/s)"
 )
-FORCE_COLUMNS = ["t", "tau1", "tau2", "tau3"]
 STEP_RANGE_S = (1e-7, 1.0)
 #: the longest run accepted
 MAX_STEPS = 10_000_000
@@ -81,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     start = parse_floats(args.start, 6, "--start")
     params = load_params(args)
     check_output(args.output, args.force)
-    cols, lines = read_columns(args.forces, FORCE_COLUMNS)
+    cols, lines = read_columns(args.forces, ["t", *FORCE_COLUMNS])
     t = cols["t"]
     if t.size < 2:
         raise InputError(f"'{args.forces}' needs at least 2 rows (a start and an end time), got {t.size}")
@@ -98,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             f"{span:g} s at --step {args.step:g} s would take more than {MAX_STEPS:.0e} steps; use a larger step"
         )
     x0 = start_state(np.array(start[:3]), np.array(start[3:]), params)
-    forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS[1:]))
+    forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS))
     n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
     native = getattr(simulator.model, "native_simulation", None) is not None and n <= NATIVE_MAX_STEPS
@@ -113,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             for result in _native(simulator, x0, forces, t0, t1, args.step) if native else (
                 simulator.result(tc, xc) for tc, xc in steps(simulator, x0, forces, t0, t1, args.step, chunk=CHUNK_STEPS)
             ):  # fmt: skip
-                columns = {RENAMED.get(k, k): v for k, v in result.columns().items()}
+                columns = result.columns()
                 if writer is None:
                     writer = CsvWriter(fh, list(columns))
                 writer.write_columns(columns)

@@ -16,7 +16,7 @@ NAME = "trajectory"
 HELP = (
     "write the paper's validation trajectory (Eqs. 52-54, 4 s at 1 ms) as CSV with columns "
     "t (s), qa1..qa3 (m), dqa1..dqa3 (m/s), ddqa1..ddqa3 (m/s^2), the input of inverse-dynamics; "
-    "samples at 0, step, 2 step, ... up to the duration (never past it)"
+    "samples at 0, step, 2 step, ... up to the duration (past it by rounding at most)"
 )
 #: accepted ranges (s) and the largest number of rows
 STEP_RANGE_S = (1e-6, 10.0)
