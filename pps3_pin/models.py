@@ -5,13 +5,16 @@ SI units). The registry :data:`MODELS` maps a name to ``"module:Class"``, import
 asked, so an engine is added with one line and one class:
 
 - ``closed-form``: the paper's model over the fused kernel (:class:`pps3_pin.closed_form.ClosedFormModel`);
-- ``pinocchio``: the constrained rigid-body tree (:class:`pps3_pin.pinocchio_model.PinocchioModel`).
+- ``pinocchio``: the constrained rigid-body tree (:class:`pps3_pin.pinocchio_model.PinocchioModel`);
+- ``mujoco``: the same tree in MuJoCo (:class:`pps3_pin.mujoco_model.MujocoModel`).
 
 A model may also offer ``stage_dynamics()``, a function ``(qa (3,), dqa (3,), tau (3,)) -> ddqa (3,)``
 for an integrator stepping one state at a time (it may warm-start from its previous call), and
-``scalar_stage_dynamics()``, the same in plain floats ``(q1..q3, v1..v3, t1..t3) -> (a1, a2, a3)``, and
-``closure_residuals(qa, dqa) -> (position m, velocity m/s)`` if it closes loops numerically;
-:mod:`pps3_pin.simulation` uses them when present.
+``scalar_stage_dynamics()``, the same in plain floats ``(q1..q3, v1..v3, t1..t3) -> (a1, a2, a3)``,
+``outputs(qa, dqa) -> (R, P, qp, closure position residual m, velocity residual m/s)`` if it closes
+loops numerically (one assembly per state), and ``native_simulation(qa0, dqa0, forces, t0, t1, step)``,
+its own integrator (the closed form's compiled RK4 loop, MuJoCo's soft-constraint replay; None where
+it cannot take the call); :mod:`pps3_pin.simulation` uses them when present.
 """
 
 from __future__ import annotations

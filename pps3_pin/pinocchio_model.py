@@ -7,7 +7,7 @@ gravity ``params.gravity``), loaded by the general :func:`closed_loop.load`.
 Nothing here uses the closed-form kinematics or dynamics except
 :func:`pps3_pin.workspace.check_workspace`, so that both models reject the same
 inputs with the same error. The model implements :class:`pps3_pin.models.DynamicsModel`
-(plus ``stage_dynamics`` and ``closure_residuals`` for the simulator) and exposes the tree
+(plus ``stage_dynamics``, ``outputs`` and ``closure_residuals`` for the simulator) and exposes the tree
 only through public methods (:attr:`PinocchioModel.tree`, :meth:`~PinocchioModel.tree_pose`,
 :meth:`~PinocchioModel.tree_passive`); the assembly (Gauss-Newton on the closures,
 :mod:`closed_loop.assembly`) starts from the home configuration, found by
@@ -172,10 +172,17 @@ class PinocchioModel:
 
     def closure_residuals(self, qa: np.ndarray, dqa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Largest closure residual of the re-assembled states, position (...,) m and velocity (...,) m/s."""
+        return self.outputs(qa, dqa)[3:]
+
+    def outputs(self, qa: np.ndarray, dqa: np.ndarray):
+        """(R (..., 3, 3), P (..., 3) m, q_p (..., 3) m, closure position residual (...,) m, velocity residual
+        (...,) m/s) of states, from one assembly each: the rows of a simulation
+        (:meth:`pps3_pin.simulation.Simulator.result`)."""
         qa = np.asarray(qa, dtype=float)
         q, v, _ = self.complete(qa, dqa, np.zeros_like(qa))
         res = self.residuals(q, v)
-        return np.abs(res.position).max(axis=-1), np.abs(res.velocity).max(axis=-1)
+        R, P = self.tree_pose(q)
+        return R, P, self.tree_passive(q), np.abs(res.position).max(axis=-1), np.abs(res.velocity).max(axis=-1)
 
     # --------------------------------------------------- the tree itself
     @property

@@ -25,7 +25,7 @@ forces, which differs from the motion under the underlying smooth forces by
   Gauss-Newton, warm-started from the previous stage), :math:`v = G\dot q_a`, then
   ``pin.constraintDynamics`` (:meth:`pps3_pin.pinocchio_model.PinocchioModel.stage_dynamics`).
   Re-assembly removes closure drift: the residuals of every output sample are reported
-  (:attr:`SimulationResult.closure_position`) for a model with ``closure_residuals``.
+  (:attr:`SimulationResult.closure_position`) for a model with ``outputs``.
 
 The energy whose conservation checks both simulators is in :mod:`pps3_pin.energy`.
 """
@@ -169,10 +169,13 @@ class Simulator:
     def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
         """The outputs of the states ``x`` (n, 6) at times ``t`` (n,), through the model's protocol."""
         qa, dqa = x[:, :3], x[:, 3:]
-        R, P = self.model.platform_pose(qa)
-        residuals = getattr(self.model, "closure_residuals", None)
-        cp, cv = residuals(qa, dqa) if residuals is not None else (None, None)
-        return SimulationResult(self.name, t, qa, dqa, self.model.passive_joints(qa), R, P, cp, cv)
+        outputs = getattr(self.model, "outputs", None)  # a model that assembles gives them from one assembly
+        if outputs is not None:
+            R, P, qp, cp, cv = outputs(qa, dqa)
+        else:
+            R, P = self.model.platform_pose(qa)
+            qp, cp, cv = self.model.passive_joints(qa), None, None
+        return SimulationResult(self.name, t, qa, dqa, qp, R, P, cp, cv)
 
 
 def simulate(

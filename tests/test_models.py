@@ -38,7 +38,7 @@ class ProtocolOnly:
         self.name, self.params = "protocol-only", params
 
     def __getattr__(self, attr):
-        if attr in ("stage_dynamics", "scalar_stage_dynamics", "closure_residuals", "native_simulation"):
+        if attr in ("stage_dynamics", "scalar_stage_dynamics", "outputs", "native_simulation"):
             raise AttributeError(attr)
         return getattr(self._m, attr)
 
