@@ -63,6 +63,9 @@ class MujocoModel:
     """The 3PPS closed-loop model on MuJoCo for one parameter set (interface of :mod:`pps3_pin.models`)."""
 
     name = "mujoco"
+    #: simulations are MuJoCo's own (:meth:`native_simulation`), never the generic RK4 loop on the
+    #: hard-constraint forward dynamics, which would be another simulator
+    native_only = True
 
     def __init__(self, params: Params | None = None,
                  settings: closed_loop_mujoco.ConstraintSettings = SIMULATION_SETTINGS) -> None:  # fmt: skip

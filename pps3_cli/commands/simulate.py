@@ -101,8 +101,8 @@ def run(args: argparse.Namespace) -> int:
     n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
     native = getattr(simulator.model, "native_simulation", None) is not None and n <= NATIVE_MAX_STEPS
-    if args.model == "mujoco" and not native:
-        raise InputError(f"--model mujoco runs at most {NATIVE_MAX_STEPS:.0e} steps (its soft-constraint state "
+    if getattr(simulator.model, "native_only", False) and not native:
+        raise InputError(f"--model {args.model} runs at most {NATIVE_MAX_STEPS:.0e} steps (its simulator's state "
                          f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
