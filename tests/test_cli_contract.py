@@ -185,3 +185,12 @@ def test_json_on_standard_output_is_alone_there(capsys, argv):
     assert code == 0
     data = json.loads(out)  # nothing but the JSON on stdout; the human-readable text went to stderr
     assert isinstance(data, dict) and err.strip()
+
+
+def test_mujoco_simulation_longer_than_one_piece_is_refused_in_one_line(capsys, tmp_path):
+    forces = tmp_path / "f.csv"
+    forces.write_text("t,tau1,tau2,tau3\n0,-20.5,-20.5,-20.5\n30,-20.5,-20.5,-20.5\n", encoding="utf-8")
+    code, out, err = run(capsys, "simulate", "--model", "mujoco", "--forces", forces, "--start",
+                         "0.012,0.012,0.012,0,0,0", "--step", "1e-4", "-o", tmp_path / "s.csv")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "at most 2e+05 steps" in err
+    assert not (tmp_path / "s.csv").exists()
