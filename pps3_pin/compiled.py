@@ -4,13 +4,14 @@ r"""The closed-form kernel compiled with numba: the same numbers as :mod:`pps3_p
 (:mod:`pps3_pin.codegen`: Eq. 47 for :math:`\tau_a` and :math:`\ddot q_a`, :math:`\tilde M` of
 Eq. 48, the kernel's operations in the kernel's order, so results are bitwise equal to
 the numpy kernel inside the workspace; the tracer folds x*1 = x, x+0 = 0+x = x and 0*x = 0, which
-differ only for NaN, infinities and the sign of a zero, i.e. out of reach). numba compiles it on first use (``cache=True``: once per machine,
-later processes load the machine code in well under a second) and is imported only then,
+differ only for NaN, infinities and the sign of a zero, i.e. out of reach). numba compiles it on
+first use (``cache=True``: once per machine, later processes load the machine code in well under a
+second) and is imported only then,
 so importing :mod:`pps3_pin` or running ``pps3 --help`` does not import numba.
 
 :func:`available` says whether the compiled path is used: numba importable and the
-environment variable ``PPS3_COMPILED`` not set to ``0``. Otherwise every function here
-runs the numpy kernel (same results, slower). :func:`dispatch` is the hook through which
+environment variable ``PPS3_COMPILED`` not set to ``0``, and not inside :func:`disabled`. Otherwise
+the kernel runs its numpy path (same results, slower). :func:`dispatch` is the hook through which
 :func:`pps3_pin.kernel._batched`, hence :func:`pps3_pin.dynamics.inverse_dynamics`
 and :func:`~pps3_pin.dynamics.forward_dynamics`, use the compiled path for single
 samples and batches. Inputs are expected inside the workspace; out of reach
@@ -33,7 +34,6 @@ _constants: dict[int, tuple] = {}  #: id(K) -> (K, flat constants array)
 _S3 = (3,)
 _F8 = np.dtype(np.float64)
 _enabled = True  #: False inside :func:`disabled`
-_ATTR = {name: attr for name, attr, _, _ in codegen.FUNCTIONS}
 
 
 def _load():
@@ -135,30 +135,6 @@ def _single(arrays) -> bool:
     return True
 
 
-def _run(name: str, params, arrays, n_out: int) -> np.ndarray:
-    kern = codegen.kernel()
-    res = dispatch(getattr(kern, _ATTR[name]), kern.constants(params), [np.asarray(a, dtype=float) for a in arrays])
-    if res is None:  # the numpy kernel (numba unavailable, or a shape it reports as an error)
-        return getattr(codegen.kernel_module(), name)(*arrays, params)
-    return res.reshape(res.shape[:-1] + (3, 3)) if n_out == 9 else res
-
-
-def inverse_dynamics(qa, dqa, ddqa, params) -> np.ndarray:
-    r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47) for ``qa`` (m), ``dqa`` (m/s), ``ddqa``
-    (m/s^2), each (3,) or (..., 3); compiled when :func:`available`, else the numpy kernel."""
-    return _run("inverse_dynamics", params, [qa, dqa, ddqa], 3)
-
-
-def forward_dynamics(qa, dqa, tau, params) -> np.ndarray:
-    r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (m/s^2) for ``tau`` (N), (..., 3)."""
-    return _run("forward_dynamics", params, [qa, dqa, tau], 3)
-
-
-def mass_matrix(qa, params) -> np.ndarray:
-    r""":math:`\tilde M(q_a)` (Eq. 48), kg, (..., 3, 3)."""
-    return _run("mass_matrix", params, [qa], 9)
-
-
 def scalar_forward_dynamics(params):
     """A float function ``f(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)`` (SI units), compiled
     when :func:`available` (about half a microsecond per call), else the numpy kernel's float path."""
@@ -171,26 +147,12 @@ def scalar_forward_dynamics(params):
     return lambda q1, q2, q3, v1, v2, v3, t1, t2, t3: fd(k, q1, q2, q3, v1, v2, v3, t1, t2, t3)
 
 
-def simulate(qa0, dqa0, forces, t0: float, t1: float, step: float = 1e-3, params=None):
-    r"""The closed-form RK4 simulation of :func:`pps3_pin.simulation.simulate` with the whole loop compiled.
-
-    Same inputs (m, m/s, forces in N as a :class:`~pps3_pin.simulation.PiecewiseLinear`, times in s),
-    same states and the same :class:`~pps3_pin.errors.WorkspaceError` when a state leaves the
-    workspace (every state is checked, after the run); falls back to the Python loop when the
-    compiled path is unavailable or ``forces`` is another callable.
-    """
-    from . import simulation
-    from .closed_form import ClosedFormModel
-
-    res = try_simulate(qa0, dqa0, forces, t0, t1, step, params)
-    if res is not None:
-        return res
-    return simulation.simulate(simulation.Simulator(ClosedFormModel(params)), qa0, dqa0, forces, t0, t1, step)
-
-
 def try_simulate(qa0, dqa0, forces, t0: float, t1: float, step: float = 1e-3, params=None):
-    """:func:`simulate` on the compiled path, or None when that path cannot take the call (numba
-    missing, or ``forces`` not a :class:`~pps3_pin.simulation.PiecewiseLinear` of 3 forces)."""
+    r"""The closed-form RK4 run of :func:`pps3_pin.simulation.simulate` with the whole loop compiled, or None
+    when that path cannot take the call (numba missing, or ``forces`` not a
+    :class:`~pps3_pin.simulation.PiecewiseLinear` of 3 forces). Same inputs (m, m/s, N, s), the same states
+    as the generic loop (to 1e-15 m) and the same :class:`~pps3_pin.errors.WorkspaceError`; used through
+    :meth:`pps3_pin.closed_form.ClosedFormModel.native_simulation`."""
     from . import simulation
     from .closed_form import ClosedFormModel
     from .errors import WorkspaceError

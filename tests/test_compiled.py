@@ -67,13 +67,13 @@ def test_compiled_equals_numpy_kernel(params, other, workspace, which):
     ref_fd = _numpy(F.forward_dynamics, qa, dqa, tau, p)
     ref_m = _numpy(F.mass_matrix, qa, p)
     assert len(qa) > 3000 and np.isfinite(ref_fd).all()
-    np.testing.assert_array_equal(compiled.inverse_dynamics(qa, dqa, ddqa, p), ref_id)
-    np.testing.assert_array_equal(compiled.forward_dynamics(qa, dqa, tau, p), ref_fd)
-    np.testing.assert_array_equal(compiled.mass_matrix(qa, p), ref_m)
+    np.testing.assert_array_equal(F.inverse_dynamics(qa, dqa, ddqa, p), ref_id)
+    np.testing.assert_array_equal(F.forward_dynamics(qa, dqa, tau, p), ref_fd)
+    np.testing.assert_array_equal(F.mass_matrix(qa, p), ref_m)
     for i in (0, 1234, len(qa) - 1):  # single samples: the (3,) entry points
-        np.testing.assert_array_equal(compiled.inverse_dynamics(qa[i], dqa[i], ddqa[i], p), ref_id[i])
-        np.testing.assert_array_equal(compiled.forward_dynamics(qa[i], dqa[i], tau[i], p), ref_fd[i])
-        np.testing.assert_array_equal(compiled.mass_matrix(qa[i], p), ref_m[i])
+        np.testing.assert_array_equal(F.inverse_dynamics(qa[i], dqa[i], ddqa[i], p), ref_id[i])
+        np.testing.assert_array_equal(F.forward_dynamics(qa[i], dqa[i], tau[i], p), ref_fd[i])
+        np.testing.assert_array_equal(F.mass_matrix(qa[i], p), ref_m[i])
         f = compiled.scalar_forward_dynamics(p)
         assert f(*qa[i].tolist(), *dqa[i].tolist(), *tau[i].tolist()) == tuple(ref_fd[i].tolist())
 
@@ -95,22 +95,22 @@ def test_batch_shapes_chunks_and_broadcasting(params, workspace):
     n = 2 * 512 + 4  # more than two blocks of the generated loops
     q, v, a = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa))
     ref = _numpy(F.inverse_dynamics, q, v, a, params)
-    np.testing.assert_array_equal(compiled.inverse_dynamics(q, v, a, params), ref)
-    got = compiled.inverse_dynamics(q.reshape(4, -1, 3), v.reshape(4, -1, 3), a.reshape(4, -1, 3), params)
+    np.testing.assert_array_equal(F.inverse_dynamics(q, v, a, params), ref)
+    got = F.inverse_dynamics(q.reshape(4, -1, 3), v.reshape(4, -1, 3), a.reshape(4, -1, 3), params)
     np.testing.assert_array_equal(got, ref.reshape(4, -1, 3))
-    np.testing.assert_array_equal(compiled.inverse_dynamics(q[::2], v[0], a[:1], params),
+    np.testing.assert_array_equal(F.inverse_dynamics(q[::2], v[0], a[:1], params),
                                   _numpy(F.inverse_dynamics, q[::2], v[0], a[:1], params))  # fmt: skip
-    assert compiled.mass_matrix(q[:0], params).shape == (0, 3, 3)
+    assert F.mass_matrix(q[:0], params).shape == (0, 3, 3)
     with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
-        compiled.inverse_dynamics(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), params)
+        F.inverse_dynamics(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), params)
 
 
 @numba_only
 def test_out_of_reach_gives_nan_like_the_numpy_kernel(params):
     far = np.array([0.0, 1.0, -1.0])  # |u| > 1
     assert np.isnan(_numpy(F.inverse_dynamics, far, far, far, params)).all()
-    assert np.isnan(compiled.inverse_dynamics(far, far, far, params)).all()
-    assert np.isnan(compiled.forward_dynamics(np.tile(far, (3, 1)), far, far, params)).all()
+    assert np.isnan(F.inverse_dynamics(far, far, far, params)).all()
+    assert np.isnan(F.forward_dynamics(np.tile(far, (3, 1)), far, far, params)).all()
 
 
 def test_fallback_without_numba_gives_the_numpy_numbers(params, workspace):
@@ -129,7 +129,7 @@ def test_fallback_without_numba_gives_the_numpy_numbers(params, workspace):
         "f = compiled.scalar_forward_dynamics(p)\n"
         "print(json.dumps({'available': compiled.available(), 'reason': compiled.reason(),\n"
         "  'id': dynamics.inverse_dynamics(x[0], x[1], x[2], p).tolist(),\n"
-        "  'fd': compiled.forward_dynamics(x[0][7], x[1][7], x[3][7], p).tolist(),\n"
+        "  'fd': dynamics.forward_dynamics(x[0][7], x[1][7], x[3][7], p).tolist(),\n"
         "  'fd_float': list(f(*x[0][7], *x[1][7], *x[3][7]))}))\n"
     )  # fmt: skip
     data = json.dumps([qa[:50].tolist(), dqa[:50].tolist(), ddqa[:50].tolist(), tau[:50].tolist()])
@@ -187,14 +187,14 @@ def test_compiled_simulation_equals_the_python_simulator(params):
     tr = paper_trajectory(params)
     forces = PiecewiseLinear(tr.t, F.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
     ref = _numpy(simulate, Simulator(ClosedFormModel(params)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3)
-    got = compiled.simulate(tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3, params)
+    got = simulate(Simulator(ClosedFormModel(params)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3)
     assert got.t.shape == (501,)
     np.testing.assert_allclose(got.qa, ref.qa, rtol=0, atol=1e-15)
     np.testing.assert_allclose(got.dqa, ref.dqa, rtol=0, atol=1e-13)
     np.testing.assert_allclose(got.qa[-1], tr.qa[500], atol=1e-7)  # it follows the trajectory (open loop)
     push = PiecewiseLinear(np.array([0.0, 1.0]), np.full((2, 3), 200.0))  # far beyond the weight: leaves the stroke
     with pytest.raises(WorkspaceError, match=r"left the workspace at t = 0\.\d+ s \(active stroke\)"):
-        compiled.simulate(np.full(3, 0.012), np.zeros(3), push, 0.0, 1.0, 1e-3, params)
+        simulate(Simulator(ClosedFormModel(params)), np.full(3, 0.012), np.zeros(3), push, 0.0, 1.0, 1e-3)
 
 
 @numba_only

@@ -7,7 +7,7 @@ before anything is timed), on the paper trajectory's samples (Eqs. 52-54):
 - :func:`compiled_rows`: one inverse- and one forward-dynamics call through
   :func:`pps3_pin.dynamics.inverse_dynamics` / ``forward_dynamics`` with (3,) arrays, the raw
   float entry (:func:`pps3_pin.compiled.scalar_forward_dynamics`), batches of N = 4001, 1e4 and
-  1e5 (us/sample), the 4 s paper simulation at 1 ms (:func:`pps3_pin.compiled.simulate`), and
+  1e5 (us/sample), the 4 s paper simulation at 1 ms (:func:`pps3_pin.simulation.simulate` of the closed form, its compiled loop), and
   the same calls on the numpy kernel (the compiled path switched off) for the ratios;
 - :func:`mujoco_rows`: MuJoCo's ``mj_forward`` / ``mj_inverse`` / ``mj_step`` on the same mechanism
   (:func:`pps3_pin.mujoco_model.mujoco_costs`) when that model is installed, and the ratio of
@@ -29,7 +29,8 @@ import numpy as np
 
 from pps3_pin import compiled, dynamics
 from pps3_pin.params import Params
-from pps3_pin.simulation import PiecewiseLinear
+from pps3_pin.closed_form import ClosedFormModel
+from pps3_pin.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.trajectory import paper_trajectory
 
 from .measure import median_time, tiled
@@ -75,13 +76,13 @@ def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: floa
     tr = paper_trajectory(p)
     tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, p)
     forces = PiecewiseLinear(tr.t, tau)
-    compiled.simulate(tr.qa[0], tr.dqa[0], forces, 0.0, 0.01, 1e-3, p)  # load every compiled function first
+    simulate(Simulator(ClosedFormModel(p)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.01, 1e-3)  # load every compiled function first
     c = dict(known) if known is not None else _timings(p, repeats, min_time)
     n = _numpy_kernel(lambda: _timings(p, repeats, min_time))
     f = compiled.scalar_forward_dynamics(p)
     x = [*tr.qa[1234].tolist(), *tr.dqa[1234].tolist(), *tau[1234].tolist()]
     raw = median_time(lambda: f(*x), repeats, min_time) * 1e6
-    sim = median_time(lambda: compiled.simulate(tr.qa[0], tr.dqa[0], forces, 0.0, 4.0, 1e-3, p), 3, min_time)
+    sim = median_time(lambda: simulate(Simulator(ClosedFormModel(p)), tr.qa[0], tr.dqa[0], forces, 0.0, 4.0, 1e-3), 3, min_time)
     rows = [
         _row("compiled_id_single_us", "compiled inverse dynamics, one call, dynamics.inverse_dynamics((3,) arrays)",
              "us", c["id_single_us"]),
