@@ -12,6 +12,7 @@ import numpy as np
 from . import compiled, energy, kernel, kinematics, passive
 from .models import Energy
 from .params import Params, resolve
+from .simulation import Simulator
 
 
 class ClosedFormModel:
@@ -51,4 +52,4 @@ class ClosedFormModel:
 
     def native_simulation(self, qa0, dqa0, forces, t0: float, t1: float, step: float):
         """The model's own integrator for :func:`pps3_pin.simulation.simulate`: the whole RK4 run compiled (:func:`pps3_pin.compiled.try_simulate`), or None where it cannot run."""
-        return compiled.try_simulate(qa0, dqa0, forces, t0, t1, step, self.params)
+        return compiled.try_simulate(qa0, dqa0, forces, t0, t1, step, self.params, Simulator(self).result)

@@ -25,7 +25,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from . import codegen
+from . import codegen, kernel, simulation
 
 _module = None  #: the compiled kernel module once loaded, False if unavailable, None before the first try
 _reason = ""
@@ -50,10 +50,9 @@ def _load():
             except ImportError as exc:  # numba missing or broken: the numpy kernel stays in use
                 _module, _reason = False, f"numba cannot be imported ({exc})"
             else:
-                kern = codegen.kernel()
                 for name, attr, _, n_out in codegen.FUNCTIONS:
                     one, many = getattr(compiled_kernel, name + "_into"), getattr(compiled_kernel, name + "_many")
-                    _functions[getattr(kern, attr)] = (one, many, n_out)
+                    _functions[getattr(kernel, attr)] = (one, many, n_out)
                 _module = compiled_kernel
     return _module or None
 
@@ -138,45 +137,41 @@ def _single(arrays) -> bool:
 def scalar_forward_dynamics(params):
     """A float function ``f(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)`` (SI units), compiled
     when :func:`available` (about half a microsecond per call), else the numpy kernel's float path."""
-    kern = codegen.kernel()
-    K = kern.constants(params)
     m = _load()
     if m is None:
-        return codegen.kernel_module().scalar_forward_dynamics(params)
-    fd, k = m.forward_dynamics_one, _flat(K)
+        return kernel.scalar_forward_dynamics(params)
+    fd, k = m.forward_dynamics_one, _flat(kernel.constants(params))
     return lambda q1, q2, q3, v1, v2, v3, t1, t2, t3: fd(k, q1, q2, q3, v1, v2, v3, t1, t2, t3)
 
 
-def try_simulate(qa0, dqa0, forces, t0: float, t1: float, step: float = 1e-3, params=None):
+def try_simulate(qa0, dqa0, forces, t0: float, t1: float, step: float, params, result):
     r"""The closed-form RK4 run of :func:`pps3_pin.simulation.simulate` with the whole loop compiled, or None
     when that path cannot take the call (numba missing, or ``forces`` not a
     :class:`~pps3_pin.simulation.PiecewiseLinear` of 3 forces). Same inputs (m, m/s, N, s), the same states
-    as the generic loop (to 1e-15 m) and the same :class:`~pps3_pin.errors.WorkspaceError`; used through
-    :meth:`pps3_pin.closed_form.ClosedFormModel.native_simulation`."""
-    from . import simulation
-    from .closed_form import ClosedFormModel
+    as the generic loop (to 1e-15 m) and the same :class:`~pps3_pin.errors.WorkspaceError`; ``result(t, x)``
+    makes the :class:`~pps3_pin.simulation.SimulationResult` of states ``x`` (n, 6) at times ``t``. Used
+    through :meth:`pps3_pin.closed_form.ClosedFormModel.native_simulation`."""
     from .errors import WorkspaceError
-    from .params import Params
 
     m = _load()
     if m is None or not isinstance(forces, simulation.PiecewiseLinear) or forces.values.shape[1:] != (3,):
         return None
-    p = Params.paper() if params is None else params
-    sim = simulation.Simulator(ClosedFormModel(p))
     from . import compiled_rk4
 
-    x0 = simulation.start_state(qa0, dqa0, p)
+    x0 = simulation.start_state(qa0, dqa0, params)
     t = simulation.time_grid(t0, t1, step)
     x = np.empty((t.size, 6))
     x[0] = x0
-    lo, hi = (float(v) for v in p.active_stroke)
-    k = _flat(codegen.kernel().constants(p))
-    n = compiled_rk4.integrate(k, t, x, forces.t, forces.values, forces.slopes, lo, hi)
+    lo, hi = (float(v) for v in params.active_stroke)
+    n = compiled_rk4.integrate(_flat(kernel.constants(params)), t, x, forces.t, forces.values, forces.slopes, lo, hi)
     try:
-        simulation.check_states(x[1:n, :3], t[1:n], p)  # the first state outside the workspace, named with its time
+        simulation.check_states(x[1:n, :3], t[1:n], params)  # the first state outside the workspace, with its time
         if n < t.size:  # pragma: no cover (the check above names any state the loop stopped at)
             raise WorkspaceError(f"the simulation left the workspace at t = {t[n - 1]:.6g} s", limit="finite", index=n - 1)
     except WorkspaceError as exc:
         valid = exc.index + 1  # rows 0 .. valid - 1 are inside
-        raise exc.reworded(str(exc), partial=sim.result(t[:valid], x[:valid])) from None
-    return sim.result(t, x)
+        raise exc.reworded(str(exc), partial=result(t[:valid], x[:valid])) from None
+    return result(t, x)
+
+
+kernel.set_backend(dispatch)  # every evaluator of pps3_pin.kernel now tries the compiled path first

@@ -32,7 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import kernel
+from . import compiled, kernel  # noqa: F401 (compiled: registers the kernel's compiled back end)
 from .kernel import ForceTerms
 from .params import Params, resolve
 from .passive import passive_jacobian, passive_jacobian_dot, passive_joints

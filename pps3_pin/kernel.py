@@ -49,7 +49,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import compiled
 from .geometry import leg_directions, passive_forms, pose_coefficients, quadratic_forms, rotation_entries, tilt, tilt_terms
 from .params import Params
 
@@ -297,13 +296,24 @@ def forward_dynamics_scalar(K: KernelConstants, q1, q2, q3, v1, v2, v3, t1, t2, 
     return _solve_spd3(_mass(K, G), (t1 - b1, t2 - b2, t3 - b3))
 
 
+_backend = None  #: a faster evaluator of the scalar functions, registered by :func:`set_backend`
+
+
+def set_backend(evaluate) -> None:
+    """Register ``evaluate(func, K, arrays) -> array | None``, tried first by every evaluator here
+    (:mod:`pps3_pin.compiled` registers its numba path when imported; None unregisters)."""
+    global _backend
+    _backend = evaluate
+
+
 def _batched(func, K: KernelConstants, arrays: list[np.ndarray], n_out: int) -> np.ndarray:
     """Run ``func(K, *components, sqrt)`` on (..., 3) arrays, chunked; a single sample uses Python floats.
 
     Every evaluator of this module goes through here (the one place for another back end)."""
-    res = compiled.dispatch(func, K, arrays)  # the compiled kernel (issue 12) when available, else None
-    if res is not None:
-        return res
+    if _backend is not None:  # the compiled kernel (pps3_pin.compiled) when registered; None: it cannot take the call
+        res = _backend(func, K, arrays)
+        if res is not None:
+            return res
     arrays = [np.asarray(a, dtype=float) for a in arrays]
     if all(a.shape == (3,) for a in arrays):
         comps = [x for a in arrays for x in a.tolist()]

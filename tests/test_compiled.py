@@ -79,13 +79,16 @@ def test_compiled_equals_numpy_kernel(params, other, workspace, which):
 
 
 @numba_only
-def test_dynamics_uses_the_compiled_path(params, workspace, monkeypatch):
+def test_dynamics_uses_the_compiled_path(params, workspace):
     qa, dqa, ddqa, tau = workspace
     calls = []
-    real = compiled.dispatch
-    monkeypatch.setattr(compiled, "dispatch", lambda *a: calls.append(1) or real(*a))
-    out = dynamics.forward_dynamics(qa[5], dqa[5], tau[5], params)
-    assert calls and out.shape == (3,)
+    F.set_backend(lambda *a: calls.append(1) or compiled.dispatch(*a))  # importing compiled registered dispatch
+    try:
+        out = dynamics.forward_dynamics(qa[5], dqa[5], tau[5], params)
+        assert calls and out.shape == (3,) and compiled.dispatch(F.forward_dynamics_scalar, F.constants(params),
+                                                                 [qa[5], dqa[5], tau[5]]) is not None  # fmt: skip
+    finally:
+        F.set_backend(compiled.dispatch)
     np.testing.assert_allclose(out, ddqa[5], rtol=0, atol=1e-9)  # round trip through the inverse dynamics
 
 
