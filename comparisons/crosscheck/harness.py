@@ -4,7 +4,8 @@ A *model* is anything with the interface of :func:`pps3_pin.models.get_model`:
 ``inverse_dynamics(qa, dqa, ddqa) -> tau`` (required) and, optionally,
 ``platform_pose(qa) -> (R, P)``, ``passive_joints(qa) -> qp``,
 ``mass_matrix(qa) -> M`` and ``forward_dynamics(qa, dqa, tau) -> ddqa``. A quantity is
-compared when both models have the method. Nothing here knows the mechanism.
+compared when both models have the method. The quantities (:data:`QUANTITIES`) are those of
+the 3PPS protocol: three forces, the platform pose, three passive joints, a 3x3 mass matrix.
 
 For a quantity with values :math:`x^A_{kj}, x^B_{kj}` (sample k, component j), the
 error :math:`e_{kj} = x^B_{kj} - x^A_{kj}` is summarised per component by
