@@ -128,9 +128,9 @@ def run(args: argparse.Namespace) -> int:
     model = PinocchioModel(params)
     states = view_states.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
     if table is not None:
-        zero = np.zeros_like(states.qa)
-        joints = {f"{p}qa{i + 1}": a[:, i] for p, a in (("d", zero if dqa is None else dqa[idx]),
-                                                       ("dd", zero if ddqa is None else ddqa[idx])) for i in range(3)}
+        zero = np.zeros_like(states.qa)  # a static pose does not move: its rates are zero, not unknown
+        rates = [(p, zero if r is None else r[idx]) for p, r in (("d", dqa), ("dd", ddqa)) if r is not None or static]
+        joints = {f"{p}qa{i + 1}": a[:, i] for p, a in rates for i in range(3)}  # unknown rates: no columns
         frames = view_states.frame_columns(states)
         names = list(frames)
         at = names.index("qa3") + 1
