@@ -57,10 +57,11 @@ _CONTINUATION_STEPS = (8, 64)
 
 
 class Assembled(NamedTuple):
-    """One assembled sample: configuration q (nq,), closure Jacobian J (nc, nv), closure system ``factor``.
+    """One assembled sample: configuration q (nq,), kept closure rows J (r, nv), closure system ``factor``.
 
-    ``factor`` (:class:`~closed_loop.linalg.ClosureSystem`) holds :math:`K^{-1}`;
-    ``G`` (nv, na) is the tangent basis and ``Gf = -J_f^{-1} J_a`` its passive rows.
+    ``factor`` (:class:`~closed_loop.linalg.ClosureSystem`) holds :math:`K^{-1}` of
+    :math:`K = [S_i; -J]`; ``G`` (nv, ni) is the tangent basis and ``Gf = -J_d^{-1} J_i``
+    its dependent rows (r, ni).
     """
 
     q: np.ndarray
@@ -69,12 +70,12 @@ class Assembled(NamedTuple):
 
     @property
     def G(self) -> np.ndarray:
-        """Tangent basis (nv, na): v = G dqa."""
+        """Tangent basis (nv, ni): v = G dqi."""
         return self.factor.G
 
     @property
     def Gf(self) -> np.ndarray:
-        """Passive rows of G (nf, na)."""
+        """Dependent rows of G (r, ni)."""
         return self.factor.Gf
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from closed_loop.errors import ClosedLoopError
 from closed_loop.linalg import ClosureLayout, least_squares, newton_step
 
 NV, ACT = 7, np.array([1, 4])  # two actuated velocities among seven, five closure rows
@@ -61,16 +62,29 @@ def test_a_passive_column_the_closures_cannot_see_is_singular(case):
     assert layout.system(J).singular(1e-10)
 
 
-def test_redundant_closure_rows_use_the_pseudo_inverse(case):
+def test_a_closure_system_that_is_not_square_is_refused(case):
     _, J = case
-    J = np.vstack([J, J[:2] - J[2:4]])  # two redundant rows: consistent systems stay exact
-    layout = ClosureLayout(NV, ACT, J.shape[0])
-    system = layout.system(J)
-    assert system.rcond > 1e-3 and not system.singular(1e-10)
-    np.testing.assert_allclose(J @ system.G, 0.0, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(system.G[ACT], np.eye(ACT.size))
-    ref = ClosureLayout(NV, ACT, NV - ACT.size).system(J[: NV - ACT.size])
-    np.testing.assert_allclose(system.G, ref.G, rtol=0, atol=1e-12)
+    with pytest.raises(ClosedLoopError, match="not square"):
+        ClosureLayout(NV, ACT, J.shape[0] + 2)
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_the_branch_sign_is_that_of_det_k_where_the_pivot_product_underflows(flip):
+    # 300 velocities, pivots ~ 1e-2: their product (~1e-600) is 0.0 in floating point, the sign is not
+    nv, act = 300, np.array([0, 7, 150])
+    rng = np.random.default_rng(3)
+    J = 1e-3 * rng.normal(size=(nv - act.size, nv))
+    if flip:
+        J[0] *= -1.0
+    layout = ClosureLayout(nv, act, nv - act.size)
+    S = np.zeros((act.size, nv))
+    S[np.arange(act.size), act] = 1.0
+    expected, logdet = np.linalg.slogdet(np.vstack([S, -J]))
+    assert logdet < -800.0  # the pivot product underflows
+    assert layout.system(J).sign == int(expected)
+    flipped = J.copy()
+    flipped[0] *= -1.0  # one row changes sign: so does det K
+    assert layout.system(flipped).sign == -int(expected)
 
 
 def test_newton_step_and_least_squares():
