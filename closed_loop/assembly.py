@@ -113,9 +113,8 @@ def iterate(
     model, integrate, euclidean = mech.model, pin.integrate, mech.euclidean_independent
     previous: Assembled | None = None
     first: Assembled | None = None
-    reference = mech.reference_tangent()
     # the branch to stay on: the reference configuration's, or that of the first sample solved from a guess
-    branch = None if (per_sample or g is not None or reference is None) else reference[2]
+    branch = None if (per_sample or g is not None) else mech.reference_tangent()[2]
     for k in range(qi.shape[0]):
         predicted = False
         if per_sample:
@@ -129,7 +128,7 @@ def iterate(
         elif g is not None:
             start = pin.normalize(model, g[0])
         else:
-            start, predicted = _reference_start(mech, qi[k])
+            start, predicted = _reference_start(mech, qi[k]), True
         try:
             current = _solve(mech, qi[k], start, k)
         except AssemblyError as exc:
@@ -154,7 +153,7 @@ def iterate(
 
 def _rebranch(mech: Mechanism, qi: np.ndarray, index: int, branch: int, first: np.ndarray | None) -> Assembled:
     """Re-solve a sample that landed on another branch from ``first`` then the reference configuration, or refuse it."""
-    starts = (_reference_start(mech, qi)[0], mech.q_reference)
+    starts = (_reference_start(mech, qi), mech.q_reference)
     for start in starts if first is None else (first, *starts):
         try:
             s = _solve(mech, qi, np.array(start), index)
@@ -178,11 +177,10 @@ def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyEr
 
     Raises ``error`` (or returns None if ``error`` is None) when no path closes, e.g. across a
     singularity or out of reach."""
-    tangent = mech.reference_tangent()
-    if tangent is not None and mech.euclidean_independent:
-        qi_ref, _, _ = tangent
+    if mech.euclidean_independent:
+        qi_ref, G_ref, _ = mech.reference_tangent()
         for n in _CONTINUATION_STEPS:
-            q, G, here = mech.q_reference, tangent[1], qi_ref
+            q, G, here = mech.q_reference, G_ref, qi_ref
             try:
                 for t in np.linspace(0.0, 1.0, n + 1)[1:]:
                     target = qi_ref + t * (qi - qi_ref)
@@ -196,13 +194,10 @@ def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyEr
     raise error
 
 
-def _reference_start(mech: Mechanism, qi: np.ndarray) -> tuple[np.ndarray, bool]:
-    """(start, moved): ``q_reference``, moved by the first-order predictor when it is itself assembled."""
-    tangent = mech.reference_tangent()
-    if tangent is None:
-        return mech.q_reference.copy(), False
-    qi_ref, G, _ = tangent
-    return _predict(mech, mech.q_reference, G, qi_ref, qi), True
+def _reference_start(mech: Mechanism, qi: np.ndarray) -> np.ndarray:
+    """``q_reference`` moved to ``qi`` by the first-order predictor."""
+    qi_ref, G, _ = mech.reference_tangent()
+    return _predict(mech, mech.q_reference, G, qi_ref, qi)
 
 
 def _retry(

@@ -86,8 +86,9 @@ class ClosedLoopMechanism:
     kept_rows, free_joints, independent_joints:
         Closure rows kept; joints that move without changing any closure; joints of the independent
         coordinates (actuated first).
-    q_reference:
-        The assembled reference configuration (settable).
+    q_reference, residual_at_reference:
+        The assembled reference configuration (settable: a new one is assembled at its own independent
+        coordinates); the largest residual (m or rad) of every closure row there, dropped rows included.
     rigid_constraints, proximal:
         ``(RigidConstraintModel, RigidConstraintData)`` vectors and ``pin.ProximalSettings`` for Pinocchio's
         ``constraintDynamics`` when every closure row is kept unmasked (else None: reduced solve, :mod:`.dynamics`).
@@ -200,20 +201,30 @@ class ClosedLoopMechanism:
         self.layout = ClosureLayout(self.nv, self.ind_v, self.rank)
         self._index_independent()
         self._build_rigid_constraints()
-        self._q_reference, self._tangent_cache = q0, False
         try:
             try:  # the reference's own independent coordinates first, from the reference itself
-                solved = assembly.solve(self, self.independent_positions(q0), q0)
+                solved = self._assemble_reference(q0)
             except AssemblyError:
-                solved = assembly.solve(self, self.independent_positions(q_ls), q_ls)
+                solved = self._assemble_reference(q_ls)
         except AssemblyError as exc:
             raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
                                 residual=exc.residual) from None  # fmt: skip
+        self._set_reference(solved)
+
+    def _assemble_reference(self, q: np.ndarray) -> assembly.Assembled:
+        """``q`` (nq,) assembled at its own independent coordinates (Gauss-Newton from ``q``), or an AssemblyError
+        (also when the closures are singular there)."""
+        return assembly.solve(self, self.independent_positions(q), q)
+
+    def _set_reference(self, solved: assembly.Assembled) -> None:
+        """Make the assembled ``solved`` the reference: its residual on every row (dropped ones included), tangent."""
         e = self.stack.position(solved.q)[0]
-        self.residual_at_reference = float(abs(e).max()) if e.size else 0.0
-        if self.residual_at_reference > self.redundant_tolerance:
-            self._overconstrained(self.residual_at_reference)
-        self.q_reference = solved.q
+        residual = float(abs(e).max()) if e.size else 0.0
+        if residual > self.redundant_tolerance:
+            self._overconstrained(residual)
+        self.residual_at_reference = residual
+        self._q_reference = solved.q
+        self._tangent = (self.independent_positions(solved.q), solved.factor.G, solved.factor.sign)
 
     def _overconstrained(self, residual: float) -> None:
         raise OverconstrainedError(
@@ -278,18 +289,20 @@ class ClosedLoopMechanism:
 
     @q_reference.setter
     def q_reference(self, q: np.ndarray | None) -> None:
-        self._q_reference = self._reference(q)
-        self._tangent_cache = None  # (q_i, G, sign) of the reference, computed when first needed; False: none
+        """Assemble ``q`` (nq,; None: the neutral configuration) at its own independent coordinates, as
+        when the mechanism is built, and make it the reference (the branch every assembly keeps); a
+        :class:`MechanismError` when it cannot be assembled there."""
+        q = self._reference(q)
+        try:
+            solved = self._assemble_reference(q)
+        except AssemblyError as exc:
+            raise MechanismError(f"q_reference cannot be assembled at its own independent coordinates: {exc}") from None
+        self._set_reference(solved)
 
-    def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int] | None:
-        """(independent coordinates, tangent basis G, branch sign) of ``q_reference`` if assembled and regular."""
-        if self._tangent_cache is None:
-            q = self._q_reference
-            e, J = self.stack.position_kept(q)
-            system = self.layout.system(J)
-            ok = assembly.converged(self, e) and not system.singular(self.rcond_min)
-            self._tangent_cache = (self.independent_positions(q), system.G, system.sign) if ok else False
-        return self._tangent_cache or None
+    def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(independent coordinates (ni_q,), tangent basis G (nv, ni), branch sign) of ``q_reference``,
+        which is assembled and regular."""
+        return self._tangent
 
     def _reference(self, q: np.ndarray | None) -> np.ndarray:
         if q is None:

@@ -79,6 +79,31 @@ def test_an_assembled_reference_starts_the_first_sample_along_its_tangent():
         mech.q_reference = np.zeros(2)
 
 
+def test_a_reference_set_unassembled_is_assembled_at_its_own_independent_coordinates():
+    mech = slider_pin(0.1)
+    upper_sign = mech.reference_tangent()[2]
+    open_q = np.array([0.25, 0.2, -0.9])  # tip at (0.312, 0.122), not at the target (0.3, 0.2)
+    mech.q_reference = open_q
+    q = mech.q_reference
+    assert q[0] == 0.25 and np.sin(q[2]) < 0  # the slider kept, the loop closed on the lower branch
+    np.testing.assert_allclose(q, mech.assemble(np.array([0.25]), np.array([0.0, 0.2, -0.9])), rtol=0, atol=1e-15)
+    e = mech.closure_residual(q)[0]
+    assert abs(e).max() <= mech.tolerance
+    assert mech.residual_at_reference == abs(e).max()  # not the previous reference's
+    qi_ref, G, sign = mech.reference_tangent()
+    assert qi_ref[0] == 0.25 and sign == -upper_sign  # the branch check follows the new reference
+    np.testing.assert_allclose(G, mech.tangent_basis(q), rtol=0, atol=1e-15)
+    assert np.all(np.sin(mech.assemble(np.array([[0.28], [0.33]]))[:, 2]) < 0)
+
+
+def test_a_reference_that_cannot_be_assembled_is_refused_and_the_old_one_kept():
+    mech = slider_pin(0.1)
+    before = mech.q_reference.copy()
+    with pytest.raises(cl.MechanismError, match=r"^q_reference cannot be assembled .*out of reach[^\n]*$"):
+        mech.q_reference = np.array([0.5, 0.0, 0.0])  # s = 0.5: the tip x is 0.4 .. 0.6, the target 0.3
+    np.testing.assert_array_equal(mech.q_reference, before)
+
+
 def test_complete_without_accelerations_gives_the_same_state():
     mech = slider_pin(0.1)
     qa, dqa = np.array([[0.25], [0.3]]), np.array([[0.4], [-0.2]])
