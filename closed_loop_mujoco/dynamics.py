@@ -14,7 +14,7 @@ joint springs :math:`-k(q - q_{ref})` and damping :math:`-d\,v`) and the closure
   consistent :math:`(q, v, a)` (:mod:`.kinematics`), then the tree force
   :math:`\tau_{tree} = M a + c - \tau_{pass}` (``mj_mulM`` + ``qfrc_bias`` - ``qfrc_passive``,
   the same as ``mj_inverse`` with the equalities disabled) and the KKT least-squares solve
-  :math:`[S_i^T\ J^T]\,[\tau_i; \lambda] = \tau_{tree}` (LU when square and the rows independent, else
+  :math:`[S_i^T\ J^T]\,[\tau_i; \lambda] = \tau_{tree}` (LU when square, i.e. no redundant row, else
   ``numpy.linalg.lstsq``: with redundant closure rows :math:`\tau_i` stays unique, :math:`\lambda` is the
   least-norm one). In independent coordinates this is Eq. (47) of the paper, :math:`\tau_i = G^T \tau_{tree}`;
   a non-zero force on an unactuated independent coordinate says the motion is not its free motion.
@@ -25,8 +25,8 @@ joint springs :math:`-k(q - q_{ref})` and damping :math:`-d\,v`) and the closure
              \begin{bmatrix} a \\ \lambda \end{bmatrix} =
              \begin{bmatrix} S_a^T\tau_a + \tau_{pass} - c \\ -\dot J v \end{bmatrix}
 
-  (least squares as above; rows dependent to within ``rank_rtol`` replaced by their independent
-  combinations, :func:`independent_combinations`) -- not MuJoCo's soft solver: the exact
+  (LU; redundant rows replaced by the mechanism's rank of independent combinations,
+  :func:`independent_combinations`) -- not MuJoCo's soft solver: the exact
   constrained acceleration.
 * **Reduced mass matrix**: :math:`G^T M G` (ni x ni), in MuJoCo's independent velocities (Pinocchio's
   when no free joint is independent).
@@ -41,7 +41,9 @@ import numpy as np
 
 from closed_loop.batch import flatten, flatten_like
 
-from .kinematics import _mapped_positions, independent_rows, iterate_assembly, iterate_states, solve, tangent
+from closed_loop.linalg import least_squares
+
+from .kinematics import _mapped_positions, iterate_assembly, iterate_states, tangent
 
 if TYPE_CHECKING:
     from .mechanism import MujocoMechanism
@@ -71,10 +73,9 @@ def inverse_dynamics(mm: MujocoMechanism, qi, dqi, ddqi, guess=None) -> tuple[np
     out = np.empty((n, ni + mm.nc))
     kkt = np.zeros((mm.nv, ni + mm.nc))
     kkt[mm.ind_dof, np.arange(ni)] = 1.0
-    regular = independent_rows(mm)
     for k, (qpos, _, qacc) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
         kkt[:, ni:] = mm.closure_position()[1].T
-        out[k] = solve(kkt, tree_force(mm, qacc), regular)
+        out[k] = least_squares(kkt, tree_force(mm, qacc))
         if not mm.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
             f = np.zeros(mm.nv)
             f[mm.ind_dof] = out[k, :ni]
@@ -83,16 +84,14 @@ def inverse_dynamics(mm: MujocoMechanism, qi, dqi, ddqi, guess=None) -> tuple[np
 
 
 def independent_combinations(mm: MujocoMechanism, J: np.ndarray, b: np.ndarray):
-    """(J_r, b_r, U_r): ``J`` (nc, nv) and ``b`` (nc,) reduced to their r numerically independent row
-    combinations :math:`U_r^T J`, :math:`U_r^T b` (SVD, singular values above ``mm.rank_rtol`` of the largest),
-    or ``J``, ``b``, None when every row is independent. Rows dependent to within the tolerance but not
+    """(J_r, b_r, U_r): ``J`` (nc, nv) and ``b`` (nc,) reduced to their r = ``mm.rank`` leading row
+    combinations :math:`U_r^T J`, :math:`U_r^T b` (SVD; the rank is the mechanism's, :mod:`closed_loop.structure`),
+    or ``J``, ``b``, None when no row is redundant. Rows dependent to within the mechanism's ``rank_rtol`` but not
     exactly (closures over-constrained by a CAD tolerance) would otherwise lock the mechanism."""
-    if not J.size:
+    if not mm.redundant:
         return J, b, None
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
-    r = int(np.sum(sv > mm.rank_rtol * sv[0]))
-    if r == J.shape[0]:
-        return J, b, None
+    r = mm.rank
     return sv[:r, None] * Vt[:r], U[:, :r].T @ b, U[:, :r]
 
 
@@ -109,7 +108,7 @@ def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray) -> tuple[np.ndarr
     rhs[:nv] = d.qfrc_passive - d.qfrc_bias
     rhs[mm.act_dof] += tau_a
     rhs[nv:] = b
-    x = solve(K, rhs, U is not None or independent_rows(mm))
+    x = least_squares(K, rhs)
     return x[:nv], (x[nv:] if U is None else U @ x[nv:])
 
 

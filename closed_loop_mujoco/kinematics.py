@@ -14,9 +14,12 @@ residual with the independent coordinates fixed,
 
 (``mj_integratePos``; :math:`J_d` the columns of the dependent dofs, :math:`^+` the
 least-squares solution, so redundant closure rows are fine), until every residual
-component is at most ``tolerance``, or, for numerically over-constrained closures (rows
-dependent at the reference yet not exactly consistent), until the step stalls below
-``tolerance`` with a residual below ``redundant_tolerance`` (the least-squares assembly).
+component is at most ``tolerance``, or, only when the closures have redundant rows
+(``mechanism.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained, dependent
+at the reference yet not exactly consistent), until the step stalls below ``tolerance`` with a
+residual below ``redundant_tolerance`` (the least-squares assembly); otherwise a residual left is
+out of reach. The structure (rank, dependent and independent coordinates, tolerances) is the
+mechanism's (:mod:`closed_loop.structure`): MuJoCo makes no rank decision of its own.
 Every sample starts from the same prediction, the assembled reference configuration moved
 along its tangent, :math:`q_{ref} \oplus G_{ref}\,(q_i \ominus q_{i,ref})`, so that results
 depend on the sample only, never on the order of a batch.
@@ -37,6 +40,7 @@ import mujoco
 import numpy as np
 
 from closed_loop.batch import flatten, flatten_like
+from closed_loop.linalg import least_squares
 
 from .errors import MujocoAssemblyError, MujocoError
 
@@ -44,50 +48,25 @@ if TYPE_CHECKING:
     from .mechanism import MujocoMechanism
 
 
-def solve(A: np.ndarray, b: np.ndarray, regular: bool = True) -> np.ndarray:
-    """``A x = b``: LU when ``A`` is square and ``regular`` is true, else (or when LU fails) the
-    least-squares, least-norm solution. A square dependent Jacobian J_d is regular wherever the mechanism
-    is assembled (else :func:`tangent` refuses it); a square KKT matrix only when the closure rows are
-    independent (:func:`independent_rows`)."""
-    if regular and A.shape[0] == A.shape[1]:
-        try:
-            return np.linalg.solve(A, b)
-        except np.linalg.LinAlgError:
-            pass
-    return np.linalg.lstsq(A, b, rcond=None)[0]
-
-
-def independent_rows(mm: MujocoMechanism) -> bool:
-    """Whether the closure rows are linearly independent at the assembled reference (cached on ``mm``):
-    redundant rows (a planar loop closed by a 3D point, a weld on a ball) make square KKT systems singular."""
-    flag = getattr(mm, "_independent_rows", None)
-    if flag is None:
-        q_ref = _reference(mm)[0]
-        J = mm.closure_terms(q_ref)[1]
-        sv = np.linalg.svd(J, compute_uv=False)
-        flag = mm._independent_rows = bool(sv.size == 0 or np.sum(sv > 1e-10 * sv[0]) == mm.nc)
-    return flag
-
-
 def tangent(mm: MujocoMechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(G (nv, ni), J_d^+ (nd, nc)) of closure Jacobian ``J`` (nc, nv); one SVD of J_d gives the
-    pseudo-inverse and the rank (relative tolerance 1e-10), and a rank below nd is refused."""
+    """(G (nv, ni), J_d^+ (nd, nc)) of closure Jacobian ``J`` (nc, nv). The nd = ``mechanism.rank`` dependent
+    columns J_d have full column rank wherever the mechanism is regular: one SVD gives the pseudo-inverse, and
+    a smallest singular value at most ``mechanism.rcond_min`` times the largest is refused (singular)."""
     Jd = J[:, mm.dep_dof]
     if Jd.size:
         U, sv, Vt = np.linalg.svd(Jd, full_matrices=False)
-        rank = int(np.sum(sv > 1e-10 * sv[0]))
-        pinv = (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T
+        if not sv[-1] > mm.rcond_min * sv[0]:
+            raise MujocoError("the closures leave a dependent degree of freedom free at this configuration (singular)")
+        pinv = (Vt.T / sv) @ U.T
     else:
-        rank, pinv = 0, np.zeros((Jd.shape[1], Jd.shape[0]))
-    if rank < mm.dep_dof.size:
-        raise MujocoError("the closures leave a dependent degree of freedom free at this configuration (singular)")
+        pinv = np.zeros((Jd.shape[1], Jd.shape[0]))
     G = np.zeros((mm.nv, mm.ni))
     G[mm.ind_dof] = np.eye(mm.ni)
     G[mm.dep_dof] = -pinv @ J[:, mm.ind_dof]
     return G, pinv
 
 
-def _newton(mm: MujocoMechanism, qpos: np.ndarray, qi: np.ndarray, index: int) -> np.ndarray:
+def newton(mm: MujocoMechanism, qpos: np.ndarray, qi: np.ndarray, index: int) -> np.ndarray:
     """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``."""
     qpos = qpos.copy()
     qpos[mm.ind_qpos] = qi
@@ -100,27 +79,14 @@ def _newton(mm: MujocoMechanism, qpos: np.ndarray, qi: np.ndarray, index: int) -
             return qpos
         if not np.isfinite(worst):
             break
-        step[mm.dep_dof] = -solve(J[:, mm.dep_dof], e)
-        if worst <= mm.redundant_tolerance and np.abs(step).max() <= mm.tolerance:
+        step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
+        if mm.redundant and worst <= mm.redundant_tolerance and np.abs(step).max() <= mm.tolerance:
             return qpos  # the least-squares assembly of numerically over-constrained closures
         mujoco.mj_integratePos(mm.model, qpos, step, 1.0)
     raise MujocoAssemblyError(
         f"sample {index}: the closures cannot be closed (residual {worst:.3g} after "
         f"{mm.max_iterations} Newton steps; out of reach?)", index=index, residual=worst,
     )  # fmt: skip
-
-
-def _reference(mm: MujocoMechanism) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(assembled reference qpos, its independent qpos values, its tangent basis), cached on ``mm``."""
-    key = mm.qpos_reference.tobytes()
-    cached = getattr(mm, "_reference_cache", None)
-    if cached is None or cached[0] != key:
-        q0 = mm.qpos_reference
-        q = _newton(mm, q0, q0[mm.ind_qpos], 0)
-        _, J, _ = mm.closure_terms(q)
-        cached = (key, q, q[mm.ind_qpos].copy(), tangent(mm, J)[0])
-        mm._reference_cache = cached
-    return cached[1], cached[2], cached[3]
 
 
 def to_mujoco(mm: MujocoMechanism, qi: np.ndarray, dqi: np.ndarray | None = None, ddqi: np.ndarray | None = None):
@@ -148,7 +114,7 @@ def to_mujoco(mm: MujocoMechanism, qi: np.ndarray, dqi: np.ndarray | None = None
 def iterate_assembly(mm: MujocoMechanism, qi_f: np.ndarray, guess: np.ndarray | None = None) -> Iterator[np.ndarray]:
     """Assembled qpos of each row of ``qi_f`` (N, n_ind_qpos), MuJoCo's values of the independent joints;
     ``guess`` (nq,) or (N, nq) replaces the prediction."""
-    q_ref, qi_ref, G_ref = _reference(mm)
+    q_ref, qi_ref, G_ref = mm.reference()
     if guess is not None:
         guess = np.asarray(guess, dtype=float)
         if guess.shape not in ((mm.nq,), (qi_f.shape[0], mm.nq)) or not np.isfinite(guess).all():
@@ -165,7 +131,7 @@ def iterate_assembly(mm: MujocoMechanism, qi_f: np.ndarray, guess: np.ndarray | 
             mujoco.mj_integratePos(mm.model, start, step, 1.0)
         else:
             start = guess[k]
-        yield _newton(mm, start, qi, k)
+        yield newton(mm, start, qi, k)
 
 
 def _mapped_positions(mm: MujocoMechanism, qi_f: np.ndarray) -> np.ndarray:

@@ -53,16 +53,22 @@ class MujocoMechanism:
         floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
         order of ``mechanism.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
         their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
-        ``free_dof`` is ``dep_dof`` (the name of the actuated-only layout).
     placeholders:
         Names of the massless bodies given a placeholder mass (:mod:`.builder`).
+    rank, redundant, rcond_min:
+        The structure is the mechanism's, decided once by :mod:`closed_loop.structure`: the closure rank
+        (``mechanism.rank``, = the dependent dofs), whether MuJoCo's ``nc`` closure rows exceed it (redundant
+        rows: a planar loop closed by a connect, a revolute closure's six rows of rank 5, rows dependent to
+        within ``mechanism.rank_rtol``), and the reciprocal condition below which the dependent columns of
+        the closure Jacobian are singular (``mechanism.rcond_min``). MuJoCo's rows are not Pinocchio's
+        (world axes, a revolute closure as two connects), so the rows kept are the rank's leading SVD
+        combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.kept_rows``.
     tolerance, max_iterations, redundant_tolerance:
-        Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or when
-        its step is below ``tolerance`` with a residual below ``redundant_tolerance`` (default: the
-        mechanism's), the least-squares assembly of numerically over-constrained closures.
-    rank_rtol:
-        Relative singular-value tolerance below which closure rows count as dependent in forward dynamics
-        (the mechanism's, 1e-5 by default).
+        Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or, only when
+        ``redundant``, when its step is below ``tolerance`` with a residual below ``redundant_tolerance``
+        (default: the mechanism's), the least-squares assembly of numerically over-constrained closures.
+    qpos_reference:
+        ``mechanism.q_reference`` in MuJoCo's coordinates (follows it); :meth:`reference` assembles it.
     """
 
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
@@ -93,25 +99,40 @@ class MujocoMechanism:
         self.nc = sum(6 if w else 3 for w in self._weld)
         self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
         if redundant_tolerance is None:
-            redundant_tolerance = getattr(mechanism, "redundant_tolerance", 1e-5)
+            redundant_tolerance = mechanism.redundant_tolerance
         self.redundant_tolerance = float(redundant_tolerance)
-        self.rank_rtol = float(getattr(mechanism, "rank_rtol", 1e-5))
+        self.rank, self.rcond_min = mechanism.rank, mechanism.rcond_min
+        self.redundant = self.rank < self.nc
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
-        self.qpos_reference = self.map.q_to_mujoco(mechanism.q_reference)
+        self._reference_cache: tuple | None = None
 
     def _index_independent(self, mech) -> None:
         m = self.model
-        ind_v = np.asarray(getattr(mech, "ind_v", np.array([mech.model.joints[mech.model.getJointId(n)].idx_v
-                                                            for n in mech.actuated_joints], dtype=int)))  # fmt: skip
-        self.ind_dof = self.map.dof[ind_v].astype(int)
+        self.ind_dof = self.map.dof[mech.ind_v].astype(int)
         self.dep_dof = np.setdiff1d(np.arange(self.nv), self.ind_dof)
-        self.free_dof = self.dep_dof
         self.ni = self.ind_dof.size
         owners = dict.fromkeys(int(m.dof_jntid[d]) for d in self.ind_dof)
         self.ind_qpos = np.concatenate([np.arange(m.jnt_qposadr[j], m.jnt_qposadr[j] + _QPOS[int(m.jnt_type[j])])
                                         for j in owners]).astype(int) if owners else np.zeros(0, dtype=int)  # fmt: skip
         self.euclidean = all(int(m.jnt_type[j]) in _ONE_DOF for j in owners)
-        self.ni_q = self.ind_qpos.size if self.euclidean else len(getattr(mech, "ind_q", ()))
+        self.ni_q = self.ind_qpos.size if self.euclidean else mech.ind_q.size
+
+    @property
+    def qpos_reference(self) -> np.ndarray:
+        """``mechanism.q_reference`` (nq,) in MuJoCo's coordinates."""
+        return self.map.q_to_mujoco(self.mechanism.q_reference)
+
+    def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(assembled reference qpos (nq,), its independent qpos values, its tangent basis G (nv, ni)) of
+        ``mechanism.q_reference``; cached, recomputed when the mechanism's reference changes."""
+        q_ref = self.mechanism.q_reference
+        key = q_ref.tobytes()
+        if self._reference_cache is None or self._reference_cache[0] != key:
+            q0 = self.map.q_to_mujoco(q_ref)
+            q = kinematics.newton(self, q0, q0[self.ind_qpos], 0)
+            G = kinematics.tangent(self, self.closure_terms(q)[1])[0]
+            self._reference_cache = (key, q, q[self.ind_qpos].copy(), G)
+        return self._reference_cache[1:]
 
     def set_settings(self, settings: ConstraintSettings) -> None:
         """Use ``settings`` (solref, solimp of every closure, solver tolerance/iterations) from now on."""

@@ -115,6 +115,28 @@ def test_assembly_does_not_depend_on_batch_order(case):
     assert np.array_equal(mm.assemble(qa)[::-1], mm.assemble(qa[::-1]))
 
 
+def test_the_structure_is_the_mechanisms():
+    for make, redundant in ((fourbar, True), (wrist, True), (welded, False)):
+        mech = make()
+        mm = clm.build(mech)  # a 3D point on a planar loop (3 rows, rank 2); a weld on a ball (6, 3); a weld (6, 6)
+        assert (mm.rank, mm.redundant, mm.rcond_min) == (mech.rank, redundant, mech.rcond_min)
+        assert mm.dep_dof.size == mech.rank and mm.redundant_tolerance == mech.redundant_tolerance
+
+
+def test_the_reference_follows_the_mechanisms_reference():
+    mech = fourbar()
+    mm = clm.build(mech)
+    qa = np.array([[0.25], [0.35]])
+    first = mm.assemble(qa)
+    other = mech.assemble(np.array([0.3]), np.array([0.3, -1.3, -2.0]))  # the other assembly branch at qa = 0.3
+    mech.q_reference = other
+    np.testing.assert_array_equal(mm.qpos_reference, mm.map.q_to_mujoco(mech.q_reference))
+    assert np.abs(mm.reference()[0] - mm.map.q_to_mujoco(other)).max() < 1e-12
+    second = mm.assemble(qa)
+    assert np.abs(second[:, 1] - first[:, 1]).min() > 1.0  # the coupler on the other branch
+    assert _same_configuration(mech, mm.map.q_from_mujoco(second), mech.assemble(qa)) < 1e-12
+
+
 def test_inverse_dynamics_matches_pinocchio(case):
     mech, mm, motion = case
     tau, _ = mm.inverse_dynamics(*motion)
