@@ -48,7 +48,7 @@ import pinocchio as pin
 
 from .batch import flatten, guesses
 from .errors import AssemblyError
-from .linalg import ClosureSystem, newton_step
+from .linalg import ClosureSystem, least_squares
 from .protocol import Mechanism
 
 _MIN_STEP = 1.0 / 1024.0
@@ -110,7 +110,7 @@ def iterate(
 ) -> Iterator[Assembled]:
     """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last."""
     g, per_sample = guesses(guess, mech.nq, lead)
-    model, integrate, euclidean = mech.model, pin.integrate, mech.euclidean_independent
+    model = mech.model
     previous: Assembled | None = None
     first: Assembled | None = None
     # the branch to stay on: the reference configuration's, or that of the first sample solved from a guess
@@ -120,11 +120,7 @@ def iterate(
         if per_sample:
             start = pin.normalize(model, g[k])
         elif previous is not None:
-            if euclidean:  # _predict, inline: this runs once per sample
-                step = qi[k] - qi[k - 1]
-                start = integrate(model, previous.q, previous.factor.G.dot(step)) if step.any() else previous.q.copy()
-            else:
-                start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
+            start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
         elif g is not None:
             start = pin.normalize(model, g[0])
         else:
@@ -252,7 +248,7 @@ def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assemb
             if iteration == mech.max_iterations or not math.isfinite(err2):
                 _fail(mech, qi, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
             iteration += 1
-            step = newton_step(J.take(dep_v, 1), e)  # the step is -alpha * this
+            step = least_squares(J.take(dep_v, 1), e)  # the step is -alpha * this
             alpha = 1.0
             while True:
                 dv[dep_v] = step

@@ -45,8 +45,9 @@ import pinocchio as pin
 from .batch import flatten, flatten_like
 from .assembly import iterate
 from .errors import ClosedLoopError
-from .linalg import least_squares
+from .linalg import ClosureSystem, least_squares
 from .protocol import Mechanism
+from .tangent import motion
 
 METHODS = ("kkt", "tangent")
 
@@ -70,7 +71,7 @@ def inverse_dynamics(
     qa_f, lead = flatten(qa, mech.ind_q.size, "independent coordinates")
     dqa_f = flatten_like(dqa, ni, lead, "independent velocities")
     ddqa_f = flatten_like(ddqa, ni, lead, "independent accelerations")
-    model, data, rnea, bias = mech.model, mech.data, pin.rnea, mech.stack.bias
+    model, data, rnea = mech.model, mech.data, pin.rnea
     springs, damping = mech.springs, mech.damping
     spring_matrix = springs.matrix if springs.idx_v.size else None
     damped = mech.damped
@@ -84,8 +85,7 @@ def inverse_dynamics(
         closure_columns = kkt[:, ni:]
     for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
         q, system = s.q, s.factor
-        v = system.G.dot(dqa_f[k])
-        a = system.inverse.dot(bias(q, v, ddqa_f[k]))
+        v, a = motion(mech, s, dqa_f[k], ddqa_f[k])
         tau = rnea(model, data, q, v, a)
         if spring_matrix is not None:
             tau -= spring_matrix.dot(q)
@@ -137,8 +137,7 @@ def forward_dynamics(
     n = q_f.shape[0]
     a_out, lam_out = np.empty((n, mech.nv)), np.empty((n, mech.rank))
     for k in range(n):
-        system = mech.layout.system(mech.stack.position_kept(q_f[k])[1])
-        a_out[k], lam_out[k] = _acceleration(mech, q_f[k], v_f[k], tau_f[k], system)
+        a_out[k], lam_out[k] = _acceleration(mech, q_f[k], v_f[k], tau_f[k])
     return a_out.reshape(lead + (mech.nv,)), _multipliers(mech, lam_out).reshape(lead + (mech.nc,))
 
 
@@ -157,8 +156,10 @@ def actuated_forward_dynamics(
     return a_out.reshape(lead + (mech.nv,)), _multipliers(mech, lam_out).reshape(lead + (mech.nc,))
 
 
-def _acceleration(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray, system):
-    """(a (nv,), lambda (rank,)) of one sample by the reduced KKT solve of the module docstring."""
+def _acceleration(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray, system: ClosureSystem | None = None):
+    """(a (nv,), lambda (rank,)) of one sample by the reduced KKT solve of the module docstring.
+
+    ``system``: the closure system at ``q`` if the caller has it; built here only for the reduced solve."""
     model, data = mech.model, mech.data
     tau = applied_forces(mech, q, v, tau_a)
     if not mech.nc:
@@ -166,6 +167,8 @@ def _acceleration(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarr
     if mech.rigid_constraints is not None:
         a = pin.constraintDynamics(model, data, q, v, tau, *mech.rigid_constraints, mech.proximal)
         return a, -data.lambda_c
+    if system is None:
+        system = mech.layout.system(mech.stack.position_kept(q)[1])
     M = _mass(model, data, q)
     h = pin.nonLinearEffects(model, data, q, v)
     G, ni = system.G, mech.ni

@@ -129,17 +129,11 @@ class ClosureSystem:
         return self.inverse.T.dot(rhs)
 
 
-def newton_step(Jf: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """``x`` with ``Jf x = e`` (``Jf`` nc x nf): LU when square and regular, least-norm least squares otherwise."""
-    if Jf.shape[0] == Jf.shape[1]:
-        _, _, x, info = _gesv(Jf, e)
-        if info == 0:
-            return x  # a non-finite x shows as a non-finite residual at the next iterate
-    return np.linalg.lstsq(Jf, e, rcond=None)[0]
-
-
 def least_squares(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solution of ``A x = b``: LU when ``A`` is square and regular, least-norm least squares otherwise."""
+    """Solution of ``A x = b``: LU when ``A`` is square and regular, least-norm least squares otherwise.
+
+    A non-finite ``x`` from LU is returned as it is (e.g. a Gauss-Newton step: it shows as a non-finite
+    residual at the next iterate)."""
     if A.shape[0] == A.shape[1]:
         _, _, x, info = _gesv(A, b)
         if info == 0:

@@ -255,7 +255,6 @@ class ClosedLoopMechanism:
         self.independent_joints = c.joints
         # positions and velocities are alike (no quaternion, no unbounded revolute): q[ind_q] = qi directly
         self.euclidean_independent = self.ind_q.size == self.ni and not c.angles
-        self.free_v = self.dep_v  # the velocities assembly moves (name kept from the actuated-only layout)
 
     def independent_positions(self, q: np.ndarray) -> np.ndarray:
         """Independent coordinates (ni_q,) of one configuration ``q`` (nq,): q[ind_q], angles of unbounded revolutes."""

@@ -4,7 +4,7 @@ Each figure is the best over ``repeat`` rounds of the mean time of one call (``t
 MuJoCo's own ``mj_forward`` (with the closures' soft constraints), ``mj_inverse``, one ``mj_step``
 (RK4, ``opt.timestep`` = ``step``), one step of :func:`.simulate.rk4_step` (forces at every stage),
 and per sample of a batch: :func:`.dynamics.inverse_dynamics` (assembly + KKT) and the
-hard-constraint :func:`.dynamics.actuated_forward_dynamics`.
+hard-constraint :func:`.dynamics.independent_forward_dynamics` (through ``actuated_forward_dynamics``).
 """
 
 from __future__ import annotations

@@ -73,8 +73,8 @@ def inverse_dynamics(mm: MujocoMechanism, qi, dqi, ddqi, guess=None) -> tuple[np
     out = np.empty((n, ni + mm.nc))
     kkt = np.zeros((mm.nv, ni + mm.nc))
     kkt[mm.ind_dof, np.arange(ni)] = 1.0
-    for k, (qpos, _, qacc) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
-        kkt[:, ni:] = mm.closure_position()[1].T
+    for k, (qpos, _, qacc, J) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
+        kkt[:, ni:] = J.T
         out[k] = least_squares(kkt, tree_force(mm, qacc))
         if not mm.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
             f = np.zeros(mm.nv)
@@ -95,10 +95,10 @@ def independent_combinations(mm: MujocoMechanism, J: np.ndarray, b: np.ndarray):
     return sv[:r, None] * Vt[:r], U[:, :r].T @ b, U[:, :r]
 
 
-def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(a, lambda) at the state of ``mm.data`` (after ``mj_fwdVelocity``)."""
+def _hard_acceleration(mm: MujocoMechanism, tau_a: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a, lambda) at the state of ``mm.data`` (after ``mj_fwdVelocity``), closure Jacobian ``J`` there."""
     nv, d = mm.nv, mm.data
-    J, b, U = independent_combinations(mm, mm.closure_position()[1], -mm.closure_bias())
+    J, b, U = independent_combinations(mm, J, -mm.closure_bias())
     nc = J.shape[0]
     K = np.zeros((nv + nc, nv + nc))
     K[:nv, :nv] = full_mass_matrix(mm)
@@ -124,37 +124,26 @@ def forward_dynamics(mm: MujocoMechanism, qpos, qvel, tau_a) -> tuple[np.ndarray
         d.qpos[:], d.qvel[:] = q_f[k], v_f[k]
         mujoco.mj_fwdPosition(m, d)
         mujoco.mj_fwdVelocity(m, d)
-        a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k])
+        a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k], mm.closure_position()[1])
     return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
-def independent_forward_dynamics(mm: MujocoMechanism, qi, dqi, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
+def independent_forward_dynamics(mm: MujocoMechanism, qi, dqi, tau_a, guess=None, *, pinocchio: bool = True):
     """:func:`forward_dynamics` from the independent state: assemble ``qi`` (..., ni_q), ``v = G dqi``
-    (..., ni), then (accelerations (..., nv) in Pinocchio's coordinates, multipliers (..., nc)) under
-    ``tau_a`` (..., na)."""
+    (..., ni), then (accelerations (..., nv), multipliers (..., nc)) under ``tau_a`` (..., na); the
+    accelerations in Pinocchio's coordinates, or MuJoCo's (qacc) with ``pinocchio=False``."""
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
     dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
     tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
-    nv = mm.mechanism.model.nv
+    nv = mm.mechanism.model.nv if pinocchio else mm.nv
     a_out, lam_out = np.empty((qi_f.shape[0], nv)), np.empty((qi_f.shape[0], mm.nc))
-    for k, (qpos, qvel, _) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
-        qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k])
-        q = mm.map.q_from_mujoco(qpos)
-        a_out[k] = mm.map.a_from_mujoco(q, mm.map.v_from_mujoco(q, qvel), qacc)
+    for k, (qpos, qvel, _, J) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
+        qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k], J)
+        if pinocchio:
+            q = mm.map.q_from_mujoco(qpos)
+            qacc = mm.map.a_from_mujoco(q, mm.map.v_from_mujoco(q, qvel), qacc)
+        a_out[k] = qacc
     return a_out.reshape(lead + (nv,)), lam_out.reshape(lead + (mm.nc,))
-
-
-def actuated_forward_dynamics(mm: MujocoMechanism, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`forward_dynamics` from the actuated state (nothing free: the independent coordinates are the
-    actuated ones): assemble ``qa`` (..., na), ``v = G dqa``, then (qacc (..., nv), multipliers (..., nc))
-    in MuJoCo's coordinates under ``tau_a`` (..., na)."""
-    qa_f, lead = flatten(qa, mm.na, "actuated coordinates")
-    dqa_f = flatten_like(dqa, mm.na, lead, "actuated velocities")
-    tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
-    a_out, lam_out = np.empty((qa_f.shape[0], mm.nv)), np.empty((qa_f.shape[0], mm.nc))
-    for k, _ in enumerate(iterate_states(mm, qa_f, dqa_f, None, guess)):
-        a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k])
-    return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
 def reduced_mass_matrix(mm: MujocoMechanism, qi, guess=None) -> np.ndarray:

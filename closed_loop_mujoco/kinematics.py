@@ -153,7 +153,7 @@ def complete(mm: MujocoMechanism, qi: np.ndarray, dqi: np.ndarray, ddqi: np.ndar
     ddqi_f = None if ddqi is None else flatten_like(ddqi, mm.ni, lead, "independent accelerations")
     n = qi_f.shape[0]
     q_out, v_out, a_out = np.empty((n, mm.nq)), np.empty((n, mm.nv)), np.empty((n, mm.nv))
-    for k, (q, v, a) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
+    for k, (q, v, a, _) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
         q_out[k], v_out[k] = q, v
         if a is not None:
             a_out[k] = a
@@ -162,7 +162,7 @@ def complete(mm: MujocoMechanism, qi: np.ndarray, dqi: np.ndarray, ddqi: np.ndar
 
 
 def iterate_states(mm: MujocoMechanism, qi_f, dqi_f, ddqi_f=None, guess=None) -> Iterator[tuple]:
-    """(qpos, qvel, qacc or None) of each sample of the independent motion (Pinocchio's convention, (N, ...));
+    """(qpos, qvel, qacc or None, J) of each sample of the independent motion (Pinocchio's convention, (N, ...));
     ``mm.data`` is left at each state (see :func:`state`) while the caller handles it."""
     mapped = [to_mujoco(mm, qi_f[k], dqi_f[k], None if ddqi_f is None else ddqi_f[k]) for k in range(len(qi_f))]
     positions = np.array([m[0] for m in mapped]).reshape(len(qi_f), -1)
@@ -171,9 +171,9 @@ def iterate_states(mm: MujocoMechanism, qi_f, dqi_f, ddqi_f=None, guess=None) ->
 
 
 def state(mm: MujocoMechanism, qpos: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | None):
-    """(qpos, qvel, qacc or None) of one assembled sample from MuJoCo's independent velocities and accelerations
-    (``ind_dof``); leaves ``mm.data`` at (qpos, qvel) after ``mj_fwdPosition`` + ``mj_fwdVelocity`` (so its M,
-    bias and passive forces are current)."""
+    """(qpos, qvel, qacc or None, closure Jacobian J (nc, nv)) of one assembled sample from MuJoCo's independent
+    velocities and accelerations (``ind_dof``); leaves ``mm.data`` at (qpos, qvel) after ``mj_fwdPosition`` +
+    ``mj_fwdVelocity`` (so its M, bias and passive forces are current, and J is that of ``mm.closure_position``)."""
     m, d = mm.model, mm.data
     d.qpos[:] = qpos
     mujoco.mj_fwdPosition(m, d)
@@ -183,8 +183,8 @@ def state(mm: MujocoMechanism, qpos: np.ndarray, dqi: np.ndarray, ddqi: np.ndarr
     d.qvel[:] = qvel
     mujoco.mj_fwdVelocity(m, d)
     if ddqi is None:
-        return qpos, qvel, None
+        return qpos, qvel, None, J
     qacc = np.zeros(mm.nv)
     qacc[mm.ind_dof] = ddqi
     qacc[mm.dep_dof] = -pinv @ (J[:, mm.ind_dof] @ ddqi + mm.closure_bias())
-    return qpos, qvel, qacc
+    return qpos, qvel, qacc, J

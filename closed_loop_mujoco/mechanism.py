@@ -235,9 +235,10 @@ class MujocoMechanism:
         return dynamics.forward_dynamics(self, qpos, qvel, tau_a)
 
     def actuated_forward_dynamics(self, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
-        """Hard-constraint (qacc, multipliers) from the actuated state; see :mod:`.dynamics`."""
+        """Hard-constraint (qacc (..., nv) in MuJoCo's coordinates, multipliers (..., nc)) from the actuated
+        state; see :mod:`.dynamics`."""
         self._actuated_only("forward dynamics")
-        return dynamics.actuated_forward_dynamics(self, qa, dqa, tau_a, guess)
+        return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess, pinocchio=False)
 
     def mass_matrix(self, qi, guess=None) -> np.ndarray:
         """Reduced mass matrix G^T M G (..., ni, ni) in MuJoCo's independent velocities; see :mod:`.dynamics`."""

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from closed_loop.errors import ClosedLoopError
-from closed_loop.linalg import ClosureLayout, least_squares, newton_step
+from closed_loop.linalg import ClosureLayout, least_squares
 
 NV, ACT = 7, np.array([1, 4])  # two actuated velocities among seven, five closure rows
 
@@ -87,11 +87,15 @@ def test_the_branch_sign_is_that_of_det_k_where_the_pivot_product_underflows(fli
     assert layout.system(flipped).sign == -int(expected)
 
 
-def test_newton_step_and_least_squares():
+def test_least_squares_square_and_tall():
     rng = np.random.default_rng(2)
     A, b = rng.normal(size=(4, 4)), rng.normal(size=4)
-    np.testing.assert_allclose(A @ newton_step(A, b), b, rtol=0, atol=1e-12)
     np.testing.assert_allclose(A @ least_squares(A, b), b, rtol=0, atol=1e-12)
     tall = np.vstack([A, A[:1]])  # consistent redundant row
     rhs = np.append(b, b[0])
-    np.testing.assert_allclose(tall @ newton_step(tall, rhs), rhs, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tall @ least_squares(tall, rhs), rhs, rtol=0, atol=1e-12)
+    singular = A.copy()
+    singular[3] = singular[0]  # square, singular: the least-norm solution of the consistent system
+    x = least_squares(singular, np.append(b[:3], b[0]))
+    np.testing.assert_allclose(singular @ x, np.append(b[:3], b[0]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x, np.linalg.pinv(singular) @ np.append(b[:3], b[0]), rtol=0, atol=1e-12)
