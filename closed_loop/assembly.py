@@ -28,9 +28,12 @@ relative to the mechanism's ``tolerance``), is at most ``tolerance``, and fails 
 Batches are solved in order; each sample starts from the previous solution moved by
 the first-order predictor :math:`\delta q = G\,\delta q_i` (:mod:`.tangent`), the first
 from ``guess`` or the reference configuration (moved the same way); should that fail,
-from the previous solution, then from the reference, then by continuation from the reference
-(8, then 64 warm-started steps along the straight line in independent coordinates). Because every solution is checked
-against the reference's branch, the answer does not depend on the row order beyond rounding.
+from the previous solution, then from the reference, then, when the independent coordinates
+are euclidean (``mech.euclidean_independent``: no quaternion, no unbounded revolute among them,
+so that the straight line between two of them is defined), by continuation from the reference
+(8, then 64 warm-started steps along the straight line in independent coordinates); otherwise
+the first failure is raised. Because every solution is checked against the reference's branch,
+the answer does not depend on the row order beyond rounding.
 
 :func:`settle` is the least-squares variant used once, on the reference, before the
 structure is known: minimum-norm steps of every joint over every closure row (so that a
@@ -168,11 +171,12 @@ def _rebranch(mech: Mechanism, qi: np.ndarray, index: int, branch: int, first: n
     )
 
 
-def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled:
-    """Follow the reference's branch to ``qi`` in small steps of the independent coordinates (8, then 64).
+def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled | None:
+    """Follow the reference's branch to ``qi`` in small steps of the independent coordinates (8, then 64),
+    when they are euclidean (``mech.euclidean_independent``; otherwise no path is tried).
 
     Raises ``error`` (or returns None if ``error`` is None) when no path closes, e.g. across a
-    singularity or out of reach."""
+    singularity or out of reach, or none is tried."""
     if mech.euclidean_independent:
         qi_ref, G_ref, _ = mech.reference_tangent()
         for n in _CONTINUATION_STEPS:

@@ -17,15 +17,17 @@ class MechanismError(ClosedLoopError):
 
 
 class AssemblyError(ClosedLoopError):
-    """No configuration satisfies the loop closures for the given actuated joints.
+    """No configuration satisfies the loop closures for the given independent coordinates.
 
     Attributes
     ----------
     reason:
         ``"out of reach"`` (the Gauss-Newton iteration stalled at a non-zero
-        closure residual), ``"singular"`` (the closure Jacobian of the passive
-        joints is rank deficient at the assembled configuration) or
-        ``"not finite"`` (non-finite input or iterate).
+        closure residual), ``"singular"`` (the closure Jacobian of the dependent
+        joints is rank deficient at the assembled configuration: the closure system
+        is ill-conditioned), ``"branch"`` (the loops close only on another assembly
+        branch than the reference configuration's) or ``"not finite"`` (non-finite
+        input or iterate).
     index:
         Flat index of the offending sample in the batch.
     residual:

@@ -21,7 +21,7 @@ given to MuJoCo in principal axes (``numpy.linalg.eigh`` -> ``inertia`` + ``iqua
 ``MjSpec.fullinertia`` was found to drop the principal-axes rotation in MuJoCo 4.1.
 MuJoCo refuses a moving body of zero mass; such a body gets the placeholder
 :data:`PLACEHOLDER_MASS` kg and :data:`PLACEHOLDER_INERTIA` kg m^2 (listed in
-``MujocoMechanism.placeholders``; the 3PPS has none).
+``MujocoMechanism.placeholders``).
 
 Closures become *site*-based equalities (a body-based ``connect`` takes its anchor
 at ``qpos0``): a site at each closure frame (``frame.placement`` in its parent
