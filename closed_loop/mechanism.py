@@ -4,7 +4,7 @@ The tree's configuration ``q`` (nq,) and velocity ``v`` (nv,) are those of
 Pinocchio (free-flyer quaternions included). The closures stack into one
 residual :math:`e(q)` (nc,) and Jacobian :math:`J(q)` (nc x nv), of which the
 :math:`r` independent rows :math:`J_k` are kept (:mod:`.structure`, decided once at the
-assembled reference configuration). The velocities split into *independent*
+assembled reference configuration, :mod:`.reference`). The velocities split into *independent*
 ones :math:`\dot q_i` (the actuated joints, then the unactuated ones that no closure
 determines: free joints, floating bases) and :math:`r` *dependent* ones. The
 equations of motion are
@@ -29,13 +29,13 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from . import assembly, coordinates, dynamics, residuals, tangent
+from . import assembly, coordinates, dynamics, reference, residuals, tangent
 from .closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from .constraints import ConstraintStack
-from .errors import AssemblyError, FreeJointError, MechanismError, OverconstrainedError
+from .errors import AssemblyError, FreeJointError, MechanismError
 from .linalg import ClosureLayout
 from .springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
-from .structure import RANK_RTOL, analyse, joint_of
+from .structure import RANK_RTOL
 
 
 class ClosedLoopMechanism:
@@ -174,24 +174,10 @@ class ClosedLoopMechanism:
         return None if np.all(scale == 1.0) else scale
 
     def _build_structure(self, q_reference: np.ndarray | None) -> None:
-        """Assemble the reference in least squares, find the structure there, then assemble it exactly."""
-        q0 = self._reference(q_reference)
-        q_ls = assembly.settle(self, q0)
-        e, J = self.stack.position(q_ls)
-        s = analyse(self.model, J, self.act_v, self.rank_rtol, self._prefer)
-        taken = sorted({self.model.names[joint_of(self.model, v)] for v in np.intersect1d(self._prefer, s.dependent_v)})
-        if taken:
-            raise MechanismError(
-                f"independent joint(s) {', '.join(taken)}: the closures determine them at the reference configuration"
-            )
-        if s.passive_rank < s.rank:
-            residual = float(abs(e).max())
-            if residual > self.redundant_tolerance:
-                self._overconstrained(residual)
-            raise MechanismError(
-                f"the closures constrain the actuated joints themselves (closure rank {s.rank}, of which the "
-                f"passive joints carry {s.passive_rank}): declare fewer actuated joints"
-            )
+        """Assemble the reference in least squares, find the structure there, then assemble it exactly
+        (:mod:`.reference`)."""
+        q0 = reference.configuration(self.model, q_reference)
+        q_ls, s = reference.structure(self, q0, self._prefer)
         self.rank, self.kept_rows, self.singular_values = s.rank, s.rows, s.singular_values
         self.free_joints = s.free_joints
         self.dep_v, self.ind_v = s.dependent_v, s.independent_v
@@ -200,52 +186,21 @@ class ClosedLoopMechanism:
         self.row_scale = None if self.all_row_scale is None else self.all_row_scale[self.kept_rows]
         self.layout = ClosureLayout(self.nv, self.ind_v, self.rank)
         self._index_independent()
-        self._build_rigid_constraints()
+        self.rigid_constraints = reference.rigid_constraints(self.model, self.data, self.stack, self.rank)
+        self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
         try:
             try:  # the reference's own independent coordinates first, from the reference itself
-                solved = self._assemble_reference(q0)
+                solved = reference.assemble(self, q0)
             except AssemblyError:
-                solved = self._assemble_reference(q_ls)
+                solved = reference.assemble(self, q_ls)
         except AssemblyError as exc:
             raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
                                 residual=exc.residual) from None  # fmt: skip
         self._set_reference(solved)
 
-    def _assemble_reference(self, q: np.ndarray) -> assembly.Assembled:
-        """``q`` (nq,) assembled at its own independent coordinates (Gauss-Newton from ``q``), or an AssemblyError
-        (also when the closures are singular there)."""
-        return assembly.solve(self, self.independent_positions(q), q)
-
     def _set_reference(self, solved: assembly.Assembled) -> None:
-        """Make the assembled ``solved`` the reference: its residual on every row (dropped ones included), tangent."""
-        e = self.stack.position(solved.q)[0]
-        residual = float(abs(e).max()) if e.size else 0.0
-        if residual > self.redundant_tolerance:
-            self._overconstrained(residual)
-        self.residual_at_reference = residual
+        self.residual_at_reference, self._tangent = reference.state(self, solved)
         self._q_reference = solved.q
-        self._tangent = (self.independent_positions(solved.q), solved.factor.G, solved.factor.sign)
-
-    def _overconstrained(self, residual: float) -> None:
-        raise OverconstrainedError(
-            f"over-constrained: the closures cannot all hold, a least-squares residual of {residual:.3g} m or rad "
-            f"stays at the reference configuration (> redundant_tolerance {self.redundant_tolerance:g})",
-            residual=residual,
-        )
-
-    def _build_rigid_constraints(self) -> None:
-        """``rigid_constraints`` (models, datas) for ``constraintDynamics`` when every closure row is kept as it is."""
-        self.rigid_constraints = None
-        if self.rank == self.nc and self.nc and self.stack.unmasked:
-            models = pin.StdVec_RigidConstraintModel()
-            for cm in self.stack.models:
-                models.append(pin.convertToRigidConstraintModel(self.model, cm))
-            datas = pin.StdVec_RigidConstraintData()
-            for rcm in models:
-                datas.append(rcm.createData())
-            pin.initConstraintDynamics(self.model, self.data, models, datas)
-            self.rigid_constraints = (models, datas)
-        self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
 
     def _index_independent(self) -> None:
         c = coordinates.independent(self.model, self.ind_v)
@@ -291,9 +246,9 @@ class ClosedLoopMechanism:
         """Assemble ``q`` (nq,; None: the neutral configuration) at its own independent coordinates, as
         when the mechanism is built, and make it the reference (the branch every assembly keeps); a
         :class:`MechanismError` when it cannot be assembled there."""
-        q = self._reference(q)
+        q = reference.configuration(self.model, q)
         try:
-            solved = self._assemble_reference(q)
+            solved = reference.assemble(self, q)
         except AssemblyError as exc:
             raise MechanismError(f"q_reference cannot be assembled at its own independent coordinates: {exc}") from None
         self._set_reference(solved)
@@ -302,14 +257,6 @@ class ClosedLoopMechanism:
         """(independent coordinates (ni_q,), tangent basis G (nv, ni), branch sign) of ``q_reference``,
         which is assembled and regular."""
         return self._tangent
-
-    def _reference(self, q: np.ndarray | None) -> np.ndarray:
-        if q is None:
-            return pin.neutral(self.model)
-        q = np.array(q, dtype=float)
-        if q.shape != (self.nq,) or not np.all(np.isfinite(q)):
-            raise MechanismError(f"q_reference must be {self.nq} finite numbers, got shape {q.shape}")
-        return pin.normalize(self.model, q)
 
     def _actuated_only(self, what: str) -> None:
         if self.ni != self.na:

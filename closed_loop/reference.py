@@ -1,0 +1,107 @@
+r"""The reference configuration of a mechanism: the structure decided there, and its exact assembly.
+
+A mechanism is built around one configuration, the *reference* (default the neutral one):
+
+1. :func:`structure`: the reference is assembled in least squares over every closure row
+   and every joint (:func:`.assembly.settle`) and the closure structure is decided there,
+   once (:func:`.structure.analyse`: rank :math:`r`, kept rows, independent and dependent
+   coordinates). Refused with a :class:`~closed_loop.errors.MechanismError`: independent joints
+   the closures determine; closures that restrict the actuated joints themselves (closure rank
+   above that of the passive columns), or, if the least-squares residual stays above
+   ``redundant_tolerance``, over-constrained closures (:func:`overconstrained`).
+2. :func:`assemble`: the reference assembled exactly at its own independent coordinates
+   (:func:`.assembly.solve`: Gauss-Newton on the kept rows, from the reference itself), then
+   :func:`state`: what the operations read of it, the largest residual on *every* closure row
+   (dropped rows included; above ``redundant_tolerance`` the closures are over-constrained) and
+   the tangent: independent coordinates, tangent basis :math:`G` and the sign of
+   :math:`\det K` (the assembly branch every later assembly keeps, :mod:`.assembly`).
+3. :func:`rigid_constraints`: Pinocchio's ``RigidConstraintModel`` / ``RigidConstraintData``
+   vectors for ``constraintDynamics``, when every closure row is kept unmasked (:mod:`.dynamics`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from . import assembly
+from .constraints import ConstraintStack
+from .errors import MechanismError, OverconstrainedError
+from .structure import Structure, analyse, joint_of
+
+if TYPE_CHECKING:
+    from .mechanism import ClosedLoopMechanism
+
+
+def configuration(model: pin.Model, q: np.ndarray | None) -> np.ndarray:
+    """``q`` (nq,) checked and normalized (quaternions made unit); ``None``: the neutral configuration."""
+    if q is None:
+        return pin.neutral(model)
+    q = np.array(q, dtype=float)
+    if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
+        raise MechanismError(f"q_reference must be {model.nq} finite numbers, got shape {q.shape}")
+    return pin.normalize(model, q)
+
+
+def structure(mech: ClosedLoopMechanism, q0: np.ndarray, prefer_v: np.ndarray) -> tuple[np.ndarray, Structure]:
+    """(least-squares assembly of ``q0`` (nq,), the closure structure there); ``prefer_v`` as in :func:`analyse`."""
+    model = mech.model
+    q_ls = assembly.settle(mech, q0)
+    e, J = mech.stack.position(q_ls)
+    s = analyse(model, J, mech.act_v, mech.rank_rtol, prefer_v)
+    taken = sorted({model.names[joint_of(model, v)] for v in np.intersect1d(prefer_v, s.dependent_v)})
+    if taken:
+        raise MechanismError(
+            f"independent joint(s) {', '.join(taken)}: the closures determine them at the reference configuration"
+        )
+    if s.passive_rank < s.rank:
+        residual = float(abs(e).max())
+        if residual > mech.redundant_tolerance:
+            raise overconstrained(residual, mech.redundant_tolerance)
+        raise MechanismError(
+            f"the closures constrain the actuated joints themselves (closure rank {s.rank}, of which the "
+            f"passive joints carry {s.passive_rank}): declare fewer actuated joints"
+        )
+    return q_ls, s
+
+
+def assemble(mech: ClosedLoopMechanism, q: np.ndarray) -> assembly.Assembled:
+    """``q`` (nq,) assembled at its own independent coordinates (Gauss-Newton from ``q``), or an
+    :class:`~closed_loop.errors.AssemblyError` (also when the closures are singular there)."""
+    return assembly.solve(mech, mech.independent_positions(q), q)
+
+
+def state(mech: ClosedLoopMechanism, solved: assembly.Assembled) -> tuple[float, tuple[np.ndarray, np.ndarray, int]]:
+    """(largest residual of every closure row, m or rad; (independent coordinates, G, branch sign)) of the
+    assembled reference ``solved``; an :class:`OverconstrainedError` when the residual exceeds
+    ``redundant_tolerance``."""
+    e = mech.stack.position(solved.q)[0]
+    residual = float(abs(e).max()) if e.size else 0.0
+    if residual > mech.redundant_tolerance:
+        raise overconstrained(residual, mech.redundant_tolerance)
+    return residual, (mech.independent_positions(solved.q), solved.factor.G, solved.factor.sign)
+
+
+def overconstrained(residual: float, redundant_tolerance: float) -> OverconstrainedError:
+    """The error of closures that keep a least-squares ``residual`` (m or rad) at the reference."""
+    return OverconstrainedError(
+        f"over-constrained: the closures cannot all hold, a least-squares residual of {residual:.3g} m or rad "
+        f"stays at the reference configuration (> redundant_tolerance {redundant_tolerance:g})",
+        residual=residual,
+    )
+
+
+def rigid_constraints(model: pin.Model, data: pin.Data, stack: ConstraintStack, rank: int) -> tuple | None:
+    """(models, datas) for ``constraintDynamics`` when every closure row is kept (``rank == stack.nc``) unmasked."""
+    if not (rank == stack.nc and stack.nc and stack.unmasked):
+        return None
+    models = pin.StdVec_RigidConstraintModel()
+    for cm in stack.models:
+        models.append(pin.convertToRigidConstraintModel(model, cm))
+    datas = pin.StdVec_RigidConstraintData()
+    for rcm in models:
+        datas.append(rcm.createData())
+    pin.initConstraintDynamics(model, data, models, datas)
+    return models, datas
