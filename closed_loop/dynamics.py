@@ -141,7 +141,7 @@ def forward_dynamics(
     return a_out.reshape(lead + (mech.nv,)), _multipliers(mech, lam_out).reshape(lead + (mech.nc,))
 
 
-def actuated_forward_dynamics(
+def independent_forward_dynamics(
     mech: Mechanism, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`forward_dynamics` from the independent state: assemble ``qa`` (..., ni_q) (``guess`` as in

@@ -67,7 +67,7 @@ class ClosureLayout:
             )
         self.nv, self.na, self.nc = nv, na, nc
         self.act_v = act_v
-        self.free_v = np.setdiff1d(np.arange(nv), act_v)
+        self.dep_v = np.setdiff1d(np.arange(nv), act_v)
         self._K = np.zeros((nv, nv))
         self._range = np.arange(nv, dtype=np.int32)  # LAPACK's pivots when no row is swapped
         self._K[np.arange(na), act_v] = 1.0
@@ -89,10 +89,10 @@ class ClosureSystem:
     ``sign`` is that of :math:`\det K` (+1 or -1; 0 when a pivot is exactly zero).
     """
 
-    __slots__ = ("G", "_free_v", "inverse", "rcond", "sign")
+    __slots__ = ("G", "_dep_v", "inverse", "rcond", "sign")
 
     def __init__(self, K: np.ndarray, layout: ClosureLayout):
-        self._free_v = layout.free_v
+        self._dep_v = layout.dep_v
         # factor K^T, the Fortran-ordered view of the C-ordered K (no copy): (K^T)^{-1} = (K^{-1})^T
         KT = K.T
         lu, piv, info = _getrf(KT)
@@ -114,7 +114,7 @@ class ClosureSystem:
     @property
     def Gf(self) -> np.ndarray:
         r"""Dependent rows of the tangent basis, :math:`G_d = -J_d^{-1} J_i` (r x ni)."""
-        return self.G[self._free_v]
+        return self.G[self._dep_v]
 
     def singular(self, rcond_min: float) -> bool:
         """True when the reciprocal condition number of :math:`K` is below ``rcond_min`` (or not finite)."""

@@ -325,7 +325,7 @@ class ClosedLoopMechanism:
     def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None):
         """Accelerations (..., nv) and multipliers (..., nc) from independent positions (..., ni_q) and
         velocities (..., ni) under actuator forces (..., na). See :mod:`.dynamics`."""
-        return dynamics.actuated_forward_dynamics(self, qi, dqi, tau_a, guess)
+        return dynamics.independent_forward_dynamics(self, qi, dqi, tau_a, guess)
 
     def actuated_forward_dynamics(
         self, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
@@ -333,7 +333,7 @@ class ClosedLoopMechanism:
         """Accelerations (..., nv) and multipliers (..., nc) from actuated positions, velocities and
         actuator forces (..., na): assembly, v = G dqa, forward dynamics. See :mod:`.dynamics`."""
         self._actuated_only("forward dynamics")
-        return dynamics.actuated_forward_dynamics(self, qa, dqa, tau_a, guess)
+        return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess)
 
     def mass_matrix(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Mass matrix in independent (= actuated, if no joint is free) coordinates, G^T M G (..., ni, ni)."""

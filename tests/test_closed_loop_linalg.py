@@ -30,7 +30,7 @@ def test_the_inverse_solves_the_closure_systems(case):
     G = system.G
     np.testing.assert_allclose(J @ G, 0.0, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(G[ACT], np.eye(ACT.size))
-    free = layout.free_v
+    free = layout.dep_v
     np.testing.assert_allclose(system.Gf, -np.linalg.solve(J[:, free], J[:, ACT]), rtol=0, atol=1e-12)
     # accelerations: K a = [dda; b] gives S a = dda exactly and J a = -b
     dda, b = np.array([0.3, -1.2]), np.linspace(-1.0, 2.0, NV - ACT.size)
@@ -55,10 +55,10 @@ def test_the_work_buffer_does_not_leak_into_earlier_systems(case):
 def test_a_passive_column_the_closures_cannot_see_is_singular(case):
     layout, J = case
     J = J.copy()
-    J[:, layout.free_v[2]] = 0.0
+    J[:, layout.dep_v[2]] = 0.0
     system = layout.system(J)
     assert system.rcond == 0.0 and system.singular(1e-10)
-    J[:, layout.free_v[2]] = 1e-14 * np.arange(J.shape[0])
+    J[:, layout.dep_v[2]] = 1e-14 * np.arange(J.shape[0])
     assert layout.system(J).singular(1e-10)
 
 
