@@ -28,9 +28,12 @@ relative to the mechanism's ``tolerance``), is at most ``tolerance``, and fails 
 Batches are solved in order; each sample starts from the previous solution moved by
 the first-order predictor :math:`\delta q = G\,\delta q_i` (:mod:`.tangent`), the first
 from ``guess`` or the reference configuration (moved the same way); should that fail,
-from the previous solution, then from the reference, then by continuation from the reference
-(8, then 64 warm-started steps along the straight line in independent coordinates). Because every solution is checked
-against the reference's branch, the answer does not depend on the row order beyond rounding.
+from the previous solution, then from the reference, then, when the independent coordinates
+are euclidean (``mech.euclidean_independent``: no quaternion, no unbounded revolute among them,
+so that the straight line between two of them is defined), by continuation from the reference
+(8, then 64 warm-started steps along the straight line in independent coordinates); otherwise
+the first failure is raised. Because every solution is checked against the reference's branch,
+the answer does not depend on the row order beyond rounding.
 
 :func:`settle` is the least-squares variant used once, on the reference, before the
 structure is known: minimum-norm steps of every joint over every closure row (so that a
@@ -48,7 +51,7 @@ import pinocchio as pin
 
 from .batch import flatten, guesses
 from .errors import AssemblyError
-from .linalg import ClosureSystem, newton_step
+from .linalg import ClosureSystem, least_squares
 from .protocol import Mechanism
 
 _MIN_STEP = 1.0 / 1024.0
@@ -57,10 +60,11 @@ _CONTINUATION_STEPS = (8, 64)
 
 
 class Assembled(NamedTuple):
-    """One assembled sample: configuration q (nq,), closure Jacobian J (nc, nv), closure system ``factor``.
+    """One assembled sample: configuration q (nq,), kept closure rows J (r, nv), closure system ``factor``.
 
-    ``factor`` (:class:`~closed_loop.linalg.ClosureSystem`) holds :math:`K^{-1}`;
-    ``G`` (nv, na) is the tangent basis and ``Gf = -J_f^{-1} J_a`` its passive rows.
+    ``factor`` (:class:`~closed_loop.linalg.ClosureSystem`) holds :math:`K^{-1}` of
+    :math:`K = [S_i; -J]`; ``G`` (nv, ni) is the tangent basis and ``Gf = -J_d^{-1} J_i``
+    its dependent rows (r, ni).
     """
 
     q: np.ndarray
@@ -69,12 +73,12 @@ class Assembled(NamedTuple):
 
     @property
     def G(self) -> np.ndarray:
-        """Tangent basis (nv, na): v = G dqa."""
+        """Tangent basis (nv, ni): v = G dqi."""
         return self.factor.G
 
     @property
     def Gf(self) -> np.ndarray:
-        """Passive rows of G (nf, na)."""
+        """Dependent rows of G (r, ni)."""
         return self.factor.Gf
 
 
@@ -109,26 +113,21 @@ def iterate(
 ) -> Iterator[Assembled]:
     """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last."""
     g, per_sample = guesses(guess, mech.nq, lead)
-    model, integrate, euclidean = mech.model, pin.integrate, mech.euclidean_independent
+    model = mech.model
     previous: Assembled | None = None
     first: Assembled | None = None
-    reference = mech.reference_tangent()
     # the branch to stay on: the reference configuration's, or that of the first sample solved from a guess
-    branch = None if (per_sample or g is not None or reference is None) else reference[2]
+    branch = None if (per_sample or g is not None) else mech.reference_tangent()[2]
     for k in range(qi.shape[0]):
         predicted = False
         if per_sample:
             start = pin.normalize(model, g[k])
         elif previous is not None:
-            if euclidean:  # _predict, inline: this runs once per sample
-                step = qi[k] - qi[k - 1]
-                start = integrate(model, previous.q, previous.factor.G.dot(step)) if step.any() else previous.q.copy()
-            else:
-                start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
+            start = _predict(mech, previous.q, previous.factor.G, qi[k - 1], qi[k])
         elif g is not None:
             start = pin.normalize(model, g[0])
         else:
-            start, predicted = _reference_start(mech, qi[k])
+            start, predicted = _reference_start(mech, qi[k]), True
         try:
             current = _solve(mech, qi[k], start, k)
         except AssemblyError as exc:
@@ -153,7 +152,7 @@ def iterate(
 
 def _rebranch(mech: Mechanism, qi: np.ndarray, index: int, branch: int, first: np.ndarray | None) -> Assembled:
     """Re-solve a sample that landed on another branch from ``first`` then the reference configuration, or refuse it."""
-    starts = (_reference_start(mech, qi)[0], mech.q_reference)
+    starts = (_reference_start(mech, qi), mech.q_reference)
     for start in starts if first is None else (first, *starts):
         try:
             s = _solve(mech, qi, np.array(start), index)
@@ -172,16 +171,16 @@ def _rebranch(mech: Mechanism, qi: np.ndarray, index: int, branch: int, first: n
     )
 
 
-def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled:
-    """Follow the reference's branch to ``qi`` in small steps of the independent coordinates (8, then 64).
+def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyError | None) -> Assembled | None:
+    """Follow the reference's branch to ``qi`` in small steps of the independent coordinates (8, then 64),
+    when they are euclidean (``mech.euclidean_independent``; otherwise no path is tried).
 
     Raises ``error`` (or returns None if ``error`` is None) when no path closes, e.g. across a
-    singularity or out of reach."""
-    tangent = mech.reference_tangent()
-    if tangent is not None and mech.euclidean_independent:
-        qi_ref, _, _ = tangent
+    singularity or out of reach, or none is tried."""
+    if mech.euclidean_independent:
+        qi_ref, G_ref, _ = mech.reference_tangent()
         for n in _CONTINUATION_STEPS:
-            q, G, here = mech.q_reference, tangent[1], qi_ref
+            q, G, here = mech.q_reference, G_ref, qi_ref
             try:
                 for t in np.linspace(0.0, 1.0, n + 1)[1:]:
                     target = qi_ref + t * (qi - qi_ref)
@@ -195,13 +194,10 @@ def _continuation(mech: Mechanism, qi: np.ndarray, index: int, error: AssemblyEr
     raise error
 
 
-def _reference_start(mech: Mechanism, qi: np.ndarray) -> tuple[np.ndarray, bool]:
-    """(start, moved): ``q_reference``, moved by the first-order predictor when it is itself assembled."""
-    tangent = mech.reference_tangent()
-    if tangent is None:
-        return mech.q_reference.copy(), False
-    qi_ref, G, _ = tangent
-    return _predict(mech, mech.q_reference, G, qi_ref, qi), True
+def _reference_start(mech: Mechanism, qi: np.ndarray) -> np.ndarray:
+    """``q_reference`` moved to ``qi`` by the first-order predictor."""
+    qi_ref, G, _ = mech.reference_tangent()
+    return _predict(mech, mech.q_reference, G, qi_ref, qi)
 
 
 def _retry(
@@ -256,7 +252,7 @@ def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assemb
             if iteration == mech.max_iterations or not math.isfinite(err2):
                 _fail(mech, qi, index, e, f"no convergence in {mech.max_iterations} Gauss-Newton iterations")
             iteration += 1
-            step = newton_step(J.take(dep_v, 1), e)  # the step is -alpha * this
+            step = least_squares(J.take(dep_v, 1), e)  # the step is -alpha * this
             alpha = 1.0
             while True:
                 dv[dep_v] = step

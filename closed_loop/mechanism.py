@@ -4,7 +4,7 @@ The tree's configuration ``q`` (nq,) and velocity ``v`` (nv,) are those of
 Pinocchio (free-flyer quaternions included). The closures stack into one
 residual :math:`e(q)` (nc,) and Jacobian :math:`J(q)` (nc x nv), of which the
 :math:`r` independent rows :math:`J_k` are kept (:mod:`.structure`, decided once at the
-assembled reference configuration). The velocities split into *independent*
+assembled reference configuration, :mod:`.reference`). The velocities split into *independent*
 ones :math:`\dot q_i` (the actuated joints, then the unactuated ones that no closure
 determines: free joints, floating bases) and :math:`r` *dependent* ones. The
 equations of motion are
@@ -29,13 +29,13 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from . import assembly, coordinates, dynamics, residuals, tangent
+from . import assembly, coordinates, dynamics, reference, residuals, tangent
 from .closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from .constraints import ConstraintStack
-from .errors import AssemblyError, FreeJointError, MechanismError, OverconstrainedError
+from .errors import AssemblyError, FreeJointError, MechanismError
 from .linalg import ClosureLayout
 from .springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
-from .structure import RANK_RTOL, analyse, joint_of
+from .structure import RANK_RTOL
 
 
 class ClosedLoopMechanism:
@@ -86,8 +86,9 @@ class ClosedLoopMechanism:
     kept_rows, free_joints, independent_joints:
         Closure rows kept; joints that move without changing any closure; joints of the independent
         coordinates (actuated first).
-    q_reference:
-        The assembled reference configuration (settable).
+    q_reference, residual_at_reference:
+        The assembled reference configuration (settable: a new one is assembled at its own independent
+        coordinates); the largest residual (m or rad) of every closure row there, dropped rows included.
     rigid_constraints, proximal:
         ``(RigidConstraintModel, RigidConstraintData)`` vectors and ``pin.ProximalSettings`` for Pinocchio's
         ``constraintDynamics`` when every closure row is kept unmasked (else None: reduced solve, :mod:`.dynamics`).
@@ -173,24 +174,10 @@ class ClosedLoopMechanism:
         return None if np.all(scale == 1.0) else scale
 
     def _build_structure(self, q_reference: np.ndarray | None) -> None:
-        """Assemble the reference in least squares, find the structure there, then assemble it exactly."""
-        q0 = self._reference(q_reference)
-        q_ls = assembly.settle(self, q0)
-        e, J = self.stack.position(q_ls)
-        s = analyse(self.model, J, self.act_v, self.rank_rtol, self._prefer)
-        taken = sorted({self.model.names[joint_of(self.model, v)] for v in np.intersect1d(self._prefer, s.dependent_v)})
-        if taken:
-            raise MechanismError(
-                f"independent joint(s) {', '.join(taken)}: the closures determine them at the reference configuration"
-            )
-        if s.passive_rank < s.rank:
-            residual = float(abs(e).max())
-            if residual > self.redundant_tolerance:
-                self._overconstrained(residual)
-            raise MechanismError(
-                f"the closures constrain the actuated joints themselves (closure rank {s.rank}, of which the "
-                f"passive joints carry {s.passive_rank}): declare fewer actuated joints"
-            )
+        """Assemble the reference in least squares, find the structure there, then assemble it exactly
+        (:mod:`.reference`)."""
+        q0 = reference.configuration(self.model, q_reference)
+        q_ls, s = reference.structure(self, q0, self._prefer)
         self.rank, self.kept_rows, self.singular_values = s.rank, s.rows, s.singular_values
         self.free_joints = s.free_joints
         self.dep_v, self.ind_v = s.dependent_v, s.independent_v
@@ -199,42 +186,21 @@ class ClosedLoopMechanism:
         self.row_scale = None if self.all_row_scale is None else self.all_row_scale[self.kept_rows]
         self.layout = ClosureLayout(self.nv, self.ind_v, self.rank)
         self._index_independent()
-        self._build_rigid_constraints()
-        self._q_reference, self._tangent_cache = q0, False
+        self.rigid_constraints = reference.rigid_constraints(self.model, self.data, self.stack, self.rank)
+        self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
         try:
             try:  # the reference's own independent coordinates first, from the reference itself
-                solved = assembly.solve(self, self.independent_positions(q0), q0)
+                solved = reference.assemble(self, q0)
             except AssemblyError:
-                solved = assembly.solve(self, self.independent_positions(q_ls), q_ls)
+                solved = reference.assemble(self, q_ls)
         except AssemblyError as exc:
             raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
                                 residual=exc.residual) from None  # fmt: skip
-        e = self.stack.position(solved.q)[0]
-        self.residual_at_reference = float(abs(e).max()) if e.size else 0.0
-        if self.residual_at_reference > self.redundant_tolerance:
-            self._overconstrained(self.residual_at_reference)
-        self.q_reference = solved.q
+        self._set_reference(solved)
 
-    def _overconstrained(self, residual: float) -> None:
-        raise OverconstrainedError(
-            f"over-constrained: the closures cannot all hold, a least-squares residual of {residual:.3g} m or rad "
-            f"stays at the reference configuration (> redundant_tolerance {self.redundant_tolerance:g})",
-            residual=residual,
-        )
-
-    def _build_rigid_constraints(self) -> None:
-        """``rigid_constraints`` (models, datas) for ``constraintDynamics`` when every closure row is kept as it is."""
-        self.rigid_constraints = None
-        if self.rank == self.nc and self.nc and self.stack.unmasked:
-            models = pin.StdVec_RigidConstraintModel()
-            for cm in self.stack.models:
-                models.append(pin.convertToRigidConstraintModel(self.model, cm))
-            datas = pin.StdVec_RigidConstraintData()
-            for rcm in models:
-                datas.append(rcm.createData())
-            pin.initConstraintDynamics(self.model, self.data, models, datas)
-            self.rigid_constraints = (models, datas)
-        self.proximal = pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100)
+    def _set_reference(self, solved: assembly.Assembled) -> None:
+        self.residual_at_reference, self._tangent = reference.state(self, solved)
+        self._q_reference = solved.q
 
     def _index_independent(self) -> None:
         c = coordinates.independent(self.model, self.ind_v)
@@ -244,7 +210,6 @@ class ClosedLoopMechanism:
         self.independent_joints = c.joints
         # positions and velocities are alike (no quaternion, no unbounded revolute): q[ind_q] = qi directly
         self.euclidean_independent = self.ind_q.size == self.ni and not c.angles
-        self.free_v = self.dep_v  # the velocities assembly moves (name kept from the actuated-only layout)
 
     def independent_positions(self, q: np.ndarray) -> np.ndarray:
         """Independent coordinates (ni_q,) of one configuration ``q`` (nq,): q[ind_q], angles of unbounded revolutes."""
@@ -278,26 +243,20 @@ class ClosedLoopMechanism:
 
     @q_reference.setter
     def q_reference(self, q: np.ndarray | None) -> None:
-        self._q_reference = self._reference(q)
-        self._tangent_cache = None  # (q_i, G, sign) of the reference, computed when first needed; False: none
+        """Assemble ``q`` (nq,; None: the neutral configuration) at its own independent coordinates, as
+        when the mechanism is built, and make it the reference (the branch every assembly keeps); a
+        :class:`MechanismError` when it cannot be assembled there."""
+        q = reference.configuration(self.model, q)
+        try:
+            solved = reference.assemble(self, q)
+        except AssemblyError as exc:
+            raise MechanismError(f"q_reference cannot be assembled at its own independent coordinates: {exc}") from None
+        self._set_reference(solved)
 
-    def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int] | None:
-        """(independent coordinates, tangent basis G, branch sign) of ``q_reference`` if assembled and regular."""
-        if self._tangent_cache is None:
-            q = self._q_reference
-            e, J = self.stack.position_kept(q)
-            system = self.layout.system(J)
-            ok = assembly.converged(self, e) and not system.singular(self.rcond_min)
-            self._tangent_cache = (self.independent_positions(q), system.G, system.sign) if ok else False
-        return self._tangent_cache or None
-
-    def _reference(self, q: np.ndarray | None) -> np.ndarray:
-        if q is None:
-            return pin.neutral(self.model)
-        q = np.array(q, dtype=float)
-        if q.shape != (self.nq,) or not np.all(np.isfinite(q)):
-            raise MechanismError(f"q_reference must be {self.nq} finite numbers, got shape {q.shape}")
-        return pin.normalize(self.model, q)
+    def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(independent coordinates (ni_q,), tangent basis G (nv, ni), branch sign) of ``q_reference``,
+        which is assembled and regular."""
+        return self._tangent
 
     def _actuated_only(self, what: str) -> None:
         if self.ni != self.na:
@@ -366,7 +325,7 @@ class ClosedLoopMechanism:
     def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None):
         """Accelerations (..., nv) and multipliers (..., nc) from independent positions (..., ni_q) and
         velocities (..., ni) under actuator forces (..., na). See :mod:`.dynamics`."""
-        return dynamics.actuated_forward_dynamics(self, qi, dqi, tau_a, guess)
+        return dynamics.independent_forward_dynamics(self, qi, dqi, tau_a, guess)
 
     def actuated_forward_dynamics(
         self, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
@@ -374,7 +333,7 @@ class ClosedLoopMechanism:
         """Accelerations (..., nv) and multipliers (..., nc) from actuated positions, velocities and
         actuator forces (..., na): assembly, v = G dqa, forward dynamics. See :mod:`.dynamics`."""
         self._actuated_only("forward dynamics")
-        return dynamics.actuated_forward_dynamics(self, qa, dqa, tau_a, guess)
+        return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess)
 
     def mass_matrix(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Mass matrix in independent (= actuated, if no joint is free) coordinates, G^T M G (..., ni, ni)."""
