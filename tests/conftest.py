@@ -51,3 +51,17 @@ def random_workspace_samples(params: Params, n: int, seed: int = 0) -> tuple[np.
 @pytest.fixture(scope="session")
 def samples(params: Params) -> tuple[np.ndarray, ...]:
     return random_workspace_samples(params, 300, seed=42)
+
+
+def independent_samples(mech, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n random states of a closed_loop mechanism near its reference: independent positions (n, ni_q),
+    velocities and accelerations (n, ni) (a small random step along the independent velocities)."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(seed)
+    qi = np.empty((n, mech.ind_q.size))
+    for k in range(n):
+        dv = np.zeros(mech.nv)
+        dv[mech.ind_v] = rng.uniform(-0.05, 0.05, mech.ni)
+        qi[k] = mech.independent_positions(pin.integrate(mech.model, mech.q_reference, dv))
+    return qi, rng.normal(0.0, 0.5, (n, mech.ni)), rng.normal(0.0, 2.0, (n, mech.ni))

@@ -10,10 +10,11 @@ constraint Jacobian by the same KKT equations.
 
 from __future__ import annotations
 
+from conftest import independent_samples
+
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 from mujoco_oracle import MujocoOracle
 
@@ -45,15 +46,6 @@ def case(request):
     return name, mech, MujocoOracle(FIXTURES / f"{name}.xml", mech)
 
 
-def samples(mech: cl.ClosedLoopMechanism, n: int, seed: int):
-    """n states near the reference: independent positions (n, ni_q), velocities and accelerations (n, ni)."""
-    rng = np.random.default_rng(seed)
-    qi = np.empty((n, mech.ind_q.size))
-    for k in range(n):
-        dv = np.zeros(mech.nv)
-        dv[mech.ind_v] = rng.uniform(-0.05, 0.05, mech.ni)
-        qi[k] = pin.integrate(mech.model, mech.q_reference, dv)[mech.ind_q]
-    return qi, rng.normal(0.0, 0.5, (n, mech.ni)), rng.normal(0.0, 2.0, (n, mech.ni))
 
 
 def test_structure(case):
@@ -65,7 +57,7 @@ def test_structure(case):
 
 def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
     name, mech, oracle = case
-    qi, dqi, ddqi = samples(mech, 4, seed=len(name))
+    qi, dqi, ddqi = independent_samples(mech, 4, seed=len(name))
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi)
     q, v, _ = mech.complete_independent(qi, dqi, ddqi)
     tau_a = np.random.default_rng(1).normal(0.0, 1.0, (len(qi), mech.na))
@@ -84,7 +76,7 @@ def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
 def test_inverse_then_forward_dynamics_is_the_identity(case):
     # the actuated forces of a motion whose unactuated coordinates follow their own dynamics
     _, mech, _ = case
-    qi, dqi, _ = samples(mech, 2, seed=7)
+    qi, dqi, _ = independent_samples(mech, 2, seed=7)
     tau_a = np.random.default_rng(2).normal(0.0, 1.0, (2, mech.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, a[:, mech.ind_v], method="tangent")

@@ -13,6 +13,8 @@ squares), so there the two mechanisms differ by ~1e-9 and the bound is 1e-8.
 
 from __future__ import annotations
 
+from conftest import independent_samples
+
 from pathlib import Path
 
 import numpy as np
@@ -44,15 +46,6 @@ def case(request):
     return request.param, mech, clm.build(mech)
 
 
-def samples(mech: cl.ClosedLoopMechanism, n: int, seed: int):
-    """n random states near the reference: independent positions (n, ni_q), velocities and accelerations (n, ni)."""
-    rng = np.random.default_rng(seed)
-    qi = np.empty((n, mech.ind_q.size))
-    for k in range(n):
-        dv = np.zeros(mech.nv)
-        dv[mech.ind_v] = rng.uniform(-0.05, 0.05, mech.ni)
-        qi[k] = mech.independent_positions(pin.integrate(mech.model, mech.q_reference, dv))
-    return qi, rng.normal(0.0, 0.5, (n, mech.ni)), rng.normal(0.0, 2.0, (n, mech.ni))
 
 
 def rel(x: np.ndarray, ref: np.ndarray) -> float:
@@ -75,7 +68,7 @@ def test_the_same_coordinates(case):
 
 def test_assembly_matches_closed_loop(case):
     variant, mech, mm = case
-    qi, _, _ = samples(mech, 4, seed=11)
+    qi, _, _ = independent_samples(mech, 4, seed=11)
     q_cl = mech.assemble_independent(qi)
     q_mj = mm.map.q_from_mujoco(mm.assemble_independent(qi))
     worst = max(np.abs(pin.difference(mech.model, a, b)).max() for a, b in zip(q_cl, q_mj))
@@ -87,7 +80,7 @@ def test_assembly_matches_closed_loop(case):
 
 def test_inverse_and_forward_dynamics_match_closed_loop(case):
     variant, mech, mm = case
-    qi, dqi, ddqi = samples(mech, 4, seed=len(variant))
+    qi, dqi, ddqi = independent_samples(mech, 4, seed=len(variant))
     tau_cl, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi)
     tau_mj, _ = mm.inverse_dynamics_independent(qi, dqi, ddqi)
     assert rel(tau_mj, tau_cl) < bound(variant), (tau_mj, tau_cl)
@@ -103,7 +96,7 @@ def test_mujoco_inverse_of_closed_loop_forward_dynamics_gives_back_the_forces(ca
     # the free motion under tau_a: MuJoCo's inverse dynamics returns tau_a on the actuated coordinates
     # and zero force on the unactuated independent ones (free spins, floating base)
     variant, mech, mm = case
-    qi, dqi, _ = samples(mech, 3, seed=2)
+    qi, dqi, _ = independent_samples(mech, 3, seed=2)
     tau_a = np.random.default_rng(3).normal(0.0, 1.0, (3, mech.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     tau, _ = mm.inverse_dynamics_independent(qi, dqi, a[:, mech.ind_v])
@@ -114,7 +107,7 @@ def test_mujoco_inverse_of_closed_loop_forward_dynamics_gives_back_the_forces(ca
 
 def test_reduced_mass_matrix_matches_closed_loop(case):
     variant, mech, mm = case
-    qi, _, _ = samples(mech, 2, seed=4)
+    qi, _, _ = independent_samples(mech, 2, seed=4)
     M_cl, M_mj = mech.mass_matrix(qi), mm.mass_matrix(qi)  # G^T M G in the independent coordinates
     assert M_mj.shape == (2, mech.ni, mech.ni)
     for k, q in enumerate(mech.assemble_independent(qi)):  # MuJoCo's velocities of a free joint: T v (world axes)
@@ -148,7 +141,7 @@ def test_the_terms_are_mujocos_own(case):
     from closed_loop_mujoco import dynamics as mjd
 
     variant, mech, mm = case
-    qi, dqi, ddqi = samples(mech, 2, seed=9)
+    qi, dqi, ddqi = independent_samples(mech, 2, seed=9)
     qpos, qvel, qacc = mm.complete_independent(qi, dqi, ddqi)
     m, d = mm.model, mujoco.MjData(mm.model)
     for q, v, a in zip(qpos, qvel, qacc):

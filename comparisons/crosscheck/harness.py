@@ -136,8 +136,22 @@ def _floats(x: np.ndarray) -> list[float | None]:
     return [_float(v) for v in np.asarray(x, dtype=float).ravel()]
 
 
+class _Judged:
+    """What both result types share: the verdict at a tolerance and the JSON text."""
+
+    def _judged(self, out: dict[str, Any], tolerance: float | None) -> dict[str, Any]:
+        if tolerance is not None:
+            out["tolerance_N"] = tolerance
+            out["passes"] = self.passes(tolerance)
+        return out
+
+    def to_json(self, tolerance: float | None = None) -> str:
+        """The :meth:`to_dict` as indented JSON text (NaN and infinities written as null)."""
+        return json.dumps(self.to_dict(tolerance), indent=2) + "\n"
+
+
 @dataclass(frozen=True)
-class Comparison:
+class Comparison(_Judged):
     """The outcome of :func:`compare`: error statistics per quantity and the sample set."""
 
     model_a: str
@@ -174,14 +188,7 @@ class Comparison:
                            for name, st in self.stats.items()},
             "skipped": list(self.skipped),
         }
-        if tolerance is not None:
-            out["tolerance_N"] = tolerance
-            out["passes"] = self.passes(tolerance)
-        return out
-
-    def to_json(self, tolerance: float | None = None) -> str:
-        """The :meth:`to_dict` as indented JSON text (NaN and infinities written as null)."""
-        return json.dumps(self.to_dict(tolerance), indent=2) + "\n"
+        return self._judged(out, tolerance)
 
 
 def model_name(model: Any) -> str:
@@ -189,7 +196,7 @@ def model_name(model: Any) -> str:
 
 
 @dataclass(frozen=True)
-class MultiComparison:
+class MultiComparison(_Judged):
     """The outcome of :func:`compare_all`: every pair of several models on one sample set.
 
     :attr:`pairs` holds one :class:`Comparison` per pair ``(i, j)``, ``i < j`` in the order of
@@ -234,14 +241,7 @@ class MultiComparison:
             "worst_pair": f"{worst.model_b} - {worst.model_a}",
             "worst_force_N": _float(worst.worst()),
         }
-        if tolerance is not None:
-            out["tolerance_N"] = tolerance
-            out["passes"] = self.passes(tolerance)
-        return out
-
-    def to_json(self, tolerance: float | None = None) -> str:
-        """The :meth:`to_dict` as indented JSON text (NaN and infinities written as null)."""
-        return json.dumps(self.to_dict(tolerance), indent=2) + "\n"
+        return self._judged(out, tolerance)
 
 
 def compare_all(
