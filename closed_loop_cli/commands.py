@@ -151,29 +151,24 @@ def table_columns(mech) -> dict[str, tuple[list[str], list[str]]]:
     }  # fmt: skip
 
 
-def inverse_dynamics(args) -> int:
-    """tau_J (N or N m) for every independent coordinate from q_J, dq_J, ddq_J."""
+def _dynamics(args, table: str, compute) -> int:
+    """Stream the rows of ``table`` ("inverse-dynamics" or "forward-dynamics"): ``compute(mech, q, dq, x)``
+    gets the independent positions (n, ni_q), velocities (n, ni) and the third input block of each chunk."""
     check_output(args.output, args.force)
     mech = load(args)
     nq, ni = len(mech.independent_q_names), mech.ni
-    inputs, outputs = table_columns(mech)["inverse-dynamics"]
+    inputs, outputs = table_columns(mech)[table]
+    return _stream(args, mech, inputs, outputs,
+                   lambda x: compute(mech, x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :]))  # fmt: skip
 
-    def compute(x: np.ndarray) -> np.ndarray:
-        tau, _ = mech.inverse_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :], method="tangent")
-        return tau
 
-    return _stream(args, mech, inputs, outputs, compute)
+def inverse_dynamics(args) -> int:
+    """tau_J (N or N m) for every independent coordinate from q_J, dq_J, ddq_J."""
+    return _dynamics(args, "inverse-dynamics",
+                     lambda mech, q, dq, ddq: mech.inverse_dynamics_independent(q, dq, ddq, method="tangent")[0])
 
 
 def forward_dynamics(args) -> int:
     """ddq_J for every independent coordinate from q_J, dq_J and tau_J (N or N m) of every actuated coordinate."""
-    check_output(args.output, args.force)
-    mech = load(args)
-    nq, ni = len(mech.independent_q_names), mech.ni
-    inputs, outputs = table_columns(mech)["forward-dynamics"]
-
-    def compute(x: np.ndarray) -> np.ndarray:
-        a, _ = mech.forward_dynamics_independent(x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :])
-        return a[:, mech.ind_v]
-
-    return _stream(args, mech, inputs, outputs, compute)
+    return _dynamics(args, "forward-dynamics",
+                     lambda mech, q, dq, tau: mech.forward_dynamics_independent(q, dq, tau)[0][:, mech.ind_v])
