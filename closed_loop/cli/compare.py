@@ -36,8 +36,10 @@ DESCRIPTION = (
     "near-singular samples, and samples an engine cannot assemble, are rejected and counted by reason. Every "
     "pair is compared on inverse and forward dynamics, the reduced mass matrix, the dependent positions (where "
     "each body's mass is: centre of mass and inertia, whatever the joint angles' representation) and the "
-    "closure residual. An engine that declares its own accuracy (pinocchio-constraint: 1e-6 relative) has its "
-    "pairs judged against it when it is above the tolerance. "
+    "closure residual; forward dynamics is judged by the generalized force its difference amounts to "
+    "(M~ times the difference of accelerations, relative to the forces), since accelerations inherit the "
+    "condition number of M~. An engine that declares its own accuracy has its pairs judged against it when "
+    "it is above the tolerance. "
     "Exit status 0 when every pair is within the tolerance, 1 when one is not, 2 on bad input."
 )
 
@@ -108,15 +110,23 @@ def summary(result: dict) -> str:
              f"{', '.join(result['engines'])}; tolerance {result['tolerance']:g}"]  # fmt: skip
     for name, why in result["skipped_engines"].items():
         lines.append(f"  {name} left out: {why}")
+    for note in result.get("notes", []):
+        lines.append(f"  note: {note}")
     for pair in result["pairs"]:
         bounds = {f"judged against {st['tolerance']:g}: {st['tolerance_from']}"
                   for st in pair["quantities"].values() if "tolerance" in st}  # fmt: skip
         lines.append(f"{pair['error']}: {'passes' if pair['passes'] else 'FAILS'}"
                      + "".join(f" ({b})" for b in sorted(bounds)))  # fmt: skip
         for key, st in pair["quantities"].items():
-            measure = st.get("relative") if st["judged"] == "relative" else st.get("max_abs")
+            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")
             text = "not finite" if measure is None else f"{measure:.2e}"
-            unit = "relative" if st["judged"] == "relative" else st["unit"]
+            unit = "relative" if st["judged"] != "absolute" else st["unit"]
+            force = st.get("force_equivalent")
+            if force is not None:  # judged in force: say so, with the acceleration error beside it
+                f = force["relative"]
+                text = f"{'not finite' if f is None else f'{f:.2e}'} relative in force"
+                unit = (f"(accelerations {'not finite' if measure is None else f'{measure:.2e}'} relative, "
+                        f"cond M~ up to {force['mass_matrix_condition_max']:.1e})")
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")

@@ -132,7 +132,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     ``acceleration`` per s and per s^2) or a :class:`Samples`. ``progress(k)`` is called after each block of k
     samples. A sample on which an engine raises (it cannot assemble there) is rejected for every engine and
     counted under ``"rejected_by_reason"`` as ``"ENGINE: cannot assemble"``. An engine that declares its own
-    accuracy (``Capabilities.accuracy``, e.g. ``pinocchio-constraint``) has its pairs judged against it when it
+    accuracy (``Capabilities.accuracy`` of an engine written against :class:`~closed_loop.engine.Engine`) has its pairs judged against it when it
     is above ``tolerance`` (said in the pair's quantities as ``"tolerance"`` and ``"tolerance_from"``).
     With ``keep_values`` the result also holds ``"_values"`` (per engine {quantity: (n, k) array})."""
     if len(engines) < 2:
@@ -174,12 +174,29 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
+        "notes": notes(mech),
     }
     if keep_values:
         out["_values"] = dict(zip(names, values))
         out["_quantities"] = qs
         out["_samples"] = samples
     return out
+
+
+def notes(mech) -> list[str]:
+    """What the reader of a verdict should know about the model itself (one sentence each): closures that are
+    numerically over-constrained (dependent rows that are not exactly consistent, as a CAD export makes them),
+    where the engines' least-squares treatments agree only to the model's own ambiguity."""
+    from closed_loop.structure import EXACT_REDUNDANCY
+
+    s = np.asarray(mech.singular_values)
+    if not (s.size and s[0] > 0 and np.any(s[mech.rank:] > EXACT_REDUNDANCY * s[0])):
+        return []
+    worst = float(s[mech.rank:].max() / s[0])
+    return [f"the closures are numerically over-constrained (rows dependent only to {worst:.2g} of the largest "
+            "singular value, as a CAD export makes them): no configuration closes every row, each engine takes "
+            "a least-squares one, and they agree only to the model's own ambiguity (about 1e-8..1e-6 relative "
+            "for axes 1e-7..1e-6 m apart; judge with --tolerance 1e-6)"]  # fmt: skip
 
 
 __all__ = ["ENGINES", "Samples", "applicable", "build_engines", "cross_check", "load_for_comparison", "sample",

@@ -16,8 +16,19 @@ and the *relative* error :math:`\max_{kj}|e_{kj}| / \max_{kj}\max(|x^A_{kj}|, |x
 most the tolerance (the closure residual, which is zero for exact engines, is judged by its
 absolute error in m or rad); it passes when every quantity does. A non-finite value fails.
 
-Work is split over ``jobs`` processes by contiguous blocks of samples (:mod:`multiprocessing`,
-each process building its own engines from an :class:`EngineSetup`); each sample is evaluated
+Forward dynamics is judged in force where a mass matrix is known (either engine's, the first's
+if both): :math:`\ddot q = \tilde M^{-1}(\tau - h)` amplifies errors of the order of rounding in
+:math:`\tilde M` and :math:`h` by up to the condition number of :math:`\tilde M` (1e6 and more on a
+mechanism with light links beside heavy ones, such as a rod's spin beside a motor arm), so two
+engines right to rounding differ in acceleration by that much. The generalized force that the
+difference amounts to, :math:`\tilde M(\ddot q^B - \ddot q^A)` relative to the largest force of the
+pair's inverse dynamics, is at the level of the inverse dynamics' error instead, and it is what the
+verdict uses (``"judged": "force_equivalent"``; the acceleration errors and
+``mass_matrix_condition_max`` stay in the statistics). A wrong model is caught either way: an
+inertia 1 % off moves that force by about 1 %.
+
+Work is split over ``jobs`` processes by contiguous blocks of samples (:mod:`.workers`, forked:
+each process has the parent's engines); each sample is evaluated
 on its own, so the numbers do not depend on ``jobs``. Cost: per engine, the seconds of its calls
 divided by the number of samples.
 """
@@ -25,7 +36,6 @@ divided by the number of samples.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -83,14 +93,6 @@ def quantities(mech, dependent_labels: tuple[str, ...]) -> tuple[Quantity, ...]:
                  dependent_labels),
         Quantity("closure_residual", "closure residual", "m or rad", ("residual",), relative=False),
     )
-
-
-@dataclass(frozen=True)
-class EngineSetup:
-    """What a worker process needs: ``build() -> (engines, quantities, na)`` (with the fork start method
-    the parent's objects themselves, nothing pickled)."""
-
-    build: Callable[[], tuple[list[Engine], tuple[Quantity, ...], int]]
 
 
 def evaluated(engines: list[Engine], qs: tuple[Quantity, ...]) -> list[list[bool]]:
@@ -180,17 +182,6 @@ def _evaluate(engines: list[Engine], samples: Samples, na: int, qs: tuple[Quanti
     return values, seconds, reasons
 
 
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(setup: EngineSetup) -> None:
-    _WORKER["engines"], _WORKER["quantities"], _WORKER["na"] = setup.build()
-
-
-def _work(job: tuple[Samples, bool]):
-    return _evaluate(_WORKER["engines"], job[0], _WORKER["na"], _WORKER["quantities"], job[1])
-
-
 def run(engines: list[Engine], qs: tuple[Quantity, ...], na: int, samples: Samples, jobs: int = 1,
         progress: Callable[[int], None] | None = None, block: int | None = None, reject: bool = False,
         ) -> tuple:  # fmt: skip
@@ -208,12 +199,10 @@ def run(engines: list[Engine], qs: tuple[Quantity, ...], na: int, samples: Sampl
             if progress is not None:
                 progress(len(b))
     else:
-        setup = EngineSetup(lambda: (engines, qs, na))
-        with multiprocessing.get_context("fork").Pool(jobs, _init_worker, (setup,)) as pool:
-            for b, part in zip(blocks, pool.imap(_work, [(b, reject) for b in blocks])):
-                parts.append(part)
-                if progress is not None:
-                    progress(len(b))
+        from closed_loop.compare.workers import map_blocks
+
+        parts = map_blocks(lambda job: _evaluate(engines, job, na, qs, reject), blocks, jobs,
+                           None if progress is None else (lambda k: progress(len(blocks[k]))))
     values = [{key: np.concatenate([p[0][i][key] for p in parts]) for key in parts[0][0][i]}
               for i in range(len(engines))]  # fmt: skip
     seconds = sum(p[1] for p in parts)
@@ -224,10 +213,29 @@ def _f(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def force_equivalent(a: np.ndarray, b: np.ndarray, mass: np.ndarray, forces: np.ndarray) -> dict[str, Any]:
+    r"""How far apart two forward dynamics are in force: :math:`\tilde M_k (\ddot q^B_k - \ddot q^A_k)` (n, ni),
+    ``mass`` (n, ni*ni) the reduced mass matrices :math:`\tilde M_k`, relative to the largest generalized
+    force of the pair's inverse dynamics ``forces`` (n, ni): the generalized force that would explain the
+    difference of accelerations (module docstring)."""
+    n, ni = a.shape
+    M = mass.reshape(n, ni, ni)
+    f = np.einsum("kij,kj->ki", M, b - a)
+    scale = float(np.abs(forces).max(initial=0.0))
+    worst = float(np.abs(f).max(initial=0.0))
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(M) if n and ni else np.ones(n)
+    relative = worst / scale if scale > 0 else (0.0 if worst == 0 else math.inf)
+    return {"max_abs": _f(worst), "unit": "N or N m", "scale": _f(scale), "relative": _f(relative),
+            "mass_matrix_condition_max": _f(float(np.max(cond, initial=1.0)))}
+
+
 def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tolerance: float,
-               bound: tuple[float, str] | None = None) -> dict[str, Any]:  # fmt: skip
+               bound: tuple[float, str] | None = None, force: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """The statistics of one quantity of one pair (module docstring), as plain data. ``bound`` = (accuracy,
-    engine): a relative quantity is judged against max(tolerance, accuracy), the accuracy an engine declares."""
+    engine): a relative quantity is judged against max(tolerance, accuracy), the accuracy an engine declares.
+    ``force`` (:func:`force_equivalent`, forward dynamics only): the quantity is judged by its relative error in
+    force instead of in acceleration."""
     e = b - a
     abs_e = np.abs(e)
     finite = bool(np.isfinite(abs_e).all())
@@ -240,6 +248,9 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
     worst = float(score[k, j])
     relative = worst / scale if scale > 0 else (0.0 if worst == 0 else math.inf)
     measure = relative if q.relative else worst
+    if force is not None and force["relative"] is not None:
+        measure = force["relative"]
+        out["force_equivalent"] = force
     limit = tolerance
     if q.relative and bound is not None and bound[0] > tolerance:
         limit = bound[0]
@@ -251,8 +262,8 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
         "rms_per_component": [_f(x) for x in np.sqrt((e * e).mean(0))],
         "max_abs": _f(worst), "mean_abs": _f(float(abs_e.mean())), "rms": _f(float(np.sqrt((e * e).mean()))),
         "scale": _f(scale), "relative": _f(relative),
-        "judged": "relative" if q.relative else "absolute",
-        "passes": bool(finite and measure <= limit),
+        "judged": ("force_equivalent" if force is not None else "relative") if q.relative else "absolute",
+        "passes": bool(finite and measure is not None and measure <= limit),
         "worst": {"sample": int(k), "component": q.labels[int(j)], "a": _f(float(a[k, j])), "b": _f(float(b[k, j])),
                   "q": samples.q[k].tolist(), "dq": samples.dq[k].tolist(), "ddq": samples.ddq[k].tolist()},
     })
@@ -270,11 +281,24 @@ def compare(names: list[str], values: list[dict[str, np.ndarray]], qs: tuple[Qua
         for j in range(i + 1, len(names)):
             k = i if acc[i] >= acc[j] else j
             bound = (acc[k], names[k]) if acc[k] > 0 else None
-            stats = {q.key: pair_stats(q, values[i][q.key], values[j][q.key], samples, tolerance, bound)
+            stats = {q.key: pair_stats(q, values[i][q.key], values[j][q.key], samples, tolerance, bound,
+                                       _force(q, values[i], values[j]))
                      for q in qs if q.key in values[i] and q.key in values[j]}  # fmt: skip
             pairs.append({"engines": [names[i], names[j]], "error": f"{names[j]} - {names[i]}", "quantities": stats,
                           "passes": all(s["passes"] for s in stats.values())})  # fmt: skip
     return pairs
+
+
+def _force(q: Quantity, a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any] | None:
+    """:func:`force_equivalent` of forward dynamics for a pair whose engines give a mass matrix and inverse
+    dynamics (the first engine's, else the second's), else None (judged in acceleration)."""
+    if q.key != "forward_dynamics" or q.call is not None:
+        return None
+    mass = a.get("mass_matrix", b.get("mass_matrix"))
+    forces = [x["inverse_dynamics"] for x in (a, b) if "inverse_dynamics" in x]
+    if mass is None or not forces or not np.isfinite(mass).all():
+        return None
+    return force_equivalent(a[q.key], b[q.key], mass, np.concatenate(forces))
 
 
 def per_sample_errors(names, values, qs, samples: Samples, q_names) -> tuple[list[str], np.ndarray]:

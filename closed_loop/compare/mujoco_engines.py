@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from closed_loop.engine import ALL, EngineError, body_placements
 from closed_loop.mujoco import CoordinateMap, build
+from closed_loop.mujoco.kinematics import follow
 from closed_loop.compare.pinocchio_engines import positions_layout
 
 
@@ -184,12 +185,42 @@ class MujocoFileEngine:
         return self._assembled[key].copy()
 
     def _continue(self, qi: np.ndarray) -> np.ndarray:
+        """Assembled qpos at ``qi``, followed from the reference along the straight line in independent
+        coordinates by predictor-corrector steps (:func:`closed_loop.mujoco.kinematics.follow`) where they
+        are 1-dof coordinates, else in steps of at most 0.1 (m or rad) of them, each closed by Gauss-Newton."""
         delta = qi - self.qi_reference
-        steps = max(1, math.ceil(float(abs(delta).max(initial=0.0)) / 0.1))
-        qpos = self.q_reference
-        for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
-            qpos = self._newton(qpos, self.qi_reference + t * delta, f"independent coordinates {np.round(qi, 6)}")
-        return qpos
+        what = f"independent coordinates {np.round(qi, 6)}"
+        if self.ind_q.size != self.ni:  # a free joint among them: no straight line in velocities
+            steps = max(1, math.ceil(float(abs(delta).max(initial=0.0)) / 0.1))
+            qpos = self.q_reference
+            for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
+                qpos = self._newton(qpos, self.qi_reference + t * delta, what)
+            return qpos
+        ind_dof = self.map.dof[self.ind_v]
+
+        def tangent_at(qpos, G=None):
+            J = self._position(qpos)[1]
+            out = np.zeros((self.m.nv, self.ni))
+            out[ind_dof] = np.eye(self.ni)
+            if self.dep_dof.size:
+                out[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], J[:, ind_dof], rcond=None)[0]
+            return out
+
+        def predict(qpos, G, h, target):
+            start = self._with_independent(qpos, target)
+            step = np.zeros(self.m.nv)
+            step[self.dep_dof] = G[self.dep_dof] @ (delta * h)
+            mujoco.mj_integratePos(self.m, start, step, 1.0)
+            return start
+
+        def moved(a, b):
+            dv = np.zeros(self.m.nv)
+            mujoco.mj_differentiatePos(self.m, dv, 1.0, a, b)
+            return float(np.abs(dv).max(initial=0.0))
+
+        return follow(self.q_reference, tangent_at(self.q_reference), delta,
+                      lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
+                      lambda start, target: self._newton(start, target, what), tangent_at, moved, EngineError, what)
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""

@@ -99,11 +99,11 @@ class PinocchioConstraintEngine:
     """Pinocchio's ``constraintDynamics`` (C++ proximal KKT) on every closure row; see the module docstring."""
 
     name = "pinocchio-constraint"
-    #: the relative accuracy declared: the proximal solver with redundant rows, and the inversion of the affine
-    #: map for inverse dynamics and the mass matrix, which multiplies its error by the condition number of
-    #: :math:`G^T M G` (measured: 1e-14 on a delta, 1e-9..1e-8 on Cassie and a five-bar of 654 t links)
-    ACCURACY = 1e-6
-    capabilities = Capabilities(True, True, True, False, False, accuracy=ACCURACY)
+    #: no accuracy of its own is declared: judged at the comparison's tolerance. The proximal solver converges to
+    #: rounding on consistent closures, and the affine map is taken from unit forces at rest (see :meth:`_affine`);
+    #: its inversion for inverse dynamics and the mass matrix agrees with closed_loop's to 1e-11 relative or
+    #: better on Menagerie's Cassie and 1e-14 on a five-bar of 654 t links (``closed-loop compare``)
+    capabilities = Capabilities(True, True, True, False, False)
 
     def __init__(self, mech, accuracy: float = 1e-12, mu: float = 1e-8, iterations: int = 1000):
         self.mech = mech
@@ -130,15 +130,25 @@ class PinocchioConstraintEngine:
         return pin.constraintDynamics(m.model, self.data, q, v, tau, self.models, self.datas, prox)[m.ind_v]
 
     def _affine(self, q, v) -> tuple[np.ndarray, np.ndarray]:
-        """(A (ni, ni), ddq_i(0) (ni,)) of the map x -> ddq_i at (q, v), x the force on the independent coordinates."""
+        r"""(A (ni, ni), ddq_i(0) (ni,)) of the map x -> ddq_i at (q, v), x the force on the independent coordinates.
+
+        A's columns are the accelerations under a unit force alone, at rest and without gravity (the drift
+        :math:`\dot J v` and every other force vanish there), not differences of two accelerations under the
+        full load: no digits are lost to cancellation where a unit force moves heavy links little."""
         m = self.mech
         base = dynamics.applied_forces(m, q, v, np.zeros(m.na))
         a0 = self._acceleration(q, v, base)
-        A = np.empty((m.ni, m.ni))
-        for j, iv in enumerate(m.ind_v):
-            tau = base.copy()
-            tau[iv] += 1.0
-            A[:, j] = self._acceleration(q, v, tau) - a0
+        model = m.model
+        gravity = model.gravity.copy()
+        zero_v, A = np.zeros(model.nv), np.empty((m.ni, m.ni))
+        model.gravity = pin.Motion.Zero()
+        try:
+            for j, iv in enumerate(m.ind_v):
+                unit = np.zeros(model.nv)
+                unit[iv] = 1.0
+                A[:, j] = self._acceleration(q, zero_v, unit)
+        finally:
+            model.gravity = gravity
         return A, a0
 
     def inverse_dynamics(self, q, dq, ddq):

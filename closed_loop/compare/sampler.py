@@ -12,7 +12,10 @@ the reference, on the reference's branch (:mod:`closed_loop.assembly`: predictio
 tangent, continuation in small steps when needed). A candidate is *rejected*, and counted by
 reason, when it cannot be assembled (out of reach, another branch) or when the closure system
 there is near-singular (reciprocal condition number below ``rcond_min``: the dynamics would be
-ill-conditioned, not a fair test of agreement). Velocities and accelerations are uniform in
+ill-conditioned, not a fair test of agreement), or when its way from the reference passes near a
+singular closure (:func:`_path_rejection`: a coordinate moving :data:`GAIN_MAX` times faster with the
+independent ones than at the reference, or a walk in short steps that ends in another assembly mode
+than the direct assembly: there "the reference's branch" is not defined to rounding). Velocities and accelerations are uniform in
 :math:`\pm V`, :math:`\pm A` per independent coordinate.
 
 Deterministic for a seed (one ``numpy.random.default_rng(seed)`` stream, drawn in fixed rounds);
@@ -30,6 +33,13 @@ from closed_loop.errors import AssemblyError, ClosedLoopError
 
 #: closure systems whose reciprocal condition number is below this are near-singular: rejected
 RCOND_MIN = 1e-7
+
+#: a sample is rejected where, on its way from the reference, a coordinate moves this many times faster with the
+#: independent ones than at the reference (the tangent gain :func:`gain`; near a singular closure it grows without bound)
+GAIN_MAX = 10.0
+
+#: the largest step (m or rad, any independent coordinate) of that way from the reference
+PATH_STEP = 0.02
 
 #: the span of a multi-dof joint inside the mechanism (a ball, not a floating base), as a fraction of ``span``
 BLOCK_SPAN = 0.02
@@ -132,7 +142,7 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
             dv = np.zeros(mech.nv)
             dv[mech.ind_v] = step[k]
             qi = np.clip(mech.independent_positions(pin.integrate(mech.model, q_ref, dv)), lo, hi)
-            reason = _rejection(mech, qi, rcond_min)
+            reason = _rejection(mech, qi, rcond_min, _way(mech, q_ref, dv, qi, lo, hi))
             if reason is None:
                 accepted_q.append(qi), accepted_dq.append(dq[k]), accepted_ddq.append(ddq[k])
             else:
@@ -148,8 +158,22 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
                    np.array(accepted_ddq).reshape(k, ni), rejected)  # fmt: skip
 
 
-def _rejection(mech, qi: np.ndarray, rcond_min: float) -> str | None:
-    """None when ``qi`` assembles on the reference's branch with a well-conditioned closure system, else the reason."""
+def _way(mech, q_ref: np.ndarray, dv: np.ndarray, qi: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    r"""Independent coordinates (m, ni_q) from the reference to the sample ``qi``: :math:`q_{ref} \oplus t\,\delta v`
+    at m equal steps of :math:`t` (clipped to the limits as the sample is), at most :data:`PATH_STEP` each, the
+    last row ``qi`` itself."""
+    import pinocchio as pin
+
+    m = max(2, int(np.ceil(float(np.abs(dv).max(initial=0.0)) / PATH_STEP)))
+    way = [np.clip(mech.independent_positions(pin.integrate(mech.model, q_ref, dv * (j / m))), lo, hi)
+           for j in range(1, m)]  # fmt: skip
+    return np.array([*way, qi]).reshape(m, qi.size)
+
+
+def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray | None = None) -> str | None:
+    """None when ``qi`` assembles on the reference's branch with a well-conditioned closure system, and the way
+    to it from the reference (``path``, (m, ni_q), ending at ``qi``) stays away from singular closures
+    (:func:`_path_rejection`); else the reason."""
     try:
         q = mech.assemble_independent(qi[None, :])[0]
     except AssemblyError as exc:
@@ -158,4 +182,32 @@ def _rejection(mech, qi: np.ndarray, rcond_min: float) -> str | None:
         system = mech.split.layout.system(mech.stack.position_kept(q)[1])
         if system.singular(rcond_min):
             return "near-singular"
+        if path is not None:
+            return _path_rejection(mech, q, path)
+    return None
+
+
+def gain(mech, q: np.ndarray) -> float:
+    r"""The largest rate :math:`\max|G|` (m or rad per m or rad) at which a coordinate moves with the
+    independent ones, at the assembled configuration ``q``: it grows without bound near a singular closure."""
+    G = mech.split.layout.system(mech.stack.position_kept(q)[1]).G
+    return float(np.abs(G).max(initial=0.0))
+
+
+def _path_rejection(mech, q: np.ndarray, path: np.ndarray) -> str | None:
+    r"""Why the way from the reference to the assembled sample ``q`` disqualifies it, or None.
+
+    ``path`` (m, ni_q) are the independent coordinates along the way (steps of at most :data:`PATH_STEP`),
+    assembled one after the other from the reference, each from the last. The sample is rejected
+    ("near a singularity on the way") when at some point of it the gain :func:`gain` exceeds
+    :data:`GAIN_MAX` times the reference's, or when the end of that walk is not ``q`` (to 1e-6 m or rad):
+    there two assembly modes nearly meet, the branch of the reference is not defined to rounding, and two
+    correct engines may close the loops in different modes (or agree only to the conditioning)."""
+    limit = GAIN_MAX * max(1.0, gain(mech, mech.q_reference))
+    try:
+        walk = mech.assemble_independent(path)
+    except AssemblyError:
+        return "near a singularity on the way"
+    if np.abs(walk[-1] - q).max() > 1e-6 or any(gain(mech, x) > limit for x in walk):
+        return "near a singularity on the way"
     return None

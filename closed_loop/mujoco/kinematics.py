@@ -49,8 +49,12 @@ from closed_loop.mujoco.errors import MujocoAssemblyError, MujocoError
 from closed_loop.mujoco.protocol import Mechanism
 
 
-#: Largest step (rad or m) on the independent dofs of the continuation from the reference.
+#: Largest predicted move (rad or m) of any dof in one step of the continuation from the reference.
 CONTINUATION_STEP = 0.1
+#: Shortest step of that continuation, as a fraction of the whole path.
+MIN_FRACTION = 1e-4
+#: Most steps of that continuation (bounded work).
+MAX_CONTINUATION_STEPS = 10_000
 
 
 def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,32 +162,81 @@ def iterate_assembly(mm: Mechanism, qi_f: np.ndarray, guess: np.ndarray | None =
 
 def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarray, dvi: np.ndarray,
                index: int) -> np.ndarray:  # fmt: skip
-    r"""Assembled qpos at independent values ``qi`` = :math:`q_{i,ref} \oplus \delta v_i`, reached from the
-    reference in n equal steps of at most :data:`CONTINUATION_STEP` (rad or m) on the independent dofs:
-    each step predicted along the tangent :math:`G` of the configuration before it, then corrected by
-    :func:`newton`, so the assembly follows the reference's branch (one step: the reference's prediction)."""
-    n = max(1, int(np.ceil(float(np.abs(dvi).max(initial=0.0)) / CONTINUATION_STEP)))
-    qpos, G, done = q_ref, G_ref, np.zeros(mm.ni)
-    for j in range(1, n + 1):
-        if j == n:
-            target = qi
-        else:
-            ahead, dv = q_ref.copy(), np.zeros(mm.nv)
-            dv[mm.ind_dof] = dvi * (j / n)
-            mujoco.mj_integratePos(mm.model, ahead, dv, 1.0)
-            target = ahead[mm.ind_qpos]
+    r"""Assembled qpos at independent values ``qi`` = :math:`q_{i,ref} \oplus \delta v_i`, followed from the
+    reference along :math:`t \mapsto q_{i,ref} \oplus t\,\delta v_i` (:func:`follow`)."""
+    model = mm.model
+
+    def independent_at(t: float) -> np.ndarray:
+        if t >= 1.0:
+            return qi
+        ahead, dv = q_ref.copy(), np.zeros(mm.nv)
+        dv[mm.ind_dof] = dvi * t
+        mujoco.mj_integratePos(model, ahead, dv, 1.0)
+        return ahead[mm.ind_qpos]
+
+    def predict(qpos: np.ndarray, G: np.ndarray, h: float, target: np.ndarray) -> np.ndarray:
         step = np.zeros(mm.nv)
-        step[mm.dep_dof] = G[mm.dep_dof] @ (dvi * (j / n) - done)
+        step[mm.dep_dof] = G[mm.dep_dof] @ (dvi * h)
         start = qpos.copy()
         start[mm.ind_qpos] = target
-        mujoco.mj_integratePos(mm.model, start, step, 1.0)
-        qpos, done = newton(mm, start, target, index), dvi * (j / n)
-        if j < n:
+        mujoco.mj_integratePos(model, start, step, 1.0)
+        return start
+
+    def moved(a: np.ndarray, b: np.ndarray) -> float:
+        dv = np.zeros(mm.nv)
+        mujoco.mj_differentiatePos(model, dv, 1.0, a, b)
+        return float(np.abs(dv).max(initial=0.0))
+
+    def tangent_at(qpos: np.ndarray, G: np.ndarray) -> np.ndarray:
+        try:
+            return tangent(mm, mm.closure_terms(qpos)[1])[0]
+        except MujocoError:
+            return G  # singular on the way: keep the last tangent for the prediction
+
+    def correct(start: np.ndarray, target: np.ndarray) -> np.ndarray:
+        return newton(mm, start, target, index)
+
+    return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at, moved,
+                  MujocoAssemblyError, f"sample {index}")  # fmt: skip
+
+
+def follow(q0, G0, dvi, independent_at, predict, correct, tangent_at, moved, failure: type, what: str):
+    r"""The assembled configuration at the end (t = 1) of the path :math:`t \mapsto` ``independent_at(t)`` of the
+    independent coordinates, followed from the assembled ``q0`` (t = 0, tangent basis ``G0`` (nv, ni)) by
+    predictor-corrector steps, :math:`\delta v_i` = ``dvi`` (ni,) the path's change of the independent
+    velocities. From the configuration at :math:`t` with tangent :math:`G`, the step :math:`h` is the largest
+    (at most what is left) for which the predicted move of *every* dof, :math:`h\,|G\,\delta v_i|_\infty`, is at
+    most :data:`CONTINUATION_STEP` (rad or m), so steps shorten where dependent joints turn fast (near a singular
+    closure); ``predict(q, G, h, target)`` moves along the tangent, ``correct(start, target)`` closes the loops
+    (raising ``failure``), and a step whose correction moves any dof by more than a quarter of the predicted
+    move, or fails, is halved, down to :data:`MIN_FRACTION` of the path. So the assembly follows the branch of
+    ``q0`` (one Gauss-Newton run from far away can land on another one). Bounded: at most
+    :data:`MAX_CONTINUATION_STEPS` steps, then ``failure`` naming ``what``."""
+    t, q, G = 0.0, q0, G0
+    for _ in range(MAX_CONTINUATION_STEPS):
+        rate = float(np.abs(G @ dvi).max(initial=0.0))  # dof motion per unit of t, predicted
+        h = min(1.0 - t, CONTINUATION_STEP / rate if rate > 0 else 1.0)
+        while True:
+            final = t + h >= 1.0 - 1e-12
+            target = independent_at(1.0 if final else t + h)
+            start = predict(q, G, h, target)
             try:
-                G = tangent(mm, mm.closure_terms(qpos)[1])[0]
-            except MujocoError:
-                pass  # singular on the way: keep the last tangent for the prediction
-    return qpos
+                corrected = correct(start, target)
+            except failure:
+                corrected = None
+            if corrected is not None and moved(start, corrected) <= 0.25 * h * rate + 1e-9:
+                break
+            if h <= MIN_FRACTION:
+                if corrected is None:
+                    return correct(start, target)  # raises: out of reach on the way
+                break  # the best that short steps give
+            h *= 0.5
+        q, t = corrected, (1.0 if final else t + h)
+        if final:
+            return q
+        G = tangent_at(q, G)
+    raise failure(f"{what}: the continuation from the reference takes more than {MAX_CONTINUATION_STEPS} steps "
+                  "(a singular closure on the way?)")  # fmt: skip
 
 
 def mapped_positions(mm: Mechanism, qi_f: np.ndarray) -> np.ndarray:

@@ -41,7 +41,10 @@ def test_every_engine_pair_agrees_on_the_fixtures(capfd, tmp_path, model, tolera
     assert len(result["pairs"]) == len(result["engines"]) * (len(result["engines"]) - 1) // 2
     for pair in result["pairs"]:
         for key, st in pair["quantities"].items():
-            measure = st["relative"] if st["judged"] == "relative" else st["max_abs"]
+            measure = {"relative": st["relative"], "absolute": st["max_abs"]}.get(st["judged"])
+            if st["judged"] == "force_equivalent":  # forward dynamics where a mass matrix is known
+                assert key == "forward_dynamics" and st["force_equivalent"]["mass_matrix_condition_max"] >= 1.0
+                measure = st["force_equivalent"]["relative"]
             assert measure <= tolerance, (pair["error"], key, st)
             assert st["scale"] > 0 or key == "closure_residual"
         assert pair["passes"] is True

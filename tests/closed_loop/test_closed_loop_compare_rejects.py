@@ -9,6 +9,7 @@ import numpy as np
 import closed_loop as cl
 from closed_loop.compare import build_engines, cross_check, sample
 from closed_loop.compare.pinocchio_engines import PinocchioEngine, positions_layout
+from closed_loop.engine import Capabilities
 from closed_loop.errors import AssemblyError
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
@@ -77,17 +78,33 @@ def test_dependent_positions_are_where_the_masses_are_the_same_whole_turns_apart
     assert 1e-5 < st["max_abs"] < 1e-2 and not st["passes"]  # a real difference is still seen
 
 
-def test_pinocchio_constraint_pairs_are_judged_against_its_declared_accuracy():
+def test_pinocchio_constraint_agrees_to_rounding_and_declares_no_accuracy_of_its_own():
     mech = cl.load_path(FIXTURES / "fivebar.urdf")
     engines, _ = build_engines(mech, None, ["pinocchio", "pinocchio-constraint", "mujoco"])
     result = cross_check(mech, engines, 8, seed=0, tolerance=1e-12)
-    assert result["engine_details"]["pinocchio-constraint"]["accuracy"] == 1e-6
+    assert result["engine_details"]["pinocchio-constraint"]["accuracy"] == 0.0
+    assert result["passes"], result["pairs"]
     for pair in result["pairs"]:
-        st = pair["quantities"]["inverse_dynamics"]
-        if "pinocchio-constraint" in pair["engines"]:
-            assert st["tolerance"] == 1e-6 and "pinocchio-constraint" in st["tolerance_from"]
-        else:
-            assert "tolerance" not in st and st["relative"] <= 1e-12
+        for st in pair["quantities"].values():
+            assert "tolerance" not in st
+
+
+class _Approximate(PinocchioEngine):
+    """closed_loop's inverse dynamics made 1e-8 relative worse, declaring an accuracy of 1e-6."""
+
+    name = "approximate"
+    capabilities = Capabilities(True, False, False, False, False, accuracy=1e-6)
+
+    def inverse_dynamics(self, q, dq, ddq):
+        return super().inverse_dynamics(q, dq, ddq) * (1.0 + 1e-8)
+
+
+def test_an_engine_that_declares_an_accuracy_has_its_pairs_judged_against_it():
+    mech = cl.load_path(FIXTURES / "fivebar.urdf")
+    result = cross_check(mech, [PinocchioEngine(mech), _Approximate(mech)], 6, seed=0, tolerance=1e-12)
+    st = result["pairs"][0]["quantities"]["inverse_dynamics"]
+    assert 5e-9 < st["relative"] < 2e-8  # above the tolerance, below the declared accuracy
+    assert st["tolerance"] == 1e-6 and "approximate" in st["tolerance_from"] and st["passes"]
 
 
 _CRANK_ROD_ROCKER = """<mujoco model="crank_rod_rocker">
