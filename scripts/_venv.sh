@@ -1,5 +1,5 @@
 # Sourced by scripts/run and scripts/test: make .venv (if missing) and install
-# the package into it (again whenever pyproject.toml changed since the last install).
+# the package into it (again whenever pyproject.toml, setup.py or the extension's native.c changed since).
 # Usage: . scripts/_venv.sh [EXTRAS]     EXTRAS e.g. "test"
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -10,7 +10,12 @@ if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
 stamp="$venv/.pps3-installed${extras:+-$extras}"
-if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
+# reinstall when the package description or the compiled extension's source is newer than the last install
+newer=""
+for f in "$root/pyproject.toml" "$root/setup.py" "$root/pps3_pin/codegen/native.c"; do
+    [ -f "$stamp" ] && [ "$f" -nt "$stamp" ] && newer="$f"
+done
+if [ ! -f "$stamp" ] || [ -n "$newer" ]; then
     start=$SECONDS
     echo "pps3: installing pps3-pin${extras:+[$extras]} and its dependencies into $venv" >&2
     echo "pps3: (a first install downloads about 1.2 GB: Pinocchio, MuJoCo, matplotlib...; 1-3 minutes)" >&2
