@@ -57,11 +57,20 @@ class Structure(NamedTuple):
     passive_rank: int
 
 
+def over_constraint(singular_values: np.ndarray, rank: int) -> float:
+    """The largest dropped singular value (beyond ``rank``) relative to the largest one when it is above
+    :data:`EXACT_REDUNDANCY` (rows only numerically dependent: closures over-constrained by a tolerance, e.g.
+    from CAD), else 0."""
+    sv = np.asarray(singular_values)
+    if not (sv.size > rank and sv[0] > 0):
+        return 0.0
+    worst = float(sv[rank:].max() / sv[0])
+    return worst if worst > EXACT_REDUNDANCY else 0.0
+
+
 def inconsistent(s: Structure) -> bool:
-    """Whether the dropped rows of ``s`` are only numerically dependent (singular values above
-    :data:`EXACT_REDUNDANCY` of the largest): closures over-constrained by a tolerance, e.g. from CAD."""
-    sv = np.asarray(s.singular_values)
-    return bool(sv.size and sv[0] > 0 and np.any(sv[s.rank :] > EXACT_REDUNDANCY * sv[0]))
+    """Whether the dropped rows of ``s`` are only numerically dependent (:func:`over_constraint`)."""
+    return over_constraint(s.singular_values, s.rank) > 0.0
 
 
 def rank(J: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:

@@ -10,9 +10,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: (model, extra arguments): the fixtures; the SPMs are CAD-like (axes 1e-7 m apart), judged at 1e-6; the 3PPS
-#: with its closed form as a user model, at 1e-12
-FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ("--tolerance", "1e-6") if "spm" in name else ())
+#: (model, extra arguments): the fixtures (the SPMs, CAD-like with axes 1e-7 m apart, judged at their default
+#: 1e-6), the 3PPS with its closed form as a user model, at 1e-12
+FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ())
             for name in ("delta", "fivebar", "leg", "floating", "spm", "spm_cad")] + [
     (ROOT / "urdf" / "pps3.urdf", ("--model", "pps3_pin.engines.closed_loop_user:model", "--tolerance", "1e-12"))]
 QUANTITIES = ("inverse_dynamics", "forward_dynamics", "mass_matrix", "dependent_positions")
@@ -37,7 +37,7 @@ def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Pa
     worst = {q: max((measure(p["quantities"][q]) for p in result["pairs"] if q in p["quantities"]), default=None)
              for q in QUANTITIES}
     cells = " | ".join("-" if v is None else f"{v:.1e}" for v in worst.values())
-    verdict = "passes" if result["passes"] else "FAILS"
+    verdict = f"{'passes' if result['passes'] else 'FAILS'} at {result['tolerance']:g}"
     return f"| `{model.name}`{note} | {len(result['engines'])} | {result['rejected']} | {cells} | {verdict} (exit {done.returncode}) |"
 
 
@@ -49,7 +49,8 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     print(f"`closed-loop compare MODEL --samples {args.samples} --seed {args.seed}` (extra arguments after the name); "
           "largest relative error over every pair, forward dynamics in force:\n")
-    print("| model | engines | rejected | inverse dynamics | forward dynamics | mass matrix | dependent positions | verdict |")
+    print("| model | engines | rejected | inverse dynamics | forward dynamics | mass matrix | dependent positions | "
+          "verdict |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
         for model, extra in [(m, ()) for m in args.models] or FIXTURES:

@@ -6,10 +6,12 @@ Engines (:mod:`closed_loop.compare`): ``pinocchio`` (closed_loop: RNEA + KKT), `
 ``--model package.module:NAME`` (:mod:`closed_loop.engine`). The samples: ``--samples`` draws of
 every independent coordinate uniform in its reference value +- ``--span`` (m or rad, clipped to the
 joint limits), velocities +- ``--velocity``, accelerations +- ``--acceleration``, seeded by ``--seed``;
-samples the loops cannot reach or where they are near-singular are rejected and counted.
+samples the loops cannot reach, where they are near-singular, or whose way from the reference nears a
+singular closure are rejected and counted.
 
-Exit status 0 when every pair agrees within ``--tolerance`` (relative; the closure residual absolute,
-m or rad), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
+Exit status 0 when every pair agrees within ``--tolerance`` (relative, forward dynamics in the force its
+difference amounts to; the closure residual absolute, m or rad; default 1e-9, or 1e-6 for numerically
+over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
 """
@@ -86,8 +88,9 @@ def add_parser(sub) -> None:
                    help="half-width of the velocity draw, m/s or rad/s (default 1)")
     p.add_argument("--acceleration", type=_bounded("--acceleration", 0.0, 1e5), default=5.0, metavar="PER_S2",
                    help="half-width of the acceleration draw, m/s^2 or rad/s^2 (default 5)")
-    p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=1e-9, metavar="T",
-                   help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9)")
+    p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
+                   help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
+                        "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
     p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.json",
                    help="write the result as JSON ('-': only the JSON, to standard output)")
     p.add_argument("--errors", metavar="FILE.csv", help="per-sample errors: one row per sample, one column per pair and quantity")
@@ -137,7 +140,7 @@ def summary(result: dict) -> str:
 def run(args) -> int:
     """The ``compare`` command (see the module docstring)."""
     import closed_loop
-    from closed_loop.compare import build_engines, cross_check, harness, load_for_comparison, sample
+    from closed_loop.compare import build_engines, cross_check, default_tolerance, harness, load_for_comparison, sample
     from closed_loop.cli.commands import load
 
     if args.samples > 1_000_000:
@@ -152,8 +155,9 @@ def run(args) -> int:
     samples = sample(mech, args.samples, args.seed, args.span, args.velocity, args.acceleration)
     bar = Fraction(args.tell, f"{len(samples)} samples on {len(engines)} engines", len(samples))
     jobs = args.jobs or os.cpu_count() or 1
+    tolerance = default_tolerance(mech) if args.tolerance is None else args.tolerance
     result = cross_check(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
-                         args.tolerance, jobs, bar.update, skipped, keep_values=args.errors is not None)  # fmt: skip
+                         tolerance, jobs, bar.update, skipped, keep_values=args.errors is not None)  # fmt: skip
     if args.errors is not None:
         values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
         header, rows = harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,

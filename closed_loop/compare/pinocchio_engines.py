@@ -28,8 +28,7 @@ import pinocchio as pin
 from closed_loop import dynamics
 from closed_loop.engine import ALL, Capabilities, body_placements, placement_layout
 
-#: singular values of the closure Jacobian below this fraction of the largest count as exactly redundant
-from closed_loop.structure import EXACT_REDUNDANCY
+from closed_loop.structure import over_constraint
 
 
 def positions_layout(mech) -> tuple[tuple[str, ...], np.ndarray]:
@@ -87,9 +86,8 @@ def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
     if not mech.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
-    s = np.asarray(mech.singular_values)
-    if s.size and s[0] > 0 and np.any((s[mech.rank:] > EXACT_REDUNDANCY * s[0])):
-        worst = float(s[mech.rank:].max() / s[0])
+    worst = over_constraint(mech.singular_values, mech.rank)
+    if worst:
         return (f"the closures are numerically over-constrained (dropped singular values up to {worst:.2g} of the "
                 "largest), which locks the proximal solver of constraintDynamics")  # fmt: skip
     return None
