@@ -134,3 +134,18 @@ def test_output_is_not_overwritten_without_force(capfd, tmp_path):
     assert "exists" in _one_line(code, err) and target.read_text() == "keep"
     code, _, _ = run(capfd, FIXTURES / "fivebar.urdf", "--samples", 2, "--jobs", 1, "-o", target, "--force")
     assert code == 0 and json.loads(target.read_text())["passes"] is True
+
+
+MJCF_FIXTURES = sorted(p.name for p in (ROOT / "tests" / "fixtures" / "mjcf").glob("*.xml") if p.name != "defaults_part.xml")
+
+
+@pytest.mark.parametrize("model", MJCF_FIXTURES)
+def test_every_engine_pair_agrees_on_the_mjcf_fixtures(capfd, tmp_path, model):
+    # defaults.xml: a four-bar whose closure Jacobian is poorly conditioned at the reference, where mujoco-file's
+    # assembly without a tangent prediction once jumped to the other assembly mode
+    out_json = tmp_path / "r.json"
+    code, out, err = run(capfd, ROOT / "tests" / "fixtures" / "mjcf" / model, "--samples", 8, "--jobs", 1,
+                         "-o", out_json)  # fmt: skip
+    result = json.loads(out_json.read_text())
+    assert code == 0 and result["passes"] is True and result["tolerance"] == 1e-9, out
+    assert {"pinocchio", "mujoco", "mujoco-file"} <= set(result["engines"])
