@@ -49,7 +49,7 @@ import math
 import os
 import re
 from contextlib import contextmanager
-from functools import lru_cache
+from functools import lru_cache, update_wrapper
 from importlib import import_module
 from pathlib import Path
 from typing import NamedTuple
@@ -544,4 +544,20 @@ def scalar_forward_dynamics(params: Params):
 #: the compiled entry of each scalar function (the names of :data:`pps3_pin.codegen.trace.FUNCTIONS`)
 _NATIVE_NAMES = {inverse_dynamics_scalar: "inverse_dynamics", forward_dynamics_scalar: "forward_dynamics",
                  mass_matrix_scalar: "mass_matrix"}  # fmt: skip
+
+
+def _compiled_entries() -> None:
+    """Where the compiled back end is selected at import, replace :func:`inverse_dynamics` and
+    :func:`forward_dynamics` by the extension's callables wrapping them (``native.entry``): the same
+    arguments and results, the shortest path (the last parameter set, (..., 3) float64 arrays, the
+    compiled back end still selected) in C without a Python frame, every other call the Python function
+    (``__wrapped__``, whose name, signature and docstring they carry)."""
+    global inverse_dynamics, forward_dynamics
+    make = getattr(_native, "entry", None)
+    if make is not None:
+        inverse_dynamics = update_wrapper(make("inverse_dynamics", inverse_dynamics, globals()), inverse_dynamics)
+        forward_dynamics = update_wrapper(make("forward_dynamics", forward_dynamics, globals()), forward_dynamics)
+
+
 select_backend()  # the default back end (compiled where it is built), chosen here, explicitly
+_compiled_entries()
