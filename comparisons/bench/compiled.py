@@ -7,7 +7,9 @@ before anything is timed), on the paper trajectory's samples (Eqs. 52-54):
 - :func:`compiled_rows`: one inverse- and one forward-dynamics call through
   :func:`pps3_pin.closed_form.dynamics.inverse_dynamics` / ``forward_dynamics`` with (3,) arrays, the raw
   float entry (:func:`pps3_pin.codegen.compiled.scalar_forward_dynamics`), inverse-dynamics batches of
-  N = 4001, 1e4 and 1e5 and a forward-dynamics batch of 1e5 (us/sample), the 4 s paper simulation at
+  N = 4001, 1e4 and 1e5 and a forward-dynamics batch of 1e5 (us/sample, CPU time on one thread), the
+  batches of 1e5 again split over the kernel's threads (:func:`pps3_pin.codegen.compiled.threads`; wall
+  time, since the CPU time of a threaded call sums its threads), the 4 s paper simulation at
   1 ms (:func:`pps3_pin.engines.simulation.simulate` of the closed form: its RK4 loop in C), and the
   same calls on the numpy back end for the ratios. Warm figures: every compiled call is made once
   before timing (the first-call costs are :mod:`comparisons.bench.startup`'s);
@@ -36,7 +38,7 @@ from pps3_pin.closed_form.model import ClosedFormModel
 from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.mechanism.trajectory import paper_trajectory
 
-from comparisons.bench.measure import median_time, tiled
+from comparisons.bench.measure import median_time, tiled, wall_clock
 
 BATCHES = (4001, 10_000, 100_000)
 
@@ -51,10 +53,12 @@ def _numpy_kernel(fn):
         return fn()
 
 
-def _timings(p: Params, repeats: int, min_time: float, known: dict[str, float] | None = None) -> dict[str, float]:
-    """Warm per-call times (µs; batches µs/sample) on the back end in use, keys as in ``known`` (taken from
-    there when given): ``id_single_us``, ``fd_single_us``, ``id_batch_N`` (N in :data:`BATCHES`), ``fd_batch_N``
-    (N = 100000)."""
+def _timings(p: Params, repeats: int, min_time: float, known: dict[str, float] | None = None,
+             threaded: bool = False) -> dict[str, float]:  # fmt: skip
+    """Warm per-call times (µs; batches µs/sample, on one thread) on the back end in use, keys as in ``known``
+    (taken from there when given): ``id_single_us``, ``fd_single_us``, ``id_batch_N`` (N in :data:`BATCHES`),
+    ``fd_batch_N`` (N = 100000); with ``threaded`` also ``id_batch_100000_threaded`` and
+    ``fd_batch_100000_threaded``, the batches of 1e5 on the kernel's threads in wall time."""
     out = dict(known or {})
     tr = paper_trajectory(p)
     tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, p)
@@ -68,9 +72,14 @@ def _timings(p: Params, repeats: int, min_time: float, known: dict[str, float] |
         calls[f"id_batch_{n}"] = (lambda x=x: dynamics.inverse_dynamics(*x, p), n)
     xf = [tiled(y, 100_000) for y in (tr.qa, tr.dqa, tau)]
     calls["fd_batch_100000"] = (lambda: dynamics.forward_dynamics(*xf, p), 100_000)
-    for key, (fn, n) in calls.items():
-        if key not in out:
-            out[key] = median_time(fn, repeats, min_time) / n * 1e6
+    with compiled.using_threads(1):
+        for key, (fn, n) in calls.items():
+            if key not in out:
+                out[key] = median_time(fn, repeats, min_time) / n * 1e6
+    if threaded:
+        for key in ("id_batch_100000", "fd_batch_100000"):
+            fn, n = calls[key]
+            out[f"{key}_threaded"] = median_time(fn, repeats, min_time, wall_clock) / n * 1e6
     return out
 
 
@@ -89,7 +98,8 @@ def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: floa
     tau = dynamics.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, p)
     forces = PiecewiseLinear(tr.t, tau)
     simulate(Simulator(ClosedFormModel(p)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.01, 1e-3)  # warm: first calls not timed
-    c = _timings(p, repeats, min_time, known)
+    c = _timings(p, repeats, min_time, known, threaded=True)
+    threads = compiled.threads()
     n = _numpy_kernel(lambda: _timings(p, repeats, min_time))
     f = compiled.scalar_forward_dynamics(p)
     x = [*tr.qa[1234].tolist(), *tr.dqa[1234].tolist(), *tau[1234].tolist()]
@@ -105,6 +115,13 @@ def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: floa
                c[f"id_batch_{k}"]) for k in BATCHES),
         _row("compiled_fd_batch_100000_us_per_sample", "compiled forward dynamics, batch N=100000", "us/sample",
              c["fd_batch_100000"]),
+        _row("compiled_threads", "threads of the compiled batches of 2 * 8192 samples or more", "", threads),
+        _row("compiled_id_batch_100000_threaded_us_per_sample",
+             f"compiled inverse dynamics, batch N=100000 on {threads} thread(s), wall time", "us/sample",
+             c["id_batch_100000_threaded"]),
+        _row("compiled_fd_batch_100000_threaded_us_per_sample",
+             f"compiled forward dynamics, batch N=100000 on {threads} thread(s), wall time", "us/sample",
+             c["fd_batch_100000_threaded"]),
         _row("compiled_simulation_4s_s", "compiled RK4 simulation of the paper's 4 s at 1 ms", "s", sim),
         _row("numpy_id_single_us", "numpy kernel inverse dynamics, one call", "us", n["id_single_us"]),
         _row("numpy_fd_single_us", "numpy kernel forward dynamics, one call", "us", n["fd_single_us"]),

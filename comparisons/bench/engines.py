@@ -5,7 +5,8 @@ r"""The bench's engine rows (``pps3 bench``): the compiled closed form, its C ex
 - ``kernel_backend``: the closed-form kernel's back end in this run and why
   (:func:`pps3_pin.closed_form.kernel.backend_status`: the C extension, or numpy);
 - ``compiled``: rows of :func:`comparisons.bench.compiled.compiled_rows` (single calls, the float
-  entry, batches, the 4 s simulation with its RK4 loop in C, the numpy back end beside them); the
+  entry, batches on one thread, the batches of 1e5 split over the kernel's threads in wall time, which
+  the batch targets compare, the 4 s simulation with its RK4 loop in C, the numpy back end beside them); the
   single calls and batches through :mod:`pps3_pin.closed_form.dynamics` are the bench's own
   closed-form figures (that path *is* the compiled one where the extension is built), not measured twice;
 - ``c_export``: rows of :func:`comparisons.bench.compiled.c_export_rows` (none without a C compiler);
@@ -41,8 +42,8 @@ TARGETS_COMPILED = (
     ("fd_single_us", "forward dynamics, one call, dynamics.forward_dynamics((3,) arrays)", "us", "<=", 0.4),
     ("mj_inverse_over_id_single", "mj_inverse / closed-form inverse dynamics, (3,) arrays", "x", ">=", 10.0),
     ("mj_forward_over_fd_single", "mj_forward / closed-form forward dynamics, (3,) arrays", "x", ">=", 10.0),
-    ("id_batch_100000_us", "inverse dynamics, batch N=100000", "us/sample", "<=", 0.02),
-    ("fd_batch_100000_us", "forward dynamics, batch N=100000", "us/sample", "<=", 0.02),
+    ("id_batch_100000_us", "inverse dynamics, batch N=100000 on the kernel's threads, wall time", "us/sample", "<=", 0.02),
+    ("fd_batch_100000_us", "forward dynamics, batch N=100000 on the kernel's threads, wall time", "us/sample", "<=", 0.02),
     ("simulation_4s_s", "closed-form simulation of the paper's 4 s at 1 ms (RK4), in process", "s", "<=", 0.01),
     ("inverse_dynamics_over_params", "pps3 inverse-dynamics (4001 rows) / pps3 params, whole process", "x", "<=", 1.3),
     ("pps3_help_s", "pps3 --help, whole process", "s", "<=", 0.3),
@@ -102,8 +103,8 @@ def engine_results(p: Params, closed_form: dict[str, Any], pinocchio: dict[str, 
         "fd_single_us": cf["forward_dynamics_single_us"],
         "mj_inverse_over_id_single": ratios["mj_inverse_over_closed_form_inverse_single"],
         "mj_forward_over_fd_single": ratios["mj_forward_over_closed_form_forward_single"],
-        "id_batch_100000_us": batch["100000"],
-        "fd_batch_100000_us": have.get("compiled_fd_batch_100000_us_per_sample"),
+        "id_batch_100000_us": have.get("compiled_id_batch_100000_threaded_us_per_sample"),
+        "fd_batch_100000_us": have.get("compiled_fd_batch_100000_threaded_us_per_sample"),
         "simulation_4s_s": sim_s,
         **{key: have[key] for key in ("inverse_dynamics_over_params", "pps3_help_s", "closed_loop_help_s")},
     }

@@ -24,24 +24,27 @@ import numpy as np
 clock = time.process_time
 #: its name, as the bench reports it
 CLOCK_NAME = "CPU time of the process (user + system)"
+#: the clock of the batches split over threads, whose CPU time is the sum over the threads: elapsed seconds
+wall_clock = time.perf_counter
 
 
-def median_time(fn: Callable[[], Any], repeats: int, min_time: float) -> float:
-    """Median seconds per call of ``fn`` over ``repeats`` runs (:data:`clock`), after a warm-up call that sets
-    the loop count."""
-    t0 = clock()
+def median_time(fn: Callable[[], Any], repeats: int, min_time: float, timer: Callable[[], float] | None = None) -> float:
+    """Median seconds per call of ``fn`` over ``repeats`` runs of ``timer`` (:data:`clock` by default), after a
+    warm-up call that sets the loop count."""
+    now = timer or clock
+    t0 = now()
     fn()
-    first = max(clock() - t0, 1e-6)
+    first = max(now() - t0, 1e-6)
     number = max(1, math.ceil(min_time / first))
     times = []
     enabled = gc.isenabled()
     gc.disable()
     try:
         for _ in range(repeats):
-            t0 = clock()
+            t0 = now()
             for _ in range(number):
                 fn()
-            times.append((clock() - t0) / number)
+            times.append((now() - t0) / number)
     finally:
         if enabled:
             gc.enable()

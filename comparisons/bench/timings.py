@@ -18,7 +18,8 @@ Measured in one run:
 
 Every timing: one warm-up call, then ``repeats`` runs of ``number`` calls (``number``
 chosen so that a run lasts about ``min_time``), the median of the per-call times, in CPU
-time of the process (:data:`comparisons.bench.measure.clock`: the wall time on an idle
+time of the process on one thread (the compiled kernel's batches are measured with one thread here;
+:mod:`comparisons.bench.compiled` adds them split over threads, in wall time) (:data:`comparisons.bench.measure.clock`: the wall time on an idle
 machine, and not inflated by other processes on a shared one); the load average at the
 start is recorded beside.
 :data:`TARGETS` are the project's goals on its 2-core machine; tests check the fields,
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from pps3_pin.closed_form import dynamics
+from pps3_pin.codegen import compiled
 from pps3_pin.mechanism.params import Params, resolve
 from pps3_pin.engines.registry import get_model
 from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate
@@ -88,7 +90,8 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     batch = {}
     for n in (4001, 10_000, 100_000):
         x = [tiled(a, n) for a in (qa, dqa, ddqa)]
-        batch[str(n)] = median_time(lambda: dynamics.inverse_dynamics(*x, p), reps, tmin) / n * 1e6
+        with compiled.using_threads(1):  # CPU time of one thread: the threaded batches are compiled rows
+            batch[str(n)] = median_time(lambda: dynamics.inverse_dynamics(*x, p), reps, tmin) / n * 1e6
     cf["inverse_dynamics_batch_us_per_sample"] = batch
     q1, v1, a1 = qa[1234].copy(), dqa[1234].copy(), ddqa[1234].copy()
     cf["inverse_dynamics_single_us"] = median_time(lambda: dynamics.inverse_dynamics(q1, v1, a1, p), reps, tmin) * 1e6
@@ -129,7 +132,8 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
     scaling = {"n": [], "seconds": [], "us_per_sample": [], "peak_bytes": []}
     for n in settings.scaling:
         x = [tiled(a, n) for a in (qa, dqa, ddqa)]
-        s = median_time(lambda: dynamics.inverse_dynamics(*x, p), max(3, reps // 2), tmin)
+        with compiled.using_threads(1):
+            s = median_time(lambda: dynamics.inverse_dynamics(*x, p), max(3, reps // 2), tmin)
         scaling["n"].append(n)
         scaling["seconds"].append(s)
         scaling["us_per_sample"].append(s / n * 1e6)

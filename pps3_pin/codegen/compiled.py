@@ -12,13 +12,18 @@ directly. This module adds, on the same selection:
 - :func:`scalar_forward_dynamics`: a function of 9 floats returning 3, for integrators stepping
   one state at a time;
 - :func:`try_simulate`: the closed form's RK4 simulation with the whole loop in C, and
-  :func:`simulate_pieces`, the same run in pieces of bounded memory.
+  :func:`simulate_pieces`, the same run in pieces of bounded memory;
+- :func:`threads`, :func:`set_threads` and :func:`using_threads`: how many threads a large batch
+  (``2 * native.MIN_SLICE`` samples or more) is split over; by default the environment variable
+  ``PPS3_THREADS`` when it is a positive integer, else the number of CPUs the process may run on. The
+  results are the same for every number of threads (each sample is computed alone).
 
 Without the compiled back end both fall back to the numpy kernel (same results, slower).
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from functools import partial
 
 import numpy as np
@@ -36,6 +41,34 @@ def available() -> bool:
 def status() -> str:
     """One line: the back end in use and why (:func:`pps3_pin.closed_form.kernel.backend_status`)."""
     return kernel.backend_status()
+
+
+def threads() -> int:
+    """The number of threads a batch of ``2 * native.MIN_SLICE`` samples or more is split over (1 without the
+    compiled back end)."""
+    native = kernel.native_module()
+    return 1 if native is None else native.threads()
+
+
+def set_threads(n: int) -> int:
+    """Split large batches over ``n`` threads (``n >= 1``, at most 64; a :class:`ValueError` otherwise) and
+    return the previous number; nothing to set (1 returned) without the compiled back end."""
+    native = kernel.native_module()
+    if native is None:
+        if int(n) < 1:
+            raise ValueError("set_threads(): the number of threads must be at least 1")
+        return 1
+    return native.set_threads(int(n))
+
+
+@contextmanager
+def using_threads(n: int):
+    """Inside this block large batches run on ``n`` threads (:func:`set_threads`); the previous number after it."""
+    before = set_threads(n)
+    try:
+        yield
+    finally:
+        set_threads(before)
 
 
 def scalar_forward_dynamics(params):

@@ -42,6 +42,8 @@ static npy_intp samples(PyObject *const *args, int count, const double **xs)
     return PyArray_SIZE(first) / 3;
 }
 
+static PyArray_Descr *float64; /* numpy's float64 descriptor, taken at import */
+
 /* A new float64 array shaped like `like` (..., 3) but (..., n_out). */
 static PyArrayObject *new_output(PyArrayObject *like, int n_out)
 {
@@ -50,7 +52,8 @@ static PyArrayObject *new_output(PyArrayObject *like, int n_out)
     for (int d = 0; d < nd - 1; ++d)
         shape[d] = PyArray_DIM(like, d);
     shape[nd - 1] = n_out;
-    return (PyArrayObject *)PyArray_SimpleNew(nd, shape, NPY_DOUBLE);
+    Py_INCREF(float64); /* the reference PyArray_NewFromDescr takes */
+    return (PyArrayObject *)PyArray_NewFromDescr(&PyArray_Type, float64, nd, shape, NULL, NULL, 0, NULL);
 }
 
 /* forward_dynamics_floats(k, q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3), plain floats (SI units). */
@@ -301,6 +304,7 @@ ENTRY = r"""
 /* Entry: kernel.inverse_dynamics / forward_dynamics as one callable, without a Python frame on the shortest
  * path (see pps3_pin.codegen.extension_c). */
 typedef PyObject *(*entry_fn)(PyObject *, PyObject *const *, Py_ssize_t);
+typedef void (*one_fn)(const double *restrict k, const double *restrict x, double *restrict o);
 
 typedef struct {
     PyObject_HEAD
@@ -311,9 +315,18 @@ typedef struct {
     PyObject *name;     /* the function's name */
     PyObject *dict;     /* __dict__ (functools.update_wrapper fills it) */
     entry_fn compute;   /* py_inverse_dynamics or py_forward_dynamics */
+    one_fn one;         /* inverse_dynamics_one or forward_dynamics_one: three (3,) arrays */
 } Entry;
 
 static PyObject *str_native, *str_last, *str_params;
+
+/* A float64 array of shape (3,), C-contiguous and aligned (the single sample of the entries). */
+static int vector3(PyObject *obj)
+{
+    PyArrayObject *a = (PyArrayObject *)obj;
+    return PyArray_CheckExact(obj) && PyArray_NDIM(a) == 1 && PyArray_DIM(a, 0) == 3 && PyArray_TYPE(a) == NPY_DOUBLE &&
+           PyArray_ISCARRAY_RO(a);
+}
 
 static PyObject *entry_call(PyObject *obj, PyObject *const *args, size_t nargsf, PyObject *kwnames)
 {
@@ -336,6 +349,19 @@ static PyObject *entry_call(PyObject *obj, PyObject *const *args, size_t nargsf,
     if (!last || !PyTuple_CheckExact(last) || PyTuple_GET_SIZE(last) != 3 || PyTuple_GET_ITEM(last, 0) != params)
         goto fallback;
     {
+        const double *k = constants(PyTuple_GET_ITEM(last, 2));
+        if (k && vector3(args[0]) && vector3(args[1]) && vector3(args[2])) { /* one sample: straight to NAME_one */
+            npy_intp three = 3;
+            double x[9];
+            Py_INCREF(float64);
+            PyObject *out = PyArray_NewFromDescr(&PyArray_Type, float64, 1, &three, NULL, NULL, 0, NULL);
+            if (!out) return NULL;
+            for (int j = 0; j < 3; ++j)
+                for (int c = 0; c < 3; ++c)
+                    x[3 * j + c] = ((const double *)PyArray_DATA((PyArrayObject *)args[j]))[c];
+            self->one(k, x, (double *)PyArray_DATA((PyArrayObject *)out));
+            return out;
+        }
         PyObject *call[4] = {PyTuple_GET_ITEM(last, 2), args[0], args[1], args[2]};
         PyObject *out = self->compute(native, call, 4);
         if (out != Py_NotImplemented) return out; /* the result, or NULL with the error */
@@ -433,15 +459,16 @@ static PyTypeObject EntryType = {
 static PyObject *py_entry(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     entry_fn compute;
+    one_fn one;
     Entry *self;
     if (nargs != 3 || !PyUnicode_Check(args[0]) || !PyCallable_Check(args[1]) || !PyDict_Check(args[2])) {
         PyErr_SetString(PyExc_TypeError, "entry() takes a name, a callable and a dict");
         return NULL;
     }
     if (PyUnicode_CompareWithASCIIString(args[0], "inverse_dynamics") == 0)
-        compute = py_inverse_dynamics;
+        compute = py_inverse_dynamics, one = inverse_dynamics_one;
     else if (PyUnicode_CompareWithASCIIString(args[0], "forward_dynamics") == 0)
-        compute = py_forward_dynamics;
+        compute = py_forward_dynamics, one = forward_dynamics_one;
     else {
         PyErr_Format(PyExc_ValueError, "entry(): no compiled entry %R", args[0]);
         return NULL;
@@ -449,6 +476,7 @@ static PyObject *py_entry(PyObject *module, PyObject *const *args, Py_ssize_t na
     if (!(self = PyObject_GC_New(Entry, &EntryType))) return NULL;
     self->vectorcall = entry_call;
     self->compute = compute;
+    self->one = one;
     self->name = Py_NewRef(args[0]);
     self->fallback = Py_NewRef(args[1]);
     self->globals = Py_NewRef(args[2]);
@@ -490,6 +518,7 @@ PyMODINIT_FUNC PyInit_native(void)
 {
     import_array();
     n_threads = default_threads();
+    if (!(float64 = PyArray_DescrFromType(NPY_DOUBLE))) return NULL;
     if (PyType_Ready(&EntryType) < 0) return NULL;
     if (!(str_native = PyUnicode_InternFromString("_native")) || !(str_last = PyUnicode_InternFromString("_last")) ||
         !(str_params = PyUnicode_InternFromString("params")))
