@@ -11,6 +11,7 @@ from comparisons.bench.engines import PAPER_STEPS, TARGETS_COMPILED, check_targe
 from comparisons.bench.timings import TARGETS, format_report, peak_memory
 from comparisons.cli.main import main
 from pps3_pin.closed_form import kernel
+from pps3_pin.codegen import compiled
 
 FIELDS = {
     "machine": {"python", "numpy", "pinocchio", "mujoco", "cpus", "platform", "processor", "load_average_1min"},
@@ -35,7 +36,8 @@ LISTS = ("targets", "compiled_targets", "compiled", "c_export", "first_call", "s
 COMPILED = {"compiled_id_single_us", "compiled_fd_single_us", "compiled_fd_float_us", "compiled_simulation_4s_s",
             *(f"{w}_id_batch_{n}_us_per_sample" for w in ("compiled", "numpy") for n in (4001, 10000, 100000)),
             "numpy_id_single_us", "numpy_fd_single_us", "ratio_fd_single_numpy_over_compiled",
-            "compiled_fd_batch_100000_us_per_sample", "numpy_fd_batch_100000_us_per_sample",
+            "compiled_fd_batch_100000_us_per_sample", "numpy_fd_batch_100000_us_per_sample", "compiled_threads",
+            "compiled_id_batch_100000_threaded_us_per_sample", "compiled_fd_batch_100000_threaded_us_per_sample",
             "ratio_id_batch_100000_numpy_over_compiled"}  # fmt: skip
 SIMULATION = {"duration_s", "step_s", "steps", "seconds", "seconds_per_4s"}
 
@@ -112,10 +114,13 @@ def test_bench_quick_engine_rows_ratios_and_compiled_targets(quick, capsys):
                         mj["mj_step_rk4_us"] * PAPER_STEPS * 1e-6 / rows["compiled_simulation_4s_s"]["value"])
     assert [t["name"] for t in data["compiled_targets"]] == [t[0] for t in TARGETS_COMPILED]
     by_name = {t["name"]: t for t in data["compiled_targets"]}
-    assert by_name["fd_batch_100000_us"]["measured"] == rows["compiled_fd_batch_100000_us_per_sample"]["value"]
+    # the batch targets: the batches of 1e5 on the kernel's threads, in wall time
+    assert rows["compiled_threads"]["value"] == compiled.threads() >= 1
+    assert f"on {compiled.threads()} thread(s), wall time" in rows["compiled_fd_batch_100000_threaded_us_per_sample"]["description"]
+    assert by_name["fd_batch_100000_us"]["measured"] == rows["compiled_fd_batch_100000_threaded_us_per_sample"]["value"]
+    assert by_name["id_batch_100000_us"]["measured"] == rows["compiled_id_batch_100000_threaded_us_per_sample"]["value"]
     assert by_name["mj_forward_over_fd_single"]["measured"] == ratios["mj_forward_over_closed_form_forward_single"]
     assert by_name["mj_inverse_over_id_single"]["measured"] == ratios["mj_inverse_over_closed_form_inverse_single"]
-    assert by_name["id_batch_100000_us"]["measured"] == cf["inverse_dynamics_batch_us_per_sample"]["100000"]
     start = {r["key"]: r["value"] for r in data["startup"]}
     assert math.isclose(start["inverse_dynamics_over_params"], start["inverse_dynamics_4001_s"] / start["pps3_params_s"])
     assert by_name["pps3_help_s"]["measured"] == start["pps3_help_s"]
