@@ -14,8 +14,12 @@ Eq. 48 mass matrix) it holds
   branch and no aliasing (``restrict``), which the compiler vectorises;
 - ``NAME(k, x0, ...)``: the Python entry (``METH_FASTCALL``): float64 C-contiguous arrays of one shape
   (..., 3) in, a new array (..., n_out) out; one sample goes straight to ``NAME_one``, a batch through
-  the blocks (the GIL released from 4096 samples); anything else returns ``NotImplemented`` (the caller
-  converts and calls again, or runs the numpy kernel).
+  the blocks (the GIL released from 4096 samples, split over threads from ``2 * MIN_SLICE``); anything
+  else returns ``NotImplemented`` (the caller converts and calls again, or runs the numpy kernel).
+
+The hand-written C around them is :mod:`pps3_pin.codegen.extension_c`'s (checks, the float entry, the
+RK4 loop, the module) and :mod:`pps3_pin.codegen.extension_calls`'s (the threads, and ``entry(name,
+fallback, globals)``: the callables that replace the kernel's ``inverse_dynamics`` and ``forward_dynamics``).
 
 ``SOURCE_DIGEST`` (a hash of the generated text, compiled in) lets the kernel notice a build older
 than a ``native.c`` beside it (:func:`pps3_pin.closed_form.kernel.select_backend`). Besides:
@@ -32,7 +36,8 @@ import hashlib
 import re
 
 from pps3_pin.codegen import trace as codegen
-from pps3_pin.codegen.extension_c import COMMON, ENTRY, TAIL
+from pps3_pin.codegen.extension_c import COMMON, TAIL
+from pps3_pin.codegen.extension_calls import ENTRY, THREADS
 
 BLOCK = 64  #: samples per block in the batch loops (measured: 32-64 run ~12 % faster than 256; rows and spills stay in L1)
 
@@ -79,7 +84,7 @@ def extension_source(params=None) -> str:
     parts = [_HEAD.format(ops=ops, n=len(codegen.flatten_constants(K)), block=BLOCK)]
     for name, _, inputs, n_out in codegen.FUNCTIONS:
         parts += [_one(name, trs[name]), _block(name, trs[name], n_out)]
-    parts.append(COMMON)
+    parts += [COMMON, THREADS]
     for name, _, inputs, n_out in codegen.FUNCTIONS:
         parts.append(_entry(name, len(inputs) // 3, n_out))
     parts += [ENTRY, TAIL]
