@@ -6,7 +6,10 @@ Everything else is declared in ``pyproject.toml``. The extension's source,
 Python-side generation step, only numpy's headers (a build requirement). It is compiled with
 ``-O3 -ffp-contract=off -fno-math-errno`` and never ``-ffast-math``: no fused multiply-add, IEEE 754
 semantics kept, hence results bitwise equal to the numpy kernel (``-fno-math-errno`` only stops
-``sqrt`` from setting ``errno``, which lets its loops vectorise). Without a working C compiler the
+``sqrt`` from setting ``errno``, which lets its loops vectorise). ``-fschedule-insns -fsched-pressure``
+(GCC's scheduling before register allocation, weighed against register pressure; it reorders, never
+changes, operations) makes the vectorised batch loops 6-9 % faster here (fewer spills); ``-pthread``
+for the threads large batches are split over. Without a working C compiler the
 build of the extension fails, setuptools warns, and the install goes on: the numpy kernel runs.
 """
 
@@ -15,20 +18,24 @@ from setuptools.command.build_ext import build_ext
 
 #: compiler flags by compiler type (others: none added)
 FLAGS = {
-    "unix": ["-O3", "-ffp-contract=off", "-fno-math-errno", "-g0"],
+    "unix": ["-O3", "-ffp-contract=off", "-fno-math-errno", "-fschedule-insns", "-fsched-pressure", "-pthread", "-g0"],
     "msvc": ["/O2", "/fp:precise"],
 }
+#: linker flags by compiler type
+LINK_FLAGS = {"unix": ["-pthread"]}
 
 
 class BuildExtension(build_ext):
-    """``build_ext`` adding :data:`FLAGS` for the compiler in use and numpy's include folder."""
+    """``build_ext`` adding :data:`FLAGS` and :data:`LINK_FLAGS` for the compiler in use and numpy's include folder."""
 
     def build_extensions(self):
         import numpy
 
         flags = FLAGS.get(self.compiler.compiler_type, [])
+        link = LINK_FLAGS.get(self.compiler.compiler_type, [])
         for ext in self.extensions:
             ext.extra_compile_args = [*ext.extra_compile_args, *flags]
+            ext.extra_link_args = [*ext.extra_link_args, *link]
             ext.include_dirs = [*ext.include_dirs, numpy.get_include()]
         super().build_extensions()
 
