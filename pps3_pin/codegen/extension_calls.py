@@ -15,7 +15,7 @@ THREADS = r"""
 /* Batches of at least 2 * MIN_SLICE samples split over up to n_threads threads (POSIX threads; elsewhere one):
  * consecutive slices of whole blocks, the first on the calling thread. Each sample is computed alone, so the
  * results are the same for every number of threads. */
-#define MIN_SLICE 8192
+#define MIN_SLICE 4096 /* measured: starting and joining a thread costs ~40 us; 8192 samples on 2 threads take 0.72x */
 #define MAX_THREADS 64
 #if defined(__unix__) || defined(__APPLE__)
 #include <pthread.h>

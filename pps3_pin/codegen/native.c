@@ -16,7 +16,7 @@
 #define N_CONSTANTS 31
 #define BLOCK 64
 #define RELEASE_GIL_FROM 4096
-#define SOURCE_DIGEST "ef60421c3fb1eec6"
+#define SOURCE_DIGEST "b391fdbe106c5595"
 
 /* The block loops are also compiled for AVX2 (4 doubles a vector; chosen at load time where the CPU has
  * it) on x86-64 with GCC or Clang; no FMA either way. */
@@ -3465,7 +3465,7 @@ static PyObject *py_simulate_rk4(PyObject *self, PyObject *const *args, Py_ssize
 /* Batches of at least 2 * MIN_SLICE samples split over up to n_threads threads (POSIX threads; elsewhere one):
  * consecutive slices of whole blocks, the first on the calling thread. Each sample is computed alone, so the
  * results are the same for every number of threads. */
-#define MIN_SLICE 8192
+#define MIN_SLICE 4096 /* measured: starting and joining a thread costs ~40 us; 8192 samples on 2 threads take 0.72x */
 #define MAX_THREADS 64
 #if defined(__unix__) || defined(__APPLE__)
 #include <pthread.h>
