@@ -35,7 +35,10 @@ points are :func:`inverse_dynamics_scalar`, :func:`forward_dynamics_scalar` and
 :func:`force_terms` (the parts of Eq. 47, by switching gravity, springs, velocities or
 accelerations off) run on the back end chosen by :func:`select_backend`: the C extension compiled
 from this kernel's trace (:mod:`pps3_pin.codegen.native`, the default where it is built; bitwise the
-same numbers) or numpy, through one dispatch, :func:`_batched`. The geometry
+same numbers) or numpy, through one dispatch, :func:`_batched`. Where the compiled back end is selected
+at import, :func:`inverse_dynamics` and :func:`forward_dynamics` are the extension's callables wrapping
+the Python functions below (:func:`_compiled_entries`): the same calls and results, the common one
+without a Python frame. The geometry
 (:math:`A`, :math:`c(s)`, :math:`R`, :math:`P_i`) comes from :mod:`pps3_pin.mechanism.geometry`.
 Tests hold the kernel to the paper's route (:func:`pps3_pin.closed_form.dynamics.paper_inverse_dynamics`),
 to an independent Newton-Euler derivation and to Pinocchio. Inputs are expected inside
