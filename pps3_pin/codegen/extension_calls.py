@@ -1,8 +1,10 @@
 r"""The C of ``native.c`` that makes its calls fast (assembled by :mod:`pps3_pin.codegen.extension`).
 
-- :data:`THREADS`: the split of large batches over threads (``run_many``: consecutive slices of whole
-  blocks, one a thread, from ``2 * MIN_SLICE`` samples; every sample is computed alone, so the results do
-  not depend on the number of threads), ``threads()`` and ``set_threads(n)``;
+- :data:`THREADS`: large batches (``2 * MIN_SLICE`` samples or more) on several threads (``run_many``: each
+  thread takes chunks of ``CHUNK`` consecutive samples from a shared counter until none is left, so a thread
+  slowed down by other processes does less, and the call does not wait for a thread that has taken none;
+  every sample is computed alone, so the results do not depend on the number of threads), ``threads()``
+  and ``set_threads(n)``;
 - :data:`ENTRY`: the type ``Entry``, a Python callable that *is* :func:`pps3_pin.closed_form.kernel.inverse_dynamics`
   or ``forward_dynamics`` while the compiled back end is selected at import. It takes the Python
   function's arguments ``(qa, dqa, x, params=None)``; when the kernel's ``_native`` is this module, the
@@ -12,12 +14,15 @@ r"""The C of ``native.c`` that makes its calls fast (assembled by :mod:`pps3_pin
 """
 
 THREADS = r"""
-/* Batches of at least 2 * MIN_SLICE samples split over up to n_threads threads (POSIX threads; elsewhere one):
- * consecutive slices of whole blocks, the first on the calling thread. Each sample is computed alone, so the
- * results are the same for every number of threads. */
+/* Batches of at least 2 * MIN_SLICE samples run on up to n_threads threads (POSIX threads with GCC or Clang's
+ * atomics; elsewhere one): the calling thread and the ones it starts take chunks of CHUNK consecutive samples
+ * from a shared counter until none is left, so a thread slowed down by other processes takes fewer chunks, and
+ * the call returns once every chunk is done, without waiting for a thread that has not taken any (it finds
+ * none left and ends). Each sample is computed alone, so the results are the same for every split. */
 #define MIN_SLICE 4096 /* measured: starting and joining a thread costs ~40 us; 8192 samples on 2 threads take 0.72x */
+#define CHUNK 2048     /* samples a chunk (whole blocks) */
 #define MAX_THREADS 64
-#if defined(__unix__) || defined(__APPLE__)
+#if (defined(__unix__) || defined(__APPLE__)) && (defined(__GNUC__) || defined(__clang__))
 #include <pthread.h>
 #include <sched.h>
 #include <unistd.h>
@@ -28,20 +33,94 @@ typedef void (*many_fn)(const double *restrict k, const double *const *xs, doubl
 
 static int n_threads = 1; /* threads for large batches: default_threads() at import, set_threads() */
 
-struct slice {
+#ifdef HAVE_THREADS
+/* One batch shared by its threads; freed by the last one to let go of it (refs). */
+struct work {
     many_fn fn;
     const double *k;
     const double *xs[3];
+    int n_arrays, n_out;
     double *out;
     npy_intp n;
+    npy_intp next; /* the first sample no thread has taken yet (atomic) */
+    npy_intp done; /* samples computed (under lock) */
+    int refs;      /* the threads holding the batch (atomic) */
+    pthread_mutex_t lock;
+    pthread_cond_t finished;
 };
 
-static void *run_slice(void *arg)
+static void release_work(struct work *w)
 {
-    struct slice *s = (struct slice *)arg;
-    s->fn(s->k, s->xs, s->out, s->n);
+    if (__atomic_sub_fetch(&w->refs, 1, __ATOMIC_ACQ_REL) == 0) {
+        pthread_mutex_destroy(&w->lock);
+        pthread_cond_destroy(&w->finished);
+        free(w);
+    }
+}
+
+/* Take chunks of w until none is left. */
+static void take_chunks(struct work *w)
+{
+    for (;;) {
+        const npy_intp lo = __atomic_fetch_add(&w->next, (npy_intp)CHUNK, __ATOMIC_RELAXED);
+        if (lo >= w->n) return;
+        const npy_intp m = w->n - lo < CHUNK ? w->n - lo : CHUNK;
+        const double *xs[3];
+        for (int j = 0; j < w->n_arrays; ++j)
+            xs[j] = w->xs[j] + 3 * lo;
+        w->fn(w->k, xs, w->out + (npy_intp)w->n_out * lo, m);
+        pthread_mutex_lock(&w->lock);
+        w->done += m;
+        if (w->done == w->n) pthread_cond_signal(&w->finished);
+        pthread_mutex_unlock(&w->lock);
+    }
+}
+
+static void *worker(void *arg)
+{
+    take_chunks((struct work *)arg);
+    release_work((struct work *)arg);
     return NULL;
 }
+
+/* fn over n samples on `parts` threads (the calling one included); 0 if the batch could not be set up. */
+static int run_threads(many_fn fn, const double *k, const double *const *xs, int n_arrays, double *out, int n_out,
+                       npy_intp n, npy_intp parts)
+{
+    struct work *w = (struct work *)malloc(sizeof *w);
+    pthread_attr_t attr;
+    if (!w) return 0;
+    w->fn = fn, w->k = k, w->n_arrays = n_arrays, w->n_out = n_out, w->out = out, w->n = n;
+    w->next = 0, w->done = 0, w->refs = 1;
+    for (int j = 0; j < n_arrays; ++j)
+        w->xs[j] = xs[j];
+    if (pthread_mutex_init(&w->lock, NULL) != 0) {
+        free(w);
+        return 0;
+    }
+    if (pthread_cond_init(&w->finished, NULL) != 0) {
+        pthread_mutex_destroy(&w->lock);
+        free(w);
+        return 0;
+    }
+    if (pthread_attr_init(&attr) == 0) {
+        pthread_attr_setdetachstate(&attr, PTHREAD_CREATE_DETACHED);
+        for (npy_intp p = 1; p < parts; ++p) { /* a thread that cannot be started leaves its chunks to the others */
+            pthread_t th;
+            __atomic_add_fetch(&w->refs, 1, __ATOMIC_RELAXED);
+            if (pthread_create(&th, &attr, worker, w) != 0) __atomic_sub_fetch(&w->refs, 1, __ATOMIC_RELAXED);
+        }
+        pthread_attr_destroy(&attr);
+    }
+    take_chunks(w);
+    pthread_mutex_lock(&w->lock);
+    while (w->done < w->n)
+        pthread_cond_wait(&w->finished, &w->lock);
+    pthread_mutex_unlock(&w->lock);
+    release_work(w);
+    return 1;
+}
+#endif
 
 /* fn over n samples of n_arrays inputs (3 doubles each a sample) into out (n_out doubles a sample). */
 static void run_many(many_fn fn, const double *k, const double *const *xs, int n_arrays, double *out, int n_out,
@@ -49,30 +128,7 @@ static void run_many(many_fn fn, const double *k, const double *const *xs, int n
 {
 #ifdef HAVE_THREADS
     npy_intp parts = n / MIN_SLICE < n_threads ? n / MIN_SLICE : n_threads;
-    if (parts > 1) {
-        struct slice s[MAX_THREADS];
-        pthread_t th[MAX_THREADS];
-        int started[MAX_THREADS];
-        const npy_intp per = (n / parts + BLOCK - 1) / BLOCK * BLOCK;
-        npy_intp lo = 0;
-        for (npy_intp p = 0; p < parts; ++p) {
-            npy_intp m = p == parts - 1 || per > n - lo ? n - lo : per;
-            s[p].fn = fn, s[p].k = k, s[p].out = out + n_out * lo, s[p].n = m;
-            for (int j = 0; j < n_arrays; ++j)
-                s[p].xs[j] = xs[j] + 3 * lo;
-            lo += m;
-        }
-        for (npy_intp p = 1; p < parts; ++p)
-            started[p] = pthread_create(&th[p], NULL, run_slice, &s[p]) == 0;
-        run_slice(&s[0]);
-        for (npy_intp p = 1; p < parts; ++p) {
-            if (started[p])
-                pthread_join(th[p], NULL);
-            else
-                run_slice(&s[p]); /* no thread could be started: this slice here */
-        }
-        return;
-    }
+    if (parts > 1 && run_threads(fn, k, xs, n_arrays, out, n_out, n, parts)) return;
 #endif
     (void)n_arrays, (void)n_out;
     fn(k, xs, out, n);
