@@ -6,10 +6,8 @@ Everything else is declared in ``pyproject.toml``. The extension's source,
 Python-side generation step, only numpy's headers (a build requirement). It is compiled with
 ``-O3 -ffp-contract=off -fno-math-errno`` and never ``-ffast-math``: no fused multiply-add, IEEE 754
 semantics kept, hence results bitwise equal to the numpy kernel (``-fno-math-errno`` only stops
-``sqrt`` from setting ``errno``, which lets its loops vectorise). ``-fschedule-insns -fsched-pressure``
-(GCC's scheduling before register allocation, weighed against register pressure; it reorders, never
-changes, operations) makes the vectorised batch loops 6-9 % faster here (fewer spills); ``-pthread``
-for the threads large batches are split over. Without a working C compiler the
+``sqrt`` from setting ``errno``, which lets its loops vectorise); ``-pthread`` for the threads large
+batches are split over. Without a working C compiler the
 build of the extension fails, setuptools warns, and the install goes on: the numpy kernel runs.
 """
 
@@ -18,7 +16,7 @@ from setuptools.command.build_ext import build_ext
 
 #: compiler flags by compiler type (others: none added)
 FLAGS = {
-    "unix": ["-O3", "-ffp-contract=off", "-fno-math-errno", "-fschedule-insns", "-fsched-pressure", "-pthread", "-g0"],
+    "unix": ["-O3", "-ffp-contract=off", "-fno-math-errno", "-pthread", "-g0"],
     "msvc": ["/O2", "/fp:precise"],
 }
 #: linker flags by compiler type

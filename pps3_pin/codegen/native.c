@@ -16,13 +16,20 @@
 #define N_CONSTANTS 31
 #define BLOCK 64
 #define RELEASE_GIL_FROM 4096
-#define SOURCE_DIGEST "b7d8306270a7ff25"
+#define SOURCE_DIGEST "a72bf066d05feff3"
 
 /* The block loops are also compiled for AVX2 (4 doubles a vector; chosen at load time where the CPU has
- * it) on x86-64 with GCC or Clang; no FMA either way. */
+ * it) on x86-64 with GCC or Clang; no FMA either way. GCC schedules them before register allocation too,
+ * weighing register pressure (it reorders, never changes, operations; measured: 6-9 % faster, fewer spills;
+ * not for the single-sample code, which it makes slower). */
+#if defined(__GNUC__) && !defined(__clang__)
+#define BLOCK_SCHEDULING , optimize("schedule-insns", "sched-pressure")
+#else
+#define BLOCK_SCHEDULING
+#endif
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && defined(__has_attribute)
 #if __has_attribute(target_clones) && defined(__linux__)
-#define VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#define VECTOR_CLONES __attribute__((target_clones("avx2", "default") BLOCK_SCHEDULING))
 #endif
 #endif
 #ifndef VECTOR_CLONES
