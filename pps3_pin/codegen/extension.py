@@ -183,8 +183,9 @@ static PyObject *py_{name}(PyObject *self, PyObject *const *args, Py_ssize_t nar
     }} else if (n < RELEASE_GIL_FROM) {{
         {name}_many(k, xs, (double *)PyArray_DATA(out), n);
     }} else {{
+        const int threads = n_threads; /* read with the GIL held */
         Py_BEGIN_ALLOW_THREADS
-        run_many({name}_many, k, xs, {n_arrays}, (double *)PyArray_DATA(out), {n_out}, n);
+        run_many({name}_many, k, xs, {n_arrays}, (double *)PyArray_DATA(out), {n_out}, n, threads);
         Py_END_ALLOW_THREADS
     }}
     return (PyObject *)out;

@@ -122,15 +122,16 @@ static int run_threads(many_fn fn, const double *k, const double *const *xs, int
 }
 #endif
 
-/* fn over n samples of n_arrays inputs (3 doubles each a sample) into out (n_out doubles a sample). */
+/* fn over n samples of n_arrays inputs (3 doubles each a sample) into out (n_out doubles a sample), on up to
+ * `threads` threads. */
 static void run_many(many_fn fn, const double *k, const double *const *xs, int n_arrays, double *out, int n_out,
-                     npy_intp n)
+                     npy_intp n, int threads)
 {
 #ifdef HAVE_THREADS
-    npy_intp parts = n / MIN_SLICE < n_threads ? n / MIN_SLICE : n_threads;
+    npy_intp parts = n / MIN_SLICE < threads ? n / MIN_SLICE : threads;
     if (parts > 1 && run_threads(fn, k, xs, n_arrays, out, n_out, n, parts)) return;
 #endif
-    (void)n_arrays, (void)n_out;
+    (void)n_arrays, (void)n_out, (void)threads;
     fn(k, xs, out, n);
 }
 
@@ -235,7 +236,7 @@ static PyObject *entry_call(PyObject *obj, PyObject *const *args, size_t nargsf,
     if (!last || !PyTuple_CheckExact(last) || PyTuple_GET_SIZE(last) != 3 || PyTuple_GET_ITEM(last, 0) != params)
         goto fallback;
     {
-        const double *k = constants(PyTuple_GET_ITEM(last, 2));
+        const double *k = constants(PyTuple_GET_ITEM(last, 2)); /* read-only: the GIL is held here */
         if (k && vector3(args[0]) && vector3(args[1]) && vector3(args[2])) { /* one sample: straight to NAME_one */
             npy_intp three = 3;
             double x[9];
@@ -249,7 +250,9 @@ static PyObject *entry_call(PyObject *obj, PyObject *const *args, size_t nargsf,
             return out;
         }
         PyObject *call[4] = {PyTuple_GET_ITEM(last, 2), args[0], args[1], args[2]};
+        Py_INCREF(last); /* the constants stay alive while a batch runs without the GIL, whatever _last becomes */
         PyObject *out = self->compute(native, call, 4);
+        Py_DECREF(last);
         if (out != Py_NotImplemented) return out; /* the result, or NULL with the error */
         Py_DECREF(out);
     }

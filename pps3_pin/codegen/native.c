@@ -16,7 +16,7 @@
 #define N_CONSTANTS 31
 #define BLOCK 64
 #define RELEASE_GIL_FROM 4096
-#define SOURCE_DIGEST "a72bf066d05feff3"
+#define SOURCE_DIGEST "92ab24849351e436"
 
 /* The block loops are also compiled for AVX2 (4 doubles a vector; chosen at load time where the CPU has
  * it) on x86-64 with GCC or Clang; no FMA either way. GCC schedules them before register allocation too,
@@ -3577,15 +3577,16 @@ static int run_threads(many_fn fn, const double *k, const double *const *xs, int
 }
 #endif
 
-/* fn over n samples of n_arrays inputs (3 doubles each a sample) into out (n_out doubles a sample). */
+/* fn over n samples of n_arrays inputs (3 doubles each a sample) into out (n_out doubles a sample), on up to
+ * `threads` threads. */
 static void run_many(many_fn fn, const double *k, const double *const *xs, int n_arrays, double *out, int n_out,
-                     npy_intp n)
+                     npy_intp n, int threads)
 {
 #ifdef HAVE_THREADS
-    npy_intp parts = n / MIN_SLICE < n_threads ? n / MIN_SLICE : n_threads;
+    npy_intp parts = n / MIN_SLICE < threads ? n / MIN_SLICE : threads;
     if (parts > 1 && run_threads(fn, k, xs, n_arrays, out, n_out, n, parts)) return;
 #endif
-    (void)n_arrays, (void)n_out;
+    (void)n_arrays, (void)n_out, (void)threads;
     fn(k, xs, out, n);
 }
 
@@ -3687,8 +3688,9 @@ static PyObject *py_inverse_dynamics(PyObject *self, PyObject *const *args, Py_s
     } else if (n < RELEASE_GIL_FROM) {
         inverse_dynamics_many(k, xs, (double *)PyArray_DATA(out), n);
     } else {
+        const int threads = n_threads; /* read with the GIL held */
         Py_BEGIN_ALLOW_THREADS
-        run_many(inverse_dynamics_many, k, xs, 3, (double *)PyArray_DATA(out), 3, n);
+        run_many(inverse_dynamics_many, k, xs, 3, (double *)PyArray_DATA(out), 3, n, threads);
         Py_END_ALLOW_THREADS
     }
     return (PyObject *)out;
@@ -3741,8 +3743,9 @@ static PyObject *py_forward_dynamics(PyObject *self, PyObject *const *args, Py_s
     } else if (n < RELEASE_GIL_FROM) {
         forward_dynamics_many(k, xs, (double *)PyArray_DATA(out), n);
     } else {
+        const int threads = n_threads; /* read with the GIL held */
         Py_BEGIN_ALLOW_THREADS
-        run_many(forward_dynamics_many, k, xs, 3, (double *)PyArray_DATA(out), 3, n);
+        run_many(forward_dynamics_many, k, xs, 3, (double *)PyArray_DATA(out), 3, n, threads);
         Py_END_ALLOW_THREADS
     }
     return (PyObject *)out;
@@ -3789,8 +3792,9 @@ static PyObject *py_mass_matrix(PyObject *self, PyObject *const *args, Py_ssize_
     } else if (n < RELEASE_GIL_FROM) {
         mass_matrix_many(k, xs, (double *)PyArray_DATA(out), n);
     } else {
+        const int threads = n_threads; /* read with the GIL held */
         Py_BEGIN_ALLOW_THREADS
-        run_many(mass_matrix_many, k, xs, 1, (double *)PyArray_DATA(out), 9, n);
+        run_many(mass_matrix_many, k, xs, 1, (double *)PyArray_DATA(out), 9, n, threads);
         Py_END_ALLOW_THREADS
     }
     return (PyObject *)out;
@@ -3844,7 +3848,7 @@ static PyObject *entry_call(PyObject *obj, PyObject *const *args, size_t nargsf,
     if (!last || !PyTuple_CheckExact(last) || PyTuple_GET_SIZE(last) != 3 || PyTuple_GET_ITEM(last, 0) != params)
         goto fallback;
     {
-        const double *k = constants(PyTuple_GET_ITEM(last, 2));
+        const double *k = constants(PyTuple_GET_ITEM(last, 2)); /* read-only: the GIL is held here */
         if (k && vector3(args[0]) && vector3(args[1]) && vector3(args[2])) { /* one sample: straight to NAME_one */
             npy_intp three = 3;
             double x[9];
@@ -3858,7 +3862,9 @@ static PyObject *entry_call(PyObject *obj, PyObject *const *args, size_t nargsf,
             return out;
         }
         PyObject *call[4] = {PyTuple_GET_ITEM(last, 2), args[0], args[1], args[2]};
+        Py_INCREF(last); /* the constants stay alive while a batch runs without the GIL, whatever _last becomes */
         PyObject *out = self->compute(native, call, 4);
+        Py_DECREF(last);
         if (out != Py_NotImplemented) return out; /* the result, or NULL with the error */
         Py_DECREF(out);
     }

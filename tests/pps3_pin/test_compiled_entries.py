@@ -125,3 +125,31 @@ def test_the_number_of_threads_from_the_environment():
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         got, cpus = (int(x) for x in out.stdout.split())
         assert got == (min(cpus, 64) if expect is None else expect), value
+
+
+@compiled_only
+def test_batches_from_several_python_threads_with_their_own_parameters(params, samples):
+    """The batches run without the GIL: threads switching the last parameter set under each other get their
+    own numbers."""
+    import threading
+
+    from pps3_pin.codegen import native
+
+    qa, dqa, ddqa, _ = samples
+    n = 2 * native.MIN_SLICE + 5
+    q, v, a = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa))
+    sets = [params, params.replace(m_platform=params.m_platform * 1.5), params.replace(r=params.r * 1.1)]
+    refs = [_numpy(F.inverse_dynamics, q, v, a, p) for p in sets]
+    wrong = []
+
+    def run(i):
+        for _ in range(15):
+            if not np.array_equal(F.inverse_dynamics(q, v, a, sets[i]), refs[i]):
+                wrong.append(i)
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(len(sets))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert wrong == [] and not np.array_equal(refs[0], refs[1])
