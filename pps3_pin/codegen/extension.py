@@ -18,8 +18,9 @@ Eq. 48 mass matrix) it holds
   else returns ``NotImplemented`` (the caller converts and calls again, or runs the numpy kernel).
 
 The hand-written C around them is :mod:`pps3_pin.codegen.extension_c`'s (checks, the float entry, the
-RK4 loop, the module) and :mod:`pps3_pin.codegen.extension_calls`'s (the threads, and ``entry(name,
-fallback, globals)``: the callables that replace the kernel's ``inverse_dynamics`` and ``forward_dynamics``).
+RK4 loop, the module), :mod:`pps3_pin.codegen.extension_threads`'s (large batches on several threads) and
+:mod:`pps3_pin.codegen.extension_calls`'s (``entry(name, fallback, globals)``: the callables that replace the
+kernel's ``inverse_dynamics`` and ``forward_dynamics``).
 
 ``SOURCE_DIGEST`` (a hash of the generated text, compiled in) lets the kernel notice a build older
 than a ``native.c`` beside it (:func:`pps3_pin.closed_form.kernel.select_backend`). Besides:
@@ -37,7 +38,8 @@ import re
 
 from pps3_pin.codegen import trace as codegen
 from pps3_pin.codegen.extension_c import COMMON, TAIL
-from pps3_pin.codegen.extension_calls import ENTRY, THREADS
+from pps3_pin.codegen.extension_calls import ENTRY
+from pps3_pin.codegen.extension_threads import THREADS
 
 BLOCK = 64  #: samples per block in the batch loops (measured: 32-64 run ~12 % faster than 256; rows and spills stay in L1)
 

@@ -3,7 +3,8 @@ r"""The hand-written C of ``native.c`` around the generated kernels (:mod:`pps3_
 - :data:`COMMON`: the argument checks, the output array, the float entry and the RK4 loop;
 - :data:`TAIL`: the method table and the module's initialisation.
 
-The split of large batches over threads and the ``Entry`` type are :mod:`pps3_pin.codegen.extension_calls`'s.
+The threads of large batches are :mod:`pps3_pin.codegen.extension_threads`'s, the ``Entry`` type
+:mod:`pps3_pin.codegen.extension_calls`'s.
 """
 
 COMMON = r"""
