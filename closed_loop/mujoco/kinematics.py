@@ -15,7 +15,7 @@ residual with the independent coordinates fixed,
 (``mj_integratePos``; :math:`J_d` the columns of the dependent dofs, :math:`^+` the
 least-squares solution, so redundant closure rows are fine; the step halved until the squared
 residual decreases, the full step where no halving does), until every residual
-component is at most ``tolerance``, or, only when the closures have redundant rows
+component is at most ``tolerance``, then one more step (closed to rounding, whatever the start), or, only when the closures have redundant rows
 (``mechanism.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained, dependent
 at the reference yet not exactly consistent), until the step stalls below ``tolerance`` with a
 residual below ``redundant_tolerance`` (the least-squares assembly); otherwise a residual left is
@@ -75,8 +75,9 @@ def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return G, pinv
 
 
-def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int) -> np.ndarray:
-    """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``."""
+def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: bool = True) -> np.ndarray:
+    """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``; ``polish``:
+    one more step once within the tolerance (:func:`_polished`)."""
     qpos = qpos.copy()
     qpos[mm.ind_qpos] = qi
     step = np.zeros(mm.nv)
@@ -85,7 +86,7 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int) -> np.nd
     for _ in range(mm.max_iterations + 1):
         worst = float(np.abs(e).max()) if e.size else 0.0
         if worst <= mm.tolerance:
-            return qpos
+            return _polished(mm, qpos, e, J) if polish and worst else qpos
         if not np.isfinite(worst):
             break
         step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
@@ -101,6 +102,18 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int) -> np.nd
         f"sample {index}: the closures cannot be closed (residual {worst:.3g} after "
         f"{mm.max_iterations} Newton steps; out of reach?)", index=index, residual=worst,
     )  # fmt: skip
+
+
+def _polished(mm: Mechanism, qpos: np.ndarray, e: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """``qpos``, within the tolerance, after one more Gauss-Newton step where it decreases the residual: Newton
+    converges quadratically, so the result is closed to rounding rather than merely to the tolerance, whatever
+    the start (a residual of 1e-14 m is 1e-10 N through the 3PPS's 1e4 N/m flexures)."""
+    step = np.zeros(mm.nv)
+    step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
+    trial = qpos.copy()
+    mujoco.mj_integratePos(mm.model, trial, step, 1.0)
+    et = mm.closure_terms(trial)[0]
+    return trial if float(et.dot(et)) < float(e.dot(e)) else qpos
 
 
 def _line_search(mm: Mechanism, qpos: np.ndarray, step: np.ndarray, cost: float):
@@ -194,7 +207,7 @@ def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarr
             return G  # singular on the way: keep the last tangent for the prediction
 
     def correct(start: np.ndarray, target: np.ndarray) -> np.ndarray:
-        return newton(mm, start, target, index)
+        return newton(mm, start, target, index, polish=target is qi)  # polished at the end of the way only
 
     return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at, moved,
                   MujocoAssemblyError, f"sample {index}")  # fmt: skip
