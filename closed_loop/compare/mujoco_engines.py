@@ -146,12 +146,21 @@ class MujocoFileEngine:
         q[self.ind_q] = qi
         return self.map.q_to_mujoco(q)
 
-    def _newton(self, qpos, qi, what) -> np.ndarray:
+    def _newton(self, qpos, qi, what, polish: bool = False) -> np.ndarray:
+        """Gauss-Newton on MuJoCo's equality rows with ``qi`` fixed; ``polish``: one more step once within the
+        tolerance, kept where it decreases the residual (closed to rounding, not merely to the tolerance)."""
         qpos = self._with_independent(qpos, qi)
         e, J = self._position(qpos)
         err = float(abs(e).max(initial=0.0))
         for _ in range(self.iterations):
             if err <= self.tolerance or not self.dep_dof.size:
+                if polish and err > 0.0 and self.dep_dof.size:
+                    dq = np.zeros(self.m.nv)
+                    dq[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
+                    trial = qpos.copy()
+                    mujoco.mj_integratePos(self.m, trial, dq, 1.0)
+                    et = self._position(trial)[0]
+                    return trial if np.dot(et, et) < np.dot(e, e) else qpos
                 return qpos
             step = np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
             if err <= self.redundant_tolerance and float(abs(step).max()) <= self.tolerance:
@@ -194,7 +203,7 @@ class MujocoFileEngine:
             steps = max(1, math.ceil(float(abs(delta).max(initial=0.0)) / 0.1))
             qpos = self.q_reference
             for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
-                qpos = self._newton(qpos, self.qi_reference + t * delta, what)
+                qpos = self._newton(qpos, self.qi_reference + t * delta, what, polish=t == 1.0)
             return qpos
         ind_dof = self.map.dof[self.ind_v]
 
@@ -220,7 +229,8 @@ class MujocoFileEngine:
 
         return follow(self.q_reference, tangent_at(self.q_reference), delta,
                       lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
-                      lambda start, target: self._newton(start, target, what), tangent_at, moved, EngineError, what)
+                      lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at, moved,
+                      EngineError, what)  # fmt: skip
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""
