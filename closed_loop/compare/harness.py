@@ -248,7 +248,7 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
     worst = float(score[k, j])
     relative = worst / scale if scale > 0 else (0.0 if worst == 0 else math.inf)
     measure = relative if q.relative else worst
-    if force is not None and force["relative"] is not None:
+    if force is not None:  # (None when not finite: then it fails)
         measure = force["relative"]
         out["force_equivalent"] = force
     limit = tolerance

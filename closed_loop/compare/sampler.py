@@ -170,7 +170,7 @@ def _way(mech, q_ref: np.ndarray, dv: np.ndarray, qi: np.ndarray, lo: np.ndarray
     return np.array([*way, qi]).reshape(m, qi.size)
 
 
-def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray | None = None) -> str | None:
+def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray) -> str | None:
     """None when ``qi`` assembles on the reference's branch with a well-conditioned closure system, and the way
     to it from the reference (``path``, (m, ni_q), ending at ``qi``) stays away from singular closures
     (:func:`_path_rejection`); else the reason."""
@@ -182,8 +182,7 @@ def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray | None =
         system = mech.split.layout.system(mech.stack.position_kept(q)[1])
         if system.singular(rcond_min):
             return "near-singular"
-        if path is not None:
-            return _path_rejection(mech, q, path)
+        return _path_rejection(mech, q, path)
     return None
 
 
@@ -200,14 +199,17 @@ def _path_rejection(mech, q: np.ndarray, path: np.ndarray) -> str | None:
     ``path`` (m, ni_q) are the independent coordinates along the way (steps of at most :data:`PATH_STEP`),
     assembled one after the other from the reference, each from the last. The sample is rejected
     ("near a singularity on the way") when at some point of it the gain :func:`gain` exceeds
-    :data:`GAIN_MAX` times the reference's, or when the end of that walk is not ``q`` (to 1e-6 m or rad):
-    there two assembly modes nearly meet, the branch of the reference is not defined to rounding, and two
-    correct engines may close the loops in different modes (or agree only to the conditioning)."""
-    limit = GAIN_MAX * max(1.0, gain(mech, mech.q_reference))
+    :data:`GAIN_MAX` times the reference's (or than 1, when that is larger), or when the end of that walk is
+    not ``q`` (to 1e-6 m or rad): there two assembly modes nearly meet, the branch of the reference is not
+    defined to rounding, and two correct engines may close the loops in different modes (or agree only to
+    the conditioning)."""
+    import pinocchio as pin
+
+    limit = GAIN_MAX * max(1.0, float(np.abs(mech.reference_tangent()[1]).max(initial=0.0)))
     try:
         walk = mech.assemble_independent(path)
     except AssemblyError:
         return "near a singularity on the way"
-    if np.abs(walk[-1] - q).max() > 1e-6 or any(gain(mech, x) > limit for x in walk):
+    if np.abs(pin.difference(mech.model, q, walk[-1])).max(initial=0.0) > 1e-6 or any(gain(mech, x) > limit for x in walk):
         return "near a singularity on the way"
     return None
