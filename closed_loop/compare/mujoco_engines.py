@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from closed_loop.engine import ALL, EngineError, body_placements
 from closed_loop.mujoco import CoordinateMap, build
-from closed_loop.mujoco.kinematics import follow
+from closed_loop.mujoco.kinematics import dof_distance, follow
 from closed_loop.compare.pinocchio_engines import positions_layout
 
 
@@ -222,15 +222,10 @@ class MujocoFileEngine:
             mujoco.mj_integratePos(self.m, start, step, 1.0)
             return start
 
-        def moved(a, b):
-            dv = np.zeros(self.m.nv)
-            mujoco.mj_differentiatePos(self.m, dv, 1.0, a, b)
-            return float(np.abs(dv).max(initial=0.0))
-
         return follow(self.q_reference, tangent_at(self.q_reference), delta,
                       lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
-                      lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at, moved,
-                      EngineError, what)  # fmt: skip
+                      lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at,
+                      lambda a, b: dof_distance(self.m, a, b), EngineError, what)  # fmt: skip
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""

@@ -141,9 +141,7 @@ class PinocchioConstraintEngine:
         zero_v, A = np.zeros(model.nv), np.empty((m.ni, m.ni))
         model.gravity = pin.Motion.Zero()
         try:
-            for j, iv in enumerate(m.ind_v):
-                unit = np.zeros(model.nv)
-                unit[iv] = 1.0
+            for j, unit in enumerate(np.eye(model.nv)[m.ind_v]):
                 A[:, j] = self._acceleration(q, zero_v, unit)
         finally:
             model.gravity = gravity

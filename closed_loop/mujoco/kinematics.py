@@ -195,11 +195,6 @@ def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarr
         mujoco.mj_integratePos(model, start, step, 1.0)
         return start
 
-    def moved(a: np.ndarray, b: np.ndarray) -> float:
-        dv = np.zeros(mm.nv)
-        mujoco.mj_differentiatePos(model, dv, 1.0, a, b)
-        return float(np.abs(dv).max(initial=0.0))
-
     def tangent_at(qpos: np.ndarray, G: np.ndarray) -> np.ndarray:
         try:
             return tangent(mm, mm.closure_terms(qpos)[1])[0]
@@ -209,8 +204,15 @@ def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarr
     def correct(start: np.ndarray, target: np.ndarray) -> np.ndarray:
         return newton(mm, start, target, index, polish=target is qi)  # polished at the end of the way only
 
-    return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at, moved,
-                  MujocoAssemblyError, f"sample {index}")  # fmt: skip
+    return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at,
+                  lambda a, b: dof_distance(model, a, b), MujocoAssemblyError, f"sample {index}")  # fmt: skip
+
+
+def dof_distance(model: mujoco.MjModel, a: np.ndarray, b: np.ndarray) -> float:
+    """The largest move of any dof (m or rad) from configuration ``a`` to ``b`` (``mj_differentiatePos``)."""
+    dv = np.zeros(model.nv)
+    mujoco.mj_differentiatePos(model, dv, 1.0, a, b)
+    return float(np.abs(dv).max(initial=0.0))
 
 
 def follow(q0, G0, dvi, independent_at, predict, correct, tangent_at, moved, failure: type, what: str):
