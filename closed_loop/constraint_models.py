@@ -15,7 +15,7 @@ from closed_loop.springs import JointSpring
 def from_constraints(
     model: pin.Model, constraints, actuated_joints: Sequence[str], springs: Sequence[JointSpring] = (), gravity=None,
     **options,
-) -> ClosedLoopMechanism:  # fmt: skip
+) -> ClosedLoopMechanism:
     """A mechanism from a Pinocchio model and Pinocchio constraint models.
 
     ``constraints``: ``PointAnchorConstraintModel`` / ``FrameAnchorConstraintModel`` (e.g. from

@@ -191,7 +191,7 @@ class ConstraintStack:
         self._calc()
         if U is not None:
             b = U.T.dot(np.concatenate(self._acceleration_views)[self._all] if self._all is not None
-                        else np.concatenate(self._acceleration_views))  # fmt: skip
+                        else np.concatenate(self._acceleration_views))
             return b if head is None else np.concatenate((head, b))
         if self._kept is None:
             parts = self._acceleration_views if head is None else (head, *self._acceleration_views)

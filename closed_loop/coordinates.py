@@ -56,7 +56,7 @@ def independent(model: pin.Model, ind_v: np.ndarray) -> Independent:
                 q_idx += [j.idx_q + i for i in slots]
                 q_names += [f"{name}_{i}" for i in slots]
     return Independent(np.array(q_idx, dtype=int), tuple(angles), tuple(v_names), tuple(q_names),
-                       tuple(dict.fromkeys(joints)))  # fmt: skip
+                       tuple(dict.fromkeys(joints)))
 
 
 def preferred(model: pin.Model, names: Sequence[str], act_v: np.ndarray) -> np.ndarray:

@@ -175,7 +175,7 @@ def independent_forward_dynamics(
     bases = np.empty((n, mech.split.nc, mech.split.rank)) if mech.physics.stack.projected else None
     for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
         a_out[k], lam_out[k] = _acceleration(mech, s.q, s.factor.G.dot(dqa_f[k]), tau_f[k], s.factor,
-                                             solver == "reduced")  # fmt: skip
+                                             solver == "reduced")
         if bases is not None:
             bases[k] = mech.physics.stack.row_basis(s.q)
     return a_out.reshape(lead + (mech.split.nv,)), _multipliers(mech, lam_out, bases).reshape(lead + (mech.split.nc,))

@@ -134,7 +134,7 @@ def placement_layout(model, ind_q: np.ndarray) -> tuple[tuple[str, ...], np.ndar
         return any(k not in ind for k in range(jm.idx_q, jm.idx_q + jm.nq))
 
     joints = [j for j in range(1, model.njoints)
-              if model.inertias[j].mass > 0 and any(dependent(s) for s in model.supports[j] if s > 0)]  # fmt: skip
+              if model.inertias[j].mass > 0 and any(dependent(s) for s in model.supports[j] if s > 0)]
     parts = ("cx", "cy", "cz", "kxx", "kyy", "kzz", "kxy", "kxz", "kyz")
     return tuple(f"{model.names[j]}_{p}" for j in joints for p in parts), np.array(joints, dtype=int)
 
@@ -173,7 +173,7 @@ class UserEngine:
         has = {m: callable(getattr(obj, m, None)) for m in ("inverse_dynamics", "forward_dynamics", "mass_matrix")}
         if not has["inverse_dynamics"]:
             raise UserModelError(f"user model {spec}: the object {spec.rpartition(':')[2]}() returned has no "
-                                 "inverse_dynamics(q, dq, ddq) method")  # fmt: skip
+                                 "inverse_dynamics(q, dq, ddq) method")
         self.capabilities = Capabilities(True, has["forward_dynamics"], has["mass_matrix"])
 
     def _call(self, method: str, shape: tuple[int, ...], *args: np.ndarray) -> np.ndarray:
@@ -183,7 +183,7 @@ class UserEngine:
         except Exception as exc:  # the user's code: any failure is reported in one line naming it
             text = str(exc).splitlines()[0] if str(exc) else ""
             raise UserModelError(f"user model {self.name}: {method} raised {type(exc).__name__}"
-                                 + (f": {text}" if text else "")) from None  # fmt: skip
+                                 + (f": {text}" if text else "")) from None
         if arr.shape != shape:
             raise UserModelError(f"user model {self.name}: {method} returned shape {arr.shape}, expected {shape}")
         if not np.isfinite(arr).all():
@@ -229,7 +229,7 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
         raise
     except Exception as exc:  # the user's module: any failure is reported in one line naming it
         raise UserModelError(f"user model {spec}: importing '{where}' raised {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None  # fmt: skip
+                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
     factory = getattr(module, name, None)
     if not callable(factory):
         raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
@@ -237,5 +237,5 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
         obj = factory()
     except Exception as exc:
         raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None  # fmt: skip
+                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
     return UserEngine(obj, spec, sizes)

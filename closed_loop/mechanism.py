@@ -142,7 +142,7 @@ class ClosedLoopMechanism:
         act_v = self._build_actuation(actuated_joints)
         self.numerics = Numerics(float(tolerance), int(max_iterations), float(rcond_min), float(rank_rtol),
                                  float(redundant_tolerance), self._row_scale(float(tolerance)), None,
-                                 pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100))  # fmt: skip
+                                 pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100))
         self._build_structure(q_reference, act_v, coordinates.preferred(model, independent_joints, act_v))
 
     # -------------------------------------------------------------- building
@@ -203,7 +203,7 @@ class ClosedLoopMechanism:
             # positions and velocities alike (no quaternion, no unbounded revolute): q[ind_q] = qi directly
             euclidean_independent=c.ind_q.size == ni and not c.angles,
             rigid_constraints=reference.rigid_constraints(model, self.physics.data, stack, s.rank),
-        )  # fmt: skip
+        )
         try:
             try:  # the reference's own independent coordinates first, from the reference itself
                 solved = reference.assemble(self, q0)
@@ -211,7 +211,7 @@ class ClosedLoopMechanism:
                 solved = reference.assemble(self, q_ls)
         except AssemblyError as exc:
             raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
-                                residual=exc.residual) from None  # fmt: skip
+                                residual=exc.residual) from None
         self._set_reference(solved)
 
     def _set_reference(self, solved: assembly.Assembled) -> None:
@@ -253,7 +253,7 @@ class ClosedLoopMechanism:
     rcond_min = property(attrgetter("numerics.rcond_min"), doc="Singular below this reciprocal condition number.")
     rank_rtol = property(attrgetter("numerics.rank_rtol"), doc="Relative singular-value tolerance of the rank.")
     redundant_tolerance = property(attrgetter("numerics.redundant_tolerance"),
-                                   doc="Largest residual (m or rad) the dropped rows may keep.")  # fmt: skip
+                                   doc="Largest residual (m or rad) the dropped rows may keep.")
 
     @property
     def damping(self) -> np.ndarray:

@@ -58,7 +58,7 @@ from closed_loop.springs import JointDamper, JointSpring
 _JNT = mujoco.mjtJoint
 _FINITE = ("body_pos", "body_quat", "body_mass", "body_inertia", "body_ipos", "body_iquat", "jnt_pos",
            "jnt_axis", "jnt_range", "jnt_stiffness", "qpos0", "qpos_spring", "dof_armature", "dof_damping",
-           "site_pos", "site_quat", "eq_data", "actuator_gear", "key_qpos")  # fmt: skip
+           "site_pos", "site_quat", "eq_data", "actuator_gear", "key_qpos")
 
 
 def load_mjcf(path: str | Path, **options: Any) -> ClosedLoopMechanism:
@@ -116,7 +116,7 @@ def _check_spec(spec: mujoco.MjSpec, path: Path) -> None:
     for body in spec.bodies[1:]:
         if body.explicitinertial and not body.mass >= 0.0:
             raise MechanismError(f"{where}: body {body.name!r}: <inertial mass> must be a finite number >= 0, "
-                                 f"got {body.mass:g}")  # fmt: skip
+                                 f"got {body.mass:g}")
 
 
 def _drop_visuals(spec: mujoco.MjSpec) -> None:
@@ -190,7 +190,7 @@ class MjcfReader:
             I = m.body_inertia[b]
             if m.body_mass[b] < 0 or np.any(I < 0) or np.any(I.sum() - 2 * I < -1e-12 * I.sum()):
                 raise MechanismError(f"{where}: body {self._name('body', b)!r}: mass {m.body_mass[b]:g} kg and principal "
-                                     f"inertia {I.tolist()} kg m^2 are not physical (mass >= 0, A + B >= C)")  # fmt: skip
+                                     f"inertia {I.tolist()} kg m^2 are not physical (mass >= 0, A + B >= C)")
         refusals = [
             (m.ntendon, "<tendon> is not supported"),
             (np.any(m.jnt_stiffnesspoly), "nonlinear joint stiffness is not supported"),
@@ -198,7 +198,7 @@ class MjcfReader:
             (np.any(m.body_gravcomp), "gravity compensation (gravcomp) is not supported"),
             (m.opt.density or m.opt.viscosity or np.any(m.opt.wind), "fluid forces (option density / viscosity / wind) "
              "are not supported"),
-        ]  # fmt: skip
+        ]
         for bad, text in refusals:
             if bad:
                 raise MechanismError(f"{where}: {text}")
@@ -283,7 +283,7 @@ class MjcfReader:
         for a in range(m.nu):
             if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
                 raise MechanismError(f"{self._where}: actuator {self._name('actuator', a)!r}: only a joint "
-                                     "transmission is supported")  # fmt: skip
+                                     "transmission is supported")
             joint = self._name("joint", int(m.actuator_trnid[a, 0]))
             gears[self._name("actuator", a)] = float(m.actuator_gear[a, 0])
             if joint not in names:

@@ -95,7 +95,7 @@ def step_count(t0: float, t1: float, step: float, error: type[Exception] = Close
 
 
 def time_grid(t0: float, t1: float, step: float, knots: np.ndarray | None = None,
-              error: type[Exception] = ClosedLoopError) -> np.ndarray:  # fmt: skip
+              error: type[Exception] = ClosedLoopError) -> np.ndarray:
     """``t0, t0 + h, ...`` up to ``t1`` (included; the last step shorter if ``h`` does not divide the span), s,
     with every time of ``knots`` inside ``(t0, t1)`` added (a knot within ``1e-9 h`` of a grid point
     replaces it), so that a step never straddles one."""
@@ -163,7 +163,7 @@ class Simulation:
         qi, dqi = np.asarray(qi, dtype=float), np.asarray(dqi, dtype=float)
         if qi.shape != (mech.ind_q.size,) or dqi.shape != (mech.ni,) or not (np.isfinite(qi).all() and np.isfinite(dqi).all()):
             raise ClosedLoopError(f"the start state must be {mech.ind_q.size} finite positions and {mech.ni} finite "
-                                  f"velocities, got {qi.size} and {dqi.size} values")  # fmt: skip
+                                  f"velocities, got {qi.size} and {dqi.size} values")
         from closed_loop.assembly import iterate
 
         try:
@@ -194,7 +194,7 @@ class Simulation:
             raise SimulationError(f"the motion left the reachable set at t = {t:.9g} s: {_strip(exc)}", t) from None
         if s.factor.sign != self._branch:
             raise SimulationError(f"the motion left the reference configuration's assembly branch at t = {t:.9g} s "
-                                  "(it crossed a singular configuration)", t)  # fmt: skip
+                                  "(it crossed a singular configuration)", t)
         return s
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
@@ -226,7 +226,7 @@ class Simulation:
             x = self.step(x, float(t))
             if not (np.isfinite(x.qi).all() and np.isfinite(x.dqi).all()):
                 raise SimulationError(f"the motion is not finite at t = {t:.9g} s (forces or velocities too large?)",
-                                      float(t))  # fmt: skip
+                                      float(t))
             yield x
 
 

@@ -113,10 +113,10 @@ def _inertial(inertial: ET.Element, where: str) -> None:
     text = " ".join(f"{k}={inertia.get(k)}" for k in NUMBERS["inertia"])
     if moments[0] < -tol:
         raise MechanismError(f"{where} <inertia {text}>: not positive semi-definite (principal moments "
-                             f"{moments.tolist()} kg m^2)")  # fmt: skip
+                             f"{moments.tolist()} kg m^2)")
     if moments[0] + moments[1] < moments[2] - tol:
         raise MechanismError(f"{where} <inertia {text}>: principal moments {moments.tolist()} kg m^2 break the "
-                             "triangle inequality I1 + I2 >= I3")  # fmt: skip
+                             "triangle inequality I1 + I2 >= I3")
 
 
 def _tree(root: ET.Element, links: dict[str, ET.Element]) -> None:
@@ -135,7 +135,7 @@ def _tree(root: ET.Element, links: dict[str, ET.Element]) -> None:
         parent, child = ends
         if child in parent_of:
             raise MechanismError(f"URDF link {child!r} is the child of two joints ({parent_of[child][1]!r}, {name!r}): "
-                                 "a URDF is a tree; cut the loop open and close it in the sidecar")  # fmt: skip
+                                 "a URDF is a tree; cut the loop open and close it in the sidecar")
         parent_of[child] = (parent, name)
     rooted: set[str] = set()  # links known to lead up to a root
     for start in parent_of:  # walk up from each link until a root: a cycle returns to a link of the walk
@@ -144,6 +144,6 @@ def _tree(root: ET.Element, links: dict[str, ET.Element]) -> None:
             link, joint = parent_of[link]
             if link in path:
                 raise MechanismError(f"URDF joints form a cycle through joint {joint!r} (link {link!r}): "
-                                     "a URDF is a tree; cut the loop open and close it in the sidecar")  # fmt: skip
+                                     "a URDF is a tree; cut the loop open and close it in the sidecar")
             path.append(link)
         rooted.update(path)

@@ -126,7 +126,7 @@ class FiveBarModel:
         }
         data = {"crank_1": (p.crank_mass, p.crank_inertia, 0), "crank_2": (p.crank_mass, p.crank_inertia, 1),
                 "distal_1": (p.distal_mass, p.distal_inertia, 2), "distal_2": (p.distal_mass, p.distal_inertia, 3),
-                "pin": (p.pin_mass, p.pin_inertia, 2)}  # fmt: skip
+                "pin": (p.pin_mass, p.pin_inertia, 2)}
         for body, parts in terms.items():
             J, Jdv = np.zeros((n, 2, 4)), np.zeros((n, 2))
             for k, w in parts:
@@ -142,13 +142,13 @@ class FiveBarModel:
         x = self._positions(theta)
         # the loop Phi = B1 + R(phi1) u1 - B2 - R(phi2) u2: its Jacobian columns, R(x_k) S w per term
         cols = [_perp(_rot(x[:, 0], self.tip)), -_perp(_rot(x[:, 1], self.tip)),
-                _perp(_rot(x[:, 2], self.u[0])), -_perp(_rot(x[:, 3], self.u[1]))]  # fmt: skip
+                _perp(_rot(x[:, 2], self.u[0])), -_perp(_rot(x[:, 3], self.u[1]))]
         Phi_theta, Phi_phi = np.stack(cols[:2], axis=2), np.stack(cols[2:], axis=2)
         Gd = -np.linalg.solve(Phi_phi, Phi_theta)
         G = np.concatenate([np.broadcast_to(np.eye(2), Gd.shape), Gd], axis=1)
         xd = np.einsum("nij,nj->ni", G, dtheta)
         gamma = -(_rot(x[:, 0], self.tip) * xd[:, :1] ** 2 + _rot(x[:, 2], self.u[0]) * xd[:, 2:3] ** 2
-                  - _rot(x[:, 1], self.tip) * xd[:, 1:2] ** 2 - _rot(x[:, 3], self.u[1]) * xd[:, 3:4] ** 2)  # fmt: skip
+                  - _rot(x[:, 1], self.tip) * xd[:, 1:2] ** 2 - _rot(x[:, 3], self.u[1]) * xd[:, 3:4] ** 2)
         a0 = np.concatenate([np.zeros_like(theta), -np.linalg.solve(Phi_phi, gamma[..., None])[..., 0]], axis=1)
         M, h = np.zeros((len(x), 4, 4)), np.zeros((len(x), 4))
         for mass, inertia, J, Jdv, n_row in self._bodies(x, xd):

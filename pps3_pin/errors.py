@@ -43,7 +43,7 @@ class WorkspaceError(Pps3Error, ValueError):
         self, message: str, *, limit: str = "", index: int = 0, excess: float = 0.0, coordinate: str = "",
         value: float | None = None, bound: float | None = None, problem: str = "", detail: str = "",
         partial=None,
-    ):  # fmt: skip
+    ):
         super().__init__(message)
         self.limit, self.index, self.excess = limit, index, excess
         self.coordinate, self.value, self.bound = coordinate, value, bound
@@ -59,7 +59,7 @@ class WorkspaceError(Pps3Error, ValueError):
     def reworded(self, message: str, **changes) -> "WorkspaceError":
         """A copy with another message (and any field in ``changes``), for re-raising with context."""
         fields = {k: getattr(self, k) for k in ("limit", "index", "excess", "coordinate", "value", "bound",
-                                               "problem", "detail", "partial")}  # fmt: skip
+                                               "problem", "detail", "partial")}
         return WorkspaceError(message, **{**fields, **changes})
 
 

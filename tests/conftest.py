@@ -30,7 +30,7 @@ def other_params(params: Params) -> Params:
         com_platform=np.array([0.001, -0.002, 0.05]), gravity=np.array([1.0, -2.0, 9.0]),
         stiffness=np.array([5e3, 1e4, 2e4]),
         inertia_platform=np.array([[7e-3, 1e-4, -2e-4], [1e-4, 6e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]),
-    )  # fmt: skip
+    )
 
 
 def run(capsys, *argv) -> tuple[int, str, str]:

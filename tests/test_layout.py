@@ -65,7 +65,7 @@ def imports(path: Path, package: str) -> list[tuple[str, str | None]]:
 def import_graph() -> dict[str, set[str]]:
     """Module -> the project modules it imports."""
     return {name: {target for target, _ in imports(path, package_of(name, is_pkg)) if target in MODULES}
-            for name, (path, is_pkg) in MODULES.items()}  # fmt: skip
+            for name, (path, is_pkg) in MODULES.items()}
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:

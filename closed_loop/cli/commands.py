@@ -60,7 +60,7 @@ def info(args) -> int:
     d = mech.describe()
     d["columns"] = {name: {"input": inputs, "output": outputs} for name, (inputs, outputs) in table_columns(mech).items()}
     d["reference"] = dict(zip(columns("q", mech.independent_q_names),
-                              mech.independent_positions(mech.q_reference).tolist()))  # fmt: skip
+                              mech.independent_positions(mech.q_reference).tolist()))
     text = json.dumps(d, indent=2) + "\n"
     if args.json == "-":
         write_text("-", text)
@@ -77,7 +77,7 @@ def info(args) -> int:
         f"gravity: {d['gravity']} m/s^2",
         *(f"{name}: columns {', '.join(c['input'])} -> {', '.join(c['output'])}" for name, c in d["columns"].items()),
         "independent positions at the reference: " + ", ".join(f"{k}={v:.6g}" for k, v in d["reference"].items()),
-    ]  # fmt: skip
+    ]
     if args.json is not None:
         write_text(args.json, text, args.force, "--json")
     write_text("-", "\n".join(lines) + "\n")
@@ -111,12 +111,12 @@ def _open(path: str, inputs: Sequence[str], mech) -> CsvReader:
             raise
         joint = coordinate if coordinate in mech.independent_joints else coordinate.rsplit("_", 1)[0]
         hint = (f"{match.group(0)} (joint {joint} is an unactuated independent coordinate: "
-                "the closures leave it free, so its motion is an input)")  # fmt: skip
+                "the closures leave it free, so its motion is an input)")
         raise CliIOError(str(exc).replace(match.group(0), hint)) from None
 
 
 def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
-            compute: Callable[[np.ndarray], np.ndarray]) -> int:  # fmt: skip
+            compute: Callable[[np.ndarray], np.ndarray]) -> int:
     """Read ``inputs`` (and ``t``) chunk by chunk, write ``t`` and ``outputs`` = ``compute(chunk)`` row for row."""
     with _open(args.input, inputs, mech) as reader, open_output(args.output, args.force) as fh:
         stdin = reader.shown == "standard input"
@@ -136,7 +136,7 @@ def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
             if bad.any():
                 raise closed_loop.ClosedLoopError(
                     f"'{reader.shown}' line {chunk.lines[int(np.argmax(bad))]}: the result is not finite; "
-                    "check the size and units of the inputs (SI: m or rad, per s, per s^2, N or N m)")  # fmt: skip
+                    "check the size and units of the inputs (SI: m or rad, per s, per s^2, N or N m)")
             if writer is None:
                 writer = CsvWriter(fh, (["t"] if has_t else []) + list(outputs))
             writer.write(np.concatenate([chunk.data[:, n:], out], axis=1) if has_t else out)
@@ -155,7 +155,7 @@ def table_columns(mech) -> dict[str, tuple[list[str], list[str]]]:
         "inverse-dynamics": (state + columns("ddq", mech.independent_coordinates),
                              columns("tau", mech.independent_coordinates)),
         "forward-dynamics": (state + columns("tau", actuated), columns("ddq", mech.independent_coordinates)),
-    }  # fmt: skip
+    }
 
 
 def _dynamics(args, table: str, compute) -> int:
@@ -166,7 +166,7 @@ def _dynamics(args, table: str, compute) -> int:
     nq, ni = len(mech.independent_q_names), mech.ni
     inputs, outputs = table_columns(mech)[table]
     return _stream(args, mech, inputs, outputs,
-                   lambda x: compute(mech, x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :]))  # fmt: skip
+                   lambda x: compute(mech, x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :]))
 
 
 def inverse_dynamics(args) -> int:

@@ -111,16 +111,16 @@ def _engine_names(text: str | None) -> list[str] | None:
 def summary(result: dict) -> str:
     """The result as a few lines of text: per pair and quantity the relative (or absolute) error and verdict."""
     lines = [f"{result['samples']['accepted']} samples ({result['rejected']} rejected), engines: "
-             f"{', '.join(result['engines'])}; tolerance {result['tolerance']:g}"]  # fmt: skip
+             f"{', '.join(result['engines'])}; tolerance {result['tolerance']:g}"]
     for name, why in result["skipped_engines"].items():
         lines.append(f"  {name} left out: {why}")
     for note in result.get("notes", []):
         lines.append(f"  note: {note}")
     for pair in result["pairs"]:
         bounds = {f"judged against {st['tolerance']:g}: {st['tolerance_from']}"
-                  for st in pair["quantities"].values() if "tolerance" in st}  # fmt: skip
+                  for st in pair["quantities"].values() if "tolerance" in st}
         lines.append(f"{pair['error']}: {'passes' if pair['passes'] else 'FAILS'}"
-                     + "".join(f" ({b})" for b in sorted(bounds)))  # fmt: skip
+                     + "".join(f" ({b})" for b in sorted(bounds)))
         for key, st in pair["quantities"].items():
             measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")
             text = "not finite" if measure is None else f"{measure:.2e}"
@@ -158,11 +158,11 @@ def run(args) -> int:
     jobs = args.jobs or os.cpu_count() or 1
     tolerance = default_tolerance(mech) if args.tolerance is None else args.tolerance
     result = cross_check(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
-                         tolerance, jobs, bar.update, skipped, keep_values=args.errors is not None)  # fmt: skip
+                         tolerance, jobs, bar.update, skipped, keep_values=args.errors is not None)
     if args.errors is not None:
         values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
         header, rows = harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
-                                                 kept, mech.independent_q_names)  # fmt: skip
+                                                 kept, mech.independent_q_names)
         with open_output(args.errors, args.force, "--errors") as fh:
             fh.write(",".join(f'"{h}"' if "," in h else h for h in header) + "\n")
             np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

@@ -48,7 +48,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
          "tau_J (N or N m) of every independent coordinate from q_J, dq_J, ddq_J (m or rad, per s, per s^2)"),
         ("forward-dynamics", commands.forward_dynamics,
          "ddq_J of every independent coordinate from q_J, dq_J and tau_J of every actuated one"),
-    )  # fmt: skip
+    )
     for name, run, text in specs:
         p = sub.add_parser(name, help=text, description=text, epilog=None if name == "info" else COLUMNS_HELP,
                            formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -81,7 +81,7 @@ def _forces(args, mech):
     if args.duration is not None:
         if args.duration > t[-1] - t[0] * (1 + 1e-12) + 1e-12 * abs(t[-1]):
             raise ClosedLoopError(f"--duration {args.duration:g} s is longer than {shown}'s span of "
-                                  f"{t[-1] - t[0]:.6g} s")  # fmt: skip
+                                  f"{t[-1] - t[0]:.6g} s")
         end = t[0] + args.duration
         keep = t < end
         tau_end = np.array([np.interp(end, t, tau[:, i]) for i in range(tau.shape[1])])
@@ -123,11 +123,11 @@ def run(args) -> int:
     limit = MUJOCO_MAX_STEPS if args.engine == "mujoco" else MAX_STEPS
     if (t[-1] - t[0]) / args.step > limit:
         raise ClosedLoopError(f"{t[-1] - t[0]:.6g} s at --step {args.step:g} s is more than {limit:.0e} steps "
-                              f"(--model {args.engine}); use a larger step")  # fmt: skip
+                              f"(--model {args.engine}); use a larger step")
     qi0, dqi0 = _start(args, mech)
     grid = sim.time_grid(float(t[0]), float(t[-1]), args.step, knots=t)
     header = ["t", *_columns("q", mech.independent_q_names), *_columns("dq", mech.independent_coordinates),
-              "closure_residual", "energy"]  # fmt: skip
+              "closure_residual", "energy"]
     unforced = not tau.any() and not mech.damped
     tell = getattr(args, "tell", lambda text: None)
     bar = Fraction(tell, f"simulate, {args.engine} model", grid.size - 1)
@@ -151,7 +151,7 @@ def run(args) -> int:
         drift = float(np.abs(E - E[0]).max())
         relative = f", {drift / kinetic:.3g} of the largest kinetic energy" if kinetic > 0.0 else ""
         tell(f"energy drift (no actuator force, no damping): max |E - E(0)| = {drift:.3g} J over "
-             f"{E.size} rows{relative}")  # fmt: skip
+             f"{E.size} rows{relative}")
     return 0
 
 
@@ -193,5 +193,5 @@ def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
         v = mm.map.v_from_mujoco(q, qvel)
         T = max(T, sim.kinetic_energy(mech, q, v))
         out[k] = [rep.t[k], *mech.independent_positions(q), *v[mech.ind_v], rep.closure_residual[k],
-                  sim.energy(mech, q, v)]  # fmt: skip
+                  sim.energy(mech, q, v)]
     yield out, T

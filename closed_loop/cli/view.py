@@ -78,7 +78,7 @@ def _trajectory(args, mech):
         raise ClosedLoopError(f"{shown} line {lines[i]}: t = {float(t[i])!r} s does not increase")
     if (float(t[-1]) - float(t[0])) * args.rate > MAX_FRAMES:
         raise ClosedLoopError(f"{shown} spans {float(t[-1]) - float(t[0]):.6g} s: at --rate {args.rate:g} Hz that is "
-                              f"more than {MAX_FRAMES} frames; use a lower --rate")  # fmt: skip
+                              f"more than {MAX_FRAMES} frames; use a lower --rate")
     qi = np.stack([cols[n] for n in qn], axis=-1)
     tau = np.stack([cols[n] for n in tn], axis=-1) if tn and all(n in cols for n in tn) else None
     return t, qi, tau, lines
@@ -101,7 +101,7 @@ def run(args) -> int:
 
     if not (math.isfinite(args.rate) and RATE_RANGE_HZ[0] < args.rate <= RATE_RANGE_HZ[1]):
         raise ClosedLoopError(f"--rate must be above {RATE_RANGE_HZ[0]:g} and at most {RATE_RANGE_HZ[1]:g} Hz, "
-                              f"got {args.rate!r}")  # fmt: skip
+                              f"got {args.rate!r}")
     html = check_output(args.output, args.force) if args.output else None
     mech = load(args)
     tell = getattr(args, "tell", lambda text: None)

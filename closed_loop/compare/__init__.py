@@ -93,7 +93,7 @@ def _builtin(name: str, mech, model_path: str | None) -> Engine:
 
 
 def build_engines(mech, model_path: str | None, names: Sequence[str] | None = None,
-                  user_models: Sequence[str] = ()) -> tuple[list[Engine], dict[str, str]]:  # fmt: skip
+                  user_models: Sequence[str] = ()) -> tuple[list[Engine], dict[str, str]]:
     """(engines, {engine: why it was left out}) for ``mech``: the built-in ``names`` (default: every one
     that applies; a named one that does not apply is an :class:`EngineError`), then the user models."""
     reasons = applicable(mech, model_path)
@@ -125,7 +125,7 @@ def build_engines(mech, model_path: str | None, names: Sequence[str] | None = No
 def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed: int = 0, span: float = 0.3,
                 velocity: float = 1.0, acceleration: float = 5.0, tolerance: float = 1e-9, jobs: int = 1,
                 progress: Callable[[int], None] | None = None, skipped: dict[str, str] | None = None,
-                keep_values: bool = False) -> dict[str, Any]:  # fmt: skip
+                keep_values: bool = False) -> dict[str, Any]:
     """Every pair of ``engines`` (at least two) on workspace samples of ``mech``: the JSON-ready result.
 
     ``samples``: a count for :func:`.sampler.sample` (with ``seed``, ``span`` m or rad, ``velocity``,
@@ -155,7 +155,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     if not keep.all():
         values = [{key: v[keep] for key, v in per.items()} for per in values]
         samples = Samples(samples.q[keep], samples.dq[keep], samples.ddq[keep], rejected,
-                          None if samples.tau is None else samples.tau[keep])  # fmt: skip
+                          None if samples.tau is None else samples.tau[keep])
     names = [e.name for e in engines]
     accuracies = [float(getattr(e.capabilities, "accuracy", 0.0)) for e in engines]
     pairs = harness.compare(names, values, qs, samples, tolerance, accuracies)
@@ -163,11 +163,11 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "engines": names,
         "engine_details": {e.name: {"capabilities": list(e.capabilities.names()), "accuracy": acc,
                                     "cost_s_per_sample": float(s / len(keep))}
-                           for e, s, acc in zip(engines, seconds, accuracies)},  # fmt: skip
+                           for e, s, acc in zip(engines, seconds, accuracies)},
         "skipped_engines": dict(skipped or {}),
         "independent": list(mech.independent_q_names),
         "samples": {"accepted": len(samples), "seed": seed, "span": span, "velocity": velocity,
-                    "acceleration": acceleration, "rcond_min": RCOND_MIN},  # fmt: skip
+                    "acceleration": acceleration, "rcond_min": RCOND_MIN},
         "rejected": int(sum(rejected.values())),
         "rejected_by_reason": rejected,
         "tolerance": tolerance,
@@ -212,7 +212,7 @@ def notes(mech) -> list[str]:
     return [f"the closures are numerically over-constrained (rows dependent only to {worst:.2g} of the largest "
             "singular value, as a CAD export makes them): no configuration closes every row, each engine takes "
             "a least-squares one, and they agree only to the model's own ambiguity (about 1e-8..1e-6 relative "
-            "for axes 1e-7..1e-6 m apart: the default tolerance is 1e-6 for such a model)"]  # fmt: skip
+            "for axes 1e-7..1e-6 m apart: the default tolerance is 1e-6 for such a model)"]
 
 
 __all__ = ["DEFAULT_TOLERANCE", "ENGINES", "OVER_CONSTRAINED_TOLERANCE", "Samples", "applicable", "build_engines",

@@ -102,7 +102,7 @@ def evaluated(engines: list[Engine], qs: tuple[Quantity, ...]) -> list[list[bool
 
 
 def evaluate(engines: list[Engine], samples: Samples, na: int,
-             qs: tuple[Quantity, ...]) -> tuple[list[dict[str, np.ndarray]], np.ndarray]:  # fmt: skip
+             qs: tuple[Quantity, ...]) -> tuple[list[dict[str, np.ndarray]], np.ndarray]:
     """(per engine {quantity key: values (n, k)}, seconds per engine) of every engine on ``samples``; an
     engine that fails on a sample raises (:func:`evaluate_rejecting` gives per-sample verdicts instead).
 
@@ -123,7 +123,7 @@ def _reason(engine: Engine, exc: Exception) -> str:
     from closed_loop.errors import AssemblyError
 
     assembly = (isinstance(exc, AssemblyError) or type(exc).__name__ == "MujocoAssemblyError"
-                or "clos" in str(exc).lower())  # fmt: skip
+                or "clos" in str(exc).lower())
     return f"{engine.name}: {'cannot assemble' if assembly else 'cannot evaluate'}"
 
 
@@ -184,7 +184,7 @@ def _evaluate(engines: list[Engine], samples: Samples, na: int, qs: tuple[Quanti
 
 def run(engines: list[Engine], qs: tuple[Quantity, ...], na: int, samples: Samples, jobs: int = 1,
         progress: Callable[[int], None] | None = None, block: int | None = None, reject: bool = False,
-        ) -> tuple:  # fmt: skip
+        ) -> tuple:
     """:func:`evaluate` over blocks of ``block`` samples (default: at most 64, four blocks per process), in
     this process (``jobs`` = 1) or ``jobs`` worker processes; ``progress(k)`` after each block of k samples.
     Results in sample order: (values, seconds); with ``reject`` (values, seconds, per sample None or the
@@ -204,7 +204,7 @@ def run(engines: list[Engine], qs: tuple[Quantity, ...], na: int, samples: Sampl
         parts = map_blocks(lambda job: _evaluate(engines, job, na, qs, reject), blocks, jobs,
                            None if progress is None else (lambda k: progress(len(blocks[k]))))
     values = [{key: np.concatenate([p[0][i][key] for p in parts]) for key in parts[0][0][i]}
-              for i in range(len(engines))]  # fmt: skip
+              for i in range(len(engines))]
     seconds = sum(p[1] for p in parts)
     return (values, seconds, [r for p in parts for r in p[2]]) if reject else (values, seconds)
 
@@ -231,7 +231,7 @@ def force_equivalent(a: np.ndarray, b: np.ndarray, mass: np.ndarray, forces: np.
 
 
 def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tolerance: float,
-               bound: tuple[float, str] | None = None, force: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+               bound: tuple[float, str] | None = None, force: dict[str, Any] | None = None) -> dict[str, Any]:
     """The statistics of one quantity of one pair (module docstring), as plain data. ``bound`` = (accuracy,
     engine): a relative quantity is judged against max(tolerance, accuracy), the accuracy an engine declares.
     ``force`` (:func:`force_equivalent`, forward dynamics only): the quantity is judged by its relative error in
@@ -271,7 +271,7 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
 
 
 def compare(names: list[str], values: list[dict[str, np.ndarray]], qs: tuple[Quantity, ...], samples: Samples,
-            tolerance: float, accuracies: list[float] | None = None) -> list[dict[str, Any]]:  # fmt: skip
+            tolerance: float, accuracies: list[float] | None = None) -> list[dict[str, Any]]:
     """Every pair (i < j, error = engine j - engine i): ``{"engines", "error", "quantities", "passes"}``.
     ``accuracies``: per engine the relative accuracy it declares (:class:`~closed_loop.engine.Capabilities`);
     a pair's relative quantities are judged against the larger of the tolerance and the pair's accuracies."""
@@ -283,9 +283,9 @@ def compare(names: list[str], values: list[dict[str, np.ndarray]], qs: tuple[Qua
             bound = (acc[k], names[k]) if acc[k] > 0 else None
             stats = {q.key: pair_stats(q, values[i][q.key], values[j][q.key], samples, tolerance, bound,
                                        _force(q, values[i], values[j]))
-                     for q in qs if q.key in values[i] and q.key in values[j]}  # fmt: skip
+                     for q in qs if q.key in values[i] and q.key in values[j]}
             pairs.append({"engines": [names[i], names[j]], "error": f"{names[j]} - {names[i]}", "quantities": stats,
-                          "passes": all(s["passes"] for s in stats.values())})  # fmt: skip
+                          "passes": all(s["passes"] for s in stats.values())})
     return pairs
 
 

@@ -225,7 +225,7 @@ class MujocoFileEngine:
         return follow(self.q_reference, tangent_at(self.q_reference), delta,
                       lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
                       lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at,
-                      lambda a, b: dof_distance(self.m, a, b), EngineError, what)  # fmt: skip
+                      lambda a, b: dof_distance(self.m, a, b), EngineError, what)
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""

@@ -89,7 +89,7 @@ def constraint_applies(mech) -> str | None:
     worst = over_constraint(mech.singular_values, mech.rank)
     if worst:
         return (f"the closures are numerically over-constrained (dropped singular values up to {worst:.2g} of the "
-                "largest), which locks the proximal solver of constraintDynamics")  # fmt: skip
+                "largest), which locks the proximal solver of constraintDynamics")
     return None
 
 

@@ -92,7 +92,7 @@ def block_directions(mech) -> np.ndarray | None:
     model = mech.model
     blocks = [np.flatnonzero(np.isin(mech.ind_v, np.arange(jm.idx_v, jm.idx_v + jm.nv)))
               for jm in (model.joints[j] for j in range(1, model.njoints))
-              if jm.nv > 1 and jm.shortname() != "JointModelFreeFlyer"]  # fmt: skip
+              if jm.nv > 1 and jm.shortname() != "JointModelFreeFlyer"]
     blocks = [c for c in blocks if c.size]
     dep = np.setdiff1d(np.arange(mech.nv), mech.ind_v)
     if not blocks or not mech.nc or not dep.size:
@@ -116,12 +116,12 @@ def _check(name: str, value: float) -> float:
 
 
 def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0, acceleration: float = 5.0,
-           rcond_min: float = RCOND_MIN, max_rounds: int = 4) -> Samples:  # fmt: skip
+           rcond_min: float = RCOND_MIN, max_rounds: int = 4) -> Samples:
     """``n`` accepted workspace samples of ``mech`` (fewer if the rounds run out; see the module docstring)."""
     if int(n) != n or n < 1:
         raise ClosedLoopError(f"the number of samples must be a positive integer, got {n!r}")
     span, velocity, acceleration = (_check(k, v) for k, v in
-                                    (("span", span), ("velocity", velocity), ("acceleration", acceleration)))  # fmt: skip
+                                    (("span", span), ("velocity", velocity), ("acceleration", acceleration)))
     import pinocchio as pin  # lazy: the harness (and the 3PPS's) import this module without needing it
 
     n, ni = int(n), mech.ni
@@ -152,10 +152,10 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
     if not accepted_q:
         tried = ", ".join(f"{v} {k}" for k, v in sorted(rejected.items()))
         raise ClosedLoopError(f"no sample is reachable within +-{span:g} m or rad of the reference configuration "
-                              f"({tried}); try a smaller --span")  # fmt: skip
+                              f"({tried}); try a smaller --span")
     k = len(accepted_q)  # shapes given in full: ni may be 0 (a structure that cannot move)
     return Samples(np.array(accepted_q).reshape(k, mech.ind_q.size), np.array(accepted_dq).reshape(k, ni),
-                   np.array(accepted_ddq).reshape(k, ni), rejected)  # fmt: skip
+                   np.array(accepted_ddq).reshape(k, ni), rejected)
 
 
 def _way(mech, q_ref: np.ndarray, dv: np.ndarray, qi: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -166,7 +166,7 @@ def _way(mech, q_ref: np.ndarray, dv: np.ndarray, qi: np.ndarray, lo: np.ndarray
 
     m = max(2, int(np.ceil(float(np.abs(dv).max(initial=0.0)) / PATH_STEP)))
     way = [np.clip(mech.independent_positions(pin.integrate(mech.model, q_ref, dv * (j / m))), lo, hi)
-           for j in range(1, m)]  # fmt: skip
+           for j in range(1, m)]
     return np.array([*way, qi]).reshape(m, qi.size)
 
 

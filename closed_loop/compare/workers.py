@@ -39,7 +39,7 @@ def _serve(conn, work: Callable[[Any], Any]) -> None:
 
 
 def map_blocks(work: Callable[[Any], Any], blocks: Sequence[Any], jobs: int,
-               done: Callable[[int], None] | None = None) -> list[Any]:  # fmt: skip
+               done: Callable[[int], None] | None = None) -> list[Any]:
     """``[work(b) for b in blocks]`` computed in ``jobs`` forked processes; ``done(k)`` after block k comes back."""
     context = multiprocessing.get_context("fork")
     workers = []
@@ -76,7 +76,7 @@ def map_blocks(work: Callable[[Any], Any], blocks: Sequence[Any], jobs: int,
                     raise ClosedLoopError(
                         f"a worker process of the {len(workers)} (--jobs) ended abruptly (exit status "
                         f"{process.exitcode}: killed, or out of memory?); nothing was written: run again, or with "
-                        "--jobs 1") from None  # fmt: skip
+                        "--jobs 1") from None
                 if not ok:
                     raise value
                 results[k] = value

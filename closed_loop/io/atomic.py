@@ -88,7 +88,7 @@ def check_input(path: str | os.PathLike, flag: str) -> Path:
 
 
 def check_output(path: str | os.PathLike, force: bool, flag: str = "output",
-                 inputs: Sequence[tuple[str, str | os.PathLike | None]] = ()) -> Path:  # fmt: skip
+                 inputs: Sequence[tuple[str, str | os.PathLike | None]] = ()) -> Path:
     """``path`` if a file may be written there, else a :class:`CliIOError` (one line).
 
     Refused: a folder, an existing file without ``force``, a dangling symbolic link, a missing or
@@ -255,7 +255,7 @@ class _Pending:
 
 @contextlib.contextmanager
 def open_outputs(paths: Sequence[tuple[str | os.PathLike, str]], force: bool = False,
-                 inputs: Sequence[tuple[str, str | os.PathLike | None]] = ()) -> Iterator[list[IO[str]]]:  # fmt: skip
+                 inputs: Sequence[tuple[str, str | os.PathLike | None]] = ()) -> Iterator[list[IO[str]]]:
     """Text files (UTF-8, ``\\n`` line ends) to write a set of regular files through, ``paths`` being
     (path, flag) pairs; renamed into place together when the block succeeds (see the module docstring),
     none of them when it fails. Streams and ``-`` are refused: a set is files."""
@@ -318,7 +318,7 @@ class _StandardOutput:
 
 @contextlib.contextmanager
 def open_output(path: str | os.PathLike, force: bool = False, flag: str = "output",
-                inputs: Sequence[tuple[str, str | os.PathLike | None]] = ()) -> Iterator[IO[str]]:  # fmt: skip
+                inputs: Sequence[tuple[str, str | os.PathLike | None]] = ()) -> Iterator[IO[str]]:
     """A text file (UTF-8, ``\\n`` line ends) to write ``path`` through, renamed into place on success.
 
     On an exception inside the block the temporary file is removed and the

@@ -59,7 +59,7 @@ class VersionAction(argparse.Action):
     """``--version``: print ``PROG (DISTRIBUTION) VERSION`` and exit 0; the version is looked up only then."""
 
     def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
-                 distribution: str = "", help: str = "show the version and exit"):  # fmt: skip
+                 distribution: str = "", help: str = "show the version and exit"):
         super().__init__(option_strings, dest, nargs=0, default=default, help=help)
         self.distribution = distribution
 

@@ -94,7 +94,7 @@ def mkstemp_beside(dest: Path, suffix: str) -> tuple[int, Path]:
     """A registered temporary file (fd, path) in ``dest``'s folder, hidden, named after ``dest``."""
     with signals_held():
         fd, name = tempfile.mkstemp(dir=dest.parent, prefix=hidden_prefix(dest.name, suffix, dest.parent),
-                                    suffix=suffix)  # fmt: skip
+                                    suffix=suffix)
         return fd, register_temporary(Path(name))
 
 

@@ -142,7 +142,7 @@ def equalities(closure) -> list[tuple[mujoco.mjtEq, np.ndarray]]:
             axis = np.eye(3)[mask[3:].index(False)] * AXIS_OFFSET
             return [(mujoco.mjtEq.mjEQ_CONNECT, origin), (mujoco.mjtEq.mjEQ_CONNECT, axis)]
         raise MujocoError(f"{where}: mask {list(mask)} has no MuJoCo equality (MuJoCo closes all six axes, "
-                          "the three linear ones, or the three linear and two angular ones)")  # fmt: skip
+                          "the three linear ones, or the three linear and two angular ones)")
     if isinstance(closure, PointClosure):
         return [(mujoco.mjtEq.mjEQ_CONNECT, origin)]
     if isinstance(closure, FrameClosure):
@@ -177,7 +177,7 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
         kind, axis = joint_kind(joint)
         if kind == "free" and parent != 0:
             raise MujocoError(f"free-flyer joint {name!r} is below joint {model.names[parent]!r}: MuJoCo "
-                              "accepts a free joint only on a child of the world")  # fmt: skip
+                              "accepts a free joint only on a child of the world")
         placement, ref = model.jointPlacements[j], q_ref[joint.idx_q : joint.idx_q + joint.nq]
         if kind == "hinge":  # MuJoCo turns the body by qpos - ref: drawn at the reference, qpos0 = q_reference
             placement = placement * pin.SE3(pin.AngleAxis(float(ref[0]), np.asarray(axis)).matrix(), np.zeros(3))
@@ -220,10 +220,10 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
                     placement = frame.placement * pin.SE3(np.eye(3), offset)
                     sites.add(site)
                     bodies[int(frame.parentJoint)].add_site(name=site, pos=placement.translation,
-                                                            quat=_quat(placement.rotation))  # fmt: skip
+                                                            quat=_quat(placement.rotation))
                 pair.append(site)
             eq = spec.add_equality(name=f"closure_{i}" + (f"_{k}" if k else ""), type=kind,
-                                   objtype=mujoco.mjtObj.mjOBJ_SITE)  # fmt: skip
+                                   objtype=mujoco.mjtObj.mjOBJ_SITE)
             eq.name1, eq.name2 = pair
             eq.solref, eq.solimp = settings.solref, settings.solimp
             names.append((pair[0], pair[1]))

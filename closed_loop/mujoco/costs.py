@@ -32,14 +32,14 @@ def _best(fn, calls: int, repeat: int) -> float:
 
 
 def costs(mm: MujocoMechanism, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, tau: np.ndarray,
-          step: float = 1e-4, calls: int = 200, repeat: int = 3) -> dict[str, float]:  # fmt: skip
+          step: float = 1e-4, calls: int = 200, repeat: int = 3) -> dict[str, float]:
     """Costs in µs at the actuated motion ``qa, dqa, ddqa`` (N, na) with forces ``tau`` (N, na)."""
     m, d = mm.model, mm.data
     qpos, qvel, qacc = mm.complete(qa[0], dqa[0], ddqa[0])
     m.opt.timestep = step
     d.qpos[:], d.qvel[:], d.ctrl[:], d.qacc[:] = qpos, qvel, tau[0], qacc
     out = {"mj_forward_us": _best(lambda: mujoco.mj_forward(m, d), calls, repeat),
-           "mj_inverse_us": _best(lambda: mujoco.mj_inverse(m, d), calls, repeat)}  # fmt: skip
+           "mj_inverse_us": _best(lambda: mujoco.mj_inverse(m, d), calls, repeat)}
 
     def step_once():
         d.qpos[:], d.qvel[:] = qpos, qvel

@@ -101,7 +101,7 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: 
     raise MujocoAssemblyError(
         f"sample {index}: the closures cannot be closed (residual {worst:.3g} after "
         f"{mm.max_iterations} Newton steps; out of reach?)", index=index, residual=worst,
-    )  # fmt: skip
+    )
 
 
 def _polished(mm: Mechanism, qpos: np.ndarray, e: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -174,7 +174,7 @@ def iterate_assembly(mm: Mechanism, qi_f: np.ndarray, guess: np.ndarray | None =
 
 
 def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarray, dvi: np.ndarray,
-               index: int) -> np.ndarray:  # fmt: skip
+               index: int) -> np.ndarray:
     r"""Assembled qpos at independent values ``qi`` = :math:`q_{i,ref} \oplus \delta v_i`, followed from the
     reference along :math:`t \mapsto q_{i,ref} \oplus t\,\delta v_i` (:func:`follow`)."""
     model = mm.model
@@ -205,7 +205,7 @@ def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarr
         return newton(mm, start, target, index, polish=target is qi)  # polished at the end of the way only
 
     return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at,
-                  lambda a, b: dof_distance(model, a, b), MujocoAssemblyError, f"sample {index}")  # fmt: skip
+                  lambda a, b: dof_distance(model, a, b), MujocoAssemblyError, f"sample {index}")
 
 
 def dof_distance(model: mujoco.MjModel, a: np.ndarray, b: np.ndarray) -> float:
@@ -251,7 +251,7 @@ def follow(q0, G0, dvi, independent_at, predict, correct, tangent_at, moved, fai
             return q
         G = tangent_at(q, G)
     raise failure(f"{what}: the continuation from the reference takes more than {MAX_CONTINUATION_STEPS} steps "
-                  "(a singular closure on the way?)")  # fmt: skip
+                  "(a singular closure on the way?)")
 
 
 def mapped_positions(mm: Mechanism, qi_f: np.ndarray) -> np.ndarray:
@@ -267,7 +267,7 @@ def assemble(mm: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> 
 
 
 def complete(mm: Mechanism, qi: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | None = None,
-             guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:  # fmt: skip
+             guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Consistent (qpos (..., nq), qvel (..., nv), qacc (..., nv) or None), MuJoCo's coordinates, from the
     independent motion: positions (..., ni_q), velocities and accelerations (..., ni)."""
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")

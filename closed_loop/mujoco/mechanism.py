@@ -73,7 +73,7 @@ class MujocoMechanism:
     """
 
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
-                 max_iterations: int = 30, redundant_tolerance: float | None = None):  # fmt: skip
+                 max_iterations: int = 30, redundant_tolerance: float | None = None):
         self.mechanism = mechanism
         self.spec, self.placeholders, self.site_pairs = build_spec(mechanism, settings)
         try:
@@ -205,7 +205,7 @@ class MujocoMechanism:
         if self.ni != self.na:
             free = sorted(set(self.mechanism.independent_joints) - set(self.mechanism.actuated_joints))
             raise MujocoError(f"{what} in actuated coordinates: joint(s) {', '.join(free)} move without changing "
-                              "any closure; use the *_independent operations")  # fmt: skip
+                              "any closure; use the *_independent operations")
 
     def assemble_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Assembled qpos (..., nq) at independent coordinates ``qi`` (..., ni_q), Pinocchio's convention."""

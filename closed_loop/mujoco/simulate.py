@@ -76,7 +76,7 @@ def rk4_step(mm: MujocoMechanism, qpos: np.ndarray, qvel: np.ndarray, h: float, 
 
 
 def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray,
-           step: float, settings: ConstraintSettings | None = None, grid: np.ndarray | None = None) -> Replay:  # fmt: skip
+           step: float, settings: ConstraintSettings | None = None, grid: np.ndarray | None = None) -> Replay:
     """Integrate from (``qpos0``, ``qvel0``) at ``t[0]`` to ``t[-1]`` (s) with RK4 steps of ``step`` s under
     the actuator forces ``tau`` (n, na) (N or N m) tabulated at times ``t`` (n,); ``settings`` default to
     the mechanism's current ones. ``grid``: the step times (s, from ``t[0]`` to ``t[-1]``; default
@@ -113,7 +113,7 @@ def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarra
 
 def hardness_study(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray,
                    reference: np.ndarray, step: float,
-                   settings: Sequence[ConstraintSettings]) -> list[dict[str, float]]:  # fmt: skip
+                   settings: Sequence[ConstraintSettings]) -> list[dict[str, float]]:
     """Replay once per ``settings`` entry; per entry the settings' numbers and the largest and mean
     absolute errors of the actuated coordinates against ``reference`` (n, na) at the times ``t``
     (the replay sampled there by ``numpy.interp``). The mechanism's settings are restored after."""
@@ -126,7 +126,7 @@ def hardness_study(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: n
             err = np.abs(np.stack([np.interp(t, run.t, qa[:, i]) for i in range(mm.na)], axis=-1) - reference)
             rows.append({"timeconst_s": s.timeconst, "dampratio": s.dampratio, "dmin": s.dmin, "dmax": s.dmax,
                          "width_m": s.width, "max_error": float(err.max()), "mean_error": float(err.mean()),
-                         "max_closure_residual": float(run.closure_residual.max())})  # fmt: skip
+                         "max_closure_residual": float(run.closure_residual.max())})
     finally:
         mm.set_settings(before)
     return rows

@@ -67,7 +67,7 @@ def closure_residuals(mech, q: np.ndarray) -> np.ndarray:
 
 
 def compute_frames(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None = None, ghost: bool = False,
-                   label: str = "") -> Frames:  # fmt: skip
+                   label: str = "") -> Frames:
     """The frames of samples ``qi`` (n, ni_q) at times ``t`` (n,) s, with forces ``tau`` (n, na) if given."""
     qi = np.atleast_2d(np.asarray(qi, dtype=float))
     q = mech.assemble_independent(qi)
@@ -93,7 +93,7 @@ def compute_frames(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None =
 
 
 def panel_texts(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None, residuals: np.ndarray,
-                offsets: Sequence[float] | None, label: str) -> list[str]:  # fmt: skip
+                offsets: Sequence[float] | None, label: str) -> list[str]:
     """The values panel of every frame (module docstring)."""
     units = position_units(mech)
     names = list(mech.independent_q_names)

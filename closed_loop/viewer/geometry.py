@@ -38,7 +38,7 @@ from closed_loop.viewer.pieces import DEFAULT_RGBA, INERTIA_RGBA, Piece, frame_i
 from closed_loop.viewer.pieces import inertia_pieces
 
 __all__ = ["DEFAULT_RGBA", "INERTIA_RGBA", "Piece", "find_mesh", "inertia_box", "inertia_pieces", "load_mesh",
-           "mjcf_pieces", "model_pieces", "urdf_pieces"]  # fmt: skip
+           "mjcf_pieces", "model_pieces", "urdf_pieces"]
 
 
 def _floats(text: str | None, n: int, default: tuple[float, ...]) -> tuple[float, ...]:
@@ -108,12 +108,12 @@ def urdf_pieces(mech, path: Path) -> tuple[list[Piece], list[str]]:
     if missing:
         shown = ", ".join(sorted(set(missing))[:3]) + (", ..." if len(set(missing)) > 3 else "")
         notices.append(f"{len(missing)} mesh file(s) not found or unreadable ({shown}): drawn as their links' "
-                       "inertia boxes")  # fmt: skip
+                       "inertia boxes")
     return pieces, notices
 
 
 def _urdf_visual(visual: ET.Element, label: str, joint: int, link_in_joint: np.ndarray, link: ET.Element,
-                 materials: dict, path: Path, missing: list[str]) -> list[Piece]:  # fmt: skip
+                 materials: dict, path: Path, missing: list[str]) -> list[Piece]:
     """The piece of one URDF ``<visual>`` (none for an empty one); a missing mesh is added to ``missing``."""
     pieces: list[Piece] = []
     placement = link_in_joint @ _origin(visual.find("origin"))
@@ -154,7 +154,7 @@ def _link_inertia_box(link: ET.Element, label: str, joint: int, link_in_joint: n
     i = inertial.find("inertia")
     get = (lambda k: float(i.get(k, 0.0))) if i is not None else (lambda k: 0.0)
     I = np.array([[get("ixx"), get("ixy"), get("ixz")], [get("ixy"), get("iyy"), get("iyz")],
-                  [get("ixz"), get("iyz"), get("izz")]])  # fmt: skip
+                  [get("ixz"), get("iyz"), get("izz")]])
     frame = link_in_joint @ _origin(inertial.find("origin"))
     R, c = frame[:3, :3], frame[:3, 3]
     return inertia_box(label, joint, pin.Inertia(float(inertial.find("mass").get("value", 0)), c, R @ I @ R.T))
@@ -168,5 +168,5 @@ def model_pieces(mech, path: str | Path) -> tuple[list[Piece], list[str]]:
     if not pieces:
         pieces = inertia_pieces(mech)
         notices.append("the model has no visual geometry: every body is drawn as its inertia box (same mass and "
-                       "principal moments)")  # fmt: skip
+                       "principal moments)")
     return pieces, notices

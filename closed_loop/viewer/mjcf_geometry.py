@@ -52,11 +52,11 @@ def mjcf_pieces(mech, path: Path) -> tuple[list[Piece], list[str]]:
             mid = int(m.geom_dataid[g])
             v0, nv, f0, nf = m.mesh_vertadr[mid], m.mesh_vertnum[mid], m.mesh_faceadr[mid], m.mesh_facenum[mid]
             pieces.append(Piece(label, joint, placement, "mesh", vertices=np.array(m.mesh_vert[v0 : v0 + nv], float),
-                                faces=np.array(m.mesh_face[f0 : f0 + nf]), rgba=rgba))  # fmt: skip
+                                faces=np.array(m.mesh_face[f0 : f0 + nf]), rgba=rgba))
         elif kind == T.mjGEOM_PLANE:
             hx, hy = (s if s > 0 else 1.0 for s in size[:2])  # an infinite plane drawn 2 m wide
             pieces.append(Piece(label, joint, placement @ homogeneous(np.eye(3), np.array([0, 0, -5e-4])), "box",
-                                (2 * hx, 2 * hy, 1e-3), rgba=rgba, ground=True))  # fmt: skip
+                                (2 * hx, 2 * hy, 1e-3), rgba=rgba, ground=True))
         elif kind == T.mjGEOM_HFIELD:
             vertices, faces = _hfield(m, int(m.geom_dataid[g]))
             pieces.append(Piece(label, joint, placement, "mesh", vertices=vertices, faces=faces, rgba=rgba, ground=True))
@@ -86,12 +86,12 @@ def _compile_for_geoms(path: Path):
     spec = mujoco.MjSpec.from_file(str(path))  # the bodies in the compiled order (world first)
     bodies = list(spec.bodies)
     wanted = np.bincount([bodies.index(g.parent) for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH],
-                         minlength=m.nbody)  # fmt: skip
+                         minlength=m.nbody)
     kept = np.bincount(m.geom_bodyid[m.geom_type == mujoco.mjtGeom.mjGEOM_MESH], minlength=m.nbody)
     stripped = {b: int(wanted[b] - kept[b]) for b in range(m.nbody) if wanted[b] > kept[b]}
     n = sum(stripped.values())
     return m, stripped, [f"MuJoCo cannot compile '{path.name}' as it is ({reason}): its {n} mesh geom(s) are drawn "
-                         "as their bodies' inertia boxes (same mass and principal moments)"]  # fmt: skip
+                         "as their bodies' inertia boxes (same mass and principal moments)"]
 
 
 def _stripped_mesh_boxes(mech, m, stripped: dict[int, int]) -> list[Piece]:

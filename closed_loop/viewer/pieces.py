@@ -77,7 +77,7 @@ def inertia_box(name: str, joint: int, inertia: pin.Inertia, rgba=INERTIA_RGBA) 
     sides = [math.sqrt(max(6.0 * (b + c - a) / m, 0.0)) for a, b, c in ((Ix, Iy, Iz), (Iy, Iz, Ix), (Iz, Ix, Iy))]
     floor = 0.05 * max(max(sides), 1e-3)  # a thin rod's box stays visible
     return Piece(name, joint, homogeneous(axes, np.asarray(inertia.lever)), "box", tuple(max(s, floor) for s in sides),
-                 rgba=rgba)  # fmt: skip
+                 rgba=rgba)
 
 
 def inertia_pieces(mech) -> list[Piece]:

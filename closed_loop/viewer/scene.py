@@ -127,11 +127,11 @@ class MechanismScene:
             vis[f"{ROOT}/joints/{j}/joint"].set_object(mg.Sphere(2.5 * radius), mg.MeshLambertMaterial(color=JOINT_COLOR))
             if ghost:  # a cage around each joint ball, at the pose MuJoCo gives the joint
                 vis[f"{ROOT}/ghost/{j}/joint"].set_object(mg.Box([8.0 * radius] * 3),
-                                                          mg.MeshBasicMaterial(color=GHOST_COLOR, wireframe=True))  # fmt: skip
+                                                          mg.MeshBasicMaterial(color=GHOST_COLOR, wireframe=True))
         for p in pieces:
             geometry, local = _geometry(p)
             material = mg.MeshLambertMaterial(color=_rgb(p.rgba), opacity=float(p.rgba[3]),
-                                              transparent=bool(p.rgba[3] < 1.0))  # fmt: skip
+                                              transparent=bool(p.rgba[3] < 1.0))
             node = vis[f"{ROOT}/joints/{p.joint}/{_node(p.name)}"]
             node.set_object(geometry, material)
             node.set_transform(p.placement @ local)
@@ -143,7 +143,7 @@ class MechanismScene:
             for side in ("a", "b"):
                 triad(vis, f"{ROOT}/closures/{i}/{side}", 0.12 * self.size, 0.5 * radius)
             vis[f"{ROOT}/closures/{i}/gap"].set_object(mg.Cylinder(1.0, 1.5 * radius),
-                                                       mg.MeshLambertMaterial(color=GAP_COLOR))  # fmt: skip
+                                                       mg.MeshLambertMaterial(color=GAP_COLOR))
         self.ghost = ghost
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)

@@ -54,7 +54,7 @@ def _numpy_kernel(fn):
 
 
 def _timings(p: Params, repeats: int, min_time: float, known: dict[str, float] | None = None,
-             threaded: bool = False) -> dict[str, float]:  # fmt: skip
+             threaded: bool = False) -> dict[str, float]:
     """Warm per-call times (µs; batches µs/sample, on one thread) on the back end in use, keys as in ``known``
     (taken from there when given): ``id_single_us``, ``fd_single_us``, ``id_batch_N`` (N in :data:`BATCHES`),
     ``fd_batch_N`` (N = 100000); with ``threaded`` also ``id_batch_100000_threaded`` and
@@ -84,7 +84,7 @@ def _timings(p: Params, repeats: int, min_time: float, known: dict[str, float] |
 
 
 def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: float = 0.2,
-                  known: dict[str, float] | None = None) -> list[dict]:  # fmt: skip
+                  known: dict[str, float] | None = None) -> list[dict]:
     """The compiled path's single calls, batches and simulation, the numpy kernel's, and their ratios.
 
     ``known``: the compiled path's figures already measured in this process (the keys of
@@ -134,7 +134,7 @@ def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: floa
              n["fd_single_us"] / c["fd_single_us"]),
         _row("ratio_id_batch_100000_numpy_over_compiled", "batch N=100000, numpy / compiled", "x",
              n["id_batch_100000"] / c["id_batch_100000"]),
-    ]  # fmt: skip
+    ]
     return rows
 
 
@@ -153,11 +153,11 @@ def mujoco_rows(params: Params | None = None, rows: list[dict] | None = None) ->
              mj["mj_forward_us"]),
         _row("mujoco_inverse_us", "MuJoCo mj_inverse, one call", "us", mj["mj_inverse_us"]),
         _row("mujoco_step_rk4_us", "MuJoCo mj_step (RK4), one step", "us", mj["mj_step_rk4_us"]),
-    ]  # fmt: skip
+    ]
     for key, what in (("compiled_fd_single_us", "(3,) arrays"), ("compiled_fd_float_us", "float entry")):
         if key in have:
             out.append(_row(f"ratio_mj_forward_over_{key[:-3]}", f"mj_forward / compiled forward dynamics, {what}",
-                            "x", mj["mj_forward_us"] / have[key]))  # fmt: skip
+                            "x", mj["mj_forward_us"] / have[key]))
     return out
 
 
@@ -218,7 +218,7 @@ def c_export_rows(params: Params | None = None, cc: str | None = None) -> list[d
         (d / "driver.c").write_text(_DRIVER, encoding="utf-8")
         np.concatenate([tr.qa, tr.dqa, tau], axis=1)[:4001].astype(float).tofile(d / "samples.bin")
         subprocess.run([cc, "-std=c99", "-O2", "-I", str(d / "c"), str(d / "driver.c"), str(d / "c" / "pps3_dynamics.c"),
-                        "-o", str(d / "driver"), "-lm"], check=True, capture_output=True)  # fmt: skip
+                        "-o", str(d / "driver"), "-lm"], check=True, capture_output=True)
         res = subprocess.run([str(d / "driver"), str(d / "samples.bin")], check=True, capture_output=True, text=True)
     t_id, t_fd, t_m, _ = (float(v) for v in res.stdout.split())
     return [
@@ -231,7 +231,7 @@ def c_export_rows(params: Params | None = None, cc: str | None = None) -> list[d
 def format_rows(rows: list[dict]) -> str:
     """Rows as a plain-text table."""
     return "\n".join(f"{r['description'] + (' (' + r['unit'] + ')' if r['unit'] else ''):<84}{r['value']:>12.4g}"
-                     for r in rows)  # fmt: skip
+                     for r in rows)
 
 
 def main() -> None:  # pragma: no cover (a manual benchmark)

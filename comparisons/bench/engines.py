@@ -66,7 +66,7 @@ def _ratio(num: float | None, den: float | None) -> float | None:
 
 
 def engine_results(p: Params, closed_form: dict[str, Any], pinocchio: dict[str, Any], repeats: int, min_time: float,
-                   quick: bool = False, say=lambda msg: None) -> dict[str, Any]:  # fmt: skip
+                   quick: bool = False, say=lambda msg: None) -> dict[str, Any]:
     """The compiled, C-export, MuJoCo and start-up measurements, their ratios and the compiled path's targets
     (module docstring).
 
@@ -97,7 +97,7 @@ def engine_results(p: Params, closed_form: dict[str, Any], pinocchio: dict[str, 
         "mj_step_over_closed_form_rk4_step": _ratio(step, cf["rk4_step_us"]),
         "mj_step_4000_over_closed_form_simulation_4s": _ratio(None if step is None else step * PAPER_STEPS * 1e-6,
                                                               sim_s),
-    }  # fmt: skip
+    }
     measured = {
         "id_single_us": cf["inverse_dynamics_single_us"],
         "fd_single_us": cf["forward_dynamics_single_us"],
@@ -110,7 +110,7 @@ def engine_results(p: Params, closed_form: dict[str, Any], pinocchio: dict[str, 
     }
     return {"kernel_backend": kernel.backend_status(), "compiled": comp, "c_export": c_rows, "mujoco": mj,
             "mujoco_ratios": ratios, "first_call": first, "startup": start,
-            "compiled_targets": check_targets(TARGETS_COMPILED, measured)}  # fmt: skip
+            "compiled_targets": check_targets(TARGETS_COMPILED, measured)}
 
 
 def check_targets(targets, measured: dict[str, float | None]) -> list[dict[str, Any]]:
@@ -121,7 +121,7 @@ def check_targets(targets, measured: dict[str, float | None]) -> list[dict[str, 
         m = measured[key]
         met = m is not None and (m <= value if op == "<=" else m >= value if op == ">=" else m < value)
         out.append({"name": key, "description": what, "unit": unit, "measured": m, "target": f"{op} {value:g}",
-                    "met": bool(met)})  # fmt: skip
+                    "met": bool(met)})
     return out
 
 
@@ -134,7 +134,7 @@ def format_targets(targets: list[dict[str, Any]], title: str = "target") -> list
     lines = [f"{title:<80}{'measured':>12}{'target':>10}  met"]
     for t in targets:
         lines.append(f"{t['description'] + ' (' + t['unit'] + ')':<80}{_num(t['measured'], 12)}{t['target']:>10}  "
-                     f"{'yes' if t['met'] else 'NO'}")  # fmt: skip
+                     f"{'yes' if t['met'] else 'NO'}")
     return lines
 
 

@@ -103,7 +103,7 @@ def startup_rows(runs: int = 5) -> list[dict]:
         _row("closed_loop_help_cpu_s", "closed-loop --help, CPU time (user + system)", "s", cl_help_cpu),
         _row("inverse_dynamics_over_params_cpu", "pps3 inverse-dynamics (4001 rows) / pps3 params, CPU time", "x",
              inverse_cpu / params_cpu),
-    ]  # fmt: skip
+    ]
 
 
 def first_call_rows(runs: int = 3) -> list[dict]:
@@ -111,7 +111,7 @@ def first_call_rows(runs: int = 3) -> list[dict]:
     got = []
     for _ in range(runs):
         out = subprocess.run([sys.executable, "-c", _FIRST_CALLS], check=True, capture_output=True, text=True,
-                             env=os.environ.copy())  # fmt: skip
+                             env=os.environ.copy())
         got.append(json.loads(out.stdout))
     med = {k: statistics.median(g[k] for g in got) for k in got[0] if k != "backend"}
     on = f"fresh process, {got[0]['backend']} kernel"

@@ -126,7 +126,7 @@ def run_bench(settings: Settings = Settings(), params: Params | None = None, pro
             times.append(clock() - t0)
         seconds = statistics.median(times)
         out["simulation"] = {"duration_s": n_sim * 1e-3, "step_s": 1e-3, "steps": n_sim, "seconds": seconds,
-                             "seconds_per_4s": seconds * 4.0 / (n_sim * 1e-3)}  # fmt: skip
+                             "seconds_per_4s": seconds * 4.0 / (n_sim * 1e-3)}
 
     say("batch scaling")
     scaling = {"n": [], "seconds": [], "us_per_sample": [], "peak_bytes": []}

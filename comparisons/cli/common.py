@@ -59,7 +59,7 @@ def load_params(args: argparse.Namespace) -> Params:
 
 def add_output_arguments(parser: argparse.ArgumentParser, what: str = "output CSV", required: bool = True,
                          metavar: str = "FILE.csv", stdout: bool = True,
-                         force: str = "overwrite output files that exist") -> None:  # fmt: skip
+                         force: str = "overwrite output files that exist") -> None:
     """``-o/--output`` (alias ``--out``; with ``stdout``, ``-`` = standard output) and ``--force``."""
     parser.add_argument("--output", "-o", "--out", dest="output", required=required, metavar=metavar,
                         help=f"{what}; '-' writes to standard output" if stdout else what)

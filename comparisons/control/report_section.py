@@ -28,7 +28,7 @@ def _figures(out_dir: Path, runs: list[ControlRun]) -> list[Path]:
     for a, run in zip(ax[:, 0], runs):
         for i in range(3):
             a.semilogy(run.t, np.maximum(np.abs(run.error[:, i]), 1e-12) * 1e6, color=F.LEG_COLOURS[i],
-                       label=f"$|e_{i + 1}|$")  # fmt: skip
+                       label=f"$|e_{i + 1}|$")
         a.set_title(run.label, fontsize=9)
         F.label(a, None, "|q_d - q_a| (µm)")
     F.label(ax[-1, 0], "t (s)")
@@ -80,7 +80,7 @@ def control_section(out_dir: Path, params: Params, duration: float = 4.0, step: 
         pred_max, pred_dev = float(np.abs(pred).max()), float(np.abs(run.error[late] - pred).max())
         dtau = float(np.abs(run.tau[:-1] - run.tau_ff[:-1])[late[:-1]].max())
         rows.append((run.label, fmt(e0 * 1e6), fmt(e_max * 1e6), fmt(e_rms * 1e6), fmt(pred_max * 1e6),
-                     fmt(pred_dev * 1e6), fmt(np.abs(run.tau).max()), fmt(dtau)))  # fmt: skip
+                     fmt(pred_dev * 1e6), fmt(np.abs(run.tau).max()), fmt(dtau)))
         summary[run.label] = {
             "initial_max_error_m": e0,
             "max_error_after_settle_m": e_max,
@@ -116,9 +116,9 @@ def control_section(out_dir: Path, params: Params, duration: float = 4.0, step: 
             "and wide; feed-forward of the desired motion: dashed) and, per case, the applied force minus the "
             "inverse dynamics of the desired motion with the true parameters (symmetric log scale, linear below 0.01 N).",
         ))),
-    ]  # fmt: skip
+    ]
     summary = {"gains": {"kp_per_s2": gains.kp, "kd_per_s": gains.kd}, "step_s": step, "duration_s": duration,
-               "settle_s": settle, "offset_m": list(OFFSET), "cases": summary}  # fmt: skip
+               "settle_s": settle, "offset_m": list(OFFSET), "cases": summary}
     return Section("\n".join(md), {"control": summary}, tuple(files))
 
 

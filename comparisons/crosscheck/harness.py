@@ -275,7 +275,7 @@ class ModelEngine:
 def _general(q: Quantity) -> harness.Quantity:
     """The 3PPS quantity ``q`` as a quantity of the general harness (absolute errors, the model's method)."""
     return harness.Quantity(q.name, q.name, q.unit, q.labels, relative=False, needs=q.method,
-                            call=lambda engine, samples, tau: q.extract(engine.raw(q, samples, tau)))  # fmt: skip
+                            call=lambda engine, samples, tau: q.extract(engine.raw(q, samples, tau)))
 
 
 def compare_all(
@@ -320,7 +320,7 @@ def compare_all(
                 kept[q.name] = (a, b)
             pairs.append(Comparison(models[i][0], models[j][0], samples, stats,
                                     tuple(q.name for q in quantities if q not in present),
-                                    kept if keep_values else None))  # fmt: skip
+                                    kept if keep_values else None))
     return MultiComparison(tuple(name for name, _ in models), samples, tuple(pairs))
 
 
@@ -343,7 +343,7 @@ def compare(
     """
     name_a, name_b = names if names is not None else (model_name(model_a), model_name(model_b))
     return compare_all([(name_a, model_a), (name_b, model_b)], samples, quantities, chunk, progress,
-                       keep_values).pairs[0]  # fmt: skip
+                       keep_values).pairs[0]
 
 
 def table_rows(result: Comparison) -> list[tuple[str, ...]]:

@@ -86,7 +86,7 @@ def softness_run(mj: MujocoModel, tr, tau: np.ndarray, label: str, settings: clm
     every = round((tr.t[1] - tr.t[0]) / step)
     rows = slice(None, None, every)  # the replay's states at the trajectory's sample times
     qa, dqa, ddqa = (x[rows][:, eng.act_dof if x is not run.qpos else eng.act_qpos]
-                     for x in (run.qpos, run.qvel, run.qacc))  # fmt: skip
+                     for x in (run.qpos, run.qvel, run.qacc))
     force_error = dynamics.inverse_dynamics(qa, dqa, ddqa, mj.params) - tau
     return SoftnessRun(label, settings, step, force_error, qa - tr.qa, float(run.closure_residual.max()))
 
@@ -112,7 +112,7 @@ def _setting_label(r: SoftnessRun) -> str:
 
 def _figure(out_dir: Path, d: SoftnessStudy) -> Path:
     fig, ax = F.new_figure(3, 1, "MuJoCo's forward simulation of the closed-form forces", size=(8.0, 8.4),
-                           sharex=False)  # fmt: skip
+                           sharex=False)
     default = d.runs[0]
     for i in range(3):
         ax[0, 0].plot(d.t, default.force_error[:, i], color=F.LEG_COLOURS[i], lw=0.8, label=f"joint {i + 1}")
@@ -140,7 +140,7 @@ def render(d: SoftnessStudy, out_dir: Path) -> Section:
     mae_default = np.abs(default.force_error).mean(axis=0)
     rows = [(r.label, fmt(r.settings.timeconst), fmt(r.settings.dmax), fmt(r.step_s), fmt(r.force_mae, 3),
              fmt(np.abs(r.force_error).max(), 3), fmt(np.abs(r.joint_error).mean(), 3),
-             fmt(np.abs(r.joint_error).max(), 3), fmt(r.closure_m, 3)) for r in d.runs]  # fmt: skip
+             fmt(np.abs(r.joint_error).max(), 3), fmt(r.closure_m, 3)) for r in d.runs]
     md = "\n".join([
         "## MuJoCo's forward simulation of the closed-form forces",
         "",
@@ -167,7 +167,7 @@ def render(d: SoftnessStudy, out_dir: Path) -> Section:
          f"closures agrees with the closed form to {d.inverse_dynamics_diff:.1e} N on the trajectory (every 10th "
          "sample), i.e. to rounding (an implementation check)."),
         "",
-    ])  # fmt: skip
+    ])
     summary = {"mujoco": {
         "inverse_dynamics_max_diff_N": d.inverse_dynamics_diff,
         "default_force_mae_N": mae_default.tolist(),
@@ -175,7 +175,7 @@ def render(d: SoftnessStudy, out_dir: Path) -> Section:
                    "force_mae_N": r.force_mae, "joint_max_m": float(np.abs(r.joint_error).max()),
                    "closure_m": r.closure_m} for r in d.runs],
         "seconds": d.seconds,
-    }}  # fmt: skip
+    }}
     return Section(md, summary, (path,))
 
 

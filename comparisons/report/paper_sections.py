@@ -86,7 +86,7 @@ def trajectory_pairs(params: Params) -> TrajectoryPairs:
     if len(refs) > 1:
         P.say(f"{' and '.join(refs)} against each other")
         rest = compare_all([(r, get_model(r, params)) for r in refs], samples, quantities=QUANTITIES[1:],
-                           forces=tau)  # fmt: skip
+                           forces=tau)
         for c in rest.pairs:
             forces = ErrorStats.from_values(QUANTITIES[0], runs[c.model_a].tau_ref, runs[c.model_b].tau_ref)
             pairs.append(Comparison(c.model_a, c.model_b, samples, {FORCES: forces, **c.stats}, c.skipped))
@@ -142,7 +142,7 @@ def _force_figures(out_dir: Path, tp: TrajectoryPairs) -> list[Path]:
 
     refs = list(tp.runs)
     fig, ax = F.new_figure(3, len(refs), f"Figure 10 - force error, {' and '.join(refs)} minus closed form",
-                           size=(6.0 * len(refs), 8.6))  # fmt: skip
+                           size=(6.0 * len(refs), 8.6))
     for col, name in enumerate(refs):
         r = tp.runs[name]
         mae = r.comparison.stats[FORCES].mean_abs
@@ -162,7 +162,7 @@ def _pair_rows(pairs) -> list[tuple[str, ...]]:
     for c in pairs:
         st = c.stats[FORCES]
         rows.append((_pair_name(c), *(fmt(x, 3) for x in st.mean_abs), fmt(st.worst, 3),
-                     fmt(float(np.sqrt(np.mean(st.rms**2))), 3)))  # fmt: skip
+                     fmt(float(np.sqrt(np.mean(st.rms**2))), 3)))
     return rows
 
 
@@ -178,7 +178,7 @@ def _error_rows(run: ValidationRun) -> list[tuple[str, ...]]:
     st = run.comparison.stats[FORCES]
     return [(f"tau{i + 1}", fmt(st.mean_abs[i], 3), fmt(st.max_abs[i], 3), fmt(st.rms[i], 3),
              fmt(PAPER["mae_N"][i], 5), fmt(np.abs(run.tau[:, i]).max()), fmt(run.tau[:, i].mean()))
-            for i in range(3)]  # fmt: skip
+            for i in range(3)]
 
 
 def _validation_text(tp: TrajectoryPairs, files: list[Path]) -> str:
@@ -251,7 +251,7 @@ def _validation_summary(tp: TrajectoryPairs) -> dict:
                    "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst}
                                                 for n, s in c.stats.items() if n != FORCES}}
                   for c in tp.pairs],
-    }  # fmt: skip
+    }
 
 
 def render_validation(tp: TrajectoryPairs, out_dir: Path) -> Section:
@@ -277,7 +277,7 @@ def _assembly_tolerances(params: Params, samples) -> dict[float, float]:
     # looser than the model's setting only: much below 1e-15 m the residual reaches its rounding floor
     for tol in (CLOSURE_TOLERANCE * 100.0, CLOSURE_TOLERANCE * 10.0):
         r = compare(get_model("closed-form", params), PinocchioModel(params, tolerance=tol), samples,
-                    quantities=QUANTITIES[:1])  # fmt: skip
+                    quantities=QUANTITIES[:1])
         out[tol] = r.worst()
     return out
 
@@ -313,7 +313,7 @@ def _pair_summary(c: Comparison) -> dict:
             "mean_abs_error_N": st.mean_abs.tolist(), "worst_N": st.worst, "passes": c.passes(TOLERANCE_N),
             "worst_sample": c.worst_sample(),
             "other_max_abs_difference": {n: {"unit": s.unit, "value": s.worst} for n, s in c.stats.items()
-                                         if n != FORCES}}  # fmt: skip
+                                         if n != FORCES}}
 
 
 def workspace_section(out_dir: Path, params: Params) -> Section:
@@ -329,7 +329,7 @@ def render_workspace(d: WorkspaceCheck) -> Section:
     w = result.worst_sample()
     fam = ", ".join(f"{n} {name}" for name, n in samples.families.items())
     pair_rows = [(_pair_name(c), fmt(c.stats[FORCES].worst, 3), *(fmt(c.stats[n].worst, 3) for n in list(c.stats)[1:]),
-                  "PASS" if c.passes(TOLERANCE_N) else "FAIL") for c in every.pairs]  # fmt: skip
+                  "PASS" if c.passes(TOLERANCE_N) else "FAIL") for c in every.pairs]
     quantity_heads = [f"{n} ({result.stats[n].unit})" for n in list(result.stats)[1:]]
     md = [
         f"## The {len(ENGINES)} engines across the workspace",
@@ -368,5 +368,5 @@ def render_workspace(d: WorkspaceCheck) -> Section:
                                    "worst_sample": w,
                                    "models": list(every.models),
                                    "pairs": [_pair_summary(c) for c in every.pairs],
-                                   "passes_all_pairs": every.passes(TOLERANCE_N)}}  # fmt: skip
+                                   "passes_all_pairs": every.passes(TOLERANCE_N)}}
     return Section("\n".join(md), summary)

@@ -100,17 +100,17 @@ def simulation_checks(params: Params, duration: float = 4.0, steps=(2e-3, 1e-3, 
         agree=float(np.abs(free["closed-form"].run.qa - free["pinocchio"].run.qa).max()),
         closure=float(free["pinocchio"].run.closure_position.max()),
         tolerance=models["pinocchio"].tolerance,
-    )  # fmt: skip
+    )
 
 
 def _figure(out_dir: Path, d: SimulationChecks) -> Path:
     steps = d.steps
     fig, ax = F.new_figure(1, 1, "Open-loop replay of the paper trajectory under its inverse-dynamics forces",
-                           size=(7.0, 4.2))  # fmt: skip
+                           size=(7.0, 4.2))
     for (name, per), colour, mk in zip(d.errors.items(), ("tab:blue", "tab:orange"), (("o", 5), ("s", 10))):
         for (table, e), ls in zip(per.items(), ("-", "--")):
             ax[0, 0].loglog(steps[: len(e)], e, ls, marker=mk[0], ms=mk[1], mfc="none", color=colour,
-                            label=f"{name}, {table}")  # fmt: skip
+                            label=f"{name}, {table}")
     e_ref = d.errors["closed-form"]["table at h/2"]
     ax[0, 0].loglog(steps, [e_ref[0] * (h / steps[0]) ** 4 for h in steps], ":", color="grey", label="slope 4")
     F.label(ax[0, 0], "RK4 step h (s)", f"max |q_a - q_d| over {d.duration:g} s (m)")
@@ -159,5 +159,5 @@ def simulation_section(out_dir: Path, params: Params, duration: float = 4.0, ste
         "free_motion": {"energy_drift_J": {n: v.drift for n, v in free.items()}, "energy_J": free["closed-form"].energy,
                         "closed_form_energy_drift_of_pinocchio_states_J": d.pin_states_drift,
                         "max_qa_difference_m": d.agree, "max_closure_residual_m": d.closure},
-    }  # fmt: skip
+    }
     return Section("\n".join(md), {"simulation": summary}, tuple(files))

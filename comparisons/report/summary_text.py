@@ -45,7 +45,7 @@ def at_a_glance(summary: dict[str, Any]) -> str:
     if w:
         tol = w.get("tolerance_N", float("nan"))
         pairs = w.get("pairs") or [{"name": f"{w.get('model_b')} - {w.get('model_a')}", "max_abs_error_N": w["max_abs_error_N"],
-                                    "passes": w.get("passes")}]  # fmt: skip
+                                    "passes": w.get("passes")}]
         for pair in pairs:
             rows.append((f"max abs force error, {w['n_samples']} workspace samples, {pair['name']} (N)",
                          f"{max(pair['max_abs_error_N']):.2e} ({'PASS' if pair['passes'] else 'FAIL'} at {tol:g} N)",

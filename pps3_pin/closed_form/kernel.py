@@ -100,7 +100,7 @@ def constants(params: Params) -> KernelConstants:
         tuple((p.m_active + p.m_passive).tolist()), tuple(p.m_passive.tolist()), float(p.m_platform),
         tuple(map(tuple, p.inertia_platform.tolist())), tuple(p.com_platform.tolist()),
         tuple(p.stiffness.tolist()), tuple(p.gravity.tolist()), tuple((leg_directions() @ p.gravity).tolist()),
-    )  # fmt: skip
+    )
 
 
 @lru_cache(maxsize=64)
@@ -153,7 +153,7 @@ def _geometry(K: KernelConstants, q1, q2, q3, sqrt) -> Geometry:
     dP = (
         r * (2.0 * c1 * ux * pxy + c * uy), r * (2.0 * c1 * ux * pyy + c * ux),
         r * (2.0 * c1 * uy * pxy + c * ux), r * (2.0 * c1 * uy * pyy - c * uy),
-    )  # fmt: skip
+    )
     # passive joints q_pi = r c g_i and their gradients in u
     legs = [
         (px, py, g, r * (2.0 * c1 * g * ux + 2.0 * c * px), r * (2.0 * c1 * g * uy + 2.0 * c * py))
@@ -263,7 +263,7 @@ def _mass(K: KernelConstants, G: Geometry):
     myy = m7 * (jy0 * jy0 + jy1 * jy1 + jy2 * jy2) + (
         by0 * (I00 * by0 + I01 * by1 + I02 * by2) + by1 * (I01 * by0 + I11 * by1 + I12 * by2)
         + by2 * (I02 * by0 + I12 * by1 + I22 * by2)
-    )  # fmt: skip
+    )
     for mp, (_, _, _, gx, gy) in zip(mps, G.legs):
         mxx, mxy, myy = mxx + mp * gx * gx, mxy + mp * gx * gy, myy + mp * gy * gy
     mxz, myz, mzz = m7 * jx2, m7 * jy2, m7
@@ -345,7 +345,7 @@ def select_backend(name: str | None = None) -> str:
         native = import_module("pps3_pin.codegen.native")
     except ImportError as exc:
         why = ("the C extension pps3_pin.codegen.native is not built: was there a C compiler at install?"
-               if isinstance(exc, ModuleNotFoundError) else f"the C extension cannot be imported: {exc}")  # fmt: skip
+               if isinstance(exc, ModuleNotFoundError) else f"the C extension cannot be imported: {exc}")
         if name == "compiled":
             raise BackendError(f"the compiled kernel is not available: {why}") from None
         _native, _status = None, f"numpy ({why})"
@@ -546,7 +546,7 @@ def scalar_forward_dynamics(params: Params):
 
 #: the compiled entry of each scalar function (the names of :data:`pps3_pin.codegen.trace.FUNCTIONS`)
 _NATIVE_NAMES = {inverse_dynamics_scalar: "inverse_dynamics", forward_dynamics_scalar: "forward_dynamics",
-                 mass_matrix_scalar: "mass_matrix"}  # fmt: skip
+                 mass_matrix_scalar: "mass_matrix"}
 
 
 def _compiled_entries() -> None:

@@ -37,7 +37,7 @@ _SIGNATURES = {
     "forward_dynamics": ("const double qa[3], const double dqa[3], const double tau[3], double ddqa[3]",
                          ("qa", "dqa", "tau"), "ddqa"),
     "mass_matrix": ("const double qa[3], double M[9]", ("qa",), "M"),
-}  # fmt: skip
+}
 
 _CODES = (
     ("PPS3_OK", 0, "inside the workspace; outputs written"),
@@ -50,7 +50,7 @@ _CODES = (
 
 def _comment_params(params: Params) -> str:
     return "\n".join(" * " + line.lstrip("# ") if line.startswith("#") else " *   " + line
-                     for line in params.to_toml().splitlines())  # fmt: skip
+                     for line in params.to_toml().splitlines())
 
 
 def header(params: Params) -> str:

@@ -144,7 +144,7 @@ def _entry(name: str, n_arrays: int, n_out: int) -> str:
     """The ``METH_FASTCALL`` wrapper ``NAME(k, x0, ..)`` around ``NAME_one`` and ``NAME_block``."""
     n_in = 3 * n_arrays
     gather = "\n".join(f"                b[{3 * j + c} * BLOCK + i] = x{j}[3 * (lo + i) + {c}];"
-                       for j in range(n_arrays) for c in range(3))  # fmt: skip
+                       for j in range(n_arrays) for c in range(3))
     return f"""
 static void {name}_many(const double *restrict k, const double *const *xs, double *restrict out, npy_intp n)
 {{

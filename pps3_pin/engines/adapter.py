@@ -26,6 +26,6 @@ def call(engine: str, assembly_error: type[closed_loop.ClosedLoopError], fn: Cal
         return fn(*args)
     except assembly_error as exc:
         raise WorkspaceError(f"{engine} assembly failed: {exc}", limit="assembly", index=exc.index,
-                             excess=exc.residual) from None  # fmt: skip
+                             excess=exc.residual) from None
     except closed_loop.ClosedLoopError as exc:
         raise InputError(str(exc)) from None

@@ -66,7 +66,7 @@ class MujocoModel:
     capabilities = Capabilities(native_simulation=True, native_only=True)
 
     def __init__(self, params: Params | None = None,
-                 settings: closed_loop.mujoco.ConstraintSettings = SIMULATION_SETTINGS) -> None:  # fmt: skip
+                 settings: closed_loop.mujoco.ConstraintSettings = SIMULATION_SETTINGS) -> None:
         self.params = resolve(params)
         mech = _call(closed_loop.load, generate_urdf(self.params), generate_sidecar(self.params))
         self.engine = _call(closed_loop.mujoco.build, mech, settings)
@@ -158,7 +158,7 @@ class MujocoModel:
 def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start: np.ndarray,
                     step: float = 1e-4,
                     settings: closed_loop.mujoco.ConstraintSettings = SIMULATION_SETTINGS,
-                    model: MujocoModel | None = None) -> SimulationResult:  # fmt: skip
+                    model: MujocoModel | None = None) -> SimulationResult:
     """Replay forces ``tau`` (n, 3) N tabulated at times ``t`` (n,) s on MuJoCo from
     ``start = (qa1..3 m, dqa1..3 m/s)`` with RK4 steps of ``step`` s and soft-constraint ``settings``.
 
@@ -178,7 +178,7 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
         R, P = mj.pose_of(run.qpos[:n])
         return SimulationResult(model="mujoco", t=run.t[:n], qa=qa[:n], dqa=run.qvel[:n, mj.engine.act_dof],
                                 qp=run.qpos[:n, mj._passive_q], R=R, P=P, closure_position=run.closure_residual[:n],
-                                closure_velocity=run.closure_velocity[:n])  # fmt: skip
+                                closure_velocity=run.closure_velocity[:n])
 
     try:
         check_states(qa, run.t, mj.params)

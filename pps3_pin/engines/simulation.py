@@ -96,7 +96,7 @@ def rk4_step_floats(f, t: float, x: np.ndarray, h: float, forces: Forces) -> np.
          q3 + h6 * (v3 + 2.0 * (w2[2] + w3[2]) + w4[2]),
          v1 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]), v2 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
          v3 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])]
-    )  # fmt: skip
+    )
 
 
 # ------------------------------------------------------------------ the simulator
@@ -210,7 +210,7 @@ def grid_pieces(t0: float, t1: float, step: float, chunk: int):
 
 
 def steps(simulator: Simulator, x0: np.ndarray, forces: Forces, t0: float, t1: float, step: float,
-          check_every: int = 50, chunk: int = 2000):  # fmt: skip
+          check_every: int = 50, chunk: int = 2000):
     """The RK4 run of :func:`simulate` from the state ``x0`` (6,) as consecutive pieces ``(t (n,), x (n, 6))``
     of at most ``chunk`` steps, on the grid of :func:`time_grid` (built piece by piece: memory does not grow
     with the run). The stroke is checked at every step, every limit every ``check_every`` steps; on leaving
@@ -231,7 +231,7 @@ def steps(simulator: Simulator, x0: np.ndarray, forces: Forces, t0: float, t1: f
             except (ValueError, OverflowError, ZeroDivisionError):  # math domain: the state ran out of reach
                 error = WorkspaceError(f"the simulation left the workspace at t = {t[k - 1]:.6g} s: the state "
                                        "is out of reach or not finite (forces or start velocity too large?)",
-                                       limit="finite")  # fmt: skip
+                                       limit="finite")
             if error is None:
                 qa = x[k, :3]
                 if k - checked < check_every and k < t.size - 1 and lo <= qa.min() and qa.max() <= hi:

@@ -47,7 +47,7 @@ def check_workspace(qa: np.ndarray, params: Params | None = None, what: str = "j
     if (tilt >= 1.0).any():
         i = int(np.argmax(tilt >= 1.0))
         raise _error(what, i, "is out of reach", f"tilt |u| = {tilt[i]:.6g} >= 1", limit="tilt |u| < 1",
-                     coordinate="tilt", value=float(tilt[i]), bound=1.0, excess=float(tilt[i] - 1.0))  # fmt: skip
+                     coordinate="tilt", value=float(tilt[i]), bound=1.0, excess=float(tilt[i] - 1.0))
     _check_range(flat, p.active_stroke, "active stroke", "qa", what)
     _check_range(passive_joints(flat, p), p.passive_range, "passive range", "qp", what)
 
@@ -96,12 +96,12 @@ def _check_range(values: np.ndarray, limits: np.ndarray, name: str, symbol: str,
         j = int(np.argmax(excess[i]))  # and its worst joint
         below = values[i, j] < lo
         detail = (f"{symbol}{j + 1} = {values[i, j]:.9g} m is {excess[i, j]:.3g} m {'below' if below else 'above'} "
-                  f"[{lo:g}, {hi:g}] m")  # fmt: skip
+                  f"[{lo:g}, {hi:g}] m")
         raise _error(what, i, f"is outside the {name}", detail, limit=name, coordinate=f"{symbol}{j + 1}",
-                     value=float(values[i, j]), bound=lo if below else hi, excess=float(excess[i, j]))  # fmt: skip
+                     value=float(values[i, j]), bound=lo if below else hi, excess=float(excess[i, j]))
 
 
 def _error(what: str, index: int, problem: str, detail: str, **fields) -> WorkspaceError:
     """The :class:`WorkspaceError` "<what> <index> <problem>: <detail>" with its fields."""
     return WorkspaceError(f"{what} {index} {problem}: {detail}", index=int(index), problem=problem, detail=detail,
-                          **fields)  # fmt: skip
+                          **fields)

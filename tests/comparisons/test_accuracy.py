@@ -103,7 +103,7 @@ def test_every_pair_of_engines_on_the_paper_trajectory(params):
     tp = trajectory_pairs(params)
     assert ENGINES == ("closed-form", "pinocchio", "mujoco")
     assert [(c.model_a, c.model_b) for c in tp.pairs] == [("closed-form", "pinocchio"), ("closed-form", "mujoco"),
-                                                           ("pinocchio", "mujoco")]  # fmt: skip
+                                                           ("pinocchio", "mujoco")]
     for c in tp.pairs:
         assert len(c.samples) == 4001 and c.skipped == ()
         for quantity, bound in BOUNDS.items():
@@ -116,6 +116,6 @@ def test_every_pair_of_engines_on_the_paper_trajectory(params):
                                        "mae_N": [1e-15] * 3, "max_abs_error_N": [2e-15] * 3, "paper_mae_N": [7e-4] * 3,
                                        "pairs": [{"name": "pinocchio - closed-form"},
                                                  {"name": "mujoco - closed-form", "mae_N": [3e-15] * 3,
-                                                  "max_abs_error_N": [4e-15] * 3}]}})  # fmt: skip
+                                                  "max_abs_error_N": [4e-15] * 3}]}})
     assert "`closed-form`, `pinocchio`, `mujoco`" in text and "mujoco - closed-form (N) | 3.00e-15" in text
     assert "4.00e-15" in text

@@ -31,14 +31,14 @@ FIELDS = {
                       "mj_forward_over_closed_form_forward_batch_4001", "mj_inverse_over_closed_form_inverse_single",
                       "mj_inverse_over_closed_form_inverse_batch_4001", "mj_step_over_closed_form_rk4_step",
                       "mj_step_4000_over_closed_form_simulation_4s"},
-}  # fmt: skip
+}
 LISTS = ("targets", "compiled_targets", "compiled", "c_export", "first_call", "startup")
 COMPILED = {"compiled_id_single_us", "compiled_fd_single_us", "compiled_fd_float_us", "compiled_simulation_4s_s",
             *(f"{w}_id_batch_{n}_us_per_sample" for w in ("compiled", "numpy") for n in (4001, 10000, 100000)),
             "numpy_id_single_us", "numpy_fd_single_us", "ratio_fd_single_numpy_over_compiled",
             "compiled_fd_batch_100000_us_per_sample", "numpy_fd_batch_100000_us_per_sample", "compiled_threads",
             "compiled_id_batch_100000_threaded_us_per_sample", "compiled_fd_batch_100000_threaded_us_per_sample",
-            "ratio_id_batch_100000_numpy_over_compiled"}  # fmt: skip
+            "ratio_id_batch_100000_numpy_over_compiled"}
 SIMULATION = {"duration_s", "step_s", "steps", "seconds", "seconds_per_4s"}
 
 
@@ -97,7 +97,7 @@ def test_bench_quick_engine_rows_ratios_and_compiled_targets(quick, capsys):
         assert set(r) == {"key", "description", "unit", "value"} and positive(r["value"]) and r["description"] in out
     if shutil.which("cc"):
         assert [r["key"] for r in data["c_export"]] == ["c_inverse_dynamics_us", "c_forward_dynamics_us",
-                                                        "c_mass_matrix_us"]  # fmt: skip
+                                                        "c_mass_matrix_us"]
     mj, cf, ratios = data["mujoco"], data["closed_form"], data["mujoco_ratios"]
     # the default path is the compiled one: one figure per measurement, not two
     assert rows["compiled_id_single_us"]["value"] == cf["inverse_dynamics_single_us"]
@@ -140,7 +140,7 @@ def test_bench_quick_engine_rows_ratios_and_compiled_targets(quick, capsys):
 
 def test_targets_not_measured_are_not_met():
     rows = check_targets((("a", "a thing", "us", "<=", 1.0), ("b", "b thing", "x", ">=", 5.0),
-                          ("c", "c thing", "s", "<", 2.0)), {"a": None, "b": 5.0, "c": 2.0})  # fmt: skip
+                          ("c", "c thing", "s", "<", 2.0)), {"a": None, "b": 5.0, "c": 2.0})
     assert [r["met"] for r in rows] == [False, True, False] and rows[0]["measured"] is None
 
 

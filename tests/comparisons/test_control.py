@@ -30,7 +30,7 @@ def test_scaled_params_scale_masses_inertia_and_stiffness_so_forces_scale(params
     np.testing.assert_allclose(p.stiffness, 1.1 * params.stiffness)
     # the dynamics are linear in these parameters: every force term scales by the same factor
     np.testing.assert_allclose(D.inverse_dynamics(qa, dqa, ddqa, p), 1.1 * D.inverse_dynamics(qa, dqa, ddqa, params),
-                               rtol=1e-12, atol=1e-12)  # fmt: skip
+                               rtol=1e-12, atol=1e-12)
 
 
 def test_exact_model_converges_like_the_designed_error_dynamics(params, plant, desired):

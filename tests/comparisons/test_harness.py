@@ -128,7 +128,7 @@ def test_compare_all_pairs_are_the_two_model_comparisons(params, samples):
     r = H.compare_all(models, samples, chunk=211, keep_values=True)
     assert r.models == ("a", "b", "c", "forces only")
     assert [(p.model_a, p.model_b) for p in r.pairs] == [("a", "b"), ("a", "c"), ("a", "forces only"), ("b", "c"),
-                                                          ("b", "forces only"), ("c", "forces only")]  # fmt: skip
+                                                          ("b", "forces only"), ("c", "forces only")]
     for x, y in (("a", "b"), ("a", "c")):
         single = H.compare(dict(models)[x], dict(models)[y], samples, names=(x, y))
         for name, st in single.stats.items():
@@ -158,7 +158,7 @@ def test_compare_all_given_forces_and_a_failing_pair(params):
     a, b = get_model("closed-form", params), get_model("closed-form", params)
     tau = a.inverse_dynamics(s.qa, s.dqa, s.ddqa) + 1.0  # 1 N more: other accelerations, same in both
     r = H.compare_all([("a", a), ("b", b), ("bad", ForcesOnly(params, lambda qa: np.full_like(qa, 1e-6)))], s,
-                      forces=tau, keep_values=True)  # fmt: skip
+                      forces=tau, keep_values=True)
     fa, _ = r.pair("a", "b").values["forward dynamics"]
     np.testing.assert_array_equal(fa, a.forward_dynamics(s.qa, s.dqa, tau))
     assert r.pair("a", "b").worst() == 0.0 and r.pair("a", "b").passes(0.0)

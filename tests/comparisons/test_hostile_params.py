@@ -23,7 +23,7 @@ CORNERS = {
                             gravity=np.array([1e4, -1e4, 1e4]), com_platform=np.array([10.0, -10.0, 10.0])),
     "light legs, heavy platform": dict(m_passive=np.full(3, LIGHT), m_platform=HEAVY, inertia_platform=np.eye(3) * 1e4),
     "long strokes": dict(active_stroke=np.array([-10.0, 10.0]), passive_range=np.array([-10.0, 10.0])),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("corner", list(CORNERS))
@@ -68,7 +68,7 @@ def test_just_outside_a_range_is_refused_naming_the_key(key, change):
 def test_every_key_has_a_range():
     assert set(RANGES) == set(TOML_KEYS)
     assert all(lo <= (np.asarray(PAPER.to_dict()[k]) ).min() and np.asarray(PAPER.to_dict()[k]).max() <= hi
-               for k, (lo, hi, _) in RANGES.items())  # fmt: skip
+               for k, (lo, hi, _) in RANGES.items())
 
 
 @pytest.mark.parametrize("key, value", [("gravity_m_per_s2", "[0.0, 0.0, 1e308]"), ("platform_mass_kg", "1e300"),
@@ -78,12 +78,12 @@ def test_every_key_has_a_range():
 def test_every_command_and_engine_refuses_the_same_sets_in_one_line(tmp_path, capsys, key, value, argv):
     toml = tmp_path / "p.toml"
     toml.write_text("\n".join(f"{key} = {value}" if line.startswith(key + " =") else line
-                              for line in PAPER.to_toml().splitlines()) + "\n")  # fmt: skip
+                              for line in PAPER.to_toml().splitlines()) + "\n")
     traj = tmp_path / "traj.csv"
     traj.write_text("t,qa1,qa2,qa3,dqa1,dqa2,dqa3,ddqa1,ddqa2,ddqa3\n0,0.0125,0.0125,0.0125,0,0,0,0,0,0\n")
     out = tmp_path / "out"
     io = {"inverse-dynamics": ["-i", traj, "-o", out], "view": ["--joints", "0.01,0.01,0.01", "--html", out],
-          "urdf": ["-o", out]}[argv[0]]  # fmt: skip
+          "urdf": ["-o", out]}[argv[0]]
     code = main([str(a) for a in [*argv, *io, "--params", toml]])
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()

@@ -57,7 +57,7 @@ def numpy_loaded(pid: int) -> bool:
 
 def start(argv, **kw) -> subprocess.Popen:
     return subprocess.Popen([*PPS3, *map(str, argv)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=ROOT, env=ENV, **kw)  # fmt: skip
+                            cwd=ROOT, env=ENV, **kw)
 
 
 # ------------------------------------------------------------------ signals
@@ -109,7 +109,7 @@ def _closing(*fds):
 
 def test_closed_stdout_is_one_line_on_stderr(tmp_path):
     r = subprocess.run([*PPS3, "params"], stderr=subprocess.PIPE, text=True, cwd=ROOT, env=ENV, timeout=60,
-                       preexec_fn=_closing(1))  # fmt: skip
+                       preexec_fn=_closing(1))
     assert r.returncode == 2 and r.stderr.splitlines() == [
         "pps3 params: error: standard output is closed; redirect it (e.g. >/dev/null) instead"]
 
@@ -127,10 +127,10 @@ def test_closed_stdin_is_one_line_when_the_command_reads_it(tmp_path):
 
 def test_closed_stderr_never_sends_the_error_to_stdout(tmp_path):
     r = subprocess.run([*PPS3, "trajectory", "-o", tmp_path / "t.csv", "--step", "0"], stdout=subprocess.PIPE,
-                       text=True, cwd=ROOT, env=ENV, timeout=60, preexec_fn=_closing(2))  # fmt: skip
+                       text=True, cwd=ROOT, env=ENV, timeout=60, preexec_fn=_closing(2))
     assert r.returncode == 2 and r.stdout == ""
     r = subprocess.run([*PPS3, "params"], stdout=subprocess.PIPE, text=True, cwd=ROOT, env=ENV, timeout=60,
-                       preexec_fn=_closing(2))  # fmt: skip
+                       preexec_fn=_closing(2))
     assert r.returncode == 0 and r.stdout.startswith("# pps3-pin mechanism parameters")
 
 
@@ -139,14 +139,14 @@ def test_stdout_open_for_reading_only_is_one_line(tmp_path):
     f.write_text("")
     with open(f) as read_only:
         r = subprocess.run([*PPS3, "params"], stdout=read_only, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=ENV,
-                           timeout=60)  # fmt: skip
+                           timeout=60)
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and "cannot write to standard output" in r.stderr
 
 
 def test_a_reader_that_stops_early_gives_141_from_pps3(tmp_path):
     """`pps3 trajectory -o - | head`: pps3 itself ends with 141 (what `${PIPESTATUS[0]}` shows), quietly."""
     proc = subprocess.Popen([*PPS3, "trajectory", "-o", "-"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            cwd=ROOT, env=ENV)  # fmt: skip
+                            cwd=ROOT, env=ENV)
     proc.stdout.readline()
     proc.stdout.close()
     assert proc.wait(timeout=60) == 141 and proc.stderr.read() == b""
@@ -169,7 +169,7 @@ def test_an_output_that_is_one_of_the_inputs_is_refused_before_any_work(tmp_path
     link.symlink_to(traj)
     assert "is the --input file itself" in one_line(capsys, "inverse-dynamics", "-i", traj, "-o", link, "--force")
     assert "is the --trajectory file itself" in one_line(capsys, "view", "--trajectory", traj, "--html", traj,
-                                                         "--force")  # fmt: skip
+                                                         "--force")
     assert p.read_text() == text and traj.read_text() == before and hidden(tmp_path) == []
 
 
@@ -324,7 +324,7 @@ def test_a_long_step_is_never_silent_for_5_s(capsys, monkeypatch):
     lines = capsys.readouterr().err.splitlines()
     assert lines[0] == "pps3 reproduce: section 1/11: the paper's trajectory"
     assert len(lines) >= 2 and all(x.startswith("pps3 reproduce: section 1/11: the paper's trajectory (still running, ")
-                                   for x in lines[1:])  # fmt: skip
+                                   for x in lines[1:])
     time.sleep(0.5)
     assert capsys.readouterr().err == ""  # stopped with the command
 
@@ -348,7 +348,7 @@ def test_the_wrappers_run_the_commands_without_path_in_the_current_folder(tmp_pa
     work.mkdir()
     for name in ("pps3", "closed-loop"):
         r = subprocess.run([checkout / "scripts" / name, "trajectory", "-o", "a b.csv"], cwd=work, capture_output=True,
-                           text=True, timeout=60)  # fmt: skip
+                           text=True, timeout=60)
         assert r.returncode == 0 and r.stdout == f"{name} [trajectory -o a b.csv] in {work}\n", r
     calls = (checkout / ".venv" / "calls").read_text().splitlines()
     assert len(calls) == 2 and all("pip install" in c for c in calls)  # installed once (pip upgraded, then the package)

@@ -25,7 +25,7 @@ def other(params):
         com_platform=np.array([0.001, -0.002, 0.05]), gravity=np.array([1.0, -2.0, 9.0]),
         stiffness=np.array([5e3, 1e4, 2e4]),
         inertia_platform=np.array([[7e-3, 1e-4, -2e-4], [1e-4, 6e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]),
-    )  # fmt: skip
+    )
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +114,7 @@ def test_alternating_parameter_sets_and_the_default(params, other, workspace):
         want = ref[id(params if p is None else p)]
         np.testing.assert_array_equal(dynamics.inverse_dynamics(*x, p), want)
         np.testing.assert_array_equal(dynamics.forward_dynamics(qa[:3], dqa[:3], np.tile(want, (3, 1)), p)[0],
-                                      _numpy(F.forward_dynamics, qa[0], dqa[0], want, params if p is None else p))  # fmt: skip
+                                      _numpy(F.forward_dynamics, qa[0], dqa[0], want, params if p is None else p))
     assert dynamics.forward_dynamics is F.forward_dynamics  # no wrapper on the shortest path
 
 
@@ -126,13 +126,13 @@ def test_batch_shapes_blocks_and_broadcasting(params, workspace):
     ref = _numpy(F.inverse_dynamics, q, v, a, params)
     np.testing.assert_array_equal(F.inverse_dynamics(q, v, a, params), ref)
     got = F.inverse_dynamics(q[:4 * 1029].reshape(4, -1, 3), v[:4116].reshape(4, -1, 3), a[:4116].reshape(4, -1, 3),
-                             params)  # fmt: skip
+                             params)
     np.testing.assert_array_equal(got, ref[:4116].reshape(4, -1, 3))
     np.testing.assert_array_equal(F.inverse_dynamics(q[::2], v[0], a[:1], params),
-                                  _numpy(F.inverse_dynamics, q[::2], v[0], a[:1], params))  # fmt: skip
+                                  _numpy(F.inverse_dynamics, q[::2], v[0], a[:1], params))
     np.testing.assert_array_equal(F.mass_matrix(q[7:8], params), _numpy(F.mass_matrix, q[7:8], params))
     np.testing.assert_array_equal(F.forward_dynamics(q[3].astype(np.float32), v[3], a[3], params),
-                                  _numpy(F.forward_dynamics, q[3].astype(np.float32), v[3], a[3], params))  # fmt: skip
+                                  _numpy(F.forward_dynamics, q[3].astype(np.float32), v[3], a[3], params))
     assert F.mass_matrix(q[:0], params).shape == (0, 3, 3) and F.inverse_dynamics(q[:1], v[:1], a[:1], params).shape == (1, 3)
     with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
         F.inverse_dynamics(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), params)
@@ -183,7 +183,7 @@ def test_without_the_extension_the_numpy_kernel_runs(params, workspace):
         "  'id': dynamics.inverse_dynamics(x[0], x[1], x[2], p).tolist(),\n"
         "  'fd': dynamics.forward_dynamics(x[0][7], x[1][7], x[3][7], p).tolist(),\n"
         "  'fd_float': list(f(*x[0][7], *x[1][7], *x[3][7]))}))\n"
-    )  # fmt: skip
+    )
     data = json.dumps([qa[:50].tolist(), dqa[:50].tolist(), ddqa[:50].tolist(), tau[:50].tolist()])
     out = subprocess.run([sys.executable, "-c", code], input=data, capture_output=True, text=True, check=True)
     got = json.loads(out.stdout)
@@ -209,7 +209,7 @@ def test_switched_off_by_the_environment():
 def test_version_says_which_kernel_runs():
     code = "import sys; from comparisons.cli.main import main; sys.exit(main(['--version']))"
     for env, expect in (({**os.environ, "PPS3_COMPILED": "0"}, "numpy (the compiled kernel is switched off by PPS3_COMPILED=0)"),
-                        (os.environ, F.backend_status())):  # fmt: skip
+                        (os.environ, F.backend_status())):
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         assert out.stdout.splitlines()[1] == f"closed-form kernel: {expect}"
 
@@ -221,7 +221,7 @@ def test_select_and_using_backend(params):
         assert F.backend() == "numpy" and F.backend_status() == "numpy (selected)" and not compiled.available()
         assert compiled.try_simulate(x, x, None, 0.0, 1.0, 0.1, params, None) is None
         np.testing.assert_array_equal(F.inverse_dynamics(x, x, x, params),
-                                      F.inverse_dynamics_scalar(F.constants(params), *x, *x, *x, np.sqrt))  # fmt: skip
+                                      F.inverse_dynamics_scalar(F.constants(params), *x, *x, *x, np.sqrt))
     assert F.backend() == before
     with pytest.raises(F.BackendError, match="unknown kernel back end 'fast'"):
         F.select_backend("fast")
@@ -323,7 +323,7 @@ def test_bench_rows_have_positive_values(params):
     rows = cb.compiled_rows(params, repeats=1, min_time=1e-3)
     keys = {r["key"] for r in rows}
     assert {"compiled_fd_single_us", "compiled_fd_float_us", "compiled_id_batch_4001_us_per_sample",
-            "compiled_simulation_4s_s", "numpy_fd_single_us", "ratio_fd_single_numpy_over_compiled"} <= keys  # fmt: skip
+            "compiled_simulation_4s_s", "numpy_fd_single_us", "ratio_fd_single_numpy_over_compiled"} <= keys
     rows += cb.c_export_rows(params) + cb.mujoco_rows(params, rows)
     assert all(np.isfinite(r["value"]) and r["value"] > 0 for r in rows)
     assert len(cb.format_rows(rows).splitlines()) == len(rows)

@@ -76,7 +76,7 @@ def test_every_call_gives_what_the_python_function_gives(params, samples, name):
         np.testing.assert_array_equal(got, want)
         np.testing.assert_array_equal(_numpy(f, *args, **kwargs), want)  # the numpy back end selected: the Python path
     for args, kwargs in (((qa[4], dqa[4]), {}), ((qa[4], dqa[4], third[4], params, None), {}),
-                         ((qa[4], dqa[4], third[4]), {"parameters": params})):  # fmt: skip
+                         ((qa[4], dqa[4], third[4]), {"parameters": params})):
         with pytest.raises(TypeError) as want:
             py(*args, **kwargs)
         with pytest.raises(TypeError) as got:
@@ -94,7 +94,7 @@ def test_batches_on_any_number_of_threads_give_the_numpy_kernels_numbers(params,
     n = 5 * native.MIN_SLICE + 37  # five slices at most, the last one longer
     q, v, a, t = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa, tau))
     ref_id, ref_fd, ref_m = _numpy(F.inverse_dynamics, q, v, a, params), _numpy(F.forward_dynamics, q, v, t, params), \
-        _numpy(F.mass_matrix, q, params)  # fmt: skip
+        _numpy(F.mass_matrix, q, params)
     before = compiled.threads()
     for count in (1, 2, 3, 5, 64):
         with compiled.using_threads(count):

@@ -54,7 +54,7 @@ def build(folder, extra=()):
     (folder / "driver.c").write_text(DRIVER, encoding="utf-8")
     exe = folder / "driver"
     subprocess.run([CC, *FLAGS, *extra, "-I", str(folder), str(folder / "driver.c"), str(folder / "pps3_dynamics.c"), "-o",
-                    str(exe), "-lm"], check=True, capture_output=True, text=True)  # fmt: skip
+                    str(exe), "-lm"], check=True, capture_output=True, text=True)
 
     def run(qa, dqa, u):
         x = np.ascontiguousarray(np.concatenate([qa, dqa, u], axis=1), dtype=float)
@@ -79,7 +79,7 @@ def test_exactly_two_files_new_or_empty_folder_only(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert export(capsys, tmp_path / "empty")[0] == 0 and len(list((tmp_path / "empty").iterdir())) == 2
     for bad, msg in ((tmp_path / "new", "is not empty"), (tmp_path / "new" / "pps3_dynamics.h", "not a folder"),
-                     (tmp_path / "missing" / "x", "is not an existing folder")):  # fmt: skip
+                     (tmp_path / "missing" / "x", "is not an existing folder")):
         code, _, err = export(capsys, bad)
         assert code == 2 and msg in err and err.count("\n") == 1
     assert not (tmp_path / "missing").exists()
@@ -111,7 +111,7 @@ def test_c_equals_the_python_model_on_the_workspace(params, paper_c):
     assert (codes == 0).all()
     np.testing.assert_allclose(tau, tau_py, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tau[:200], dynamics.force_terms(qa[:200], dqa[:200], ddqa[:200], params).total,
-                               rtol=0, atol=1e-11)  # fmt: skip
+                               rtol=0, atol=1e-11)
     np.testing.assert_allclose(M, F.mass_matrix(qa, params), rtol=0, atol=1e-14)
     codes, _, acc, _ = run(qa, dqa, tau_py)  # forward dynamics under the inverse dynamics' forces
     np.testing.assert_allclose(acc, dynamics.forward_dynamics(qa, dqa, tau_py, params), rtol=0, atol=1e-11)
@@ -139,7 +139,7 @@ def test_codes_outside_the_workspace_and_inclusive_stroke(params, paper_c):
     lo, hi = params.active_stroke
     eps = 1e-12
     qa = np.array([[lo, lo, lo], [hi, hi, hi], [lo, hi, hi], [0.01, 0.01, hi + eps], [lo - eps, 0.01, 0.01],
-                   [np.nan, 0.01, 0.01], [0.01, np.inf, 0.01]])  # fmt: skip
+                   [np.nan, 0.01, 0.01], [0.01, np.inf, 0.01]])
     v = np.full_like(qa, 0.01)
     codes, tau, acc, M = run(qa, v, v)
     expect_inside = workspace_mask(qa, params)
@@ -170,7 +170,7 @@ def test_params_and_stiffness_flags(tmp_path, capsys, params):
     assert 100 < inside.sum() < len(qa) and (inside == (codes[:, 0] == 0)).all() and (codes == codes[:, :1]).all()
     assert (tau[~inside] == 12345.0).all() and (acc[~inside] == 12345.0).all() and (M[~inside] == 12345.0).all()
     np.testing.assert_allclose(tau[inside], dynamics.inverse_dynamics(qa[inside], dqa[inside], ddqa[inside], p),
-                               rtol=0, atol=1e-12)  # fmt: skip
+                               rtol=0, atol=1e-12)
     u = np.hypot((qa[:, 1] - qa[:, 2]) / (np.sqrt(3.0) * p.r), (qa[:, 1] + qa[:, 2] - 2 * qa[:, 0]) / (3.0 * p.r))
     assert set(codes[u >= 1.0, 0].tolist()) == {2}  # out of reach
     qp = passive_joints(np.where((u < 1.0)[:, None], qa, 0.0), p)

@@ -30,7 +30,7 @@ def test_forces_agree_with_the_closed_form_on_random_samples_and_the_paper_traje
     mj = MujocoModel(p)
     qa, dqa, ddqa = (x[150:250] for x in samples)  # samples the other tests here do not use
     np.testing.assert_allclose(mj.inverse_dynamics(qa, dqa, ddqa), dynamics.inverse_dynamics(qa, dqa, ddqa, p),
-                               rtol=0, atol=1e-9)  # fmt: skip
+                               rtol=0, atol=1e-9)
     tr = paper_trajectory(p)
     sl = slice(None, None, 2 if stiffness else 1)  # the whole trajectory once, every other sample after
     tau = mj.inverse_dynamics(tr.qa[sl], tr.dqa[sl], tr.ddqa[sl])
@@ -99,7 +99,7 @@ def test_default_settings_replay_drifts_far_more(mj, params, paper_forces):
     tr, tau = paper_forces
     n = 201  # 0.2 s is enough to see it
     run = simulate_mujoco(params, tr.t[:n], tau[:n], np.concatenate([tr.qa[0], tr.dqa[0]]), 1e-4, clm.DEFAULT,
-                          model=mj)  # fmt: skip
+                          model=mj)
     assert np.abs(run.qa[::10] - tr.qa[:n]).max() > 1e-5
     mj.engine.set_settings(SIMULATION_SETTINGS)
 
@@ -119,7 +119,7 @@ def test_simulation_input_errors(mj, params, paper_forces):
 def test_costs_are_reported_in_microseconds():
     costs = mujoco_costs(samples=4, repeat=1)
     assert set(costs) == {"mj_forward_us", "mj_inverse_us", "mj_step_rk4_us", "rk4_step_us",
-                          "inverse_dynamics_us", "forward_dynamics_us", "build_ms"}  # fmt: skip
+                          "inverse_dynamics_us", "forward_dynamics_us", "build_ms"}
     assert all(0.0 < v < 1e6 for v in costs.values())
     assert costs["mj_step_rk4_us"] > costs["mj_forward_us"]  # four stages of mj_forward
 

@@ -174,7 +174,7 @@ def test_cli_simulate_replays_the_trajectory(tmp_path, capsys, forces_csv, model
     out = tmp_path / "S.csv"
     start = ",".join(repr(float(v)) for v in np.concatenate([tr.qa[0], tr.dqa[0]]))
     code, _, err = run(capsys, "simulate", "--model", model, "--forces", path, "--start", start, "-o", out,
-                       "--step", "0.002")  # fmt: skip
+                       "--step", "0.002")
     assert code == 0, err
     data = np.genfromtxt(out, delimiter=",", names=True)
     names = list(data.dtype.names)
@@ -202,7 +202,7 @@ def test_cli_simulate_bad_inputs_exit_2_with_one_line(tmp_path, capsys, forces_c
         (["simulate", "--model", "closed-form", "--forces", fall, "-o", out, "--start", "0.02,0.02,0.02,0,0,0"],
          "at t = 0.03"),
         (base + ["--start", "0.03,0.01,0.01,0,0,0"], "start state is outside"),
-    ]  # fmt: skip
+    ]
     for argv, needle in cases:
         code, _, err = run(capsys, *argv)
         assert code == 2, (argv, err)

@@ -33,7 +33,7 @@ def _model_list(text: str) -> list[str]:
     bad = [n for n in names if n not in MODEL_NAMES]
     if bad or not names:
         raise argparse.ArgumentTypeError(f"unknown model {', '.join(bad) or repr(text)} "
-                                         f"(choose from {', '.join(MODEL_NAMES)})")  # fmt: skip
+                                         f"(choose from {', '.join(MODEL_NAMES)})")
     return names
 
 

@@ -49,11 +49,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--forces", "-i", "--input", dest="forces", required=True, metavar="FORCES.csv",
         help="actuator forces, columns t (s), tau1, tau2, tau3 (N), as written by 'pps3 inverse-dynamics'; "
         "'-' reads standard input",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--start", required=True, metavar="QA1,QA2,QA3,DQA1,DQA2,DQA3",
         help="state at the first time of FORCES.csv: active joints (m) and their velocities (m/s)",
-    )  # fmt: skip
+    )
     add_output_arguments(parser, "output CSV, one row per step")
     parser.add_argument("--step", type=bounded(float, *STEP_RANGE_S, "s"), default=1e-3, metavar="SECONDS",
                         help=f"integration step, s, {STEP_RANGE_S[0]:g}..{STEP_RANGE_S[1]:g} (default 0.001); "
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             for result in _native(simulator, x0, forces, t0, t1, args.step) if native else (
                 simulator.result(tc, xc) for tc, xc in steps(simulator, x0, forces, t0, t1, args.step, chunk=CHUNK_STEPS)
-            ):  # fmt: skip
+            ):
                 columns = result.columns()
                 if writer is None:
                     writer = CsvWriter(fh, list(columns))

@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         writer = CsvWriter(fh, ["t", *JOINT_COLUMNS])
         for lo in range(0, n, CHUNK_ROWS):
             tr = paper_trajectory(params, duration=intervals * args.step, step=args.step, first=lo,
-                                  count=min(CHUNK_ROWS, n - lo))  # fmt: skip
+                                  count=min(CHUNK_ROWS, n - lo))
             try:
                 check_workspace(tr.qa, params, what="trajectory sample")
             except WorkspaceError as exc:

@@ -45,7 +45,7 @@ def test_floating_base_columns_and_values(capfd, tmp_path):
     names_q, names_v = mech.independent_q_names, mech.independent_coordinates
     assert (len(names_q), len(names_v)) == (8, 7)
     cols = {**{f"q_{n}": qi[:, k] for k, n in enumerate(names_q)}, **{f"dq_{n}": dqi[:, k] for k, n in enumerate(names_v)},
-            **{f"ddq_{n}": ddqi[:, k] for k, n in enumerate(names_v)}}  # fmt: skip
+            **{f"ddq_{n}": ddqi[:, k] for k, n in enumerate(names_v)}}
     _write(tmp_path / "in.csv", cols)
     assert run(capfd, "inverse-dynamics", FIXTURES / "floating.xml", "-i", tmp_path / "in.csv", "-o", tmp_path / "tau.csv")[0] == 0
     tau = _read(tmp_path / "tau.csv")
@@ -76,7 +76,7 @@ def test_inverse_then_forward_dynamics_in_any_row_order(capfd, tmp_path):
     qi, dqi, ddqi = _inputs(mech, 6)
     names = mech.independent_coordinates
     cols = {**{f"q_{n}": qi[:, k] for k, n in enumerate(names)}, **{f"dq_{n}": dqi[:, k] for k, n in enumerate(names)},
-            **{f"ddq_{n}": ddqi[:, k] for k, n in enumerate(names)}, "t": np.arange(6.0)}  # fmt: skip
+            **{f"ddq_{n}": ddqi[:, k] for k, n in enumerate(names)}, "t": np.arange(6.0)}
     _write(tmp_path / "in.csv", cols)
     assert run(capfd, "inverse-dynamics", FIXTURES / "delta.urdf", "-i", tmp_path / "in.csv", "-o", tmp_path / "tau.csv")[0] == 0
     tau = _read(tmp_path / "tau.csv")
@@ -120,7 +120,7 @@ def test_bad_inputs_give_one_line_and_exit_2(capfd, tmp_path):
     code, _, err = run(capfd, "inverse-dynamics", FIXTURES / "spm.xml", "-i", tmp_path / "in.csv", "-o", tmp_path / "out.csv")
     # the warm start from sample 0 lands on another branch; neither the reference nor continuation reach it
     assert f"'{tmp_path / 'in.csv'}' line 3: at independent coordinates [1, -1, 0] the loops close only on " \
-        "another assembly branch" in one_line_error(code, err)  # fmt: skip
+        "another assembly branch" in one_line_error(code, err)
     (tmp_path / "in.csv").write_text(good)
     (tmp_path / "out.csv").write_text("keep me")
     code, _, err = run(capfd, "inverse-dynamics", model, "-i", tmp_path / "in.csv", "-o", tmp_path / "out.csv")
@@ -154,6 +154,6 @@ def test_bad_models_give_one_line(capfd, tmp_path):
 
 def test_console_script_module_runs_without_stray_stderr(tmp_path):
     r = subprocess.run([sys.executable, "-m", "closed_loop.cli", "info", str(FIXTURES / "spm.urdf")],
-                       capture_output=True, text=True, check=False)  # fmt: skip
+                       capture_output=True, text=True, check=False)
     assert (r.returncode, r.stderr) == (0, "")
     assert "12 rows, rank 6, 6 redundant rows dropped" in r.stdout

@@ -95,7 +95,7 @@ def test_a_passive_mechanism_moves_under_gravity_and_springs(passive_fivebar):
 def test_compare_on_a_passive_mechanism(capfd, passive_fivebar, tmp_path):
     urdf, sidecar = passive_fivebar
     code = main(["compare", str(urdf), "--loops", str(sidecar), "--samples", "5", "--jobs", "1",
-                 "-o", str(tmp_path / "p.json")])  # fmt: skip
+                 "-o", str(tmp_path / "p.json")])
     out, err = capfd.readouterr()
     assert code == 0, out + err
     assert "forward dynamics" in out and "Traceback" not in err

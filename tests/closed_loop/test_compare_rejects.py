@@ -39,7 +39,7 @@ class _TurnedOnce(PinocchioEngine):
         model = self.mech.model
         for j in range(1, model.njoints):
             if model.joints[j].shortname() in ("JointModelRX", "JointModelRY", "JointModelRZ",
-                                               "JointModelRevoluteUnaligned"):  # fmt: skip
+                                               "JointModelRevoluteUnaligned"):
                 out[:, model.joints[j].idx_q] += 2 * np.pi
         return out
 
@@ -142,7 +142,7 @@ def test_a_ball_inside_a_loop_is_sampled_along_its_free_spin(tmp_path, monkeypat
     axis = np.array([0.3, 0.0, 0.25]) / np.hypot(0.3, 0.25)  # the rod's axis: its spin moves nothing else
     np.testing.assert_allclose(D @ axis, axis, atol=1e-12)
     np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(D)), [sampler.BLOCK_SPAN, sampler.BLOCK_SPAN, 1.0],
-                               atol=1e-12)  # fmt: skip
+                               atol=1e-12)
     kept = sample(mech, 30, seed=0, span=1.0, max_rounds=1)
     assert len(kept) == 30 and not kept.rejected
     monkeypatch.setattr(sampler, "BLOCK_SPAN", 1.0)  # the whole block drawn: most samples out of reach

@@ -124,7 +124,7 @@ def test_actuated_api_names_the_free_joints():
 
 
 @pytest.mark.parametrize("mask", [[True, True, False, False, False, False], [False] * 3 + [True] * 3,
-                                  [True] * 4 + [False] * 2])  # fmt: skip
+                                  [True] * 4 + [False] * 2])
 def test_closures_mujoco_cannot_express_are_refused_in_one_line(mask):
     toml = (FIXTURES / "fivebar.loops.toml").read_text()
     mech = cl.load(FIXTURES / "fivebar.urdf", toml.replace('type = "frame"', f'type = "masked"\nmask = {str(mask).lower()}'))

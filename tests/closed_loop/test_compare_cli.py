@@ -104,7 +104,7 @@ def _one_line(code, err) -> str:
     ("def inverse_dynamics(self, q, dq, ddq):\n        return np.zeros((len(q), 3))", "returned shape"),
     ("def inverse_dynamics(self, q, dq, ddq):\n        return q * np.nan", "not finite"),
     ("pass", "has no inverse_dynamics"),
-])  # fmt: skip
+])
 def test_a_bad_user_model_is_one_line_naming_it(capfd, tmp_path, body, message):
     f = tmp_path / "user.py"
     f.write_text(f"import numpy as np\n\nclass Model:\n    {body}\n")
@@ -121,7 +121,7 @@ def test_a_bad_user_model_is_one_line_naming_it(capfd, tmp_path, body, message):
     (["--engines", "mujoco-file"], "only for MJCF"),
     (["--engines", "pinocchio"], "at least two engines"),
     (["--span", "-1"], "--span"),
-])  # fmt: skip
+])
 def test_bad_input_is_one_line(capfd, argv, message):
     code, out, err = run(capfd, FIXTURES / "fivebar.urdf", "--samples", 2, "--jobs", 1, *argv)
     assert message in _one_line(code, err)
@@ -145,7 +145,7 @@ def test_every_engine_pair_agrees_on_the_mjcf_fixtures(capfd, tmp_path, model):
     # assembly without a tangent prediction once jumped to the other assembly mode
     out_json = tmp_path / "r.json"
     code, out, err = run(capfd, ROOT / "tests" / "fixtures" / "mjcf" / model, "--samples", 8, "--jobs", 1,
-                         "-o", out_json)  # fmt: skip
+                         "-o", out_json)
     result = json.loads(out_json.read_text())
     assert code == 0 and result["passes"] is True and result["tolerance"] == 1e-9, out
     assert {"pinocchio", "mujoco", "mujoco-file"} <= set(result["engines"])

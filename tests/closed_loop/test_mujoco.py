@@ -50,7 +50,7 @@ def fourbar() -> cl.ClosedLoopMechanism:
     model.addFrame(pin.Frame("coupler_tip", coupler, _se3((0, 0, 0), (0.35, 0, 0)), pin.FrameType.OP_FRAME))
     model.addFrame(pin.Frame("rocker_tip", rocker, _se3((0, 0, 0.4), (0.30, 0, 0)), pin.FrameType.OP_FRAME))
     mech = cl.ClosedLoopMechanism(model, [cl.PointClosure("coupler_tip", "rocker_tip")], ["crank"],
-                                  [cl.JointSpring("rocker", 3.0, 1.2)], gravity=[0.0, -9.81, 0.0])  # fmt: skip
+                                  [cl.JointSpring("rocker", 3.0, 1.2)], gravity=[0.0, -9.81, 0.0])
     mech.q_reference = mech.assemble(np.array([0.3]))
     return mech
 
@@ -62,14 +62,14 @@ def welded() -> cl.ClosedLoopMechanism:
     j2 = model.addJoint(j1, pin.JointModelRY(), _se3((0.1, 0, 0), (0.2, 0.0, 0.1)), "j2")
     model.appendBodyToJoint(j2, _inertia(1.5, (0.0, 0.05, 0), (0.02, 0.01, 0.02)), _I)
     j3 = model.addJoint(j2, pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])), _se3((0, 0, 0), (0, 0.3, 0)),
-                        "j3")  # fmt: skip
+                        "j3")
     model.appendBodyToJoint(j3, _inertia(0.8, (0, 0, 0), (0.005, 0.005, 0.002)), _I)
     model.addFrame(pin.Frame("tip", j3, _se3((0.2, -0.4, 0.9), (0.05, 0.12, -0.03)), pin.FrameType.OP_FRAME))
     body = model.addJoint(0, pin.JointModelFreeFlyer(), _se3((0.3, 0.2, -0.1), (0.1, -0.2, 0.3)), "body")
     model.appendBodyToJoint(body, _inertia(1.7, (0.03, -0.01, 0.02), (0.02, 0.015, 0.01), (1e-3, 0, 2e-3)), _I)
     model.addFrame(pin.Frame("anchor", body, _se3((-0.7, 0.1, 0.3), (-0.02, 0.04, 0.08)), pin.FrameType.OP_FRAME))
     return cl.ClosedLoopMechanism(model, [cl.FrameClosure("tip", "anchor")], ["j1", "j2", "j3"],
-                                  gravity=[0.3, 0.0, -9.81])  # fmt: skip
+                                  gravity=[0.3, 0.0, -9.81])
 
 
 def wrist() -> cl.ClosedLoopMechanism:
@@ -83,7 +83,7 @@ def wrist() -> cl.ClosedLoopMechanism:
     model.appendBodyToJoint(ball, _inertia(1.1, (0.1, 0.0, 0.02), (4e-3, 5e-3, 6e-3), (2e-4, 1e-4, 0)), _I)
     model.addFrame(pin.Frame("grip", ball, _se3((0.1, 0.2, 0.3), (0.2, 0.0, 0.05)), pin.FrameType.OP_FRAME))
     return cl.ClosedLoopMechanism(model, [cl.FrameClosure("hand", "grip")], ["w0", "w1", "w2"],
-                                  gravity=[0.0, 0.0, -9.81])  # fmt: skip
+                                  gravity=[0.0, 0.0, -9.81])
 
 
 MECHANISMS = {"fourbar": (fourbar, 0.3, 0.4), "welded": (welded, 0.0, 0.6), "wrist": (wrist, 0.0, 0.5)}
@@ -305,7 +305,7 @@ def _bare(model: pin.Model) -> SimpleNamespace:
     """What the builder reads of a mechanism, for a tree closed_loop itself would refuse (no closures,
     nothing actuated)."""
     return SimpleNamespace(model=model, closures=(), actuated_joints=(), springs=cl.springs.SpringSet(model, ()),
-                           damping=np.zeros(model.nv))  # fmt: skip
+                           damping=np.zeros(model.nv))
 
 
 def test_free_flyer_below_a_joint_is_refused():

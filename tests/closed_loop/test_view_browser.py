@@ -17,7 +17,7 @@ from closed_loop.viewer import frames as view_frames
 from closed_loop.viewer import geometry, scene, screenshot
 from closed_loop.viewer.page import OfflineWindow
 
-from test_closed_loop_view import FIXTURES, MODELS, dressed_mjcf, dressed_urdf
+from test_view import FIXTURES, MODELS, dressed_mjcf, dressed_urdf
 
 SIZE = (800, 600)
 PANEL = (slice(0, 200), slice(0, 440))  #: the values panel's corner (top left), left out of the comparisons
@@ -33,7 +33,7 @@ def scene_and_page(path: Path, ghost: bool = False, empty: bool = False):
     mech = cl.load_path(path)
     pieces, _ = geometry.model_pieces(mech, path)
     frames = view_frames.compute_frames(mech, np.zeros(1), mech.independent_positions(mech.q_reference)[None],
-                                        ghost=ghost, label=path.name)  # fmt: skip
+                                        ghost=ghost, label=path.name)
     vis = meshcat.Visualizer(window=OfflineWindow(f"closed-loop view: {path.name}"))
     sc = scene.populate(vis, mech, pieces, frames, repetitions=1000)
     if empty:

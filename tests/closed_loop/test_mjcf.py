@@ -66,11 +66,11 @@ def tree_errors(path: Path, seed: int = 0) -> tuple[float, float, float]:
         pin.framesForwardKinematics(model, data, q)
         frames = [(model.getFrameId(m.body(b).name, pin.FrameType.BODY), d.xpos[b], d.xmat[b]) for b in range(1, m.nbody)]
         frames += [(model.getFrameId(m.site(s).name, pin.FrameType.OP_FRAME), d.site_xpos[s], d.site_xmat[s])
-                   for s in range(m.nsite)]  # fmt: skip
+                   for s in range(m.nsite)]
         e_frames = max(max(np.abs(data.oMf[f].translation - p).max(), np.abs(data.oMf[f].rotation - R.reshape(3, 3)).max())
-                       for f, p, R in frames)  # fmt: skip
+                       for f, p, R in frames)
         worst = np.maximum(worst, [np.abs(T.T @ M_mj @ T - M).max() / np.abs(M).max(),
-                                   np.abs(T.T @ d.qfrc_bias - g).max() / np.abs(g).max(), e_frames])  # fmt: skip
+                                   np.abs(T.T @ d.qfrc_bias - g).max() / np.abs(g).max(), e_frames])
     return tuple(worst)
 
 
@@ -235,14 +235,14 @@ def test_the_unrefused_template_loads_and_visual_meshes_may_be_missing(tmp_path)
     assert cl.load_mjcf(path).nv == 2
     # a mesh geom of a body with an explicit inertia only draws: its missing file does not stop the model
     path.write_text(MJCF.replace('<site name="tip"', '<geom type="mesh" mesh="nowhere"/><site name="tip"').replace(
-        "<worldbody>", '<asset><mesh name="nowhere" file="nowhere.obj"/></asset><worldbody>'))  # fmt: skip
+        "<worldbody>", '<asset><mesh name="nowhere" file="nowhere.obj"/></asset><worldbody>'))
     assert cl.load_mjcf(path).nv == 2
 
 
 def test_a_deep_tree_loads_without_recursion(tmp_path):
     def chain(n: int, every: int) -> str:
         body = "".join(f'<body name="b{i}" pos="0 0 0.01">' + ('<joint type="hinge" axis="0 1 0"/>' if i % every == 0 else "")
-                       + '<inertial pos="0 0 0.005" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>' for i in range(n))  # fmt: skip
+                       + '<inertial pos="0 0 0.005" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>' for i in range(n))
         return f"<mujoco><worldbody>{body}{'</body>' * n}</worldbody></mujoco>"
 
     path = tmp_path / "chain.xml"

@@ -44,7 +44,7 @@ def test_rows_at_every_step_and_every_forces_time(capfd, tmp_path):
     qi0 = mech.independent_positions(mech.q_reference) + [0.05, -0.02]
     start = _start(tmp_path, mech, qi0, [0.3, -0.1])
     code, out, err = run(capfd, "simulate", FIXTURES / "fivebar.urdf", "--forces", forces, "--start", start,
-                         "-o", tmp_path / "states.csv", "--step", 1e-3)  # fmt: skip
+                         "-o", tmp_path / "states.csv", "--step", 1e-3)
     assert (code, out, err) == (0, "", "")
     header, rows = _read(tmp_path / "states.csv")
     assert header == ["t", "q_motor_1", "q_motor_2", "dq_motor_1", "dq_motor_2", "closure_residual", "energy"]
@@ -64,7 +64,7 @@ def test_mujoco_soft_constraints_follow_the_same_motion(capfd, tmp_path):
     forces = _fivebar_forces(tmp_path, times)
     for engine in ("pinocchio", "mujoco"):
         code, out, err = run(capfd, "simulate", FIXTURES / "fivebar.xml", "--forces", forces, "--model", engine,
-                             "-o", tmp_path / f"{engine}.csv", "--step", 1e-3)  # fmt: skip
+                             "-o", tmp_path / f"{engine}.csv", "--step", 1e-3)
         assert (code, err) == (0, "")
     (h1, pinocchio), (h2, mujoco) = _read(tmp_path / "pinocchio.csv"), _read(tmp_path / "mujoco.csv")
     assert h1 == h2 and pinocchio.shape == mujoco.shape == (301, 7)
@@ -120,7 +120,7 @@ def files(tmp_path):
     (["--duration", "100", "--step", "1e-4", "--model", "mujoco"], r"more than 2e\+05 steps"),
     (["--forces", "{forces}", "--start", "{two_rows}"], r"must hold one row"),
     (["--forces", "{forces}", "--model", "bullet"], r"invalid choice: 'bullet'"),
-])  # fmt: skip
+])
 def test_bad_input_is_one_line_and_writes_nothing(capfd, files, case, expected):
     tmp_path, forces = files
     text = forces.read_text().splitlines()
@@ -130,7 +130,7 @@ def test_bad_input_is_one_line_and_writes_nothing(capfd, files, case, expected):
         "back": tmp_path / "back.csv",
         "nan": tmp_path / "nan.csv",
         "two_rows": _write(tmp_path / "two.csv", ["q_motor_1", "q_motor_2", "dq_motor_1", "dq_motor_2"],
-                           [[0.0] * 4, [0.0] * 4]),  # fmt: skip
+                           [[0.0] * 4, [0.0] * 4]),
     }
     paths["back"].write_text("\n".join([text[0], "0.0,0,0", "0.002,0,0", "0.001,0,0"]) + "\n")
     paths["nan"].write_text("\n".join([text[0], "0.0,nan,0", "0.002,0,0"]) + "\n")
@@ -158,6 +158,6 @@ def test_a_start_out_of_reach_is_refused(capfd, tmp_path):
     qi[mech.independent_q_names.index("shoulder_0")] = 3.0  # rad: the rods cannot reach the platform
     start = _start(tmp_path, mech, qi, np.zeros(mech.ni))
     code, out, err = run(capfd, "simulate", FIXTURES / "delta.urdf", "--duration", 0.01, "--start", start,
-                         "-o", tmp_path / "states.csv")  # fmt: skip
+                         "-o", tmp_path / "states.csv")
     assert "out of reach at independent coordinates [3, " in one_line_error(code, err)
     assert not (tmp_path / "states.csv").exists()

@@ -1,5 +1,5 @@
 """``closed-loop view``: the model's visual geometry where Pinocchio / MuJoCo put it, the scene's nodes, the
-offline page and the command line's contract (the browser checks are in test_closed_loop_view_browser.py)."""
+offline page and the command line's contract (the browser checks are in test_view_browser.py)."""
 
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def dressed_urdf(tmp_path: Path, missing: bool = True) -> Path:
               "crank_2": ("cylinder", {"radius": "0.01", "length": "0.12"}, "0 0.06 0", "1.5707963267948966 0 0"),
               "pin": ("sphere", {"radius": "0.015"}, "0 0 0", "0 0 0"),
               "distal_1": ("mesh", {"filename": "package://fivebar/meshes/tet.stl", "scale": "2 2 2"}, "0.01 0.02 0", "0 0 0.3"),
-              "distal_2": ("mesh", {"filename": "meshes/missing.stl"}, "0 0 0", "0 0 0")}  # fmt: skip
+              "distal_2": ("mesh", {"filename": "meshes/missing.stl"}, "0 0 0", "0 0 0")}
     if not missing:
         del shapes["distal_2"]
     for link in root.findall("link"):
@@ -73,7 +73,7 @@ def dressed_mjcf(tmp_path: Path) -> Path:
     asset = ET.Element("asset")
     ET.SubElement(asset, "mesh", name="tet", file="tet.stl")
     ET.SubElement(asset, "hfield", name="ground", nrow="3", ncol="3", size="0.3 0.3 0.02 0.01",
-                  elevation="0 1 0 1 0 1 0 1 0")  # fmt: skip
+                  elevation="0 1 0 1 0 1 0 1 0")
     root.insert(0, asset)
     world = root.find("worldbody")
     ET.SubElement(world, "geom", name="g_plane", type="plane", size="0.5 0.5 0.1", pos="0 0 -0.05")
@@ -85,7 +85,7 @@ def dressed_mjcf(tmp_path: Path) -> Path:
                         ("crank_2", {"type": "cylinder", "size": "0.008 0.06", "pos": "0 0.06 0", "euler": "1.57 0 0"}),
                         ("distal_1", {"type": "box", "size": "0.05 0.01 0.005", "pos": "0.05 0.11 0", "rgba": "1 0 0 1"}),
                         ("distal_2", {"type": "mesh", "mesh": "tet"}),
-                        ("pin", {"type": "sphere", "size": "0.5", "group": "3"})):  # fmt: skip
+                        ("pin", {"type": "sphere", "size": "0.5", "group": "3"})):
         ET.SubElement(bodies[body], "geom", name=f"g_{attrs['type']}_{body}", **attrs)
     path = tmp_path / "fivebar.xml"
     path.write_text(ET.tostring(root, encoding="unicode"))
@@ -135,7 +135,7 @@ def test_mjcf_geoms_are_where_mujoco_puts_them(tmp_path):
     by_kind = sorted(p.kind for p in pieces)
     # plane (thin box), box, hfield and mesh (triangles), sphere, capsule (cylinder + 2 spheres), ellipsoid, cylinder
     assert by_kind == sorted(["box", "box", "mesh", "mesh", "sphere", "cylinder", "sphere", "sphere", "ellipsoid",
-                              "cylinder"])  # fmt: skip
+                              "cylinder"])
     assert all(max(p.size, default=0.0) < 0.5 for p in pieces if p.kind == "sphere")  # group 3 left out
     q = mech.assemble_independent(np.array([0.3, -0.2]))
     m = mujoco.MjModel.from_xml_path(str(path))
@@ -189,7 +189,7 @@ def test_scene_places_joints_closures_and_an_open_closure_shows(tmp_path):
     np.testing.assert_allclose(nodes[f"{scene.ROOT}/closures/0/a"], data.oMf[fa].homogeneous)
     assert np.abs(nodes[f"{scene.ROOT}/closures/0/gap"][:3, :3]).max() < 1e-12  # closed: a rod of length 0
     np.testing.assert_allclose(frames.ghost[0][1:, :3, 3], [data.oMi[j].translation for j in range(1, mech.model.njoints)],
-                               atol=1e-9)  # MuJoCo assembles the same configuration  # fmt: skip
+                               atol=1e-9)  # MuJoCo assembles the same configuration
     # an open closure (the tip turned off its assembly) shows as a rod from frame a to frame b
     q = frames.q[0].copy()
     q[mech.model.joints[mech.model.getJointId("elbow_2")].idx_q] += 0.1
@@ -232,7 +232,7 @@ def test_trajectory_of_simulate_is_animated_with_its_forces(capfd, tmp_path):
     header = states[0] + ",tau_motor_1,tau_motor_2"
     traj.write_text("\n".join([header] + [r + ",0.5,-0.25" for r in states[1:]]) + "\n")
     code, out, err = run(capfd, "view", FIXTURES / "fivebar.xml", "--trajectory", traj, "--rate", 50,
-                         "-o", tmp_path / "t.html")  # fmt: skip
+                         "-o", tmp_path / "t.html")
     assert code == 0 and "11 frame(s)" in out  # 0.2 s at 50 Hz
     text = (tmp_path / "t.html").read_text()
     assert "frame 11/11" in text and "+0.5000" in text and "-0.2500" in text
@@ -246,7 +246,7 @@ def test_trajectory_of_simulate_is_animated_with_its_forces(capfd, tmp_path):
     (["--trajectory", "{back}"], r"line 3: t = 0\.0 s does not increase"),
     (["--trajectory", "{long}", "--rate", "1000"], r"more than 20000 frames"),
     (["--ghost", "bullet"], r"invalid choice: 'bullet'"),
-])  # fmt: skip
+])
 def test_bad_input_is_one_line(capfd, tmp_path, argv, expected):
     (tmp_path / "back.csv").write_text("t,q_motor_1,q_motor_2\n0.1,0,0\n0.0,0,0\n")
     (tmp_path / "long.csv").write_text("t,q_motor_1,q_motor_2\n0,0,0\n100,0,0\n")
@@ -294,6 +294,6 @@ def test_centred_camera_puts_the_projected_extent_in_the_middle():
         assert (px.min(axis=0) >= [0.08 * 400 - 1e-6, 0.08 * 300 - 1e-6]).all()  # inside, with the margin
         assert (px.max(axis=0) <= [800 - 0.08 * 400 + 1e-6, 600 - 0.08 * 300 + 1e-6]).all()
     off = [np.abs(0.5 * (p.min(axis=0) + p.max(axis=0)) - [400, 300]).max()
-           for p in (plain.project(points, 800, 600), centred.project(points, 800, 600))]  # fmt: skip
+           for p in (plain.project(points, 800, 600), centred.project(points, 800, 600))]
     assert off[1] < 0.5 * off[0]  # px: perspective no longer pushes the extent off centre
     assert np.linalg.norm(centred.position - centred.target) >= np.linalg.norm(plain.position - plain.target) - 1e-12

@@ -73,20 +73,20 @@ def _fivebar(closure) -> cl.ClosedLoopMechanism:
 def test_a_masked_closure_of_the_planar_axes_equals_the_weld_without_redundant_rows():
     weld = cl.load_path(FIXTURES / "fivebar.urdf")
     masked = _fivebar({"type": "masked", "frame_a": "tip_1", "frame_b": "pin_frame",
-                       "mask": [True, True, False, False, False, True]})  # fmt: skip
+                       "mask": [True, True, False, False, False, True]})
     assert (weld.nc, weld.rank, masked.nc, masked.rank) == (6, 3, 3, 3)
     qa, dqa, ddqa = np.array([[0.2, -0.1], [-0.3, 0.25]]), np.array([[0.5, -1.0], [0.2, 0.1]]), np.ones((2, 2))
     np.testing.assert_allclose(masked.inverse_dynamics(qa, dqa, ddqa)[0], weld.inverse_dynamics(qa, dqa, ddqa)[0],
-                               rtol=1e-12, atol=1e-14)  # fmt: skip
+                               rtol=1e-12, atol=1e-14)
     tau = np.array([[0.05, -0.02], [0.0, 0.03]])
     np.testing.assert_allclose(masked.actuated_forward_dynamics(qa, dqa, tau)[0],
-                               weld.actuated_forward_dynamics(qa, dqa, tau)[0], rtol=1e-11, atol=1e-12)  # fmt: skip
+                               weld.actuated_forward_dynamics(qa, dqa, tau)[0], rtol=1e-11, atol=1e-12)
 
 
 def test_a_revolute_closure_point_and_two_axes_keeps_the_third_rotation_free():
     # welding tip_1 to the pin body but leaving the rotation about z free: the pin joint 'tip' is then free
     mech = _fivebar({"type": "masked", "frame_a": "tip_1", "frame_b": "pin_frame",
-                     "mask": [True, True, True, True, True, False]})  # fmt: skip
+                     "mask": [True, True, True, True, True, False]})
     assert (mech.nc, mech.rank, set(mech.free_joints)) == (5, 2, {"tip"})
     assert mech.independent_coordinates == ("motor_1", "motor_2", "tip")
 
@@ -98,12 +98,12 @@ def test_pinocchio_constraint_models_are_accepted():
     cm = pin.PointAnchorConstraintModel(model, fa.parentJoint, fa.placement, fb.parentJoint, fb.placement)
     springs = [cl.JointSpring("rocker", 1.5, -0.2)]
     mech = cl.from_constraints(model, [cm], ["crank"], springs, gravity=[0, 0, -9.81],
-                               dampers=[cl.JointDamper("coupler", 0.03)])  # fmt: skip
+                               dampers=[cl.JointDamper("coupler", 0.03)])
     assert mech.independent_coordinates == ref.independent_coordinates
     qi = ref.q_reference[ref.ind_q] + 0.01
     dqi, ddqi = np.linspace(-0.5, 0.5, ref.ni), np.linspace(1.0, -1.0, ref.ni)
     np.testing.assert_allclose(mech.inverse_dynamics_independent(qi, dqi, ddqi)[0],
-                               ref.inverse_dynamics_independent(qi, dqi, ddqi)[0], rtol=1e-12, atol=1e-12)  # fmt: skip
+                               ref.inverse_dynamics_independent(qi, dqi, ddqi)[0], rtol=1e-12, atol=1e-12)
 
 
 MJCF = """<mujoco model="pendulum">
@@ -171,10 +171,10 @@ def test_unbounded_revolutes_are_one_coordinate_their_angle():
         text = text.replace(f'<joint name="{joint}" type="revolute">', f'<joint name="{joint}" type="continuous">')
     mech, ref = cl.load(text, FIXTURES / "leg.loops.toml"), cl.load_path(FIXTURES / "leg.urdf")
     assert mech.nq == ref.nq + 3 and mech.independent_coordinates == ref.independent_coordinates == (
-        "hip", "knee_motor", "rod_end_z")  # fmt: skip
+        "hip", "knee_motor", "rod_end_z")
     qi, dqi, ddqi = np.array([[0.03, 0.02, 0.4]]), np.array([[0.5, -1.0, 2.0]]), np.array([[1.0, 2.0, -3.0]])
     np.testing.assert_allclose(mech.inverse_dynamics_independent(qi, dqi, ddqi)[0],
-                               ref.inverse_dynamics_independent(qi, dqi, ddqi)[0], rtol=1e-12, atol=1e-12)  # fmt: skip
+                               ref.inverse_dynamics_independent(qi, dqi, ddqi)[0], rtol=1e-12, atol=1e-12)
     tau = np.array([[0.2, -0.1]])
     a, a_ref = mech.forward_dynamics_independent(qi, dqi, tau)[0], ref.forward_dynamics_independent(qi, dqi, tau)[0]
     np.testing.assert_allclose(a, a_ref, rtol=1e-11, atol=1e-11)
@@ -192,7 +192,7 @@ def test_the_user_chooses_which_joint_carries_a_free_spin():
     qi = np.array([[0.02, 0.01, 0.0]])
     z = np.zeros((1, 3))
     np.testing.assert_allclose(chosen.inverse_dynamics_independent(qi, z, z)[0][:, :2],
-                               default.inverse_dynamics_independent(qi, z, z)[0][:, :2], rtol=1e-9)  # fmt: skip
+                               default.inverse_dynamics_independent(qi, z, z)[0][:, :2], rtol=1e-9)
     with pytest.raises(cl.MechanismError, match="the closures determine them"):
         cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["front_top"]})
     with pytest.raises(cl.MechanismError, match="is actuated"):

@@ -38,7 +38,7 @@ def _constraint_dynamics_run(path: Path, q0, v0, forces: sim.PiecewiseLinear, kn
     (closure,) = side["closures"]
     fa, fb = (model.frames[model.getFrameId(closure[k])] for k in ("frame_a", "frame_b"))
     rcm = pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, fa.parentJoint, fa.placement,
-                                   fb.parentJoint, fb.placement, pin.ReferenceFrame.LOCAL)  # fmt: skip
+                                   fb.parentJoint, fb.placement, pin.ReferenceFrame.LOCAL)
     models = pin.StdVec_RigidConstraintModel()
     models.append(rcm)
     datas = pin.StdVec_RigidConstraintData()

@@ -94,7 +94,7 @@ def test_a_2000_link_chain_loads():
     links = "".join(f'<link name="l{i}">{inertial if i else ""}</link>' for i in range(n + 1))
     joints = "".join(f'<joint name="j{i}" type="{"revolute" if i == 0 else "fixed"}"><parent link="l{i}"/>'
                      f'<child link="l{i + 1}"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>'
-                     '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>' for i in range(n))  # fmt: skip
+                     '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>' for i in range(n))
     mech = cl.load(f'<robot name="chain">{links}{joints}</robot>', {"actuated_joints": ["j0"]})
     assert mech.nv == 1 and len(mech.model.frames) == 2 * n + 2
     body = mech.model.inertias[1]  # 2000 links of 0.1 kg, every 0.1 m, merged on the one joint

@@ -57,7 +57,7 @@ def bad_models(tmp_path: Path) -> list[tuple[Path, str]]:
     balls = (FIXTURES / "delta.xml").read_text()
     for i in range(3):  # each rod on one ball joint: its spin is free inside a 3-dof joint
         balls = re.sub(rf'<joint name="elbow_{i}_x"[^>]*/>\s*<joint name="elbow_{i}_y"[^>]*/>\s*<joint name="elbow_{i}_z"[^>]*/>',
-                       f'<joint name="elbow_{i}" type="ball"/>', balls)  # fmt: skip
+                       f'<joint name="elbow_{i}" type="ball"/>', balls)
     (tmp_path / "balls.xml").write_text(balls)
     spm = make.spm(1e-3)  # axes 1 mm off: the closures cannot all hold
     over_actuated = fivebar_toml.replace('["motor_1", "motor_2"]', '["motor_1", "motor_2", "elbow_1"]')
@@ -110,7 +110,7 @@ def test_bad_model_files(capfd, tmp_path):
     (GOOD + "0,0,1e200,0,0,0\n", "line 3: the result is not finite; check the size and units"),
     (HEADER + ",q_motor_1\n" + "0,0,0,0,0,0,0\n", "column 'q_motor_1' appears 2 times"),
     ('"a\nb",' + HEADER + "\n1,0,0,0,0,0,x\n", "line 3: column 'ddq_motor_2' is not a number: 'x'"),
-])  # fmt: skip
+])
 def test_bad_csv(capfd, tmp_path, text, message):
     (tmp_path / "in.csv").write_text(text)
     line = one_line(capfd, "inverse-dynamics", FIVEBAR, "-i", tmp_path / "in.csv", "-o", tmp_path / "out.csv")
@@ -138,7 +138,7 @@ def test_free_coordinates_out_of_reach_rows_and_forward_inputs(capfd, tmp_path):
     delta = FIXTURES / "delta.urdf"
     # the free spins are coordinates of their own: a file with only the actuated ones names what is missing
     (tmp_path / "act.csv").write_text(",".join(f"{p}_shoulder_{i}" for p in ("q", "dq", "ddq") for i in range(3)) +
-                                      "\n" + ",".join(["0"] * 9) + "\n")  # fmt: skip
+                                      "\n" + ",".join(["0"] * 9) + "\n")
     line = one_line(capfd, "inverse-dynamics", delta, "-i", tmp_path / "act.csv", "-o", tmp_path / "o.csv")
     assert "missing column 'q_elbow_0_x' (joint elbow_0_x is an unactuated independent coordinate" in line
     # forward dynamics needs tau of the actuated coordinates only, not of the free ones
@@ -186,7 +186,7 @@ def test_stdin_stdout_version_and_no_stray_stderr(tmp_path):
 
     def cli(*argv, stdin=None):
         return subprocess.run([sys.executable, "-m", "closed_loop.cli", *map(str, argv)], input=stdin,
-                              capture_output=True, text=True, env=env, check=False)  # fmt: skip
+                              capture_output=True, text=True, env=env, check=False)
 
     r = cli("inverse-dynamics", FIXTURES / "fivebar.xml", "-i", "-", "-o", "-", stdin=GOOD)
     assert (r.returncode, r.stderr) == (0, "")
@@ -208,7 +208,7 @@ def test_sigkill_mid_run_leaves_the_previous_output(tmp_path):
     out.write_text("previous output\n")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     p = subprocess.Popen([sys.executable, "-m", "closed_loop.cli", "inverse-dynamics", str(FIXTURES / "delta.urdf"),
-                          "-i", str(big), "-o", str(out), "--force"], env=env, stderr=subprocess.PIPE)  # fmt: skip
+                          "-i", str(big), "-o", str(out), "--force"], env=env, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
     while not any(tmp_path.glob(".out.csv.*.part")) and time.monotonic() < deadline and p.poll() is None:
         time.sleep(0.05)
@@ -267,7 +267,7 @@ def test_sigint_and_sigterm_are_one_line_and_leave_no_temporary(tmp_path, signum
     out = tmp_path / "out.csv"
     out.write_text("previous output\n")
     p = subprocess.Popen([*CLOSED_LOOP, "inverse-dynamics", FIXTURES / "delta.urdf", "-i", big, "-o", out, "--force"],
-                         env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                         env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     if when == "starting":
         _wait(p, lambda: _numpy_loaded(p.pid))
     else:
@@ -287,17 +287,17 @@ def _closed(*fds):
 def test_closed_standard_streams_are_one_line_and_exit_2(tmp_path):
     model = FIXTURES / "leg.xml"
     r = subprocess.run([*CLOSED_LOOP, "info", model, "--json", "-"], env=ENV, stderr=subprocess.PIPE, text=True,
-                       preexec_fn=_closed(1), timeout=60)  # fmt: skip
+                       preexec_fn=_closed(1), timeout=60)
     assert r.returncode == 2 and r.stderr.splitlines() == [
         "closed-loop info: error: standard output is closed; redirect it (e.g. >/dev/null) instead"]
     r = subprocess.run([*CLOSED_LOOP, "inverse-dynamics", FIVEBAR, "-i", "-", "-o", tmp_path / "o.csv"], env=ENV,
-                       capture_output=True, text=True, preexec_fn=_closed(0), timeout=60)  # fmt: skip
+                       capture_output=True, text=True, preexec_fn=_closed(0), timeout=60)
     assert r.returncode == 2 and r.stderr.splitlines() == [
         "closed-loop inverse-dynamics: error: cannot read standard input: it is closed"]
     assert not (tmp_path / "o.csv").exists()
     for argv, status in ((["info", model], 0), (["info", tmp_path / "missing.xml"], 2)):
         r = subprocess.run([*CLOSED_LOOP, *argv], env=ENV, stdout=subprocess.PIPE, text=True, preexec_fn=_closed(2),
-                           timeout=60)  # fmt: skip
+                           timeout=60)
         assert r.returncode == status  # not 1 from flushing a missing stderr
         assert ("error" not in r.stdout) and (r.stdout.startswith("model: ") if status == 0 else r.stdout == "")
 
@@ -314,7 +314,7 @@ def test_an_output_onto_the_model_is_refused_before_any_work(tmp_path, capfd):
     (tmp_path / "fivebar.loops.toml").write_text((FIXTURES / "fivebar.loops.toml").read_text())
     assert "is the model file itself" in one_line(capfd, "inverse-dynamics", fivebar, "-i", csv, "-o", fivebar, "--force")
     assert "is the --loops file itself" in one_line(capfd, "inverse-dynamics", fivebar, "-i", csv, "-o",
-                                                    tmp_path / "fivebar.loops.toml", "--force")  # fmt: skip
+                                                    tmp_path / "fivebar.loops.toml", "--force")
     assert "is the --input file itself" in one_line(capfd, "inverse-dynamics", fivebar, "-i", csv, "-o", csv, "--force")
     assert model.read_text() == before and csv.read_text() == GOOD and _hidden(tmp_path) == []
 
@@ -346,7 +346,7 @@ def test_a_fifo_model_is_refused_in_one_line_and_never_hangs(tmp_path, writer):
 def test_a_tree_with_no_movable_joint_is_one_line_and_no_lapack_chatter(tmp_path):
     urdf = ('<robot name="r"><link name="base"/><link name="a"><inertial><mass value="1"/>'
             '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
-            '<joint name="j" type="fixed"><parent link="base"/><child link="a"/></joint></robot>')  # fmt: skip
+            '<joint name="j" type="fixed"><parent link="base"/><child link="a"/></joint></robot>')
     path = model_files(tmp_path, "fixed", urdf, "actuated_joints = []\n")
     r = subprocess.run([*CLOSED_LOOP, "info", path], env=ENV, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == "" and r.stderr.splitlines() == [

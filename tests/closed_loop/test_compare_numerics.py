@@ -136,5 +136,5 @@ def test_the_default_tolerance_is_the_model_s_own_ambiguity_for_numerically_over
         assert (code, result["tolerance"], bool(result["notes"])) == (0, tolerance, noted), text
         assert ("note: the closures are numerically over-constrained" in text) is noted
     code = main(["compare", str(FIXTURES / "closed_loop" / "spm_cad.urdf"), "--samples", "4", "--jobs", "1",
-                 "--tolerance", "1e-9", "-o", str(tmp_path / "strict.json")])  # fmt: skip
+                 "--tolerance", "1e-9", "-o", str(tmp_path / "strict.json")])
     assert code == 1 and "FAILS" in capfd.readouterr().out  # asked for: the ambiguity shows

@@ -76,7 +76,7 @@ def test_geoms_of_unnamed_bodies_are_drawn_on_their_bodies(tmp_path):
     pieces, notices = geometry.mjcf_pieces(mech, path)
     assert notices == []
     assert sorted(p.name for p in pieces) == ["fore_ball", "fore_capsule", "fore_capsule/cap-1", "fore_capsule/cap1",
-                                              "upper_box"]  # fmt: skip
+                                              "upper_box"]
     assert len({p.joint for p in pieces}) == 2  # each on the joint of its own body
     q = mech.assemble_independent(np.array([0.4, -0.9]))
     assert_where_mujoco_puts_them(mujoco.MjModel.from_xml_path(str(path)), mech, pieces, q)
@@ -88,7 +88,7 @@ MISSING_MESH = UNNAMED.replace('<compiler angle="radian" inertiafromgeom="false"
                                '  <asset><mesh name="shell" file="meshes/no_such_shell.stl"/></asset>').replace(
     '<body pos="0 0 0">', '<body name="upper" pos="0 0 0" euler="0 0 0.3">').replace(
     '<geom name="upper_box"', '<geom name="upper_shell" type="mesh" mesh="shell" rgba="0 1 0 1"/>\n'
-                              '      <geom name="upper_box"')  # fmt: skip
+                              '      <geom name="upper_box"')
 
 
 def test_mesh_geoms_whose_files_are_missing_are_drawn_as_their_bodies_inertia_boxes(tmp_path):
@@ -101,13 +101,13 @@ def test_mesh_geoms_whose_files_are_missing_are_drawn_as_their_bodies_inertia_bo
     assert "no visual geometry" not in notices[0]
     names = sorted(p.name for p in pieces)
     assert names == ["fore_ball", "fore_capsule", "fore_capsule/cap-1", "fore_capsule/cap1", "upper/inertia",
-                     "upper_box"]  # fmt: skip
+                     "upper_box"]
     q = mech.assemble_independent(np.array([0.4, -0.9]))
     assert_where_mujoco_puts_them(compile_mjcf(path), mech, pieces, q)
     box = next(p for p in pieces if p.name == "upper/inertia")
     a, b, c = box.size  # the homogeneous box of the body's mass and principal moments (kg m^2)
     np.testing.assert_allclose(0.5 / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]),
-                               sorted([1e-4, 2e-3, 2e-3]), rtol=1e-9)  # fmt: skip
+                               sorted([1e-4, 2e-3, 2e-3]), rtol=1e-9)
     data = mech.model.createData()
     pin.forwardKinematics(mech.model, data, q)
     centre = data.oMi[box.joint].act(box.placement[:3, 3])
@@ -128,7 +128,7 @@ def many_coordinates(n_free: int) -> str:
     """An actuated pendulum and ``n_free`` free boxes, each hung by its corner from a world site (a connect)."""
     box = '<geom type="box" size="0.02 0.02 0.02" mass="0.1"/>'
     bodies = "\n".join(f'    <body pos="{0.3 * (k + 1)} 0 0"><freejoint/>{box}<site name="corner_{k}" pos="0 0 0.02"/></body>'
-                       for k in range(n_free))  # fmt: skip
+                       for k in range(n_free))
     sites = "\n".join(f'    <site name="hook_{k}" pos="{0.3 * (k + 1)} 0 0.02"/>' for k in range(n_free))
     connects = "\n".join(f'    <connect site1="hook_{k}" site2="corner_{k}"/>' for k in range(n_free))
     return f"""<mujoco model="crowd">

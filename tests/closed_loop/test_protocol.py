@@ -7,13 +7,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from test_closed_loop_fourbar import fourbar
+from test_fourbar import fourbar
 
 from closed_loop import assembly, dynamics, residuals, tangent
 from closed_loop.protocol import Mechanism
 
 MEMBERS = ("physics", "split", "numerics", "q_reference", "independent_positions", "set_independent",
-           "reference_tangent")  # fmt: skip
+           "reference_tangent")
 
 
 def test_the_protocol_is_a_handful_of_names():
