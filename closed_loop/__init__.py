@@ -8,7 +8,7 @@ a cut-open Pinocchio tree plus :class:`PointClosure` / :class:`FrameClosure` /
 :func:`load_path` from either file, :func:`from_constraints` from Pinocchio
 constraint models). The structure (:mod:`.structure`) splits the coordinates into
 independent (actuated, then free) and dependent ones and drops dependent closure rows.
-:mod:`closed_loop.engine` is the one protocol of an engine of such a mechanism (its dynamics in
+:mod:`closed_loop.engines.protocol` is the one protocol of an engine of such a mechanism (its dynamics in
 independent coordinates, declared :class:`Capabilities`, user models); :mod:`closed_loop.compare`
 cross-checks engines over the workspace (:func:`build_engines`, :func:`cross_check`).
 
@@ -56,12 +56,12 @@ _PUBLIC = {
     "Residuals": "closed_loop.residuals",
     "JointDamper": "closed_loop.springs",
     "JointSpring": "closed_loop.springs",
-    "Capabilities": "closed_loop.engine",
-    "Engine": "closed_loop.engine",
-    "EngineError": "closed_loop.engine",
-    "UserEngine": "closed_loop.engine",
-    "UserModelError": "closed_loop.engine",
-    "load_user_model": "closed_loop.engine",
+    "Capabilities": "closed_loop.engines.protocol",
+    "Engine": "closed_loop.engines.protocol",
+    "EngineError": "closed_loop.engines.protocol",
+    "UserEngine": "closed_loop.engines.protocol",
+    "UserModelError": "closed_loop.engines.protocol",
+    "load_user_model": "closed_loop.engines.protocol",
     "build_engines": "closed_loop.compare",
     "cross_check": "closed_loop.compare",
     "load_for_comparison": "closed_loop.compare",

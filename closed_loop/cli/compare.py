@@ -3,7 +3,7 @@ r"""``closed-loop compare MODEL``: every engine of a mechanism on the same works
 Engines (:mod:`closed_loop.compare`): ``pinocchio`` (closed_loop: RNEA + KKT), ``pinocchio-constraint``
 (Pinocchio's ``constraintDynamics``), ``mujoco`` (the mechanism rebuilt in MuJoCo), ``mujoco-file``
 (an MJCF file loaded by MuJoCo itself), and user models ``--model FILE.py:NAME`` /
-``--model package.module:NAME`` (:mod:`closed_loop.engine`). The samples: ``--samples`` draws of
+``--model package.module:NAME`` (:mod:`closed_loop.engines.protocol`). The samples: ``--samples`` draws of
 every independent coordinate uniform in its reference value +- ``--span`` (m or rad, clipped to the
 joint limits), velocities +- ``--velocity``, accelerations +- ``--acceleration``, seeded by ``--seed``;
 samples the loops cannot reach, where they are near-singular, or whose way from the reference nears a

@@ -2,7 +2,7 @@ r"""Cross-check of engines on any closed-loop mechanism over its workspace (``cl
 
 :func:`build_engines` makes the built-in engines by name (:data:`ENGINES`: ``pinocchio``,
 ``pinocchio-constraint``, ``mujoco``, ``mujoco-file``) and the user models (``FILE.py:NAME``,
-``package.module:NAME``, :func:`closed_loop.engine.load_user_model`); :mod:`.sampler` draws the
+``package.module:NAME``, :func:`closed_loop.engines.protocol.load_user_model`); :mod:`.sampler` draws the
 workspace samples; :func:`cross_check` evaluates every engine on them and compares every pair
 (:mod:`.harness`), returning plain data (the JSON of ``closed-loop compare``).
 
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from closed_loop.engine import Engine, EngineError, load_user_model
+from closed_loop.engines.protocol import Engine, EngineError, load_user_model
 from closed_loop.compare import harness
 from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
 
@@ -63,7 +63,7 @@ def load_for_comparison(model_path, loops=None, loaded=None, **options):
 
 def applicable(mech, model_path: str | None) -> dict[str, str | None]:
     """Per built-in engine: None when it applies to ``mech`` (loaded from ``model_path``), else why not."""
-    from closed_loop.compare.pinocchio_engines import constraint_applies
+    from closed_loop.engines.pinocchio import constraint_applies
 
     is_mjcf = model_path is not None and os.path.splitext(str(model_path))[1].lower() == ".xml"
     return {
@@ -76,15 +76,15 @@ def applicable(mech, model_path: str | None) -> dict[str, str | None]:
 
 def _builtin(name: str, mech, model_path: str | None) -> Engine:
     if name == "pinocchio":
-        from closed_loop.compare.pinocchio_engines import PinocchioEngine
+        from closed_loop.engines.pinocchio import PinocchioEngine
 
         return PinocchioEngine(mech)
     if name == "pinocchio-constraint":
-        from closed_loop.compare.pinocchio_engines import PinocchioConstraintEngine
+        from closed_loop.engines.pinocchio import PinocchioConstraintEngine
 
         return PinocchioConstraintEngine(mech)
     from closed_loop.mujoco import MujocoError
-    from closed_loop.compare.mujoco_engines import MujocoEngine, MujocoFileEngine
+    from closed_loop.engines.mujoco import MujocoEngine, MujocoFileEngine
 
     try:
         return MujocoEngine(mech) if name == "mujoco" else MujocoFileEngine(model_path, mech)
@@ -132,7 +132,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     ``acceleration`` per s and per s^2) or a :class:`Samples`. ``progress(k)`` is called after each block of k
     samples. A sample on which an engine raises (it cannot assemble there) is rejected for every engine and
     counted under ``"rejected_by_reason"`` as ``"ENGINE: cannot assemble"``. An engine that declares its own
-    accuracy (``Capabilities.accuracy`` of an engine written against :class:`~closed_loop.engine.Engine`) has its pairs judged against it when it
+    accuracy (``Capabilities.accuracy`` of an engine written against :class:`~closed_loop.engines.protocol.Engine`) has its pairs judged against it when it
     is above ``tolerance`` (said in the pair's quantities as ``"tolerance"`` and ``"tolerance_from"``).
     With ``keep_values`` the result also holds ``"_values"`` (per engine {quantity: (n, k) array})."""
     if len(engines) < 2:
@@ -140,7 +140,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         raise EngineError(f"a comparison needs at least two engines, got {names}")
     if not isinstance(samples, Samples):
         samples = sample(mech, samples, seed, span, velocity, acceleration)
-    from closed_loop.compare.pinocchio_engines import positions_layout
+    from closed_loop.engines.pinocchio import positions_layout
 
     qs = harness.quantities(mech, positions_layout(mech)[0])
     values, seconds, reasons = harness.run(engines, qs, mech.na, samples, jobs, progress, reject=True)

@@ -1,7 +1,7 @@
 r"""Every pair of engines on the same samples: per quantity the error statistics and a verdict.
 
-Each engine (:class:`~closed_loop.engine.Engine`) is evaluated once per sample on what its
-:class:`~closed_loop.engine.Capabilities` declare: inverse dynamics :math:`\tau_i`, forward
+Each engine (:class:`~closed_loop.engines.protocol.Engine`) is evaluated once per sample on what its
+:class:`~closed_loop.engines.protocol.Capabilities` declare: inverse dynamics :math:`\tau_i`, forward
 dynamics :math:`\ddot q_i` under the actuator forces of the *first* engine's inverse dynamics
 (:math:`\tau_a` = the actuated columns of its :math:`\tau_i`), the reduced mass matrix, the
 dependent positions and the closure residual. For a pair (A, B) and a quantity with values
@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from closed_loop.engine import Engine
+from closed_loop.engines.protocol import Engine
 from closed_loop.compare.sampler import Samples
 
 
@@ -61,7 +61,7 @@ class Quantity:
     """A compared output: key, name, unit, component labels and how its verdict is judged.
 
     ``needs``: the capability an engine must declare (default ``key``, one of
-    :data:`~closed_loop.engine.QUANTITY_METHODS`, or a mechanism-specific one in ``Capabilities.extra``);
+    :data:`~closed_loop.engines.protocol.QUANTITY_METHODS`, or a mechanism-specific one in ``Capabilities.extra``);
     ``call(engine, samples, tau_a) -> values``: how it is computed (default: the protocol's method ``key``)."""
 
     key: str
@@ -81,8 +81,8 @@ class Quantity:
 
 
 def quantities(mech, dependent_labels: tuple[str, ...]) -> tuple[Quantity, ...]:
-    """The quantities of mechanism ``mech`` in :data:`~closed_loop.engine.QUANTITY_METHODS` order (the
-    dependent positions as body placements, :func:`closed_loop.engine.placement_layout`)."""
+    """The quantities of mechanism ``mech`` in :data:`~closed_loop.engines.protocol.QUANTITY_METHODS` order (the
+    dependent positions as body placements, :func:`closed_loop.engines.protocol.placement_layout`)."""
     ind = tuple(mech.independent_coordinates)
     return (
         Quantity("inverse_dynamics", "inverse dynamics", "N or N m", tuple(f"tau_{c}" for c in ind)),
@@ -130,7 +130,7 @@ def _reason(engine: Engine, exc: Exception) -> str:
 def _call(q: Quantity, eng: Engine, samples: Samples, tau_a: np.ndarray, reasons: list | None) -> np.ndarray:
     """The values (n, k) of ``q`` on ``eng``; with ``reasons``, after a failure of the block, sample by sample:
     a failing sample gets NaN and its reason."""
-    from closed_loop.engine import UserModelError
+    from closed_loop.engines.protocol import UserModelError
     from closed_loop.errors import ClosedLoopError
 
     n = len(samples)
@@ -273,7 +273,7 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
 def compare(names: list[str], values: list[dict[str, np.ndarray]], qs: tuple[Quantity, ...], samples: Samples,
             tolerance: float, accuracies: list[float] | None = None) -> list[dict[str, Any]]:
     """Every pair (i < j, error = engine j - engine i): ``{"engines", "error", "quantities", "passes"}``.
-    ``accuracies``: per engine the relative accuracy it declares (:class:`~closed_loop.engine.Capabilities`);
+    ``accuracies``: per engine the relative accuracy it declares (:class:`~closed_loop.engines.protocol.Capabilities`);
     a pair's relative quantities are judged against the larger of the tolerance and the pair's accuracies."""
     acc = list(accuracies) if accuracies is not None else [0.0] * len(names)
     pairs = []

@@ -249,7 +249,7 @@ class MultiComparison(_Judged):
 
 class ModelEngine:
     """A 3PPS model (the :class:`~pps3_pin.engines.registry.DynamicsModel` protocol, batches (n, 3)) behind the
-    general engine protocol of :mod:`closed_loop.engine`: the independent coordinates are the actuated
+    general engine protocol of :mod:`closed_loop.engines.protocol`: the independent coordinates are the actuated
     ones, q_a1..3. Its capabilities are declared here, once, from the methods the model has (the boundary
     where a model object is wrapped): the mechanism-specific quantities (pose, passive joints, ...) as
     ``extra``. Each model method is called once per block of samples even if several quantities read it."""

@@ -14,8 +14,8 @@ import pytest
 import closed_loop as cl
 from closed_loop.compare import cross_check, harness, sample
 from closed_loop.compare import sampler as sampler_module
-from closed_loop.compare.mujoco_engines import MujocoFileEngine
-from closed_loop.compare.pinocchio_engines import PinocchioEngine
+from closed_loop.engines.mujoco import MujocoFileEngine
+from closed_loop.engines.pinocchio import PinocchioEngine
 from closed_loop.compare.workers import map_blocks
 from closed_loop.errors import ClosedLoopError
 

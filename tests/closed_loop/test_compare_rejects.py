@@ -8,8 +8,8 @@ import numpy as np
 
 import closed_loop as cl
 from closed_loop.compare import build_engines, cross_check, sample
-from closed_loop.compare.pinocchio_engines import PinocchioEngine, positions_layout
-from closed_loop.engine import Capabilities
+from closed_loop.engines.pinocchio import PinocchioEngine, positions_layout
+from closed_loop.engines.protocol import Capabilities
 from closed_loop.errors import AssemblyError
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"

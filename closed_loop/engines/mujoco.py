@@ -1,4 +1,4 @@
-r"""The two MuJoCo engines behind :class:`~closed_loop.engine.Engine`.
+r"""The two MuJoCo engines behind :class:`~closed_loop.engines.protocol.Engine`.
 
 * :class:`MujocoEngine` (``mujoco``): the mechanism rebuilt in MuJoCo by :mod:`closed_loop.mujoco`
   (same tree, site connects/welds, springs, motors), hard closures: assembly with MuJoCo's
@@ -33,10 +33,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.engine import ALL, EngineError, body_placements
+from closed_loop.engines.protocol import ALL, EngineError, body_placements
 from closed_loop.mujoco import CoordinateMap, build
 from closed_loop.mujoco.kinematics import dof_distance, follow
-from closed_loop.compare.pinocchio_engines import positions_layout
+from closed_loop.engines.pinocchio import positions_layout
 
 
 class MujocoEngine:

@@ -1,4 +1,4 @@
-r"""The two Pinocchio engines of a :class:`~closed_loop.ClosedLoopMechanism` behind :class:`~closed_loop.engine.Engine`.
+r"""The two Pinocchio engines of a :class:`~closed_loop.ClosedLoopMechanism` behind :class:`~closed_loop.engines.protocol.Engine`.
 
 * :class:`PinocchioEngine` (``pinocchio``): ``closed_loop``'s own path, RNEA plus the KKT solve for
   inverse dynamics and the reduced solve :math:`(G^T M G)\ddot q_i = G^T(\dots)` for forward
@@ -26,14 +26,14 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop import dynamics
-from closed_loop.engine import ALL, Capabilities, body_placements, placement_layout
+from closed_loop.engines.protocol import ALL, Capabilities, body_placements, placement_layout
 
 from closed_loop.structure import over_constraint
 
 
 def positions_layout(mech) -> tuple[tuple[str, ...], np.ndarray]:
     """(labels, joint ids) of the dependent positions: the placements of the massive bodies that hang on a
-    dependent joint (:func:`closed_loop.engine.placement_layout`)."""
+    dependent joint (:func:`closed_loop.engines.protocol.placement_layout`)."""
     return placement_layout(mech.model, mech.ind_q)
 
 
