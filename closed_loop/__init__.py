@@ -8,8 +8,9 @@ a cut-open Pinocchio tree plus :class:`PointClosure` / :class:`FrameClosure` /
 :func:`load_path` from either file, :func:`from_constraints` from Pinocchio
 constraint models). The structure (:mod:`.structure`) splits the coordinates into
 independent (actuated, then free) and dependent ones and drops dependent closure rows.
-:mod:`closed_loop.engines.protocol` is the one protocol of an engine of such a mechanism (its dynamics in
-independent coordinates, declared :class:`Capabilities`, user models); :mod:`closed_loop.compare`
+:mod:`closed_loop.engines` holds the one protocol of an engine of such a mechanism (its dynamics in
+independent coordinates, :class:`Capabilities` declared by name), the one registry of engines by name
+(:data:`ENGINES`) and the user models; :mod:`closed_loop.compare`
 cross-checks engines over the workspace (:func:`build_engines`, :func:`cross_check`).
 
 Helpers shared with the back ends (:mod:`closed_loop.mujoco`, an engine of your own), so that every
@@ -59,9 +60,14 @@ _PUBLIC = {
     "Capabilities": "closed_loop.engines.protocol",
     "Engine": "closed_loop.engines.protocol",
     "EngineError": "closed_loop.engines.protocol",
-    "UserEngine": "closed_loop.engines.protocol",
+    "UndeclaredOperation": "closed_loop.engines.protocol",
     "UserModelError": "closed_loop.engines.protocol",
-    "load_user_model": "closed_loop.engines.protocol",
+    "operation": "closed_loop.engines.protocol",
+    "ENGINES": "closed_loop.engines.registry",
+    "EngineEntry": "closed_loop.engines.registry",
+    "EngineRegistry": "closed_loop.engines.registry",
+    "UserEngine": "closed_loop.engines.user",
+    "load_user_model": "closed_loop.engines.user",
     "build_engines": "closed_loop.compare",
     "cross_check": "closed_loop.compare",
     "load_for_comparison": "closed_loop.compare",
@@ -85,13 +91,16 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "ENGINES",
     "Assembled",
     "AssemblyError",
     "Capabilities",
     "ClosedLoopError",
     "ClosedLoopMechanism",
     "Engine",
+    "EngineEntry",
     "EngineError",
+    "EngineRegistry",
     "FrameClosure",
     "FreeJointError",
     "JointDamper",
@@ -104,6 +113,7 @@ __all__ = [
     "Residuals",
     "Simulation",
     "SimulationError",
+    "UndeclaredOperation",
     "UserEngine",
     "UserModelError",
     "build_engines",
@@ -118,6 +128,7 @@ __all__ = [
     "load_mjcf",
     "load_path",
     "load_user_model",
+    "operation",
     "rk4_step",
     "sample_workspace",
     "step_count",

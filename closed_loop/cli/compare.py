@@ -1,9 +1,8 @@
 r"""``closed-loop compare MODEL``: every engine of a mechanism on the same workspace samples, every pair compared.
 
-Engines (:mod:`closed_loop.compare`): ``pinocchio`` (closed_loop: RNEA + KKT), ``pinocchio-constraint``
-(Pinocchio's ``constraintDynamics``), ``mujoco`` (the mechanism rebuilt in MuJoCo), ``mujoco-file``
-(an MJCF file loaded by MuJoCo itself), and user models ``--model FILE.py:NAME`` /
-``--model package.module:NAME`` (:mod:`closed_loop.engines.protocol`). The samples: ``--samples`` draws of
+Engines: the built-in ones of the registry (:data:`closed_loop.engines.registry.ENGINES`, whose
+names, summaries and tests of whether an engine applies this command reads), and user models
+``--model FILE.py:NAME`` / ``--model package.module:NAME`` (:mod:`closed_loop.engines.user`). The samples: ``--samples`` draws of
 every independent coordinate uniform in its reference value +- ``--span`` (m or rad, clipped to the
 joint limits), velocities +- ``--velocity``, accelerations +- ``--acceleration``, seeded by ``--seed``;
 samples the loops cannot reach, where they are near-singular, or whose way from the reference nears a
@@ -25,14 +24,14 @@ import os
 
 import numpy as np
 
+from closed_loop.engines.registry import ENGINES
 from closed_loop.io.atomic import check_output, open_output, write_text
 from closed_loop.io.cli import Fraction
 
 HELP = "every engine on the same workspace samples, every pair compared (exit 1 if a pair disagrees)"
 DESCRIPTION = (
-    "Every engine that applies (pinocchio: closed_loop's RNEA + KKT; pinocchio-constraint: Pinocchio's "
-    "constraintDynamics; mujoco: the mechanism rebuilt in MuJoCo; mujoco-file: an MJCF file loaded by MuJoCo "
-    "itself) and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
+    f"Every engine that applies ({'; '.join(f'{n}: {e.summary}' for n, e in ENGINES.items())}) "
+    "and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
     "coordinate uniform in its reference value +- SPAN (m or rad, clipped to the joint limits), velocities "
     "+- V, accelerations +- A (a ball inside a loop moves mostly along its free directions); unreachable or "
     "near-singular samples, samples whose way from the reference nears a singular closure, and samples an "
@@ -76,11 +75,12 @@ def add_parser(sub) -> None:
     p.add_argument("model", metavar="MODEL", help="a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml")
     p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
     p.add_argument("--engines", metavar="E,E...",
-                   help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file "
+                   help=f"built-in engines, comma-separated: {', '.join(ENGINES)} "
                         "(default: every one that applies to MODEL; 'none' for user models only)")
     p.add_argument("--model", dest="user_models", action="append", default=[], metavar="SPEC",
-                   help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() returns an object "
-                        "with inverse_dynamics(q, dq, ddq) and optionally forward_dynamics(q, dq, tau), mass_matrix(q)")
+                   help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() or NAME(mech) "
+                        "returns an object with inverse_dynamics(q, dq, ddq) and optionally "
+                        "forward_dynamics(q, dq, tau), mass_matrix(q)")
     p.add_argument("--samples", type=_positive_int, default=100, metavar="N", help="samples to draw (default 100, at most 1e6)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--span", type=_bounded("--span", 0.0, 10.0), default=0.3, metavar="M_OR_RAD",
@@ -141,7 +141,7 @@ def summary(result: dict) -> str:
 def run(args) -> int:
     """The ``compare`` command (see the module docstring)."""
     import closed_loop
-    from closed_loop.compare import build_engines, cross_check, default_tolerance, harness, load_for_comparison, sample
+    from closed_loop.compare import build_engines, default_tolerance, evaluate_pairs, load_for_comparison, sample
     from closed_loop.cli.commands import load
 
     if args.samples > 1_000_000:
@@ -157,12 +157,11 @@ def run(args) -> int:
     bar = Fraction(args.tell, f"{len(samples)} samples on {len(engines)} engines", len(samples))
     jobs = args.jobs or os.cpu_count() or 1
     tolerance = default_tolerance(mech) if args.tolerance is None else args.tolerance
-    result = cross_check(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
-                         tolerance, jobs, bar.update, skipped, keep_values=args.errors is not None)
+    checked = evaluate_pairs(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
+                             tolerance, jobs, bar.update, skipped)
+    result = dict(checked.result)
     if args.errors is not None:
-        values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
-        header, rows = harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
-                                                 kept, mech.independent_q_names)
+        header, rows = checked.errors_table(mech.independent_q_names)
         with open_output(args.errors, args.force, "--errors") as fh:
             fh.write(",".join(f'"{h}"' if "," in h else h for h in header) + "\n")
             np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

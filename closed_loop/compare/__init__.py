@@ -1,10 +1,11 @@
 r"""Cross-check of engines on any closed-loop mechanism over its workspace (``closed-loop compare``).
 
-:func:`build_engines` makes the built-in engines by name (:data:`ENGINES`: ``pinocchio``,
-``pinocchio-constraint``, ``mujoco``, ``mujoco-file``) and the user models (``FILE.py:NAME``,
-``package.module:NAME``, :func:`closed_loop.engines.protocol.load_user_model`); :mod:`.sampler` draws the
-workspace samples; :func:`cross_check` evaluates every engine on them and compares every pair
-(:mod:`.harness`), returning plain data (the JSON of ``closed-loop compare``).
+:mod:`.setup` reads the mechanism to the rounding level of its size and makes its engines by name
+(:data:`closed_loop.engines.registry.ENGINES`) and the user models (:mod:`closed_loop.engines.user`);
+:mod:`.sampler` draws the workspace samples; :mod:`.crosscheck` evaluates every engine on them and
+compares every pair (:mod:`.harness`, the statistics of :mod:`.statistics`), returning plain data
+(the JSON of ``closed-loop compare``); :mod:`.tolerance` holds the default tolerances and the notes
+on the model.
 
 A script compares engines so::
 
@@ -19,202 +20,20 @@ A script compares engines so::
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable, Sequence
-from typing import Any
-
-import numpy as np
-
-from closed_loop.engines.protocol import Engine, EngineError, load_user_model
-from closed_loop.compare import harness
-from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
+from closed_loop.compare.crosscheck import CrossCheck, cross_check, evaluate_pairs
+from closed_loop.compare.sampler import Samples, sample
+from closed_loop.compare.setup import build_engine, build_engines, load_for_comparison
+from closed_loop.compare.tolerance import (
+    DEFAULT_TOLERANCE,
+    OVER_CONSTRAINED_TOLERANCE,
+    default_tolerance,
+    notes,
+    over_constrained,
+)
+from closed_loop.engines.registry import ENGINES, applicable
 
 sample_workspace = sample
 
-#: the built-in engines, in their default order
-ENGINES = ("pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file")
-
-
-def load_for_comparison(model_path, loops=None, loaded=None, **options):
-    r"""The mechanism of ``model_path`` (as :func:`closed_loop.load_path`) assembled to the rounding level of its
-    size: tolerance :math:`\max(10^{-15}, 16 \epsilon L)` m or rad, :math:`L` the largest distance of a frame from
-    the world origin at the reference (a residual of 1e-13 m, the default, is already 3e-12 of the 3PPS's
-    forces through its 1e4 N/m flexures). The default tolerance when the tighter one cannot be met there.
-    ``loaded``: the mechanism already loaded from the file with the default tolerance, if the caller has it."""
-    import numpy as np
-    import pinocchio as pin
-
-    from closed_loop.errors import ClosedLoopError
-    from closed_loop.loader import load_path
-
-    mech = load_path(model_path, loops, **options) if loaded is None else loaded
-    if "tolerance" in options:
-        return mech
-    pin.framesForwardKinematics(mech.model, mech.data, mech.q_reference)
-    size = max((float(np.linalg.norm(f.translation)) for f in mech.data.oMf), default=0.0)
-    tight = max(1e-15, 16 * np.finfo(float).eps * size)
-    if tight >= mech.tolerance:
-        return mech
-    try:
-        return load_path(model_path, loops, tolerance=tight, **options)
-    except ClosedLoopError:
-        return mech
-
-
-def applicable(mech, model_path: str | None) -> dict[str, str | None]:
-    """Per built-in engine: None when it applies to ``mech`` (loaded from ``model_path``), else why not."""
-    from closed_loop.engines.pinocchio import constraint_applies
-
-    is_mjcf = model_path is not None and os.path.splitext(str(model_path))[1].lower() == ".xml"
-    return {
-        "pinocchio": None,
-        "pinocchio-constraint": constraint_applies(mech),
-        "mujoco": None,
-        "mujoco-file": None if is_mjcf else "only for MJCF models (MuJoCo loads the file itself)",
-    }
-
-
-def _builtin(name: str, mech, model_path: str | None) -> Engine:
-    if name == "pinocchio":
-        from closed_loop.engines.pinocchio import PinocchioEngine
-
-        return PinocchioEngine(mech)
-    if name == "pinocchio-constraint":
-        from closed_loop.engines.pinocchio import PinocchioConstraintEngine
-
-        return PinocchioConstraintEngine(mech)
-    from closed_loop.mujoco import MujocoError
-    from closed_loop.engines.mujoco import MujocoEngine, MujocoFileEngine
-
-    try:
-        return MujocoEngine(mech) if name == "mujoco" else MujocoFileEngine(model_path, mech)
-    except MujocoError as exc:
-        raise EngineError(f"{name}: {exc}") from None
-
-
-def build_engines(mech, model_path: str | None, names: Sequence[str] | None = None,
-                  user_models: Sequence[str] = ()) -> tuple[list[Engine], dict[str, str]]:
-    """(engines, {engine: why it was left out}) for ``mech``: the built-in ``names`` (default: every one
-    that applies; a named one that does not apply is an :class:`EngineError`), then the user models."""
-    reasons = applicable(mech, model_path)
-    engines: list[Engine] = []
-    skipped: dict[str, str] = {}
-    explicit = names is not None
-    for name in ENGINES if names is None else names:
-        if name not in reasons:
-            raise EngineError(f"unknown engine {name!r} (choose from {', '.join(ENGINES)})")
-        if reasons[name] is not None:
-            if explicit:
-                raise EngineError(f"engine {name} does not apply to this model: {reasons[name]}")
-            skipped[name] = reasons[name]
-            continue
-        try:
-            engines.append(_builtin(name, mech, model_path))
-        except EngineError as exc:
-            if explicit:
-                raise
-            skipped[name] = str(exc)
-    sizes = (int(mech.ind_q.size), int(mech.ni), int(mech.na))
-    engines += [load_user_model(spec, sizes) for spec in user_models]
-    names_seen = [e.name for e in engines]
-    if len(set(names_seen)) != len(names_seen):
-        raise EngineError(f"an engine is named twice: {', '.join(names_seen)}")
-    return engines, skipped
-
-
-def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed: int = 0, span: float = 0.3,
-                velocity: float = 1.0, acceleration: float = 5.0, tolerance: float = 1e-9, jobs: int = 1,
-                progress: Callable[[int], None] | None = None, skipped: dict[str, str] | None = None,
-                keep_values: bool = False) -> dict[str, Any]:
-    """Every pair of ``engines`` (at least two) on workspace samples of ``mech``: the JSON-ready result.
-
-    ``samples``: a count for :func:`.sampler.sample` (with ``seed``, ``span`` m or rad, ``velocity``,
-    ``acceleration`` per s and per s^2) or a :class:`Samples`. ``progress(k)`` is called after each block of k
-    samples. A sample on which an engine raises (it cannot assemble there) is rejected for every engine and
-    counted under ``"rejected_by_reason"`` as ``"ENGINE: cannot assemble"``. An engine that declares its own
-    accuracy (``Capabilities.accuracy`` of an engine written against :class:`~closed_loop.engines.protocol.Engine`) has its pairs judged against it when it
-    is above ``tolerance`` (said in the pair's quantities as ``"tolerance"`` and ``"tolerance_from"``).
-    With ``keep_values`` the result also holds ``"_values"`` (per engine {quantity: (n, k) array})."""
-    if len(engines) < 2:
-        names = ", ".join(e.name for e in engines) or "none"
-        raise EngineError(f"a comparison needs at least two engines, got {names}")
-    if not isinstance(samples, Samples):
-        samples = sample(mech, samples, seed, span, velocity, acceleration)
-    from closed_loop.engines.pinocchio import positions_layout
-
-    qs = harness.quantities(mech, positions_layout(mech)[0])
-    values, seconds, reasons = harness.run(engines, qs, mech.na, samples, jobs, progress, reject=True)
-    rejected = dict(samples.rejected)
-    for why in reasons:
-        if why is not None:
-            rejected[why] = rejected.get(why, 0) + 1
-    keep = np.array([why is None for why in reasons], dtype=bool)
-    if not keep.any():
-        tried = ", ".join(f"{v} {k}" for k, v in sorted(rejected.items()))
-        raise EngineError(f"no sample can be evaluated by every engine ({tried})")
-    if not keep.all():
-        values = [{key: v[keep] for key, v in per.items()} for per in values]
-        samples = Samples(samples.q[keep], samples.dq[keep], samples.ddq[keep], rejected,
-                          None if samples.tau is None else samples.tau[keep])
-    names = [e.name for e in engines]
-    accuracies = [float(getattr(e.capabilities, "accuracy", 0.0)) for e in engines]
-    pairs = harness.compare(names, values, qs, samples, tolerance, accuracies)
-    out: dict[str, Any] = {
-        "engines": names,
-        "engine_details": {e.name: {"capabilities": list(e.capabilities.names()), "accuracy": acc,
-                                    "cost_s_per_sample": float(s / len(keep))}
-                           for e, s, acc in zip(engines, seconds, accuracies)},
-        "skipped_engines": dict(skipped or {}),
-        "independent": list(mech.independent_q_names),
-        "samples": {"accepted": len(samples), "seed": seed, "span": span, "velocity": velocity,
-                    "acceleration": acceleration, "rcond_min": RCOND_MIN},
-        "rejected": int(sum(rejected.values())),
-        "rejected_by_reason": rejected,
-        "tolerance": tolerance,
-        "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
-        "pairs": pairs,
-        "passes": all(p["passes"] for p in pairs),
-        "notes": notes(mech),
-    }
-    if keep_values:
-        out["_values"] = dict(zip(names, values))
-        out["_quantities"] = qs
-        out["_samples"] = samples
-    return out
-
-
-#: the default tolerance of a comparison (relative; the closure residual: absolute, m or rad)
-DEFAULT_TOLERANCE = 1e-9
-#: the default for numerically over-constrained closures (:func:`over_constrained`): their own ambiguity
-OVER_CONSTRAINED_TOLERANCE = 1e-6
-
-
-def over_constrained(mech) -> float:
-    """The largest dropped singular value of the closure Jacobian at the reference relative to the largest one when
-    the closures are numerically over-constrained (dependent rows not exactly consistent), else 0."""
-    from closed_loop.structure import over_constraint
-
-    return over_constraint(mech.singular_values, mech.rank)
-
-
-def default_tolerance(mech) -> float:
-    """:data:`DEFAULT_TOLERANCE`, or :data:`OVER_CONSTRAINED_TOLERANCE` for numerically over-constrained closures."""
-    return OVER_CONSTRAINED_TOLERANCE if over_constrained(mech) else DEFAULT_TOLERANCE
-
-
-def notes(mech) -> list[str]:
-    """What the reader of a verdict should know about the model itself (one sentence each): closures that are
-    numerically over-constrained (dependent rows that are not exactly consistent, as a CAD export makes them),
-    where the engines' least-squares treatments agree only to the model's own ambiguity."""
-    worst = over_constrained(mech)
-    if not worst:
-        return []
-    return [f"the closures are numerically over-constrained (rows dependent only to {worst:.2g} of the largest "
-            "singular value, as a CAD export makes them): no configuration closes every row, each engine takes "
-            "a least-squares one, and they agree only to the model's own ambiguity (about 1e-8..1e-6 relative "
-            "for axes 1e-7..1e-6 m apart: the default tolerance is 1e-6 for such a model)"]
-
-
-__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "OVER_CONSTRAINED_TOLERANCE", "Samples", "applicable", "build_engines",
-           "cross_check", "default_tolerance", "load_for_comparison", "notes", "over_constrained", "sample",
-           "sample_workspace"]
+__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "OVER_CONSTRAINED_TOLERANCE", "CrossCheck", "Samples", "applicable",
+           "build_engine", "build_engines", "cross_check", "default_tolerance", "evaluate_pairs",
+           "load_for_comparison", "notes", "over_constrained", "sample", "sample_workspace"]

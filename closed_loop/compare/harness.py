@@ -43,16 +43,18 @@ from typing import Any
 
 import numpy as np
 
-from closed_loop.engines.protocol import Engine
 from closed_loop.compare.sampler import Samples
+from closed_loop.compare.statistics import ErrorStatistics, finite_or_none
+from closed_loop.engines.protocol import Engine, UserModelError, operation
+from closed_loop.errors import AssemblyError, ClosedLoopError
 
-
+#: how each operation of the protocol is called on a block of samples (``tau``: the actuator forces)
 _PROTOCOL: dict[str, Callable[[Any, Samples, np.ndarray], Any]] = {
-    "inverse_dynamics": lambda e, s, tau: e.inverse_dynamics(s.q, s.dq, s.ddq),
-    "forward_dynamics": lambda e, s, tau: e.forward_dynamics(s.q, s.dq, tau),
-    "mass_matrix": lambda e, s, tau: e.mass_matrix(s.q),
-    "dependent_positions": lambda e, s, tau: e.dependent_positions(s.q),
-    "closure_residual": lambda e, s, tau: e.closure_residual(s.q),
+    "inverse_dynamics": lambda e, s, tau: operation(e, "inverse_dynamics")(s.q, s.dq, s.ddq),
+    "forward_dynamics": lambda e, s, tau: operation(e, "forward_dynamics")(s.q, s.dq, tau),
+    "mass_matrix": lambda e, s, tau: operation(e, "mass_matrix")(s.q),
+    "dependent_positions": lambda e, s, tau: operation(e, "dependent_positions")(s.q),
+    "closure_residual": lambda e, s, tau: operation(e, "closure_residual")(s.q),
 }
 
 
@@ -61,7 +63,7 @@ class Quantity:
     """A compared output: key, name, unit, component labels and how its verdict is judged.
 
     ``needs``: the capability an engine must declare (default ``key``, one of
-    :data:`~closed_loop.engines.protocol.QUANTITY_METHODS`, or a mechanism-specific one in ``Capabilities.extra``);
+    :data:`~closed_loop.engines.protocol.QUANTITY_METHODS`, or a mechanism-specific operation it declares);
     ``call(engine, samples, tau_a) -> values``: how it is computed (default: the protocol's method ``key``)."""
 
     key: str
@@ -82,7 +84,7 @@ class Quantity:
 
 def quantities(mech, dependent_labels: tuple[str, ...]) -> tuple[Quantity, ...]:
     """The quantities of mechanism ``mech`` in :data:`~closed_loop.engines.protocol.QUANTITY_METHODS` order (the
-    dependent positions as body placements, :func:`closed_loop.engines.protocol.placement_layout`)."""
+    dependent positions as body placements, :func:`closed_loop.engines.placements.placement_layout`)."""
     ind = tuple(mech.independent_coordinates)
     return (
         Quantity("inverse_dynamics", "inverse dynamics", "N or N m", tuple(f"tau_{c}" for c in ind)),
@@ -97,7 +99,7 @@ def quantities(mech, dependent_labels: tuple[str, ...]) -> tuple[Quantity, ...]:
 
 def evaluated(engines: list[Engine], qs: tuple[Quantity, ...]) -> list[list[bool]]:
     """Per engine and quantity: whether it is evaluated (the engine declares it, and another engine too)."""
-    has = [[q.capability in e.capabilities.names() for q in qs] for e in engines]
+    has = [[q.capability in e.capabilities for q in qs] for e in engines]
     return [[h[k] and sum(o[k] for o in has) >= 2 for k in range(len(qs))] for h in has]
 
 
@@ -119,20 +121,15 @@ def evaluate_rejecting(engines: list[Engine], samples: Samples, na: int, qs: tup
     return _evaluate(engines, samples, na, qs, True)
 
 
-def _reason(engine: Engine, exc: Exception) -> str:
-    from closed_loop.errors import AssemblyError
-
-    assembly = (isinstance(exc, AssemblyError) or type(exc).__name__ == "MujocoAssemblyError"
-                or "clos" in str(exc).lower())
-    return f"{engine.name}: {'cannot assemble' if assembly else 'cannot evaluate'}"
+def _reason(engine: Engine, exc: ClosedLoopError) -> str:
+    """Why a sample is rejected, by the type of the error: an :class:`~closed_loop.errors.AssemblyError` (every
+    engine's failure to close the loops there is one) or any other error of the engine."""
+    return f"{engine.name}: {'cannot assemble' if isinstance(exc, AssemblyError) else 'cannot evaluate'}"
 
 
 def _call(q: Quantity, eng: Engine, samples: Samples, tau_a: np.ndarray, reasons: list | None) -> np.ndarray:
     """The values (n, k) of ``q`` on ``eng``; with ``reasons``, after a failure of the block, sample by sample:
     a failing sample gets NaN and its reason."""
-    from closed_loop.engines.protocol import UserModelError
-    from closed_loop.errors import ClosedLoopError
-
     n = len(samples)
     try:
         return np.asarray(q.evaluate(eng, samples, tau_a), dtype=float).reshape(n, -1)
@@ -209,8 +206,7 @@ def run(engines: list[Engine], qs: tuple[Quantity, ...], na: int, samples: Sampl
     return (values, seconds, [r for p in parts for r in p[2]]) if reject else (values, seconds)
 
 
-def _f(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+_f = finite_or_none
 
 
 def force_equivalent(a: np.ndarray, b: np.ndarray, mass: np.ndarray, forces: np.ndarray) -> dict[str, Any]:
@@ -232,22 +228,16 @@ def force_equivalent(a: np.ndarray, b: np.ndarray, mass: np.ndarray, forces: np.
 
 def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tolerance: float,
                bound: tuple[float, str] | None = None, force: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The statistics of one quantity of one pair (module docstring), as plain data. ``bound`` = (accuracy,
-    engine): a relative quantity is judged against max(tolerance, accuracy), the accuracy an engine declares.
-    ``force`` (:func:`force_equivalent`, forward dynamics only): the quantity is judged by its relative error in
-    force instead of in acceleration."""
-    e = b - a
-    abs_e = np.abs(e)
-    finite = bool(np.isfinite(abs_e).all())
-    score = np.where(np.isfinite(abs_e), abs_e, np.inf)
+    """The statistics of one quantity of one pair (:class:`~closed_loop.compare.statistics.ErrorStatistics`) and
+    its verdict, as plain data. ``bound`` = (accuracy, engine): a relative quantity is judged against
+    max(tolerance, accuracy), the accuracy an engine declares. ``force`` (:func:`force_equivalent`, forward
+    dynamics only): the quantity is judged by its relative error in force instead of in acceleration."""
+    st = ErrorStatistics.of(a, b, q.labels)
     out: dict[str, Any] = {"unit": q.unit, "components": list(q.labels)}
-    if not e.size:
+    if not st.size:
         return {**out, "max_abs": 0.0, "relative": 0.0, "passes": True, "judged": "relative" if q.relative else "absolute"}
-    k, j = np.unravel_index(int(np.argmax(score)), score.shape)
-    scale = float(np.max(np.maximum(np.abs(a), np.abs(b)))) if finite else math.nan
-    worst = float(score[k, j])
-    relative = worst / scale if scale > 0 else (0.0 if worst == 0 else math.inf)
-    measure = relative if q.relative else worst
+    relative = st.relative
+    measure = _f(relative if q.relative else st.worst)
     if force is not None:  # (None when not finite: then it fails)
         measure = force["relative"]
         out["force_equivalent"] = force
@@ -256,16 +246,18 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
         limit = bound[0]
         out["tolerance"] = limit
         out["tolerance_from"] = f"the accuracy {bound[1]} declares ({bound[0]:g} relative)"
+    k = st.worst_sample
     out.update({
-        "max_abs_per_component": [_f(x) for x in abs_e.max(0)],
-        "mean_abs_per_component": [_f(x) for x in abs_e.mean(0)],
-        "rms_per_component": [_f(x) for x in np.sqrt((e * e).mean(0))],
-        "max_abs": _f(worst), "mean_abs": _f(float(abs_e.mean())), "rms": _f(float(np.sqrt((e * e).mean()))),
-        "scale": _f(scale), "relative": _f(relative),
+        "max_abs_per_component": [_f(x) for x in st.max_abs],
+        "mean_abs_per_component": [_f(x) for x in st.mean_abs],
+        "rms_per_component": [_f(x) for x in st.rms],
+        "max_abs": _f(st.worst), "mean_abs": _f(st.mean_abs_all), "rms": _f(st.rms_all),
+        "scale": _f(st.scale), "relative": _f(relative),
         "judged": ("force_equivalent" if force is not None else "relative") if q.relative else "absolute",
-        "passes": bool(finite and measure is not None and measure <= limit),
-        "worst": {"sample": int(k), "component": q.labels[int(j)], "a": _f(float(a[k, j])), "b": _f(float(b[k, j])),
-                  "q": samples.q[k].tolist(), "dq": samples.dq[k].tolist(), "ddq": samples.ddq[k].tolist()},
+        "passes": bool(st.finite and measure is not None and measure <= limit),
+        "worst": {"sample": k, "component": st.worst_component, "a": _f(st.worst_values[0]),
+                  "b": _f(st.worst_values[1]), "q": samples.q[k].tolist(), "dq": samples.dq[k].tolist(),
+                  "ddq": samples.ddq[k].tolist()},
     })
     return out
 

@@ -1,5 +1,16 @@
-"""The engines of a closed-loop mechanism: one protocol (:mod:`.protocol`) and the built-in engines
-(:mod:`.pinocchio`, :mod:`.mujoco`)."""
+"""The engines of a closed-loop mechanism: one protocol and one registry.
+
+- :mod:`.protocol`: the :class:`Engine` protocol, the :class:`Capabilities` it declares by name, the one
+  rule for an operation it does not declare (:func:`operation`, :class:`UndeclaredOperation`);
+- :mod:`.registry`: the table ``name -> (factory, applies, summary)`` of the built-in engines
+  (:data:`ENGINES`), and the :class:`EngineRegistry` class a mechanism-specific package keeps its own in;
+- :mod:`.user`: your own engine, ``--model FILE.py:NAME`` (its factory may take the mechanism);
+- :mod:`.placements`: where each body's mass is, the dependent positions every engine compares;
+- the built-in engines: :mod:`.pinocchio` (``pinocchio``, ``pinocchio-constraint``), :mod:`.mujoco`
+  (``mujoco``, ``mujoco-file``).
+
+Importing this package imports no back end: the engines' modules are imported when one is made.
+"""
 
 from closed_loop.engines.protocol import (
     ALL,
@@ -7,10 +18,13 @@ from closed_loop.engines.protocol import (
     Capabilities,
     Engine,
     EngineError,
-    UserEngine,
+    UndeclaredOperation,
     UserModelError,
-    load_user_model,
+    operation,
 )
+from closed_loop.engines.registry import ENGINES, EngineEntry, EngineRegistry, applicable
+from closed_loop.engines.user import UserEngine, load_user_model, make
 
-__all__ = ["ALL", "QUANTITY_METHODS", "Capabilities", "Engine", "EngineError", "UserEngine", "UserModelError",
-           "load_user_model"]
+__all__ = ["ALL", "ENGINES", "QUANTITY_METHODS", "Capabilities", "Engine", "EngineEntry", "EngineError",
+           "EngineRegistry", "UndeclaredOperation", "UserEngine", "UserModelError", "applicable", "load_user_model",
+           "make", "operation"]

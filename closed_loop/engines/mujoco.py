@@ -33,10 +33,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.engines.protocol import ALL, EngineError, body_placements
-from closed_loop.mujoco import CoordinateMap, build
+from closed_loop.engines.placements import body_placements, positions_layout
+from closed_loop.engines.protocol import ALL, EngineError
+from closed_loop.mujoco import CoordinateMap, MujocoAssemblyError, build
 from closed_loop.mujoco.kinematics import dof_distance, follow
-from closed_loop.engines.pinocchio import positions_layout
 
 
 class MujocoEngine:
@@ -92,7 +92,7 @@ class MujocoFileEngine:
     name = "mujoco-file"
     capabilities = ALL
 
-    def __init__(self, path: str, mech, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
+    def __init__(self, mech, path: str, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
         try:
             self.m = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:
@@ -114,7 +114,10 @@ class MujocoFileEngine:
         self._assembled: dict[bytes, np.ndarray] = {}
         self._row_scales: dict[bytes, np.ndarray] = {}
         qpos0 = self.m.key_qpos[0].copy() if self.m.nkey else self.m.qpos0.copy()
-        self.q_reference = self._newton(qpos0, self.map.q_from_mujoco(qpos0)[self.ind_q], "the reference")
+        try:
+            self.q_reference = self._newton(qpos0, self.map.q_from_mujoco(qpos0)[self.ind_q], "the reference")
+        except MujocoAssemblyError as exc:  # no reference: the engine cannot be built for this model
+            raise EngineError(str(exc)) from None
         self.qi_reference = self.map.q_from_mujoco(self.q_reference)[self.ind_q]
 
     # ------------------------------------------------------------ MuJoCo kinematics
@@ -181,7 +184,8 @@ class MujocoFileEngine:
             qpos, e, J, err = trial, et, Jt, float(abs(et).max(initial=0.0))
         if err <= self.redundant_tolerance and np.linalg.norm(step) <= 1e3 * self.tolerance:
             return qpos
-        raise EngineError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {err:.3g} m or rad)")
+        raise MujocoAssemblyError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {err:.3g} m or rad)",
+                                  residual=err)
 
     def assemble(self, qi: np.ndarray) -> np.ndarray:
         """Assembled qpos at independent coordinates ``qi`` (ni_q,), continued from the reference (the last
@@ -225,7 +229,7 @@ class MujocoFileEngine:
         return follow(self.q_reference, tangent_at(self.q_reference), delta,
                       lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
                       lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at,
-                      lambda a, b: dof_distance(self.m, a, b), EngineError, what)
+                      lambda a, b: dof_distance(self.m, a, b), MujocoAssemblyError, what)
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""

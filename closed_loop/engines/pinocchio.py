@@ -26,15 +26,9 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop import dynamics
-from closed_loop.engines.protocol import ALL, Capabilities, body_placements, placement_layout
-
+from closed_loop.engines.placements import body_placements, positions_layout
+from closed_loop.engines.protocol import ALL, Capabilities
 from closed_loop.structure import over_constraint
-
-
-def positions_layout(mech) -> tuple[tuple[str, ...], np.ndarray]:
-    """(labels, joint ids) of the dependent positions: the placements of the massive bodies that hang on a
-    dependent joint (:func:`closed_loop.engines.protocol.placement_layout`)."""
-    return placement_layout(mech.model, mech.ind_q)
 
 
 class PinocchioEngine:
@@ -82,8 +76,9 @@ class PinocchioEngine:
         return np.array([float(abs(x).max()) if x.size else 0.0 for x in e])
 
 
-def constraint_applies(mech) -> str | None:
-    """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
+def constraint_applies(mech, path=None) -> str | None:
+    """None when ``pinocchio-constraint`` applies to ``mech`` (whatever file it was read from), else why not
+    (one phrase)."""
     if not mech.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
     worst = over_constraint(mech.singular_values, mech.rank)
@@ -100,8 +95,9 @@ class PinocchioConstraintEngine:
     #: no accuracy of its own is declared: judged at the comparison's tolerance. The proximal solver converges to
     #: rounding on consistent closures, and the affine map is taken from unit forces at rest (see :meth:`_affine`);
     #: its inversion for inverse dynamics and the mass matrix agrees with closed_loop's to 1e-11 relative or
-    #: better on Menagerie's Cassie and 1e-14 on a five-bar of 654 t links (``closed-loop compare``)
-    capabilities = Capabilities(True, True, True, False, False)
+    #: better on Menagerie's Cassie and 1e-14 on a five-bar of 654 t links (``closed-loop compare``). No dependent
+    #: positions nor closure residual: it assembles with closed_loop (see the pinocchio engine)
+    capabilities = Capabilities("forward_dynamics", "mass_matrix")
 
     def __init__(self, mech, accuracy: float = 1e-12, mu: float = 1e-8, iterations: int = 1000):
         self.mech = mech
@@ -170,9 +166,3 @@ class PinocchioConstraintEngine:
             A, _ = self._affine(*self._state(q, zero, k))
             out[k] = np.linalg.inv(A)
         return out
-
-    def dependent_positions(self, q):
-        raise NotImplementedError("pinocchio-constraint assembles with closed_loop: see the pinocchio engine")
-
-    def closure_residual(self, q):
-        raise NotImplementedError("pinocchio-constraint assembles with closed_loop: see the pinocchio engine")

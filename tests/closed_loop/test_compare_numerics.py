@@ -67,7 +67,7 @@ def test_without_a_mass_matrix_forward_dynamics_is_judged_in_acceleration():
 
     class NoMass(PinocchioEngine):
         name = "no-mass"
-        capabilities = cl.engine.Capabilities(True, True, False, False, False)
+        capabilities = cl.Capabilities("forward_dynamics")
 
     a, b = NoMass(mech), NoMass(mech)
     b.name = "no-mass-2"
@@ -99,7 +99,7 @@ def test_mujoco_file_follows_the_reference_branch_where_its_closure_jacobian_is_
     # assembly mode after 0.075 rad of the crank; the predictor-corrector continuation stays on it
     path = FIXTURES / "mjcf" / "defaults.xml"
     mech = cl.load_path(path)
-    engine = MujocoFileEngine(str(path), mech)
+    engine = MujocoFileEngine(mech, str(path))
     for crank in (-0.15, -0.2496, 0.3):
         qi = np.array([crank])
         ours = mech.assemble_independent(qi[None, :])[0]

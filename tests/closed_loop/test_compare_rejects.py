@@ -8,7 +8,8 @@ import numpy as np
 
 import closed_loop as cl
 from closed_loop.compare import build_engines, cross_check, sample
-from closed_loop.engines.pinocchio import PinocchioEngine, positions_layout
+from closed_loop.engines.pinocchio import PinocchioEngine
+from closed_loop.engines.placements import positions_layout
 from closed_loop.engines.protocol import Capabilities
 from closed_loop.errors import AssemblyError
 
@@ -93,7 +94,7 @@ class _Approximate(PinocchioEngine):
     """closed_loop's inverse dynamics made 1e-8 relative worse, declaring an accuracy of 1e-6."""
 
     name = "approximate"
-    capabilities = Capabilities(True, False, False, False, False, accuracy=1e-6)
+    capabilities = Capabilities(accuracy=1e-6)
 
     def inverse_dynamics(self, q, dq, ddq):
         return super().inverse_dynamics(q, dq, ddq) * (1.0 + 1e-8)

@@ -1,0 +1,136 @@
+r"""Engines of your own: ``--model FILE.py:NAME`` or ``--model package.module:NAME``.
+
+``NAME`` is a factory: a function or class called with what it asks for, told by its signature
+(:func:`make`): ``NAME()`` when it has no required parameter, ``NAME(mech)`` with one (the
+:class:`~closed_loop.ClosedLoopMechanism` being compared, so that an engine that needs the mechanism's
+tree, sizes or reference can be a plug-in), ``NAME(mech, path)`` with two (also the model file's path).
+It returns an object with ``inverse_dynamics(q, dq, ddq)`` and optionally ``forward_dynamics(q, dq, tau)``
+and ``mass_matrix(q)`` (the coordinates of :mod:`closed_loop.engines.protocol`); an object that has a
+``capabilities`` attribute (a :class:`~closed_loop.engines.protocol.Capabilities`) declares its operations
+itself, else they are read from the methods it has, once, here: the only place an object's methods are
+probed. An exception, a wrong shape or a non-finite value in its answer is a
+:class:`~closed_loop.engines.protocol.UserModelError` naming the spec.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+from closed_loop.engines.protocol import Capabilities, UserModelError, operation
+
+#: the operations a user's object may offer
+USER_OPERATIONS = ("inverse_dynamics", "forward_dynamics", "mass_matrix")
+
+
+def required_parameters(factory) -> int:
+    """How many positional parameters without a default ``factory`` has (its signature; 0 if it has none to
+    read)."""
+    try:
+        params = inspect.signature(factory).parameters.values()
+    except (TypeError, ValueError):
+        return 0
+    kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    return sum(1 for p in params if p.kind in kinds and p.default is inspect.Parameter.empty)
+
+
+def make(factory, mech, path=None):
+    """``factory()``, ``factory(mech)`` or ``factory(mech, path)``: as many of the mechanism and the model
+    file's path as it has required positional parameters (the rule for built-in and user factories alike)."""
+    n = required_parameters(factory)
+    if n > 2:
+        raise TypeError(f"an engine factory takes at most (mech, path), {factory!r} requires {n} parameters")
+    return factory(*(mech, path)[:n])
+
+
+class UserEngine:
+    """A user's object behind the protocol: its answers checked for shape and finiteness.
+
+    ``sizes`` = (ni_q, ni, na) of the mechanism; the capabilities are those the object declares, else the
+    methods of :data:`USER_OPERATIONS` it has (``inverse_dynamics`` required)."""
+
+    def __init__(self, obj: Any, spec: str, sizes: tuple[int, int, int]):
+        self.name, self._obj, self._sizes = spec, obj, sizes
+        if not callable(getattr(obj, "inverse_dynamics", None)):
+            raise UserModelError(f"user model {spec}: the object {spec.rpartition(':')[2]}() returned has no "
+                                 "inverse_dynamics(q, dq, ddq) method")
+        declared = getattr(obj, "capabilities", None)
+        if isinstance(declared, Capabilities):
+            unknown = [n for n in declared.names() if n not in USER_OPERATIONS]
+            if unknown:
+                raise UserModelError(f"user model {spec}: declares {', '.join(unknown)}, which a user model cannot "
+                                     f"offer (only {', '.join(USER_OPERATIONS)})")
+            self.capabilities = declared
+        else:
+            self.capabilities = Capabilities(*(m for m in USER_OPERATIONS[1:] if callable(getattr(obj, m, None))))
+
+    def _call(self, method: str, shape: tuple[int, ...], *args: np.ndarray) -> np.ndarray:
+        operation(self, method)  # an operation the object does not offer: the protocol's one rule
+        try:
+            out = getattr(self._obj, method)(*(np.array(a, dtype=float) for a in args))
+            arr = np.asarray(out, dtype=float)
+        except Exception as exc:  # the user's code: any failure is reported in one line naming it
+            text = str(exc).splitlines()[0] if str(exc) else ""
+            raise UserModelError(f"user model {self.name}: {method} raised {type(exc).__name__}"
+                                 + (f": {text}" if text else "")) from None
+        if arr.shape != shape:
+            raise UserModelError(f"user model {self.name}: {method} returned shape {arr.shape}, expected {shape}")
+        if not np.isfinite(arr).all():
+            raise UserModelError(f"user model {self.name}: {method} returned a value that is not finite (NaN or inf)")
+        return arr
+
+    def inverse_dynamics(self, q, dq, ddq):
+        return self._call("inverse_dynamics", (len(q), self._sizes[1]), q, dq, ddq)
+
+    def forward_dynamics(self, q, dq, tau):
+        return self._call("forward_dynamics", (len(q), self._sizes[1]), q, dq, tau)
+
+    def mass_matrix(self, q):
+        return self._call("mass_matrix", (len(q), self._sizes[1], self._sizes[1]), q)
+
+
+def _first_line(exc: Exception) -> str:
+    return str(exc).splitlines()[0] if str(exc) else ""
+
+
+def load_user_model(spec: str, mech, path=None) -> UserEngine:
+    """The user model ``FILE.py:NAME`` or ``package.module:NAME`` for the mechanism ``mech`` (loaded from
+    ``path``): ``NAME`` called as :func:`make` says, its object wrapped as a :class:`UserEngine`.
+
+    Every failure (no colon, missing file, an import that raises, no such name, a call that raises, no
+    ``inverse_dynamics``) is a :class:`UserModelError` naming ``spec``."""
+    where, colon, name = spec.rpartition(":")
+    if not colon or not where or not name.isidentifier():
+        raise UserModelError(f"user model {spec}: write it as FILE.py:NAME or package.module:NAME")
+    try:
+        if where.endswith(".py") or os.sep in where or "/" in where:
+            if not os.path.isfile(where):
+                raise UserModelError(f"user model {spec}: file '{where}' does not exist")
+            module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
+            loader_spec = importlib.util.spec_from_file_location(module_name, where)
+            module = importlib.util.module_from_spec(loader_spec)
+            sys.modules[module_name] = module
+            loader_spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(where)
+    except UserModelError:
+        raise
+    except Exception as exc:  # the user's module: any failure is reported in one line naming it
+        raise UserModelError(f"user model {spec}: importing '{where}' raised {type(exc).__name__}: "
+                             f"{_first_line(exc)}".rstrip(": ")) from None
+    factory = getattr(module, name, None)
+    if not callable(factory):
+        raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
+    try:
+        obj = make(factory, mech, path)
+    except Exception as exc:
+        raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
+                             f"{_first_line(exc)}".rstrip(": ")) from None
+    sizes = (int(mech.ind_q.size), int(mech.ni), int(mech.na))
+    return UserEngine(obj, spec, sizes)
