@@ -232,7 +232,7 @@ def pair_stats(q: Quantity, a: np.ndarray, b: np.ndarray, samples: Samples, tole
     its verdict, as plain data. ``bound`` = (accuracy, engine): a relative quantity is judged against
     max(tolerance, accuracy), the accuracy an engine declares. ``force`` (:func:`force_equivalent`, forward
     dynamics only): the quantity is judged by its relative error in force instead of in acceleration."""
-    st = ErrorStatistics.of(a, b, q.labels)
+    st = ErrorStatistics.of(a, b, q.labels, q.name, q.unit)
     out: dict[str, Any] = {"unit": q.unit, "components": list(q.labels)}
     if not st.size:
         return {**out, "max_abs": 0.0, "relative": 0.0, "passes": True, "judged": "relative" if q.relative else "absolute"}

@@ -28,8 +28,11 @@ def finite_or_none(x: float) -> float | None:
 
 @dataclass(frozen=True)
 class ErrorStatistics:
-    """The statistics of ``b - a`` for values ``a``, ``b`` (n, k) (module docstring)."""
+    """The statistics of ``b - a`` for values ``a``, ``b`` (n, k) of a quantity ``name`` in ``unit`` whose
+    components are ``labels`` (module docstring)."""
 
+    name: str
+    unit: str
     labels: tuple[str, ...]
     max_abs: np.ndarray  #: per component (k,), NaN where a value is not finite
     mean_abs: np.ndarray  #: per component (k,)
@@ -44,7 +47,7 @@ class ErrorStatistics:
     size: int  #: number of values compared (n k)
 
     @classmethod
-    def of(cls, a: np.ndarray, b: np.ndarray, labels: tuple[str, ...]) -> ErrorStatistics:
+    def of(cls, a: np.ndarray, b: np.ndarray, labels: tuple[str, ...], name: str = "", unit: str = "") -> ErrorStatistics:
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         e = b - a
         abs_e = np.abs(e)
@@ -54,7 +57,7 @@ class ErrorStatistics:
         every = bool(finite.all())
         with np.errstate(all="ignore"):
             return cls(
-                tuple(labels),
+                name, unit, tuple(labels),
                 max_abs=np.where(finite.all(0), abs_e.max(0, initial=0.0), np.nan),
                 mean_abs=abs_e.mean(0) if len(e) else np.zeros(e.shape[1]),
                 rms=np.sqrt((e * e).mean(0)) if len(e) else np.zeros(e.shape[1]),

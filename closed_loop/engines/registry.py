@@ -10,14 +10,13 @@ from the table, so that an engine is added with one module and one line here::
 
     "lagrange": EngineEntry("closed_loop.engines.lagrange:LagrangeEngine", summary="..."),
 
-An :class:`EngineRegistry` is a read-only mapping; a mechanism-specific package keeps its own table of the
+An :class:`EngineRegistry` is a dict of :class:`EngineEntry` records; a mechanism-specific package keeps its own table of the
 same class (its factories taking what its domain gives them, e.g. a parameter set).
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from importlib import import_module
 
@@ -43,36 +42,31 @@ def load(spec: str):
     return getattr(import_module(module), name)
 
 
-class EngineRegistry(Mapping):
-    """Engine name -> :class:`EngineEntry`, in the order written (the default order of a comparison)."""
+class EngineRegistry(dict):
+    """Engine name -> :class:`EngineEntry`, in the order written (the default order of a comparison). A dict:
+    an engine of your own is registered with one line, ``ENGINES["mine"] = EngineEntry("my.module:Mine")``."""
 
-    def __init__(self, entries: dict[str, EngineEntry]):
-        self._entries = dict(entries)
+    def __init__(self, entries: dict[str, EngineEntry] | None = None):
+        super().__init__()
+        for name, entry in (entries or {}).items():
+            self[name] = entry
 
-    def __getitem__(self, name: str) -> EngineEntry:
-        return self._entries[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._entries)
-
-    def __len__(self) -> int:
-        return len(self._entries)
+    def __setitem__(self, name: str, entry: EngineEntry) -> None:
+        if not isinstance(entry, EngineEntry):
+            raise TypeError(f"engine {name!r}: a registry holds EngineEntry records, got {entry!r}")
+        super().__setitem__(name, entry)
 
     def names(self) -> tuple[str, ...]:
-        return tuple(self._entries)
+        return tuple(self)
 
     def factory(self, name: str):
         """The factory of engine ``name`` (imported now); ``KeyError`` for an unknown name."""
-        return load(self._entries[name].factory)
+        return load(self[name].factory)
 
     def reason(self, name: str, *args) -> str | None:
         """None when engine ``name`` applies to ``args`` (its ``applies(*args)``), else why not."""
-        applies = self._entries[name].applies
+        applies = self[name].applies
         return None if applies is None else load(applies)(*args)
-
-    def help(self) -> str:
-        """``name (summary), ...`` of every engine, for a help text."""
-        return ", ".join(f"{n} ({e.summary})" if e.summary else n for n, e in self._entries.items())
 
 
 def mjcf_only(mech, path) -> str | None:

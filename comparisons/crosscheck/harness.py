@@ -1,20 +1,15 @@
 r"""Side-by-side evaluation of two or more models on one sample set, every pair.
 
-A *model* is anything with the interface of :func:`pps3_pin.engines.registry.get_model`:
-``inverse_dynamics(qa, dqa, ddqa) -> tau`` (required) and, optionally,
-``platform_pose(qa) -> (R, P)``, ``passive_joints(qa) -> qp``,
-``mass_matrix(qa) -> M`` and ``forward_dynamics(qa, dqa, tau) -> ddqa``. A quantity is
-compared when both models have the method. The quantities (:data:`QUANTITIES`) are those of
-the 3PPS protocol: three forces, the platform pose, three passive joints, a 3x3 mass matrix.
+A *model* is an engine of :mod:`closed_loop`'s protocol (:class:`closed_loop.Engine`, such as
+:func:`pps3_pin.engines.registry.get_model` makes): ``inverse_dynamics(qa, dqa, ddqa) -> tau`` and,
+as its :class:`closed_loop.Capabilities` declare them, ``platform_pose(qa) -> (R, P)``,
+``passive_joints(qa) -> qp``, ``mass_matrix(qa) -> M`` and ``forward_dynamics(qa, dqa, tau) -> ddqa``.
+A quantity is compared when both models declare its operation. The quantities (:data:`QUANTITIES`)
+are those of the 3PPS: three forces, the platform pose, three passive joints, a 3x3 mass matrix.
 
-For a quantity with values :math:`x^A_{kj}, x^B_{kj}` (sample k, component j), the
-error :math:`e_{kj} = x^B_{kj} - x^A_{kj}` is summarised per component by
-
-.. math::
-    \max_k|e_{kj}|,\qquad \frac1n\sum_k|e_{kj}|,\qquad
-    \sqrt{\tfrac1n\textstyle\sum_k e_{kj}^2},
-
-and the worst sample :math:`(k^*, j^*) = \arg\max|e_{kj}|`. Forward dynamics is
+For a quantity the error of a pair is summarised per component, absolute, in the quantity's unit,
+by :class:`closed_loop.compare.statistics.ErrorStatistics` (the maximum, mean and RMS of the error
+and the worst sample), the record ``closed-loop compare`` reads too. Forward dynamics is
 compared on :math:`\ddot q_a = FD(q_a,\dot q_a,\tau^A)`, every model fed the forces
 of the first model A. :meth:`Comparison.passes` checks the worst error of a quantity against a
 tolerance (default: the forces). :func:`compare` takes two models; :func:`compare_all` takes
@@ -32,15 +27,16 @@ from typing import Any
 
 import numpy as np
 
+from closed_loop import operation
 from closed_loop.compare import harness
 from closed_loop.compare.sampler import Samples
-from closed_loop import Capabilities
+from closed_loop.compare.statistics import ErrorStatistics, finite_or_none
 from comparisons.crosscheck.samplers import SampleSet
 
 
 @dataclass(frozen=True)
 class Quantity:
-    """A compared output: ``call(model, qa, dqa, ddqa, tau_a)`` is the model's method (evaluated
+    """A compared output: ``call(model, qa, dqa, ddqa, tau_a)`` is the model's operation ``method`` (evaluated
     once per chunk even if several quantities read it), ``extract(raw) -> (n, k)`` the part compared."""
 
     name: str
@@ -60,79 +56,49 @@ _IJ = tuple(f"{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
 
 
 def _pose(m, qa, dqa, ddqa, tau):
-    return m.platform_pose(qa)
+    return operation(m, "platform_pose")(qa)
 
 
 #: The quantities compared, in report order; the first one is the forces.
 QUANTITIES: tuple[Quantity, ...] = (
     Quantity("inverse dynamics", "N", ("tau1", "tau2", "tau3"), "inverse_dynamics",
-             lambda m, qa, dqa, ddqa, tau: m.inverse_dynamics(qa, dqa, ddqa)),
+             lambda m, qa, dqa, ddqa, tau: operation(m, "inverse_dynamics")(qa, dqa, ddqa)),
     Quantity("forward dynamics", "m/s^2", ("ddqa1", "ddqa2", "ddqa3"), "forward_dynamics",
-             lambda m, qa, dqa, ddqa, tau: m.forward_dynamics(qa, dqa, tau)),
+             lambda m, qa, dqa, ddqa, tau: operation(m, "forward_dynamics")(qa, dqa, tau)),
     Quantity("mass matrix", "kg", tuple(f"M{ij}" for ij in _IJ), "mass_matrix",
-             lambda m, qa, dqa, ddqa, tau: m.mass_matrix(qa)),
+             lambda m, qa, dqa, ddqa, tau: operation(m, "mass_matrix")(qa)),
     Quantity("platform rotation", "-", tuple(f"R{ij}" for ij in _IJ), "platform_pose", _pose,
              lambda raw: _flat(raw[0])),
     Quantity("platform position", "m", ("Px", "Py", "Pz"), "platform_pose", _pose, lambda raw: _flat(raw[1])),
     Quantity("passive joints", "m", ("qp1", "qp2", "qp3"), "passive_joints",
-             lambda m, qa, dqa, ddqa, tau: m.passive_joints(qa)),
+             lambda m, qa, dqa, ddqa, tau: operation(m, "passive_joints")(qa)),
 )
 FORCES = QUANTITIES[0].name
 #: the accuracy bound of the cross-check on the forces, N ( 4; ``pps3 compare``'s default)
 FORCE_TOLERANCE_N = 1e-9
 
 
-@dataclass(frozen=True)
-class ErrorStats:
-    """Error statistics of one quantity (see the module docstring), per component."""
-
-    name: str
-    unit: str
-    labels: tuple[str, ...]
-    max_abs: np.ndarray
-    mean_abs: np.ndarray
-    rms: np.ndarray
-    worst_sample: int
-    worst_component: str
-    worst_values: tuple[float, float]  #: (model A, model B) at the worst sample and component
-
-    @property
-    def worst(self) -> float:
-        """:math:`\\max_{k,j}|e_{kj}|` in :attr:`unit` (NaN if any value was not finite)."""
-        return float(np.max(self.max_abs)) if self.max_abs.size else 0.0
-
-    @classmethod
-    def from_values(cls, q: Quantity, a: np.ndarray, b: np.ndarray) -> "ErrorStats":
-        e = b - a
-        abs_e = np.abs(e)
-        finite = np.isfinite(abs_e)
-        score = np.where(finite, abs_e, np.inf)  # a non-finite value is the worst disagreement
-        k, j = np.unravel_index(int(np.argmax(score)), score.shape) if score.size else (0, 0)
-        return cls(
-            q.name, q.unit, q.labels,
-            max_abs=np.where(finite.all(0), abs_e.max(0, initial=0.0), np.nan),
-            mean_abs=abs_e.mean(0) if len(e) else np.zeros(e.shape[1]),
-            rms=np.sqrt((e * e).mean(0)) if len(e) else np.zeros(e.shape[1]),
-            worst_sample=int(k), worst_component=q.labels[int(j)],
-            worst_values=(float(a[k, j]), float(b[k, j])) if score.size else (0.0, 0.0),
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "unit": self.unit,
-            "components": list(self.labels),
-            "max_abs": _floats(self.max_abs),
-            "mean_abs": _floats(self.mean_abs),
-            "rms": _floats(self.rms),
-            "worst": _float(self.worst),
-            "worst_sample": self.worst_sample,
-            "worst_component": self.worst_component,
-            "worst_values": {"a": _float(self.worst_values[0]), "b": _float(self.worst_values[1])},
-        }
+def statistics(q: Quantity, a: np.ndarray, b: np.ndarray) -> ErrorStatistics:
+    """The error statistics of ``b - a`` for the values ``a``, ``b`` (n, k) of quantity ``q``."""
+    return ErrorStatistics.of(a, b, q.labels, q.name, q.unit)
 
 
-def _float(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None  # JSON has no NaN
+def stats_dict(st: ErrorStatistics) -> dict[str, Any]:
+    """The statistics of one quantity as the JSON of ``pps3 compare`` (per component, absolute, in its unit)."""
+    return {
+        "unit": st.unit,
+        "components": list(st.labels),
+        "max_abs": _floats(st.max_abs),
+        "mean_abs": _floats(st.mean_abs),
+        "rms": _floats(st.rms),
+        "worst": _float(st.worst),
+        "worst_sample": st.worst_sample,
+        "worst_component": st.worst_component,
+        "worst_values": {"a": _float(st.worst_values[0]), "b": _float(st.worst_values[1])},
+    }
+
+
+_float = finite_or_none  # JSON has no NaN
 
 
 def _floats(x: np.ndarray) -> list[float | None]:
@@ -160,7 +126,7 @@ class Comparison(_Judged):
     model_a: str
     model_b: str
     samples: SampleSet
-    stats: dict[str, ErrorStats] = field(default_factory=dict)
+    stats: dict[str, ErrorStatistics] = field(default_factory=dict)
     skipped: tuple[str, ...] = ()  #: quantities that one of the models does not provide
     values: dict[str, tuple[np.ndarray, np.ndarray]] | None = None  #: (A, B) values (n, k), if kept
 
@@ -187,7 +153,7 @@ class Comparison(_Judged):
             "error": "model_b - model_a",
             "n_samples": len(self.samples),
             "families": self.samples.families,
-            "quantities": {name: {**st.to_dict(), "worst_sample_values": self.worst_sample(name)}
+            "quantities": {name: {**stats_dict(st), "worst_sample_values": self.worst_sample(name)}
                            for name, st in self.stats.items()},
             "skipped": list(self.skipped),
         }
@@ -247,35 +213,26 @@ class MultiComparison(_Judged):
         return self._judged(out, tolerance)
 
 
-class ModelEngine:
-    """A 3PPS model (the :class:`~pps3_pin.engines.registry.DynamicsModel` protocol, batches (n, 3)) behind the
-    general engine protocol of :mod:`closed_loop.engines.protocol`: the independent coordinates are the actuated
-    ones, q_a1..3. Its capabilities are declared here, once, from the methods the model has (the boundary
-    where a model object is wrapped): the mechanism-specific quantities (pose, passive joints, ...) as
-    ``extra``. Each model method is called once per block of samples even if several quantities read it."""
-
-    def __init__(self, name: str, model: Any, quantities: tuple[Quantity, ...]):
-        self.name, self.model = name, model
-        methods = {q.method for q in quantities} | {"inverse_dynamics"}
-        self.capabilities = Capabilities(extra=frozenset(m for m in methods if callable(getattr(model, m, None))))
-        self._raw: dict[str, tuple[Any, Any]] = {}
-
-    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        return self.model.inverse_dynamics(q, dq, ddq)
-
-    def raw(self, q: Quantity, samples: Any, tau: np.ndarray) -> Any:
-        """``q.call`` of the model on the block ``samples`` (computed once per block and method)."""
-        kept = self._raw.get(q.method)
-        if kept is None or kept[0] is not samples:
-            kept = (samples, q.call(self.model, samples.q, samples.dq, samples.ddq, tau))
-            self._raw[q.method] = kept
-        return kept[1]
-
-
-def _general(q: Quantity) -> harness.Quantity:
-    """The 3PPS quantity ``q`` as a quantity of the general harness (absolute errors, the model's method)."""
+def _general(q: Quantity, raw: Callable) -> harness.Quantity:
+    """The 3PPS quantity ``q`` as a quantity of the general harness (absolute errors, the model's operation
+    ``q.method``, read through ``raw``: once per block of samples and operation)."""
     return harness.Quantity(q.name, q.name, q.unit, q.labels, relative=False, needs=q.method,
-                            call=lambda engine, samples, tau: q.extract(engine.raw(q, samples, tau)))
+                            call=lambda engine, samples, tau: q.extract(raw(engine, q, samples, tau)))
+
+
+def _once_per_block() -> Callable:
+    """``raw(model, q, block, tau)``: ``q.call`` of the model on the block, computed once per block and operation
+    (the platform's rotation and position are one call)."""
+    kept: dict[tuple[int, str], tuple[Any, Any]] = {}
+
+    def raw(model: Any, q: Quantity, samples: Any, tau: np.ndarray) -> Any:
+        got = kept.get((id(model), q.method))
+        if got is None or got[0] is not samples:
+            got = (samples, q.call(model, samples.q, samples.dq, samples.ddq, tau))
+            kept[(id(model), q.method)] = got
+        return got[1]
+
+    return raw
 
 
 def compare_all(
@@ -290,8 +247,9 @@ def compare_all(
     """Evaluate every model of ``models`` (``(name, model)`` pairs, at least two) once on ``samples``,
     in chunks of ``chunk`` samples, and compare every pair.
 
-    The evaluation is that of the general cross-check (:func:`closed_loop.compare.harness.run`, every model
-    wrapped as a :class:`ModelEngine`); the statistics are this module's, absolute, in the quantities' units.
+    The evaluation is that of the general cross-check (:func:`closed_loop.compare.harness.run`, every model an
+    engine of its protocol); the statistics are :class:`~closed_loop.compare.statistics.ErrorStatistics`,
+    absolute, in the quantities' units.
     Forward dynamics is evaluated by every model on the same forces: ``forces`` (n, 3) N if given,
     else the first model's inverse dynamics (so the pair of models 0 and j is exactly
     :func:`compare` of them). ``progress(k)`` is called after each chunk with the number of samples
@@ -299,12 +257,13 @@ def compare_all(
     """
     if len(models) < 2:
         raise ValueError(f"compare_all needs at least two models, got {len(models)}")
-    engines = [ModelEngine(name, m, quantities) for name, m in models]
-    general = tuple(_general(q) for q in quantities)
+    engines = [m for _, m in models]
+    raw = _once_per_block()
+    general = tuple(_general(q, raw) for q in quantities)
     tau = None if forces is None else _flat(forces)
     block = Samples(samples.qa, samples.dqa, samples.ddqa, tau=tau)
     values, _ = harness.run(engines, general, 3, block, 1, progress, block=chunk)
-    has = [[q.method in e.capabilities.names() for q in quantities] for e in engines]
+    has = [[q.method in e.capabilities for q in quantities] for e in engines]
 
     def joined(i: int, q: Quantity) -> np.ndarray:
         return values[i].get(q.name, np.zeros((0, len(q.labels))))
@@ -316,7 +275,7 @@ def compare_all(
             stats, kept = {}, {}
             for q in present:
                 a, b = joined(i, q), joined(j, q)
-                stats[q.name] = ErrorStats.from_values(q, a, b)
+                stats[q.name] = statistics(q, a, b)
                 kept[q.name] = (a, b)
             pairs.append(Comparison(models[i][0], models[j][0], samples, stats,
                                     tuple(q.name for q in quantities if q not in present),

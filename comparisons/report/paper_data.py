@@ -25,7 +25,7 @@ from pps3_pin.engines.registry import get_model
 from pps3_pin.mechanism.params import Params
 from pps3_pin.mechanism.trajectory import Trajectory, paper_trajectory
 
-from comparisons.crosscheck.harness import FORCES, QUANTITIES, Comparison, ErrorStats, compare
+from comparisons.crosscheck.harness import FORCES, QUANTITIES, Comparison, compare, statistics
 from comparisons.crosscheck.samplers import SampleSet
 
 #: Numbers the paper reports (its model against SOLIDWORKS; Fig. 11's sweep).
@@ -82,7 +82,7 @@ def validation_run(params: Params, reference: str = "pinocchio") -> ValidationRu
     t_ref = time.perf_counter() - start
     comparison = compare(get_model("closed-form", params), ref, trajectory_samples(tr),
                          quantities=QUANTITIES[1:], names=("closed-form", reference))
-    forces = ErrorStats.from_values(QUANTITIES[0], tau, tau_ref)
+    forces = statistics(QUANTITIES[0], tau, tau_ref)
     comparison = dataclasses.replace(comparison, stats={FORCES: forces, **comparison.stats})
     return ValidationRun(
         params=params,

@@ -29,7 +29,7 @@ from comparisons.crosscheck.harness import (
     FORCES,
     QUANTITIES,
     Comparison,
-    ErrorStats,
+    statistics,
     compare,
     compare_all,
     table_rows,
@@ -88,7 +88,7 @@ def trajectory_pairs(params: Params) -> TrajectoryPairs:
         rest = compare_all([(r, get_model(r, params)) for r in refs], samples, quantities=QUANTITIES[1:],
                            forces=tau)
         for c in rest.pairs:
-            forces = ErrorStats.from_values(QUANTITIES[0], runs[c.model_a].tau_ref, runs[c.model_b].tau_ref)
+            forces = statistics(QUANTITIES[0], runs[c.model_a].tau_ref, runs[c.model_b].tau_ref)
             pairs.append(Comparison(c.model_a, c.model_b, samples, {FORCES: forces, **c.stats}, c.skipped))
     return TrajectoryPairs(runs, tuple(pairs))
 

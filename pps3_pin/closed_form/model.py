@@ -1,4 +1,4 @@
-"""The closed-form model of Zhu et al. 2023 behind the :class:`~pps3_pin.engines.registry.DynamicsModel` protocol.
+"""The closed-form model of Zhu et al. 2023, an engine of :mod:`closed_loop`'s protocol (:mod:`pps3_pin.engines.registry`).
 
 Dynamics from the fused kernel (:mod:`pps3_pin.closed_form.kernel`, Eq. 47), pose and passive joints from
 Eqs. (5)-(17) (:mod:`pps3_pin.mechanism.kinematics`, :mod:`pps3_pin.mechanism.passive`), energies from Eqs. (22), (25),
@@ -12,7 +12,8 @@ import numpy as np
 from pps3_pin.codegen import compiled
 from pps3_pin.closed_form import energy, kernel
 from pps3_pin.mechanism import kinematics, passive
-from pps3_pin.engines.registry import Capabilities, Energy
+from closed_loop import Capabilities
+from pps3_pin.engines.registry import OPERATIONS, Energy
 from pps3_pin.mechanism.params import Params, resolve
 from pps3_pin.engines.simulation import Simulator
 
@@ -21,7 +22,7 @@ class ClosedFormModel:
     """The closed-form model for one parameter set (SI units, batches (..., 3))."""
 
     name = "closed-form"
-    capabilities = Capabilities(scalar_stage_dynamics=True, native_simulation=True, native_pieces=True)
+    capabilities = Capabilities(*OPERATIONS, "scalar_stage_dynamics", "native_simulation", "native_pieces")
 
     def __init__(self, params: Params | None = None) -> None:
         self.params = resolve(params)

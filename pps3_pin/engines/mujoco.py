@@ -40,7 +40,7 @@ from pps3_pin.mechanism import workspace
 from pps3_pin.mechanism.trajectory import paper_trajectory
 from pps3_pin.errors import WorkspaceError
 from pps3_pin.engines.adapter import call
-from pps3_pin.engines.registry import Capabilities, Energy
+from pps3_pin.engines.registry import OPERATIONS, Energy
 from pps3_pin.mechanism.params import Params, resolve
 from pps3_pin.engines.simulation import PiecewiseLinear, SimulationResult, check_states, start_state
 from pps3_pin.engines.urdf import generate_sidecar, generate_urdf
@@ -63,7 +63,7 @@ class MujocoModel:
     name = "mujoco"
     #: simulations are MuJoCo's own (:meth:`native_simulation`), never the generic RK4 loop on the
     #: hard-constraint forward dynamics, which would be another simulator
-    capabilities = Capabilities(native_simulation=True, native_only=True)
+    capabilities = closed_loop.Capabilities(*OPERATIONS, "native_simulation", native_only=True)
 
     def __init__(self, params: Params | None = None,
                  settings: closed_loop.mujoco.ConstraintSettings = SIMULATION_SETTINGS) -> None:

@@ -6,8 +6,9 @@ platform_sphere_i, actuated joints active_1..3, flexure springs on passive_1..3,
 gravity ``params.gravity``), loaded by the general :func:`closed_loop.load`.
 Nothing here uses the closed-form kinematics or dynamics except
 :func:`pps3_pin.mechanism.workspace.check_workspace`, so that every engine rejects the same
-inputs with the same error. The model implements :class:`pps3_pin.engines.registry.DynamicsModel`
-(plus ``stage_dynamics`` and ``outputs`` for the simulator, declared in its ``capabilities``, and
+inputs with the same error. The model is an engine of :class:`closed_loop.Engine` with the operations of
+:data:`pps3_pin.engines.registry.OPERATIONS` (plus ``stage_dynamics`` and ``outputs`` for the simulator, declared
+in its ``capabilities``, and
 ``closure_residuals``) and exposes the tree
 only through public methods (:attr:`PinocchioModel.tree`, :meth:`~PinocchioModel.tree_pose`,
 :meth:`~PinocchioModel.tree_passive`); the assembly (Gauss-Newton on the closures,
@@ -46,7 +47,7 @@ import closed_loop
 from pps3_pin.mechanism import workspace
 from pps3_pin.errors import WorkspaceError
 from pps3_pin.engines.adapter import call
-from pps3_pin.engines.registry import Capabilities, Energy
+from pps3_pin.engines.registry import OPERATIONS, Energy
 from pps3_pin.mechanism.params import Params, resolve
 from pps3_pin.engines.urdf import generate_sidecar, generate_urdf
 
@@ -64,7 +65,7 @@ class PinocchioModel:
     """
 
     name = "pinocchio"
-    capabilities = Capabilities(stage_dynamics=True, outputs=True)
+    capabilities = closed_loop.Capabilities(*OPERATIONS, "stage_dynamics", "outputs")
 
     def __init__(
         self, params: Params | None = None, *, check_workspace: bool = True, tolerance: float = CLOSURE_TOLERANCE

@@ -16,8 +16,8 @@ forces, which differs from the motion under the underlying smooth forces by
 :math:`t, t+h/2, t+h` is a sample (forces tabulated every :math:`h/2`, or :math:`h=2\Delta`).
 
 **Models.** One :class:`Simulator` integrates the state :math:`x = (q_a, \dot q_a)`
-(m, m/s) of any :class:`~pps3_pin.engines.registry.DynamicsModel`, with :math:`\ddot q_a` from its
-``forward_dynamics`` (or, when its :class:`~pps3_pin.engines.registry.Capabilities` declare them, its
+(m, m/s) of any engine of the 3PPS (:mod:`pps3_pin.engines.registry`), with :math:`\ddot q_a` from its
+``forward_dynamics`` (or, when its :class:`closed_loop.Capabilities` declare them, its
 ``scalar_stage_dynamics()`` / ``stage_dynamics()``, one state at a time; its ``native_simulation``, its own
 integrator, first):
 
@@ -46,7 +46,7 @@ from closed_loop import step_count as generic_step_count
 from closed_loop import time_grid as generic_time_grid
 from pps3_pin.mechanism import workspace
 from pps3_pin.errors import InputError, WorkspaceError
-from pps3_pin.engines.registry import DynamicsModel
+from closed_loop import Engine, operation
 from pps3_pin.mechanism.params import Params
 
 Forces = Callable[[float], np.ndarray]
@@ -128,15 +128,17 @@ class SimulationResult:
 
 
 class Simulator:
-    r"""Any :class:`~pps3_pin.engines.registry.DynamicsModel` integrated in the state :math:`x = (q_a, \dot q_a)` (6,), m and m/s."""
+    r"""Any engine of the 3PPS (:class:`closed_loop.Engine`) integrated in the state :math:`x = (q_a, \dot q_a)` (6,),
+    m and m/s; what it offers read from its declared capabilities (:func:`closed_loop.operation`)."""
 
-    def __init__(self, model: DynamicsModel):
+    def __init__(self, model: Engine):
         self.model = model
         self.name = model.name
         self.params = model.params
         offers = model.capabilities
-        self._scalar = model.scalar_stage_dynamics() if offers.scalar_stage_dynamics else None
-        self._acceleration = model.stage_dynamics() if offers.stage_dynamics else model.forward_dynamics
+        self._scalar = operation(model, "scalar_stage_dynamics")() if "scalar_stage_dynamics" in offers else None
+        self._acceleration = (operation(model, "stage_dynamics")() if "stage_dynamics" in offers
+                              else operation(model, "forward_dynamics"))
 
     def step(self, t: float, x: np.ndarray, h: float, forces: Forces) -> np.ndarray:
         """State after one RK4 step of ``h`` seconds from ``x`` (6,) at time ``t`` under ``forces(t)`` (N)."""
@@ -148,11 +150,11 @@ class Simulator:
     def result(self, t: np.ndarray, x: np.ndarray) -> SimulationResult:
         """The outputs of the states ``x`` (n, 6) at times ``t`` (n,), through the model's protocol."""
         qa, dqa = x[:, :3], x[:, 3:]
-        if self.model.capabilities.outputs:  # a model that assembles gives them from one assembly
-            R, P, qp, cp, cv = self.model.outputs(qa, dqa)
+        if "outputs" in self.model.capabilities:  # a model that assembles gives them from one assembly
+            R, P, qp, cp, cv = operation(self.model, "outputs")(qa, dqa)
         else:
-            R, P = self.model.platform_pose(qa)
-            qp, cp, cv = self.model.passive_joints(qa), None, None
+            R, P = operation(self.model, "platform_pose")(qa)
+            qp, cp, cv = operation(self.model, "passive_joints")(qa), None, None
         return SimulationResult(self.name, t, qa, dqa, qp, R, P, cp, cv)
 
 
@@ -175,8 +177,8 @@ def simulate(
     stops the run with a :class:`WorkspaceError` naming the time of the first
     offending step and the limit. ``progress(n)`` is told each batch of ``n`` steps done.
     """
-    if simulator.model.capabilities.native_simulation:  # the model's own integrator
-        res = simulator.model.native_simulation(qa0, dqa0, forces, t0, t1, step)
+    if "native_simulation" in simulator.model.capabilities:  # the model's own integrator
+        res = operation(simulator.model, "native_simulation")(qa0, dqa0, forces, t0, t1, step)
         if res is not None:
             if progress is not None:
                 progress(res.t.size - 1)

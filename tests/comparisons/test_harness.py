@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from closed_loop import Capabilities
 from comparisons.crosscheck import harness as H
 from comparisons.crosscheck.samplers import standard_set, uniform
 from comparisons.cli.main import main
@@ -15,6 +16,8 @@ from pps3_pin.mechanism.passive import passive_jacobian, passive_joints
 
 class ForcesOnly:
     """A model with the required method only, adding ``offset(qa)`` to the closed-form forces."""
+
+    capabilities = Capabilities()
 
     def __init__(self, params, offset=None):
         self.inner = get_model("closed-form", params)

@@ -1,4 +1,5 @@
-"""One model protocol, one lazy registry, one simulator for any model; the kernel's scalar contract."""
+"""The 3PPS's engines: closed_loop's one protocol, one lazy registry, one simulator for any model; the kernel's
+scalar contract."""
 
 from __future__ import annotations
 
@@ -12,14 +13,16 @@ from pps3_pin.closed_form import kernel
 from pps3_pin.engines import registry as models
 from pps3_pin.closed_form.model import ClosedFormModel
 from pps3_pin.errors import InputError
-from pps3_pin.engines.registry import MODEL_NAMES, MODELS, Capabilities, DynamicsModel, get_model
+from closed_loop import Capabilities, EngineEntry, UndeclaredOperation, operation
+from closed_loop import Engine as DynamicsModel
+from pps3_pin.engines.registry import MODEL_NAMES, MODELS, OPERATIONS, get_model
 from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.mechanism.trajectory import paper_trajectory
 
 
 def test_registry_is_lazy_and_every_entry_is_a_dynamics_model(params):
     assert MODEL_NAMES == tuple(MODELS) == ("closed-form", "pinocchio", "mujoco")
-    assert all(isinstance(v, str) and v.count(":") == 1 for v in MODELS.values())
+    assert all(isinstance(v.factory, str) and v.factory.count(":") == 1 for v in MODELS.values())
     for name in MODEL_NAMES:
         model = get_model(name, params)
         assert isinstance(model, DynamicsModel) and model.name == name and model.params is params
@@ -28,33 +31,44 @@ def test_registry_is_lazy_and_every_entry_is_a_dynamics_model(params):
 
 
 def test_a_third_engine_is_one_registry_line(params, monkeypatch):
-    monkeypatch.setitem(models.MODELS, "copy", "pps3_pin.closed_form.model:ClosedFormModel")
+    monkeypatch.setitem(models.MODELS, "copy", EngineEntry("pps3_pin.closed_form.model:ClosedFormModel"))
     assert isinstance(get_model("copy", params), ClosedFormModel)
 
 
 def test_every_engine_declares_what_it_offers_beyond_the_protocol():
     declared = {
-        "closed-form": Capabilities(scalar_stage_dynamics=True, native_simulation=True, native_pieces=True),
-        "pinocchio": Capabilities(stage_dynamics=True, outputs=True),
-        "mujoco": Capabilities(native_simulation=True, native_only=True),
+        "closed-form": Capabilities(*OPERATIONS, "scalar_stage_dynamics", "native_simulation", "native_pieces"),
+        "pinocchio": Capabilities(*OPERATIONS, "stage_dynamics", "outputs"),
+        "mujoco": Capabilities(*OPERATIONS, "native_simulation", native_only=True),
     }
     for name in MODEL_NAMES:
         cls = models.model_class(name)
         assert cls.capabilities == declared[name], name
         for hook in ("stage_dynamics", "scalar_stage_dynamics", "outputs", "native_simulation", "native_pieces"):
-            assert getattr(cls.capabilities, hook) == callable(getattr(cls, hook, None)), (name, hook)
+            assert (hook in cls.capabilities) == callable(getattr(cls, hook, None)), (name, hook)
+        assert all(callable(getattr(cls, op, None)) for op in cls.capabilities.names()), name  # declared: offered
     with pytest.raises(dataclasses.FrozenInstanceError):
         declared["mujoco"].native_only = False
     with pytest.raises(ValueError, match="natively only must offer native_simulation"):
         Capabilities(native_only=True)
     with pytest.raises(ValueError, match="runs in pieces must offer native_simulation"):
-        Capabilities(native_pieces=True)
+        Capabilities("native_pieces")
+    with pytest.raises(TypeError, match="declared by operation name"):
+        Capabilities(True, True)  # no positional booleans
+
+
+def test_an_undeclared_operation_is_one_error_whatever_the_engine(params):
+    for name in MODEL_NAMES:
+        model = get_model(name, params)
+        with pytest.raises(UndeclaredOperation, match=f"engine {name} does not declare dependent_positions"):
+            operation(model, "dependent_positions")
+    assert operation(get_model("closed-form", params), "mass_matrix").__self__.name == "closed-form"
 
 
 class ProtocolOnly:
     """The closed form seen only through the protocol (no stage hooks): the simulator's generic path."""
 
-    capabilities = Capabilities()
+    capabilities = Capabilities(*OPERATIONS)
 
     def __init__(self, params):
         self._m = ClosedFormModel(params)

@@ -2,11 +2,11 @@
 
 from conftest import run
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from closed_loop import Capabilities
 from comparisons.cli.csvio import write_columns
 from pps3_pin.closed_form import dynamics as D
 from pps3_pin.mechanism import kinematics as K
@@ -221,7 +221,7 @@ class _NoNative:
 
     def __init__(self, model):
         self._m, self.name, self.params = model, model.name, model.params
-        self.capabilities = replace(model.capabilities, native_simulation=False, native_pieces=False, native_only=False)
+        self.capabilities = Capabilities(*(n for n in model.capabilities.names() if not n.startswith("native")))
 
     def __getattr__(self, attr):
         if attr == "native_simulation":

@@ -23,6 +23,7 @@ from comparisons.cli.common import (
 )
 from comparisons.cli.csvio import CsvWriter, open_output, read_all, stack
 from comparisons.cli.units import bounded
+from closed_loop import operation
 from pps3_pin.engines.registry import get_model
 from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate, start_state, step_count, steps
 from pps3_pin.errors import InputError, WorkspaceError
@@ -67,8 +68,8 @@ def _native(simulator, x0, forces, t0: float, t1: float, h: float):
     workspace the steps before it are yielded, then the error is raised."""
     try:
         pieces = None
-        if simulator.model.capabilities.native_pieces:
-            pieces = simulator.model.native_pieces(x0[:3], x0[3:], forces, t0, t1, h, CHUNK_STEPS)
+        if "native_pieces" in simulator.model.capabilities:
+            pieces = operation(simulator.model, "native_pieces")(x0[:3], x0[3:], forces, t0, t1, h, CHUNK_STEPS)
         if pieces is None:
             yield simulate(simulator, x0[:3], x0[3:], forces, t0, t1, h)
         else:
@@ -104,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
     offers = simulator.model.capabilities
-    native = offers.native_pieces or (offers.native_simulation and n <= NATIVE_MAX_STEPS)
+    native = "native_pieces" in offers or ("native_simulation" in offers and n <= NATIVE_MAX_STEPS)
     if offers.native_only and not native:
         raise InputError(f"--model {args.model} runs at most {NATIVE_MAX_STEPS:.0e} steps (its simulator's state "
                          f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
