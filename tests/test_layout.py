@@ -168,3 +168,88 @@ def test_other_packages_use_only_the_public_names_of_closed_loop():
             elif target == "closed_loop" and imported is not None and imported not in public:
                 leaks.append(f"{name} imports closed_loop.{imported}, not a public name")
     assert leaks == []
+
+
+# ------------------------------------------------------------------ one engine protocol, one registry
+def _trees() -> dict[str, tuple[Path, ast.Module]]:
+    return {name: (path, ast.parse(path.read_text(encoding="utf-8"), str(path))) for name, (path, _) in MODULES.items()}
+
+
+def _call_name(node: ast.AST) -> str | None:
+    if isinstance(node, ast.Call):
+        f = node.func
+        return f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else None
+    return None
+
+
+def test_one_capabilities_class_and_one_engine_protocol():
+    found = sorted(f"{name}.{node.name}" for name, (_, tree) in _trees().items() for node in ast.walk(tree)
+                   if isinstance(node, ast.ClassDef) and node.name in ("Capabilities", "DynamicsModel", "Engine"))
+    assert found == ["closed_loop.engines.protocol.Capabilities", "closed_loop.engines.protocol.Engine"]
+
+
+def test_capabilities_are_declared_by_name_and_never_probed():
+    bad = []
+    for name, (_, tree) in _trees().items():
+        for node in ast.walk(tree):
+            if _call_name(node) == "Capabilities":
+                bad += [f"{name}:{node.lineno} declares a capability by a constant {a.value!r}" for a in node.args
+                        if isinstance(a, ast.Constant) and not isinstance(a.value, str)]
+            if _call_name(node) == "getattr" and node.args:
+                target, what = node.args[0], node.args[1] if len(node.args) > 1 else None
+                if isinstance(target, ast.Attribute) and target.attr == "capabilities":
+                    bad.append(f"{name}:{node.lineno} probes a capabilities record with getattr")
+                if (isinstance(what, ast.Constant) and what.value == "capabilities"
+                        and name != "closed_loop.engines.user"):
+                    bad.append(f"{name}:{node.lineno} probes an object for its capabilities")
+            if (isinstance(node, ast.Raise) and node.exc is not None
+                    and "NotImplementedError" in ast.unparse(node.exc) and "engines" in name):
+                bad.append(f"{name}:{node.lineno} raises NotImplementedError for an operation (use operation())")
+    assert bad == []
+
+
+def _registry_entries() -> dict[str, list[str]]:
+    """Module -> the factories (``"module:name"``) of the ``EngineEntry(...)`` lines written in it."""
+    out: dict[str, list[str]] = {}
+    for name, (_, tree) in _trees().items():
+        for node in ast.walk(tree):
+            if (_call_name(node) == "EngineEntry" and node.args and isinstance(node.args[0], ast.Constant)):
+                out.setdefault(name, []).append(node.args[0].value)
+    return out
+
+
+def _engine_classes() -> set[str]:
+    """``module:Class`` of every class that declares its capabilities as a class attribute (an engine)."""
+    out = set()
+    for name, (_, tree) in _trees().items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ClassDef):
+                for stmt in node.body:
+                    targets = stmt.targets if isinstance(stmt, ast.Assign) else [stmt.target] if isinstance(stmt, ast.AnnAssign) else []
+                    value = getattr(stmt, "value", None)
+                    if (any(isinstance(t, ast.Name) and t.id == "capabilities" for t in targets)
+                            and value is not None and not isinstance(value, ast.Constant)):
+                        out.add(f"{name}:{node.name}")
+    return out
+
+
+def test_every_engine_is_in_a_registry_and_every_entry_names_a_definition():
+    entries = _registry_entries()
+    assert set(entries) == {"closed_loop.engines.registry", "pps3_pin.engines.registry"}
+    registered = {f for fs in entries.values() for f in fs}
+    assert {"closed_loop.engines.pinocchio:PinocchioEngine", "closed_loop.engines.mujoco:MujocoFileEngine",
+            "pps3_pin.closed_form.model:ClosedFormModel"} <= registered
+    trees = _trees()
+    for factory in registered:
+        module, _, attr = factory.partition(":")
+        assert module in trees, factory
+        defined = {n.name for n in trees[module][1].body if isinstance(n, (ast.ClassDef, ast.FunctionDef))}
+        assert attr in defined, factory
+    assert _engine_classes() - registered == set()
+
+
+def test_the_package_inits_of_compare_and_engines_only_re_export():
+    for init in ("closed_loop/compare/__init__.py", "closed_loop/engines/__init__.py"):
+        tree = ast.parse((ROOT / init).read_text(encoding="utf-8"))
+        defined = [n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
+        assert defined == [], (init, defined)

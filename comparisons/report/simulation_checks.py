@@ -7,7 +7,7 @@ r"""The simulators' own checks for the reproduction report.
   sample (table at h/2), and the :math:`O(\Delta^2)` floor of linear interpolation
   when it is not (table every :math:`\Delta` = 1 ms).
 - *Free motion*: :math:`\tau_a = 0`, gravity off, springs on; the total energy
-  (each model's ``energies``, :class:`pps3_pin.engines.registry.DynamicsModel`)
+  (each model's ``energies``, :data:`pps3_pin.engines.registry.OPERATIONS`)
   is conserved to the integrator's accuracy and both simulators agree.
 
 :func:`simulation_checks` computes a :class:`SimulationChecks`; :func:`simulation_section`

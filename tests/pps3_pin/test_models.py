@@ -14,18 +14,18 @@ from pps3_pin.engines import registry as models
 from pps3_pin.closed_form.model import ClosedFormModel
 from pps3_pin.errors import InputError
 from closed_loop import Capabilities, EngineEntry, UndeclaredOperation, operation
-from closed_loop import Engine as DynamicsModel
+from closed_loop import Engine
 from pps3_pin.engines.registry import MODEL_NAMES, MODELS, OPERATIONS, get_model
 from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate
 from pps3_pin.mechanism.trajectory import paper_trajectory
 
 
-def test_registry_is_lazy_and_every_entry_is_a_dynamics_model(params):
+def test_registry_is_lazy_and_every_entry_is_an_engine_of_the_one_protocol(params):
     assert MODEL_NAMES == tuple(MODELS) == ("closed-form", "pinocchio", "mujoco")
     assert all(isinstance(v.factory, str) and v.factory.count(":") == 1 for v in MODELS.values())
     for name in MODEL_NAMES:
         model = get_model(name, params)
-        assert isinstance(model, DynamicsModel) and model.name == name and model.params is params
+        assert isinstance(model, Engine) and model.name == name and model.params is params
     with pytest.raises(InputError, match="unknown model 'adams' \\(choose from closed-form, pinocchio, mujoco\\)"):
         get_model("adams", params)
 
