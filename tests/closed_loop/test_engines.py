@@ -4,8 +4,9 @@ The fixtures (tests/fixtures/closed_loop, written by make_fixtures.py): a spatia
 ball-ended rods (free spins), a planar five-bar closed by a 6D weld (redundant rows), a
 spherical parallel manipulator with one axis off by 1e-7 m (numerical over-constraint), a leg
 with a four-bar knee and a ball-ended push rod, and a floating base carrying a four-bar leg.
-The oracle (tests/mujoco_oracle.py) reduces MuJoCo's mass matrix, bias and passive forces and
-constraint Jacobian by the same KKT equations.
+The oracle (tests/trajectory_oracle.py) shares nothing with the engines: it assembles paths of the
+independent coordinates with MuJoCo's kinematics, differentiates them by central differences and reduces
+MuJoCo's own inverse dynamics (``mj_inverse``) by virtual work.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mujoco_oracle import MujocoOracle
+from trajectory_oracle import TrajectoryOracle
 
 import closed_loop as cl
 from closed_loop.mjcf import load_mjcf
@@ -43,7 +44,7 @@ def load(name: str, kind: str) -> cl.ClosedLoopMechanism:
 def case(request):
     name, kind = request.param
     mech = load(name, kind)
-    return name, mech, MujocoOracle(FIXTURES / f"{name}.xml", mech)
+    return name, mech, TrajectoryOracle(FIXTURES / f"{name}.xml", mech)
 
 
 
@@ -59,17 +60,25 @@ def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
     name, mech, oracle = case
     qi, dqi, ddqi = independent_samples(mech, 4, seed=len(name))
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi)
-    q, v, _ = mech.complete_independent(qi, dqi, ddqi)
+    q, v, acc = mech.complete_independent(qi, dqi, ddqi)
     tau_a = np.random.default_rng(1).normal(0.0, 1.0, (len(qi), mech.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
-    # the over-constrained SPM: the oracle drops its own near-dependent rows, a mechanism 1e-7 m away
+    # the over-constrained SPM: the oracle's least-squares closure of every row, a mechanism 1e-7 m away
     rel = 1e-7 if name == "spm" else 1e-9
     for k in range(len(qi)):
         assert oracle.closure_error(q[k]) < (2e-7 if name == "spm" else 1e-12)
-        ref = oracle.inverse_dynamics(q[k], v[k], ddqi[k])
+        # the dependent velocities and accelerations: the differences of MuJoCo's assembled path
+        _, qvel, qacc = oracle.motion(q[k], dqi[k], ddqi[k])
+        _, qvel_e, qacc_e = oracle.to_mujoco(q[k], v[k], acc[k])
+        assert np.linalg.norm(qvel - qvel_e) <= (rel if name == "spm" else 1e-10) * np.linalg.norm(qvel), (qvel, qvel_e)
+        assert np.linalg.norm(qacc - qacc_e) <= (rel if name == "spm" else 1e-8) * np.linalg.norm(qacc), (qacc, qacc_e)
+        ref = oracle.inverse_dynamics(q[k], dqi[k], ddqi[k])
         assert np.linalg.norm(tau[k] - ref) <= rel * np.linalg.norm(ref), (tau[k], ref)
-        ref = oracle.forward_dynamics(q[k], v[k], tau_a[k])
-        assert np.linalg.norm(a[k, mech.ind_v] - ref) <= rel * np.linalg.norm(ref), (a[k, mech.ind_v], ref)
+        # forward dynamics judged in force (as closed-loop compare does): MuJoCo's inverse dynamics of the
+        # accelerations found is the actuator forces; in acceleration it would inherit cond(G^T M G)
+        force, ref_f = oracle.inverse_dynamics(q[k], dqi[k], a[k, mech.ind_v]), oracle.actuator_forces(tau_a[k])
+        scale = max(np.linalg.norm(ref_f), np.linalg.norm(ref))  # the forces of the samples
+        assert np.linalg.norm(force - ref_f) <= rel * scale, (force, ref_f)
     assert np.linalg.norm(tau) > 1e-2  # not vacuous
 
 

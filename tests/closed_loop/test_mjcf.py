@@ -4,7 +4,8 @@ Each fixture exercises one feature (inertia from geoms, armature, joint ref, def
 a name shared by a body, a joint and a site, a ball-ended rod whose spin is free, free bodies pinned
 by connects); closed_loop's tree must be MuJoCo's (mass matrix,
 bias, body and site frames at random configurations, q_J = qpos) and its reduced inverse and
-forward dynamics must agree with the MuJoCo oracle (tests/mujoco_oracle.py) to 1e-9 relative.
+forward dynamics must agree with the MuJoCo oracle (tests/trajectory_oracle.py: MuJoCo's kinematics and
+``mj_inverse`` only, differentiated along assembled paths) to 1e-9 relative, forward dynamics in force.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import independent_samples
-from mujoco_oracle import MujocoOracle
+from trajectory_oracle import TrajectoryOracle
 
 import closed_loop as cl
 from closed_loop.cli.main import main
@@ -84,17 +85,18 @@ def test_the_tree_is_mujocos(name):
 def test_dynamics_agree_with_mujoco(name):
     path = FIXTURES / f"{name}.xml"
     mech = cl.load_mjcf(path)
-    oracle = MujocoOracle(path, mech)
+    oracle = TrajectoryOracle(path, mech)
     qi, dqi, ddqi = independent_samples(mech, 4, seed=len(name))
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi)
     q, v, _ = mech.complete_independent(qi, dqi, ddqi)
     tau_a = np.random.default_rng(2).normal(0.0, 1.0, (len(qi), mech.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     for k in range(len(qi)):
-        ref_tau = oracle.inverse_dynamics(q[k], v[k], ddqi[k])
-        ref_a = oracle.forward_dynamics(q[k], v[k], tau_a[k])
+        ref_tau = oracle.inverse_dynamics(q[k], dqi[k], ddqi[k])
+        force, ref_f = oracle.inverse_dynamics(q[k], dqi[k], a[k][mech.ind_v]), oracle.actuator_forces(tau_a[k])
         assert np.linalg.norm(tau[k] - ref_tau) <= 1e-9 * np.linalg.norm(ref_tau), (k, tau[k], ref_tau)
-        assert np.linalg.norm(a[k][mech.ind_v] - ref_a) <= 1e-9 * np.linalg.norm(ref_a), (k, a[k][mech.ind_v], ref_a)
+        scale = max(np.linalg.norm(ref_f), np.linalg.norm(ref_tau))  # the forces of the samples (none may act)
+        assert np.linalg.norm(force - ref_f) <= 1e-9 * scale, (k, force, ref_f)
 
 
 def test_inertia_from_geoms_is_mujocos_and_not_zero():
@@ -282,5 +284,5 @@ def test_free_motion_inside_multi_dof_joints_gets_coordinates(tmp_path, capfd):
     row = dict(zip(columns, (float(x) for x in lines[1].split(","))))
     tau = np.array([row[f"tau_{n}"] for n in pinned.independent_coordinates])
     q, v, _ = pinned.complete_independent(qi, dqi, ddqi)
-    ref = MujocoOracle(path, pinned).inverse_dynamics(q, v, ddqi)
+    ref = TrajectoryOracle(path, pinned).inverse_dynamics(q, dqi, ddqi)
     assert np.linalg.norm(tau - ref) <= 1e-9 * np.linalg.norm(ref), (tau, ref)
