@@ -66,7 +66,7 @@ import pinocchio as pin
 from closed_loop.batch import flatten, guesses
 from closed_loop.errors import AssemblyError
 from closed_loop.linalg import ClosureSystem, least_squares
-from closed_loop.protocol import Mechanism
+from closed_loop.records import Mechanism
 
 _MIN_STEP = 1.0 / 1024.0
 _SETTLE_STARTS = 8

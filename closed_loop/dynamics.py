@@ -35,7 +35,7 @@ the dropped rows.
 
 **Over-constrained closures** (rows dependent only to within the rank tolerance, e.g. from CAD): the
 kept rows are, at every configuration, the projection on the dominant singular subspace of the full
-closure Jacobian (:mod:`.constraints`), so nothing depends on which rows were dropped, and the
+closure Jacobian (:mod:`.constraint_stack`), so nothing depends on which rows were dropped, and the
 multipliers of every row are :math:`U_r \lambda`.
 
 **Reduced mass matrix**: :math:`G^T M G` (ni x ni), the kinetic energy metric in independent
@@ -51,7 +51,7 @@ from closed_loop.batch import flatten, flatten_like
 from closed_loop.assembly import iterate
 from closed_loop.errors import ClosedLoopError
 from closed_loop.linalg import ClosureSystem, least_squares
-from closed_loop.protocol import Mechanism
+from closed_loop.records import Mechanism
 from closed_loop.tangent import motion
 
 METHODS = ("kkt", "tangent")
@@ -112,7 +112,7 @@ def inverse_dynamics(
 
 def _multipliers(mech: Mechanism, lam_kept: np.ndarray, bases: np.ndarray | None = None) -> np.ndarray:
     r"""Multipliers (N, nc) of every closure row from those of the kept rows (N, rank): zero on the dropped rows,
-    or, for projected rows (``bases`` (N, nc, rank), :mod:`.constraints`), :math:`U_r \lambda_k`."""
+    or, for projected rows (``bases`` (N, nc, rank), :mod:`.constraint_stack`), :math:`U_r \lambda_k`."""
     if mech.split.rank == mech.split.nc:
         return lam_kept
     if bases is not None:

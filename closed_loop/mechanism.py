@@ -15,7 +15,7 @@ equations of motion are
 with gravity inside :math:`h`, spring forces :math:`\tau_s = -k(q - q_0)` and
 viscous damping :math:`\tau_d = -d\,v` per joint. The operations live in
 :mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics` and :mod:`.residuals`; this
-class validates the declaration, builds the three frozen records they read (:mod:`.protocol`:
+class validates the declaration, builds the three frozen records they read (:mod:`.records`:
 the tree with its kernels and forces, the split decided at the reference, the numerics)
 and exposes the operations as methods: in
 *independent* coordinates (``*_independent``, any mechanism) and in *actuated*
@@ -34,10 +34,10 @@ import pinocchio as pin
 
 from closed_loop import assembly, coordinates, dynamics, reference, residuals, structure, tangent
 from closed_loop.closures import Closure, FrameClosure, MaskedClosure, PointClosure
-from closed_loop.constraints import ConstraintStack
+from closed_loop.constraint_stack import ConstraintStack
 from closed_loop.errors import AssemblyError, FreeJointError, MechanismError
 from closed_loop.linalg import ClosureLayout
-from closed_loop.protocol import Numerics, Physics, Split
+from closed_loop.records import Numerics, Physics, Split
 from closed_loop.springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
 from closed_loop.structure import RANK_RTOL
 
@@ -79,7 +79,7 @@ class ClosedLoopMechanism:
     Attributes
     ----------
     physics, split, numerics:
-        What the operations read (:mod:`.protocol`): the tree, its closure kernels and forces; the
+        What the operations read (:mod:`.records`): the tree, its closure kernels and forces; the
         sizes, index sets and closure layout decided at the reference; the tolerances. Their fields
         are also read-only attributes of the mechanism:
         ``model, data, stack, springs`` (a ``SpringSet``; ``springs.springs`` the declarations), ``damped``;
@@ -234,7 +234,7 @@ class ClosedLoopMechanism:
     # ------------------------------------------------------------ the records, read-only
     model = property(attrgetter("physics.model"), doc="The Pinocchio tree (a copy of the one given).")
     data = property(attrgetter("physics.data"), doc="The Pinocchio data every operation re-uses.")
-    stack = property(attrgetter("physics.stack"), doc="The closures' kernels (:mod:`.constraints`).")
+    stack = property(attrgetter("physics.stack"), doc="The closures' kernels (:mod:`.constraint_stack`).")
     springs = property(attrgetter("physics.springs"), doc="The springs (``springs.springs``: the declarations).")
     damped = property(attrgetter("physics.damped"), doc="Whether any viscous damping is non-zero.")
     nq = property(attrgetter("split.nq"), doc="Configuration size of the tree.")

@@ -25,9 +25,9 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop import assembly
-from closed_loop.constraints import ConstraintStack
+from closed_loop.constraint_stack import ConstraintStack
 from closed_loop.errors import MechanismError, OverconstrainedError
-from closed_loop.protocol import Mechanism
+from closed_loop.records import Mechanism
 from closed_loop.structure import Structure, analyse, joint_of
 
 

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from closed_loop.batch import flatten, flatten_like
-from closed_loop.protocol import Mechanism
+from closed_loop.records import Mechanism
 
 
 class Residuals(NamedTuple):

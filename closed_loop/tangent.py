@@ -31,7 +31,7 @@ import numpy as np
 
 from closed_loop.batch import flatten, flatten_like
 from closed_loop.assembly import Assembled, iterate
-from closed_loop.protocol import Mechanism
+from closed_loop.records import Mechanism
 
 
 def tangent_basis(mech: Mechanism, q: np.ndarray) -> np.ndarray:

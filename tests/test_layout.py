@@ -125,7 +125,7 @@ def test_the_cycle_finder_finds_a_circle_through_three_modules():
 def test_no_import_circle_not_even_through_type_checking_imports():
     graph = import_graph()
     assert sum(map(len, graph.values())) > 300  # the graph is read (every package imports its own modules)
-    assert graph["closed_loop.reference"] >= {"closed_loop.assembly", "closed_loop.protocol"}
+    assert graph["closed_loop.reference"] >= {"closed_loop.assembly", "closed_loop.records"}
     assert cycles(graph) == []
 
 

@@ -45,7 +45,7 @@ def load_for_comparison(model_path, loops=None, loaded=None, **options):
     import pinocchio as pin
 
     from closed_loop.errors import ClosedLoopError
-    from closed_loop.loader import load_path
+    from closed_loop.loaders.urdf import load_path
 
     mech = load_path(model_path, loops, **options) if loaded is None else loaded
     if "tolerance" in options:

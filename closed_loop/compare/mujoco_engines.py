@@ -4,7 +4,7 @@ r"""The two MuJoCo engines behind :class:`~closed_loop.engine.Engine`.
   (same tree, site connects/welds, springs, motors), hard closures: assembly with MuJoCo's
   kinematics, MuJoCo's mass matrix, bias and passive forces reduced by the KKT equations.
 * :class:`MujocoFileEngine` (``mujoco-file``, MJCF models only): MuJoCo loads the file itself
-  (``mujoco.MjModel.from_xml_path``), so the MJCF reading of :mod:`closed_loop.mjcf` is checked too.
+  (``mujoco.MjModel.from_xml_path``), so the MJCF reading of :mod:`closed_loop.loaders.mjcf` is checked too.
   Nothing of ``closed_loop`` is in its path except the map of coordinates by joint name
   (:class:`closed_loop.mujoco.CoordinateMap`) and which coordinates are independent. With
   :math:`T(q)` the velocity map :math:`v_{mj} = T v` (identity but for free joints) and MuJoCo's

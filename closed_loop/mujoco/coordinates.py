@@ -1,7 +1,7 @@
 r"""Coordinate maps between a Pinocchio tree and its MuJoCo model (:mod:`.builder`), batched (..., n).
 
 Per joint (matched by name, an unnamed MuJoCo joint by the name :func:`joint_name` gives it, the name
-:mod:`closed_loop.mjcf` reads it under; the two engines may order joints differently):
+:mod:`closed_loop.loaders.mjcf` reads it under; the two engines may order joints differently):
 
 * hinge / slide: :math:`q`, :math:`v`, :math:`a` equal;
 * ball: quaternion stored (x, y, z, w) in Pinocchio, (w, x, y, z) in MuJoCo; the angular
@@ -30,13 +30,13 @@ from closed_loop.mujoco.errors import MujocoError
 
 
 def body_name(m: mujoco.MjModel, b: int) -> str:
-    """The name of MuJoCo body ``b`` as :class:`closed_loop.mjcf.MjcfReader` gives its Pinocchio BODY frame: the
+    """The name of MuJoCo body ``b`` as :class:`closed_loop.loaders.mjcf.MjcfReader` gives its Pinocchio BODY frame: the
     file's name, else ``body_b``."""
     return m.body(b).name or f"body_{b}"
 
 
 def joint_name(m: mujoco.MjModel, j: int) -> str:
-    """The name of MuJoCo joint ``j`` as :class:`closed_loop.mjcf.MjcfReader` gives it to the Pinocchio joint:
+    """The name of MuJoCo joint ``j`` as :class:`closed_loop.loaders.mjcf.MjcfReader` gives it to the Pinocchio joint:
     the file's name, else that of its body (``body``, or ``body_k`` for the body's k-th joint; an unnamed
     body is ``body_i``)."""
     name = m.joint(j).name

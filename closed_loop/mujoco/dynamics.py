@@ -40,7 +40,7 @@ import numpy as np
 from closed_loop import flatten, flatten_like, least_squares
 
 from closed_loop.mujoco.kinematics import iterate_assembly, iterate_states, mapped_positions, tangent
-from closed_loop.mujoco.protocol import Mechanism
+from closed_loop.mujoco.records import Mechanism
 
 
 def _massless(mm: Mechanism, f):

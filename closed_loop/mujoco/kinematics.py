@@ -46,7 +46,7 @@ import numpy as np
 from closed_loop import flatten, flatten_like, least_squares
 
 from closed_loop.mujoco.errors import MujocoAssemblyError, MujocoError
-from closed_loop.mujoco.protocol import Mechanism
+from closed_loop.mujoco.records import Mechanism
 
 
 #: Largest predicted move (rad or m) of any dof in one step of the continuation from the reference.

@@ -19,7 +19,7 @@ import pytest
 from mujoco_oracle import MujocoOracle
 
 import closed_loop as cl
-from closed_loop.mjcf import load_mjcf
+from closed_loop.loaders.mjcf import load_mjcf
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 NAMES = ("delta", "fivebar", "spm", "leg", "floating")

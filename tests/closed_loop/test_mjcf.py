@@ -21,7 +21,7 @@ from mujoco_oracle import MujocoOracle
 
 import closed_loop as cl
 from closed_loop.cli.main import main
-from closed_loop.mjcf import MjcfReader
+from closed_loop.loaders.mjcf import MjcfReader
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf"
 NAMES = ("fourbar_geoms", "armature", "ref", "defaults", "name_clash", "ball_rod", "pinned_free")

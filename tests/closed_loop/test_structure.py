@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import closed_loop as cl
-from closed_loop.loader import build_tree
+from closed_loop.loaders.urdf import build_tree
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 _spec = importlib.util.spec_from_file_location("make_fixtures", FIXTURES / "make_fixtures.py")
@@ -66,8 +66,8 @@ def test_out_of_reach_is_its_own_error():
 
 
 def _fivebar(closure) -> cl.ClosedLoopMechanism:
-    sidecar = cl.loader.read_sidecar(FIXTURES / "fivebar.loops.toml")
-    return cl.loader.from_spec(build_tree(FIXTURES / "fivebar.urdf"), {**sidecar, "closures": [closure]})
+    sidecar = cl.loaders.urdf.read_sidecar(FIXTURES / "fivebar.loops.toml")
+    return cl.loaders.urdf.from_spec(build_tree(FIXTURES / "fivebar.urdf"), {**sidecar, "closures": [closure]})
 
 
 def test_a_masked_closure_of_the_planar_axes_equals_the_weld_without_redundant_rows():
@@ -183,10 +183,10 @@ def test_unbounded_revolutes_are_one_coordinate_their_angle():
 
 
 def test_the_user_chooses_which_joint_carries_a_free_spin():
-    sidecar = cl.loader.read_sidecar(FIXTURES / "leg.loops.toml")
+    sidecar = cl.loaders.urdf.read_sidecar(FIXTURES / "leg.loops.toml")
     tree = build_tree(FIXTURES / "leg.urdf")
-    default = cl.loader.from_spec(tree, sidecar)
-    chosen = cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["rod_end_x"]})
+    default = cl.loaders.urdf.from_spec(tree, sidecar)
+    chosen = cl.loaders.urdf.from_spec(tree, {**sidecar, "independent_joints": ["rod_end_x"]})
     assert default.independent_coordinates[2] == "rod_end_z" and chosen.independent_coordinates[2] == "rod_end_x"
     # the same motion of the actuated joints with the spin at rest: the same actuator forces
     qi = np.array([[0.02, 0.01, 0.0]])
@@ -194,6 +194,6 @@ def test_the_user_chooses_which_joint_carries_a_free_spin():
     np.testing.assert_allclose(chosen.inverse_dynamics_independent(qi, z, z)[0][:, :2],
                                default.inverse_dynamics_independent(qi, z, z)[0][:, :2], rtol=1e-9)
     with pytest.raises(cl.MechanismError, match="the closures determine them"):
-        cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["front_top"]})
+        cl.loaders.urdf.from_spec(tree, {**sidecar, "independent_joints": ["front_top"]})
     with pytest.raises(cl.MechanismError, match="is actuated"):
-        cl.loader.from_spec(tree, {**sidecar, "independent_joints": ["hip"]})
+        cl.loaders.urdf.from_spec(tree, {**sidecar, "independent_joints": ["hip"]})

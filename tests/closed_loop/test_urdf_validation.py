@@ -1,4 +1,4 @@
-"""Every number of a URDF parsed and physically valid, or one line and exit 2 (closed_loop.urdf_check).
+"""Every number of a URDF parsed and physically valid, or one line and exit 2 (closed_loop.loaders.urdf_check).
 
 tests/fixtures/mjcf/arm.urdf is valid; each case breaks one number (or the tree) and must be refused
 naming the element, the attribute and the text, never loaded with a silent zero. A 2000-link chain
@@ -16,6 +16,7 @@ import pytest
 
 import closed_loop as cl
 from closed_loop.cli.main import main
+from closed_loop.loaders.urdf import build_tree
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf"
 ARM = (FIXTURES / "arm.urdf").read_text()
@@ -101,7 +102,7 @@ def test_a_2000_link_chain_loads():
     assert body.mass == pytest.approx(200.0, rel=1e-12)
     assert body.lever[2] == pytest.approx(np.mean(0.1 * np.arange(n) + 0.05), rel=1e-12)
     revolute = joints.replace('"fixed"', '"revolute"')  # every link moving: the tree (the mechanism's data is O(nv^3))
-    assert cl.loader.build_tree(f'<robot name="chain">{links}{revolute}</robot>').nv == n
+    assert build_tree(f'<robot name="chain">{links}{revolute}</robot>').nv == n
 
 
 TOOL = ('<joint name="tool_mount" type="fixed"><parent link="fore"/><child link="tool"/>'

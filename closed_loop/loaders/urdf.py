@@ -44,7 +44,7 @@ from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.springs import JointDamper, JointSpring, number
-from closed_loop.urdf_check import check_urdf
+from closed_loop.loaders.urdf_check import check_urdf
 
 _TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers"}
 _CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
@@ -178,7 +178,7 @@ def load_path(model: str | Path, loops: str | Path | None = None, **options: Any
     if suffix == ".xml":
         if loops is not None:
             raise MechanismError(f"'{path}' is MJCF: its closures are its <equality> elements, --loops does not apply")
-        from closed_loop.mjcf import load_mjcf
+        from closed_loop.loaders.mjcf import load_mjcf
 
         return load_mjcf(path, **options)
     raise MechanismError(f"'{path}': a model is a .urdf (with a .loops.toml sidecar) or an MJCF .xml file")

@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.constraints import ConstraintStack
+from closed_loop.constraint_stack import ConstraintStack
 from closed_loop.linalg import ClosureLayout
 from closed_loop.springs import SpringSet
 
@@ -34,7 +34,7 @@ class Physics:
     r"""The cut-open tree and its forces: :math:`M(q)\,a + h(q, v) = S_a^T \tau_a + \tau_s(q) + \tau_d(v) + J_k^T \lambda`.
 
     ``model``, ``data``: the Pinocchio tree (gravity inside :math:`h`) and the data every operation re-uses;
-    ``stack``: the closures' residual, Jacobian and bias kernels (:mod:`.constraints`); ``springs``:
+    ``stack``: the closures' residual, Jacobian and bias kernels (:mod:`.constraint_stack`); ``springs``:
     :math:`\tau_s = -k(q - q_0)`; ``damping`` (nv,), N s/m or N m s/rad per velocity, read-only:
     :math:`\tau_d = -d\,v`; ``damped``: whether any of it is non-zero.
     """

@@ -1,4 +1,4 @@
-"""closed_loop.constraints: the stacked residual, Jacobian and bias against Pinocchio's constraints one by one."""
+"""closed_loop.constraint_stack: the stacked residual, Jacobian and bias against Pinocchio's constraints one by one."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""What the operation modules read of a mechanism: three frozen records and four methods (closed_loop.protocol)."""
+"""What the operation modules read of a mechanism: three frozen records and four methods (closed_loop.records)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from test_fourbar import fourbar
 
 from closed_loop import assembly, dynamics, residuals, tangent
-from closed_loop.protocol import Mechanism
+from closed_loop.records import Mechanism
 
 MEMBERS = ("physics", "split", "numerics", "q_reference", "independent_positions", "set_independent",
            "reference_tangent")

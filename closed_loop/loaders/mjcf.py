@@ -19,7 +19,7 @@ compiled ``mjModel``:
   slide -> ``model.lower/upperPositionLimit`` (recorded, not enforced). Ball and free coordinates are
   Pinocchio's (x y z, then the quaternion x y z w; MuJoCo writes w x y z); free motion inside them (a
   ball-ended rod's spin, a body pinned inside its free joint) makes a block of them independent
-  (:mod:`.coordinates`). An unnamed joint is named after its body.
+  (:mod:`closed_loop.mujoco.coordinates`). An unnamed joint is named after its body.
 * ``<equality>`` ``connect`` -> :class:`~closed_loop.closures.PointClosure` and ``weld`` ->
   :class:`~closed_loop.closures.FrameClosure` between frames placed as MuJoCo's constraint does
   (body anchors from the compiled ``eq_data``, the second anchor or relative pose taken at ``qpos0``

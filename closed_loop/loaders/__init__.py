@@ -1,0 +1,7 @@
+"""The readers of a closed-loop mechanism from a file.
+
+:mod:`.urdf`: a URDF tree and its TOML sidecar (closures, actuated joints, springs), and
+:func:`~closed_loop.loaders.urdf.load_path` for either file kind; :mod:`.urdf_check`: every number and
+the tree structure of a URDF checked before Pinocchio reads it; :mod:`.mjcf`: an MJCF file as MuJoCo's
+own compiler reads it.
+"""
