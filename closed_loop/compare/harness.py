@@ -4,15 +4,10 @@ Each engine (:class:`~closed_loop.engines.protocol.Engine`) is evaluated once pe
 :class:`~closed_loop.engines.protocol.Capabilities` declare: inverse dynamics :math:`\tau_i`, forward
 dynamics :math:`\ddot q_i` under the actuator forces of the *first* engine's inverse dynamics
 (:math:`\tau_a` = the actuated columns of its :math:`\tau_i`), the reduced mass matrix, the
-dependent positions and the closure residual. For a pair (A, B) and a quantity with values
-:math:`x^A_{kj}, x^B_{kj}` (sample k, component j), :math:`e_{kj} = x^B_{kj} - x^A_{kj}`:
-
-.. math::  \max_k |e_{kj}|,\quad \tfrac1n \textstyle\sum_k |e_{kj}|,\quad
-           \sqrt{\tfrac1n \textstyle\sum_k e_{kj}^2}
-
-per component, the worst sample :math:`(k^*, j^*) = \arg\max |e_{kj}|` with its coordinates,
-and the *relative* error :math:`\max_{kj}|e_{kj}| / \max_{kj}\max(|x^A_{kj}|, |x^B_{kj}|)`
-(the quantity's scale on the samples). A pair passes a quantity when its relative error is at
+dependent positions and the closure residual. For a pair (A, B) and a quantity, the error
+B - A is summarised by :class:`~closed_loop.compare.statistics.ErrorStatistics` (per component
+the maximum, mean and RMS, the worst sample with its coordinates, the *relative* error: the
+largest one over the quantity's scale on the samples). A pair passes a quantity when its relative error is at
 most the tolerance (the closure residual, which is zero for exact engines, is judged by its
 absolute error in m or rad); it passes when every quantity does. A non-finite value fails.
 

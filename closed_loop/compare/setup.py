@@ -43,13 +43,16 @@ def load_for_comparison(model_path, loops=None, loaded=None, **options):
 
 def build_engine(name: str, mech, model_path: str | None) -> Engine:
     """The built-in engine ``name`` of :data:`~closed_loop.engines.registry.ENGINES` for ``mech`` (loaded from
-    ``model_path``); an error of its back end while it is built is an :class:`EngineError` naming it."""
+    ``model_path``), named as in the table; an error of its back end while it is built is an
+    :class:`EngineError` naming it."""
     try:
-        return make(ENGINES.factory(name), mech, model_path)
+        engine = make(ENGINES.factory(name), mech, model_path)
     except EngineError:
         raise
     except ClosedLoopError as exc:
         raise EngineError(f"{name}: {exc}") from None
+    engine.name = name
+    return engine
 
 
 def build_engines(mech, model_path: str | None, names: Sequence[str] | None = None,

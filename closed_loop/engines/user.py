@@ -7,8 +7,8 @@ tree, sizes or reference can be a plug-in), ``NAME(mech, path)`` with two (also 
 It returns an object with ``inverse_dynamics(q, dq, ddq)`` and optionally ``forward_dynamics(q, dq, tau)``
 and ``mass_matrix(q)`` (the coordinates of :mod:`closed_loop.engines.protocol`); an object that has a
 ``capabilities`` attribute (a :class:`~closed_loop.engines.protocol.Capabilities`) declares its operations
-itself, else they are read from the methods it has, once, here: the only place an object's methods are
-probed. An exception, a wrong shape or a non-finite value in its answer is a
+itself (any of the protocol's, ``dependent_positions`` and ``closure_residual`` included), else they are
+read from those three methods it has, once, here: the only place an object's methods are probed. An exception, a wrong shape or a non-finite value in its answer is a
 :class:`~closed_loop.engines.protocol.UserModelError` naming the spec.
 """
 
@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from closed_loop.engines.protocol import Capabilities, UserModelError, operation
+from closed_loop.engines.protocol import QUANTITY_METHODS, Capabilities, UserModelError, operation
 
-#: the operations a user's object may offer
+#: the operations read from a user's object that declares none
 USER_OPERATIONS = ("inverse_dynamics", "forward_dynamics", "mass_matrix")
 
 
@@ -52,20 +52,24 @@ def make(factory, mech, path=None):
 class UserEngine:
     """A user's object behind the protocol: its answers checked for shape and finiteness.
 
-    ``sizes`` = (ni_q, ni, na) of the mechanism; the capabilities are those the object declares, else the
-    methods of :data:`USER_OPERATIONS` it has (``inverse_dynamics`` required)."""
+    ``mech``: the mechanism (the shapes of the answers); the capabilities are those the object declares (the
+    protocol's operations), else the methods of :data:`USER_OPERATIONS` it has (``inverse_dynamics``
+    required)."""
 
-    def __init__(self, obj: Any, spec: str, sizes: tuple[int, int, int]):
-        self.name, self._obj, self._sizes = spec, obj, sizes
+    def __init__(self, obj: Any, spec: str, mech):
+        from closed_loop.engines.placements import positions_layout
+
+        self.name, self._obj = spec, obj
+        self._ni, self._placements = int(mech.ni), len(positions_layout(mech)[0])
         if not callable(getattr(obj, "inverse_dynamics", None)):
             raise UserModelError(f"user model {spec}: the object {spec.rpartition(':')[2]}() returned has no "
                                  "inverse_dynamics(q, dq, ddq) method")
         declared = getattr(obj, "capabilities", None)
         if isinstance(declared, Capabilities):
-            unknown = [n for n in declared.names() if n not in USER_OPERATIONS]
+            unknown = [n for n in declared.names() if n not in QUANTITY_METHODS]
             if unknown:
-                raise UserModelError(f"user model {spec}: declares {', '.join(unknown)}, which a user model cannot "
-                                     f"offer (only {', '.join(USER_OPERATIONS)})")
+                raise UserModelError(f"user model {spec}: declares {', '.join(unknown)}, which is not an operation "
+                                     f"of the protocol ({', '.join(QUANTITY_METHODS)})")
             self.capabilities = declared
         else:
             self.capabilities = Capabilities(*(m for m in USER_OPERATIONS[1:] if callable(getattr(obj, m, None))))
@@ -86,13 +90,19 @@ class UserEngine:
         return arr
 
     def inverse_dynamics(self, q, dq, ddq):
-        return self._call("inverse_dynamics", (len(q), self._sizes[1]), q, dq, ddq)
+        return self._call("inverse_dynamics", (len(q), self._ni), q, dq, ddq)
 
     def forward_dynamics(self, q, dq, tau):
-        return self._call("forward_dynamics", (len(q), self._sizes[1]), q, dq, tau)
+        return self._call("forward_dynamics", (len(q), self._ni), q, dq, tau)
 
     def mass_matrix(self, q):
-        return self._call("mass_matrix", (len(q), self._sizes[1], self._sizes[1]), q)
+        return self._call("mass_matrix", (len(q), self._ni, self._ni), q)
+
+    def dependent_positions(self, q):
+        return self._call("dependent_positions", (len(q), self._placements), q)
+
+    def closure_residual(self, q):
+        return self._call("closure_residual", (len(q),), q)
 
 
 def _first_line(exc: Exception) -> str:
@@ -132,5 +142,4 @@ def load_user_model(spec: str, mech, path=None) -> UserEngine:
     except Exception as exc:
         raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
                              f"{_first_line(exc)}".rstrip(": ")) from None
-    sizes = (int(mech.ind_q.size), int(mech.ni), int(mech.na))
-    return UserEngine(obj, spec, sizes)
+    return UserEngine(obj, spec, mech)
