@@ -65,7 +65,8 @@ def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if Jd.size:
         U, sv, Vt = np.linalg.svd(Jd, full_matrices=False)
         if not sv[-1] > mm.rcond_min * sv[0]:
-            raise MujocoError("the closures leave a dependent degree of freedom free at this configuration (singular)")
+            raise MujocoAssemblyError("the closures leave a dependent degree of freedom free at this configuration "
+                                      "(singular)", reason="singular")
         pinv = (Vt.T / sv) @ U.T
     else:
         pinv = np.zeros((Jd.shape[1], Jd.shape[0]))

@@ -90,3 +90,35 @@ def test_an_undeclared_operation_is_one_error_whatever_the_engine(tmp_path):
             cl.operation(engine, op)
     with pytest.raises(cl.UndeclaredOperation, match="does not declare mass_matrix"):
         user.mass_matrix(np.zeros((1, 2)))  # its wrapper follows the same rule
+
+
+class _Failing(PinocchioEngine):
+    """closed_loop's engine failing on the second sample with the error ``error``."""
+
+    def __init__(self, mech, error):
+        super().__init__(mech)
+        self.name, self.error = "failing", error
+
+    def inverse_dynamics(self, q, dq, ddq):
+        if len(q) > 1:
+            raise cl.ClosedLoopError("the block")  # evaluated sample by sample then
+        if np.array_equal(q[0], self.second):
+            raise self.error
+        return super().inverse_dynamics(q, dq, ddq)
+
+
+def test_a_sample_is_rejected_by_the_type_of_the_error_not_its_words():
+    from closed_loop.compare import harness, sample
+    from closed_loop.engines.placements import positions_layout
+    from closed_loop.mujoco import MujocoAssemblyError
+
+    assert issubclass(MujocoAssemblyError, cl.AssemblyError)
+    mech = cl.load_path(FIXTURES / "fivebar.urdf")
+    samples = sample(mech, 3, seed=0)
+    qs = harness.quantities(mech, positions_layout(mech)[0])[:1]
+    for error, reason in ((MujocoAssemblyError("no words of that kind"), "failing: cannot assemble"),
+                          (cl.EngineError("the loops cannot close (not an assembly error)"), "failing: cannot evaluate")):
+        engine = _Failing(mech, error)
+        engine.second = samples.q[1]
+        _, _, reasons = harness.evaluate_rejecting([PinocchioEngine(mech), engine], samples, mech.na, qs)
+        assert reasons == [None, reason, None]
