@@ -7,7 +7,8 @@
 ``closed-loop info urdf/pps3.urdf`` lists the independent coordinates ``active_1``, ``active_2``,
 ``active_3``: the prismatic active joints along +z from the bottom of the stroke, which are the paper's
 :math:`q_{a1..3}` (m) exactly (:mod:`pps3_pin.engines.urdf` writes the tree so). The columns are mapped
-by name, so another order in ``info`` would still be read right. Forces in N, accelerations in m/s^2,
+by name, from the mechanism the factory :func:`model` is given, so another order in ``info`` would still be
+read right. Forces in N, accelerations in m/s^2,
 the mass matrix :math:`\\tilde M` of Eq. (48) in kg; the dynamics are the kernel's (Eq. 47) for the
 parameters the URDF was written from (default: the paper's Table 1).
 """
@@ -54,6 +55,8 @@ class ClosedLoopUserModel:
         return out
 
 
-def model() -> ClosedLoopUserModel:
-    """The paper's 3PPS (Table 1), for ``urdf/pps3.urdf``."""
-    return ClosedLoopUserModel()
+def model(mech) -> ClosedLoopUserModel:
+    """The paper's 3PPS (Table 1) for ``urdf/pps3.urdf`` loaded as the mechanism ``mech``: its columns in the
+    order of the mechanism's independent coordinates (a factory that takes the mechanism,
+    :func:`closed_loop.engines.user.make`)."""
+    return ClosedLoopUserModel(independent=tuple(mech.independent_coordinates))
