@@ -9,8 +9,9 @@ per component (and the mean and RMS over every component), the worst sample
 :math:`(k^*, j^*) = \arg\max |e_{kj}|` (a non-finite value counts as the worst) with both values there,
 the scale :math:`\max_{kj}\max(|x^A_{kj}|, |x^B_{kj}|)` and the relative error
 :math:`\max_{kj}|e_{kj}|` / scale. A component with a value that is not finite has NaN statistics, and
-so has the worst error then. :class:`ErrorStatistics` is read by both cross-checks
-(``closed-loop compare``, :mod:`.harness`; ``pps3 compare``), each writing it in its own JSON.
+so has the worst error then. :class:`ErrorStatistics` is the one record of these formulas: ``closed-loop
+compare`` (:mod:`.harness`) and any mechanism-specific comparison built on it read it, each writing it in
+its own JSON.
 """
 
 from __future__ import annotations
