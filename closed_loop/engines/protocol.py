@@ -69,8 +69,9 @@ class Capabilities:
         object.__setattr__(self, "accuracy", float(accuracy))
         object.__setattr__(self, "native_only", bool(native_only))
 
-    def __contains__(self, operation: object) -> bool:
-        return operation in self.operations
+    def __contains__(self, name: object) -> bool:
+        """Whether the operation ``name`` is declared."""
+        return name in self.operations
 
     def names(self) -> tuple[str, ...]:
         """The operations provided, in :data:`QUANTITY_METHODS` order, then the others (sorted)."""
