@@ -31,11 +31,12 @@ class CrossCheck:
     quantities: tuple[harness.Quantity, ...]
     values: dict[str, dict[str, np.ndarray]]
 
-    def errors_table(self, q_names) -> tuple[list[str], np.ndarray]:
-        """:func:`.harness.per_sample_errors` of the engines in the result's order (``--errors FILE.csv``)."""
+    def errors_table(self, *coordinate_names) -> tuple[list[str], np.ndarray]:
+        """:func:`.harness.per_sample_errors` of the engines in the result's order (``--errors FILE.csv``), with
+        the mechanism's ``coordinate_names`` (its independent positions' names, ...)."""
         names = self.result["engines"]
         return harness.per_sample_errors(names, [self.values[n] for n in names], self.quantities, self.samples,
-                                         q_names)
+                                         *coordinate_names)
 
 
 def evaluate_pairs(mech, engines: list[Engine], samples: int | Samples = 100, seed: int = 0, span: float = 0.3,
