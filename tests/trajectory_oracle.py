@@ -53,7 +53,7 @@ class TrajectoryOracle:
     def __init__(self, path, mech, step: float = 2e-3, iterations: int = 60):
         self.m = path if isinstance(path, mujoco.MjModel) else mujoco.MjModel.from_xml_path(str(path))
         self.d = mujoco.MjData(self.m)
-        self.mech, self.model, self.h, self.iterations = mech, mech.model, step, iterations
+        self.mech, self.model, self.h, self.iterations = mech, mech.physics.model, step, iterations
         self.joints = []  # (Pinocchio joint, MuJoCo qposadr, dofadr, type)
         qmap, vmap = np.empty(self.model.nq, dtype=int), np.empty(self.model.nv, dtype=int)
         for jid in range(1, self.model.njoints):
@@ -68,8 +68,8 @@ class TrajectoryOracle:
             vmap[j.idx_v : j.idx_v + j.nv] = da + np.arange(j.nv)  # blocks of the same span (a free joint's
             # linear velocity: body axes in Pinocchio, world axes in MuJoCo)
         self.qmap = qmap
-        self.ind_qpos = qmap[mech.ind_q]
-        self.dep_dof = vmap[np.setdiff1d(np.arange(self.model.nv), mech.ind_v)]
+        self.ind_qpos = qmap[mech.split.ind_q]
+        self.dep_dof = vmap[np.setdiff1d(np.arange(self.model.nv), mech.split.ind_v)]
         self._equality = lambda: np.flatnonzero(self.d.efc_type[: self.d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 
     # ------------------------------------------------------------ MuJoCo's kinematics
@@ -119,7 +119,7 @@ class TrajectoryOracle:
             for k in range(1, centre + 1):
                 t = side * k * self.h
                 dv = np.zeros(self.model.nv)
-                dv[self.mech.ind_v] = t * dqi + 0.5 * t * t * ddqi
+                dv[self.mech.split.ind_v] = t * dqi + 0.5 * t * t * ddqi
                 moved = self.qpos(pin.integrate(self.model, q0, dv))
                 trial = start.copy()
                 trial[self.ind_qpos] = moved[self.ind_qpos]
@@ -134,13 +134,13 @@ class TrajectoryOracle:
         return FIRST @ d / self.h, SECOND @ d / self.h**2
 
     def _differences(self, q0: np.ndarray, dqi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        path = self._path(q0, dqi, np.zeros(self.mech.ni))
+        path = self._path(q0, dqi, np.zeros(self.mech.split.ni))
         return (path[len(path) // 2], *self._derivatives(path))
 
     def velocity_map(self, q0: np.ndarray, speed: float = 0.25) -> np.ndarray:
         """G (nv_mj, ni): MuJoCo's ``qvel`` per unit independent velocity at ``q0``, from the paths at ``speed``
         along each independent coordinate (m/s or rad/s: a first derivative needs a shorter path than a second)."""
-        return np.column_stack([self._differences(q0, speed * unit)[1] / speed for unit in np.eye(self.mech.ni)])
+        return np.column_stack([self._differences(q0, speed * unit)[1] / speed for unit in np.eye(self.mech.split.ni)])
 
     def motion(self, q0: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""(qpos, qvel, qacc) in MuJoCo's coordinates of the motion through Pinocchio's configuration ``q0`` (its
@@ -197,8 +197,8 @@ class TrajectoryOracle:
 
     def actuator_forces(self, tau_a) -> np.ndarray:
         """The generalized forces (ni,) on the independent coordinates of actuator forces ``tau_a`` (na,)."""
-        force = np.zeros(self.mech.ni)
-        position = {int(v): k for k, v in enumerate(self.mech.ind_v)}
-        for k, av in enumerate(self.mech.act_v):
+        force = np.zeros(self.mech.split.ni)
+        position = {int(v): k for k, v in enumerate(self.mech.split.ind_v)}
+        for k, av in enumerate(self.mech.split.act_v):
             force[position[int(av)]] = tau_a[k]
         return force

@@ -50,7 +50,7 @@ def evaluate_pairs(mech, engines: list[Engine], samples: int | Samples = 100, se
     if not isinstance(samples, Samples):
         samples = sample(mech, samples, seed, span, velocity, acceleration)
     qs = harness.quantities(mech, positions_layout(mech)[0])
-    values, seconds, reasons = harness.run(engines, qs, mech.na, samples, jobs, progress, reject=True)
+    values, seconds, reasons = harness.run(engines, qs, mech.split.na, samples, jobs, progress, reject=True)
     rejected = dict(samples.rejected)
     for why in reasons:
         if why is not None:

@@ -30,10 +30,10 @@ def load_for_comparison(model_path, loops=None, loaded=None, **options):
     mech = load_path(model_path, loops, **options) if loaded is None else loaded
     if "tolerance" in options:
         return mech
-    pin.framesForwardKinematics(mech.model, mech.data, mech.q_reference)
-    size = max((float(np.linalg.norm(f.translation)) for f in mech.data.oMf), default=0.0)
+    pin.framesForwardKinematics(mech.physics.model, mech.physics.data, mech.q_reference)
+    size = max((float(np.linalg.norm(f.translation)) for f in mech.physics.data.oMf), default=0.0)
     tight = max(1e-15, 16 * np.finfo(float).eps * size)
-    if tight >= mech.tolerance:
+    if tight >= mech.numerics.tolerance:
         return mech
     try:
         return load_path(model_path, loops, tolerance=tight, **options)

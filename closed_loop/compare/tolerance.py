@@ -13,7 +13,7 @@ def over_constrained(mech) -> float:
     the closures are numerically over-constrained (dependent rows not exactly consistent), else 0."""
     from closed_loop.structure import over_constraint
 
-    return over_constraint(mech.singular_values, mech.rank)
+    return over_constraint(mech.singular_values, mech.split.rank)
 
 
 def default_tolerance(mech) -> float:

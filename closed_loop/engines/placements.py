@@ -30,7 +30,7 @@ def placement_layout(model, ind_q: np.ndarray) -> tuple[tuple[str, ...], np.ndar
 
 def positions_layout(mech) -> tuple[tuple[str, ...], np.ndarray]:
     """:func:`placement_layout` of a mechanism ``mech`` (its tree and independent positions)."""
-    return placement_layout(mech.model, mech.ind_q)
+    return placement_layout(mech.physics.model, mech.split.ind_q)
 
 
 def body_placements(model, q: np.ndarray, joints: np.ndarray) -> np.ndarray:

@@ -60,7 +60,7 @@ class UserEngine:
         from closed_loop.engines.placements import positions_layout
 
         self.name, self._obj = spec, obj
-        self._ni, self._placements = int(mech.ni), len(positions_layout(mech)[0])
+        self._ni, self._placements = int(mech.split.ni), len(positions_layout(mech)[0])
         if not callable(getattr(obj, "inverse_dynamics", None)):
             raise UserModelError(f"user model {spec}: the object {spec.rpartition(':')[2]}() returned has no "
                                  "inverse_dynamics(q, dq, ddq) method")

@@ -62,7 +62,7 @@ def test_a_user_factory_that_takes_the_mechanism_is_given_it(tmp_path):
     with pytest.raises(cl.UserModelError, match="model_with_path\\(\\) raised ValueError: given there.urdf"):
         load_user_model(f"{f}:model_with_path", mech, "there.urdf")
     qi = mech.independent_positions(mech.q_reference)[None] + 0.01
-    dq, ddq = np.full((1, mech.ni), 0.3), np.full((1, mech.ni), -1.0)
+    dq, ddq = np.full((1, mech.split.ni), 0.3), np.full((1, mech.split.ni), -1.0)
     ref = PinocchioEngine(mech)
     for user in (engine, with_path):
         np.testing.assert_array_equal(user.inverse_dynamics(qi, dq, ddq), ref.inverse_dynamics(qi, dq, ddq))
@@ -120,5 +120,5 @@ def test_a_sample_is_rejected_by_the_type_of_the_error_not_its_words():
                           (cl.EngineError("the loops cannot close (not an assembly error)"), "failing: cannot evaluate")):
         engine = _Failing(mech, error)
         engine.second = samples.q[1]
-        _, _, reasons = harness.evaluate_rejecting([PinocchioEngine(mech), engine], samples, mech.na, qs)
+        _, _, reasons = harness.evaluate_rejecting([PinocchioEngine(mech), engine], samples, mech.split.na, qs)
         assert reasons == [None, reason, None]

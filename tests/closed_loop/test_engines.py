@@ -76,7 +76,7 @@ def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
         assert np.linalg.norm(tau[k] - ref) <= rel * np.linalg.norm(ref), (tau[k], ref)
         # forward dynamics judged in force (as closed-loop compare does): MuJoCo's inverse dynamics of the
         # accelerations found is the actuator forces; in acceleration it would inherit cond(G^T M G)
-        force, ref_f = oracle.inverse_dynamics(q[k], dqi[k], a[k, mech.ind_v]), oracle.actuator_forces(tau_a[k])
+        force, ref_f = oracle.inverse_dynamics(q[k], dqi[k], a[k, mech.split.ind_v]), oracle.actuator_forces(tau_a[k])
         scale = max(np.linalg.norm(ref_f), np.linalg.norm(ref))  # the forces of the samples
         assert np.linalg.norm(force - ref_f) <= rel * scale, (force, ref_f)
     assert np.linalg.norm(tau) > 1e-2  # not vacuous

@@ -93,7 +93,7 @@ def test_dynamics_agree_with_mujoco(name):
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     for k in range(len(qi)):
         ref_tau = oracle.inverse_dynamics(q[k], dqi[k], ddqi[k])
-        force, ref_f = oracle.inverse_dynamics(q[k], dqi[k], a[k][mech.ind_v]), oracle.actuator_forces(tau_a[k])
+        force, ref_f = oracle.inverse_dynamics(q[k], dqi[k], a[k][mech.split.ind_v]), oracle.actuator_forces(tau_a[k])
         assert np.linalg.norm(tau[k] - ref_tau) <= 1e-9 * np.linalg.norm(ref_tau), (k, tau[k], ref_tau)
         scale = max(np.linalg.norm(ref_f), np.linalg.norm(ref_tau))  # the forces of the samples (none may act)
         assert np.linalg.norm(force - ref_f) <= 1e-9 * scale, (k, force, ref_f)
