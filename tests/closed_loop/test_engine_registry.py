@@ -122,3 +122,14 @@ def test_a_sample_is_rejected_by_the_type_of_the_error_not_its_words():
         engine.second = samples.q[1]
         _, _, reasons = harness.evaluate_rejecting([PinocchioEngine(mech), engine], samples, mech.split.na, qs)
         assert reasons == [None, reason, None]
+
+
+def test_every_engine_fails_to_assemble_with_an_assembly_error():
+    from closed_loop.engines.mujoco import MujocoEngine, MujocoFileEngine
+
+    path = FIXTURES / "leg.xml"  # its knee four-bar cannot reach knee_motor = -0.3 rad
+    mech = cl.load_path(path)
+    qi = (mech.independent_positions(mech.q_reference) + np.array([0.0, -0.3, 0.0]))[None]
+    for engine in (PinocchioEngine(mech), MujocoEngine(mech), MujocoFileEngine(mech, str(path))):
+        with pytest.raises(cl.AssemblyError):
+            engine.dependent_positions(qi)
