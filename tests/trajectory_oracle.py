@@ -30,30 +30,43 @@ velocity, the first derivative along each independent coordinate's own path):
 :math:`\ddot q_i` enters the second derivative through :math:`G` only: so the path stays short when an
 acceleration is large).
 
-No null space, no SVD, no :math:`\dot J v`, no reduction by the KKT equations: the ideas of the engines
+Its accuracy is that of the differences: about 1e-12..1e-9 relative on the fixtures' states near their
+reference (``scripts/oracle_table.py``), less near a singular configuration, where the path's higher
+derivatives grow (and the assembly may fail a few steps away). No null space, no SVD, no
+:math:`\dot J v`, no reduction by the KKT equations: the ideas of the engines
 under test (``pinocchio``, ``mujoco``, ``mujoco-file``) appear nowhere here. Nothing of ``closed_loop`` is
 used but the mechanism's joint names and index sets (which coordinates are independent or actuated).
 """
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pinocchio as pin
 
+def central_differences(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The weights of the central differences of order 2m on the points -m..m: first and second derivative
+    (exact for polynomials of degree 2m)."""
+    k = np.arange(-m, m + 1, dtype=float)
+    V = np.vander(k, 2 * m + 1, increasing=True).T / np.array([math.factorial(p) for p in range(2 * m + 1)])[:, None]
+    return tuple(np.linalg.solve(V, np.eye(2 * m + 1)[d]) for d in (1, 2))
+
+
 #: central differences of order 8 (points -4..4): first and second derivative
-FIRST = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
-SECOND = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
+FIRST, SECOND = central_differences(4)
 
 
 class TrajectoryOracle:
     """MuJoCo's model of the MJCF file ``path`` (or an ``mujoco.MjModel``) at the states of ``mech`` (matched by
-    joint name); ``step``: the time step h of the differences, s (the path moves about h times the velocity)."""
+    joint name); ``step``: the time step h of the differences, s, shortened so that no independent coordinate moves
+    more than ``speed`` h in a step (m or rad: the differences' accuracy is that of the path's length)."""
 
-    def __init__(self, path, mech, step: float = 2e-3, iterations: int = 60):
+    def __init__(self, path, mech, step: float = 2e-3, speed: float = 1.0, points: int = 4, iterations: int = 60):
         self.m = path if isinstance(path, mujoco.MjModel) else mujoco.MjModel.from_xml_path(str(path))
         self.d = mujoco.MjData(self.m)
-        self.mech, self.model, self.h, self.iterations = mech, mech.physics.model, step, iterations
+        self.mech, self.model, self.h, self.speed, self.iterations = mech, mech.physics.model, step, speed, iterations
         self.joints = []  # (Pinocchio joint, MuJoCo qposadr, dofadr, type)
         qmap, vmap = np.empty(self.model.nq, dtype=int), np.empty(self.model.nv, dtype=int)
         for jid in range(1, self.model.njoints):
@@ -68,6 +81,7 @@ class TrajectoryOracle:
             vmap[j.idx_v : j.idx_v + j.nv] = da + np.arange(j.nv)  # blocks of the same span (a free joint's
             # linear velocity: body axes in Pinocchio, world axes in MuJoCo)
         self.qmap = qmap
+        self.first, self.second = central_differences(points)
         self.ind_qpos = qmap[mech.split.ind_q]
         self.dep_dof = vmap[np.setdiff1d(np.arange(self.model.nv), mech.split.ind_v)]
         self._equality = lambda: np.flatnonzero(self.d.efc_type[: self.d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
@@ -109,15 +123,15 @@ class TrajectoryOracle:
             last = size
         raise AssertionError(f"the oracle cannot close the loops (residual {np.abs(e).max():.3g})")
 
-    def _path(self, q0: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray) -> list[np.ndarray]:
+    def _path(self, q0: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray, h: float) -> list[np.ndarray]:
         """The assembled ``qpos`` at t = -4h..4h along the path of the independent coordinates from ``q0``."""
-        out: list[np.ndarray | None] = [None] * len(FIRST)
-        centre = len(FIRST) // 2
+        out: list[np.ndarray | None] = [None] * len(self.first)
+        centre = len(self.first) // 2
         out[centre] = self.close(self.qpos(q0))
         for side in (1, -1):
             start = out[centre]
             for k in range(1, centre + 1):
-                t = side * k * self.h
+                t = side * k * h
                 dv = np.zeros(self.model.nv)
                 dv[self.mech.split.ind_v] = t * dqi + 0.5 * t * t * ddqi
                 moved = self.qpos(pin.integrate(self.model, q0, dv))
@@ -126,16 +140,19 @@ class TrajectoryOracle:
                 start = out[centre + side * k] = self.close(trial)
         return out
 
-    def _derivatives(self, path: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def _derivatives(self, path: list[np.ndarray], h: float) -> tuple[np.ndarray, np.ndarray]:
         centre = path[len(path) // 2]
         d = np.empty((len(path), self.m.nv))
         for k, x in enumerate(path):
             mujoco.mj_differentiatePos(self.m, d[k], 1.0, centre, x)
-        return FIRST @ d / self.h, SECOND @ d / self.h**2
+        return self.first @ d / h, self.second @ d / h**2
 
     def _differences(self, q0: np.ndarray, dqi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        path = self._path(q0, dqi, np.zeros(self.mech.split.ni))
-        return (path[len(path) // 2], *self._derivatives(path))
+        """(qpos, qvel, qacc at ddqi = 0) along the path at velocity ``dqi``, with the step shortened where a
+        velocity is above ``speed`` so that a step moves no coordinate more than ``speed`` h."""
+        h = self.h * min(1.0, self.speed / max(float(np.abs(dqi).max(initial=0.0)), 1e-300))
+        path = self._path(q0, dqi, np.zeros(self.mech.split.ni), h)
+        return (path[len(path) // 2], *self._derivatives(path, h))
 
     def velocity_map(self, q0: np.ndarray, speed: float = 0.25) -> np.ndarray:
         """G (nv_mj, ni): MuJoCo's ``qvel`` per unit independent velocity at ``q0``, from the paths at ``speed``
