@@ -42,6 +42,7 @@ a model whose mesh files are missing loads as long as no inertia comes from a me
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +98,10 @@ def _compile(path: Path) -> mujoco.MjModel:
         text = _one_line(exc)
         if text.startswith("XML parse error"):
             raise MechanismError(f"MJCF file '{path}' is not valid XML ({text})") from None
+        missing = _missing_plugin(text)
+        if missing:
+            raise MechanismError(f"MJCF file '{path}' needs the MuJoCo plugin {missing!r}, which the installed MuJoCo "
+                                 f"({mujoco.__version__}) lacks ({text})") from None
         raise MechanismError(f"MJCF file '{path}': {text}") from None
     _check_spec(spec, path)
     _drop_visuals(spec)
@@ -104,6 +109,12 @@ def _compile(path: Path) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as exc:
         raise MechanismError(f"MJCF file '{path}': {_one_line(exc)}") from None
+
+
+def _missing_plugin(text: str) -> str | None:
+    """The name of the plugin MuJoCo's error ``text`` says it cannot find (``plugin NAME not found``), else None."""
+    found = re.search(r"plugin (\S+) not found", text)
+    return found.group(1).strip("'\"") if found else None
 
 
 def _check_spec(spec: mujoco.MjSpec, path: Path) -> None:
@@ -121,13 +132,14 @@ def _check_spec(spec: mujoco.MjSpec, path: Path) -> None:
 
 def _drop_visuals(spec: mujoco.MjSpec) -> None:
     """Remove what only draws: mesh geoms of bodies with an explicit inertia (when the geoms do not override
-    it), then unused meshes and texture files. Sensors and contact pairs may name geoms: removed too."""
+    it) and of static bodies (welded to the world: their inertia moves nothing), then unused meshes and texture
+    files. Sensors and contact pairs may name geoms: removed too."""
     keep_geoms = spec.compiler.inertiafromgeom == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
     used: set[str] = set()
     for geom in list(spec.geoms):
         if geom.type != mujoco.mjtGeom.mjGEOM_MESH:
             continue
-        if not keep_geoms and geom.parent.explicitinertial:
+        if is_static(geom.parent) or (not keep_geoms and geom.parent.explicitinertial):
             spec.delete(geom)
         else:
             used.add(geom.meshname)
@@ -138,6 +150,22 @@ def _drop_visuals(spec: mujoco.MjSpec) -> None:
             spec.delete(mesh)
     for material in spec.materials:
         material.textures = [""] * len(material.textures)
+
+
+def is_static(body) -> bool:
+    """Whether the body (an ``MjsBody`` of a spec) is welded to the world: no joint between it and the world, no
+    mocap body on the way. MuJoCo simulates nothing of it, so its inertia matters to no result."""
+    while body.name != "world":
+        if len(body.joints) or body.mocap:
+            return False
+        body = body.parent
+    return True
+
+
+def stripped_model(path: str | Path) -> mujoco.MjModel:
+    """MuJoCo's own compile of ``path`` without what only draws (:func:`_drop_visuals`): what ``mujoco-file``
+    loads when some mesh file is missing, since no inertia read here comes from those meshes."""
+    return compile_mjcf(path)
 
 
 class MjcfReader:
@@ -153,6 +181,8 @@ class MjcfReader:
         self.springs: list[JointSpring] = []
         self.dampers: list[JointDamper] = []
         self._joint_ids: list[int] = []  # Pinocchio joint id per MuJoCo joint
+        #: what was left out as MuJoCo leaves it out, one sentence each (the command line prints them)
+        self.notices: list[str] = []
         self._tree()
         self.gravity = np.zeros(3) if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY else np.array(m.opt.gravity)
         self.actuated, self.gears = self._actuators()
@@ -293,7 +323,7 @@ class MjcfReader:
     def _equalities(self) -> list:
         m, model, closures = self.mj, self.model, []
         for e in range(m.neq):
-            if not m.eq_active0[e]:
+            if self._skipped_equality(e):
                 continue
             kind, data, label = int(m.eq_type[e]), m.eq_data[e], self._name("eq", e)
             if kind not in (mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_WELD):
@@ -317,11 +347,34 @@ class MjcfReader:
             closures.append((FrameClosure if weld else PointClosure)(*names))
         return closures
 
+    def _skipped_equality(self, e: int) -> bool:
+        """Whether equality ``e`` is left out, as MuJoCo leaves it out (a notice in :attr:`notices`): inactive
+        (``active="false"``), or between two bodies that move together (both welded to the world, or to each
+        other: its Jacobian is zero, so MuJoCo makes no row of it)."""
+        m = self.mj
+        what = f"equality {m.eq(e).name!r}" if m.eq(e).name else f"unnamed equality #{e + 1}"
+        if not m.eq_active0[e]:
+            self.notices.append(f"{what} is inactive (active=\"false\"): skipped, as MuJoCo does")
+            return True
+        kind, objtype = int(m.eq_type[e]), int(m.eq_objtype[e])
+        if kind not in (mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_WELD):
+            return False
+        ids = (int(m.eq_obj1id[e]), int(m.eq_obj2id[e]))
+        bodies = [int(m.site_bodyid[i]) for i in ids] if objtype == mujoco.mjtObj.mjOBJ_SITE else list(ids)
+        if int(m.body_weldid[bodies[0]]) != int(m.body_weldid[bodies[1]]):
+            return False
+        names = " and ".join(repr(self._name("body", b)) for b in bodies)
+        where = "both welded to the world" if int(m.body_weldid[bodies[0]]) == 0 else "welded to each other"
+        self.notices.append(f"{what} between bodies {names} ({where}) constrains nothing: skipped, as MuJoCo does")
+        return True
+
     def mechanism(self, **options: Any) -> ClosedLoopMechanism:
         """The :class:`ClosedLoopMechanism` (``options`` as there; ``q_reference`` defaults to the keyframe)."""
         options.setdefault("q_reference", self.q_reference)
         options.setdefault("dampers", self.dampers)
-        return ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
+        mech = ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
+        mech.notices = tuple(self.notices)
+        return mech
 
 
 def _se3(quat: np.ndarray, pos: np.ndarray) -> pin.SE3:
