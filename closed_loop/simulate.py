@@ -26,7 +26,7 @@ continuation) and must land on the reference configuration's assembly branch (th
 :math:`\det [S_i; -J]`); a stage that cannot be assembled, is singular or is on another branch ends
 the run (:class:`SimulationError`, the rows before it kept).
 
-**Energy** :math:`E = T + U_g + U_s` (J): kinetic :math:`\tfrac12 v^T M v`, gravity
+**Energy** :math:`E = T + U_g + U_s` (J): kinetic :math:`\tfrac12 v^T M v` (armature included), gravity
 (``pin.computePotentialEnergy``) and joint springs :math:`\tfrac12\sum k (q - q_0)^2`; with no
 actuator force and no damping it is conserved, which checks the integration (:func:`energy_drift`).
 """
@@ -231,22 +231,26 @@ class Simulation:
 
 
 def energy(mech, q: np.ndarray, v: np.ndarray) -> float:
-    r"""Mechanical energy :math:`T + U_g + U_s` (J) of one state: ``q`` (nq,), ``v`` (nv,)."""
+    r"""Mechanical energy :math:`T + U_g + U_s` (J) of one state: ``q`` (nq,), ``v`` (nv,); :math:`T` as
+    :func:`kinetic_energy`."""
     import pinocchio as pin
 
-    model, data = mech.model, mech.data
-    T = pin.computeKineticEnergy(model, data, q, v)
-    U = pin.computePotentialEnergy(model, data, q)
+    T = kinetic_energy(mech, q, v)
+    U = pin.computePotentialEnergy(mech.model, mech.data, q)
     s = mech.springs
     Us = 0.5 * float(np.sum(s.stiffness * (q[s.idx_q] - s.rest) ** 2)) if s.idx_q.size else 0.0
     return float(T + U + Us)
 
 
 def kinetic_energy(mech, q: np.ndarray, v: np.ndarray) -> float:
-    """Kinetic energy (J) of one state."""
+    r"""Kinetic energy :math:`\tfrac12 v^T M(q) v` (J) of one state, with the mass matrix every engine uses
+    (``pin.crba``: the armature on the diagonal of every joint type; Pinocchio 4.1's ``computeKineticEnergy``
+    leaves it out on unaligned revolute joints)."""
     import pinocchio as pin
 
-    return float(pin.computeKineticEnergy(mech.model, mech.data, q, v))
+    M = pin.crba(mech.model, mech.data, q)
+    upper = np.triu(M)  # crba fills the upper triangle
+    return 0.5 * float(v @ (upper + np.triu(upper, 1).T) @ v)
 
 
 def _strip(exc: Exception) -> str:

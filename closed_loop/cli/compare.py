@@ -134,7 +134,9 @@ def summary(result: dict) -> str:
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
-    lines.append("passes" if result["passes"] else "FAILS: a pair disagrees beyond the tolerance")
+    left_out = sorted(result["skipped_engines"])
+    without = f" (without {', '.join(left_out)}: left out, see above)" if left_out else ""
+    lines.append(("passes" if result["passes"] else "FAILS: a pair disagrees beyond the tolerance") + without)
     return "\n".join(lines) + "\n"
 
 

@@ -174,7 +174,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
-        "notes": notes(mech),
+        "notes": notes(mech) + [e.note for e in engines if getattr(e, "note", None)],
     }
     if keep_values:
         out["_values"] = dict(zip(names, values))

@@ -86,6 +86,26 @@ class MujocoEngine:
         return self._each(len(q), (), lambda s: abs(mm.closure_terms(mm.assemble_independent(q[s])[0])[0]).max(initial=0.0))
 
 
+def _load_file(path) -> tuple[mujoco.MjModel, str | None]:
+    """(MuJoCo's model of the file ``path``, a note or None): the file as MuJoCo loads it; when a file it names
+    (a mesh, a texture) is missing, MuJoCo's compile of the file without what only draws
+    (:func:`closed_loop.mjcf.stripped_model`: mesh geoms of bodies whose inertia is explicit or static), said in
+    the note; an :class:`EngineError` when even that fails (an inertia comes from the missing mesh)."""
+    from closed_loop.errors import MechanismError
+    from closed_loop.mjcf import stripped_model
+
+    try:
+        return mujoco.MjModel.from_xml_path(str(path)), None
+    except ValueError as exc:
+        first = str(exc).splitlines()[0]
+    try:
+        m = stripped_model(path)
+    except MechanismError:
+        raise EngineError(f"mujoco-file: MuJoCo cannot load '{path}': {first}") from None
+    return m, (f"mujoco-file: MuJoCo cannot load the file as it is ({first}); it runs on MuJoCo's compile of the file "
+               "without the mesh geoms of bodies whose inertia is explicit or static (they only draw and collide)")
+
+
 class MujocoFileEngine:
     """MuJoCo's own reading of the MJCF file ``path``; see the module docstring."""
 
@@ -93,10 +113,7 @@ class MujocoFileEngine:
     capabilities = ALL
 
     def __init__(self, path: str, mech, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
-        try:
-            self.m = mujoco.MjModel.from_xml_path(str(path))
-        except ValueError as exc:
-            raise EngineError(f"mujoco-file: MuJoCo cannot load '{path}': {str(exc).splitlines()[0]}") from None
+        self.m, self.note = _load_file(path)
         self.d = mujoco.MjData(self.m)
         self.pin_model = mech.model
         self.map = CoordinateMap(mech.model, self.m)

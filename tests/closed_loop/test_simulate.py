@@ -149,3 +149,31 @@ def test_leaving_the_reachable_set_keeps_the_states_before():
         for x in run.run(x0, sim.time_grid(0.0, 1.0, 1e-3)):
             seen.append(x.t)
     assert seen[-1] < info.value.t <= seen[-1] + 1e-3
+
+
+def test_energy_is_mujocos_with_armature_on_unaligned_hinges():
+    """The energy of a state is MuJoCo's own (mjENBL_ENERGY: kinetic from its mass matrix with dof_armature,
+    potential from gravity and joint springs) on a model whose hinges are unaligned (axis y) and carry armature:
+    Pinocchio 4.1's computeKineticEnergy leaves the armature out on such joints (0.047 J instead of 0.547 J
+    on one joint)."""
+    import mujoco
+
+    path = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf" / "armature.xml"
+    mech = cl.load_path(path)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        qpos, qvel = rng.uniform(-1, 1, m.nq), rng.uniform(-2, 2, m.nv)  # tree states: hinges only, q = qpos
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        mujoco.mj_forward(m, d)
+        q = mech.q_reference.copy()
+        v = np.zeros(mech.nv)
+        for j in range(m.njnt):  # by name: the two trees may order joints differently
+            jm = mech.model.joints[mech.model.getJointId(m.joint(j).name)]
+            q[jm.idx_q], v[jm.idx_v] = qpos[m.jnt_qposadr[j]], qvel[m.jnt_dofadr[j]]
+        kinetic = sim.kinetic_energy(mech, q, v)
+        assert kinetic == pytest.approx(d.energy[1], rel=1e-13, abs=0.0)
+        assert sim.energy(mech, q, v) == pytest.approx(d.energy[0] + d.energy[1], rel=1e-12, abs=1e-14)
+        assert np.dot(mech.model.armature, v * v) > 1e-3 * kinetic  # the armature is a visible share of it
