@@ -24,6 +24,11 @@ and the rest from a sidecar file::
     joint = "passive_1"
     damping = 2.0                                  # N s/m (prismatic) or N m s/rad (revolute)
 
+    [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type
+    spherical_free_hip = "SPHERICAL"               # a ball at the revolute's origin
+    free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
+    toe_rev = "FIXED"                              # welded at zero (closed_loop.joint_rewrites)
+
 ``actuated_joints`` may be empty (a passive mechanism). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
 coordinates where the closures leave a choice (free spins, floating bases, sprung joints). Unknown keys are rejected, so
@@ -46,7 +51,8 @@ from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.urdf_check import check_urdf
 
-_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers"}
+_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers",
+             "joint_types"}
 _CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
 _SPRING_KEYS = {"joint", "stiffness", "rest"}
 _DAMPER_KEYS = {"joint", "damping"}
@@ -88,6 +94,11 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
 def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedLoopMechanism:
     """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec``."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
+    notices: list[str] = []
+    if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.joint_rewrites)
+        from closed_loop.joint_rewrites import rewrite
+
+        model = rewrite(model, spec["joint_types"], notices)
     if "actuated_joints" not in spec:
         raise MechanismError("sidecar: missing 'actuated_joints'")
     actuated = spec["actuated_joints"]
@@ -112,7 +123,14 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")
     options.setdefault("independent_joints", independent)
-    return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+    try:
+        mech = ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+    except MechanismError as exc:
+        if not notices:
+            raise
+        raise type(exc)(f"{exc} (note: {'; '.join(notices)})") from None
+    mech.notices = tuple(notices)
+    return mech
 
 
 def _closure(c: dict[str, Any], where: str):

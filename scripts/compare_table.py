@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,20 +26,49 @@ def measure(st: dict) -> float:
     return st["relative"] if st["judged"] == "relative" else st["max_abs"]
 
 
-def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Path) -> str:
+def read_list(path: Path) -> list[tuple[Path, tuple[str, ...], str | None]]:
+    """The models of a TOML list (kept outside the repository, e.g. for models other projects publish)::
+
+        [[models]]
+        path = "example-parallel-robots/robots/robot_delta/robot.urdf"   # relative to the list's folder
+        args = ["--loops", "robot_delta.loops.toml", "--span", "0.2"]     # optional, extra compare arguments
+        label = "g_robot_delta.urdf"                                     # optional, the name in the table
+
+    Relative paths in ``path`` and in the arguments that follow ``--loops`` are taken from the list's folder."""
+    try:
+        spec = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise SystemExit(f"scripts/compare-table: cannot read the model list '{path}': {exc}") from None
+    out = []
+    for i, entry in enumerate(spec.get("models", [])):
+        unknown = sorted(set(entry) - {"path", "args", "label"})
+        if "path" not in entry or unknown:
+            raise SystemExit(f"scripts/compare-table: '{path}' models[{i}]: needs 'path' (and only 'args', 'label')")
+        args = [str(a) for a in entry.get("args", [])]
+        args = [str(path.parent / a) if k and args[k - 1] == "--loops" else a for k, a in enumerate(args)]
+        out.append((path.parent / entry["path"], tuple(args), entry.get("label")))
+    return out
+
+
+def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Path, label: str | None = None) -> str:
     out = folder / f"{model.stem}-{abs(hash(str(model)))}.json"
-    note = f" ({' '.join(extra)})" if extra else ""
+    shown = [a if not a.startswith("/") else Path(a).name for a in extra]
+    note = f" ({' '.join(shown)})" if extra else ""
+    name = label or model.name
     argv = ["closed-loop", "compare", str(model), "--samples", str(samples), "--seed", str(seed), "-o", str(out), *extra]
     done = subprocess.run([str(ROOT / ".venv" / "bin" / argv[0]), *argv[1:]], capture_output=True, text=True)
     if done.returncode == 2 or not out.exists():
-        return f"| `{model.name}`{note} | refused: {done.stderr.strip()} | | | | | | |"
+        return f"| `{name}`{note} | refused: {done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ''} | | | | | | |"
     result = json.loads(out.read_text())
 
     worst = {q: max((measure(p["quantities"][q]) for p in result["pairs"] if q in p["quantities"]), default=None)
              for q in QUANTITIES}
     cells = " | ".join("-" if v is None else f"{v:.1e}" for v in worst.values())
     verdict = f"{'passes' if result['passes'] else 'FAILS'} at {result['tolerance']:g}"
-    return f"| `{model.name}`{note} | {len(result['engines'])} | {result['rejected']} | {cells} | {verdict} (exit {done.returncode}) |"
+    left_out = [k for k, why in result["skipped_engines"].items() if not why.startswith("only for MJCF")]
+    if left_out:
+        verdict += f" without {', '.join(left_out)}"
+    return f"| `{name}`{note} | {len(result['engines'])} | {result['rejected']} | {cells} | {verdict} (exit {done.returncode}) |"
 
 
 def main(argv: list[str]) -> int:
@@ -46,6 +76,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("models", nargs="*", type=Path, help="URDF (+ sidecar) or MJCF files (default: the fixtures)")
     parser.add_argument("--samples", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--list", type=Path, action="append", default=[], metavar="MODELS.toml",
+                        help="a TOML list of models with per-model extra arguments (see read_list); repeatable")
     args = parser.parse_args(argv)
     print(f"`closed-loop compare MODEL --samples {args.samples} --seed {args.seed}` (extra arguments after the name); "
           "largest relative error over every pair, forward dynamics in force:\n")
@@ -53,8 +85,9 @@ def main(argv: list[str]) -> int:
           "verdict |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
-        for model, extra in [(m, ()) for m in args.models] or FIXTURES:
-            print(row(model, extra, args.samples, args.seed, Path(folder)), flush=True)
+        models = [(m, (), None) for m in args.models] + [x for f in args.list for x in read_list(f)]
+        for model, extra, label in models or [(m, e, None) for m, e in FIXTURES]:
+            print(row(model, extra, args.samples, args.seed, Path(folder), label), flush=True)
     return 0
 
 

@@ -1,0 +1,135 @@
+r"""Joint type rewrites of a URDF tree: Gepetto's ``robot.yaml`` vocabulary (``joint_name`` / ``joint_type``).
+
+URDF has no ball or universal joint, so models that close their loops through such joints write them as
+revolutes and say in a side file which joint is really what. The sidecar key ``joint_types`` (a table,
+joint name -> type) reads that vocabulary one to one; the tree is rebuilt with each named joint replaced,
+at the same joint placement (the URDF joint's origin), the same bodies, inertias and frames:
+
+* ``SPHERICAL``: a ball (Pinocchio ``JointModelSpherical``, quaternion x y z w, angular velocity in the
+  joint frame), same name;
+* ``UJOINT_AB`` (A, B among X, Y, Z, e.g. ``UJOINT_ZY``): a universal joint, two revolutes about the joint
+  frame's axes A then B, named ``NAME_A`` and ``NAME_B`` (the body and every frame of the joint on the second);
+* ``FIXED``: no joint, the bodies welded at the revolute's zero (``pin.buildReducedModel`` at the neutral
+  configuration).
+
+Types are case-insensitive. A replaced joint keeps none of the revolute's own numbers (damping, armature,
+friction, limits: a ball or universal joint has other coordinates), as in Gepetto's loader; every other
+joint keeps all of them. Frames keep their names and placements, so the closures of ``robot.yaml``
+translate one to one. The MuJoCo rebuild (:mod:`closed_loop.mujoco.builder`) writes the rewritten tree.
+"""
+
+from __future__ import annotations
+
+import pinocchio as pin
+
+from closed_loop.errors import MechanismError
+
+_AXES = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}
+#: the types accepted (upper case)
+TYPES = ("SPHERICAL", "FIXED", *(f"UJOINT_{a}{b}" for a in "XYZ" for b in "XYZ" if a != b))
+_PER_VELOCITY = ("armature", "damping", "friction", "lowerEffortLimit", "upperEffortLimit", "lowerVelocityLimit",
+                 "upperVelocityLimit", "lowerDryFrictionLimit", "upperDryFrictionLimit")
+_PER_POSITION = ("lowerPositionLimit", "upperPositionLimit")
+
+
+def check(rewrites: object, where: str = "sidecar: 'joint_types'") -> dict[str, str]:
+    """``rewrites`` as {joint name: upper-case type}, or a one-line :class:`MechanismError`."""
+    if not isinstance(rewrites, dict):
+        raise MechanismError(f"{where} must be a table of joint name = type, got {rewrites!r}")
+    out = {}
+    for name, kind in rewrites.items():
+        if not isinstance(kind, str) or kind.upper() not in TYPES:
+            raise MechanismError(f"{where}: joint {name!r}: type must be one of SPHERICAL, FIXED, UJOINT_XY ... "
+                                 f"(two different axes among X, Y, Z), got {kind!r}")
+        out[name] = kind.upper()
+    return out
+
+
+def rewrite(model: pin.Model, rewrites: dict[str, str], notices: list[str] | None = None) -> pin.Model:
+    """The tree ``model`` with the joints of ``rewrites`` ({name: type}, :func:`check`) replaced (module docstring).
+    A name that no joint of the tree has is left out, as Gepetto's loader leaves it out, with a sentence in
+    ``notices`` (e.g. ``disney_robot``'s ``left_spherical_free_foot``, spelt ``left_sĥerical_free_foot`` in its
+    URDF: that joint stays a revolute)."""
+    rewrites = check(rewrites)
+    for name in sorted(set(rewrites) - set(model.names[1:])):
+        del rewrites[name]
+        if notices is not None:
+            notices.append(f"sidecar 'joint_types': no joint {name!r} in the tree: left out (the tree keeps its "
+                           "joints as the URDF writes them)")
+    for name in rewrites:
+        if model.joints[model.getJointId(name)].nv != 1:
+            raise MechanismError(f"sidecar: 'joint_types': joint {name!r} is not a 1-dof joint")
+    new = pin.Model()
+    new.name, new.gravity = model.name, model.gravity
+    carrier = {0: 0}  # old joint id -> new joint id carrying its body
+    first = {}  # old joint id -> the first new joint (a universal joint's first revolute)
+    fixed = []
+    kept = []  # (old joint id, new joint id) of joints kept as they are
+    for jid in range(1, model.njoints):
+        name, parent, place = model.names[jid], carrier[model.parents[jid]], model.jointPlacements[jid]
+        kind = rewrites.get(name)
+        jmodel = model.joints[jid]
+        if kind == "SPHERICAL":
+            jmodel = pin.JointModelSpherical()
+        elif kind is not None and kind.startswith("UJOINT_"):
+            a, b = kind[-2], kind[-1]
+            parent = new.addJoint(parent, _AXES[a](), place, f"{name}_{a}")
+            first[jid] = parent
+            jmodel, place, name = _AXES[b](), pin.SE3.Identity(), f"{name}_{b}"
+        nid = new.addJoint(parent, jmodel, place, name)
+        new.appendBodyToJoint(nid, model.inertias[jid], pin.SE3.Identity())
+        carrier[jid] = nid
+        first.setdefault(jid, nid)
+        if kind == "FIXED":
+            fixed.append(nid)
+        if kind is None or kind == "FIXED":
+            kept.append((jid, nid))
+    _copy_joint_numbers(model, new, kept)
+    _copy_frames(model, new, rewrites, carrier, first)
+    if not fixed:
+        return new
+    return pin.buildReducedModel(new, fixed, pin.neutral(new))
+
+
+def _copy_joint_numbers(old: pin.Model, new: pin.Model, kept: list[tuple[int, int]]) -> None:
+    """Armature, damping, friction, effort and velocity limits, position limits of the joints kept."""
+    for field in (*_PER_VELOCITY, *_PER_POSITION):
+        src, dst = getattr(old, field), getattr(new, field).copy()
+        for jid, nid in kept:
+            a, b = old.joints[jid], new.joints[nid]
+            if field in _PER_VELOCITY:
+                dst[b.idx_v : b.idx_v + b.nv] = src[a.idx_v : a.idx_v + a.nv]
+            else:
+                dst[b.idx_q : b.idx_q + b.nq] = src[a.idx_q : a.idx_q + a.nq]
+        setattr(new, field, dst)
+
+
+def _copy_frames(old: pin.Model, new: pin.Model, rewrites: dict[str, str], carrier: dict, first: dict) -> None:
+    """Every frame of ``old`` (but the universe), same name, type and placement, on the joint that now carries
+    it; a universal joint's JOINT frame becomes the JOINT frames of its two revolutes."""
+    index = {}  # old frame id -> new frame id
+    for fid in range(1, len(old.frames)):
+        f = old.frames[fid]
+        parent_frame = index.get(int(f.parentFrame), 0)
+        kind = rewrites.get(old.names[f.parentJoint]) if f.parentJoint else None
+        if f.type == pin.FrameType.JOINT and kind is not None and kind.startswith("UJOINT_"):
+            base = old.names[f.parentJoint]
+            a = new.addFrame(pin.Frame(f"{base}_{kind[-2]}", first[f.parentJoint], parent_frame, pin.SE3.Identity(),
+                                       pin.FrameType.JOINT), False)
+            index[fid] = new.addFrame(pin.Frame(f"{base}_{kind[-1]}", carrier[f.parentJoint], a, pin.SE3.Identity(),
+                                                pin.FrameType.JOINT), False)
+            continue
+        frame = pin.Frame(f.name, carrier[int(f.parentJoint)], parent_frame, pin.SE3(f.placement), f.type)
+        index[fid] = new.addFrame(frame, False)
+
+
+def rewritten_names(rewrites: dict[str, str]) -> dict[str, list[str]]:
+    """{old joint name: the names of the joints that replace it} (none for FIXED)."""
+    out = {}
+    for name, kind in check(rewrites).items():
+        out[name] = [] if kind == "FIXED" else [f"{name}_{kind[-2]}", f"{name}_{kind[-1]}"] if kind != "SPHERICAL" \
+            else [name]
+    return out
+
+
+__all__ = ["TYPES", "check", "rewrite", "rewritten_names"]
