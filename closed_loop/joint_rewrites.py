@@ -9,8 +9,8 @@ at the same joint placement (the URDF joint's origin), the same bodies, inertias
   joint frame), same name;
 * ``UJOINT_AB`` (A, B among X, Y, Z, e.g. ``UJOINT_ZY``): a universal joint, two revolutes about the joint
   frame's axes A then B, named ``NAME_A`` and ``NAME_B`` (the body and every frame of the joint on the second);
-* ``FIXED``: no joint, the bodies welded at the revolute's zero (``pin.buildReducedModel`` at the neutral
-  configuration).
+* ``FIXED``: no joint, the body welded to its parent at the revolute's zero (what ``pin.buildReducedModel``
+  does at the neutral configuration; its JOINT frame becomes a FIXED_JOINT frame).
 
 Types are case-insensitive. A replaced joint keeps none of the revolute's own numbers (damping, armature,
 friction, limits: a ball or universal joint has other coordinates), as in Gepetto's loader; every other
@@ -61,34 +61,36 @@ def rewrite(model: pin.Model, rewrites: dict[str, str], notices: list[str] | Non
             raise MechanismError(f"sidecar: 'joint_types': joint {name!r} is not a 1-dof joint")
     new = pin.Model()
     new.name, new.gravity = model.name, model.gravity
-    carrier = {0: 0}  # old joint id -> new joint id carrying its body
+    carrier = {0: (0, pin.SE3.Identity())}  # old joint id -> (new joint carrying its body, its frame in that joint's)
     first = {}  # old joint id -> the first new joint (a universal joint's first revolute)
-    fixed = []
     kept = []  # (old joint id, new joint id) of joints kept as they are
     for jid in range(1, model.njoints):
-        name, parent, place = model.names[jid], carrier[model.parents[jid]], model.jointPlacements[jid]
+        name = model.names[jid]
+        parent, offset = carrier[model.parents[jid]]
+        place = offset * model.jointPlacements[jid]
         kind = rewrites.get(name)
+        if kind == "FIXED":  # welded at the revolute's zero: its body on the parent joint
+            new.appendBodyToJoint(parent, model.inertias[jid], place)
+            carrier[jid] = (parent, place)
+            first[jid] = parent
+            continue
         jmodel = model.joints[jid]
         if kind == "SPHERICAL":
             jmodel = pin.JointModelSpherical()
-        elif kind is not None and kind.startswith("UJOINT_"):
+        elif kind is not None:  # UJOINT_AB
             a, b = kind[-2], kind[-1]
             parent = new.addJoint(parent, _AXES[a](), place, f"{name}_{a}")
             first[jid] = parent
             jmodel, place, name = _AXES[b](), pin.SE3.Identity(), f"{name}_{b}"
         nid = new.addJoint(parent, jmodel, place, name)
         new.appendBodyToJoint(nid, model.inertias[jid], pin.SE3.Identity())
-        carrier[jid] = nid
+        carrier[jid] = (nid, pin.SE3.Identity())
         first.setdefault(jid, nid)
-        if kind == "FIXED":
-            fixed.append(nid)
-        if kind is None or kind == "FIXED":
+        if kind is None:
             kept.append((jid, nid))
     _copy_joint_numbers(model, new, kept)
     _copy_frames(model, new, rewrites, carrier, first)
-    if not fixed:
-        return new
-    return pin.buildReducedModel(new, fixed, pin.neutral(new))
+    return new
 
 
 def _copy_joint_numbers(old: pin.Model, new: pin.Model, kept: list[tuple[int, int]]) -> None:
@@ -106,20 +108,24 @@ def _copy_joint_numbers(old: pin.Model, new: pin.Model, kept: list[tuple[int, in
 
 def _copy_frames(old: pin.Model, new: pin.Model, rewrites: dict[str, str], carrier: dict, first: dict) -> None:
     """Every frame of ``old`` (but the universe), same name, type and placement, on the joint that now carries
-    it; a universal joint's JOINT frame becomes the JOINT frames of its two revolutes."""
+    it; a universal joint's JOINT frame becomes the JOINT frames of its two revolutes; a fixed joint's JOINT frame
+    becomes a FIXED_JOINT frame on its parent."""
     index = {}  # old frame id -> new frame id
     for fid in range(1, len(old.frames)):
         f = old.frames[fid]
         parent_frame = index.get(int(f.parentFrame), 0)
-        kind = rewrites.get(old.names[f.parentJoint]) if f.parentJoint else None
+        joint = int(f.parentJoint)
+        kind = rewrites.get(old.names[joint]) if joint else None
+        nid, offset = carrier[joint]
         if f.type == pin.FrameType.JOINT and kind is not None and kind.startswith("UJOINT_"):
-            base = old.names[f.parentJoint]
-            a = new.addFrame(pin.Frame(f"{base}_{kind[-2]}", first[f.parentJoint], parent_frame, pin.SE3.Identity(),
+            base = old.names[joint]
+            a = new.addFrame(pin.Frame(f"{base}_{kind[-2]}", first[joint], parent_frame, pin.SE3.Identity(),
                                        pin.FrameType.JOINT), False)
-            index[fid] = new.addFrame(pin.Frame(f"{base}_{kind[-1]}", carrier[f.parentJoint], a, pin.SE3.Identity(),
+            index[fid] = new.addFrame(pin.Frame(f"{base}_{kind[-1]}", nid, a, pin.SE3.Identity(),
                                                 pin.FrameType.JOINT), False)
             continue
-        frame = pin.Frame(f.name, carrier[int(f.parentJoint)], parent_frame, pin.SE3(f.placement), f.type)
+        ftype = pin.FrameType.FIXED_JOINT if kind == "FIXED" and f.type == pin.FrameType.JOINT else f.type
+        frame = pin.Frame(f.name, nid, parent_frame, offset * pin.SE3(f.placement), ftype)
         index[fid] = new.addFrame(frame, False)
 
 
