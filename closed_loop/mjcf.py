@@ -349,8 +349,9 @@ class MjcfReader:
 
     def _skipped_equality(self, e: int) -> bool:
         """Whether equality ``e`` is left out, as MuJoCo leaves it out (a notice in :attr:`notices`): inactive
-        (``active="false"``), or between two bodies that move together (both welded to the world, or to each
-        other: its Jacobian is zero, so MuJoCo makes no row of it)."""
+        (``active="false"``), or between two static bodies (both welded to the world: no dof, so MuJoCo makes no
+        row of it). Two moving bodies welded to each other are not skipped: MuJoCo keeps rows whose Jacobian is
+        zero only to rounding, and the closure is refused as constraining nothing."""
         m = self.mj
         what = f"equality {m.eq(e).name!r}" if m.eq(e).name else f"unnamed equality #{e + 1}"
         if not m.eq_active0[e]:
@@ -361,11 +362,11 @@ class MjcfReader:
             return False
         ids = (int(m.eq_obj1id[e]), int(m.eq_obj2id[e]))
         bodies = [int(m.site_bodyid[i]) for i in ids] if objtype == mujoco.mjtObj.mjOBJ_SITE else list(ids)
-        if int(m.body_weldid[bodies[0]]) != int(m.body_weldid[bodies[1]]):
+        if int(m.body_weldid[bodies[0]]) or int(m.body_weldid[bodies[1]]):
             return False
         names = " and ".join(repr(self._name("body", b)) for b in bodies)
-        where = "both welded to the world" if int(m.body_weldid[bodies[0]]) == 0 else "welded to each other"
-        self.notices.append(f"{what} between bodies {names} ({where}) constrains nothing: skipped, as MuJoCo does")
+        self.notices.append(f"{what} between bodies {names} (both welded to the world) constrains nothing: skipped, "
+                            "as MuJoCo does")
         return True
 
     def mechanism(self, **options: Any) -> ClosedLoopMechanism:

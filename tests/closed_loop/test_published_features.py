@@ -1,0 +1,149 @@
+"""What published models need (our own fixtures, tests/fixtures/mjcf): equalities that constrain nothing
+skipped as MuJoCo skips them, missing mesh files, a plugin the installed MuJoCo lacks, Gepetto's joint type
+rewrites (sidecar ``joint_types``), the verdict line naming every engine left out. Each MJCF fixture is checked
+against MuJoCo loading the same file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import one_line_error, run_closed_loop as run
+
+import closed_loop as cl
+from closed_loop.compare import build_engines, cross_check
+from closed_loop.errors import MechanismError
+from closed_loop.joint_rewrites import rewrite
+from closed_loop.loader import build_tree
+from closed_loop.mjcf import MjcfReader
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf"
+
+
+# ---------------------------------------------------------------- equalities that constrain nothing
+def test_equalities_that_constrain_nothing_are_skipped_as_mujoco_skips_them(capfd):
+    path = FIXTURES / "static_weld.xml"
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    rows = np.flatnonzero(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+    assert m.neq == 3 and set(d.efc_id[rows].tolist()) == {0}  # MuJoCo: rows of the first connect only
+    reader = MjcfReader(path)
+    assert len(reader.closures) == 1 and isinstance(reader.closures[0], cl.PointClosure)
+    assert len(reader.notices) == 2
+    assert "'posts' between bodies 'post_a' and 'post_b' (both welded to the world)" in reader.notices[0]
+    assert "'off' is inactive" in reader.notices[1]
+    code, out, err = run(capfd, "info", path)
+    assert code == 0 and "closures: 1, 3 rows" in out
+    assert err.count("closed-loop info: notice:") == 2 and "constrains nothing: skipped, as MuJoCo does" in err
+
+
+def test_a_static_weld_model_compares_with_mujoco_loading_the_file(capfd):
+    mech = cl.load_path(FIXTURES / "static_weld.xml")
+    engines, skipped = build_engines(mech, str(FIXTURES / "static_weld.xml"))
+    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file"] and not skipped
+    result = cross_check(mech, engines, 8, seed=1)
+    assert result["passes"] and result["rejected"] == 0, result["pairs"]
+
+
+# ---------------------------------------------------------------- missing meshes
+def test_missing_meshes_matter_to_nothing_read_and_mujoco_file_still_runs(tmp_path, capfd):
+    path = FIXTURES / "missing_mesh.xml"
+    assert not (FIXTURES / "absent_meshes").exists()
+    with pytest.raises(ValueError, match="crank.stl"):
+        mujoco.MjModel.from_xml_path(str(path))  # MuJoCo itself cannot load it as it is
+    # MuJoCo's compile of the same file with the mesh geoms taken out by hand: the tree is the same
+    spec = mujoco.MjSpec.from_file(str(path))
+    for geom in [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH]:
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+    m = spec.compile()
+    reader = MjcfReader(path)
+    for name in ("crank_1", "distal_1", "crank_2", "distal_2", "mount"):
+        b = m.body(name).id
+        assert reader.mj.body_mass[b] == m.body_mass[b]
+        np.testing.assert_array_equal(reader.mj.body_inertia[b], m.body_inertia[b])
+    assert m.body("mount").mass[0] == 0.0  # the static mount's inertia would have come from its absent mesh
+    out = tmp_path / "r.json"
+    code, text, err = run(capfd, "compare", path, "--samples", "6", "-o", out)
+    result = json.loads(out.read_text())
+    assert code == 0 and result["passes"] and "mujoco-file" in result["engines"], text
+    assert any("mujoco-file: MuJoCo cannot load the file as it is" in n for n in result["notes"])
+    assert "note: mujoco-file: MuJoCo cannot load the file as it is" in text
+
+
+def test_the_verdict_line_names_every_engine_left_out(tmp_path, capfd):
+    path = FIXTURES / "static_weld.xml"
+    code, text, err = run(capfd, "compare", path, "--samples", "4", "--engines", "pinocchio,mujoco")
+    assert code == 0 and text.splitlines()[-1] == "passes"
+    code, text, err = run(capfd, "compare", FIXTURES / "rewrites.urdf", "--samples", "4")
+    assert code == 0 and text.splitlines()[-1] == "passes (without mujoco-file: left out, see above)"
+
+
+# ---------------------------------------------------------------- plugins
+def test_a_plugin_the_installed_mujoco_lacks_is_named(tmp_path, capfd):
+    path = tmp_path / "plugin.xml"
+    path.write_text('<mujoco><extension><plugin plugin="mujoco.sdf.sdflib"><instance name="sdf"/></plugin>'
+                    '</extension><worldbody><body><joint/><geom size="0.1"/></body></worldbody></mujoco>')
+    line = one_line_error(*run(capfd, "info", path)[::2])
+    assert f"needs the MuJoCo plugin 'mujoco.sdf.sdflib', which the installed MuJoCo ({mujoco.__version__}) lacks" in line
+
+
+# ---------------------------------------------------------------- Gepetto's joint type rewrites
+def test_joint_types_rewrite_the_tree_as_gepetto_does():
+    tree = build_tree(FIXTURES / "rewrites.urdf")
+    new = rewrite(tree, {"ball_a": "SPHERICAL", "u_b": "ujoint_xy", "tab_pin": "FIXED"})
+    assert [new.names[j] for j in range(1, new.njoints)] == ["crank", "ball_a", "rocker", "u_b_X", "u_b_Y"]
+    assert [new.joints[j].shortname() for j in range(1, new.njoints)] == [
+        "JointModelRZ", "JointModelSpherical", "JointModelRY", "JointModelRX", "JointModelRY"]
+    assert new.damping[0] == 0.01  # a kept joint keeps its numbers
+    # the same bodies, inertias and frames at the neutral configuration (the revolutes at zero)
+    d0, d1 = tree.createData(), new.createData()
+    pin.framesForwardKinematics(tree, d0, pin.neutral(tree))
+    pin.framesForwardKinematics(new, d1, pin.neutral(new))
+    for f in tree.frames[1:]:
+        if f.type == pin.FrameType.JOINT and f.name == "u_b":
+            continue  # now u_b_X and u_b_Y, at the same place
+        g = new.getFrameId(f.name, pin.FrameType.FIXED_JOINT if f.name == "tab_pin" else f.type)
+        assert (d0.oMf[tree.getFrameId(f.name, f.type)].inverse() * d1.oMf[g]).isIdentity(1e-15), f.name
+    for name in ("u_b_X", "u_b_Y"):
+        assert d1.oMf[new.getFrameId(name, pin.FrameType.JOINT)].isApprox(d0.oMf[tree.getFrameId("u_b", pin.FrameType.JOINT)])
+    com0, com1 = pin.centerOfMass(tree, d0, pin.neutral(tree)), pin.centerOfMass(new, d1, pin.neutral(new))
+    assert d1.mass[0] == pytest.approx(d0.mass[0], rel=1e-15) and np.allclose(com0, com1, rtol=0, atol=1e-16)
+    # the welded tab: its inertia is now the crank's joint's, about the crank axis as in the URDF tree at zero
+    M0, M1 = pin.crba(tree, d0, pin.neutral(tree)), pin.crba(new, d1, pin.neutral(new))
+    assert M1[0, 0] == pytest.approx(M0[0, 0], rel=1e-14)
+
+
+def test_a_rewritten_model_passes_compare_with_the_mujoco_rebuild():
+    mech = cl.load_path(FIXTURES / "rewrites.urdf")
+    assert mech.independent_coordinates == ("crank",) and mech.rank == 6
+    engines, skipped = build_engines(mech, str(FIXTURES / "rewrites.urdf"))
+    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco"]
+    result = cross_check(mech, engines, 10, seed=3)
+    assert result["passes"], result["pairs"]
+
+
+@pytest.mark.parametrize(("table", "expected"), [
+    ({"ball_a": "BALL"}, "joint 'ball_a': type must be one of SPHERICAL, FIXED, UJOINT_XY"),
+    ({"ball_a": "UJOINT_XX"}, "type must be one of"),
+    ("ball_a", "must be a table of joint name = type"),
+])
+def test_bad_joint_types_are_one_line(table, expected):
+    spec = {"actuated_joints": ["crank"], "joint_types": table,
+            "closures": [{"type": "frame", "frame_a": "coupler_end", "frame_b": "link_b_end"}]}
+    with pytest.raises(MechanismError, match=expected):
+        cl.load(FIXTURES / "rewrites.urdf", spec)
+
+
+def test_a_joint_types_name_not_in_the_tree_is_left_out_with_a_notice():
+    spec = {"actuated_joints": ["crank"], "closures": [{"type": "frame", "frame_a": "coupler_end", "frame_b": "link_b_end"}],
+            "joint_types": {"ball_a": "SPHERICAL", "u_b": "UJOINT_XY", "tab_pin": "FIXED", "left_spherical_foot": "SPHERICAL"}}
+    mech = cl.load(FIXTURES / "rewrites.urdf", spec)
+    assert mech.notices == ("sidecar 'joint_types': no joint 'left_spherical_foot' in the tree: left out (the tree "
+                            "keeps its joints as the URDF writes them)",)
