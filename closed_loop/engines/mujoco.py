@@ -89,10 +89,10 @@ class MujocoEngine:
 def _load_file(path) -> tuple[mujoco.MjModel, str | None]:
     """(MuJoCo's model of the file ``path``, a note or None): the file as MuJoCo loads it; when a file it names
     (a mesh, a texture) is missing, MuJoCo's compile of the file without what only draws
-    (:func:`closed_loop.mjcf.stripped_model`: mesh geoms of bodies whose inertia is explicit or static), said in
+    (:func:`closed_loop.loaders.mjcf.stripped_model`: mesh geoms of bodies whose inertia is explicit or static), said in
     the note; an :class:`EngineError` when even that fails (an inertia comes from the missing mesh)."""
     from closed_loop.errors import MechanismError
-    from closed_loop.mjcf import stripped_model
+    from closed_loop.loaders.mjcf import stripped_model
 
     try:
         return mujoco.MjModel.from_xml_path(str(path)), None

@@ -2,6 +2,7 @@
 
 :mod:`.urdf`: a URDF tree and its TOML sidecar (closures, actuated joints, springs), and
 :func:`~closed_loop.loaders.urdf.load_path` for either file kind; :mod:`.urdf_check`: every number and
-the tree structure of a URDF checked before Pinocchio reads it; :mod:`.mjcf`: an MJCF file as MuJoCo's
-own compiler reads it.
+the tree structure of a URDF checked before Pinocchio reads it; :mod:`.joint_rewrites`: the sidecar's
+``joint_types`` (Gepetto's ``robot.yaml`` ball, universal and fixed rewrites of URDF revolutes); :mod:`.mjcf`:
+an MJCF file as MuJoCo's own compiler reads it.
 """

@@ -27,7 +27,7 @@ and the rest from a sidecar file::
     [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type
     spherical_free_hip = "SPHERICAL"               # a ball at the revolute's origin
     free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
-    toe_rev = "FIXED"                              # welded at zero (closed_loop.joint_rewrites)
+    toe_rev = "FIXED"                              # welded at zero (closed_loop.loaders.joint_rewrites)
 
 ``actuated_joints`` may be empty (a passive mechanism). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
@@ -95,8 +95,8 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
     """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec``."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
     notices: list[str] = []
-    if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.joint_rewrites)
-        from closed_loop.joint_rewrites import rewrite
+    if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
+        from closed_loop.loaders.joint_rewrites import rewrite
 
         model = rewrite(model, spec["joint_types"], notices)
     if "actuated_joints" not in spec:

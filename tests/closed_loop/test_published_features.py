@@ -17,9 +17,9 @@ from conftest import one_line_error, run_closed_loop as run
 import closed_loop as cl
 from closed_loop.compare import build_engines, cross_check
 from closed_loop.errors import MechanismError
-from closed_loop.joint_rewrites import rewrite
-from closed_loop.loader import build_tree
-from closed_loop.mjcf import MjcfReader
+from closed_loop.loaders.joint_rewrites import rewrite
+from closed_loop.loaders.urdf import build_tree
+from closed_loop.loaders.mjcf import MjcfReader
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf"
 
