@@ -86,24 +86,29 @@ class MujocoEngine:
         return self._each(len(q), (), lambda s: abs(mm.closure_terms(mm.assemble_independent(q[s])[0])[0]).max(initial=0.0))
 
 
-def _load_file(path) -> tuple[mujoco.MjModel, str | None]:
-    """(MuJoCo's model of the file ``path``, a note or None): the file as MuJoCo loads it; when a file it names
-    (a mesh, a texture) is missing, MuJoCo's compile of the file without what only draws
-    (:func:`closed_loop.loaders.mjcf.stripped_model`: mesh geoms of bodies whose inertia is explicit or static), said in
-    the note; an :class:`EngineError` when even that fails (an inertia comes from the missing mesh)."""
+def _load_file(path, spins: bool = False) -> tuple[mujoco.MjModel, str | None]:
+    """(MuJoCo's model of the file ``path``, a note or None): the file as MuJoCo loads it (with the spin followers
+    of :mod:`closed_loop.loaders.spin_rods` when the mechanism has them, ``spins``, said in the note); when a file
+    it names (a mesh, a texture) is missing, MuJoCo's compile of the file without what only draws
+    (:func:`closed_loop.loaders.mjcf.compile_mjcf`: mesh geoms of bodies whose inertia is explicit or static),
+    said in the note; an :class:`EngineError` when even that fails (an inertia comes from the missing mesh)."""
     from closed_loop.errors import MechanismError
-    from closed_loop.loaders.mjcf import stripped_model
+    from closed_loop.loaders.mjcf import compile_mjcf
+    from closed_loop.loaders.spin_rods import file_with_followers
 
+    added = (" plus a spin follower per rod with a ball at each end (closed_loop.loaders.spin_rods: three hinges "
+             "and a weld each, half the rod's inertia on it)") if spins else ""
     try:
-        return mujoco.MjModel.from_xml_path(str(path)), None
+        m = file_with_followers(path) if spins else mujoco.MjModel.from_xml_path(str(path))
+        return m, (f"mujoco-file: MuJoCo's compile of the file{added}" if spins else None)
     except ValueError as exc:
         first = str(exc).splitlines()[0]
     try:
-        m = stripped_model(path)
+        m = compile_mjcf(path, spin_rods=spins)
     except MechanismError:
         raise EngineError(f"mujoco-file: MuJoCo cannot load '{path}': {first}") from None
     return m, (f"mujoco-file: MuJoCo cannot load the file as it is ({first}); it runs on MuJoCo's compile of the file "
-               "without the mesh geoms of bodies whose inertia is explicit or static (they only draw and collide)")
+               f"without the mesh geoms of bodies whose inertia is explicit or static (they only draw and collide){added}")
 
 
 class MujocoFileEngine:
@@ -113,7 +118,7 @@ class MujocoFileEngine:
     capabilities = ALL
 
     def __init__(self, path: str, mech, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
-        self.m, self.note = _load_file(path)
+        self.m, self.note = _load_file(path, bool(getattr(mech, "spin_rods", ())))
         self.d = mujoco.MjData(self.m)
         self.pin_model = mech.model
         self.map = CoordinateMap(mech.model, self.m)

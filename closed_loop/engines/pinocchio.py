@@ -86,6 +86,9 @@ def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
     if not mech.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
+    if getattr(mech, "spin_rods", ()):
+        return ("constraintDynamics' proximal iterations diverge on the welds of the rods' spin followers "
+                "(closed_loop.loaders.spin_rods)")
     worst = over_constraint(mech.singular_values, mech.rank)
     if worst:
         return (f"the closures are numerically over-constrained (dropped singular values up to {worst:.2g} of the "

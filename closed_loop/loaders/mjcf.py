@@ -51,7 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import FrameClosure, PointClosure
-from closed_loop.errors import MechanismError
+from closed_loop.errors import FreeJointError, MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.mujoco.coordinates import body_name, joint_name
 from closed_loop.springs import JointDamper, JointSpring
@@ -63,8 +63,21 @@ _FINITE = ("body_pos", "body_quat", "body_mass", "body_inertia", "body_ipos", "b
 
 
 def load_mjcf(path: str | Path, **options: Any) -> ClosedLoopMechanism:
-    """The mechanism of the MJCF file ``path``; ``options`` go to :class:`ClosedLoopMechanism`."""
-    return MjcfReader(path).mechanism(**options)
+    """The mechanism of the MJCF file ``path``; ``options`` go to :class:`ClosedLoopMechanism`. Where a ball
+    joint has free motion inside it that the other joints cannot hold (a rod with a ball at each end), the
+    file is read again with a spin follower per rod (:mod:`.spin_rods`), the spins as independent coordinates."""
+    try:
+        return MjcfReader(path).mechanism(**options)
+    except FreeJointError as exc:
+        if "within a multi-dof joint" not in str(exc):
+            raise
+        reader = MjcfReader(path, spin_rods=True)
+        if not reader.spins:
+            raise
+    options.setdefault("independent_joints", reader.spins)
+    mech = reader.mechanism(**options)
+    mech.spin_rods = tuple(reader.spins)
+    return mech
 
 
 def _one_line(exc: Exception) -> str:
@@ -72,20 +85,26 @@ def _one_line(exc: Exception) -> str:
     return "; ".join(p.strip() for p in str(exc).replace("|", "\n").splitlines() if p.strip())
 
 
-def compile_mjcf(path: str | Path) -> mujoco.MjModel:
+def compile_mjcf(path: str | Path, spin_rods: bool = False) -> mujoco.MjModel:
     """MuJoCo's compiled model of ``path`` as this loader reads it (mesh geoms of explicit-inertia bodies
     and visual files dropped), or a one-line :class:`MechanismError`. MuJoCo's warnings (e.g. "XML contains
     a 'NaN'") are kept from the terminal and from its log file in the working folder; what they warn of
-    is refused here in one line."""
+    is refused here in one line. ``spin_rods``: with a spin follower per rod with a ball at each end
+    (:mod:`.spin_rods`)."""
+    return compile_with_spins(path, spin_rods)[0]
+
+
+def compile_with_spins(path: str | Path, spin_rods: bool = False) -> tuple[mujoco.MjModel, list[str]]:
+    """(:func:`compile_mjcf`'s model, the names of the spin joints added: none unless ``spin_rods``)."""
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda text: None)
     try:
-        return _compile(Path(path))
+        return _compile(Path(path), spin_rods)
     finally:
         mujoco.set_mju_user_warning(previous)
 
 
-def _compile(path: Path) -> mujoco.MjModel:
+def _compile(path: Path, spin_rods: bool) -> tuple[mujoco.MjModel, list[str]]:
     try:
         path.read_bytes().decode("utf-8")
     except OSError as exc:
@@ -106,9 +125,20 @@ def _compile(path: Path) -> mujoco.MjModel:
     _check_spec(spec, path)
     _drop_visuals(spec)
     try:
-        return spec.compile()
+        spins = _add_spin_followers(spec) if spin_rods else []
+        return spec.compile(), spins
     except ValueError as exc:
         raise MechanismError(f"MJCF file '{path}': {_one_line(exc)}") from None
+
+
+def _add_spin_followers(spec: mujoco.MjSpec) -> list[str]:
+    """A spin follower per rod with a ball at each end (:mod:`.spin_rods`); the names of their spin joints."""
+    from closed_loop.loaders import spin_rods
+
+    before = spec.compile()
+    spins = spin_rods.add_followers(spec, before, spin_rods.rods(before))
+    spin_rods.with_keyframes(spec, before, spins)
+    return spins
 
 
 def _missing_plugin(text: str) -> str | None:
@@ -162,18 +192,13 @@ def is_static(body) -> bool:
     return True
 
 
-def stripped_model(path: str | Path) -> mujoco.MjModel:
-    """MuJoCo's own compile of ``path`` without what only draws (:func:`_drop_visuals`): what ``mujoco-file``
-    loads when some mesh file is missing, since no inertia read here comes from those meshes."""
-    return compile_mjcf(path)
-
-
 class MjcfReader:
     """One MJCF file turned into a Pinocchio tree, closures, springs, dampers, actuators, gravity."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, spin_rods: bool = False):
         self.path = Path(path)
-        self.mj = m = compile_mjcf(self.path)
+        self.mj, self.spins = compile_with_spins(self.path, spin_rods)
+        m = self.mj
         self._where = f"MJCF file '{self.path}'"
         self._check_compiled()
         self.model = pin.Model()

@@ -147,3 +147,61 @@ def test_a_joint_types_name_not_in_the_tree_is_left_out_with_a_notice():
     mech = cl.load(FIXTURES / "rewrites.urdf", spec)
     assert mech.notices == ("sidecar 'joint_types': no joint 'left_spherical_foot' in the tree: left out (the tree "
                             "keeps its joints as the URDF writes them)",)
+
+
+# ---------------------------------------------------------------- rods with a ball at each end
+def test_s_s_rods_get_their_spins_as_coordinates():
+    path = FIXTURES / "ss_hexapod.xml"
+    plain = MjcfReader(path)
+    with pytest.raises(cl.FreeJointError, match="within a multi-dof joint"):
+        plain.mechanism()  # the whole balls cannot be held: each rod's spin is free inside its ball
+    mech = cl.load_path(path)
+    spins = tuple(f"ball_{i}_spin" for i in range(6))
+    assert mech.spin_rods == spins
+    assert mech.independent_coordinates == tuple(f"motor_{i}" for i in range(6)) + spins
+    # the spin carries kinetic energy through the rod's axial inertia and the ball's armature only:
+    # M~[spin, spin] = 5e-8 + 1e-4 kg m^2 at the reference (the spin axis is the rod's principal x axis)
+    M = mech.mass_matrix(mech.independent_positions(mech.q_reference))  # independent coordinates
+    np.testing.assert_allclose(np.diag(M)[6:], 5e-8 + 1e-4, rtol=1e-12)
+
+
+def test_s_s_rods_have_mujocos_energy_of_the_file_as_published():
+    """The spin followers share the rods' inertia and are welded to them: the energy of any state is MuJoCo's
+    on the file as published (no follower), armature of the balls included."""
+    from closed_loop import simulate as sim
+    from closed_loop.loaders.spin_rods import file_with_followers
+    from closed_loop.mujoco import CoordinateMap
+
+    path = FIXTURES / "ss_hexapod.xml"
+    mech = cl.load_path(path)
+    with_followers = file_with_followers(path)
+    original = mujoco.MjModel.from_xml_path(str(path))
+    original.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    d = mujoco.MjData(original)
+    cmap = CoordinateMap(mech.model, with_followers)
+    m = with_followers
+    kept = [j for j in range(m.njnt) if not m.joint(j).name.endswith(("_spin", "_swing_1", "_swing_2"))]
+    width = {0: (7, 6), 1: (4, 3)}  # free, ball: (positions, velocities); hinges and slides: 1, 1
+    keep_q = [a for j in kept for a in range(m.jnt_qposadr[j], m.jnt_qposadr[j] + width.get(int(m.jnt_type[j]), (1, 1))[0])]
+    keep_v = [a for j in kept for a in range(m.jnt_dofadr[j], m.jnt_dofadr[j] + width.get(int(m.jnt_type[j]), (1, 1))[1])]
+    rng = np.random.default_rng(5)
+    qr = mech.independent_positions(mech.q_reference)
+    qi, dqi = qr + rng.uniform(-0.2, 0.2, (3, mech.ni)), rng.uniform(-1, 1, (3, mech.ni))
+    q, v, _ = mech.complete_independent(qi, dqi, None)
+    for k in range(3):
+        d.qpos[:] = cmap.q_to_mujoco(q[k])[keep_q]
+        d.qvel[:] = cmap.v_to_mujoco(q[k], v[k])[keep_v]
+        mujoco.mj_forward(original, d)
+        assert sim.kinetic_energy(mech, q[k], v[k]) == pytest.approx(d.energy[1], rel=1e-12)
+        assert sim.energy(mech, q[k], v[k]) - d.energy[0] - d.energy[1] == pytest.approx(0.0, abs=1e-14)
+
+
+def test_an_s_s_hexapod_passes_compare_with_mujoco_loading_the_file():
+    path = FIXTURES / "ss_hexapod.xml"
+    mech = cl.load_path(path)
+    engines, skipped = build_engines(mech, str(path))
+    assert [e.name for e in engines] == ["pinocchio", "mujoco", "mujoco-file"]
+    assert "diverge" in skipped["pinocchio-constraint"]
+    result = cross_check(mech, engines, 6, seed=2)
+    assert result["passes"] and result["rejected"] == 0, result["pairs"]
+    assert any("spin follower" in n for n in result["notes"])

@@ -1,0 +1,191 @@
+r"""Rods with a ball at each end (S-S, and a ball-jointed rod held at one more point): their spin as a coordinate.
+
+A body on a ball joint that is held at exactly one more point (a ``connect`` anchored on it, or one child body
+on a ball joint) spins freely about the line through the two points, its *axis*: that motion changes no
+closure. Where the other joints cannot close the loops with the whole ball held (Pollen Robotics' Reachy
+Mini: six rods, a ball at the horn and a connect at the platform), the spin needs a coordinate of its own.
+It cannot be one of the ball's: MuJoCo's ball armature, :math:`a\,|\omega|^2` on the ball's angular velocity,
+is diagonal only in those velocities, and no three-angle chart of a rotation is (the rotation group is not
+flat), so the ball stays as it is, with its armature, damping and inertia.
+
+Instead each such rod gets a *spin follower*, added to the model before compiling (MuJoCo's compile of the
+file plus these elements, in every engine: Pinocchio's tree is built from it, the MuJoCo rebuild writes that
+tree, ``mujoco-file`` compiles the same spec):
+
+* a body ``BALL_spin`` on the ball's parent body, its frame at the ball's centre with the rod's orientation at
+  ``qpos0``, carrying three hinges: ``BALL_swing_1``, ``BALL_swing_2`` about two axes square to the rod's
+  axis, then ``BALL_spin`` about the axis (so that :math:`R = R_1(q_1) R_2(q_2) R_{axis}(q_{spin})`, regular
+  while the swing :math:`q_2` stays within 90 degrees);
+* a ``weld`` of that body to the rod (its relative pose at ``qpos0``), so that the rod's orientation is the
+  follower's: the ball becomes a dependent joint, ``BALL_spin`` the independent coordinate of the spin
+  (rad; rad/s, its rate), the swings dependent ones.
+
+The follower carries no armature, damping, spring, limit or friction; it takes half of the rod's inertia
+(mass, centre of mass and principal moments as MuJoCo compiles them), the rod keeps the other half. Welded,
+the two move as one body, so the dynamics are the file's exactly (kinetic and potential energy are sums over
+bodies), while the ball and the follower's hinges both carry inertia (no singular mass matrix). Every engine
+computes the same model (``mujoco-file``: MuJoCo's compile of the file plus the same elements). The rods'
+spins carry kinetic energy through the rods' axial inertia and the balls' armature, as MuJoCo simulates them.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+#: the follower's mass (kg) and principal moments (kg m^2): MuJoCo refuses a moving body below 1e-15 of either
+MASS = 2e-15
+INERTIA = 2e-15
+_BALL = mujoco.mjtJoint.mjJNT_BALL
+
+
+class Rod(NamedTuple):
+    """A ball-jointed body held at one more point: its ball joint and body (ids of the compiled model), the ball's
+    centre and the rod's unit axis (to the other point) in the body's frame."""
+
+    joint: int
+    body: int
+    centre: np.ndarray
+    axis: np.ndarray
+
+
+def rods(m: mujoco.MjModel) -> list[Rod]:
+    """The rods of the compiled model ``m`` (module docstring), at ``qpos0``."""
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    out = []
+    for j in np.flatnonzero(m.jnt_type == _BALL):
+        b = int(m.jnt_bodyid[j])
+        if m.body_jntnum[b] != 1:
+            continue
+        points = _held_at(m, d, b)
+        if points is None or len(points) != 1:
+            continue
+        R, p = d.xmat[b].reshape(3, 3), d.xpos[b]
+        centre, other = R.T @ (d.xanchor[j] - p), R.T @ (points[0] - p)
+        length = float(np.linalg.norm(other - centre))
+        if length > 1e-9:
+            out.append(Rod(int(j), b, centre, (other - centre) / length))
+    return out
+
+
+def _held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | None:
+    """World points (at ``qpos0``) where the rigid group of body ``b`` is held besides its own ball: connect
+    anchors and child balls; None when something else holds it (a weld, a child on another joint)."""
+    group = set(np.flatnonzero(m.body_weldid == b).tolist())
+    points = []
+    for c in range(1, m.nbody):
+        if int(m.body_parentid[c]) in group and c not in group:
+            first = int(m.body_jntadr[c])
+            if m.jnt_type[first] != _BALL:
+                return None
+            points.append(d.xanchor[first].copy())
+    for e in range(m.neq):
+        if not m.eq_active0[e]:
+            continue
+        ids = [int(m.eq_obj1id[e]), int(m.eq_obj2id[e])]
+        sites = m.eq_objtype[e] == mujoco.mjtObj.mjOBJ_SITE
+        bodies = [int(m.site_bodyid[i]) for i in ids] if sites else ids
+        mine = [k for k in (0, 1) if bodies[k] in group]
+        if not mine:
+            continue
+        if m.eq_type[e] != mujoco.mjtEq.mjEQ_CONNECT or len(mine) == 2:
+            return None
+        k = mine[0]
+        if sites:
+            points.append(d.site_xpos[ids[k]].copy())
+        else:
+            local = m.eq_data[e, 3 * k : 3 * k + 3]
+            points.append(d.xpos[bodies[k]] + d.xmat[bodies[k]].reshape(3, 3) @ local)
+    return points
+
+
+def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod]) -> list[str]:
+    """Add a spin follower (module docstring) for each rod of ``found`` to ``spec`` (which compiles to ``m``);
+    the names of the spin joints."""
+    spins = []
+    bodies = list(spec.bodies)  # in the compiled order, taken before any body is added
+    for rod in found:
+        body = bodies[rod.body]
+        if not body.name:
+            body.name = f"body_{rod.body}"
+        ball = m.joint(rod.joint).name or body.name
+        parent = bodies[int(m.body_parentid[rod.body])]
+        quat = np.array(m.body_quat[rod.body])
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, quat)
+        follower = parent.add_body(name=f"{ball}_spin", pos=m.body_pos[rod.body] + R.reshape(3, 3) @ rod.centre,
+                                   quat=quat)
+        _share_inertia(spec, body, follower, m, rod)
+        a = np.cross(rod.axis, np.eye(3)[int(np.argmin(np.abs(rod.axis)))])
+        a /= np.linalg.norm(a)
+        for name, axis in ((f"{ball}_swing_1", a), (f"{ball}_swing_2", np.cross(rod.axis, a)),
+                           (f"{ball}_spin", rod.axis)):
+            joint = follower.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=[0.0, 0.0, 0.0])
+            joint.armature = joint.frictionloss = joint.ref = joint.springref = 0.0
+            joint.damping, joint.stiffness, joint.springdamper = np.zeros(3), np.zeros(3), np.zeros(2)
+            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        spec.add_equality(name=f"{ball}_spin_weld", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                          name1=follower.name, name2=body.name)
+        spins.append(f"{ball}_spin")
+    return spins
+
+
+def _share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: Rod) -> None:
+    """Half the rod's compiled inertia (mass, centre of mass, principal moments) to the follower, half kept: the
+    two move as one body (the weld), so the model's dynamics are the same; the follower's hinges and the ball
+    both carry inertia. Where ``inertiafromgeom="true"`` would override an explicit inertia, the follower gets
+    the least inertia MuJoCo accepts instead (:data:`MASS`, :data:`INERTIA`)."""
+    follower.explicitinertial = True
+    if spec.compiler.inertiafromgeom == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE:
+        follower.mass, follower.ipos, follower.inertia = MASS, [0.0, 0.0, 0.0], [INERTIA] * 3
+        return
+    b = rod.body
+    mass, ipos, iquat, inertia = (float(m.body_mass[b]), np.array(m.body_ipos[b]), np.array(m.body_iquat[b]),
+                                  np.array(m.body_inertia[b]))
+    for target, pos in ((body, ipos), (follower, ipos - rod.centre)):
+        target.explicitinertial = True
+        target.mass, target.ipos, target.iquat, target.inertia = 0.5 * mass, pos, iquat, 0.5 * inertia
+        target.fullinertia = [np.nan, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def with_keyframes(spec: mujoco.MjSpec, before: mujoco.MjModel, spins: list[str]) -> None:
+    """Extend the keyframes of ``spec`` (written for ``before``, the model without followers) with the followers'
+    hinges at zero (positions and velocities); the other joints keep their values, in their order."""
+    if not before.nkey:
+        return
+    keys = [(k.name, np.array(before.key_qpos[i]), np.array(before.key_qvel[i])) for i, k in enumerate(spec.keys)]
+    for k in list(spec.keys):
+        spec.delete(k)
+    after = spec.compile()
+    added = {f"{spin[: -len('_spin')]}{tail}" for spin in spins for tail in ("_swing_1", "_swing_2", "_spin")}
+    kept = [j for j in range(after.njnt) if after.joint(j).name not in added]
+    for name, qpos, qvel in keys:
+        new_q, new_v = after.qpos0.copy(), np.zeros(after.nv)
+        for j, k in zip(range(before.njnt), kept):
+            a, b, n = int(before.jnt_qposadr[j]), int(after.jnt_qposadr[k]), _width(before.jnt_type[j])
+            new_q[b : b + n] = qpos[a : a + n]
+            a, b, n = int(before.jnt_dofadr[j]), int(after.jnt_dofadr[k]), _dofs(before.jnt_type[j])
+            new_v[b : b + n] = qvel[a : a + n]
+        spec.add_key(name=name, qpos=new_q, qvel=new_v)
+
+
+def _width(kind: int) -> int:
+    return {mujoco.mjtJoint.mjJNT_FREE: 7, mujoco.mjtJoint.mjJNT_BALL: 4}.get(int(kind), 1)
+
+
+def _dofs(kind: int) -> int:
+    return {mujoco.mjtJoint.mjJNT_FREE: 6, mujoco.mjtJoint.mjJNT_BALL: 3}.get(int(kind), 1)
+
+
+def file_with_followers(path) -> mujoco.MjModel:
+    """MuJoCo's compile of the MJCF file ``path`` as it is (meshes and all) plus the spin followers of its rods
+    (what ``mujoco-file`` loads for a mechanism that has them); MuJoCo's ``ValueError`` when it cannot."""
+    spec = mujoco.MjSpec.from_file(str(path))
+    before = spec.compile()
+    spins = add_followers(spec, before, rods(before))
+    with_keyframes(spec, before, spins)
+    return spec.compile()
