@@ -1,7 +1,7 @@
 r"""Rods with a ball at each end (S-S, and a ball-jointed rod held at one more point): their spin as a coordinate.
 
-A body on a ball joint that is held at exactly one more point (a ``connect`` anchored on it, or one child body
-on a ball joint) spins freely about the line through the two points, its *axis*: that motion changes no
+A body on a ball joint that is held at exactly one more point (``connect`` equalities anchored there, or one child
+body on a ball joint there) spins freely about the line through the two points, its *axis*: that motion changes no
 closure. Where the other joints cannot close the loops with the whole ball held (Pollen Robotics' Reachy
 Mini: six rods, a ball at the horn and a connect at the platform), the spin needs a coordinate of its own.
 It cannot be one of the ball's: MuJoCo's ball armature, :math:`a\,|\omega|^2` on the ball's angular velocity,
@@ -61,8 +61,8 @@ def rods(m: mujoco.MjModel) -> list[Rod]:
         if m.body_jntnum[b] != 1:
             continue
         points = _held_at(m, d, b)
-        if points is None or len(points) != 1:
-            continue
+        if points is None or not points or any(np.linalg.norm(x - points[0]) > 1e-9 for x in points[1:]):
+            continue  # held by something else, or at two points or more (one point may carry several connects)
         R, p = d.xmat[b].reshape(3, 3), d.xpos[b]
         centre, other = R.T @ (d.xanchor[j] - p), R.T @ (points[0] - p)
         length = float(np.linalg.norm(other - centre))
