@@ -86,14 +86,33 @@ def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
     if not mech.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
-    if getattr(mech, "spin_rods", ()):
-        return ("constraintDynamics' proximal iterations diverge on the welds of the rods' spin followers "
-                "(closed_loop.loaders.spin_rods)")
     worst = over_constraint(mech.singular_values, mech.rank)
     if worst:
         return (f"the closures are numerically over-constrained (dropped singular values up to {worst:.2g} of the "
                 "largest), which locks the proximal solver of constraintDynamics")
+    if getattr(mech, "spin_rods", ()):
+        return _spin_followers_converge(mech)
     return None
+
+
+def _spin_followers_converge(mech, iterations: int = 1000) -> str | None:
+    """None when constraintDynamics' proximal iterations converge at the reference (at rest, no force) of a
+    mechanism whose rods have spin followers (:mod:`closed_loop.loaders.spin_rods`), else why not: the
+    followers' hinges carry only the rods' own inertia (Reachy Mini: 1.3e-8 kg m^2 about a rod's axis) beside
+    the balls' armature (1e-3 kg m^2), and the solver may then stall."""
+    models, datas = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
+    for cm in mech.stack.models:
+        models.append(pin.convertToRigidConstraintModel(mech.model, cm))
+        datas.append(models[-1].createData())
+    data = mech.model.createData()
+    pin.initConstraintDynamics(mech.model, data, models, datas)
+    prox = pin.ProximalSettings(1e-12, 1e-8, iterations)
+    zero = np.zeros(mech.model.nv)
+    a = pin.constraintDynamics(mech.model, data, mech.q_reference, zero, zero, models, datas, prox)
+    if prox.iter < iterations and np.all(np.isfinite(a)):
+        return None
+    return (f"constraintDynamics' proximal iterations do not converge on the welds of the rods' spin followers "
+            f"(relative residual {prox.relative_residual:.2g} after {prox.iter} iterations at the reference)")
 
 
 class PinocchioConstraintEngine:

@@ -16,8 +16,9 @@ tree, ``mujoco-file`` compiles the same spec):
   ``qpos0``, carrying three hinges: ``BALL_swing_1``, ``BALL_swing_2`` about two axes square to the rod's
   axis, then ``BALL_spin`` about the axis (so that :math:`R = R_1(q_1) R_2(q_2) R_{axis}(q_{spin})`, regular
   while the swing :math:`q_2` stays within 90 degrees);
-* a ``weld`` of that body to the rod (its relative pose at ``qpos0``), so that the rod's orientation is the
-  follower's: the ball becomes a dependent joint, ``BALL_spin`` the independent coordinate of the spin
+* a ``weld`` of that body to the rod (its relative pose at ``qpos0``; its anchor on the rod's axis 1 m from the
+  ball's centre, so that no row of it is identically zero: Pinocchio's ``constraintDynamics`` diverges on such
+  rows), so that the rod's orientation is the follower's: the ball becomes a dependent joint, ``BALL_spin`` the independent coordinate of the spin
   (rad; rad/s, its rate), the swings dependent ones.
 
 The follower carries no armature, damping, spring, limit or friction; it takes half of the rod's inertia
@@ -128,8 +129,11 @@ def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod]) -> l
             joint.damping, joint.stiffness, joint.springdamper = np.zeros(3), np.zeros(3), np.zeros(2)
             joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
             joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        spec.add_equality(name=f"{ball}_spin_weld", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                          name1=follower.name, name2=body.name)
+        weld = spec.add_equality(name=f"{ball}_spin_weld", type=mujoco.mjtEq.mjEQ_WELD,
+                                 objtype=mujoco.mjtObj.mjOBJ_BODY, name1=follower.name, name2=body.name)
+        data = np.array(weld.data)
+        data[0:3] = rod.centre + rod.axis  # the anchor (on the rod) a unit length along its axis
+        weld.data = data
         spins.append(f"{ball}_spin")
     return spins
 

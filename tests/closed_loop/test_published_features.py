@@ -201,7 +201,7 @@ def test_an_s_s_hexapod_passes_compare_with_mujoco_loading_the_file():
     mech = cl.load_path(path)
     engines, skipped = build_engines(mech, str(path))
     assert [e.name for e in engines] == ["pinocchio", "mujoco", "mujoco-file"]
-    assert "diverge" in skipped["pinocchio-constraint"]
+    assert "proximal iterations do not converge" in skipped["pinocchio-constraint"]
     result = cross_check(mech, engines, 6, seed=2)
     assert result["passes"] and result["rejected"] == 0, result["pairs"]
     assert any("spin follower" in n for n in result["notes"])
