@@ -81,7 +81,7 @@ def evaluate_pairs(mech, engines: list[Engine], samples: int | Samples = 100, se
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
-        "notes": notes(mech),
+        "notes": notes(mech) + [e.note for e in engines if getattr(e, "note", None)],
     }
     return CrossCheck(out, samples, qs, dict(zip(names, values)))
 
