@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pps3_pin.closed_form import dynamics, kernel
+from pps3_pin.closed_form import backends, dynamics
 from pps3_pin.codegen import compiled
 from pps3_pin.mechanism.params import Params
 from pps3_pin.closed_form.model import ClosedFormModel
@@ -49,7 +49,7 @@ def _row(key: str, description: str, unit: str, value: float) -> dict:
 
 def _numpy_kernel(fn):
     """``fn()`` on the numpy back end (the compiled kernel not used)."""
-    with kernel.using_backend("numpy"):
+    with backends.using_backend("numpy"):
         return fn()
 
 
@@ -115,7 +115,7 @@ def compiled_rows(params: Params | None = None, repeats: int = 7, min_time: floa
                c[f"id_batch_{k}"]) for k in BATCHES),
         _row("compiled_fd_batch_100000_us_per_sample", "compiled forward dynamics, batch N=100000", "us/sample",
              c["fd_batch_100000"]),
-        _row("compiled_threads", f"threads of the compiled batches of {2 * kernel.native_module().MIN_SLICE} samples or more",
+        _row("compiled_threads", f"threads of the compiled batches of {2 * backends.native_module().MIN_SLICE} samples or more",
              "", threads),
         _row("compiled_id_batch_100000_threaded_us_per_sample",
              f"compiled inverse dynamics, batch N=100000 on {threads} thread(s), wall time", "us/sample",

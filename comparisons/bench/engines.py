@@ -3,7 +3,7 @@ r"""The bench's engine rows (``pps3 bench``): the compiled closed form, its C ex
 :func:`engine_results` adds to :func:`comparisons.bench.timings.run_bench`'s measurements:
 
 - ``kernel_backend``: the closed-form kernel's back end in this run and why
-  (:func:`pps3_pin.closed_form.kernel.backend_status`: the C extension, or numpy);
+  (:func:`pps3_pin.closed_form.backends.backend_status`: the C extension, or numpy);
 - ``compiled``: rows of :func:`comparisons.bench.compiled.compiled_rows` (single calls, the float
   entry, batches on one thread, the batches of 1e5 split over the kernel's threads in wall time, which
   the batch targets compare, the 4 s simulation with its RK4 loop in C, the numpy back end beside them); the
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pps3_pin.closed_form import kernel
+from pps3_pin.closed_form import backends
 from pps3_pin.codegen import compiled
 from pps3_pin.mechanism.params import Params
 
@@ -108,7 +108,7 @@ def engine_results(p: Params, closed_form: dict[str, Any], pinocchio: dict[str, 
         "simulation_4s_s": sim_s,
         **{key: have[key] for key in ("inverse_dynamics_over_params", "pps3_help_s", "closed_loop_help_s")},
     }
-    return {"kernel_backend": kernel.backend_status(), "compiled": comp, "c_export": c_rows, "mujoco": mj,
+    return {"kernel_backend": backends.backend_status(), "compiled": comp, "c_export": c_rows, "mujoco": mj,
             "mujoco_ratios": ratios, "first_call": first, "startup": start,
             "compiled_targets": check_targets(TARGETS_COMPILED, measured)}
 

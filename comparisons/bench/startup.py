@@ -10,8 +10,8 @@ Each row ``{"key", "description", "unit", "value"}`` is measured in fresh Python
   inflates less than wall time);
 - :func:`first_call_rows`: inside a fresh process, in CPU time of that process (as the warm
   figures, :data:`comparisons.bench.measure.clock`), the import of
-  :mod:`pps3_pin.closed_form.dynamics` (with numpy and the kernel's back end) and the first call of
-  each kind: one forward-dynamics sample ((3,) arrays), an inverse-dynamics batch of 4001, the 4 s
+  :mod:`pps3_pin.closed_form.dynamics` (with numpy; the kernel's back end is chosen on first use) and the first
+  call of each kind (the first one choosing the back end): one forward-dynamics sample ((3,) arrays), an inverse-dynamics batch of 4001, the 4 s
   simulation at 1 ms. The warm figures of the other rows exclude these costs.
 """
 
@@ -34,7 +34,7 @@ _FIRST_CALLS = r"""
 import json, time
 t0 = time.process_time()
 import numpy as np
-from pps3_pin.closed_form import dynamics, kernel
+from pps3_pin.closed_form import backends, dynamics
 from pps3_pin.mechanism.params import Params
 t1 = time.process_time()
 p = Params.paper()
@@ -54,7 +54,7 @@ t6 = time.process_time()
 simulate(sim, tr.qa[0], tr.dqa[0], forces, 0.0, 4.0, 1e-3)
 t7 = time.process_time()
 print(json.dumps({"import_ms": (t1 - t0) * 1e3, "fd_single_us": (t3 - t2) * 1e6,
-                  "id_batch_4001_ms": (t5 - t4) * 1e3, "simulation_4s_s": t7 - t6, "backend": kernel.backend()}))
+                  "id_batch_4001_ms": (t5 - t4) * 1e3, "simulation_4s_s": t7 - t6, "backend": backends.backend()}))
 """
 
 

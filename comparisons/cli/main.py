@@ -48,10 +48,10 @@ class _Version(VersionAction):
     """``--version``: the version, and the closed-form kernel's back end (the kernel is imported only here)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from pps3_pin.closed_form import kernel
+        from pps3_pin.closed_form import backends
 
         print(f"{parser.prog} ({self.distribution}) {version(self.distribution)}\n"
-              f"closed-form kernel: {kernel.backend_status()}")
+              f"closed-form kernel: {backends.backend_status()}")
         parser.exit()
 
 

@@ -19,9 +19,10 @@ Eq. (47), :math:`\tilde M\ddot q_a + \tilde C\dot q_a + \tilde N = \tau_a`, with
 
 :func:`paper_inverse_dynamics` evaluates Eq. (47) along this route, the readable
 reference that the tests hold the fused kernel (:mod:`pps3_pin.closed_form.kernel`) to.
-:func:`inverse_dynamics`, :func:`forward_dynamics` and :func:`force_terms` (the
+``inverse_dynamics``, ``forward_dynamics`` and :func:`force_terms` (the
 inertial :math:`\tilde M\ddot q_a`, Coriolis/centrifugal :math:`\tilde C\dot q_a`, gravity
-:math:`\tilde N_G` and stiffness :math:`\tilde N_K` parts) are the kernel's.
+:math:`\tilde N_G` and stiffness :math:`\tilde N_K` parts) are the kernel's, evaluated on the back end of
+:mod:`pps3_pin.closed_form.backends`.
 
 Forces are in N, along +z for each actuator. Inputs are batches ``(..., 3)``.
 """
@@ -32,7 +33,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pps3_pin.closed_form import kernel
+from pps3_pin.closed_form import backends
 from pps3_pin.closed_form.kernel import ForceTerms
 from pps3_pin.mechanism.params import Params, resolve
 from pps3_pin.mechanism.passive import passive_jacobian, passive_jacobian_dot, passive_joints
@@ -119,12 +120,29 @@ def force_terms(
     qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, params: Params | None = None
 ) -> ForceTerms:
     """Inertial, Coriolis/centrifugal, gravity and stiffness parts of the active forces (Eq. 47), N,
-    from the kernel (:func:`pps3_pin.closed_form.kernel.force_terms`)."""
-    return kernel.force_terms(qa, dqa, ddqa, resolve(params))
+    from the kernel (:func:`pps3_pin.closed_form.backends.force_terms`)."""
+    return backends.force_terms(qa, dqa, ddqa, resolve(params))
 
 
-#: Active forces (Eq. 47) and their solution for the accelerations: the kernel's own functions (no wrapper in
-#: between, the shortest path for one sample; ``params`` None is the paper's). See
-#: :func:`pps3_pin.closed_form.kernel.inverse_dynamics` and :func:`~pps3_pin.closed_form.kernel.forward_dynamics`.
-inverse_dynamics = kernel.inverse_dynamics
-forward_dynamics = kernel.forward_dynamics
+#: the kernel's functions that this module shows as its own (:func:`__getattr__`)
+_KERNEL_FUNCTIONS = ("inverse_dynamics", "forward_dynamics")
+
+
+def __getattr__(name: str):
+    """``inverse_dynamics`` and ``forward_dynamics``: active forces (Eq. 47) and their solution for the
+    accelerations, the kernel's own functions (:func:`pps3_pin.closed_form.backends.inverse_dynamics` and
+    :func:`~pps3_pin.closed_form.backends.forward_dynamics`; ``params`` None is the paper's) with no wrapper in
+    between, the shortest path for one sample. Looked up on first use (which chooses the kernel's back end,
+    :func:`pps3_pin.closed_form.backends.select_backend`), then kept here, and this hook removed (CPython
+    does not specialize the attribute look-ups of a module that has a ``__getattr__``)."""
+    if name not in _KERNEL_FUNCTIONS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    space = globals()
+    for key in _KERNEL_FUNCTIONS:
+        space.setdefault(key, getattr(backends, key))
+    space.pop("__getattr__", None)
+    return space[name]
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_KERNEL_FUNCTIONS})

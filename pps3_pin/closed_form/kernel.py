@@ -30,15 +30,14 @@ attribute/tuple access, with no control flow that depends on the values, so one 
 path serves a single sample (Python floats, microseconds), a batch (numpy arrays, a
 fraction of a microsecond per sample) and code generation. The public scalar entry
 points are :func:`inverse_dynamics_scalar`, :func:`forward_dynamics_scalar` and
-:func:`mass_matrix_scalar` over :func:`constants`; the batched evaluators
-:func:`inverse_dynamics`, :func:`forward_dynamics`, :func:`mass_matrix` and
-:func:`force_terms` (the parts of Eq. 47, by switching gravity, springs, velocities or
-accelerations off) run on the back end chosen by :func:`select_backend`: the C extension compiled
-from this kernel's trace (:mod:`pps3_pin.codegen.native`, the default where it is built; bitwise the
-same numbers) or numpy, through one dispatch, :func:`_batched`. Where the compiled back end is selected
-at import, :func:`inverse_dynamics` and :func:`forward_dynamics` are the extension's callables wrapping
-the Python functions below (:func:`_compiled_entries`): the same calls and results, the common one
-without a Python frame. The geometry
+:func:`mass_matrix_scalar` over :func:`constants`; :func:`evaluate` runs one of them on (..., 3) numpy
+arrays (broadcast, chunked; a single sample in Python floats). This module is the maths alone: pure
+functions of their arguments (the caches of :func:`constants` and :func:`switched` memoize them), no state
+and no work at import. The batched functions of Eq. 47 that users call,
+:func:`~pps3_pin.closed_form.backends.inverse_dynamics`, ``forward_dynamics``, ``mass_matrix`` and
+``force_terms`` (also :mod:`pps3_pin.closed_form.dynamics`'s), live in :mod:`pps3_pin.closed_form.backends`,
+which chooses, on first use or when asked, whether they run :func:`evaluate` or the C extension compiled
+from this module's trace (:mod:`pps3_pin.codegen.native`; bitwise the same numbers). The geometry
 (:math:`A`, :math:`c(s)`, :math:`R`, :math:`P_i`) comes from :mod:`pps3_pin.mechanism.geometry`.
 Tests hold the kernel to the paper's route (:func:`pps3_pin.closed_form.dynamics.paper_inverse_dynamics`),
 to an independent Newton-Euler derivation and to Pinocchio. Inputs are expected inside
@@ -49,12 +48,7 @@ the workspace (:func:`pps3_pin.mechanism.workspace.check_workspace`); out of rea
 from __future__ import annotations
 
 import math
-import os
-import re
-from contextlib import contextmanager
-from functools import lru_cache, update_wrapper
-from importlib import import_module
-from pathlib import Path
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -68,7 +62,6 @@ from pps3_pin.mechanism.geometry import (
     tilt,
     tilt_terms,
 )
-from pps3_pin.errors import Pps3Error
 from pps3_pin.mechanism.params import Params
 
 CHUNK = 8192  #: samples per chunk in batch calls (bounded memory, fits the 1 MiB L2 cache)
@@ -315,93 +308,6 @@ def forward_dynamics_scalar(K: KernelConstants, q1, q2, q3, v1, v2, v3, t1, t2, 
     return _solve_spd3(_mass(K, G), (t1 - b1, t2 - b2, t3 - b3))
 
 
-# ---------------------------------------------------------------- back ends
-#: the evaluators of the functions below: the C extension compiled from this kernel's trace, and numpy
-BACKENDS = ("compiled", "numpy")
-_native = None  #: the extension module (:mod:`pps3_pin.codegen.native`) while "compiled" is selected
-_status = "numpy (not selected yet)"  #: which back end is in use, and why
-
-
-class BackendError(Pps3Error, RuntimeError):
-    """An unknown back end, or the compiled one asked for where it cannot be imported."""
-
-
-def select_backend(name: str | None = None) -> str:
-    """Choose the evaluator of every batched function here (:data:`BACKENDS`) and return its name.
-
-    ``"compiled"``: the C extension :mod:`pps3_pin.codegen.native`, this kernel's trace compiled at
-    install (:mod:`pps3_pin.codegen.extension`; bitwise the same numbers); ``"numpy"``: this module's
-    own evaluation; None (the default, chosen when this module is imported): compiled when the
-    extension can be imported and the environment variable ``PPS3_COMPILED`` is not ``0``, else numpy.
-    Asking for ``"compiled"`` where it cannot be imported raises :class:`BackendError`."""
-    global _native, _status
-    if name is not None and name not in BACKENDS:
-        raise BackendError(f"unknown kernel back end {name!r} (known: {', '.join(BACKENDS)})")
-    if name == "numpy" or name is None and os.environ.get("PPS3_COMPILED", "").strip() == "0":
-        _native = None
-        _status = "numpy (selected)" if name else "numpy (the compiled kernel is switched off by PPS3_COMPILED=0)"
-        return "numpy"
-    try:
-        native = import_module("pps3_pin.codegen.native")
-    except ImportError as exc:
-        why = ("the C extension pps3_pin.codegen.native is not built: was there a C compiler at install?"
-               if isinstance(exc, ModuleNotFoundError) else f"the C extension cannot be imported: {exc}")
-        if name == "compiled":
-            raise BackendError(f"the compiled kernel is not available: {why}") from None
-        _native, _status = None, f"numpy ({why})"
-        return "numpy"
-    stale = _stale_build(native)
-    if stale:
-        if name == "compiled":
-            raise BackendError(f"the compiled kernel is not available: {stale}")
-        _native, _status = None, f"numpy ({stale})"
-        return "numpy"
-    _native, _status = native, "compiled (the C extension pps3_pin.codegen.native)"
-    return "compiled"
-
-
-def _stale_build(native) -> str:
-    """Why the built extension must not be used ('' if it may): its source ``native.c``, where it lies beside
-    the module (a source tree, a wheel), names a digest other than the one compiled in (regenerated, not rebuilt)."""
-    source = Path(native.__file__).with_name("native.c")
-    try:
-        with open(source, encoding="utf-8") as fh:
-            head = fh.read(4096)
-    except OSError:  # no source beside the module: nothing to compare
-        return ""
-    found = re.search(r'^#define SOURCE_DIGEST "([0-9a-f]{16})"$', head, re.M)
-    if found and found.group(1) != getattr(native, "SOURCE_DIGEST", None):
-        return f"the built extension is older than {source}: rebuild it (pip install -e .)"
-    return ""
-
-
-def backend() -> str:
-    """The name of the back end in use (:func:`select_backend`)."""
-    return "numpy" if _native is None else "compiled"
-
-
-def backend_status() -> str:
-    """One line: the back end in use and why, e.g. ``numpy (the compiled kernel is switched off by PPS3_COMPILED=0)``."""
-    return _status
-
-
-def native_module():
-    """The extension module while the compiled back end is selected, else None (for :mod:`pps3_pin.codegen.compiled`)."""
-    return _native
-
-
-@contextmanager
-def using_backend(name: str):
-    """Inside this block the back end ``name`` is selected (:func:`select_backend`); the previous one after it."""
-    global _native, _status
-    saved = _native, _status
-    select_backend(name)
-    try:
-        yield
-    finally:
-        _native, _status = saved
-
-
 def flat_constants(K: KernelConstants) -> np.ndarray:
     """The numbers of K depth first, as the read-only float64 array ``k`` of the compiled kernel."""
 
@@ -411,92 +317,6 @@ def flat_constants(K: KernelConstants) -> np.ndarray:
     k = np.array(walk(K), dtype=float)
     k.flags.writeable = False
     return k
-
-
-_flat = lru_cache(maxsize=64)(flat_constants)  #: flat_constants of the (cached) constant sets
-
-
-@lru_cache(maxsize=32)
-def _prepared(params: Params) -> tuple[KernelConstants, np.ndarray]:
-    K = constants(params)
-    return K, _flat(K)
-
-
-_last: tuple = (object(), None, None)  #: (params, K, k) of the last call: one identity test, no hashing
-
-
-def prepared(params: Params) -> tuple[KernelConstants, np.ndarray]:
-    """``(constants(params), flat_constants(...))`` (``params`` None: the paper's), cached: the last parameter
-    set by identity, then by value."""
-    global _last
-    last = _last
-    if last[0] is not params:
-        last = _last = (params, *_prepared(Params.paper() if params is None else params))
-    return last[1], last[2]
-
-
-def _batched(func, K: KernelConstants, arrays: list, n_out: int) -> np.ndarray:
-    """Run ``func(K, *components, sqrt)`` on (..., 3) arrays, broadcast; compiled when selected, else numpy
-    (chunked; a single sample in Python floats). The public functions below first offer their
-    arguments to the compiled entry as they are (float64 C-contiguous arrays of one shape); this is
-    the path of every other input."""
-    arrays = [np.asarray(a, dtype=float) for a in arrays]
-    native = None if _native is None else getattr(_native, _NATIVE_NAMES[func])
-    if native is None and all(a.shape == (3,) for a in arrays):
-        comps = [x for a in arrays for x in a.tolist()]
-        try:
-            return np.array(func(K, *comps, math.sqrt))
-        except (ValueError, ZeroDivisionError, OverflowError):  # out of reach (|u| >= 1): NaN, as for arrays
-            return np.full(n_out, np.nan)
-    shape = np.broadcast_shapes(*(a.shape for a in arrays))
-    if shape[-1:] != (3,):
-        raise ValueError(f"inputs must be shaped (..., 3), got {shape}")
-    flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 3)) for a in arrays]
-    n = flat[0].shape[0]
-    if native is not None:
-        res = native(_flat(K), *flat)
-        if res is not NotImplemented:  # (no sample at all: the numpy path below)
-            return res.reshape(shape[:-1] + (n_out,))
-    elif n == 1:  # a batch of one: the float path
-        return _batched(func, K, [f[0] for f in flat], n_out).reshape(shape[:-1] + (n_out,))
-    out = np.empty((n, n_out))
-    for lo in range(0, n, CHUNK):
-        comps = [f[lo : lo + CHUNK, j] for f in flat for j in range(3)]
-        with np.errstate(all="ignore"):  # out of reach gives NaN without a warning, as documented
-            res = func(K, *comps, np.sqrt)
-        for j in range(n_out):
-            out[lo : lo + CHUNK, j] = res[j]
-    return out.reshape(shape[:-1] + (n_out,))
-
-
-def inverse_dynamics(qa, dqa, ddqa, params: Params | None = None) -> np.ndarray:
-    r"""Active forces :math:`\tau_a` (N, along +z) of Eq. (47), (..., 3), for qa (m), dqa (m/s), ddqa
-    (m/s^2); ``params`` None: the paper's (:meth:`Params.paper`). Also :func:`pps3_pin.closed_form.dynamics.inverse_dynamics`
-    (the same function), equal to the paper's route :func:`~pps3_pin.closed_form.dynamics.paper_inverse_dynamics`
-    to rounding (tested)."""
-    last = _last
-    if last[0] is params and _native is not None:  # the shortest path: one sample or a batch, compiled
-        out = _native.inverse_dynamics(last[2], qa, dqa, ddqa)
-        if out is not NotImplemented:
-            return out
-    return _batched(inverse_dynamics_scalar, prepared(params)[0], [qa, dqa, ddqa], 3)
-
-
-def mass_matrix(qa, params: Params) -> np.ndarray:
-    r""":math:`\tilde M(q_a)` (Eq. 48), (..., 3, 3), kg."""
-    out = _batched(mass_matrix_scalar, constants(params), [qa], 9)
-    return out.reshape(out.shape[:-1] + (3, 3))
-
-
-def forward_dynamics(qa, dqa, tau, params: Params | None = None) -> np.ndarray:
-    r""":math:`\ddot q_a = \tilde M^{-1}(\tau_a - \tilde C\dot q_a - \tilde N)` (Eq. 47 solved), (..., 3), m/s^2,
-    under forces ``tau`` (N); ``params`` None: the paper's. Also :func:`pps3_pin.closed_form.dynamics.forward_dynamics`."""
-    last = _last
-    if last[0] is params and _native is not None:  # the shortest path: one sample or a batch, compiled
-        out = _native.forward_dynamics(last[2], qa, dqa, tau)
-        if out is not NotImplemented:
-            return out
-    return _batched(forward_dynamics_scalar, prepared(params)[0], [qa, dqa, tau], 3)
 
 
 class ForceTerms(NamedTuple):
@@ -511,22 +331,6 @@ class ForceTerms(NamedTuple):
     def total(self) -> np.ndarray:
         r""":math:`\tau_a = \tilde M\ddot q_a + \tilde C\dot q_a + \tilde N_G + \tilde N_K`."""
         return self.inertial + self.coriolis + self.gravity + self.stiffness
-
-
-def force_terms(qa, dqa, ddqa, params: Params) -> ForceTerms:
-    r"""The parts of Eq. (47) from the kernel with terms switched off: inertial (:math:`\dot q_a = 0`,
-    no gravity or springs), Coriolis/centrifugal (:math:`\ddot q_a = 0`, none), gravity and stiffness
-    (at rest, one of the two)."""
-    K = constants(params)
-    K0 = switched(K, gravity=False, springs=False)
-    qa = np.asarray(qa, dtype=float)
-    zero = np.zeros(np.broadcast_shapes(qa.shape, np.shape(dqa), np.shape(ddqa)))
-    return ForceTerms(
-        _batched(inverse_dynamics_scalar, K0, [qa, zero, ddqa], 3),
-        _batched(inverse_dynamics_scalar, K0, [qa, dqa, zero], 3),
-        _batched(inverse_dynamics_scalar, switched(K, springs=False), [qa, zero, zero], 3),
-        _batched(inverse_dynamics_scalar, switched(K, gravity=False), [qa, zero, zero], 3),
-    )
 
 
 def scalar_forward_dynamics(params: Params):
@@ -544,23 +348,37 @@ def scalar_forward_dynamics(params: Params):
     return f
 
 
-#: the compiled entry of each scalar function (the names of :data:`pps3_pin.codegen.trace.FUNCTIONS`)
-_NATIVE_NAMES = {inverse_dynamics_scalar: "inverse_dynamics", forward_dynamics_scalar: "forward_dynamics",
-                 mass_matrix_scalar: "mass_matrix"}
+def broadcast_rows(arrays: list) -> tuple[tuple, list[np.ndarray]]:
+    """The broadcast shape ``(..., 3)`` of ``arrays`` and each array as float64 C-contiguous rows ``(n, 3)``
+    (a :class:`ValueError` naming the shape when the last axis is not 3)."""
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
+    shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    if shape[-1:] != (3,):
+        raise ValueError(f"inputs must be shaped (..., 3), got {shape}")
+    return shape, [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 3)) for a in arrays]
 
 
-def _compiled_entries() -> None:
-    """Where the compiled back end is selected at import, replace :func:`inverse_dynamics` and
-    :func:`forward_dynamics` by the extension's callables wrapping them (``native.entry``): the same
-    arguments and results, the shortest path (the last parameter set, (..., 3) float64 arrays, the
-    compiled back end still selected) in C without a Python frame, every other call the Python function
-    (``__wrapped__``, whose name, signature and docstring they carry)."""
-    global inverse_dynamics, forward_dynamics
-    make = getattr(_native, "entry", None)
-    if make is not None:
-        inverse_dynamics = update_wrapper(make("inverse_dynamics", inverse_dynamics, globals()), inverse_dynamics)
-        forward_dynamics = update_wrapper(make("forward_dynamics", forward_dynamics, globals()), forward_dynamics)
-
-
-select_backend()  # the default back end (compiled where it is built), chosen here, explicitly
-_compiled_entries()
+def evaluate(func, K: KernelConstants, arrays: list, n_out: int) -> np.ndarray:
+    r"""``func(K, *components, sqrt)`` (one of the ``*_scalar`` functions above) on (..., 3) arrays, broadcast,
+    in numpy: a single sample in Python floats (``math.sqrt``), a batch in chunks of :data:`CHUNK` samples
+    (``np.sqrt``); the ``n_out`` results on the last axis. Out of reach (:math:`|u| \ge 1`) gives NaN on both
+    paths, without a warning."""
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
+    if all(a.shape == (3,) for a in arrays):
+        comps = [x for a in arrays for x in a.tolist()]
+        try:
+            return np.array(func(K, *comps, math.sqrt))
+        except (ValueError, ZeroDivisionError, OverflowError):  # out of reach (|u| >= 1): NaN, as for arrays
+            return np.full(n_out, np.nan)
+    shape, flat = broadcast_rows(arrays)
+    n = flat[0].shape[0]
+    if n == 1:  # a batch of one: the float path
+        return evaluate(func, K, [f[0] for f in flat], n_out).reshape(shape[:-1] + (n_out,))
+    out = np.empty((n, n_out))
+    for lo in range(0, n, CHUNK):
+        comps = [f[lo : lo + CHUNK, j] for f in flat for j in range(3)]
+        with np.errstate(all="ignore"):  # out of reach gives NaN without a warning, as documented
+            res = func(K, *comps, np.sqrt)
+        for j in range(n_out):
+            out[lo : lo + CHUNK, j] = res[j]
+    return out.reshape(shape[:-1] + (n_out,))

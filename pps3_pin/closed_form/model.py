@@ -1,6 +1,7 @@
 """The closed-form model of Zhu et al. 2023 behind the :class:`~pps3_pin.engines.registry.DynamicsModel` protocol.
 
-Dynamics from the fused kernel (:mod:`pps3_pin.closed_form.kernel`, Eq. 47), pose and passive joints from
+Dynamics from the fused kernel (:mod:`pps3_pin.closed_form.kernel`, Eq. 47, on the back end of
+:mod:`pps3_pin.closed_form.backends`), pose and passive joints from
 Eqs. (5)-(17) (:mod:`pps3_pin.mechanism.kinematics`, :mod:`pps3_pin.mechanism.passive`), energies from Eqs. (22), (25),
 (26) (:mod:`pps3_pin.closed_form.energy`).
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from pps3_pin.codegen import compiled
-from pps3_pin.closed_form import energy, kernel
+from pps3_pin.closed_form import backends, energy, kernel
 from pps3_pin.mechanism import kinematics, passive
 from pps3_pin.engines.registry import Capabilities, Energy
 from pps3_pin.mechanism.params import Params, resolve
@@ -27,16 +28,16 @@ class ClosedFormModel:
         self.params = resolve(params)
 
     def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
-        return kernel.inverse_dynamics(qa, dqa, ddqa, self.params)
+        return backends.inverse_dynamics(qa, dqa, ddqa, self.params)
 
     def force_terms(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> kernel.ForceTerms:
-        return kernel.force_terms(qa, dqa, ddqa, self.params)
+        return backends.force_terms(qa, dqa, ddqa, self.params)
 
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return kernel.forward_dynamics(qa, dqa, tau, self.params)
+        return backends.forward_dynamics(qa, dqa, tau, self.params)
 
     def mass_matrix(self, qa: np.ndarray) -> np.ndarray:
-        return kernel.mass_matrix(qa, self.params)
+        return backends.mass_matrix(qa, self.params)
 
     def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return kinematics.platform_pose(qa, self.params)

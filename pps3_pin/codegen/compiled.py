@@ -3,9 +3,9 @@ r"""The compiled closed form beyond the kernel's batched functions: the float en
 The C extension :mod:`pps3_pin.codegen.native` is the kernel's trace compiled at install
 (:mod:`pps3_pin.codegen.extension`: Eq. 47 for :math:`\tau_a` and :math:`\ddot q_a`, :math:`\tilde M` of
 Eq. 48, the kernel's operations in the kernel's order, so results are bitwise equal to the numpy kernel
-inside the workspace). Whether it is used is chosen in one place, the kernel's registry
-(:func:`pps3_pin.closed_form.kernel.select_backend`: compiled where the extension is built and
-``PPS3_COMPILED`` is not ``0``); :func:`pps3_pin.closed_form.kernel.inverse_dynamics`,
+inside the workspace). Whether it is used is chosen in one place, on first use or when asked
+(:func:`pps3_pin.closed_form.backends.select_backend`: compiled where the extension is built and
+``PPS3_COMPILED`` is not ``0``); :func:`pps3_pin.closed_form.backends.inverse_dynamics`,
 ``forward_dynamics`` and ``mass_matrix`` (hence :mod:`pps3_pin.closed_form.dynamics`) call it
 directly. This module adds, on the same selection:
 
@@ -28,32 +28,32 @@ from functools import partial
 
 import numpy as np
 
-from pps3_pin.closed_form import kernel
+from pps3_pin.closed_form import backends, kernel
 from pps3_pin.engines import simulation
 from pps3_pin.errors import WorkspaceError
 
 
 def available() -> bool:
-    """True if the compiled back end is selected (:func:`pps3_pin.closed_form.kernel.backend`)."""
-    return kernel.native_module() is not None
+    """True if the compiled back end is selected (:func:`pps3_pin.closed_form.backends.backend`)."""
+    return backends.native_module() is not None
 
 
 def status() -> str:
-    """One line: the back end in use and why (:func:`pps3_pin.closed_form.kernel.backend_status`)."""
-    return kernel.backend_status()
+    """One line: the back end in use and why (:func:`pps3_pin.closed_form.backends.backend_status`)."""
+    return backends.backend_status()
 
 
 def threads() -> int:
     """The number of threads a batch of ``2 * native.MIN_SLICE`` samples or more is split over (1 without the
     compiled back end)."""
-    native = kernel.native_module()
+    native = backends.native_module()
     return 1 if native is None else native.threads()
 
 
 def set_threads(n: int) -> int:
     """Split large batches over ``n`` threads (``n >= 1``, at most 64; a :class:`ValueError` otherwise) and
     return the previous number; nothing to set (1 returned) without the compiled back end."""
-    native = kernel.native_module()
+    native = backends.native_module()
     if native is None:
         if int(n) < 1:
             raise ValueError("set_threads(): the number of threads must be at least 1")
@@ -75,20 +75,20 @@ def scalar_forward_dynamics(params):
     """A float function ``f(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)`` (m, m/s, N in; m/s^2
     out), compiled when :func:`available` (a C function bound to the constants), else the numpy
     kernel's float path."""
-    native = kernel.native_module()
+    native = backends.native_module()
     if native is None:
         return kernel.scalar_forward_dynamics(params)
-    return partial(native.forward_dynamics_floats, kernel.prepared(params)[1])
+    return partial(native.forward_dynamics_floats, backends.prepared(params)[1])
 
 
 def _prepared_run(forces, params):
     """``(native module, constants, run)`` where ``run(t, x)`` integrates the RK4 loop in C along the grid ``t``
     from the state ``x[0]`` into ``x`` and returns the number of rows done; None when the compiled back end is not
     selected or ``forces`` is not a :class:`~pps3_pin.engines.simulation.PiecewiseLinear` of 3 forces."""
-    native = kernel.native_module()
+    native = backends.native_module()
     if native is None or not isinstance(forces, simulation.PiecewiseLinear) or forces.values.shape[1:] != (3,):
         return None
-    constants = kernel.prepared(params)[1]
+    constants = backends.prepared(params)[1]
     lo, hi = (float(v) for v in params.active_stroke)
     ft = np.ascontiguousarray(forces.t)
     values, slopes = (np.ascontiguousarray(a, dtype=float) for a in (forces.values, forces.slopes))

@@ -23,7 +23,7 @@ RK4 loop, the module), :mod:`pps3_pin.codegen.extension_threads`'s (large batche
 kernel's ``inverse_dynamics`` and ``forward_dynamics``).
 
 ``SOURCE_DIGEST`` (a hash of the generated text, compiled in) lets the kernel notice a build older
-than a ``native.c`` beside it (:func:`pps3_pin.closed_form.kernel.select_backend`). Besides:
+than a ``native.c`` beside it (:func:`pps3_pin.closed_form.backends.select_backend`). Besides:
 ``forward_dynamics_floats(k, q1, .., t3)`` (9 floats in, a tuple of 3 out), and
 ``simulate_rk4``: the closed form's whole RK4 loop (the arithmetic of
 :func:`pps3_pin.engines.simulation.rk4_step_floats`, forces read as a

@@ -1,15 +1,15 @@
 r"""The C of ``native.c`` that calls the kernel without a Python frame (assembled by :mod:`pps3_pin.codegen.extension`).
 
-:data:`ENTRY`: the type ``Entry``, a Python callable that *is* :func:`pps3_pin.closed_form.kernel.inverse_dynamics`
-or ``forward_dynamics`` while the compiled back end is selected at import. It takes the Python
-function's arguments ``(qa, dqa, x, params=None)``; when the kernel's ``_native`` is this module, the
-kernel's ``_last`` names ``params`` (by identity) and the arrays are float64 C-contiguous arrays of one
+:data:`ENTRY`: the type ``Entry``, a Python callable that *is* :func:`pps3_pin.closed_form.backends.inverse_dynamics`
+or ``forward_dynamics`` where the compiled back end is selected when they are first looked up. It takes the
+Python function's arguments ``(qa, dqa, x, params=None)``; when the back ends' ``_native`` is this module, their
+``_last`` names ``params`` (by identity) and the arrays are float64 C-contiguous arrays of one
 shape (..., 3), it runs the compiled entry without a Python frame (one (3,) sample straight to the inline
 kernel); every other call goes to the Python function it wraps (``__wrapped__``), which behaves as before.
 """
 
 ENTRY = r"""
-/* Entry: kernel.inverse_dynamics / forward_dynamics as one callable, without a Python frame on the shortest
+/* Entry: backends.inverse_dynamics / forward_dynamics as one callable, without a Python frame on the shortest
  * path (see pps3_pin.codegen.extension_c). */
 typedef PyObject *(*entry_fn)(PyObject *, PyObject *const *, Py_ssize_t);
 typedef void (*one_fn)(const double *restrict k, const double *restrict x, double *restrict o);
@@ -18,8 +18,8 @@ typedef struct {
     PyObject_HEAD
     vectorcallfunc vectorcall;
     PyObject *fallback; /* the Python function: every call the shortest path does not take */
-    PyObject *globals;  /* the kernel module's namespace: its _native and _last, read at each call */
-    PyObject *native;   /* this module: the shortest path runs only while it is the kernel's _native */
+    PyObject *globals;  /* the back ends' namespace: its _native and _last, read at each call */
+    PyObject *native;   /* this module: the shortest path runs only while it is the back ends' _native */
     PyObject *name;     /* the function's name */
     PyObject *dict;     /* __dict__ (functools.update_wrapper fills it) */
     entry_fn compute;   /* py_inverse_dynamics or py_forward_dynamics */
@@ -165,7 +165,7 @@ static PyTypeObject EntryType = {
 };
 
 /* entry(name, fallback, globals) -> Entry: "inverse_dynamics" or "forward_dynamics", the Python function it
- * wraps, the kernel module's namespace. */
+ * wraps, the namespace of pps3_pin.closed_form.backends. */
 static PyObject *py_entry(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     entry_fn compute;

@@ -16,7 +16,7 @@
 #define N_CONSTANTS 31
 #define BLOCK 64
 #define RELEASE_GIL_FROM 4096
-#define SOURCE_DIGEST "92ab24849351e436"
+#define SOURCE_DIGEST "4abbdc5274938ddd"
 
 /* The block loops are also compiled for AVX2 (4 doubles a vector; chosen at load time where the CPU has
  * it) on x86-64 with GCC or Clang; no FMA either way. GCC schedules them before register allocation too,
@@ -3800,7 +3800,7 @@ static PyObject *py_mass_matrix(PyObject *self, PyObject *const *args, Py_ssize_
     return (PyObject *)out;
 }
 
-/* Entry: kernel.inverse_dynamics / forward_dynamics as one callable, without a Python frame on the shortest
+/* Entry: backends.inverse_dynamics / forward_dynamics as one callable, without a Python frame on the shortest
  * path (see pps3_pin.codegen.extension_c). */
 typedef PyObject *(*entry_fn)(PyObject *, PyObject *const *, Py_ssize_t);
 typedef void (*one_fn)(const double *restrict k, const double *restrict x, double *restrict o);
@@ -3809,8 +3809,8 @@ typedef struct {
     PyObject_HEAD
     vectorcallfunc vectorcall;
     PyObject *fallback; /* the Python function: every call the shortest path does not take */
-    PyObject *globals;  /* the kernel module's namespace: its _native and _last, read at each call */
-    PyObject *native;   /* this module: the shortest path runs only while it is the kernel's _native */
+    PyObject *globals;  /* the back ends' namespace: its _native and _last, read at each call */
+    PyObject *native;   /* this module: the shortest path runs only while it is the back ends' _native */
     PyObject *name;     /* the function's name */
     PyObject *dict;     /* __dict__ (functools.update_wrapper fills it) */
     entry_fn compute;   /* py_inverse_dynamics or py_forward_dynamics */
@@ -3956,7 +3956,7 @@ static PyTypeObject EntryType = {
 };
 
 /* entry(name, fallback, globals) -> Entry: "inverse_dynamics" or "forward_dynamics", the Python function it
- * wraps, the kernel module's namespace. */
+ * wraps, the namespace of pps3_pin.closed_form.backends. */
 static PyObject *py_entry(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     entry_fn compute;

@@ -10,7 +10,7 @@ import pytest
 from comparisons.bench.engines import PAPER_STEPS, TARGETS_COMPILED, check_targets
 from comparisons.bench.timings import TARGETS, format_report, peak_memory
 from comparisons.cli.main import main
-from pps3_pin.closed_form import kernel
+from pps3_pin.closed_form import backends
 from pps3_pin.codegen import compiled
 
 FIELDS = {
@@ -52,7 +52,7 @@ def test_bench_quick_json_has_every_field(tmp_path, capsys):
     out = capsys.readouterr().out
     data = json.loads(path.read_text())
     assert set(data) == set(FIELDS) | set(LISTS) | {"kernel_backend"}
-    assert data["kernel_backend"] == kernel.backend_status() and f"closed-form kernel: {kernel.backend()}" in out
+    assert data["kernel_backend"] == backends.backend_status() and f"closed-form kernel: {backends.backend()}" in out
     for section, keys in FIELDS.items():
         assert set(data[section]) == keys, section
     assert data["settings"]["quick"] is True
@@ -87,7 +87,7 @@ def quick(tmp_path_factory):
     return json.loads(path.read_text())
 
 
-@pytest.mark.skipif(kernel.backend() != "compiled", reason=f"compiled path not in use: {kernel.backend_status()}")
+@pytest.mark.skipif(backends.backend() != "compiled", reason=f"compiled path not in use: {backends.backend_status()}")
 def test_bench_quick_engine_rows_ratios_and_compiled_targets(quick, capsys):
     """The compiled, C-export and MuJoCo rows of the same run, their ratios and the compiled path's targets."""
     data, out = quick, format_report(quick)
@@ -126,7 +126,7 @@ def test_bench_quick_engine_rows_ratios_and_compiled_targets(quick, capsys):
     assert by_name["pps3_help_s"]["measured"] == start["pps3_help_s"]
     first = {r["key"]: r for r in data["first_call"]}
     assert set(first) == {"first_import_ms", "first_fd_single_us", "first_id_batch_4001_ms", "first_simulation_4s_s"}
-    assert all(f"{kernel.backend()} kernel" in r["description"] for r in first.values())
+    assert all(f"{backends.backend()} kernel" in r["description"] for r in first.values())
     for r in data["first_call"] + data["startup"]:
         assert set(r) == {"key", "description", "unit", "value"} and positive(r["value"]) and r["description"] in out
     for t in data["compiled_targets"]:

@@ -11,6 +11,7 @@ import pytest
 
 from comparisons.crosscheck.samplers import standard_set
 from pps3_pin.closed_form import dynamics
+from pps3_pin.closed_form import backends as B
 from pps3_pin.closed_form import kernel as F
 from pps3_pin.codegen import compiled, extension
 from pps3_pin.codegen import trace as codegen
@@ -31,13 +32,13 @@ def other(params):
 @pytest.fixture(scope="module")
 def workspace(params):
     s = standard_set(params, n_uniform=3000, seed=7)
-    tau = _numpy(F.inverse_dynamics, s.qa, s.dqa, s.ddqa, params)
+    tau = _numpy(B.inverse_dynamics, s.qa, s.dqa, s.ddqa, params)
     return s.qa, s.dqa, s.ddqa, tau
 
 
 def _numpy(fn, *args):
     """The numpy kernel alone (the numpy back end selected for the call)."""
-    with F.using_backend("numpy"):
+    with B.using_backend("numpy"):
         return fn(*args)
 
 
@@ -60,7 +61,7 @@ def test_flat_constants_follow_the_traced_order(params, other):
         k = F.flat_constants(K)
         assert k.tolist() == codegen.flatten_constants(K) and not k.flags.writeable
         _, flat = codegen.symbolic_constants(codegen.Graph(), K)
-        assert flat == k.tolist() and F.prepared(p)[0] == K and F.prepared(p)[1].tolist() == flat
+        assert flat == k.tolist() and B.prepared(p)[0] == K and B.prepared(p)[1].tolist() == flat
     if compiled.available():
         assert _native().N_CONSTANTS == len(F.flat_constants(F.constants(params)))
 
@@ -70,18 +71,18 @@ def test_flat_constants_follow_the_traced_order(params, other):
 def test_compiled_equals_numpy_kernel_bitwise(params, other, workspace, which):
     p = params if which == "paper" else other
     qa, dqa, ddqa, tau = workspace
-    ref_id = _numpy(F.inverse_dynamics, qa, dqa, ddqa, p)
-    ref_fd = _numpy(F.forward_dynamics, qa, dqa, tau, p)
-    ref_m = _numpy(F.mass_matrix, qa, p)
+    ref_id = _numpy(B.inverse_dynamics, qa, dqa, ddqa, p)
+    ref_fd = _numpy(B.forward_dynamics, qa, dqa, tau, p)
+    ref_m = _numpy(B.mass_matrix, qa, p)
     assert len(qa) > 3000 and np.isfinite(ref_fd).all()
-    np.testing.assert_array_equal(F.inverse_dynamics(qa, dqa, ddqa, p), ref_id)
-    np.testing.assert_array_equal(F.forward_dynamics(qa, dqa, tau, p), ref_fd)
-    np.testing.assert_array_equal(F.mass_matrix(qa, p), ref_m)
+    np.testing.assert_array_equal(B.inverse_dynamics(qa, dqa, ddqa, p), ref_id)
+    np.testing.assert_array_equal(B.forward_dynamics(qa, dqa, tau, p), ref_fd)
+    np.testing.assert_array_equal(B.mass_matrix(qa, p), ref_m)
     f = compiled.scalar_forward_dynamics(p)
     for i in range(0, len(qa), 53):  # single samples: the (3,) entry points and the float entry
-        np.testing.assert_array_equal(F.inverse_dynamics(qa[i], dqa[i], ddqa[i], p), ref_id[i])
-        np.testing.assert_array_equal(F.forward_dynamics(qa[i], dqa[i], tau[i], p), ref_fd[i])
-        np.testing.assert_array_equal(F.mass_matrix(qa[i], p), ref_m[i])
+        np.testing.assert_array_equal(B.inverse_dynamics(qa[i], dqa[i], ddqa[i], p), ref_id[i])
+        np.testing.assert_array_equal(B.forward_dynamics(qa[i], dqa[i], tau[i], p), ref_fd[i])
+        np.testing.assert_array_equal(B.mass_matrix(qa[i], p), ref_m[i])
         assert f(*qa[i].tolist(), *dqa[i].tolist(), *tau[i].tolist()) == tuple(ref_fd[i].tolist())
         q, v, t = qa[i].tolist(), dqa[i].tolist(), tau[i].tolist()  # the numpy kernel's float path itself
         assert tuple(ref_fd[i].tolist()) == F.forward_dynamics_scalar(F.constants(p), *q, *v, *t, __import__("math").sqrt)
@@ -97,7 +98,7 @@ def test_dynamics_calls_the_compiled_entry(params, workspace, monkeypatch):
             fn = getattr(native, name)
             return lambda *a: calls.append(name) or fn(*a)
 
-    monkeypatch.setattr(F, "_native", Spy())
+    monkeypatch.setattr(B, "_native", Spy())
     out = dynamics.forward_dynamics(qa[5], dqa[5], tau[5], params)
     dynamics.inverse_dynamics(qa[:9], dqa[:9], ddqa[:9], params)
     dynamics.inverse_dynamics(qa[:9].tolist(), dqa[0], ddqa[:9], params)  # converted, broadcast, then compiled
@@ -109,13 +110,13 @@ def test_alternating_parameter_sets_and_the_default(params, other, workspace):
     """The last parameter set is remembered by identity: alternating sets, and None (the paper's), stay right."""
     qa, dqa, ddqa, _ = workspace
     x = (qa[11], dqa[11], ddqa[11])
-    ref = {id(p): _numpy(F.inverse_dynamics, *x, p) for p in (params, other)}
+    ref = {id(p): _numpy(B.inverse_dynamics, *x, p) for p in (params, other)}
     for p in (params, other, other, params, None, other, None):
         want = ref[id(params if p is None else p)]
         np.testing.assert_array_equal(dynamics.inverse_dynamics(*x, p), want)
         np.testing.assert_array_equal(dynamics.forward_dynamics(qa[:3], dqa[:3], np.tile(want, (3, 1)), p)[0],
-                                      _numpy(F.forward_dynamics, qa[0], dqa[0], want, params if p is None else p))
-    assert dynamics.forward_dynamics is F.forward_dynamics  # no wrapper on the shortest path
+                                      _numpy(B.forward_dynamics, qa[0], dqa[0], want, params if p is None else p))
+    assert dynamics.forward_dynamics is B.forward_dynamics  # no wrapper on the shortest path
 
 
 @compiled_only
@@ -123,32 +124,32 @@ def test_batch_shapes_blocks_and_broadcasting(params, workspace):
     qa, dqa, ddqa, _ = workspace
     n = 4096 + 2 * _native().BLOCK + 5  # partial blocks, and a batch run with the GIL released
     q, v, a = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa))
-    ref = _numpy(F.inverse_dynamics, q, v, a, params)
-    np.testing.assert_array_equal(F.inverse_dynamics(q, v, a, params), ref)
-    got = F.inverse_dynamics(q[:4 * 1029].reshape(4, -1, 3), v[:4116].reshape(4, -1, 3), a[:4116].reshape(4, -1, 3),
+    ref = _numpy(B.inverse_dynamics, q, v, a, params)
+    np.testing.assert_array_equal(B.inverse_dynamics(q, v, a, params), ref)
+    got = B.inverse_dynamics(q[:4 * 1029].reshape(4, -1, 3), v[:4116].reshape(4, -1, 3), a[:4116].reshape(4, -1, 3),
                              params)
     np.testing.assert_array_equal(got, ref[:4116].reshape(4, -1, 3))
-    np.testing.assert_array_equal(F.inverse_dynamics(q[::2], v[0], a[:1], params),
-                                  _numpy(F.inverse_dynamics, q[::2], v[0], a[:1], params))
-    np.testing.assert_array_equal(F.mass_matrix(q[7:8], params), _numpy(F.mass_matrix, q[7:8], params))
-    np.testing.assert_array_equal(F.forward_dynamics(q[3].astype(np.float32), v[3], a[3], params),
-                                  _numpy(F.forward_dynamics, q[3].astype(np.float32), v[3], a[3], params))
-    assert F.mass_matrix(q[:0], params).shape == (0, 3, 3) and F.inverse_dynamics(q[:1], v[:1], a[:1], params).shape == (1, 3)
+    np.testing.assert_array_equal(B.inverse_dynamics(q[::2], v[0], a[:1], params),
+                                  _numpy(B.inverse_dynamics, q[::2], v[0], a[:1], params))
+    np.testing.assert_array_equal(B.mass_matrix(q[7:8], params), _numpy(B.mass_matrix, q[7:8], params))
+    np.testing.assert_array_equal(B.forward_dynamics(q[3].astype(np.float32), v[3], a[3], params),
+                                  _numpy(B.forward_dynamics, q[3].astype(np.float32), v[3], a[3], params))
+    assert B.mass_matrix(q[:0], params).shape == (0, 3, 3) and B.inverse_dynamics(q[:1], v[:1], a[:1], params).shape == (1, 3)
     with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
-        F.inverse_dynamics(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), params)
+        B.inverse_dynamics(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), params)
 
 
 @compiled_only
 def test_out_of_reach_gives_nan_like_the_numpy_kernel(params):
     far = np.array([0.0, 1.0, -1.0])  # |u| > 1
-    assert np.isnan(_numpy(F.inverse_dynamics, far, far, far, params)).all()
-    assert np.isnan(F.inverse_dynamics(far, far, far, params)).all()
-    assert np.isnan(F.forward_dynamics(np.tile(far, (3, 1)), far, far, params)).all()
+    assert np.isnan(_numpy(B.inverse_dynamics, far, far, far, params)).all()
+    assert np.isnan(B.inverse_dynamics(far, far, far, params)).all()
+    assert np.isnan(B.forward_dynamics(np.tile(far, (3, 1)), far, far, params)).all()
 
 
 @compiled_only
 def test_the_entries_refuse_what_they_cannot_take(params):
-    native, k = _native(), F.prepared(params)[1]
+    native, k = _native(), B.prepared(params)[1]
     x = np.full(3, 0.01)
     assert native.inverse_dynamics(k[:-1], x, x, x) is NotImplemented  # wrong constants
     assert native.inverse_dynamics(k, x, x, x.reshape(1, 3)) is NotImplemented  # shapes differ
@@ -170,16 +171,16 @@ def test_without_the_extension_the_numpy_kernel_runs(params, workspace):
         "import sys, json; sys.modules['pps3_pin.codegen.native'] = None\n"  # the import is blocked
         "import numpy as np\n"
         "from pps3_pin.codegen import compiled\n"
-        "from pps3_pin.closed_form import dynamics, kernel\n"
+        "from pps3_pin.closed_form import backends, dynamics\n"
         "from pps3_pin.mechanism.params import Params\n"
         "x = np.array(json.loads(sys.stdin.read()))\n"
         "p = Params.paper()\n"
         "f = compiled.scalar_forward_dynamics(p)\n"
         "try:\n"
-        "    kernel.select_backend('compiled'); refused = ''\n"
-        "except kernel.BackendError as exc:\n"
+        "    backends.select_backend('compiled'); refused = ''\n"
+        "except backends.BackendError as exc:\n"
         "    refused = str(exc)\n"
-        "print(json.dumps({'backend': kernel.backend(), 'status': kernel.backend_status(), 'refused': refused,\n"
+        "print(json.dumps({'backend': backends.backend(), 'status': backends.backend_status(), 'refused': refused,\n"
         "  'id': dynamics.inverse_dynamics(x[0], x[1], x[2], p).tolist(),\n"
         "  'fd': dynamics.forward_dynamics(x[0][7], x[1][7], x[3][7], p).tolist(),\n"
         "  'fd_float': list(f(*x[0][7], *x[1][7], *x[3][7]))}))\n"
@@ -189,17 +190,17 @@ def test_without_the_extension_the_numpy_kernel_runs(params, workspace):
     got = json.loads(out.stdout)
     assert got["backend"] == "numpy" and "the C extension pps3_pin.codegen.native is not built" in got["status"]
     assert got["refused"].startswith("the compiled kernel is not available: the C extension")
-    np.testing.assert_array_equal(got["id"], _numpy(F.inverse_dynamics, qa[:50], dqa[:50], ddqa[:50], params))
-    np.testing.assert_array_equal(got["fd"], _numpy(F.forward_dynamics, qa[7], dqa[7], tau[7], params))  # bitwise
+    np.testing.assert_array_equal(got["id"], _numpy(B.inverse_dynamics, qa[:50], dqa[:50], ddqa[:50], params))
+    np.testing.assert_array_equal(got["fd"], _numpy(B.forward_dynamics, qa[7], dqa[7], tau[7], params))  # bitwise
     np.testing.assert_allclose(got["fd_float"], ddqa[7], atol=1e-9)
 
 
 def test_switched_off_by_the_environment():
     code = (
-        "import sys, numpy as np; from pps3_pin.closed_form import dynamics, kernel; "
+        "import sys, numpy as np; from pps3_pin.closed_form import backends, dynamics; "
         "from pps3_pin.mechanism.params import Params; "
         "t = dynamics.inverse_dynamics(np.full(3, 0.01), np.zeros(3), np.zeros(3), Params.paper()); "
-        "print(kernel.backend(), 'pps3_pin.codegen.native' in sys.modules, np.isfinite(t).all())"
+        "print(backends.backend(), 'pps3_pin.codegen.native' in sys.modules, np.isfinite(t).all())"
     )
     env = {**os.environ, "PPS3_COMPILED": "0"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
@@ -209,23 +210,23 @@ def test_switched_off_by_the_environment():
 def test_version_says_which_kernel_runs():
     code = "import sys; from comparisons.cli.main import main; sys.exit(main(['--version']))"
     for env, expect in (({**os.environ, "PPS3_COMPILED": "0"}, "numpy (the compiled kernel is switched off by PPS3_COMPILED=0)"),
-                        (os.environ, F.backend_status())):
+                        (os.environ, B.backend_status())):
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         assert out.stdout.splitlines()[1] == f"closed-form kernel: {expect}"
 
 
 def test_select_and_using_backend(params):
-    before = F.backend()
+    before = B.backend()
     x = np.full(3, 0.01)
-    with F.using_backend("numpy"):
-        assert F.backend() == "numpy" and F.backend_status() == "numpy (selected)" and not compiled.available()
+    with B.using_backend("numpy"):
+        assert B.backend() == "numpy" and B.backend_status() == "numpy (selected)" and not compiled.available()
         assert compiled.try_simulate(x, x, None, 0.0, 1.0, 0.1, params, None) is None
-        np.testing.assert_array_equal(F.inverse_dynamics(x, x, x, params),
+        np.testing.assert_array_equal(B.inverse_dynamics(x, x, x, params),
                                       F.inverse_dynamics_scalar(F.constants(params), *x, *x, *x, np.sqrt))
-    assert F.backend() == before
-    with pytest.raises(F.BackendError, match="unknown kernel back end 'fast'"):
-        F.select_backend("fast")
-    assert F.backend() == before
+    assert B.backend() == before
+    with pytest.raises(B.BackendError, match="unknown kernel back end 'fast'"):
+        B.select_backend("fast")
+    assert B.backend() == before
 
 
 def test_a_build_older_than_its_source_is_not_used(tmp_path, monkeypatch):
@@ -241,13 +242,13 @@ def test_a_build_older_than_its_source_is_not_used(tmp_path, monkeypatch):
     with monkeypatch.context() as m:
         m.setitem(sys.modules, "pps3_pin.codegen.native", fake)
         m.delenv("PPS3_COMPILED", raising=False)
-        assert F.select_backend() == "numpy" and "the built extension is older than" in F.backend_status()
-        with pytest.raises(F.BackendError, match="rebuild it"):
-            F.select_backend("compiled")
+        assert B.select_backend() == "numpy" and "the built extension is older than" in B.backend_status()
+        with pytest.raises(B.BackendError, match="rebuild it"):
+            B.select_backend("compiled")
         fake.SOURCE_DIGEST = "0" * 16  # the same digest: used
-        assert F.select_backend() == "compiled" and F.native_module() is fake
-    F.select_backend()  # the real default again
-    assert F.native_module() is not fake
+        assert B.select_backend() == "compiled" and B.native_module() is fake
+    B.select_backend()  # the real default again
+    assert B.native_module() is not fake
 
 
 def test_tracer_refuses_value_dependent_branches():
@@ -271,7 +272,7 @@ def test_compiled_simulation_equals_the_python_simulator(params):
     from pps3_pin.mechanism.trajectory import paper_trajectory
 
     tr = paper_trajectory(params)
-    forces = PiecewiseLinear(tr.t, F.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
+    forces = PiecewiseLinear(tr.t, B.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
     ref = _numpy(simulate, Simulator(ClosedFormModel(params)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3)
     got = simulate(Simulator(ClosedFormModel(params)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3)
     assert got.t.shape == (501,)
@@ -298,7 +299,7 @@ def test_the_c_loop_in_pieces_gives_the_states_of_one_run(params):
 
     model = ClosedFormModel(params)
     tr = paper_trajectory(params)
-    forces = PiecewiseLinear(tr.t, F.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
+    forces = PiecewiseLinear(tr.t, B.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
     whole = model.native_simulation(tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3)
     pieces = list(model.native_pieces(tr.qa[0], tr.dqa[0], forces, 0.0, 0.5, 1e-3, chunk=7))
     assert len(pieces) == 72 and pieces[0].t[0] == 0.0 and pieces[-1].t[-1] == 0.5

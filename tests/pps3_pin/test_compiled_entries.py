@@ -12,7 +12,7 @@ import pytest
 
 from comparisons.crosscheck.samplers import standard_set
 from pps3_pin.closed_form import dynamics
-from pps3_pin.closed_form import kernel as F
+from pps3_pin.closed_form import backends as B
 from pps3_pin.codegen import compiled
 
 compiled_only = pytest.mark.skipif(not compiled.available(), reason=f"compiled path not in use: {compiled.status()}")
@@ -22,23 +22,23 @@ ENTRIES = ("inverse_dynamics", "forward_dynamics")
 @pytest.fixture(scope="module")
 def samples(params):
     s = standard_set(params, n_uniform=500, seed=3)
-    with F.using_backend("numpy"):
-        tau = F.inverse_dynamics(s.qa, s.dqa, s.ddqa, params)
+    with B.using_backend("numpy"):
+        tau = B.inverse_dynamics(s.qa, s.dqa, s.ddqa, params)
     return s.qa, s.dqa, s.ddqa, tau
 
 
 def _numpy(fn, *args, **kwargs):
-    with F.using_backend("numpy"):
+    with B.using_backend("numpy"):
         return fn(*args, **kwargs)
 
 
 @compiled_only
 @pytest.mark.parametrize("name", ENTRIES)
 def test_the_entries_carry_the_python_functions_name_signature_and_doc(name):
-    f = getattr(F, name)
+    f = getattr(B, name)
     py = f.__wrapped__
     assert type(f).__name__ == "Entry" and inspect.isfunction(py) and getattr(dynamics, name) is f
-    assert (f.__name__, f.__qualname__, f.__module__, f.__doc__) == (name, name, "pps3_pin.closed_form.kernel", py.__doc__)
+    assert (f.__name__, f.__qualname__, f.__module__, f.__doc__) == (name, name, "pps3_pin.closed_form.backends", py.__doc__)
     assert inspect.signature(f) == inspect.signature(py)
     assert list(inspect.signature(f).parameters) == ["qa", "dqa", "ddqa" if name == "inverse_dynamics" else "tau", "params"]
     assert pickle.loads(pickle.dumps(f)) is f and repr(f) == f"<compiled kernel function {name}>"
@@ -52,7 +52,7 @@ def test_the_entries_carry_the_python_functions_name_signature_and_doc(name):
 @compiled_only
 @pytest.mark.parametrize("name", ENTRIES)
 def test_every_call_gives_what_the_python_function_gives(params, samples, name):
-    f = getattr(F, name)
+    f = getattr(B, name)
     py = f.__wrapped__
     qa, dqa, ddqa, tau = samples
     third = ddqa if name == "inverse_dynamics" else tau
@@ -93,15 +93,15 @@ def test_batches_on_any_number_of_threads_give_the_numpy_kernels_numbers(params,
     qa, dqa, ddqa, tau = samples
     n = 5 * native.MIN_SLICE + 37  # five slices at most, the last one longer
     q, v, a, t = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa, tau))
-    ref_id, ref_fd, ref_m = _numpy(F.inverse_dynamics, q, v, a, params), _numpy(F.forward_dynamics, q, v, t, params), \
-        _numpy(F.mass_matrix, q, params)
+    ref_id, ref_fd, ref_m = _numpy(B.inverse_dynamics, q, v, a, params), _numpy(B.forward_dynamics, q, v, t, params), \
+        _numpy(B.mass_matrix, q, params)
     before = compiled.threads()
     for count in (1, 2, 3, 5, 64):
         with compiled.using_threads(count):
             assert compiled.threads() == count
-            np.testing.assert_array_equal(F.inverse_dynamics(q, v, a, params), ref_id)
-            np.testing.assert_array_equal(F.forward_dynamics(q, v, t, params), ref_fd)
-            np.testing.assert_array_equal(F.mass_matrix(q, params), ref_m)
+            np.testing.assert_array_equal(B.inverse_dynamics(q, v, a, params), ref_id)
+            np.testing.assert_array_equal(B.forward_dynamics(q, v, t, params), ref_fd)
+            np.testing.assert_array_equal(B.mass_matrix(q, params), ref_m)
     assert compiled.threads() == before >= 1
     with compiled.using_threads(1000):
         assert compiled.threads() == 64  # at most 64
@@ -111,7 +111,7 @@ def test_batches_on_any_number_of_threads_give_the_numpy_kernels_numbers(params,
 
 
 def test_without_the_compiled_back_end_one_thread():
-    with F.using_backend("numpy"):
+    with B.using_backend("numpy"):
         assert compiled.threads() == 1 and compiled.set_threads(4) == 1
         with pytest.raises(ValueError, match="at least 1"):
             compiled.set_threads(0)
@@ -139,12 +139,12 @@ def test_batches_from_several_python_threads_with_their_own_parameters(params, s
     n = 2 * native.MIN_SLICE + 5
     q, v, a = (np.resize(x, (n, 3)) for x in (qa, dqa, ddqa))
     sets = [params, params.replace(m_platform=params.m_platform * 1.5), params.replace(r=params.r * 1.1)]
-    refs = [_numpy(F.inverse_dynamics, q, v, a, p) for p in sets]
+    refs = [_numpy(B.inverse_dynamics, q, v, a, p) for p in sets]
     wrong = []
 
     def run(i):
         for _ in range(15):
-            if not np.array_equal(F.inverse_dynamics(q, v, a, sets[i]), refs[i]):
+            if not np.array_equal(B.inverse_dynamics(q, v, a, sets[i]), refs[i]):
                 wrong.append(i)
 
     threads = [threading.Thread(target=run, args=(i,)) for i in range(len(sets))]

@@ -11,7 +11,7 @@ from comparisons.cli.main import main
 from pps3_pin.codegen import c as c_export
 from pps3_pin.codegen import compiled
 from pps3_pin.closed_form import dynamics
-from pps3_pin.closed_form import kernel as F
+from pps3_pin.closed_form import backends as F
 from pps3_pin.mechanism.params import Params
 from pps3_pin.mechanism.passive import passive_joints
 from pps3_pin.mechanism.workspace import workspace_mask

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pps3_pin.closed_form import dynamics as D
-from pps3_pin.closed_form import kernel as F
+from pps3_pin.closed_form import backends as F
+from pps3_pin.closed_form import kernel
 from pps3_pin.mechanism.trajectory import paper_trajectory
 
 
@@ -39,7 +40,7 @@ def test_mass_matrix_and_forward_dynamics(params, other_params, samples, which):
 
 
 def test_chunked_large_batches_and_shapes(params, monkeypatch):
-    monkeypatch.setattr(F, "CHUNK", 7)
+    monkeypatch.setattr(kernel, "CHUNK", 7)
     rng = np.random.default_rng(3)
     qa = rng.uniform(0.0, 0.02, (4, 5, 3))
     dqa, ddqa = rng.normal(size=(4, 5, 3)) * 0.05, rng.normal(size=(4, 5, 3))

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pps3_pin.closed_form import kernel
+from pps3_pin.closed_form import backends, kernel
 from pps3_pin.engines import registry as models
 from pps3_pin.closed_form.model import ClosedFormModel
 from pps3_pin.errors import InputError
@@ -68,7 +68,7 @@ class ProtocolOnly:
 
 def test_one_simulator_for_any_model(params):
     tr = paper_trajectory(params, duration=0.2, step=1e-3)
-    forces = PiecewiseLinear(tr.t, kernel.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
+    forces = PiecewiseLinear(tr.t, backends.inverse_dynamics(tr.qa, tr.dqa, tr.ddqa, params))
     fast = simulate(Simulator(get_model("closed-form", params)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.2, 2e-3)
     generic = simulate(Simulator(ProtocolOnly(params)), tr.qa[0], tr.dqa[0], forces, 0.0, 0.2, 2e-3)
     assert generic.model == "protocol-only" and generic.closure_position is None
@@ -130,19 +130,19 @@ def test_scalar_entry_points_use_only_arithmetic_and_the_given_sqrt(params, othe
         assert all(isinstance(v, (float, tuple)) for v in K)
         q, v, a = [list(map(Strict, x)) for x in (qa[7], dqa[7], ddqa[7])]
         tau = [t.x for t in kernel.inverse_dynamics_scalar(K, *q, *v, *a, sqrt)]
-        np.testing.assert_allclose(tau, kernel.inverse_dynamics(qa[7], dqa[7], ddqa[7], p), rtol=0, atol=0)
+        np.testing.assert_allclose(tau, backends.inverse_dynamics(qa[7], dqa[7], ddqa[7], p), rtol=0, atol=0)
         M = [m.x for m in kernel.mass_matrix_scalar(K, *q, sqrt)]
-        np.testing.assert_allclose(np.reshape(M, (3, 3)), kernel.mass_matrix(qa[7], p), rtol=0, atol=0)
+        np.testing.assert_allclose(np.reshape(M, (3, 3)), backends.mass_matrix(qa[7], p), rtol=0, atol=0)
         acc = [x.x for x in kernel.forward_dynamics_scalar(K, *q, *v, *map(Strict, tau), sqrt)]
         np.testing.assert_allclose(acc, ddqa[7], rtol=0, atol=1e-11)
 
 
 def test_force_terms_switch_parts_of_the_kernel_on_and_off(params, samples):
     qa, dqa, ddqa = samples
-    parts = kernel.force_terms(qa, dqa, ddqa, params)
+    parts = backends.force_terms(qa, dqa, ddqa, params)
     zero = np.zeros_like(qa)
-    at_rest = kernel.inverse_dynamics(qa, zero, zero, params)
+    at_rest = backends.inverse_dynamics(qa, zero, zero, params)
     np.testing.assert_allclose(parts.gravity + parts.stiffness, at_rest, rtol=0, atol=1e-13)
     no_gravity = params.replace(gravity=np.zeros(3))
-    np.testing.assert_allclose(parts.stiffness, kernel.inverse_dynamics(qa, zero, zero, no_gravity), rtol=0, atol=0)
-    np.testing.assert_allclose(parts.total, kernel.inverse_dynamics(qa, dqa, ddqa, params), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(parts.stiffness, backends.inverse_dynamics(qa, zero, zero, no_gravity), rtol=0, atol=0)
+    np.testing.assert_allclose(parts.total, backends.inverse_dynamics(qa, dqa, ddqa, params), rtol=0, atol=1e-12)
