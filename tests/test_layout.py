@@ -8,6 +8,10 @@
 * Modules outside the ``closed_loop`` package itself (its sub-packages ``closed_loop.mujoco``,
   ``closed_loop.cli``, ... included) use only ``closed_loop``'s public names: those listed in
   ``closed_loop.__all__``, imported from ``closed_loop``, not from its modules.
+* The closed form's kernel (``pps3_pin/closed_form/kernel.py``) is its maths alone: no ``global`` or
+  ``nonlocal`` statement, nothing at module level but the docstring, imports, definitions (functions,
+  classes) and names bound to literal constants, and no import of the back ends (``pps3_pin.codegen``,
+  ``pps3_pin.closed_form.backends``) or of what chooses one (``os``, ``importlib``).
 """
 
 from __future__ import annotations
@@ -168,3 +172,64 @@ def test_other_packages_use_only_the_public_names_of_closed_loop():
             elif target == "closed_loop" and imported is not None and imported not in public:
                 leaks.append(f"{name} imports closed_loop.{imported}, not a public name")
     assert leaks == []
+
+
+KERNEL = ROOT / "pps3_pin" / "closed_form" / "kernel.py"
+#: what the kernel may not import: its back ends and the means of choosing one at import
+KERNEL_FORBIDDEN = ("pps3_pin.codegen", "pps3_pin.closed_form.backends", "os", "importlib")
+
+
+def import_time_work(source: str, package: str = "pps3_pin.closed_form") -> list[str]:
+    """What a module does beyond defining things: ``global`` / ``nonlocal`` statements anywhere, module-level
+    statements other than the docstring, imports, function and class definitions and names bound to literals,
+    and imports of :data:`KERNEL_FORBIDDEN`; one line each (empty: the module is definitions alone)."""
+    tree = ast.parse(source)
+    found = [f"line {n.lineno}: {type(n).__name__.lower()} {', '.join(n.names)}"
+             for n in ast.walk(tree) if isinstance(n, (ast.Global, ast.Nonlocal))]
+    for i, node in enumerate(tree.body):
+        if isinstance(node, (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.ClassDef)):
+            continue
+        if i == 0 and isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant):
+            continue  # the docstring
+        if isinstance(node, (ast.Assign, ast.AnnAssign)) and node.value is not None:
+            try:
+                ast.literal_eval(node.value)
+                continue
+            except ValueError:
+                pass
+        found.append(f"line {node.lineno}: module-level {type(node).__name__} {ast.unparse(node)[:60]!r}")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(node, package)
+            targets = [base, *(f"{base}.{a.name}" for a in node.names)]
+        else:
+            continue
+        hits = [t for t in targets if any(t == f or t.startswith(f + ".") for f in KERNEL_FORBIDDEN)]
+        found += [f"line {node.lineno}: imports {hits[-1]}"] if hits else []
+    return found
+
+
+def _resolve(node: ast.ImportFrom, package: str) -> str:
+    """The absolute module of ``from X import ...`` in ``package``."""
+    if not node.level:
+        return node.module or ""
+    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+    return ".".join([*base, *([node.module] if node.module else [])])
+
+
+def test_the_rule_of_the_kernel_finds_work_state_and_back_ends():
+    bad = (
+        '"""doc"""\nimport os\nfrom . import backends\nfrom pps3_pin.codegen import native\nX = 1\nY = f()\n'
+        "select()\n_last = (object(), None)\ndef g():\n    global X\n    X = 2\n"
+    )
+    found = import_time_work(bad)
+    assert len(found) == 7 and found[0] == "line 10: global X", found
+    assert [f.split(":")[0] for f in found[1:]] == ["line 6", "line 7", "line 8", "line 2", "line 3", "line 4"]
+    assert found[-2:] == ["line 3: imports pps3_pin.closed_form.backends", "line 4: imports pps3_pin.codegen.native"]
+    assert import_time_work('"""doc"""\nimport numpy as np\nCHUNK = 8192\n@cache\ndef f():\n    return np.pi\n') == []
+
+
+def test_the_kernel_is_its_maths_alone():
+    assert import_time_work(KERNEL.read_text(encoding="utf-8")) == []

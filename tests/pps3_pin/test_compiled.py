@@ -195,6 +195,49 @@ def test_without_the_extension_the_numpy_kernel_runs(params, workspace):
     np.testing.assert_allclose(got["fd_float"], ddqa[7], atol=1e-9)
 
 
+def test_nothing_is_chosen_at_import_the_default_on_first_use():
+    """Importing the closed form imports no extension and chooses nothing; the first call chooses the default
+    back end, makes the entries once and leaves plain module look-ups (no ``__getattr__`` hook) behind."""
+    code = (
+        "import sys, numpy as np\n"
+        "from pps3_pin.closed_form import backends, dynamics, kernel, model\n"
+        "from pps3_pin.codegen import compiled\n"
+        "from pps3_pin.mechanism.params import Params\n"
+        "def state():\n"
+        "    return ['pps3_pin.codegen.native' in sys.modules, '__getattr__' in vars(dynamics),\n"
+        "            '__getattr__' in vars(backends), 'inverse_dynamics' in vars(backends)]\n"
+        "before = state()\n"
+        "t = dynamics.inverse_dynamics(np.full(3, 0.01), np.zeros(3), np.zeros(3), Params.paper())\n"
+        "print(before, state(), backends.backend(), type(dynamics.inverse_dynamics).__name__,\n"
+        "      dynamics.forward_dynamics is backends.forward_dynamics, t.tolist() == kernel.evaluate(\n"
+        "      kernel.inverse_dynamics_scalar, kernel.constants(Params.paper()), [np.full(3, 0.01), np.zeros(3), np.zeros(3)],\n"
+        "      3).tolist())"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    native = B.backend() == "compiled"
+    assert out.stdout.split() == ["[False,", "True,", "True,", "False]", f"[{native},", "False,", "False,", "True]",
+                                  B.backend(), "Entry" if native else "function", "True", "True"]
+
+
+def test_a_back_end_chosen_before_the_first_look_up():
+    """numpy chosen first: the Python functions themselves, which take the compiled back end chosen later."""
+    code = (
+        "import numpy as np\n"
+        "from pps3_pin.closed_form import backends, dynamics\n"
+        "from pps3_pin.mechanism.params import Params\n"
+        "backends.select_backend('numpy')\n"
+        "f, x, p = dynamics.inverse_dynamics, np.full(3, 0.01), Params.paper()\n"
+        "a = f(x, x, x, p)\n"
+        "try:\n"
+        "    backends.select_backend('compiled')\n"
+        "except backends.BackendError:\n"
+        "    pass\n"
+        "print(type(f).__name__, backends.backend(), f(x, x, x, p).tolist() == a.tolist())"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["function", B.backend(), "True"]
+
+
 def test_switched_off_by_the_environment():
     code = (
         "import sys, numpy as np; from pps3_pin.closed_form import backends, dynamics; "
