@@ -1,7 +1,7 @@
 r"""Report section of the paper's Sec. 4.2 (Eq. 47): the active forces on the paper trajectory split
 into inertial :math:`\tilde M\ddot q_a`, Coriolis/centrifugal :math:`\tilde C\dot q_a`, gravity
 :math:`\tilde N_G` and stiffness :math:`\tilde N_K` parts (closed form, the kernel's
-:func:`~pps3_pin.closed_form.kernel.force_terms`), their sum held to the Pinocchio forces.
+:func:`~pps3_pin.closed_form.backends.force_terms`), their sum held to the Pinocchio forces.
 
 :func:`decomposition` computes a :class:`Decomposition`; :func:`decomposition_section`
 renders its figure and text from it.
