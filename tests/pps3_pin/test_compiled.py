@@ -186,7 +186,8 @@ def test_without_the_extension_the_numpy_kernel_runs(params, workspace):
         "  'fd_float': list(f(*x[0][7], *x[1][7], *x[3][7]))}))\n"
     )
     data = json.dumps([qa[:50].tolist(), dqa[:50].tolist(), ddqa[:50].tolist(), tau[:50].tolist()])
-    out = subprocess.run([sys.executable, "-c", code], input=data, capture_output=True, text=True, check=True)
+    env = {k: v for k, v in os.environ.items() if k != "PPS3_COMPILED"}  # the missing extension is the reason
+    out = subprocess.run([sys.executable, "-c", code], input=data, capture_output=True, text=True, check=True, env=env)
     got = json.loads(out.stdout)
     assert got["backend"] == "numpy" and "the C extension pps3_pin.codegen.native is not built" in got["status"]
     assert got["refused"].startswith("the compiled kernel is not available: the C extension")
@@ -234,8 +235,13 @@ def test_a_back_end_chosen_before_the_first_look_up():
         "    pass\n"
         "print(type(f).__name__, backends.backend(), f(x, x, x, p).tolist() == a.tolist())"
     )
+    try:  # what select_backend("compiled") gives here, whatever PPS3_COMPILED says
+        with B.using_backend("compiled"):
+            can = "compiled"
+    except B.BackendError:
+        can = "numpy"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["function", B.backend(), "True"]
+    assert out.stdout.split() == ["function", can, "True"]
 
 
 def test_switched_off_by_the_environment():
