@@ -15,12 +15,13 @@ chosen, imported or read when this module is imported. This module holds the onl
 evaluation: the back end in use (``_native``, ``_status``) and the last parameter set (``_last``).
 
 :func:`inverse_dynamics` and :func:`forward_dynamics` are made on their first look-up (the module's
-``__getattr__``): where the compiled back end is then selected, the extension's callables wrapping the
-Python functions (``native.entry``, which reads ``_native`` and ``_last`` from this module's namespace at
-each call): the same arguments and results, the shortest path (the last parameter set, (..., 3) float64
+``__getattr__``): where the compiled back end is then selected (or would be by default), the extension's
+callables wrapping the Python functions (``native.entry``, which reads ``_native`` and ``_last`` from this
+module's namespace at each call): the same arguments and results, the shortest path (the last parameter set, (..., 3) float64
 arrays, the compiled back end still selected) in C without a Python frame, every other call the Python
-function (``__wrapped__``, whose name, signature and docstring they carry); otherwise the Python functions
-themselves, which still use the compiled back end if it is selected later.
+function (``__wrapped__``, whose name, signature and docstring they carry). Where the default back end is
+numpy (``PPS3_COMPILED=0``, no extension, a stale build) they are the Python functions themselves, which
+still use the compiled back end if it is selected later.
 """
 
 from __future__ import annotations
@@ -59,12 +60,17 @@ def select_backend(name: str | None = None) -> str:
     compiled when the extension can be imported and the environment variable ``PPS3_COMPILED`` is not
     ``0``, else numpy. Asking for ``"compiled"`` where it cannot be imported raises :class:`BackendError`."""
     global _native, _status
+    _native, _status = _choose(name)
+    return "numpy" if _native is None else "compiled"
+
+
+def _choose(name: str | None) -> tuple:
+    """``(extension module or None, status line)`` that :func:`select_backend` would select for ``name``
+    (its :class:`BackendError` included), without selecting it."""
     if name is not None and name not in BACKENDS:
         raise BackendError(f"unknown kernel back end {name!r} (known: {', '.join(BACKENDS)})")
     if name == "numpy" or name is None and os.environ.get("PPS3_COMPILED", "").strip() == "0":
-        _native = None
-        _status = "numpy (selected)" if name else "numpy (the compiled kernel is switched off by PPS3_COMPILED=0)"
-        return "numpy"
+        return None, "numpy (selected)" if name else "numpy (the compiled kernel is switched off by PPS3_COMPILED=0)"
     try:
         native = import_module("pps3_pin.codegen.native")
     except ImportError as exc:
@@ -72,16 +78,13 @@ def select_backend(name: str | None = None) -> str:
                if isinstance(exc, ModuleNotFoundError) else f"the C extension cannot be imported: {exc}")
         if name == "compiled":
             raise BackendError(f"the compiled kernel is not available: {why}") from None
-        _native, _status = None, f"numpy ({why})"
-        return "numpy"
+        return None, f"numpy ({why})"
     stale = _stale_build(native)
     if stale:
         if name == "compiled":
             raise BackendError(f"the compiled kernel is not available: {stale}")
-        _native, _status = None, f"numpy ({stale})"
-        return "numpy"
-    _native, _status = native, "compiled (the C extension pps3_pin.codegen.native)"
-    return "compiled"
+        return None, f"numpy ({stale})"
+    return native, "compiled (the C extension pps3_pin.codegen.native)"
 
 
 def _selected() -> None:
@@ -214,13 +217,15 @@ _ENTRIES = {"inverse_dynamics": _inverse_dynamics, "forward_dynamics": _forward_
 def __getattr__(name: str):
     """:func:`inverse_dynamics` and :func:`forward_dynamics`, made on their first look-up (the default back end
     chosen then if none is yet) and kept in the module's namespace: the extension's callables wrapping the
-    Python functions (``native.entry``) where the compiled back end is selected, else the Python functions.
+    Python functions (``native.entry``) where the compiled back end is selected or would be by default (numpy
+    chosen for a while, :func:`using_backend`, does not change what they are), else the Python functions.
     Then this hook removes itself: CPython does not specialize the attribute look-ups of a module that has a
     ``__getattr__`` (about 15 ns more per look-up, on the shortest path of a call)."""
     if name not in _ENTRIES:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     _selected()
-    make = getattr(_native, "entry", None)
+    native = _native if _native is not None else _choose(None)[0]  # numpy chosen for now: as the default would
+    make = getattr(native, "entry", None)
     space = globals()
     for key, func in _ENTRIES.items():
         if key not in space:

@@ -221,7 +221,8 @@ def test_nothing_is_chosen_at_import_the_default_on_first_use():
 
 
 def test_a_back_end_chosen_before_the_first_look_up():
-    """numpy chosen first: the Python functions themselves, which take the compiled back end chosen later."""
+    """numpy chosen first: the functions are what the default makes them (the extension's callables where the
+    default is compiled), and they take the compiled back end chosen later."""
     code = (
         "import numpy as np\n"
         "from pps3_pin.closed_form import backends, dynamics\n"
@@ -241,7 +242,7 @@ def test_a_back_end_chosen_before_the_first_look_up():
     except B.BackendError:
         can = "numpy"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["function", can, "True"]
+    assert out.stdout.split() == ["Entry" if B.backend() == "compiled" else "function", can, "True"]
 
 
 def test_switched_off_by_the_environment():
