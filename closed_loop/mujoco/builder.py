@@ -6,14 +6,14 @@ the Pinocchio joint frame), with the joint at the body origin and the body's
 mass, COM and full inertia tensor about the COM (``model.inertias``; Pinocchio
 has already merged fixed links into it). Supported joints:
 
-================================  =========================  ==========================
+================================== ========================== ====================================
 Pinocchio                          MuJoCo                     coordinates (:mod:`.coordinates`)
-================================  =========================  ==========================
+================================== ========================== ====================================
 RX/RY/RZ, RevoluteUnaligned        hinge on the axis          equal
 PX/PY/PZ, PrismaticUnaligned       slide on the axis          equal
 Spherical                          ball                       quaternion x,y,z,w -> w,x,y,z
 FreeFlyer (parent = universe)      free (child of the world)  pose, linear velocity in world axes
-================================  =========================  ==========================
+================================== ========================== ====================================
 
 Others (unbounded revolutes, planar, composite, a free flyer below another joint,
 which MuJoCo refuses) raise a :class:`~.errors.MujocoError`. The inertia tensor is

@@ -16,7 +16,7 @@ from typing import Any
 
 @dataclass(frozen=True)
 class Section:
-    """Markdown text (starting with a ``## `` heading), summary entries and files written."""
+    """Markdown text (starting with a level-2 heading, ``##``), summary entries and files written."""
 
     markdown: str
     summary: dict[str, Any] = field(default_factory=dict)
