@@ -43,6 +43,7 @@ _PUBLIC = {
     "FreeJointError": "closed_loop.errors",
     "MechanismError": "closed_loop.errors",
     "OverconstrainedError": "closed_loop.errors",
+    "shown": "closed_loop.errors",
     "load": "closed_loop.loader",
     "load_path": "closed_loop.loader",
     "ClosedLoopMechanism": "closed_loop.mechanism",
@@ -120,6 +121,7 @@ __all__ = [
     "load_user_model",
     "rk4_step",
     "sample_workspace",
+    "shown",
     "step_count",
     "time_grid",
 ]

@@ -41,7 +41,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, nearest_names, shown
 
 AnchorConstraint = pin.PointAnchorConstraintModel | pin.FrameAnchorConstraintModel
 
@@ -108,7 +108,7 @@ class _Closure:
         for name in ("tolerance", "angular_tolerance"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0):
-                raise MechanismError(f"{self.kind} closure {self.frame_a!r}-{self.frame_b!r}: {name} must be > 0, got {value!r}")
+                raise MechanismError(f"{self.kind} closure {self.frame_a!r}-{self.frame_b!r}: {name} must be > 0, got {shown(value)}")
 
     def __post_init__(self) -> None:
         self._check_tolerances()
@@ -149,7 +149,7 @@ class MaskedClosure(_Closure):
         except TypeError:
             m = None
         if m is None or len(m) != 6 or not any(m):
-            raise MechanismError(f"masked closure {frame_a!r}-{frame_b!r}: mask must be 6 booleans, not all false, got {mask!r}")
+            raise MechanismError(f"masked closure {frame_a!r}-{frame_b!r}: mask must be 6 booleans, not all false, got {shown(mask)}")
         object.__setattr__(self, "frame_a", frame_a)
         object.__setattr__(self, "frame_b", frame_b)
         object.__setattr__(self, "mask", m)
@@ -167,7 +167,8 @@ def frame_id(model: pin.Model, name: str, what: str) -> int:
     one), the first type of :data:`FRAME_PREFERENCE` (a site or a link's body frame before a joint frame)."""
     found = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
     if not found:
-        raise MechanismError(f"{what}: unknown frame {name!r}")
+        raise MechanismError(f"{what}: unknown frame {name!r}"
+                             + nearest_names(name, (f.name for f in model.frames if f.name != "universe"), "frames"))
     rank = {t: i for i, t in enumerate(FRAME_PREFERENCE)}
     return min(found, key=lambda i: rank.get(model.frames[i].type, len(rank)))
 

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, shown
 from closed_loop.springs import joint_id
 
 
@@ -62,7 +62,7 @@ def independent(model: pin.Model, ind_v: np.ndarray) -> Independent:
 def preferred(model: pin.Model, names: Sequence[str], act_v: np.ndarray) -> np.ndarray:
     """Velocity indices of the joints ``names`` the user wants independent (unactuated, 1-dof or nq = nv)."""
     if isinstance(names, str):
-        raise MechanismError(f"independent_joints must be a list of joint names, got {names!r}")
+        raise MechanismError(f"independent_joints must be a list of joint names, got {shown(names)}")
     out = []
     for name in names:
         j = model.joints[joint_id(model, name, "independent joint")]

@@ -28,6 +28,7 @@ non-finite value in its answer is a :class:`UserModelError` naming the spec.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
 import os
@@ -214,28 +215,46 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
     where, colon, name = spec.rpartition(":")
     if not colon or not where or not name.isidentifier():
         raise UserModelError(f"user model {spec}: write it as FILE.py:NAME or package.module:NAME")
-    try:
-        if where.endswith(".py") or os.sep in where or "/" in where:
-            if not os.path.isfile(where):
-                raise UserModelError(f"user model {spec}: file '{where}' does not exist")
-            module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
-            loader_spec = importlib.util.spec_from_file_location(module_name, where)
-            module = importlib.util.module_from_spec(loader_spec)
-            sys.modules[module_name] = module
-            loader_spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(where)
-    except UserModelError:
-        raise
-    except Exception as exc:  # the user's module: any failure is reported in one line naming it
-        raise UserModelError(f"user model {spec}: importing '{where}' raised {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
-    factory = getattr(module, name, None)
-    if not callable(factory):
-        raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
-    try:
-        obj = factory()
-    except Exception as exc:
-        raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
+    is_file = where.endswith(".py") or os.sep in where or "/" in where
+    if is_file and not os.path.isfile(where):
+        raise UserModelError(f"user model {spec}: file '{where}' does not exist")
+    # as `python FILE.py` does, the file's folder is first on the import path while it loads (its import and the
+    # call of NAME), so that it can import a helper module beside it
+    with _import_path(os.path.dirname(os.path.abspath(where)) if is_file else None):
+        try:
+            if is_file:
+                module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
+                loader_spec = importlib.util.spec_from_file_location(module_name, where)
+                module = importlib.util.module_from_spec(loader_spec)
+                sys.modules[module_name] = module
+                loader_spec.loader.exec_module(module)
+            else:
+                module = importlib.import_module(where)
+        except Exception as exc:  # the user's module: any failure is reported in one line naming it
+            raise UserModelError(f"user model {spec}: importing '{where}' raised {type(exc).__name__}: "
+                                 f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
+        factory = getattr(module, name, None)
+        if not callable(factory):
+            raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
+        try:
+            obj = factory()
+        except Exception as exc:
+            raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
+                                 f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
     return UserEngine(obj, spec, sizes)
+
+
+@contextlib.contextmanager
+def _import_path(folder: str | None):
+    """``folder`` first on ``sys.path`` inside the block (nothing when None), as it was after."""
+    if folder is None:
+        yield
+        return
+    sys.path.insert(0, folder)
+    try:
+        yield
+    finally:
+        try:
+            sys.path.remove(folder)
+        except ValueError:  # the user's code took it out itself
+            pass

@@ -7,6 +7,9 @@ error type without losing information.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 
 class ClosedLoopError(ValueError):
     """Base class of every error :mod:`closed_loop` raises."""
@@ -59,3 +62,37 @@ class OverconstrainedError(MechanismError):
     def __init__(self, message: str, residual: float = float("nan")):
         super().__init__(message)
         self.residual = residual
+
+
+def nearest_names(name: object, names: Iterable[str], kind: str, shown: int = 8) -> str:
+    """The clause an "unknown NAME" message ends with: the existing names nearest ``name`` (:mod:`difflib`),
+    or, when none is near, the first ``shown`` of them, e.g. ``"; nearest frames: 'slider', 'slider_tip'"``."""
+    existing = list(dict.fromkeys(n for n in names if n))
+    if not existing:
+        return f"; the model has no {kind}"
+    near = difflib.get_close_matches(name, existing, n=3, cutoff=0.6) if isinstance(name, str) else []
+    if near:
+        return f"; nearest {kind}: " + ", ".join(repr(n) for n in near)
+    listed = ", ".join(repr(n) for n in existing[:shown])
+    more = f" and {len(existing) - shown} more" if len(existing) > shown else ""
+    return f"; {kind} of the model: {listed}{more}"
+
+
+def shown(value: object) -> str:
+    """``value`` as a message shows it: Python's ``repr`` with numpy's arrays and scalars turned into plain numbers and
+    lists first, so that no message reads ``array([ 0.  , -9.81])`` or ``np.float64(nan)`` (``[0.0, -9.81]``,
+    ``nan``)."""
+    return repr(_plain(value))
+
+
+def _plain(value: object) -> object:
+    if type(value).__module__ == "numpy":
+        tolist = getattr(value, "tolist", None)
+        if tolist is not None:
+            return _plain(tolist())
+    if isinstance(value, (list, tuple)):
+        items = [_plain(v) for v in value]
+        return items if isinstance(value, list) else tuple(items)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value

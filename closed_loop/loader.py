@@ -41,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.urdf_check import check_urdf
@@ -92,7 +92,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
         raise MechanismError("sidecar: missing 'actuated_joints'")
     actuated = spec["actuated_joints"]
     if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
-        raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {actuated!r}")
+        raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {shown(actuated)}")
     closures = [_closure(c, f"sidecar closures[{i}]") for i, c in enumerate(_tables(spec, "closures"))]
     springs = []
     for i, s in enumerate(_tables(spec, "springs")):
@@ -105,12 +105,12 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
     gravity = spec.get("gravity_m_per_s2")
     if gravity is not None:
         if not isinstance(gravity, list):
-            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}")
+            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {shown(gravity)}")
         gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
     options.setdefault("dampers", dampers)
     independent = spec.get("independent_joints", [])
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
-        raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")
+        raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
     return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
 
@@ -130,7 +130,7 @@ def _closure(c: dict[str, Any], where: str):
             raise MechanismError(f"{where}: missing key 'mask'")
         mask = c["mask"]
         if not isinstance(mask, list) or not all(isinstance(x, bool) for x in mask):
-            raise MechanismError(f"{where}: mask must be 6 booleans, got {mask!r}")
+            raise MechanismError(f"{where}: mask must be 6 booleans, got {shown(mask)}")
         return MaskedClosure(c["frame_a"], c["frame_b"], mask, **tolerances)
     if "mask" in c:
         raise MechanismError(f"{where}: 'mask' belongs to type \"masked\" only")

@@ -35,7 +35,7 @@ import pinocchio as pin
 from closed_loop import assembly, coordinates, dynamics, reference, residuals, structure, tangent
 from closed_loop.closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from closed_loop.constraints import ConstraintStack
-from closed_loop.errors import AssemblyError, FreeJointError, MechanismError
+from closed_loop.errors import AssemblyError, FreeJointError, MechanismError, shown
 from closed_loop.linalg import ClosureLayout
 from closed_loop.protocol import Numerics, Physics, Split
 from closed_loop.springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
@@ -120,7 +120,7 @@ class ClosedLoopMechanism:
         if gravity is not None:
             g = np.asarray(gravity, dtype=float)
             if g.shape != (3,) or not np.all(np.isfinite(g)):
-                raise MechanismError(f"gravity must be 3 finite numbers (m/s^2), got {gravity!r}")
+                raise MechanismError(f"gravity must be 3 finite numbers (m/s^2), got {shown(gravity)}")
             model.gravity = pin.Motion(g, np.zeros(3))
         data = model.createData()
         if not model.check(data):
@@ -129,7 +129,7 @@ class ClosedLoopMechanism:
             raise MechanismError("the tree has no movable joint (every joint is fixed): there is nothing to move")
         for name, value in (("tolerance", tolerance), ("rank_rtol", rank_rtol), ("redundant_tolerance", redundant_tolerance)):
             if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
-                raise MechanismError(f"{name} must be a positive number, got {value!r}")
+                raise MechanismError(f"{name} must be a positive number, got {shown(value)}")
         self.closures: tuple[Closure, ...] = tuple(closures)
         for c in self.closures:
             if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure)):
@@ -150,7 +150,7 @@ class ClosedLoopMechanism:
         """Check the actuated joints; set ``actuated_joints``, ``act_q``; return ``act_v``."""
         model = self.physics.model
         if isinstance(names, str):
-            raise MechanismError(f"actuated_joints must be a list of joint names, got {names!r}")
+            raise MechanismError(f"actuated_joints must be a list of joint names, got {shown(names)}")
         act_q, act_v = [], []
         for name in names:
             joint = model.joints[joint_id(model, name, "actuated joint")]

@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from closed_loop.errors import ClosedLoopError
+from closed_loop.errors import ClosedLoopError, shown
 
 _B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)  # RK4 weights
 _MERGE = 1e-9  #: a knot closer than this fraction of a step to a grid point replaces it
@@ -71,7 +71,7 @@ class PiecewiseLinear:
             raise self.error(f"need at least 2 samples of matching length, got t {t.shape}, values {values.shape}")
         if not np.all(np.diff(t) > 0.0):
             i = int(np.argmax(~(np.diff(t) > 0.0)))
-            raise self.error(f"sample times must increase strictly: t[{i + 1}] = {t[i + 1]!r} <= t[{i}] = {t[i]!r}")
+            raise self.error(f"sample times must increase strictly: t[{i + 1}] = {shown(t[i + 1])} <= t[{i}] = {shown(t[i])}")
         self.t, self.values = t, values
         self._times = t.tolist()
         self.slopes = np.diff(values, axis=0) / np.diff(t).reshape((-1,) + (1,) * (values.ndim - 1))
@@ -88,9 +88,9 @@ class PiecewiseLinear:
 def step_count(t0: float, t1: float, step: float, error: type[Exception] = ClosedLoopError) -> int:
     """The number of steps of ``step`` s from ``t0`` to ``t1`` (the last one possibly shorter); checked."""
     if not (math.isfinite(step) and step > 0.0):
-        raise error(f"the step must be a positive number of seconds, got {step!r}")
+        raise error(f"the step must be a positive number of seconds, got {shown(step)}")
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise error(f"the end time must come after the start time, got {t0!r} .. {t1!r} s")
+        raise error(f"the end time must come after the start time, got {shown(t0)} .. {shown(t1)} s")
     return max(1, math.ceil((t1 - t0) / step - _MERGE))
 
 

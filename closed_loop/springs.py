@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, nearest_names, shown
 
 
 @dataclass(frozen=True)
@@ -65,13 +65,13 @@ def damping_vector(model: pin.Model, dampers: Sequence[JointDamper]) -> np.ndarr
 def number(value, what: str) -> float:
     """``value`` as a finite float, or a one-line :class:`MechanismError` naming ``what``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise MechanismError(f"{what} must be a finite number, got {value!r}")
+        raise MechanismError(f"{what} must be a finite number, got {shown(value)}")
     try:
         x = float(value)
     except OverflowError:
         raise MechanismError(f"{what} must be a finite number, got an integer of {len(str(abs(value)))} digits") from None
     if not math.isfinite(x):
-        raise MechanismError(f"{what} must be a finite number, got {value!r}")
+        raise MechanismError(f"{what} must be a finite number, got {shown(value)}")
     return x
 
 
@@ -120,5 +120,6 @@ class SpringSet:
 def joint_id(model: pin.Model, name: str, what: str) -> int:
     """Index of the joint ``name`` of ``model`` (not the universe), or a :class:`MechanismError`."""
     if not isinstance(name, str) or not model.existJointName(name) or model.getJointId(name) == 0:
-        raise MechanismError(f"{what}: unknown joint {name!r}")
+        raise MechanismError(f"{what}: unknown joint {name!r}"
+                             + nearest_names(name, list(model.names)[1:], "joints"))
     return int(model.getJointId(name))

@@ -73,8 +73,14 @@ def info(args) -> int:
         f"free joints ({len(d['free'])}): {', '.join(d['free']) or '-'}",
         (f"closures: {len(d['closures'])}, {d['closure_rows']} rows, rank {d['rank']}, "
          f"{d['redundant_rows']} redundant rows dropped"),
+        *(f"  {c['type']} {c['frame_a']} - {c['frame_b']}" for c in d["closures"]),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
-        f"gravity: {d['gravity']} m/s^2",
+        "gravity: (" + ", ".join(f"{g:g}" for g in d["gravity"]) + ") m/s^2",
+        f"springs ({len(d['springs'])}): " + (", ".join(
+            f"{s['joint']} {s['stiffness']:g} {_unit(mech, s['joint'], 'N/m', 'N m/rad')} "
+            f"(rest {s['rest']:g} {_unit(mech, s['joint'], 'm', 'rad')})" for s in d["springs"]) or "-"),
+        f"dampers ({len(d['damping'])}): " + (", ".join(
+            f"{j} {c:g} {_unit(mech, j, 'N s/m', 'N m s/rad')}" for j, c in d["damping"].items()) or "-"),
         *(f"{name}: columns {', '.join(c['input'])} -> {', '.join(c['output'])}" for name, c in d["columns"].items()),
         "independent positions at the reference: " + ", ".join(f"{k}={v:.6g}" for k, v in d["reference"].items()),
     ]
@@ -82,6 +88,12 @@ def info(args) -> int:
         write_text(args.json, text, args.force, "--json")
     write_text("-", "\n".join(lines) + "\n")
     return 0
+
+
+def _unit(mech, joint: str, prismatic: str, revolute: str) -> str:
+    """``prismatic`` for a prismatic joint of ``mech``, else ``revolute`` (springs and dampers sit on 1-dof joints)."""
+    kind = mech.model.joints[mech.model.getJointId(joint)].shortname()
+    return prismatic if "Prismatic" in kind or kind[-2:] in ("PX", "PY", "PZ") else revolute
 
 
 def columns(prefix: str, names: Sequence[str]) -> list[str]:

@@ -6,7 +6,10 @@ mechanism at the hardened settings (:data:`closed_loop.mujoco.HARDENED`, :mod:`c
 The forces are ``t, tau_J`` (s; N or N m) read as piecewise linear in t; the grid has a point at every
 time of the table, and one every ``--step`` s between. Output rows ``t, q_J, dq_J, closure_residual``
 (largest residual of every closure row, m or rad) and ``energy`` (kinetic + gravity + springs, J), streamed
-in chunks (Pinocchio). With no actuator force and no damping the energy drift is reported on stderr.
+in chunks (Pinocchio). With no actuator force and no damping the energy is conserved, and its drift is
+reported on stderr, also when the run ends on an error; a warning is printed once, as the run goes, when
+the energy error :math:`\max |E - E(0)|` passes :data:`ENERGY_WARNING_FRACTION` of the largest kinetic
+energy so far (the step is too large for the motion, or it nears a singular configuration).
 A motion that leaves the reachable set (or crosses a singular configuration) ends the run: the rows
 up to the last valid step are kept and the one-line error says so.
 """
@@ -25,6 +28,8 @@ MAX_STEPS = 10_000_000
 #: MuJoCo's replay holds the whole run in memory
 MUJOCO_MAX_STEPS = 200_000
 CHUNK_ROWS = 500
+#: an unforced, undamped run warns once when its energy error passes this fraction of the largest kinetic energy
+ENERGY_WARNING_FRACTION = 1e-3
 
 
 def add_arguments(p) -> None:
@@ -131,51 +136,83 @@ def run(args) -> int:
     unforced = not tau.any() and not mech.damped
     tell = getattr(args, "tell", lambda text: None)
     bar = Fraction(tell, f"simulate, {args.engine} model", grid.size - 1)
-    failure, energies, kinetic = None, [], 0.0
+    failure, drift = None, EnergyDrift(tell) if unforced else None
     rows = (_mujoco_rows if args.engine == "mujoco" else _pinocchio_rows)(mech, t, tau, grid, qi0, dqi0)
     with open_output(args.output, args.force) as fh:
         writer = CsvWriter(fh, header)
         try:
             for block, T in rows:
                 writer.write(block)
-                energies.append(block[:, -1])
-                kinetic = max(kinetic, T)
+                if drift is not None:
+                    drift.add(block[:, 0], block[:, -1], T)
                 bar.update(block.shape[0])
         except sim.SimulationError as exc:
             failure = exc
         written = writer.rows
+    if drift is not None:
+        drift.report(None if failure is None else "up to the error")
     if failure is not None:  # one line: the error (the rows before it are in the file)
         raise ClosedLoopError(f"{failure}; '{args.output}' holds the {written} rows up to the last valid step")
-    if unforced and energies:
-        E = np.concatenate(energies)
-        drift = float(np.abs(E - E[0]).max())
-        relative = f", {drift / kinetic:.3g} of the largest kinetic energy" if kinetic > 0.0 else ""
-        tell(f"energy drift (no actuator force, no damping): max |E - E(0)| = {drift:.3g} J over "
-             f"{E.size} rows{relative}")
     return 0
 
 
+class EnergyDrift:
+    """The energy error of a conservative run (no actuator force, no damping), fed block by block: one warning
+    when it first passes :data:`ENERGY_WARNING_FRACTION` of the largest kinetic energy so far, and the drift line
+    at the end."""
+
+    def __init__(self, tell):
+        self.tell, self.e0, self.drift, self.kinetic, self.rows, self.warned = tell, None, 0.0, 0.0, 0, False
+
+    def add(self, t: np.ndarray, energy: np.ndarray, kinetic: np.ndarray) -> None:
+        """Rows at times ``t`` (s) with ``energy`` (J) and ``kinetic`` energy (J), in time order."""
+        if energy.size == 0:
+            return
+        if self.e0 is None:
+            self.e0 = float(energy[0])
+        error = np.abs(energy - self.e0)
+        largest = np.maximum.accumulate(np.maximum(kinetic, self.kinetic))  # the largest kinetic energy so far
+        self.drift, self.kinetic, self.rows = max(self.drift, float(error.max())), float(largest[-1]), \
+            self.rows + energy.size
+        over = np.flatnonzero(error > ENERGY_WARNING_FRACTION * largest)
+        if over.size and not self.warned:
+            self.warned = True
+            k = int(over[0])
+            self.tell(f"warning: the energy error passed {ENERGY_WARNING_FRACTION:g} of the largest kinetic energy "
+                      f"at t = {float(t[k]):.6g} s: |E - E(0)| = {float(error[k]):.3g} J, largest kinetic energy so "
+                      f"far {float(largest[k]):.3g} J (no actuator force, no damping: the energy should be conserved; "
+                      "take a smaller --step, or the motion nears a singular configuration)")
+
+    def report(self, until: str | None = None) -> None:
+        """The drift line (``until``: why the rows end early, e.g. "up to the error")."""
+        if not self.rows:
+            return
+        relative = f", {self.drift / self.kinetic:.3g} of the largest kinetic energy" if self.kinetic > 0.0 else ""
+        self.tell(f"energy drift (no actuator force, no damping): max |E - E(0)| = {self.drift:.3g} J over "
+                  f"{self.rows} rows{' ' + until if until else ''}{relative}")
+
+
 def _pinocchio_rows(mech, t, tau, grid, qi0, dqi0):
-    """Blocks of output rows (k, columns) and the largest kinetic energy (J) in each, as the run goes."""
+    """Blocks of output rows (k, columns) and their kinetic energies (k,) (J), as the run goes."""
     from closed_loop import simulate as sim
 
     run = sim.Simulation(mech, sim.PiecewiseLinear(t, tau))
     x0 = run.start(float(grid[0]), qi0, dqi0)
-    block, T = [], 0.0
+    block, T = [], []
     try:
         for x in run.run(x0, grid):
             e = mech.closure_residual(x.q)[0]
-            T = max(T, sim.kinetic_energy(mech, x.q, x.v))
+            T.append(sim.kinetic_energy(mech, x.q, x.v))
             block.append([x.t, *x.qi, *x.dqi, float(np.abs(e).max()) if e.size else 0.0, sim.energy(mech, x.q, x.v)])
             if len(block) == CHUNK_ROWS:
-                yield np.array(block), T
-                block = []
+                yield np.array(block), np.array(T)
+                block, T = [], []
     except sim.SimulationError:
         if block:  # the rows before the failure, then the failure
-            yield np.array(block), T
+            yield np.array(block), np.array(T)
         raise
     if block:
-        yield np.array(block), T
+        yield np.array(block), np.array(T)
 
 
 def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
@@ -187,11 +224,11 @@ def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
     mm = clm.build(mech, clm.HARDENED)
     qpos0, qvel0, _ = mm.complete_independent(qi0, dqi0)
     rep = mjsim.replay(mm, t, tau, qpos0, qvel0, float(np.diff(grid).max()), grid=grid)
-    out, T = np.empty((rep.t.size, 1 + mech.ind_q.size + mech.ni + 2)), 0.0
+    out, T = np.empty((rep.t.size, 1 + mech.ind_q.size + mech.ni + 2)), np.empty(rep.t.size)
     for k, (qpos, qvel) in enumerate(zip(rep.qpos, rep.qvel)):
         q = mm.map.q_from_mujoco(qpos)
         v = mm.map.v_from_mujoco(q, qvel)
-        T = max(T, sim.kinetic_energy(mech, q, v))
+        T[k] = sim.kinetic_energy(mech, q, v)
         out[k] = [rep.t[k], *mech.independent_positions(q), *v[mech.ind_v], rep.closure_residual[k],
                   sim.energy(mech, q, v)]
     yield out, T

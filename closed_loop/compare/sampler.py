@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from closed_loop.errors import AssemblyError, ClosedLoopError
+from closed_loop.errors import AssemblyError, ClosedLoopError, shown
 
 #: closure systems whose reciprocal condition number is below this are near-singular: rejected
 RCOND_MIN = 1e-7
@@ -111,7 +111,7 @@ def block_directions(mech) -> np.ndarray | None:
 def _check(name: str, value: float) -> float:
     value = float(value)
     if not (np.isfinite(value) and value >= 0):
-        raise ClosedLoopError(f"{name} must be a finite number >= 0, got {value!r}")
+        raise ClosedLoopError(f"{name} must be a finite number >= 0, got {shown(value)}")
     return value
 
 
@@ -119,7 +119,7 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
            rcond_min: float = RCOND_MIN, max_rounds: int = 4) -> Samples:
     """``n`` accepted workspace samples of ``mech`` (fewer if the rounds run out; see the module docstring)."""
     if int(n) != n or n < 1:
-        raise ClosedLoopError(f"the number of samples must be a positive integer, got {n!r}")
+        raise ClosedLoopError(f"the number of samples must be a positive integer, got {shown(n)}")
     span, velocity, acceleration = (_check(k, v) for k, v in
                                     (("span", span), ("velocity", velocity), ("acceleration", acceleration)))
     import pinocchio as pin  # lazy: the harness (and the 3PPS's) import this module without needing it

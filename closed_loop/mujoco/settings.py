@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from closed_loop.errors import shown
 from closed_loop.mujoco.errors import MujocoError
 
 
@@ -43,7 +44,7 @@ class ConstraintSettings:
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise MujocoError(f"constraint setting {name} must be a finite number, got {value!r}")
+                raise MujocoError(f"constraint setting {name} must be a finite number, got {shown(value)}")
         if self.timeconst <= 0.0 or self.dampratio <= 0.0 or self.width <= 0.0:
             raise MujocoError("constraint settings timeconst, dampratio and width must be > 0")
         if not (0.0 < self.dmin < 1.0 and 0.0 < self.dmax < 1.0):

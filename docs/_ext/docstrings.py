@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import re
 
-from docutils import nodes
 from sphinx.util import logging
 
 logger = logging.getLogger(__name__)

@@ -31,6 +31,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
+from closed_loop import shown
 from pps3_pin.closed_form import kernel as numpy_kernel
 from pps3_pin.errors import Pps3Error
 
@@ -206,7 +207,7 @@ def trace(kernel: Callable, K, inputs: Sequence[str], symbolic: bool) -> Trace:
 def _literal(x: float) -> str:
     """``repr`` of a finite float (shortest round-trip text, valid in C and Python), negatives in parentheses."""
     if not math.isfinite(x):
-        raise CodegenError(f"cannot emit the non-finite literal {x!r}")
+        raise CodegenError(f"cannot emit the non-finite literal {shown(x)}")
     text = repr(x)
     return f"({text})" if text.startswith("-") else text
 

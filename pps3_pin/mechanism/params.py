@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from closed_loop import shown
 from pps3_pin.errors import ParameterError
 from pps3_pin.mechanism.geometry import leg_directions  # noqa: F401  (re-exported: the legs belong to the geometry)
 
@@ -115,12 +116,12 @@ def _frozen_array(value: Any, shape: tuple[int, ...], key: str) -> np.ndarray:
     except OverflowError:  # a TOML integer too big for a float (hundreds of digits)
         raise ParameterError(f"parameter '{key}' holds a number too large for a float (more than ~1.8e308)") from None
     except (TypeError, ValueError):
-        raise ParameterError(f"parameter '{key}' must be numeric, got {value!r}") from None
+        raise ParameterError(f"parameter '{key}' must be numeric, got {shown(value)}") from None
     if arr.shape != shape:
         want = "a number" if shape == () else f"an array of shape {shape}"
         raise ParameterError(f"parameter '{key}' must be {want}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"parameter '{key}' must be finite, got {value!r}")
+        raise ParameterError(f"parameter '{key}' must be finite, got {shown(value)}")
     arr.setflags(write=False)
     return arr
 
@@ -145,7 +146,7 @@ class Params:
         for key, (name, shape, _) in TOML_KEYS.items():
             value = getattr(self, name)
             if isinstance(value, bool):
-                raise ParameterError(f"parameter '{key}' must be numeric, got {value!r}")
+                raise ParameterError(f"parameter '{key}' must be numeric, got {shown(value)}")
             arr = _frozen_array(value, shape, key)
             object.__setattr__(self, name, float(arr) if shape == () else arr)
         self._validate()
@@ -223,7 +224,7 @@ class Params:
             if isinstance(value, (str, bool, dict)) or (
                 isinstance(value, list) and any(isinstance(v, (str, bool, dict)) for v in _flatten(value))
             ):
-                raise ParameterError(f"parameter '{key}' must be numeric, got {value!r}")
+                raise ParameterError(f"parameter '{key}' must be numeric, got {shown(value)}")
         return cls(**{TOML_KEYS[k][0]: v for k, v in data.items()})
 
     def to_toml(self) -> str:
