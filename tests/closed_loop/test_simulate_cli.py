@@ -95,8 +95,14 @@ def test_energy_drift_is_reported_for_an_unforced_undamped_run(capfd, tmp_path):
 def test_leaving_the_reachable_set_keeps_the_rows_before(capfd, tmp_path):
     out_path = tmp_path / "states.csv"
     code, out, err = run(capfd, "simulate", FIXTURES / "spm.urdf", "--duration", 1.0, "-o", out_path)
-    error = one_line_error(code, err)  # unforced and undamped, but no energy report on a failed run
+    # unforced and undamped: the energy warning and the drift line come before the one error line
+    warning, drift, error = err.splitlines()
+    error = one_line_error(code, error)
+    assert warning.startswith("closed-loop simulate: warning: the energy error passed 0.001 of the largest kinetic")
+    assert re.fullmatch(r"closed-loop simulate: energy drift \(no actuator force, no damping\): max \|E - E\(0\)\| = "
+                        r"\S+ J over \d+ rows up to the error, \S+ of the largest kinetic energy", drift)
     n = int(re.search(r"holds the (\d+) rows up to the last valid step", error).group(1))
+    assert f"over {n} rows up to the error" in drift
     assert re.search(r"left the reachable set at t = 0\.1\d+ s: out of reach", error)
     header, rows = _read(out_path)
     assert rows.shape[0] == n > 100 and rows[-1, 0] < 0.2
@@ -161,3 +167,46 @@ def test_a_start_out_of_reach_is_refused(capfd, tmp_path):
                          "-o", tmp_path / "states.csv")
     assert "out of reach at independent coordinates [3, " in one_line_error(code, err)
     assert not (tmp_path / "states.csv").exists()
+
+
+def _undamped_fivebar(tmp_path: Path) -> Path:
+    urdf = tmp_path / "fivebar.urdf"
+    urdf.write_text((FIXTURES / "fivebar.urdf").read_text())
+    sidecar = (FIXTURES / "fivebar.loops.toml").read_text()
+    (tmp_path / "fivebar.loops.toml").write_text(sidecar[: sidecar.index("[[dampers]]")])  # no damper
+    return urdf
+
+
+def test_a_growing_energy_error_is_warned_once_where_it_passes_the_fraction(capfd, tmp_path):
+    from closed_loop.cli.simulate import ENERGY_WARNING_FRACTION
+
+    urdf = _undamped_fivebar(tmp_path)
+    mech = cl.load_path(urdf)
+    start = _start(tmp_path, mech, mech.independent_positions(mech.q_reference), [1.0, 1.0])
+    code, out, err = run(capfd, "simulate", urdf, "--duration", 0.6, "--start", start, "-o", "-", "--step", 0.05)
+    assert code == 0 and ENERGY_WARNING_FRACTION == 1e-3
+    warnings = [line for line in err.splitlines() if "warning" in line]
+    assert len(warnings) == 1, err  # once, though the error stays above the fraction
+    t_warn = float(re.search(r"at t = (\S+) s: \|E - E\(0\)\| = ", warnings[0]).group(1))
+    rows = np.loadtxt(out.splitlines()[1:], delimiter=",")
+    t, energy = rows[:, 0], rows[:, -1]
+    kinetic = np.array([sim.kinetic_energy(mech, *_state(mech, r)) for r in rows])
+    over = np.abs(energy - energy[0]) > ENERGY_WARNING_FRACTION * np.maximum.accumulate(kinetic)
+    assert over.any() and t_warn == pytest.approx(t[np.argmax(over)], abs=1e-9)  # the first row over the fraction
+    assert err.splitlines()[-1].startswith("closed-loop simulate: energy drift")
+
+
+def test_a_conserving_run_does_not_warn(capfd, tmp_path):
+    urdf = _undamped_fivebar(tmp_path)
+    mech = cl.load_path(urdf)
+    start = _start(tmp_path, mech, mech.independent_positions(mech.q_reference), [1.0, 1.0])
+    code, _, err = run(capfd, "simulate", urdf, "--duration", 0.1, "--start", start, "-o", "-", "--step", 1e-3)
+    assert code == 0 and "warning" not in err and "energy drift" in err
+
+
+def _state(mech, row):
+    """(q, v) of the full tree from an output row t, q_i, dq_i, ..."""
+    ni_q = mech.ind_q.size
+    qi, dqi = row[1: 1 + ni_q], row[1 + ni_q: 1 + ni_q + mech.ni]
+    q, v, _ = mech.complete_independent(qi, dqi, np.zeros_like(dqi))
+    return q, v
