@@ -77,7 +77,7 @@ def assert_cross_check(model: str | Path, user_model: Any = None, *, engines: Se
     model that raises or returns the wrong shape) raises the :class:`closed_loop.ClosedLoopError` the command
     would print."""
     from closed_loop.compare import build_engines, cross_check, default_tolerance, load_for_comparison
-    from closed_loop.engine import UserEngine
+    from closed_loop import UserEngine
 
     path = str(model)
     mech = load_for_comparison(path, loops)

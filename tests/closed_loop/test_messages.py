@@ -11,7 +11,7 @@ import pytest
 
 import closed_loop as cl
 from closed_loop.errors import nearest_names, shown
-from closed_loop.loader import build_tree
+from closed_loop.loaders.urdf import build_tree
 from conftest import one_line_error, run_closed_loop as run
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
