@@ -19,6 +19,7 @@ extensions = [
     "sphinx.ext.mathjax",
     "cli_reference",  # docs/_ext: the flag tables of both command lines, from their argparse parsers
     "docstrings",  # docs/_ext: a docstring's short or outside name is shown as code (a page's must resolve)
+    "notes_pages",  # docs/_ext: a warning in a page of docs/notes/ (written by others) is printed, not counted
 ]
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
@@ -33,7 +34,8 @@ html_static_path: list[str] = []
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
 # a note page may start at a level-2 heading; a docstring's short name found in two modules (``dynamics``) links to one
-suppress_warnings = ["myst.header", "ref.python"]
+# the Notes section globs notes/*, which may be empty in a checkout
+suppress_warnings = ["myst.header", "ref.python", "toc.empty_glob"]
 
 # the API reference: every module of the three packages, found by walking them (no hand list)
 autosummary_generate = True
