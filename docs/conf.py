@@ -15,8 +15,8 @@ copyright = "the pps3-pin authors, BSD-3-Clause"
 extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
-    "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    "api_pages",  # docs/_ext: the API reference, one page per package, written from the packages at build time
     "cli_reference",  # docs/_ext: the flag tables of both command lines, from their argparse parsers
     "docstrings",  # docs/_ext: a docstring's short or outside name is shown as code (a page's must resolve)
     "notes_pages",  # docs/_ext: a warning in a page of docs/notes/ (written by others) is printed, not counted
@@ -25,7 +25,6 @@ extensions = [
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/README.md"]
-templates_path = ["_templates"]
 
 html_theme = "furo"
 html_title = "pps3-pin"
@@ -33,14 +32,13 @@ html_static_path: list[str] = []
 
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
-# a note page may start at a level-2 heading; a docstring's short name found in two modules (``dynamics``) links to one
-# the Notes section globs notes/*, which may be empty in a checkout
-suppress_warnings = ["myst.header", "ref.python", "toc.empty_glob"]
+# a docstring's short name found in two modules (``dynamics``) links to one
+suppress_warnings = ["ref.python"]
 
-# the API reference: every module of the three packages, found by walking them (no hand list)
-autosummary_generate = True
-autosummary_imported_members = False
-autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
+# the API reference: every module of the three packages, found by walking them (docs/_ext/api_pages.py)
+# a package's __all__ re-exports are documented where they are defined (once), not again on the package's page
+autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False,
+                           "ignore-module-all": True}
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 autodoc_typehints_format = "short"

@@ -67,8 +67,8 @@ def test_the_site_builds_with_no_warning(site):
                  "tutorials/pytest", "tutorials/pps3-reproduction", "tutorials/simulate-and-view",
                  "reference/pps3-cli", "reference/closed-loop-cli", "reference/csv", "reference/sidecar",
                  "reference/mjcf", "reference/engines", "reference/compare", "reference/compare-json",
-                 "results", "table1-reading", "api/index", "api/generated/closed_loop.testing",
-                 "api/generated/pps3_pin.closed_form.kernel", "api/generated/comparisons.report"):
+                 "results", "table1-reading", "api/index", "api/generated/closed_loop", "api/generated/closed_loop.compare",
+                 "api/generated/pps3_pin.closed_form", "api/generated/comparisons.report"):
         assert (out / f"{page}.html").is_file(), page
 
 
@@ -82,8 +82,11 @@ def test_a_broken_note_page_appears_and_does_not_fail_the_build(site):
 
 def test_the_docstrings_maths_renders(site):
     _, out = site
-    page = (out / "api" / "generated" / "pps3_pin.closed_form.quasi.html").read_text()
+    page = (out / "api" / "generated" / "pps3_pin.closed_form.html").read_text()
     assert 'class="math notranslate nohighlight"' in page and "mathjax" in page.lower()
+    assert 'id="module-pps3_pin.closed_form.quasi"' in page  # every module of the package, found by walking it
+    testing = (out / "api" / "generated" / "closed_loop.html").read_text()
+    assert 'id="closed_loop.testing.assert_cross_check"' in testing
 
 
 def _sections(page: str, prog: str) -> dict[str, str]:
@@ -94,6 +97,16 @@ def _sections(page: str, prog: str) -> dict[str, str]:
         text = html.unescape(re.sub(r"<[^>]+>", " ", body))
         out[ident.removeprefix(re.sub(r"\W", "-", prog) + "-")] = text
     return out
+
+
+def help_flags(text: str) -> set[str]:
+    """The option strings of an argparse ``--help``: the flags that start a line of its option list."""
+    flags = set()
+    for line in text.split("options:", 1)[-1].splitlines():
+        m = re.match(r"^ {2,4}(-[^ ].*?)(?: {2,}|$)", line)
+        if m:
+            flags |= set(FLAG.findall(m.group(1)))
+    return flags
 
 
 @pytest.mark.parametrize("prog, module", [("pps3", "comparisons.cli.main"), ("closed-loop", "closed_loop.cli.main")])
@@ -108,9 +121,12 @@ def test_every_flag_of_help_is_in_the_reference(site, prog, module, capsys):
     action = next(a for a in parser._actions if a.dest == "command")
     assert set(action.choices) <= set(sections), set(action.choices) - set(sections)
     for command in action.choices:
-        with pytest.raises(SystemExit):
-            main([command, "--help"])
-        flags = set(FLAG.findall(capsys.readouterr().out.split("options:", 1)[-1])) - {"-h", "--help"}
+        try:
+            code = main([command, "--help"])
+        except SystemExit as exc:
+            code = exc.code
+        assert code == 0, command
+        flags = help_flags(capsys.readouterr().out) - {"-h", "--help"}
         assert flags, command
         text = sections[command]
         missing = [f for f in sorted(flags) if not re.search(rf"(?<![\w-]){re.escape(f)}(?![\w-])", text)]
@@ -264,4 +280,4 @@ def test_the_page_code_reader_sees_every_kind_of_block():
     found = blocks(page)
     assert [(lang, o) for lang, _, o, _ in found] == [("python", {}), ("toml", {"caption": "a.toml"}), ("console", {})]
     assert found[1][1] == "k = 1\n"
-    assert _console_script(found[2][1], found[2][3]) == [("echo a  b", "a b\n", 15), ("true", "", 17)]
+    assert _console_script(found[2][1], found[2][3]) == [("echo a  b", "a b\n", 16), ("true", "", 19)]

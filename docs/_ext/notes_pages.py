@@ -26,6 +26,8 @@ def _where(location) -> str:
 
 
 def is_note(record: logging.LogRecord) -> bool:
+    if getattr(record, "subtype", "") == "empty_glob" and any(str(a).startswith("notes/") for a in record.args or ()):
+        return True  # no note page yet (Sphinx gives this warning no type that suppress_warnings could name)
     where = _where(getattr(record, "location", None)).replace("\\", "/")
     if where.startswith("notes/") or "/docs/notes/" in where:
         return True

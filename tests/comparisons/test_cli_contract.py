@@ -17,7 +17,7 @@ from pps3_pin.mechanism.workspace import check_workspace
 from pps3_pin.engines.registry import get_model
 from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+CSV_REFERENCE = Path(__file__).resolve().parents[2] / "docs" / "reference" / "csv.md"  # the table moved from the README
 COMPUTING = ["params", "trajectory", "inverse-dynamics", "urdf", "compare", "reproduce", "simulate", "bench", "view",
              "export-c"]
 WRITING = COMPUTING  # every command writes something it can be told where to put
@@ -75,12 +75,12 @@ def test_metavars_name_units_not_letters():
             assert a.metavar not in ("N", "S"), (name, a.option_strings)
 
 
-def test_column_table_in_help_and_readme(capsys):
+def test_column_table_in_help_and_the_csv_reference(capsys):
     code, out, _ = run(capsys, "--help")
     assert code == 0
     for pattern, unit, meaning, _ in COLUMN_TABLE:
         assert re.search(rf"{re.escape(pattern)}\s+{re.escape(unit)}\s+{re.escape(meaning)}", out), pattern
-    assert markdown_table() in README.read_text()
+    assert markdown_table() in CSV_REFERENCE.read_text()
 
 
 def test_every_written_column_is_in_the_vocabulary_and_feeds_the_readers(tmp_path, capsys):
