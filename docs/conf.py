@@ -26,6 +26,9 @@ source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/README.md"]
 
+# "--force" stays two hyphens (no en dash), quotes stay straight: the pages are full of flags and code
+smartquotes = False
+
 html_theme = "furo"
 html_title = "pps3-pin"
 html_static_path: list[str] = []

@@ -91,7 +91,7 @@ def test_the_docstrings_maths_renders(site):
 
 def _sections(page: str, prog: str) -> dict[str, str]:
     """Text of each command's section of a generated flag reference, by command name."""
-    parts = re.split(r'<p class="rubric" id="([\w-]+)">', page)
+    parts = re.split(r'<section id="((?:pps3|closed-loop)-[\w-]+)">', page)
     out = {}
     for ident, body in zip(parts[1::2], parts[2::2]):
         text = html.unescape(re.sub(r"<[^>]+>", " ", body))

@@ -5,8 +5,9 @@ Usage in a MyST page::
     ```{cli-flags} closed_loop.cli.main:get_argument_parser
     ```
 
-renders, for every sub-command in the parser's order, a section with its usage line and a table of its
-arguments (flags, metavar, default, help), so the reference cannot drift from ``--help``.
+renders, for every sub-command in the parser's order, a section (in the page's table of contents) with what
+it does, its usage line and a table of its arguments (flags, metavar, default, help), so the reference cannot
+drift from ``--help``.
 """
 
 from __future__ import annotations
@@ -92,24 +93,29 @@ class CliFlags(Directive):
     required_arguments = 1
     option_spec = {"only": directives.unchanged}
 
+    def _section(self, ident: str, title: str, text: str | None, parser: argparse.ArgumentParser) -> nodes.section:
+        """One command's section: its title (in the page's table of contents), what it does, usage, flags."""
+        section = nodes.section(ids=[nodes.make_id(ident)], names=[nodes.fully_normalize_name(title)])
+        section += nodes.title(text=title)
+        if text:
+            section += nodes.paragraph(text=text)
+        section += nodes.literal_block(text=parser.format_usage().strip())
+        section += _table(parser)
+        self.state.document.note_implicit_target(section, section)
+        return section
+
     def run(self):
         spec = self.arguments[0]
         parser = _parser(spec)
         prog = parser.prog
         out: list[nodes.Node] = []
-        out.append(nodes.rubric(text=f"{prog} (global flags)", ids=[nodes.make_id(f"{prog}-global-flags")]))
-        out.append(nodes.literal_block(text=parser.format_usage().strip()))
-        out.append(_table(parser))
+        out.append(self._section(f"{prog}-global-flags", f"{prog} (global flags)", None, parser))
         helps = _help_texts(parser)
         only = set(self.options["only"].split(",")) if "only" in self.options else None
         for name, sub in _subcommands(parser).items():
             if only and name not in only:
                 continue
-            out.append(nodes.rubric(text=f"{prog} {name}", ids=[nodes.make_id(f"{prog}-{name}")]))
-            if helps.get(name):
-                out.append(nodes.paragraph(text=helps[name]))
-            out.append(nodes.literal_block(text=sub.format_usage().strip()))
-            out.append(_table(sub))
+            out.append(self._section(f"{prog}-{name}", f"{prog} {name}", helps.get(name), sub))
         return out
 
 
