@@ -24,7 +24,7 @@ extensions = [
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
-exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/README.md"]
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/README.md", "results/readme-figures.md"]  # included by results.md
 
 # "--force" stays two hyphens (no en dash), quotes stay straight: the pages are full of flags and code
 smartquotes = False
