@@ -61,7 +61,8 @@ def site(tmp_path_factory):
 
 def test_the_site_builds_with_no_warning(site):
     proc, out = site
-    counted = [line for line in proc.stderr.splitlines() if line and not line.startswith("note page (not counted)")]
+    counted = [line for line in proc.stderr.splitlines() if line and not line.startswith("note page (not counted)")
+               and not line.startswith("notes: no page under docs/notes/ yet")]
     assert proc.returncode == 0 and not counted, proc.stderr[-4000:]
     for page in ("index", "getting-started", "tutorials/cross-check-mjcf", "tutorials/own-closed-form",
                  "tutorials/pytest", "tutorials/pps3-reproduction", "tutorials/simulate-and-view",

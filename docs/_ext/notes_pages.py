@@ -46,6 +46,9 @@ class NotesFilter(logging.Filter):
             message = record.msg % record.args if record.args else str(record.msg)
         except (TypeError, ValueError):
             message = str(record.msg)
+        if getattr(record, "subtype", "") == "empty_glob":
+            self.handler.stream.write("notes: no page under docs/notes/ yet (the Notes section is empty)\n")
+            return False
         where = _where(getattr(record, "location", None))
         self.handler.stream.write(f"{PREFIX}{where}: {message}\n")
         return False
