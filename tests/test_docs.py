@@ -144,6 +144,19 @@ def test_the_readme_is_a_front_page():
         assert needed in text, needed
 
 
+def test_the_readmes_links_lead_to_pages_and_sections_of_the_site(site):
+    _, out = site
+    links = re.findall(r"\]\(([^)#\s]+)(#[\w-]+)?\)", README.read_text())
+    assert len(links) > 20
+    for target, anchor in links:
+        if "://" in target:
+            continue
+        assert (ROOT / target).exists(), target
+        if target.startswith("docs/") and target.endswith(".md") and anchor:
+            page = (out / target.removeprefix("docs/")).with_suffix(".html").read_text()
+            assert f'id="{anchor[1:]}"' in page, (target, anchor)
+
+
 def test_the_figures_are_those_pps3_reproduce_writes_and_the_readme_quotes_them():
     from comparisons.report.readme_figures import readme_figures
 
