@@ -84,12 +84,11 @@ def assert_cross_check(model: str | Path, user_model: Any = None, *, engines: Se
     users = [] if user_model is None else list(user_model) if isinstance(user_model, (list, tuple)) else [user_model]
     specs = [u for u in users if isinstance(u, (str, Path))]
     built, _ = build_engines(mech, path, None if engines is None else list(engines), [str(s) for s in specs])
-    sizes = (int(mech.ind_q.size), int(mech.ni), int(mech.na))
     for obj in (u for u in users if not isinstance(u, (str, Path))):
         name, taken = type(obj).__name__, {e.name for e in built}
         name = next(f"{name} #{k}" for k in range(2, len(built) + 3) if f"{name} #{k}" not in taken) \
             if name in taken else name
-        built.append(UserEngine(obj, name, sizes))
+        built.append(_user_engine(UserEngine, obj, name, mech))
     if tolerance is None:
         tolerance = default_tolerance(mech)
     result = cross_check(mech, built, samples=samples, seed=seed, span=span, velocity=velocity,
@@ -106,6 +105,17 @@ def assert_cross_check(model: str | Path, user_model: Any = None, *, engines: Se
     for pair, key, q in failures:
         lines += _paragraph(pair, engines_of[pair], key, q, tolerance, names)
     raise CrossCheckFailure("\n".join(lines), result, failures)
+
+
+def _user_engine(cls, obj: Any, name: str, mech):
+    """``obj`` behind the engine protocol, as ``--model`` wraps a user's object (the wrapper takes the mechanism,
+    or its sizes (ni_q, ni, na) in the form of the protocol that came first)."""
+    import inspect
+
+    third = list(inspect.signature(cls).parameters)[2]
+    if third == "mech":
+        return cls(obj, name, mech)
+    return cls(obj, name, (int(mech.ind_q.size), int(mech.ni), int(mech.na)))
 
 
 def _paragraph(pair: str, engines: Sequence[str], key: str, q: dict[str, Any], tolerance: float,
