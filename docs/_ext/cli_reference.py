@@ -78,7 +78,7 @@ def _table(parser: argparse.ArgumentParser) -> nodes.table:
             default = "required"
         elif not action.option_strings:
             default = "required" if action.nargs not in ("?", "*") else ""
-        elif action.default in (None, False, argparse.SUPPRESS) or action.nargs == 0:
+        elif action.default in (None, False, argparse.SUPPRESS, []) or action.nargs == 0:
             default = ""
         else:
             default = str(action.default)
@@ -99,7 +99,9 @@ class CliFlags(Directive):
         section += nodes.title(text=title)
         if text:
             section += nodes.paragraph(text=text)
-        section += nodes.literal_block(text=parser.format_usage().strip())
+        usage = nodes.literal_block(text=parser.format_usage().strip())
+        usage["language"] = "text"
+        section += usage
         section += _table(parser)
         self.state.document.note_implicit_target(section, section)
         return section
