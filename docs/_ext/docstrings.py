@@ -15,9 +15,6 @@ from __future__ import annotations
 
 import re
 
-from sphinx.util import logging
-
-logger = logging.getLogger(__name__)
 
 _SPANS = re.compile(r"(``.+?``|:[a-z:]+:`[^`]*`|`[^`]*`_?)")
 
@@ -76,8 +73,8 @@ def missing_reference(app, env, node, contnode):
 def build_finished(app, exception):
     targets = getattr(app.env, "docstring_refs_unresolved", set())
     if exception is None and targets:
-        logger.info(f"docstrings: {len(targets)} distinct names in docstrings and signatures resolve to nothing in "
-                    "the API (numpy, Pinocchio, short names): shown as code")
+        print(f"docstrings: {len(targets)} distinct names in docstrings and signatures resolve to nothing in the API "
+              "(numpy's, Pinocchio's, short names): shown as code")  # on standard output, also under -q
 
 
 def setup(app):
