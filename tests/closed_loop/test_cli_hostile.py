@@ -77,12 +77,22 @@ def bad_models(tmp_path: Path) -> list[tuple[Path, str]]:
         (tmp_path / "binary.xml", "not"),
         (tmp_path / "cut.xml", "is not valid XML"),
         (tmp_path / "nosite.xml", "nope"),
-        (tmp_path / "balls.xml", "joint(s) elbow_0, elbow_1, elbow_2 move without changing any closure within a multi-dof joint"),
         (model_files(tmp_path, "spm", make.urdf("spm", spm), make.sidecar("spm", spm)), "over-constrained"),
         (model_files(tmp_path, "overact", fivebar_urdf, over_actuated), "declare fewer actuated joints"),
         (model_files(tmp_path, "wide", make.urdf("wide", too_wide), make.sidecar("wide", too_wide)),
          "the reference configuration cannot be assembled"),
     ]
+
+
+def test_rods_on_one_ball_each_load_with_their_spins(capfd, tmp_path):
+    """Each rod of the delta on one ball joint (its spin free inside a 3-dof joint), once refused: the spins are
+    independent coordinates of spin followers."""
+    bad_models(tmp_path)
+    assert main(["info", str(tmp_path / "balls.xml")]) == 0
+    out, _ = capfd.readouterr()
+    line = next(x for x in out.splitlines() if x.startswith("independent coordinates"))
+    assert line == ("independent coordinates (6): shoulder_0, shoulder_1, shoulder_2, "
+                    "elbow_0_spin, elbow_1_spin, elbow_2_spin")
 
 
 def test_bad_model_files(capfd, tmp_path):
