@@ -44,6 +44,7 @@ _PUBLIC = {
     "FreeJointError": "closed_loop.errors",
     "MechanismError": "closed_loop.errors",
     "OverconstrainedError": "closed_loop.errors",
+    "shown": "closed_loop.errors",
     "load": "closed_loop.loaders.urdf",
     "load_path": "closed_loop.loaders.urdf",
     "ClosedLoopMechanism": "closed_loop.mechanism",
@@ -131,6 +132,7 @@ __all__ = [
     "operation",
     "rk4_step",
     "sample_workspace",
+    "shown",
     "step_count",
     "time_grid",
 ]
