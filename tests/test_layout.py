@@ -5,6 +5,7 @@
   (module top, inside a function, under ``if TYPE_CHECKING:``).
 * No module imports another module's underscore names, nor a private (underscore) module of
   another package; the tests are held to this too.
+* ``closed_loop`` names no particular mechanism (no "pps3" or "3PPS" in any of its files).
 * Modules outside the ``closed_loop`` package itself (its sub-packages ``closed_loop.mujoco``,
   ``closed_loop.cli``, ... included) use only ``closed_loop``'s public names: those listed in
   ``closed_loop.__all__``, imported from ``closed_loop``, not from its modules.
@@ -168,3 +169,14 @@ def test_other_packages_use_only_the_public_names_of_closed_loop():
             elif target == "closed_loop" and imported is not None and imported not in public:
                 leaks.append(f"{name} imports closed_loop.{imported}, not a public name")
     assert leaks == []
+
+
+def test_closed_loop_names_no_particular_mechanism():
+    """``closed_loop`` is a general package: no file of it (code, docstrings, pages) names the 3PPS."""
+    words = ("pps3", "3pps", "3-pps")
+    hits = [f"{path.relative_to(ROOT)}:{n}" for path in sorted((ROOT / "closed_loop").rglob("*"))
+            if path.is_file() and path.suffix != ".pyc" and "__pycache__" not in path.parts
+            for n, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1)
+            if any(w in line.lower() for w in words)]
+    assert len(list((ROOT / "closed_loop").rglob("*.py"))) > 50  # the package is read
+    assert hits == []

@@ -38,7 +38,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
     parser = OneLineParser(prog="closed-loop", description="Closed-loop mechanisms on Pinocchio (SI units).",
                      epilog=COLUMNS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action=VersionAction, distribution="pps3-pin")
+    parser.add_argument("--version", action=VersionAction, package="closed_loop")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     model_help = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"

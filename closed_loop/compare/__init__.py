@@ -38,8 +38,8 @@ ENGINES = ("pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file")
 def load_for_comparison(model_path, loops=None, loaded=None, **options):
     r"""The mechanism of ``model_path`` (as :func:`closed_loop.load_path`) assembled to the rounding level of its
     size: tolerance :math:`\max(10^{-15}, 16 \epsilon L)` m or rad, :math:`L` the largest distance of a frame from
-    the world origin at the reference (a residual of 1e-13 m, the default, is already 3e-12 of the 3PPS's
-    forces through its 1e4 N/m flexures). The default tolerance when the tighter one cannot be met there.
+    the world origin at the reference (a residual of 1e-13 m, the default, is already 1e-9 N
+    through a 1e4 N/m spring). The default tolerance when the tighter one cannot be met there.
     ``loaded``: the mechanism already loaded from the file with the default tolerance, if the caller has it."""
     import numpy as np
     import pinocchio as pin

@@ -122,7 +122,7 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
         raise ClosedLoopError(f"the number of samples must be a positive integer, got {n!r}")
     span, velocity, acceleration = (_check(k, v) for k, v in
                                     (("span", span), ("velocity", velocity), ("acceleration", acceleration)))
-    import pinocchio as pin  # lazy: the harness (and the 3PPS's) import this module without needing it
+    import pinocchio as pin  # lazy: the harnesses import this module without needing it
 
     n, ni = int(n), mech.ni
     rng = np.random.default_rng(seed)

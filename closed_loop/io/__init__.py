@@ -1,7 +1,7 @@
 """Neutral command-line input/output: atomic file and folder writes, streaming CSV.
 
 Nothing here knows any mechanism or imports the rest of :mod:`closed_loop`, so any
-command line of the project can reuse it (``closed-loop`` and ``pps3``). Every failure is a :class:`CliIOError`
+command line of the project can reuse it (``closed-loop`` and the others). Every failure is a :class:`CliIOError`
 carrying one line, which a command line prints as is and exits with status 2.
 
 - :mod:`closed_loop.io.cli`: :class:`~closed_loop.io.cli.CommandLine`, the one policy of both

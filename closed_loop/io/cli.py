@@ -1,7 +1,7 @@
 """What every command line of the project shares: the error policy, signals, the standard streams.
 
-:class:`CommandLine` runs one command of a command line (``pps3``, ``closed-loop``) under one
-policy, so that both keep the same contract:
+:class:`CommandLine` runs one command of a command line (e.g. ``closed-loop``) under one
+policy, so that every command line of the project keeps the same contract:
 
 * bad input (an exception of one of the command line's ``bad_input`` classes: flags, files,
   models, parameters) prints exactly one line ``NAME COMMAND: error: ...`` on stderr and exits
@@ -56,15 +56,23 @@ class Interrupted(KeyboardInterrupt):
 
 
 class VersionAction(argparse.Action):
-    """``--version``: print ``PROG (DISTRIBUTION) VERSION`` and exit 0; the version is looked up only then."""
+    """``--version``: print ``PROG (DISTRIBUTION) VERSION`` and exit 0; the version is looked up only then.
+
+    ``distribution``: the installed distribution's name, or ``package``: a top-level package, whose
+    distribution is then looked up (:func:`importlib.metadata.packages_distributions`)."""
 
     def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
-                 distribution: str = "", help: str = "show the version and exit"):
+                 distribution: str = "", package: str = "", help: str = "show the version and exit"):
         super().__init__(option_strings, dest, nargs=0, default=default, help=help)
-        self.distribution = distribution
+        self.distribution, self.package = distribution, package
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
-        print(f"{parser.prog} ({self.distribution}) {version(self.distribution)}", file=sys.stdout)
+        distribution = self.distribution
+        if not distribution:
+            from importlib.metadata import packages_distributions
+
+            distribution = packages_distributions()[self.package][0]
+        print(f"{parser.prog} ({distribution}) {version(distribution)}", file=sys.stdout)
         parser.exit()
 
 
@@ -201,7 +209,7 @@ class CommandLine:
     """One command line's policy (see the module docstring).
 
     name:
-        The program name, the first word of every line (``pps3``).
+        The program name, the first word of every line (e.g. ``closed-loop``).
     parser:
         Builds the argument parser; the sub-command is ``args.command``, its body ``args._run(args) -> int``.
     bad_input:

@@ -107,7 +107,7 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: 
 def _polished(mm: Mechanism, qpos: np.ndarray, e: np.ndarray, J: np.ndarray) -> np.ndarray:
     """``qpos``, within the tolerance, after one more Gauss-Newton step where it decreases the residual: Newton
     converges quadratically, so the result is closed to rounding rather than merely to the tolerance, whatever
-    the start (a residual of 1e-14 m is 1e-10 N through the 3PPS's 1e4 N/m flexures)."""
+    the start (a residual of 1e-14 m is 1e-10 N through a 1e4 N/m spring)."""
     step = np.zeros(mm.nv)
     step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
     trial = qpos.copy()

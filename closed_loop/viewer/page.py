@@ -39,7 +39,7 @@ from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 #: where the live viewer's page fetches the panel's frames, below the server's secret root ``/TOKEN``:
 #: ``?since=V`` answers 204 (no content) while the frames are still those of version V, else JSON
 #: ``{"version": V, "frames": {"t": [...], "text": [...]}}``
-OVERLAY_URL = "/pps3/overlay.json"
+OVERLAY_URL = "/closed-loop/overlay.json"
 
 _PAGE = """<!DOCTYPE html>
 <html>
@@ -56,7 +56,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 <style>
 body {{margin: 0;}}
 #meshcat-pane {{width: 100vw; height: 100vh; overflow: hidden;}}
-#pps3-overlay {{position: absolute; left: 8px; top: 8px; margin: 0; padding: 6px 8px; z-index: 10;
+#values-overlay {{position: absolute; left: 8px; top: 8px; margin: 0; padding: 6px 8px; z-index: 10;
   font: 10px/1.25 monospace; color: #111; background: rgba(255, 255, 255, 0.7); pointer-events: none;}}
 </style>
 </body>
@@ -67,7 +67,7 @@ _OVERLAY_JS = """<script>
 (function () {
   var frames = %s;
   var source = %s;
-  var panel = document.getElementById("pps3-overlay");
+  var panel = document.getElementById("values-overlay");
   var shown = -1;
   function update() {
     if (!frames.text.length) { return; }
@@ -116,7 +116,7 @@ def page(title: str, commands: str, texts: Sequence[str] = (), times: Sequence[f
     if live or frames["text"]:
         first = frames["text"][0] if frames["text"] else ""
         hidden = "" if first else ' style="display: none"'
-        overlay = f'<pre id="pps3-overlay"{hidden}>{html.escape(first)}</pre>'
+        overlay = f'<pre id="values-overlay"{hidden}>{html.escape(first)}</pre>'
         source = ".." + OVERLAY_URL if live else None  # relative: the live page is at /TOKEN/static/
         overlay_js = _OVERLAY_JS % (_js_data(frames), _js_data(source))
     return _PAGE.format(title=html.escape(title), overlay=overlay, viewer_script=viewer_script,

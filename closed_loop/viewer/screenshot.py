@@ -60,8 +60,8 @@ class _Timeout(ScreenshotError):
 
 
 def find_chromium() -> str | None:
-    """Path of a Chromium executable on PATH (``$PPS3_CHROMIUM`` first if set), or None."""
-    candidates = [os.environ["PPS3_CHROMIUM"]] if os.environ.get("PPS3_CHROMIUM") else []
+    """Path of a Chromium executable on PATH (``$CLOSED_LOOP_CHROMIUM`` first if set), or None."""
+    candidates = [os.environ["CLOSED_LOOP_CHROMIUM"]] if os.environ.get("CLOSED_LOOP_CHROMIUM") else []
     for name in (*candidates, *CHROMIUM_NAMES):
         path = shutil.which(name)
         if path:
@@ -102,7 +102,7 @@ def render_png(
         url = page.as_uri()
     png_path = Path(png_path).resolve()
     png_path.unlink(missing_ok=True)
-    with tempfile.TemporaryDirectory(prefix="pps3-chromium-") as profile:
+    with tempfile.TemporaryDirectory(prefix="closed-loop-chromium-") as profile:
         cmd = [
             exe,
             *_FLAGS,

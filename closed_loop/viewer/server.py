@@ -61,7 +61,7 @@ HOST = "127.0.0.1"
 #: how often the server checks that the process that started it is still alive, s
 PARENT_POLL_S = 0.2
 #: the ZeroMQ command that sets the panel's frames (JSON ``{"t": [...], "text": [...]}``); ours only
-OVERLAY_COMMAND = b"pps3_overlay"
+OVERLAY_COMMAND = b"closed_loop_overlay"
 #: the control socket's file name inside the private directory
 SOCKET_NAME = "control"
 
@@ -161,7 +161,7 @@ class _LivePage(_Guarded):
     def get(self, token):
         self.set_header("Content-Type", "text/html; charset=utf-8")
         connect = 'viewer.connect(new URL("../ws", location.href).href.replace(/^http/, "ws"));'
-        self.write(page("pps3 view", connect, live=True))
+        self.write(page("closed-loop view", connect, live=True))
 
 
 class _Overlay(_Guarded):
@@ -239,10 +239,10 @@ class Bridge(zmqserver.ZMQWebSocketBridge):
 
 def _private_directory() -> str:
     """A fresh directory of mode 0700 (:func:`tempfile.mkdtemp`) short enough for a socket path (107 bytes)."""
-    directory = tempfile.mkdtemp(prefix="pps3-viewer-")
+    directory = tempfile.mkdtemp(prefix="closed-loop-viewer-")
     if len(directory) > 90:
         os.rmdir(directory)
-        directory = tempfile.mkdtemp(prefix="pps3-viewer-", dir="/tmp")
+        directory = tempfile.mkdtemp(prefix="closed-loop-viewer-", dir="/tmp")
     return directory
 
 

@@ -170,7 +170,7 @@ def test_trajectory_is_a_meshcat_animation_through_the_assembled_poses(model):
 def test_static_page_is_self_contained_with_the_values_panel(model):
     st = static(model, TILTED)
     page = viewer.static_page(model, st)
-    assert "MeshCat.Viewer" in page and 'id="pps3-overlay"' in page
+    assert "MeshCat.Viewer" in page and 'id="values-overlay"' in page
     assert set(re.findall(r"https?://[^\s\"'<>)]+", page)) <= {"http://www.w3.org/1999/xhtml"}
     assert f"{st.tau[0, 1]:.3f}" in page and "static pose" in page
 
@@ -275,7 +275,7 @@ def test_view_serves_on_loopback_until_ctrl_c(monkeypatch, capsys):
     assert code == 0, err
     assert started[0].url.startswith("http://127.0.0.1:") and started[0].url in out
     assert "<html" in fetched["page"].lower() and "tau (N)" in out
-    assert 'id="pps3-overlay"' in fetched["page"] and "viewer.connect(" in fetched["page"]  # the values panel
+    assert 'id="values-overlay"' in fetched["page"] and "viewer.connect(" in fetched["page"]  # the values panel
     frames = fetched["overlay"]["frames"]
     assert frames["t"] == [0.0] and frames["text"][0] in out  # the printed frame's values
     assert fetched["unchanged"] == (204, b"")  # polled again: nothing to send
