@@ -20,9 +20,9 @@ r"""The two MuJoCo engines behind :class:`~closed_loop.engine.Engine`.
   .. math::  \tau_i = G^T(M(G\ddot q_i + a_0) + h),\qquad
              G^T M G\,\ddot q_i = G^T(S_a^T\tau_a - h - M a_0).
 
-  Assembly: Gauss-Newton on ``efc_pos`` over the dependent dofs (least-squares steps,
-  ``mj_integratePos``), continued from MuJoCo's own reference (the file's first keyframe, else
-  ``qpos0``, assembled) in steps of at most 0.1 m or rad of the independent coordinates.
+  Assembly: the shared Gauss-Newton (:mod:`closed_loop.solve`) on ``efc_pos`` over the dependent dofs
+  (least-squares steps, ``mj_integratePos``), continued from MuJoCo's own reference (the file's first
+  keyframe, else ``qpos0``, assembled) by the shared continuation.
 """
 
 from __future__ import annotations
@@ -35,8 +35,9 @@ import pinocchio as pin
 
 from closed_loop.engine import ALL, EngineError, body_placements
 from closed_loop.mujoco import CoordinateMap, build
-from closed_loop.mujoco.kinematics import dof_distance, follow
+from closed_loop.mujoco.kinematics import dof_distance
 from closed_loop.compare.pinocchio_engines import positions_layout
+from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
 
 
 class MujocoEngine:
@@ -147,41 +148,25 @@ class MujocoFileEngine:
         return self.map.q_to_mujoco(q)
 
     def _newton(self, qpos, qi, what, polish: bool = False) -> np.ndarray:
-        """Gauss-Newton on MuJoCo's equality rows with ``qi`` fixed; ``polish``: one more step once within the
-        tolerance, kept where it decreases the residual (closed to rounding, not merely to the tolerance)."""
-        qpos = self._with_independent(qpos, qi)
-        e, J = self._position(qpos)
-        err = float(abs(e).max(initial=0.0))
-        for _ in range(self.iterations):
-            if err <= self.tolerance or not self.dep_dof.size:
-                if polish and err > 0.0 and self.dep_dof.size:
-                    dq = np.zeros(self.m.nv)
-                    dq[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
-                    trial = qpos.copy()
-                    mujoco.mj_integratePos(self.m, trial, dq, 1.0)
-                    et = self._position(trial)[0]
-                    return trial if np.dot(et, et) < np.dot(e, e) else qpos
-                return qpos
-            step = np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
-            if err <= self.redundant_tolerance and float(abs(step).max()) <= self.tolerance:
-                return qpos  # the least-squares assembly of over-constrained closures: the step has stalled
-            alpha, dq = 1.0, np.zeros(self.m.nv)
-            while alpha > 1e-6:
-                dq[self.dep_dof] = -alpha * step
-                trial = qpos.copy()
-                mujoco.mj_integratePos(self.m, trial, dq, 1.0)
-                et, Jt = self._position(trial)
-                if np.dot(et, et) < np.dot(e, e):
-                    break
-                alpha *= 0.5
-            else:  # no decrease: a least-squares assembly of over-constrained closures, or out of reach
-                if err <= self.redundant_tolerance:
-                    return qpos
-                break
-            qpos, e, J, err = trial, et, Jt, float(abs(et).max(initial=0.0))
-        if err <= self.redundant_tolerance and np.linalg.norm(step) <= 1e3 * self.tolerance:
-            return qpos
-        raise EngineError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {err:.3g} m or rad)")
+        """Gauss-Newton on MuJoCo's equality rows with ``qi`` fixed (:func:`closed_loop.solve.gauss_newton`);
+        ``polish``: one more step once within the tolerance."""
+        try:
+            return self._closed(qpos, qi, polish)
+        except NotClosed as exc:
+            raise self._failure(what, exc) from None
+
+    def _closed(self, qpos, qi, polish: bool) -> np.ndarray:
+        def advance(x, dv):
+            out = x.copy()
+            mujoco.mj_integratePos(self.m, out, dv, 1.0)
+            return out
+
+        return gauss_newton(self._with_independent(qpos, qi), self._position, advance, self.dep_dof,
+                            self.tolerance, self.iterations, polish=polish, stall=self.redundant_tolerance).x
+
+    @staticmethod
+    def _failure(what, exc: NotClosed) -> EngineError:
+        return EngineError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {exc.residual:.3g} m or rad)")
 
     def assemble(self, qi: np.ndarray) -> np.ndarray:
         """Assembled qpos at independent coordinates ``qi`` (ni_q,), continued from the reference (the last
@@ -195,7 +180,7 @@ class MujocoFileEngine:
 
     def _continue(self, qi: np.ndarray) -> np.ndarray:
         """Assembled qpos at ``qi``, followed from the reference along the straight line in independent
-        coordinates by predictor-corrector steps (:func:`closed_loop.mujoco.kinematics.follow`) where they
+        coordinates by predictor-corrector steps (:func:`closed_loop.solve.follow`) where they
         are 1-dof coordinates, else in steps of at most 0.1 (m or rad) of them, each closed by Gauss-Newton."""
         delta = qi - self.qi_reference
         what = f"independent coordinates {np.round(qi, 6)}"
@@ -208,12 +193,10 @@ class MujocoFileEngine:
         ind_dof = self.map.dof[self.ind_v]
 
         def tangent_at(qpos, G=None):
-            J = self._position(qpos)[1]
-            out = np.zeros((self.m.nv, self.ni))
-            out[ind_dof] = np.eye(self.ni)
-            if self.dep_dof.size:
-                out[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], J[:, ind_dof], rcond=None)[0]
-            return out
+            try:
+                return tangent_basis(self._position(qpos)[1], ind_dof, self.dep_dof, 0.0)[0]
+            except Singular:
+                return G  # singular on the way: keep the last tangent for the prediction
 
         def predict(qpos, G, h, target):
             start = self._with_independent(qpos, target)
@@ -222,10 +205,13 @@ class MujocoFileEngine:
             mujoco.mj_integratePos(self.m, start, step, 1.0)
             return start
 
-        return follow(self.q_reference, tangent_at(self.q_reference), delta,
-                      lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
-                      lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at,
-                      lambda a, b: dof_distance(self.m, a, b), EngineError, what)
+        try:
+            return follow(self.q_reference, tangent_at(self.q_reference), delta,
+                          lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
+                          lambda start, target: self._closed(start, target, polish=target is qi), tangent_at,
+                          lambda a, b: dof_distance(self.m, a, b))
+        except NotClosed as exc:
+            raise self._failure(what, exc) from None
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""

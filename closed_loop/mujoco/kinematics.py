@@ -7,27 +7,20 @@ spins, floating bases, other unactuated joints no closure determines) and *depen
 actuated ones. Inputs are in Pinocchio's convention (a free flyer: position and quaternion
 x, y, z, w relative to its placement, velocity in its own frame): :func:`to_mujoco` maps them.
 
-**Assembly** (given the independent coordinates :math:`q_i`): Gauss-Newton on the closure
-residual with the independent coordinates fixed,
-
-.. math::  \delta v_d = -J_d^{+}\, e(q), \qquad q \leftarrow q \oplus \delta v
-
-(``mj_integratePos``; :math:`J_d` the columns of the dependent dofs, :math:`^+` the
-least-squares solution, so redundant closure rows are fine; the step halved until the squared
-residual decreases, the full step where no halving does), until every residual
-component is at most ``tolerance``, then one more step (closed to rounding, whatever the start), or, only when the closures have redundant rows
-(``mechanism.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained, dependent
-at the reference yet not exactly consistent), until the step stalls below ``tolerance`` with a
-residual below ``redundant_tolerance`` (the least-squares assembly); otherwise a residual left is
-out of reach. The structure (rank, dependent and independent coordinates, tolerances) is the
-mechanism's (:mod:`closed_loop.structure`): MuJoCo makes no rank decision of its own.
-Every sample starts from the same prediction, the assembled reference configuration moved
-along its tangent, :math:`q_{ref} \oplus G_{ref}\,(q_i \ominus q_{i,ref})`, so that results
-depend on the sample only, never on the order of a batch; a sample farther than
-``CONTINUATION_STEP`` (rad or m) from the reference is reached in equal steps, each predicted along
-the tangent of the one before and corrected, so the assembly stays on the reference's branch
-(a single Gauss-Newton run from far away can land on another branch, or, near a singular
-closure, on a joint angle many turns away).
+**Assembly** (given the independent coordinates :math:`q_i`): the shared Gauss-Newton
+(:func:`closed_loop.solve.gauss_newton`) on MuJoCo's closure residual with the independent
+coordinates fixed, :math:`\delta v_d = -J_d^{+}\, e(q)`, :math:`q \leftarrow q \oplus \delta v`
+(``mj_integratePos``; :math:`J_d` the columns of the dependent dofs, :math:`^+` the least-squares
+solution, so redundant closure rows are fine), to the mechanism's tolerance, then one more step
+(closed to rounding, whatever the start); when the closures have redundant rows
+(``mechanism.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained), an
+iterate within ``redundant_tolerance`` is accepted where the steps stall (the least-squares
+assembly). The structure (rank, dependent and independent coordinates, tolerances) is the
+mechanism's (:mod:`closed_loop.structure`): MuJoCo makes no rank decision of its own. Every sample
+is reached from the assembled reference alone (the batch policy of :mod:`closed_loop.solve`), by the
+shared continuation (:func:`closed_loop.solve.follow`) along
+:math:`t \mapsto q_{i,ref} \oplus t\,(q_i \ominus q_{i,ref})`, so that results depend on the sample
+only, never on the order of a batch, and the assembly stays on the reference's branch.
 
 **Completion** (given :math:`\dot q_i, \ddot q_i`): :math:`J v = 0` and
 :math:`J a + \dot J v = 0` with :math:`v_i = \dot q_i`, :math:`a_i = \ddot q_i`:
@@ -43,92 +36,47 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
-from closed_loop import flatten, flatten_like, least_squares
-
+from closed_loop import flatten, flatten_like
 from closed_loop.mujoco.errors import MujocoAssemblyError, MujocoError
 from closed_loop.mujoco.records import Mechanism
-
-
-#: Largest predicted move (rad or m) of any dof in one step of the continuation from the reference.
-CONTINUATION_STEP = 0.1
-#: Shortest step of that continuation, as a fraction of the whole path.
-MIN_FRACTION = 1e-4
-#: Most steps of that continuation (bounded work).
-MAX_CONTINUATION_STEPS = 10_000
+from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
 
 
 def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(G (nv, ni), J_d^+ (nd, nc)) of closure Jacobian ``J`` (nc, nv). The nd = ``mechanism.rank`` dependent
-    columns J_d have full column rank wherever the mechanism is regular: one SVD gives the pseudo-inverse, and
-    a smallest singular value at most ``mechanism.rcond_min`` times the largest is refused (singular)."""
-    Jd = J[:, mm.dep_dof]
-    if Jd.size:
-        U, sv, Vt = np.linalg.svd(Jd, full_matrices=False)
-        if not sv[-1] > mm.rcond_min * sv[0]:
-            raise MujocoError("the closures leave a dependent degree of freedom free at this configuration (singular)")
-        pinv = (Vt.T / sv) @ U.T
-    else:
-        pinv = np.zeros((Jd.shape[1], Jd.shape[0]))
-    G = np.zeros((mm.nv, mm.ni))
-    G[mm.ind_dof] = np.eye(mm.ni)
-    G[mm.dep_dof] = -pinv @ J[:, mm.ind_dof]
-    return G, pinv
+    """(G (nv, ni), J_d^+ (nd, nc)) of closure Jacobian ``J`` (nc, nv) (:func:`closed_loop.solve.tangent_basis`);
+    a :class:`MujocoError` where the dependent columns are singular (relative to ``mechanism.rcond_min``)."""
+    try:
+        return tangent_basis(J, mm.ind_dof, mm.dep_dof, mm.rcond_min)
+    except Singular as exc:
+        raise MujocoError(str(exc)) from None
 
 
 def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: bool = True) -> np.ndarray:
-    """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``; ``polish``:
-    one more step once within the tolerance (:func:`_polished`)."""
+    """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``
+    (:func:`closed_loop.solve.gauss_newton`); ``polish``: one more step once within the tolerance."""
+    try:
+        return _closed(mm, qpos, qi, polish)
+    except NotClosed as exc:
+        raise _failure(index, exc) from None
+
+
+def _closed(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, polish: bool) -> np.ndarray:
     qpos = qpos.copy()
     qpos[mm.ind_qpos] = qi
-    step = np.zeros(mm.nv)
-    e, J, _ = mm.closure_terms(qpos)
-    worst = np.inf
-    for _ in range(mm.max_iterations + 1):
-        worst = float(np.abs(e).max()) if e.size else 0.0
-        if worst <= mm.tolerance:
-            return _polished(mm, qpos, e, J) if polish and worst else qpos
-        if not np.isfinite(worst):
-            break
-        step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
-        if mm.redundant and worst <= mm.redundant_tolerance and np.abs(step).max() <= mm.tolerance:
-            return qpos  # the least-squares assembly of numerically over-constrained closures
-        stepped = _line_search(mm, qpos, step, float(e.dot(e)))
-        if stepped is None:  # no shorter step decreases the residual (rounding, inconsistent rows): the full one
-            mujoco.mj_integratePos(mm.model, qpos, step, 1.0)
-            e, J, _ = mm.closure_terms(qpos)
-        else:
-            qpos, e, J = stepped
-    raise MujocoAssemblyError(
-        f"sample {index}: the closures cannot be closed (residual {worst:.3g} after "
-        f"{mm.max_iterations} Newton steps; out of reach?)", index=index, residual=worst,
-    )
+    return gauss_newton(qpos, lambda x: mm.closure_terms(x)[:2], lambda x, dv: _integrated(mm.model, x, dv),
+                        mm.dep_dof, mm.tolerance, mm.max_iterations, polish=polish,
+                        stall=mm.redundant_tolerance if mm.redundant else None).x
 
 
-def _polished(mm: Mechanism, qpos: np.ndarray, e: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """``qpos``, within the tolerance, after one more Gauss-Newton step where it decreases the residual: Newton
-    converges quadratically, so the result is closed to rounding rather than merely to the tolerance, whatever
-    the start (a residual of 1e-14 m is 1e-10 N through a 1e4 N/m spring)."""
-    step = np.zeros(mm.nv)
-    step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
-    trial = qpos.copy()
-    mujoco.mj_integratePos(mm.model, trial, step, 1.0)
-    et = mm.closure_terms(trial)[0]
-    return trial if float(et.dot(et)) < float(e.dot(e)) else qpos
+def _integrated(model: mujoco.MjModel, qpos: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    out = qpos.copy()
+    mujoco.mj_integratePos(model, out, dv, 1.0)
+    return out
 
 
-def _line_search(mm: Mechanism, qpos: np.ndarray, step: np.ndarray, cost: float):
-    r"""(qpos, e, J) after the longest step :math:`2^{-k}\,\delta v` (k = 0..20) that decreases
-    :math:`\|e\|^2` below ``cost``, or None: a full Gauss-Newton step far from the solution can
-    overshoot onto a larger residual and never come back."""
-    alpha = 1.0
-    for _ in range(21):
-        trial = qpos.copy()
-        mujoco.mj_integratePos(mm.model, trial, step, alpha)
-        e, J, _ = mm.closure_terms(trial)
-        if float(e.dot(e)) < cost:
-            return trial, e, J
-        alpha *= 0.5
-    return None
+def _failure(index: int, exc: NotClosed) -> MujocoAssemblyError:
+    return MujocoAssemblyError(f"sample {index}: the closures cannot be closed ({exc.why}; residual "
+                               f"{exc.residual:.3g}; out of reach?)", index=index, residual=exc.residual)
 
 
 def to_mujoco(mm: Mechanism, qi: np.ndarray, dqi: np.ndarray | None = None, ddqi: np.ndarray | None = None):
@@ -202,10 +150,13 @@ def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarr
             return G  # singular on the way: keep the last tangent for the prediction
 
     def correct(start: np.ndarray, target: np.ndarray) -> np.ndarray:
-        return newton(mm, start, target, index, polish=target is qi)  # polished at the end of the way only
+        return _closed(mm, start, target, polish=target is qi)  # polished at the end of the way only
 
-    return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at,
-                  lambda a, b: dof_distance(model, a, b), MujocoAssemblyError, f"sample {index}")
+    try:
+        return follow(q_ref, G_ref, dvi, independent_at, predict, correct, tangent_at,
+                      lambda a, b: dof_distance(model, a, b))
+    except NotClosed as exc:
+        raise _failure(index, exc) from None
 
 
 def dof_distance(model: mujoco.MjModel, a: np.ndarray, b: np.ndarray) -> float:
@@ -213,45 +164,6 @@ def dof_distance(model: mujoco.MjModel, a: np.ndarray, b: np.ndarray) -> float:
     dv = np.zeros(model.nv)
     mujoco.mj_differentiatePos(model, dv, 1.0, a, b)
     return float(np.abs(dv).max(initial=0.0))
-
-
-def follow(q0, G0, dvi, independent_at, predict, correct, tangent_at, moved, failure: type, what: str):
-    r"""The assembled configuration at the end (t = 1) of the path :math:`t \mapsto` ``independent_at(t)`` of the
-    independent coordinates, followed from the assembled ``q0`` (t = 0, tangent basis ``G0`` (nv, ni)) by
-    predictor-corrector steps, :math:`\delta v_i` = ``dvi`` (ni,) the path's change of the independent
-    velocities. From the configuration at :math:`t` with tangent :math:`G`, the step :math:`h` is the largest
-    (at most what is left) for which the predicted move of *every* dof, :math:`h\,|G\,\delta v_i|_\infty`, is at
-    most :data:`CONTINUATION_STEP` (rad or m), so steps shorten where dependent joints turn fast (near a singular
-    closure); ``predict(q, G, h, target)`` moves along the tangent, ``correct(start, target)`` closes the loops
-    (raising ``failure``), and a step whose correction moves any dof by more than a quarter of the predicted
-    move, or fails, is halved, down to :data:`MIN_FRACTION` of the path. So the assembly follows the branch of
-    ``q0`` (one Gauss-Newton run from far away can land on another one). Bounded: at most
-    :data:`MAX_CONTINUATION_STEPS` steps, then ``failure`` naming ``what``."""
-    t, q, G = 0.0, q0, G0
-    for _ in range(MAX_CONTINUATION_STEPS):
-        rate = float(np.abs(G @ dvi).max(initial=0.0))  # dof motion per unit of t, predicted
-        h = min(1.0 - t, CONTINUATION_STEP / rate if rate > 0 else 1.0)
-        while True:
-            final = t + h >= 1.0 - 1e-12
-            target = independent_at(1.0 if final else t + h)
-            start = predict(q, G, h, target)
-            try:
-                corrected = correct(start, target)
-            except failure:
-                corrected = None
-            if corrected is not None and moved(start, corrected) <= 0.25 * h * rate + 1e-9:
-                break
-            if h <= MIN_FRACTION:
-                if corrected is None:
-                    return correct(start, target)  # raises: out of reach on the way
-                break  # the best that short steps give
-            h *= 0.5
-        q, t = corrected, (1.0 if final else t + h)
-        if final:
-            return q
-        G = tangent_at(q, G)
-    raise failure(f"{what}: the continuation from the reference takes more than {MAX_CONTINUATION_STEPS} steps "
-                  "(a singular closure on the way?)")
 
 
 def mapped_positions(mm: Mechanism, qi_f: np.ndarray) -> np.ndarray:
