@@ -206,8 +206,11 @@ def _path_rejection(mech, q: np.ndarray, path: np.ndarray) -> str | None:
     import pinocchio as pin
 
     limit = GAIN_MAX * max(1.0, float(np.abs(mech.reference_tangent()[1]).max(initial=0.0)))
-    try:
-        walk = mech.assemble_independent(path)
+    try:  # each point from the last (a batch would reach each from the reference on its own)
+        walk, q_at = [], mech.q_reference
+        for qi in path:
+            q_at = mech.assemble_from(qi, q_at).q
+            walk.append(q_at)
     except AssemblyError:
         return "near a singularity on the way"
     if np.abs(pin.difference(mech.model, q, walk[-1])).max(initial=0.0) > 1e-6 or any(gain(mech, x) > limit for x in walk):
