@@ -180,3 +180,33 @@ def test_closed_loop_names_no_particular_mechanism():
             if any(w in line.lower() for w in words)]
     assert len(list((ROOT / "closed_loop").rglob("*.py"))) > 50  # the package is read
     assert hits == []
+
+
+#: a call of one of these in a loop steps a configuration (``pin.integrate``, ``mj_integratePos``, the core's ``advance``) ...
+_STEPS = {"integrate", "mj_integratePos", "advance"}
+#: ... by the solution of a linear system (a Newton loop)
+_LINEAR_SOLVES = {"least_squares", "lstsq", "solve", "pinv", "solve_step"}
+
+
+def newton_loops(path: Path) -> list[str]:
+    """The functions of ``path`` with a loop that both solves a linear system and steps a configuration by it."""
+    found = []
+    for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for loop in ast.walk(fn):
+            if not isinstance(loop, (ast.For, ast.While)):
+                continue
+            called = {c.func.attr if isinstance(c.func, ast.Attribute) else getattr(c.func, "id", "")
+                      for c in ast.walk(loop) if isinstance(c, ast.Call)}
+            if called & _STEPS and called & _LINEAR_SOLVES:
+                found.append(fn.name)
+                break
+    return found
+
+
+def test_one_gauss_newton_the_numerical_core_s():
+    """Only :mod:`closed_loop.solve` runs a Newton loop; every back end calls it with its own residual."""
+    loops = {name: newton_loops(path) for name, (path, _) in MODULES.items()}
+    assert loops["closed_loop.solve"] == ["gauss_newton"]  # the rule sees the one it allows
+    assert {name: found for name, found in loops.items() if found and name != "closed_loop.solve"} == {}
