@@ -52,6 +52,7 @@ from closed_loop.records import Mechanism
 from closed_loop.solve import NotClosed, follow, gauss_newton, largest
 
 _SETTLE_STARTS = 8
+_SECOND_ORDER = 0.1  # the predictor's second-order term is used where it is at most this fraction of the first
 
 
 class Assembled(NamedTuple):
@@ -100,7 +101,7 @@ def iterate(
         g = pin.normalize(model, g[0])
         try:  # one guess: assembled at its own independent coordinates, it replaces the reference
             s = _closed(mech, mech.independent_positions(g), g.copy(), 0, check=True)
-            origin = (s.q, mech.independent_positions(s.q), s.factor.G, s.factor.sign)
+            origin = (s, mech.independent_positions(s.q), s.factor.G, s.factor.sign)
         except (NotClosed, AssemblyError):
             pass
     for k in range(qi.shape[0]):
@@ -111,14 +112,16 @@ def iterate(
 
 
 def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, origin: tuple | None = None) -> Assembled:
-    """The sample ``qi`` (ni_q,) reached from the reference configuration, or from ``origin`` = (assembled q,
-    its independent coordinates, tangent basis, branch sign) (see the module docstring)."""
+    """The sample ``qi`` (ni_q,) reached from the reference configuration, or from ``origin`` = (an
+    :class:`Assembled`, its independent coordinates, tangent basis, branch sign) (see the module docstring)."""
     model, split = mech.physics.model, mech.split
     if origin is None:
-        q_ref = mech.q_reference
+        origin = mech.reference_solution()
         qi_ref, G_ref, branch = mech.reference_tangent()
     else:
-        q_ref, qi_ref, G_ref, branch = origin
+        origin, qi_ref, G_ref, branch = origin
+    q_ref = origin.q
+    bias, zeros, rcond_min = mech.physics.stack.bias, np.zeros(split.ni), mech.numerics.rcond_min
     if split.euclidean_independent:
         dvi = qi - qi_ref
 
@@ -137,9 +140,20 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, origin: tuple | None 
             return pin.integrate(model, q_ref, dv)[split.ind_q]
 
     def predict(s: Assembled, G: np.ndarray, h: float, target: np.ndarray) -> np.ndarray:
-        step = G.dot(h * dvi)
+        v = G.dot(h * dvi)
+        if not v.any():  # no move: q itself (pin.integrate by zero would round a quaternion through a matrix)
+            start = s.q.copy()
+            mech.set_independent(start, target)
+            return start
+        # second order where the closures are regular and the term is small beside the first (a converging
+        # series): the path's acceleration a (a_i = 0) keeps them closed, J a + Jdot v = 0
+        step = v
+        if not s.factor.singular(rcond_min):
+            half_a = 0.5 * s.factor.solve(bias(s.q, v, zeros))
+            if largest(half_a) <= _SECOND_ORDER * largest(v):
+                step = v + half_a
         if split.euclidean_independent:  # q's independent coordinates move by h dvi to the target itself
-            return pin.integrate(model, s.q, step) if step.any() else s.q.copy()
+            return pin.integrate(model, s.q, step)
         start = s.q.copy()
         mech.set_independent(start, target)
         step[split.ind_v] = 0.0
@@ -149,19 +163,17 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, origin: tuple | None 
         return _closed(mech, target, start, index, check=target is qi)
 
     def tangent_at(s: Assembled, G: np.ndarray) -> np.ndarray:
-        return G if s.factor.singular(mech.numerics.rcond_min) else s.factor.G
+        return G if s.factor.singular(rcond_min) else s.factor.G
 
     def moved(start: np.ndarray, s: Assembled) -> float:
         return largest(pin.difference(model, start, s.q))
 
-    origin = Assembled(q_ref, None, None)  # what predict reads of the reference
-    start = predict(origin, G_ref, 1.0, qi)
     try:
         return follow(origin, G_ref, dvi, independent_at, predict, correct, tangent_at, moved)
     except NotClosed:
         pass  # the path is blocked (it may leave the reachable set on the way): the target itself
     failure, elsewhere = None, False
-    for q in (start, q_ref.copy()):
+    for q in (predict(origin, G_ref, 1.0, qi), q_ref.copy()):
         try:
             s = _closed(mech, qi, q, index, check=True)
         except NotClosed as exc:

@@ -1,5 +1,5 @@
 r"""What the operation modules (:mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics`, :mod:`.residuals`) read
-of a mechanism: three small frozen records and four methods.
+of a mechanism: three small frozen records and five methods.
 
 * :class:`Physics`: the cut-open tree, its closure kernel and its forces (the equations of motion
   of :mod:`.mechanism`);
@@ -9,7 +9,7 @@ of a mechanism: three small frozen records and four methods.
 * :class:`Numerics`: the tolerances and limits of the assembly and of the rank decision;
 
 and, on the mechanism itself, the assembled reference (:attr:`Mechanism.q_reference`, its
-tangent) and the map between configurations and independent coordinates.
+tangent, its closure system) and the map between configurations and independent coordinates.
 
 Written as a :class:`typing.Protocol` so that those modules need not import the mechanism
 module, which imports them (no import circle). The records are frozen (a new damping vector is a
@@ -115,3 +115,5 @@ class Mechanism(Protocol):
     def set_independent(self, q: np.ndarray, qi: np.ndarray) -> None: ...
 
     def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int]: ...
+
+    def reference_solution(self): ...  # the assembled reference (:class:`~closed_loop.assembly.Assembled`)

@@ -1,4 +1,4 @@
-"""What the operation modules read of a mechanism: three frozen records and four methods (closed_loop.records)."""
+"""What the operation modules read of a mechanism: three frozen records and five methods (closed_loop.records)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from closed_loop import assembly, dynamics, residuals, tangent
 from closed_loop.records import Mechanism
 
 MEMBERS = ("physics", "split", "numerics", "q_reference", "independent_positions", "set_independent",
-           "reference_tangent")
+           "reference_tangent", "reference_solution")
 
 
 def test_the_protocol_is_a_handful_of_names():
