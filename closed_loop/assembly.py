@@ -78,6 +78,37 @@ class Assembled(NamedTuple):
         return self.factor.Gf
 
 
+class Origin(NamedTuple):
+    r"""An assembled configuration the samples are reached from: ``solution`` (:class:`Assembled`), its
+    independent coordinates ``qi`` (ni_q,), tangent basis ``G`` (nv, ni) and branch sign, and ``curvature``
+    (nv, ni, ni): the path's acceleration :math:`a = \sum_{jk} C_{jk}\,\delta_j \delta_k` when the independent
+    coordinates move by :math:`\delta` (:math:`J a + \dot J v = 0`, :math:`v = G\delta`, :math:`a_i = 0`)."""
+
+    solution: Assembled
+    qi: np.ndarray
+    G: np.ndarray
+    branch: int
+    curvature: np.ndarray
+
+
+def origin(mech: Mechanism, s: Assembled) -> Origin:
+    r"""The :class:`Origin` at the assembled ``s``: its curvature from the closures' :math:`\dot J v` by
+    polarization (ni (ni + 1) / 2 evaluations; the bias is quadratic in v)."""
+    ni, G, bias = mech.split.ni, s.factor.G, mech.physics.stack.bias
+    zeros = np.zeros(ni)
+
+    def a(v: np.ndarray) -> np.ndarray:
+        return s.factor.solve(bias(s.q, v, zeros))
+
+    diagonal = [a(G[:, j]) for j in range(ni)]
+    C = np.empty((mech.split.nv, ni, ni))
+    for j in range(ni):
+        C[:, j, j] = diagonal[j]
+        for k in range(j):
+            C[:, j, k] = C[:, k, j] = 0.5 * (a(G[:, j] + G[:, k]) - diagonal[j] - diagonal[k])
+    return Origin(s, mech.independent_positions(s.q), G, s.factor.sign, C)
+
+
 def assemble(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
     """Assembled configurations (..., nq) for independent coordinates ``qi`` (..., ni_q).
 
@@ -96,31 +127,27 @@ def iterate(
     """Assemble the samples of ``qi`` (N, ni_q) one after the other, each on its own (the batch policy)."""
     g, per_sample = guesses(guess, mech.split.nq, lead)
     model = mech.physics.model
-    origin = None
+    start = None
     if g is not None and not per_sample:
         g = pin.normalize(model, g[0])
         try:  # one guess: assembled at its own independent coordinates, it replaces the reference
-            s = _closed(mech, mech.independent_positions(g), g.copy(), 0, check=True)
-            origin = (s, mech.independent_positions(s.q), s.factor.G, s.factor.sign)
+            start = origin(mech, _closed(mech, mech.independent_positions(g), g.copy(), 0, check=True))
         except (NotClosed, AssemblyError):
             pass
     for k in range(qi.shape[0]):
-        if g is None or origin is not None:
-            yield reach(mech, qi[k], k, origin)
+        if g is None or start is not None:
+            yield reach(mech, qi[k], k, start)
         else:
             yield solve(mech, qi[k], pin.normalize(model, g[k]) if per_sample else g, k)
 
 
-def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, origin: tuple | None = None) -> Assembled:
-    """The sample ``qi`` (ni_q,) reached from the reference configuration, or from ``origin`` = (an
-    :class:`Assembled`, its independent coordinates, tangent basis, branch sign) (see the module docstring)."""
+def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, source: Origin | None = None) -> Assembled:
+    """The sample ``qi`` (ni_q,) reached from the reference configuration, or from ``source`` (see the module
+    docstring)."""
     model, split = mech.physics.model, mech.split
-    if origin is None:
-        origin = mech.reference_solution()
-        qi_ref, G_ref, branch = mech.reference_tangent()
-    else:
-        origin, qi_ref, G_ref, branch = origin
-    q_ref = origin.q
+    source = mech.reference() if source is None else source
+    first, qi_ref, G_ref, branch = source.solution, source.qi, source.G, source.branch
+    q_ref = first.q
     bias, zeros, rcond_min = mech.physics.stack.bias, np.zeros(split.ni), mech.numerics.rcond_min
     if split.euclidean_independent:
         dvi = qi - qi_ref
@@ -148,9 +175,14 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, origin: tuple | None 
         # second order where the closures are regular and the term is small beside the first (a converging
         # series): the path's acceleration a (a_i = 0) keeps them closed, J a + Jdot v = 0
         step = v
-        if not s.factor.singular(rcond_min):
+        if s is first:
+            d = h * dvi
+            half_a = 0.5 * source.curvature.dot(d).dot(d)
+        elif not s.factor.singular(rcond_min):
             half_a = 0.5 * s.factor.solve(bias(s.q, v, zeros))
-            if largest(half_a) <= _SECOND_ORDER * largest(v):
+        else:
+            half_a = None
+        if half_a is not None and largest(half_a) <= _SECOND_ORDER * largest(v):
                 step = v + half_a
         if split.euclidean_independent:  # q's independent coordinates move by h dvi to the target itself
             return pin.integrate(model, s.q, step)
@@ -169,11 +201,11 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, origin: tuple | None 
         return largest(pin.difference(model, start, s.q))
 
     try:
-        return follow(origin, G_ref, dvi, independent_at, predict, correct, tangent_at, moved)
+        return follow(first, G_ref, dvi, independent_at, predict, correct, tangent_at, moved)
     except NotClosed:
         pass  # the path is blocked (it may leave the reachable set on the way): the target itself
     failure, elsewhere = None, False
-    for q in (predict(origin, G_ref, 1.0, qi), q_ref.copy()):
+    for q in (predict(first, G_ref, 1.0, qi), q_ref.copy()):
         try:
             s = _closed(mech, qi, q, index, check=True)
         except NotClosed as exc:

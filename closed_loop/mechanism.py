@@ -216,7 +216,7 @@ class ClosedLoopMechanism:
 
     def _set_reference(self, solved: assembly.Assembled) -> None:
         self.residual_at_reference, self._tangent = reference.state(self, solved)
-        self._q_reference, self._reference_solution = solved.q, solved
+        self._q_reference, self._origin = solved.q, assembly.origin(self, solved)
 
     def independent_positions(self, q: np.ndarray) -> np.ndarray:
         """Independent coordinates (ni_q,) of one configuration ``q`` (nq,): q[ind_q], angles of unbounded revolutes."""
@@ -286,9 +286,10 @@ class ClosedLoopMechanism:
         which is assembled and regular."""
         return self._tangent
 
-    def reference_solution(self) -> assembly.Assembled:
-        """The assembled ``q_reference``: configuration, kept closure rows and closure system."""
-        return self._reference_solution
+    def reference(self) -> assembly.Origin:
+        """The assembled ``q_reference`` as the origin every sample is reached from (:class:`.assembly.Origin`:
+        solution, independent coordinates, tangent basis, branch sign, curvature)."""
+        return self._origin
 
     def _actuated_only(self, what: str) -> None:
         if self.split.ni != self.split.na:

@@ -9,7 +9,7 @@ of a mechanism: three small frozen records and five methods.
 * :class:`Numerics`: the tolerances and limits of the assembly and of the rank decision;
 
 and, on the mechanism itself, the assembled reference (:attr:`Mechanism.q_reference`, its
-tangent, its closure system) and the map between configurations and independent coordinates.
+tangent, its origin for the assembly) and the map between configurations and independent coordinates.
 
 Written as a :class:`typing.Protocol` so that those modules need not import the mechanism
 module, which imports them (no import circle). The records are frozen (a new damping vector is a
@@ -116,4 +116,4 @@ class Mechanism(Protocol):
 
     def reference_tangent(self) -> tuple[np.ndarray, np.ndarray, int]: ...
 
-    def reference_solution(self): ...  # the assembled reference (:class:`~closed_loop.assembly.Assembled`)
+    def reference(self): ...  # the assembled reference as an origin (:class:`~closed_loop.assembly.Origin`)

@@ -13,7 +13,7 @@ from closed_loop import assembly, dynamics, residuals, tangent
 from closed_loop.records import Mechanism
 
 MEMBERS = ("physics", "split", "numerics", "q_reference", "independent_positions", "set_independent",
-           "reference_tangent", "reference_solution")
+           "reference_tangent", "reference")
 
 
 def test_the_protocol_is_a_handful_of_names():
