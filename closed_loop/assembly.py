@@ -5,7 +5,9 @@ no closure determines, see :mod:`.structure`) the dependent coordinates solve
 :math:`e_k(q) = 0` (the kept closure rows): Gauss-Newton on the dependent joints only
 (:func:`closed_loop.solve.gauss_newton`), in the tangent space of the configuration manifold
 (``pin.integrate``, so quaternions stay unit), until the 2-norm of the residual, each row divided
-by its closure's tolerance relative to the mechanism's ``tolerance``, is at most ``tolerance``.
+by its closure's tolerance relative to the mechanism's ``tolerance``, is at most ``tolerance``, then
+one polishing step (closed to rounding: two loads of the same 3-loop mechanism then agree to 1e-13 N
+where stopping at the tolerance left 7e-11 N).
 It fails with an :class:`~closed_loop.errors.AssemblyError` when
 
 * the loops cannot close (``"out of reach"``: no step decreases the residual, or the iteration
@@ -247,7 +249,7 @@ def _closed(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int, check: b
         mech.set_independent(q, qi)
         q = pin.normalize(model, q)
     q, e, J = gauss_newton(q, mech.physics.stack.position_kept, lambda x, dv: pin.integrate(model, x, dv),
-                           split.dep_v, numerics.tolerance, numerics.max_iterations, numerics.row_scale)
+                           split.dep_v, numerics.tolerance, numerics.max_iterations, numerics.row_scale, polish=True)
     system = split.layout.system(J)
     if check and system.singular(numerics.rcond_min):
         raise AssemblyError(

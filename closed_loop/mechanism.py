@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
-from operator import attrgetter
 
 import numpy as np
 import pinocchio as pin
@@ -80,13 +79,8 @@ class ClosedLoopMechanism:
     ----------
     physics, split, numerics:
         What the operations read (:mod:`.records`): the tree, its closure kernels and forces; the
-        sizes, index sets and closure layout decided at the reference; the tolerances. Their fields
-        are also read-only attributes of the mechanism:
-        ``model, data, stack, springs`` (a ``SpringSet``; ``springs.springs`` the declarations), ``damped``;
-        ``nq, nv, na, nc, rank, ni`` (tree sizes, actuated velocities, closure rows, rows kept,
-        independent velocities); ``act_v, ind_q, ind_v, dep_v, kept_rows`` (indices in ``v`` / ``q`` and
-        of the closure rows kept; an unbounded revolute, ``nq = 2``, is one coordinate, its angle: see
-        :meth:`independent_positions`); ``tolerance, max_iterations, rcond_min, rank_rtol, redundant_tolerance``.
+        sizes, index sets and closure layout decided at the reference; the tolerances. The one way to
+        read them: ``mech.physics.model``, ``mech.split.ni``, ``mech.numerics.tolerance`` (no aliases).
     damping:
         Viscous damping (nv,) per velocity, N s/m or N m s/rad (settable as a whole vector).
     closures, dampers, actuated_joints, act_q:
@@ -231,30 +225,6 @@ class ClosedLoopMechanism:
         for slot, iq in self._angles:
             q[iq], q[iq + 1] = np.cos(qi[slot]), np.sin(qi[slot])
 
-    # ------------------------------------------------------------ the records, read-only
-    model = property(attrgetter("physics.model"), doc="The Pinocchio tree (a copy of the one given).")
-    data = property(attrgetter("physics.data"), doc="The Pinocchio data every operation re-uses.")
-    stack = property(attrgetter("physics.stack"), doc="The closures' kernels (:mod:`.constraint_stack`).")
-    springs = property(attrgetter("physics.springs"), doc="The springs (``springs.springs``: the declarations).")
-    damped = property(attrgetter("physics.damped"), doc="Whether any viscous damping is non-zero.")
-    nq = property(attrgetter("split.nq"), doc="Configuration size of the tree.")
-    nv = property(attrgetter("split.nv"), doc="Velocity size of the tree.")
-    na = property(attrgetter("split.na"), doc="Actuated velocities.")
-    nc = property(attrgetter("split.nc"), doc="Closure rows.")
-    ni = property(attrgetter("split.ni"), doc="Independent velocities.")
-    rank = property(attrgetter("split.rank"), doc="Closure rows kept (the closure rank).")
-    act_v = property(attrgetter("split.act_v"), doc="Indices of the actuated velocities in ``v``.")
-    ind_v = property(attrgetter("split.ind_v"), doc="Indices of the independent velocities in ``v`` (actuated first).")
-    ind_q = property(attrgetter("split.ind_q"), doc="Indices of the independent positions in ``q``.")
-    dep_v = property(attrgetter("split.dep_v"), doc="Indices of the dependent velocities in ``v``.")
-    kept_rows = property(attrgetter("split.kept_rows"), doc="Closure rows kept.")
-    tolerance = property(attrgetter("numerics.tolerance"), doc="Assembly tolerance (m or rad, scaled rows).")
-    max_iterations = property(attrgetter("numerics.max_iterations"), doc="Gauss-Newton iteration limit.")
-    rcond_min = property(attrgetter("numerics.rcond_min"), doc="Singular below this reciprocal condition number.")
-    rank_rtol = property(attrgetter("numerics.rank_rtol"), doc="Relative singular-value tolerance of the rank.")
-    redundant_tolerance = property(attrgetter("numerics.redundant_tolerance"),
-                                   doc="Largest residual (m or rad) the dropped rows may keep.")
-
     @property
     def damping(self) -> np.ndarray:
         """Viscous damping (nv,) per velocity, N s/m or N m s/rad (read-only; set the whole vector)."""
@@ -386,7 +356,7 @@ class ClosedLoopMechanism:
 
     def describe(self) -> dict:
         """Plain-data view: joints, actuated / independent / free coordinates, closures, rank, residual."""
-        m = self.model
+        m = self.physics.model
         return {
             "joints": [m.names[j] for j in range(1, m.njoints)],
             "actuated": list(self.actuated_joints),
@@ -394,12 +364,12 @@ class ClosedLoopMechanism:
             "free": list(self.free_joints),
             "closures": [{"type": c.kind, "frame_a": c.frame_a, "frame_b": c.frame_b, "mask": list(c.mask)}
                          for c in self.closures],
-            "closure_rows": self.nc,
-            "rank": self.rank,
-            "redundant_rows": self.nc - self.rank,
+            "closure_rows": self.split.nc,
+            "rank": self.split.rank,
+            "redundant_rows": self.split.nc - self.split.rank,
             "residual_at_reference": self.residual_at_reference,
             "gravity": m.gravity.linear.tolist(),
-            "springs": [{"joint": s.joint, "stiffness": s.stiffness, "rest": s.rest} for s in self.springs.springs],
+            "springs": [{"joint": s.joint, "stiffness": s.stiffness, "rest": s.rest} for s in self.physics.springs.springs],
             "damping": {m.names[j]: self.damping[m.joints[j].idx_v] for j in range(1, m.njoints)
                         if m.joints[j].nv == 1 and self.damping[m.joints[j].idx_v]},
         }
@@ -407,8 +377,8 @@ class ClosedLoopMechanism:
     def __repr__(self) -> str:
         kinds = ", ".join(f"{c.kind} {c.frame_a}-{c.frame_b}" for c in self.closures)
         return (
-            f"ClosedLoopMechanism(nq={self.nq}, nv={self.nv}, actuated={list(self.actuated_joints)}, "
-            f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.rank}, springs={len(self.springs.springs)})"
+            f"ClosedLoopMechanism(nq={self.split.nq}, nv={self.split.nv}, actuated={list(self.actuated_joints)}, "
+            f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.split.rank}, springs={len(self.physics.springs.springs)})"
         )
 
 

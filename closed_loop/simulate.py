@@ -145,24 +145,24 @@ class Simulation:
         import pinocchio as pin
 
         self.mech, self.forces = mech, forces
-        self._integrate, self._model = pin.integrate, mech.model
+        self._integrate, self._model = pin.integrate, mech.physics.model
         self._branch = mech.reference_tangent()[2]
         self._tangent_map = pin.tangentMap
         self._euclidean = mech.split.euclidean_independent
-        model = mech.model
+        model = mech.physics.model
         slots = {}  # independent position slot of each unbounded revolute's angle: its cos index in q
         for j in range(1, model.njoints):
             joint = model.joints[j]
-            if joint.nq == 2 and joint.nv == 1 and joint.idx_v in set(mech.ind_v.tolist()):
-                slots[int(np.flatnonzero(mech.ind_q == joint.idx_q)[0])] = joint.idx_q
+            if joint.nq == 2 and joint.nv == 1 and joint.idx_v in set(mech.split.ind_v.tolist()):
+                slots[int(np.flatnonzero(mech.split.ind_q == joint.idx_q)[0])] = joint.idx_q
         self._angles = tuple(slots.items())
 
     def start(self, t: float, qi: np.ndarray, dqi: np.ndarray) -> State:
         """The assembled start state at time ``t`` from independent positions (ni_q,) and velocities (ni,)."""
         mech = self.mech
         qi, dqi = np.asarray(qi, dtype=float), np.asarray(dqi, dtype=float)
-        if qi.shape != (mech.ind_q.size,) or dqi.shape != (mech.ni,) or not (np.isfinite(qi).all() and np.isfinite(dqi).all()):
-            raise ClosedLoopError(f"the start state must be {mech.ind_q.size} finite positions and {mech.ni} finite "
+        if qi.shape != (mech.split.ind_q.size,) or dqi.shape != (mech.split.ni,) or not (np.isfinite(qi).all() and np.isfinite(dqi).all()):
+            raise ClosedLoopError(f"the start state must be {mech.split.ind_q.size} finite positions and {mech.split.ni} finite "
                                   f"velocities, got {qi.size} and {dqi.size} values")
         from closed_loop.assembly import iterate
 
@@ -177,9 +177,9 @@ class Simulation:
         velocity of a 1-dof joint, the tangent map (``pin.tangentMap``) of a floating base's position and
         quaternion, the angle rate of an unbounded revolute."""
         if self._euclidean:
-            return v[self.mech.ind_v]
+            return v[self.mech.split.ind_v]
         rates = self._tangent_map(self._model, q).dot(v)
-        out = rates[self.mech.ind_q]
+        out = rates[self.mech.split.ind_q]
         for slot, iq in self._angles:  # d/dt atan2(s, c) on the unit circle
             out[slot] = q[iq] * rates[iq + 1] - q[iq + 1] * rates[iq]
         return out
@@ -198,7 +198,7 @@ class Simulation:
         return s
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        return self.mech.forward_dynamics(q, v, self.forces(t))[0][self.mech.ind_v]
+        return self.mech.forward_dynamics(q, v, self.forces(t))[0][self.mech.split.ind_v]
 
     def step(self, x: State, t1: float) -> State:
         """The state at ``t1`` after one RK4 step from ``x`` (module docstring)."""
@@ -234,10 +234,10 @@ def energy(mech, q: np.ndarray, v: np.ndarray) -> float:
     r"""Mechanical energy :math:`T + U_g + U_s` (J) of one state: ``q`` (nq,), ``v`` (nv,)."""
     import pinocchio as pin
 
-    model, data = mech.model, mech.data
+    model, data = mech.physics.model, mech.physics.data
     T = pin.computeKineticEnergy(model, data, q, v)
     U = pin.computePotentialEnergy(model, data, q)
-    s = mech.springs
+    s = mech.physics.springs
     Us = 0.5 * float(np.sum(s.stiffness * (q[s.idx_q] - s.rest) ** 2)) if s.idx_q.size else 0.0
     return float(T + U + Us)
 
@@ -246,7 +246,7 @@ def kinetic_energy(mech, q: np.ndarray, v: np.ndarray) -> float:
     """Kinetic energy (J) of one state."""
     import pinocchio as pin
 
-    return float(pin.computeKineticEnergy(mech.model, mech.data, q, v))
+    return float(pin.computeKineticEnergy(mech.physics.model, mech.physics.data, q, v))
 
 
 def _strip(exc: Exception) -> str:

@@ -13,9 +13,10 @@ with each other differ in their physics, never in their solver policy.
 :math:`A_k` the columns of the unknowns of :math:`J(x_k) = \partial e / \partial v`,
 :math:`\alpha_k = 1, 1/2, \dots, 1/1024` the longest step that decreases the measure
 :math:`\|e / s\|_2^2` (rows divided by their scale :math:`s`, 1 unless given). **The one stopping
-rule**: converged when :math:`\|e / s\|_2 \le` ``tolerance``; ``polish``: then one more step, kept
-where it decreases the measure (closed to rounding rather than merely to the tolerance, whatever
-the start). It fails (:class:`NotClosed`) when no step decreases the residual, the residual is not
+rule**: converged when :math:`\|e / s\|_2 \le` ``tolerance``; ``polish``: then, unless the residual
+is already below :data:`POLISHED` times the tolerance, one more step, kept where it decreases the
+measure (closed to rounding rather than merely to the tolerance, whatever the start: the result no
+longer depends on how close to the tolerance the last step happened to land). It fails (:class:`NotClosed`) when no step decreases the residual, the residual is not
 finite, or ``max_iterations`` pass; with a ``stall`` tolerance (over-constrained closures, whose
 least-squares residual need not vanish), an iterate within it is accepted where the steps stall
 (a step of at most ``tolerance`` in every component, no decrease, or the iteration limit).
@@ -46,6 +47,8 @@ import numpy as np
 
 from closed_loop.linalg import least_squares
 
+#: A residual this fraction of the tolerance is closed to rounding already: it is not polished.
+POLISHED = 1e-3
 #: Shortest line-search step of Gauss-Newton, as a fraction of the full step.
 MIN_STEP = 1.0 / 1024.0
 #: Largest predicted move (m or rad) of any coordinate in one continuation step.
@@ -132,7 +135,7 @@ def gauss_newton(
                     return Closed(x, e, J)
                 raise NotClosed("no Gauss-Newton step decreases the closure residual", largest(e), x, e)
         x, e, J, err2 = xn, en, Jn, errn2
-    if polish and err2 > 0.0 and unknowns.size:
+    if polish and err2 > (POLISHED * tolerance) ** 2 and unknowns.size:
         dv[:] = 0.0
         dv[unknowns] = -solve_step(J.take(unknowns, 1), e)
         xn = advance(x, dv)

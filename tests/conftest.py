@@ -64,12 +64,12 @@ def independent_samples(mech, n: int, seed: int) -> tuple[np.ndarray, np.ndarray
     import pinocchio as pin
 
     rng = np.random.default_rng(seed)
-    qi = np.empty((n, mech.ind_q.size))
+    qi = np.empty((n, mech.split.ind_q.size))
     for k in range(n):
-        dv = np.zeros(mech.nv)
-        dv[mech.ind_v] = rng.uniform(-0.05, 0.05, mech.ni)
-        qi[k] = mech.independent_positions(pin.integrate(mech.model, mech.q_reference, dv))
-    return qi, rng.normal(0.0, 0.5, (n, mech.ni)), rng.normal(0.0, 2.0, (n, mech.ni))
+        dv = np.zeros(mech.split.nv)
+        dv[mech.split.ind_v] = rng.uniform(-0.05, 0.05, mech.split.ni)
+        qi[k] = mech.independent_positions(pin.integrate(mech.physics.model, mech.q_reference, dv))
+    return qi, rng.normal(0.0, 0.5, (n, mech.split.ni)), rng.normal(0.0, 2.0, (n, mech.split.ni))
 
 
 #: the closed-loop fixtures of our own (each as URDF + sidecar and as MJCF)

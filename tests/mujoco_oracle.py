@@ -35,7 +35,7 @@ class MujocoOracle:
     def __init__(self, path, mech, rtol: float = 1e-5):
         self.m = path if isinstance(path, mujoco.MjModel) else mujoco.MjModel.from_xml_path(str(path))
         self.d = mujoco.MjData(self.m)
-        self.mech, self.model, self.rtol = mech, mech.model, rtol
+        self.mech, self.model, self.rtol = mech, mech.physics.model, rtol
         self.joints = []  # (Pinocchio joint, MuJoCo qposadr, dofadr, type)
         for jid in range(1, self.model.njoints):
             try:
@@ -102,7 +102,7 @@ class MujocoOracle:
         return M, h, J, Jdv
 
     def _reduction(self, J, Jdv):
-        ind = self.mech.ind_v
+        ind = self.mech.split.ind_v
         _, s, Vt = np.linalg.svd(J)
         r = int(np.count_nonzero(s > self.rtol * s[0]))
         N = Vt[r:].T
@@ -124,5 +124,5 @@ class MujocoOracle:
         M, h, J, Jdv = self.terms(q, v)
         G, a0 = self._reduction(J, Jdv)
         tau = np.zeros(self.model.nv)
-        tau[self.mech.act_v] = tau_a
+        tau[self.mech.split.act_v] = tau_a
         return np.linalg.solve(G.T @ M @ G, G.T @ (tau - h - M @ a0))

@@ -150,7 +150,7 @@ def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
 def table_columns(mech) -> dict[str, tuple[list[str], list[str]]]:
     """{command: (input columns, output columns)} of the two dynamics commands (``t`` optional, not listed)."""
     state = columns("q", mech.independent_q_names) + columns("dq", mech.independent_coordinates)
-    actuated = list(mech.independent_coordinates[: mech.na])  # the actuated velocities come first
+    actuated = list(mech.independent_coordinates[: mech.split.na])  # the actuated velocities come first
     return {
         "inverse-dynamics": (state + columns("ddq", mech.independent_coordinates),
                              columns("tau", mech.independent_coordinates)),
@@ -163,7 +163,7 @@ def _dynamics(args, table: str, compute) -> int:
     gets the independent positions (n, ni_q), velocities (n, ni) and the third input block of each chunk."""
     check_output(args.output, args.force, inputs=read_files(args))
     mech = load(args)
-    nq, ni = len(mech.independent_q_names), mech.ni
+    nq, ni = len(mech.independent_q_names), mech.split.ni
     inputs, outputs = table_columns(mech)[table]
     return _stream(args, mech, inputs, outputs,
                    lambda x: compute(mech, x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :]))
@@ -178,4 +178,4 @@ def inverse_dynamics(args) -> int:
 def forward_dynamics(args) -> int:
     """ddq_J for every independent coordinate from q_J, dq_J and tau_J (N or N m) of every actuated coordinate."""
     return _dynamics(args, "forward-dynamics",
-                     lambda mech, q, dq, tau: mech.forward_dynamics_independent(q, dq, tau)[0][:, mech.ind_v])
+                     lambda mech, q, dq, tau: mech.forward_dynamics_independent(q, dq, tau)[0][:, mech.split.ind_v])

@@ -57,13 +57,13 @@ def _forces(args, mech):
     from closed_loop import ClosedLoopError
     from closed_loop.io.csvstream import read_all
 
-    names = _columns("tau", mech.independent_coordinates[: mech.na])
+    names = _columns("tau", mech.independent_coordinates[: mech.split.na])
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0.0):
         raise ClosedLoopError(f"--duration must be a positive number of seconds, got {args.duration!r}")
     if args.forces is None:
         if args.duration is None:
             raise ClosedLoopError("give --forces FORCES.csv, or --duration SECONDS for a run with no actuator force")
-        return np.array([0.0, args.duration]), np.zeros((2, mech.na))
+        return np.array([0.0, args.duration]), np.zeros((2, mech.split.na))
     cols, lines = read_all(args.forces, ["t", *names])
     t = cols["t"]
     shown = "standard input" if args.forces == "-" else f"'{args.forces}'"
@@ -95,7 +95,7 @@ def _start(args, mech) -> tuple[np.ndarray, np.ndarray]:
     from closed_loop.io.csvstream import read_all
 
     if args.start is None:
-        return mech.independent_positions(mech.q_reference), np.zeros(mech.ni)
+        return mech.independent_positions(mech.q_reference), np.zeros(mech.split.ni)
     qn, vn = _columns("q", mech.independent_q_names), _columns("dq", mech.independent_coordinates)
     cols, lines = read_all(args.start, qn + vn)
     shown = "standard input" if args.start == "-" else f"'{args.start}'"
@@ -128,7 +128,7 @@ def run(args) -> int:
     grid = sim.time_grid(float(t[0]), float(t[-1]), args.step, knots=t)
     header = ["t", *_columns("q", mech.independent_q_names), *_columns("dq", mech.independent_coordinates),
               "closure_residual", "energy"]
-    unforced = not tau.any() and not mech.damped
+    unforced = not tau.any() and not mech.physics.damped
     tell = getattr(args, "tell", lambda text: None)
     bar = Fraction(tell, f"simulate, {args.engine} model", grid.size - 1)
     failure, energies, kinetic = None, [], 0.0
@@ -187,11 +187,11 @@ def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
     mm = clm.build(mech, clm.HARDENED)
     qpos0, qvel0, _ = mm.complete_independent(qi0, dqi0)
     rep = mjsim.replay(mm, t, tau, qpos0, qvel0, float(np.diff(grid).max()), grid=grid)
-    out, T = np.empty((rep.t.size, 1 + mech.ind_q.size + mech.ni + 2)), 0.0
+    out, T = np.empty((rep.t.size, 1 + mech.split.ind_q.size + mech.split.ni + 2)), 0.0
     for k, (qpos, qvel) in enumerate(zip(rep.qpos, rep.qvel)):
         q = mm.map.q_from_mujoco(qpos)
         v = mm.map.v_from_mujoco(q, qvel)
         T = max(T, sim.kinetic_energy(mech, q, v))
-        out[k] = [rep.t[k], *mech.independent_positions(q), *v[mech.ind_v], rep.closure_residual[k],
+        out[k] = [rep.t[k], *mech.independent_positions(q), *v[mech.split.ind_v], rep.closure_residual[k],
                   sim.energy(mech, q, v)]
     yield out, T

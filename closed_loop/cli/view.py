@@ -68,7 +68,7 @@ def _trajectory(args, mech):
     from closed_loop.io.csvstream import read_all
 
     qn = [f"q_{n}" for n in mech.independent_q_names]
-    tn = [f"tau_{n}" for n in mech.independent_coordinates[: mech.na]]
+    tn = [f"tau_{n}" for n in mech.independent_coordinates[: mech.split.na]]
     cols, lines = read_all(args.trajectory, ["t", *qn], optional=tn)
     t = cols["t"]
     shown = "standard input" if args.trajectory == "-" else f"'{args.trajectory}'"

@@ -50,10 +50,10 @@ def load_for_comparison(model_path, loops=None, loaded=None, **options):
     mech = load_path(model_path, loops, **options) if loaded is None else loaded
     if "tolerance" in options:
         return mech
-    pin.framesForwardKinematics(mech.model, mech.data, mech.q_reference)
-    size = max((float(np.linalg.norm(f.translation)) for f in mech.data.oMf), default=0.0)
+    pin.framesForwardKinematics(mech.physics.model, mech.physics.data, mech.q_reference)
+    size = max((float(np.linalg.norm(f.translation)) for f in mech.physics.data.oMf), default=0.0)
     tight = max(1e-15, 16 * np.finfo(float).eps * size)
-    if tight >= mech.tolerance:
+    if tight >= mech.numerics.tolerance:
         return mech
     try:
         return load_path(model_path, loops, tolerance=tight, **options)
@@ -114,7 +114,7 @@ def build_engines(mech, model_path: str | None, names: Sequence[str] | None = No
             if explicit:
                 raise
             skipped[name] = str(exc)
-    sizes = (int(mech.ind_q.size), int(mech.ni), int(mech.na))
+    sizes = (int(mech.split.ind_q.size), int(mech.split.ni), int(mech.split.na))
     engines += [load_user_model(spec, sizes) for spec in user_models]
     names_seen = [e.name for e in engines]
     if len(set(names_seen)) != len(names_seen):
@@ -143,7 +143,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     from closed_loop.engines.pinocchio import positions_layout
 
     qs = harness.quantities(mech, positions_layout(mech)[0])
-    values, seconds, reasons = harness.run(engines, qs, mech.na, samples, jobs, progress, reject=True)
+    values, seconds, reasons = harness.run(engines, qs, mech.split.na, samples, jobs, progress, reject=True)
     rejected = dict(samples.rejected)
     for why in reasons:
         if why is not None:
@@ -194,7 +194,7 @@ def over_constrained(mech) -> float:
     the closures are numerically over-constrained (dependent rows not exactly consistent), else 0."""
     from closed_loop.structure import over_constraint
 
-    return over_constraint(mech.singular_values, mech.rank)
+    return over_constraint(mech.singular_values, mech.split.rank)
 
 
 def default_tolerance(mech) -> float:

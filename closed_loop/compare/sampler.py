@@ -69,10 +69,10 @@ class Samples:
 
 def limits(mech) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) (ni_q,) bounds of the independent positions: finite joint limits of 1-dof joints, else inf."""
-    lo, hi = np.full(mech.ind_q.size, -np.inf), np.full(mech.ind_q.size, np.inf)
-    model = mech.model
+    lo, hi = np.full(mech.split.ind_q.size, -np.inf), np.full(mech.split.ind_q.size, np.inf)
+    model = mech.physics.model
     one_dof = {model.joints[j].idx_q for j in range(1, model.njoints) if model.joints[j].nq == 1}
-    for slot, iq in enumerate(mech.ind_q):
+    for slot, iq in enumerate(mech.split.ind_q):
         if int(iq) in one_dof:
             a, b = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
             if np.isfinite(a) and np.isfinite(b) and a < b and max(abs(a), abs(b)) < 1e300:
@@ -88,14 +88,14 @@ def block_directions(mech) -> np.ndarray | None:
     :math:`V W V^T u_B`: fully along the *free* directions (:math:`\sigma \le 10^{-9} \|G\|`, e.g. the
     spin of a rod, which moves nothing else), :math:`W` = :data:`BLOCK_SPAN` along the others (swinging a
     rod swings its whole loop, whose reach is small)."""
-    D = np.eye(mech.ni)
-    model = mech.model
-    blocks = [np.flatnonzero(np.isin(mech.ind_v, np.arange(jm.idx_v, jm.idx_v + jm.nv)))
+    D = np.eye(mech.split.ni)
+    model = mech.physics.model
+    blocks = [np.flatnonzero(np.isin(mech.split.ind_v, np.arange(jm.idx_v, jm.idx_v + jm.nv)))
               for jm in (model.joints[j] for j in range(1, model.njoints))
               if jm.nv > 1 and jm.shortname() != "JointModelFreeFlyer"]
     blocks = [c for c in blocks if c.size]
-    dep = np.setdiff1d(np.arange(mech.nv), mech.ind_v)
-    if not blocks or not mech.nc or not dep.size:
+    dep = np.setdiff1d(np.arange(mech.split.nv), mech.split.ind_v)
+    if not blocks or not mech.split.nc or not dep.size:
         return None
     G = mech.tangent_basis(mech.q_reference)
     tol = 1e-9 * max(1.0, float(np.abs(G).max()))
@@ -124,7 +124,7 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
                                     (("span", span), ("velocity", velocity), ("acceleration", acceleration)))
     import pinocchio as pin  # lazy: the harnesses import this module without needing it
 
-    n, ni = int(n), mech.ni
+    n, ni = int(n), mech.split.ni
     rng = np.random.default_rng(seed)
     lo, hi = limits(mech)
     blocks = block_directions(mech)
@@ -139,9 +139,9 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
         for k in range(n):
             if len(accepted_q) == n:
                 break
-            dv = np.zeros(mech.nv)
-            dv[mech.ind_v] = step[k]
-            qi = np.clip(mech.independent_positions(pin.integrate(mech.model, q_ref, dv)), lo, hi)
+            dv = np.zeros(mech.split.nv)
+            dv[mech.split.ind_v] = step[k]
+            qi = np.clip(mech.independent_positions(pin.integrate(mech.physics.model, q_ref, dv)), lo, hi)
             reason = _rejection(mech, qi, rcond_min, _way(mech, q_ref, dv, qi, lo, hi))
             if reason is None:
                 accepted_q.append(qi), accepted_dq.append(dq[k]), accepted_ddq.append(ddq[k])
@@ -154,7 +154,7 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
         raise ClosedLoopError(f"no sample is reachable within +-{span:g} m or rad of the reference configuration "
                               f"({tried}); try a smaller --span")
     k = len(accepted_q)  # shapes given in full: ni may be 0 (a structure that cannot move)
-    return Samples(np.array(accepted_q).reshape(k, mech.ind_q.size), np.array(accepted_dq).reshape(k, ni),
+    return Samples(np.array(accepted_q).reshape(k, mech.split.ind_q.size), np.array(accepted_dq).reshape(k, ni),
                    np.array(accepted_ddq).reshape(k, ni), rejected)
 
 
@@ -165,7 +165,7 @@ def _way(mech, q_ref: np.ndarray, dv: np.ndarray, qi: np.ndarray, lo: np.ndarray
     import pinocchio as pin
 
     m = max(2, int(np.ceil(float(np.abs(dv).max(initial=0.0)) / PATH_STEP)))
-    way = [np.clip(mech.independent_positions(pin.integrate(mech.model, q_ref, dv * (j / m))), lo, hi)
+    way = [np.clip(mech.independent_positions(pin.integrate(mech.physics.model, q_ref, dv * (j / m))), lo, hi)
            for j in range(1, m)]
     return np.array([*way, qi]).reshape(m, qi.size)
 
@@ -178,8 +178,8 @@ def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray) -> str 
         q = mech.assemble_independent(qi[None, :])[0]
     except AssemblyError as exc:
         return {"singular": "near-singular", "branch": "other branch"}.get(exc.reason, "out of reach")
-    if mech.nc:
-        system = mech.split.layout.system(mech.stack.position_kept(q)[1])
+    if mech.split.nc:
+        system = mech.split.layout.system(mech.physics.stack.position_kept(q)[1])
         if system.singular(rcond_min):
             return "near-singular"
         return _path_rejection(mech, q, path)
@@ -189,7 +189,7 @@ def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray) -> str 
 def gain(mech, q: np.ndarray) -> float:
     r"""The largest rate :math:`\max|G|` (m or rad per m or rad) at which a coordinate moves with the
     independent ones, at the assembled configuration ``q``: it grows without bound near a singular closure."""
-    G = mech.split.layout.system(mech.stack.position_kept(q)[1]).G
+    G = mech.split.layout.system(mech.physics.stack.position_kept(q)[1]).G
     return float(np.abs(G).max(initial=0.0))
 
 
@@ -213,6 +213,6 @@ def _path_rejection(mech, q: np.ndarray, path: np.ndarray) -> str | None:
             walk.append(q_at)
     except AssemblyError:
         return "near a singularity on the way"
-    if np.abs(pin.difference(mech.model, q, walk[-1])).max(initial=0.0) > 1e-6 or any(gain(mech, x) > limit for x in walk):
+    if np.abs(pin.difference(mech.physics.model, q, walk[-1])).max(initial=0.0) > 1e-6 or any(gain(mech, x) > limit for x in walk):
         return "near a singularity on the way"
     return None

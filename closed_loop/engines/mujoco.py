@@ -47,7 +47,7 @@ class MujocoEngine:
     capabilities = ALL
 
     def __init__(self, mech):
-        self.mech, self.mm = mech, build(mech, tolerance=min(1e-14, mech.tolerance))
+        self.mech, self.mm = mech, build(mech, tolerance=min(1e-14, mech.numerics.tolerance))
         self._dep_index = positions_layout(mech)[1]
 
     def _each(self, n, shape, one):
@@ -61,11 +61,11 @@ class MujocoEngine:
         return self._each(len(q), (mm.ni,), lambda s: mm.inverse_dynamics_independent(q[s], dq[s], ddq[s])[0][0])
 
     def forward_dynamics(self, q, dq, tau):
-        mm, ind_v = self.mm, self.mech.ind_v
+        mm, ind_v = self.mm, self.mech.split.ind_v
         return self._each(len(q), (mm.ni,), lambda s: mm.forward_dynamics_independent(q[s], dq[s], tau[s])[0][0, ind_v])
 
     def mass_matrix(self, q):
-        mm, ind_v = self.mm, self.mech.ind_v
+        mm, ind_v = self.mm, self.mech.split.ind_v
 
         def one(s):
             M = mm.mass_matrix(q[s])[0]
@@ -80,7 +80,7 @@ class MujocoEngine:
     def dependent_positions(self, q):
         mm = self.mm
         qpos = self._each(len(q), (mm.nq,), lambda s: mm.assemble_independent(q[s])[0])
-        return body_placements(self.mech.model, mm.map.q_from_mujoco(qpos), self._dep_index)
+        return body_placements(self.mech.physics.model, mm.map.q_from_mujoco(qpos), self._dep_index)
 
     def closure_residual(self, q):
         mm = self.mm
@@ -99,16 +99,16 @@ class MujocoFileEngine:
         except ValueError as exc:
             raise EngineError(f"mujoco-file: MuJoCo cannot load '{path}': {str(exc).splitlines()[0]}") from None
         self.d = mujoco.MjData(self.m)
-        self.pin_model = mech.model
-        self.map = CoordinateMap(mech.model, self.m)
-        if any(mech.model.joints[j].nq == 2 for j in range(1, mech.model.njoints)):
+        self.pin_model = mech.physics.model
+        self.map = CoordinateMap(mech.physics.model, self.m)
+        if any(mech.physics.model.joints[j].nq == 2 for j in range(1, mech.physics.model.njoints)):
             raise EngineError("mujoco-file: unbounded revolute joints have no MJCF counterpart")
-        self.ind_v, self.ind_q, self.act_v = mech.ind_v, mech.ind_q, mech.act_v
-        self.ni, self.nv = mech.ni, mech.model.nv
+        self.ind_v, self.ind_q, self.act_v = mech.split.ind_v, mech.split.ind_q, mech.split.act_v
+        self.ni, self.nv = mech.split.ni, mech.physics.model.nv
         self.dep_dof = self.map.dof[np.setdiff1d(np.arange(self.nv), self.ind_v)]
-        self.rtol = mech.rank_rtol if rtol is None else rtol
-        self.tolerance = min(1e-14, mech.tolerance) if tolerance is None else tolerance
-        self.iterations, self.redundant_tolerance = iterations, mech.redundant_tolerance
+        self.rtol = mech.numerics.rank_rtol if rtol is None else rtol
+        self.tolerance = min(1e-14, mech.numerics.tolerance) if tolerance is None else tolerance
+        self.iterations, self.redundant_tolerance = iterations, mech.numerics.redundant_tolerance
         self._dep_index = positions_layout(mech)[1]
         self._S = np.zeros((self.ni, self.nv))
         self._S[np.arange(self.ni), self.ind_v] = 1.0

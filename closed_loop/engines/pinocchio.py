@@ -34,7 +34,7 @@ from closed_loop.structure import over_constraint
 def positions_layout(mech) -> tuple[tuple[str, ...], np.ndarray]:
     """(labels, joint ids) of the dependent positions: the placements of the massive bodies that hang on a
     dependent joint (:func:`closed_loop.engines.protocol.placement_layout`)."""
-    return placement_layout(mech.model, mech.ind_q)
+    return placement_layout(mech.physics.model, mech.split.ind_q)
 
 
 class PinocchioEngine:
@@ -55,27 +55,27 @@ class PinocchioEngine:
 
     def inverse_dynamics(self, q, dq, ddq):
         m = self.mech
-        return self._each(len(q), (m.ni,), lambda s: dynamics.inverse_dynamics(m, q[s], dq[s], ddq[s])[0][0])
+        return self._each(len(q), (m.split.ni,), lambda s: dynamics.inverse_dynamics(m, q[s], dq[s], ddq[s])[0][0])
 
     def forward_dynamics(self, q, dq, tau):
         m = self.mech
 
         def one(s):
             a = dynamics.independent_forward_dynamics(m, q[s], dq[s], tau[s], solver="reduced")[0]
-            return a[0, m.ind_v]
+            return a[0, m.split.ind_v]
 
-        return self._each(len(q), (m.ni,), one)
+        return self._each(len(q), (m.split.ni,), one)
 
     def mass_matrix(self, q):
         m = self.mech
-        return self._each(len(q), (m.ni, m.ni), lambda s: dynamics.reduced_mass_matrix(m, q[s])[0])
+        return self._each(len(q), (m.split.ni, m.split.ni), lambda s: dynamics.reduced_mass_matrix(m, q[s])[0])
 
     def _configurations(self, q) -> np.ndarray:
         m = self.mech
-        return self._each(len(q), (m.nq,), lambda s: m.assemble_independent(q[s])[0])
+        return self._each(len(q), (m.split.nq,), lambda s: m.assemble_independent(q[s])[0])
 
     def dependent_positions(self, q):
-        return body_placements(self.mech.model, self._configurations(q), self._dep_index)
+        return body_placements(self.mech.physics.model, self._configurations(q), self._dep_index)
 
     def closure_residual(self, q):
         e = [self.mech.closure_residual(x)[0] for x in self._configurations(q)]
@@ -84,9 +84,9 @@ class PinocchioEngine:
 
 def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
-    if not mech.stack.unmasked:
+    if not mech.physics.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
-    worst = over_constraint(mech.singular_values, mech.rank)
+    worst = over_constraint(mech.singular_values, mech.split.rank)
     if worst:
         return (f"the closures are numerically over-constrained (dropped singular values up to {worst:.2g} of the "
                 "largest), which locks the proximal solver of constraintDynamics")
@@ -105,14 +105,14 @@ class PinocchioConstraintEngine:
 
     def __init__(self, mech, accuracy: float = 1e-12, mu: float = 1e-8, iterations: int = 1000):
         self.mech = mech
-        self.data = mech.model.createData()
+        self.data = mech.physics.model.createData()
         self.models = pin.StdVec_RigidConstraintModel()
-        for cm in mech.stack.models:
-            self.models.append(pin.convertToRigidConstraintModel(mech.model, cm))
+        for cm in mech.physics.stack.models:
+            self.models.append(pin.convertToRigidConstraintModel(mech.physics.model, cm))
         self.datas = pin.StdVec_RigidConstraintData()
         for rcm in self.models:
             self.datas.append(rcm.createData())
-        pin.initConstraintDynamics(mech.model, self.data, self.models, self.datas)
+        pin.initConstraintDynamics(mech.physics.model, self.data, self.models, self.datas)
         self.settings = (accuracy, mu, iterations)
 
     def _state(self, q, dq, k):
@@ -122,10 +122,10 @@ class PinocchioConstraintEngine:
 
     def _acceleration(self, q, v, tau) -> np.ndarray:
         m = self.mech
-        if not m.nc:
-            return pin.aba(m.model, self.data, q, v, tau)[m.ind_v]
+        if not m.split.nc:
+            return pin.aba(m.physics.model, self.data, q, v, tau)[m.split.ind_v]
         prox = pin.ProximalSettings(*self.settings)
-        return pin.constraintDynamics(m.model, self.data, q, v, tau, self.models, self.datas, prox)[m.ind_v]
+        return pin.constraintDynamics(m.physics.model, self.data, q, v, tau, self.models, self.datas, prox)[m.split.ind_v]
 
     def _affine(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         r"""(A (ni, ni), ddq_i(0) (ni,)) of the map x -> ddq_i at (q, v), x the force on the independent coordinates.
@@ -134,21 +134,21 @@ class PinocchioConstraintEngine:
         :math:`\dot J v` and every other force vanish there), not differences of two accelerations under the
         full load: no digits are lost to cancellation where a unit force moves heavy links little."""
         m = self.mech
-        base = dynamics.applied_forces(m, q, v, np.zeros(m.na))
+        base = dynamics.applied_forces(m, q, v, np.zeros(m.split.na))
         a0 = self._acceleration(q, v, base)
-        model = m.model
+        model = m.physics.model
         gravity = model.gravity.copy()
-        zero_v, A = np.zeros(model.nv), np.empty((m.ni, m.ni))
+        zero_v, A = np.zeros(model.nv), np.empty((m.split.ni, m.split.ni))
         model.gravity = pin.Motion.Zero()
         try:
-            for j, unit in enumerate(np.eye(model.nv)[m.ind_v]):
+            for j, unit in enumerate(np.eye(model.nv)[m.split.ind_v]):
                 A[:, j] = self._acceleration(q, zero_v, unit)
         finally:
             model.gravity = gravity
         return A, a0
 
     def inverse_dynamics(self, q, dq, ddq):
-        out = np.empty((len(q), self.mech.ni))
+        out = np.empty((len(q), self.mech.split.ni))
         for k in range(len(q)):
             A, a0 = self._affine(*self._state(q, dq, k))
             out[k] = np.linalg.solve(A, ddq[k] - a0)
@@ -156,7 +156,7 @@ class PinocchioConstraintEngine:
 
     def forward_dynamics(self, q, dq, tau):
         m = self.mech
-        out = np.empty((len(q), m.ni))
+        out = np.empty((len(q), m.split.ni))
         for k in range(len(q)):
             qk, vk = self._state(q, dq, k)
             out[k] = self._acceleration(qk, vk, dynamics.applied_forces(m, qk, vk, tau[k]))
@@ -164,8 +164,8 @@ class PinocchioConstraintEngine:
 
     def mass_matrix(self, q):
         m = self.mech
-        out = np.empty((len(q), m.ni, m.ni))
-        zero = np.zeros((len(q), m.ni))
+        out = np.empty((len(q), m.split.ni, m.split.ni))
+        zero = np.zeros((len(q), m.split.ni))
         for k in range(len(q)):
             A, _ = self._affine(*self._state(q, zero, k))
             out[k] = np.linalg.inv(A)

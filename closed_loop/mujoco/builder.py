@@ -43,7 +43,7 @@ bodies move exactly as in Pinocchio (``qpos`` = ``q`` for hinges and slides) and
 the mechanism's reference, as when the mechanism was read from an MJCF file with ``ref``.
 Springs :math:`-k (q - q_0)` are joint ``stiffness`` (first of MuJoCo 4's three
 coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) as joint damping; one motor (gear 1, unlimited) per actuated
-joint, in the order of ``mech.actuated_joints``; gravity ``mech.model.gravity.linear``.
+joint, in the order of ``mech.actuated_joints``; gravity ``mech.physics.model.gravity.linear``.
 ``model.armature`` (nv,) as joint armature (MuJoCo adds it to the diagonal of its mass matrix, as
 Pinocchio does; one value per joint). Joint limits and contacts are off, friction loss zero, the Jacobian
 dense, the integrator RK4, the compiler's angles radians (``MjSpec`` defaults to degrees,
@@ -157,7 +157,7 @@ def _equality_kind(closure) -> mujoco.mjtEq:
 
 def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[str], list[tuple[str, str]]]:
     """(spec, placeholder bodies, site names (a, b) per closure) of ``mech`` (a ClosedLoopMechanism)."""
-    model = mech.model
+    model = mech.physics.model
     spec = mujoco.MjSpec()
     spec.modelname = "closed_loop"
     spec.compiler.degree = False  # MjSpec defaults to degrees: a hinge springref 1.2 would become 1.2 deg
@@ -204,7 +204,7 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
             raise MujocoError(f"joint {name!r}: MuJoCo has one armature per joint, got {armature.tolist()}")
         mj_joint.armature = float(armature[0])
         mj_joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-    for s in mech.springs.springs:
+    for s in mech.physics.springs.springs:
         mj_joint = spec.joint(s.joint)
         mj_joint.stiffness = [float(s.stiffness), 0.0, 0.0]
         mj_joint.springref = float(s.rest)

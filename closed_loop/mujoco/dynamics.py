@@ -99,7 +99,7 @@ def inverse_dynamics(mm: Mechanism, qi, dqi, ddqi, guess=None) -> tuple[np.ndarr
         if not mm.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
             f = np.zeros(mm.nv)
             f[mm.ind_dof] = out[k, :ni]
-            out[k, :ni] = mm.map.force_from_mujoco(mm.map.q_from_mujoco(qpos), f)[mm.mechanism.ind_v]
+            out[k, :ni] = mm.map.force_from_mujoco(mm.map.q_from_mujoco(qpos), f)[mm.mechanism.split.ind_v]
     return out[:, :ni].reshape(lead + (ni,)), out[:, ni:].reshape(lead + (mm.nc,))
 
 
@@ -155,7 +155,7 @@ def independent_forward_dynamics(mm: Mechanism, qi, dqi, tau_a, guess=None, *, p
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
     dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
     tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
-    nv = mm.mechanism.model.nv if pinocchio else mm.nv
+    nv = mm.mechanism.physics.model.nv if pinocchio else mm.nv
     a_out, lam_out = np.empty((qi_f.shape[0], nv)), np.empty((qi_f.shape[0], mm.nc))
     for k, (qpos, qvel, _, J) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
         qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k], J)

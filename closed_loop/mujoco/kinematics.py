@@ -1,6 +1,6 @@
 r"""Assembly and motion completion on MuJoCo alone (no Pinocchio kinematics), in independent coordinates.
 
-The velocities split as :mod:`closed_loop` splits them (``mechanism.ind_v``, mapped to MuJoCo's
+The velocities split as :mod:`closed_loop` splits them (``mechanism.split.ind_v``, mapped to MuJoCo's
 dofs by :mod:`.coordinates`): *independent* dofs ``ind_dof`` (the actuated ones first, then free
 spins, floating bases, other unactuated joints no closure determines) and *dependent* dofs
 ``dep_dof`` that the closures fix. When nothing is free, the independent coordinates are the
@@ -13,7 +13,7 @@ coordinates fixed, :math:`\delta v_d = -J_d^{+}\, e(q)`, :math:`q \leftarrow q \
 (``mj_integratePos``; :math:`J_d` the columns of the dependent dofs, :math:`^+` the least-squares
 solution, so redundant closure rows are fine), to the mechanism's tolerance, then one more step
 (closed to rounding, whatever the start); when the closures have redundant rows
-(``mechanism.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained), an
+(``mechanism.split.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained), an
 iterate within ``redundant_tolerance`` is accepted where the steps stall (the least-squares
 assembly). The structure (rank, dependent and independent coordinates, tolerances) is the
 mechanism's (:mod:`closed_loop.structure`): MuJoCo makes no rank decision of its own. Every sample
@@ -44,7 +44,7 @@ from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent
 
 def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(G (nv, ni), J_d^+ (nd, nc)) of closure Jacobian ``J`` (nc, nv) (:func:`closed_loop.solve.tangent_basis`);
-    a :class:`MujocoError` where the dependent columns are singular (relative to ``mechanism.rcond_min``)."""
+    a :class:`MujocoError` where the dependent columns are singular (relative to ``mechanism.numerics.rcond_min``)."""
     try:
         return tangent_basis(J, mm.ind_dof, mm.dep_dof, mm.rcond_min)
     except Singular as exc:
@@ -90,13 +90,13 @@ def to_mujoco(mm: Mechanism, qi: np.ndarray, dqi: np.ndarray | None = None, ddqi
     q = np.array(mech.q_reference, dtype=float)
     mech.set_independent(q, qi)
     qpos = mm.map.q_to_mujoco(q)[mm.ind_qpos]
-    v = np.zeros(mech.nv)
+    v = np.zeros(mech.split.nv)
     if dqi is not None:
-        v[mech.ind_v] = dqi
+        v[mech.split.ind_v] = dqi
         dqi = mm.map.v_to_mujoco(q, v)[mm.ind_dof]
     if ddqi is not None:
-        a = np.zeros(mech.nv)
-        a[mech.ind_v] = ddqi
+        a = np.zeros(mech.split.nv)
+        a[mech.split.ind_v] = ddqi
         ddqi = mm.map.a_to_mujoco(q, v, a)[mm.ind_dof]
     return qpos, dqi, ddqi, q
 

@@ -51,19 +51,19 @@ class MujocoMechanism:
     ni, ni_q, ind_dof, ind_qpos, dep_dof, euclidean:
         The independent coordinates of ``mechanism`` (``ind_v``: actuated first, then free spins,
         floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
-        order of ``mechanism.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
+        order of ``mechanism.split.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
         their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
     placeholders:
         Names of the massless bodies given a placeholder mass (:mod:`.builder`); ``twin`` / ``twin_data``,
         the model with doubled placeholders that removes them exactly from M and the forces (or None).
     rank, redundant, rcond_min:
         The structure is the mechanism's, decided once by :mod:`closed_loop.structure`: the closure rank
-        (``mechanism.rank``, = the dependent dofs), whether MuJoCo's ``nc`` closure rows exceed it (redundant
+        (``mechanism.split.rank``, = the dependent dofs), whether MuJoCo's ``nc`` closure rows exceed it (redundant
         rows: a planar loop closed by a connect, a revolute closure's six rows of rank 5, rows dependent to
-        within ``mechanism.rank_rtol``), and the reciprocal condition below which the dependent columns of
-        the closure Jacobian are singular (``mechanism.rcond_min``). MuJoCo's rows are not Pinocchio's
+        within ``mechanism.numerics.rank_rtol``), and the reciprocal condition below which the dependent columns of
+        the closure Jacobian are singular (``mechanism.numerics.rcond_min``). MuJoCo's rows are not Pinocchio's
         (world axes, a revolute closure as two connects), so the rows kept are the rank's leading SVD
-        combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.kept_rows``.
+        combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.split.kept_rows``.
     tolerance, max_iterations, redundant_tolerance:
         Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or, only when
         ``redundant``, when its step is below ``tolerance`` with a residual below ``redundant_tolerance``
@@ -84,7 +84,7 @@ class MujocoMechanism:
         self.data = mujoco.MjData(self.model)
         self.twin = doubled_placeholders(self.model, self.placeholders)  # the placeholders' exact removal
         self.twin_data = None if self.twin is None else mujoco.MjData(self.twin)
-        self.map = CoordinateMap(mechanism.model, self.model)
+        self.map = CoordinateMap(mechanism.physics.model, self.model)
         self.settings = settings
         self.set_settings(settings)
         m = self.model
@@ -102,16 +102,16 @@ class MujocoMechanism:
         self.nc = sum(6 if w else 3 for w in self._weld)
         self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
         if redundant_tolerance is None:
-            redundant_tolerance = mechanism.redundant_tolerance
+            redundant_tolerance = mechanism.numerics.redundant_tolerance
         self.redundant_tolerance = float(redundant_tolerance)
-        self.rank, self.rcond_min = mechanism.rank, mechanism.rcond_min
+        self.rank, self.rcond_min = mechanism.split.rank, mechanism.numerics.rcond_min
         self.redundant = self.rank < self.nc
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self._reference_cache: tuple | None = None
 
     def _index_independent(self, mech) -> None:
         m = self.model
-        self.ind_dof = self.map.dof[mech.ind_v].astype(int)
+        self.ind_dof = self.map.dof[mech.split.ind_v].astype(int)
         self.dep_dof = np.setdiff1d(np.arange(self.nv), self.ind_dof)
         self.ni = self.ind_dof.size
         owners = dict.fromkeys(int(m.dof_jntid[d]) for d in self.ind_dof)
@@ -124,7 +124,7 @@ class MujocoMechanism:
                 slots += range(a, a + _QPOS[int(m.jnt_type[j])])
         self.ind_qpos = np.array(slots, dtype=int)
         self.euclidean = all(int(m.jnt_type[j]) in _ONE_DOF for j in owners)
-        self.ni_q = self.ind_qpos.size if self.euclidean else mech.ind_q.size
+        self.ni_q = self.ind_qpos.size if self.euclidean else mech.split.ind_q.size
 
     @property
     def qpos_reference(self) -> np.ndarray:

@@ -42,8 +42,8 @@ def _joint_of(model: pin.Model, iq: int) -> int:
 
 def position_units(mech) -> list[str]:
     """The unit of every independent position (``mech.independent_q_names`` order): m, rad or 1."""
-    model, out = mech.model, []
-    for iq in mech.ind_q:
+    model, out = mech.physics.model, []
+    for iq in mech.split.ind_q:
         joint = model.joints[_joint_of(model, iq)]
         short = joint.shortname()
         if "FreeFlyer" in short:
@@ -82,11 +82,11 @@ def compute_frames(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None =
     residuals = np.array([closure_residuals(mech, x) for x in q])
     offsets = None
     if placements is not None:
-        data = mech.model.createData()
+        data = mech.physics.model.createData()
         offsets = []
         for x, P in zip(q, placements):
-            pin.forwardKinematics(mech.model, data, x)
-            origins = np.array([data.oMi[j].translation for j in range(mech.model.njoints)])
+            pin.forwardKinematics(mech.physics.model, data, x)
+            origins = np.array([data.oMi[j].translation for j in range(mech.physics.model.njoints)])
             offsets.append(float(np.linalg.norm(origins - P[:, :3, 3], axis=-1).max()))
     texts = panel_texts(mech, np.asarray(t, dtype=float), qi, tau, residuals, offsets, label)
     return Frames(np.asarray(t, dtype=float).reshape(-1), q, placements, texts)
@@ -97,7 +97,7 @@ def panel_texts(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None, res
     """The values panel of every frame (module docstring)."""
     units = position_units(mech)
     names = list(mech.independent_q_names)
-    acts = list(mech.independent_coordinates[: mech.na])
+    acts = list(mech.independent_coordinates[: mech.split.na])
     width = max(len(n) for n in names + acts + [c.frame_a + " - " + c.frame_b for c in mech.closures] + ["x"])
     shown, more = _shown_coordinates(mech, names, acts, width + 16)  # as wide as the value rows
     closures = mech.closures[:MAX_ROWS]
@@ -129,9 +129,9 @@ def _shown_coordinates(mech, names: list[str], acts: list[str], width: int) -> t
     if len(names) <= MAX_ROWS:
         return list(range(len(names))), []
     shown = [k for k, name in enumerate(names) if name in set(acts)][:MAX_ROWS] or list(range(MAX_ROWS))
-    model, rest = mech.model, []
+    model, rest = mech.physics.model, []
     for k in sorted(set(range(len(names))) - set(shown)):
-        name = model.names[_joint_of(model, mech.ind_q[k])]
+        name = model.names[_joint_of(model, mech.split.ind_q[k])]
         if name not in rest:
             rest.append(name)
     text = f"+{len(names) - len(shown)} more, of {', '.join(rest[:6])}{', ...' if len(rest) > 6 else ''}"

@@ -1,6 +1,6 @@
 r"""The visual geometry of a mechanism's model file, as pieces attached to the joints of its Pinocchio tree.
 
-Each :class:`Piece` moves with one joint ``j`` of ``mech.model``: its world placement is
+Each :class:`Piece` moves with one joint ``j`` of ``mech.physics.model``: its world placement is
 :math:`{}^0M_j\,{}^jM_{piece}` (``data.oMi[j]`` times :attr:`Piece.placement`). Sources:
 
 * URDF (:func:`urdf_pieces`): every ``<visual>`` of a link (``box size``, ``cylinder radius length``
@@ -95,7 +95,7 @@ def urdf_pieces(mech, path: Path) -> tuple[list[Piece], list[str]]:
     pieces, missing, bad = [], [], []
     for link in root.findall("link"):
         name = link.get("name", "")
-        where = frame_in_joint(mech.model, name)
+        where = frame_in_joint(mech.physics.model, name)
         if where is None:
             continue
         joint, link_in_joint = where

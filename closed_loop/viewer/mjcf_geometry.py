@@ -25,7 +25,7 @@ def mjcf_pieces(mech, path: Path) -> tuple[list[Piece], list[str]]:
     pieces, skipped = _stripped_mesh_boxes(mech, m, stripped), []
     for g in groups:
         body = body_name(m, int(m.geom_bodyid[g]))
-        where = (0, np.eye(4)) if m.geom_bodyid[g] == 0 else frame_in_joint(mech.model, body)
+        where = (0, np.eye(4)) if m.geom_bodyid[g] == 0 else frame_in_joint(mech.physics.model, body)
         if where is None:
             skipped.append(f"geom {g} of unknown body {body!r}")
             continue
@@ -100,7 +100,7 @@ def _stripped_mesh_boxes(mech, m, stripped: dict[int, int]) -> list[Piece]:
 
     out = []
     for b in sorted(stripped):
-        where = (0, np.eye(4)) if b == 0 else frame_in_joint(mech.model, body_name(m, b))
+        where = (0, np.eye(4)) if b == 0 else frame_in_joint(mech.physics.model, body_name(m, b))
         if where is None:
             continue
         joint, body_in_joint = where

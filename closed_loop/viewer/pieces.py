@@ -1,6 +1,6 @@
 r"""Drawable pieces attached to the joints of a Pinocchio tree, and the inertia box of a body.
 
-A :class:`Piece` moves with one joint ``j`` of ``mech.model``: its world placement is
+A :class:`Piece` moves with one joint ``j`` of ``mech.physics.model``: its world placement is
 :math:`{}^0M_j\,{}^jM_{piece}` (``data.oMi[j]`` times :attr:`Piece.placement`). A body's *inertia box*
 (:func:`inertia_box`) is the homogeneous box of the same mass and principal moments,
 :math:`a_x = \sqrt{6 (I_y + I_z - I_x) / m}` (and cyclically), at the centre of mass in the principal axes
@@ -82,6 +82,6 @@ def inertia_box(name: str, joint: int, inertia: pin.Inertia, rgba=INERTIA_RGBA) 
 
 def inertia_pieces(mech) -> list[Piece]:
     """The inertia box of every joint's body (fixed links merged, as Pinocchio holds them)."""
-    model = mech.model
+    model = mech.physics.model
     out = [inertia_box(model.names[j], j, model.inertias[j]) for j in range(1, model.njoints)]
     return [p for p in out if p is not None]

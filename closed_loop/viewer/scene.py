@@ -105,7 +105,7 @@ class MechanismScene:
 
     def __init__(self, vis, mech, pieces: list[Piece], ghost: bool = False) -> None:
         self.vis, self.mech, self.pieces = vis, mech, pieces
-        model = mech.model
+        model = mech.physics.model
         self.data = model.createData()
         q0 = mech.q_reference
         pin.framesForwardKinematics(model, self.data, q0)
@@ -152,7 +152,7 @@ class MechanismScene:
 
     def placements(self, q: np.ndarray, ghost: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """World transforms (4x4) of every moving node at configuration ``q`` (and the ghost's joint poses)."""
-        model, data = self.mech.model, self.data
+        model, data = self.mech.physics.model, self.data
         pin.framesForwardKinematics(model, data, q)
         out = {f"{ROOT}/joints/{j}": data.oMi[j].homogeneous for j in range(1, model.njoints)}
 
@@ -173,7 +173,7 @@ class MechanismScene:
 
     def outline(self, q: np.ndarray) -> np.ndarray:
         """Points (k, 3), m, world frame, on every piece and joint origin at configuration ``q``."""
-        model, data = self.mech.model, self.data
+        model, data = self.mech.physics.model, self.data
         pin.framesForwardKinematics(model, data, q)
         pts = [np.array([data.oMi[j].translation for j in range(model.njoints)])]
         for p in self.pieces:
@@ -228,7 +228,7 @@ def mujoco_ghost(mech, qi: np.ndarray) -> np.ndarray:
 
     mm = clm.build(mech)
     qpos = np.asarray(mm.assemble_independent(qi)).reshape(len(qi), -1)
-    model = mech.model
+    model = mech.physics.model
     bodies = [mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_BODY, model.names[j]) for j in range(model.njoints)]
     out = np.tile(np.eye(4), (len(qi), model.njoints, 1, 1))
     d = mujoco.MjData(mm.model)

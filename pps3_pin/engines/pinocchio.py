@@ -74,7 +74,7 @@ class PinocchioModel:
         self.mechanism = closed_loop.load(
             generate_urdf(self.params), generate_sidecar(self.params), tolerance=tolerance
         )
-        mech, model = self.mechanism, self.mechanism.model
+        mech, model = self.mechanism, self.mechanism.physics.model
         self.mechanism.q_reference = self._call(mech.assemble, np.zeros(3))
         self._passive_q = np.array([model.joints[model.getJointId(f"passive_{i}")].idx_q for i in LEGS])
         self._platform_q = model.joints[model.getJointId("platform")].idx_q
@@ -127,7 +127,7 @@ class PinocchioModel:
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N."""
         a, _ = self._call(self.mechanism.actuated_forward_dynamics, self._check(qa), dqa, tau)
-        return a[..., self.mechanism.act_v]
+        return a[..., self.mechanism.split.act_v]
 
     def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R = B_R_M (..., 3, 3), P = B_P_M (..., 3) m) of the assembled platform."""
@@ -141,10 +141,10 @@ class PinocchioModel:
         r"""Kinetic, gravity and spring energy (J) of the assembled tree: ``pin.computeKineticEnergy``,
         ``pin.computePotentialEnergy`` (less its value at the home configuration) and the flexure springs
         :math:`\tfrac12\sum k_i q_{pi}^2` (Eqs. 22, 25, 26)."""
-        mech, model = self.mechanism, self.mechanism.model
+        mech, model = self.mechanism, self.mechanism.physics.model
         qa = np.asarray(qa, dtype=float)
         q, v, _ = self.complete(qa, dqa, np.zeros_like(qa))
-        flat_q, flat_v = q.reshape(-1, mech.nq), v.reshape(-1, mech.nv)
+        flat_q, flat_v = q.reshape(-1, mech.split.nq), v.reshape(-1, mech.split.nv)
         data = model.createData()
         home = pin.computePotentialEnergy(model, data, mech.q_reference)
         out = np.empty((3, flat_q.shape[0]))
@@ -163,7 +163,7 @@ class PinocchioModel:
         def f(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
             q, v, _ = self._call(mech.complete, qa, dqa, None, last[0])
             last[0] = q
-            return self._call(mech.forward_dynamics, q, v, tau)[0][mech.act_v]
+            return self._call(mech.forward_dynamics, q, v, tau)[0][mech.split.act_v]
 
         return f
 
@@ -185,12 +185,12 @@ class PinocchioModel:
     @property
     def tree(self) -> pin.Model:
         """The cut-open Pinocchio tree (for viewers: joint placements, frames, URDF geometry)."""
-        return self.mechanism.model
+        return self.mechanism.physics.model
 
     @property
     def tolerance(self) -> float:
         """Closure tolerance of the assembly, m."""
-        return self.mechanism.tolerance
+        return self.mechanism.numerics.tolerance
 
     def tree_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(B_R_M (..., 3, 3), B_P_M (..., 3) m) read from tree configurations ``q`` (..., 13)."""

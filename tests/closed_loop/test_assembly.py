@@ -60,7 +60,7 @@ def test_tangent_basis_is_the_derivative_of_the_assembly():
     h = 1e-6
     qp = mech.assemble(qa + h, q)
     qm = mech.assemble(qa - h, q)
-    fd = (pin.difference(mech.model, qm, qp)) / (2 * h)
+    fd = (pin.difference(mech.physics.model, qm, qp)) / (2 * h)
     np.testing.assert_allclose(G[:, 0], fd, rtol=0, atol=1e-8)
     assert np.abs(G[1:, 0]).max() > 0.1
 
@@ -88,7 +88,7 @@ def test_a_reference_set_unassembled_is_assembled_at_its_own_independent_coordin
     assert q[0] == 0.25 and np.sin(q[2]) < 0  # the slider kept, the loop closed on the lower branch
     np.testing.assert_allclose(q, mech.assemble(np.array([0.25]), np.array([0.0, 0.2, -0.9])), rtol=0, atol=1e-15)
     e = mech.closure_residual(q)[0]
-    assert abs(e).max() <= mech.tolerance
+    assert abs(e).max() <= mech.numerics.tolerance
     assert mech.residual_at_reference == abs(e).max()  # not the previous reference's
     qi_ref, G, sign = mech.reference_tangent()
     assert qi_ref[0] == 0.25 and sign == -upper_sign  # the branch check follows the new reference

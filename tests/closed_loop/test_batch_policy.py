@@ -52,7 +52,7 @@ def test_inverse_dynamics_of_rows_and_of_the_same_rows_reversed_agree(capfd, tmp
         code, _, err = run(capfd, "inverse-dynamics", path, "-i", tmp_path / f"{name}.csv", "-o", tmp_path / f"{name}_tau.csv")
         assert (code, err) == (0, "")
     tau, back = _read(tmp_path / "rows_tau.csv"), _read(tmp_path / "reversed_tau.csv")[::-1]
-    assert tau.shape == (24, mech.ni) and np.isfinite(tau).all()
+    assert tau.shape == (24, mech.split.ni) and np.isfinite(tau).all()
     scale = max(float(np.abs(tau).max()), 1e-300)
     np.testing.assert_allclose(back, tau, rtol=1e-13, atol=1e-13 * scale)
     # the rows are spread over the workspace (the check compares different samples, not one sample twice)

@@ -56,8 +56,8 @@ def test_floating_base_columns_and_values(capfd, tmp_path):
 
 def _inputs(mech: cl.ClosedLoopMechanism, n: int, seed: int = 0):
     rng = np.random.default_rng(seed)
-    qi = mech.q_reference[mech.ind_q] + rng.uniform(-0.05, 0.05, (n, mech.ind_q.size))
-    return qi, rng.normal(0.0, 0.5, (n, mech.ni)), rng.normal(0.0, 2.0, (n, mech.ni))
+    qi = mech.q_reference[mech.split.ind_q] + rng.uniform(-0.05, 0.05, (n, mech.split.ind_q.size))
+    return qi, rng.normal(0.0, 0.5, (n, mech.split.ni)), rng.normal(0.0, 2.0, (n, mech.split.ni))
 
 
 def _write(path: Path, columns: dict[str, np.ndarray]) -> None:
@@ -99,7 +99,7 @@ def test_inverse_then_forward_dynamics_in_any_row_order(capfd, tmp_path):
     np.testing.assert_array_equal(a["t"], np.arange(6.0))
     expected, _ = mech.forward_dynamics_independent(qi, dqi, np.column_stack([tau[f"tau_{n}"] for n in mech.actuated_joints]))
     for k, n in enumerate(names):
-        np.testing.assert_allclose(a[f"ddq_{n}"], expected[:, mech.ind_v[k]], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(a[f"ddq_{n}"], expected[:, mech.split.ind_v[k]], rtol=1e-12, atol=1e-12)
 
 
 def test_bad_inputs_give_one_line_and_exit_2(capfd, tmp_path):

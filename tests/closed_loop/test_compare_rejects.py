@@ -36,7 +36,7 @@ class _TurnedOnce(PinocchioEngine):
 
     def _configurations(self, q):
         out = super()._configurations(q)
-        model = self.mech.model
+        model = self.mech.physics.model
         for j in range(1, model.njoints):
             if model.joints[j].shortname() in ("JointModelRX", "JointModelRY", "JointModelRZ",
                                                "JointModelRevoluteUnaligned"):

@@ -20,7 +20,7 @@ FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 def test_cad_spm_agrees_with_mujocos_reduction_over_half_a_radian():
     path = FIXTURES / "spm_cad.xml"
     mech = cl.load_path(path)
-    assert (mech.nc, mech.rank) == (12, 6) and mech.residual_at_reference > 1e-8  # inconsistent closures
+    assert (mech.split.nc, mech.split.rank) == (12, 6) and mech.residual_at_reference > 1e-8  # inconsistent closures
     engines, skipped = build_engines(mech, path, ["pinocchio", "mujoco", "mujoco-file"])
     result = cross_check(mech, engines, samples=12, seed=5, span=0.5, tolerance=1e-6)
     assert result["passes"], result["pairs"]
@@ -37,9 +37,9 @@ def test_cad_spm_agrees_with_mujocos_reduction_over_half_a_radian():
 def _with_kept_rows(mech, rows, project: bool):
     """``mech`` working with the closure rows ``rows``: projected (the default for such closures) or as a
     fixed subset (the behaviour projection replaces, for comparison)."""
-    mech.stack.keep(rows)
+    mech.physics.stack.keep(rows)
     if project:
-        mech.stack.project(rows)
+        mech.physics.stack.project(rows)
     mech.q_reference = mech.q_reference  # the reference tangent and branch of the new rows
     return mech
 
@@ -47,7 +47,7 @@ def _with_kept_rows(mech, rows, project: bool):
 def test_the_answer_does_not_depend_on_the_rows_dropped():
     path = FIXTURES / "spm_cad.urdf"
     reference = cl.load_path(path)
-    assert reference.stack.projected
+    assert reference.physics.stack.projected
     s = sample(reference, 6, seed=2, span=0.5)
     # three sets of six rows, each regular at the reference: every rotation row, or a translation row mixed in
     out = {}
@@ -55,7 +55,7 @@ def test_the_answer_does_not_depend_on_the_rows_dropped():
         for project in (True, False):
             mech = _with_kept_rows(cl.load_path(path), rows, project)
             tau = mech.inverse_dynamics_independent(s.q, s.dq, s.ddq)[0]
-            ddq = mech.forward_dynamics_independent(s.q, s.dq, np.ones((len(s), 3)))[0][:, mech.ind_v]
+            ddq = mech.forward_dynamics_independent(s.q, s.dq, np.ones((len(s), 3)))[0][:, mech.split.ind_v]
             out[tuple(rows), project] = (tau, ddq)
     base_tau, base_ddq = out[(3, 4, 5, 9, 10, 11), True]
     scale_tau, scale_ddq = np.abs(base_tau).max(), np.abs(base_ddq).max()
@@ -83,9 +83,9 @@ def passive_fivebar(tmp_path):
 def test_a_passive_mechanism_moves_under_gravity_and_springs(passive_fivebar):
     urdf, sidecar = passive_fivebar
     mech = cl.load(urdf, sidecar)
-    assert (mech.na, mech.ni) == (0, 2)
+    assert (mech.split.na, mech.split.ni) == (0, 2)
     s = sample(mech, 4, seed=1, span=0.3)
-    ddq = mech.forward_dynamics_independent(s.q, s.dq, np.zeros((4, 0)))[0][:, mech.ind_v]
+    ddq = mech.forward_dynamics_independent(s.q, s.dq, np.zeros((4, 0)))[0][:, mech.split.ind_v]
     assert np.abs(ddq).min() > 1e-3  # it falls: not a stub
     # the free motion needs no generalized force: inverse dynamics of it is zero
     tau = mech.inverse_dynamics_independent(s.q, s.dq, ddq)[0]
@@ -126,7 +126,7 @@ def test_a_structure_that_cannot_move_gives_empty_results(capfd, tmp_path):
         'actuated_joints = []\ngravity_m_per_s2 = [0.0, -9.81, 0.0]\n\n'
         '[[closures]]\ntype = "point"\nframe_a = "tip"\nframe_b = "anchor"\n')
     mech = cl.load_path(tmp_path / "triangle.urdf")
-    assert mech.ni == 0
+    assert mech.split.ni == 0
     assert mech.inverse_dynamics_independent(np.zeros((2, 0)), np.zeros((2, 0)), np.zeros((2, 0)))[0].shape == (2, 0)
     for argv in (["info"], ["compare", "--samples", "3", "--jobs", "1", "-o", str(tmp_path / "t.json")]):
         code = main([argv[0], str(tmp_path / "triangle.urdf"), *argv[1:]])
@@ -178,13 +178,13 @@ def test_unnamed_mjcf_joints_map_to_their_own_mujoco_joints():
     from closed_loop.mujoco import CoordinateMap
 
     mech = cl.load_path(UNNAMED)
-    names = [mech.model.names[j] for j in range(1, mech.model.njoints)]
+    names = [mech.physics.model.names[j] for j in range(1, mech.physics.model.njoints)]
     assert sorted(names) == ["coupler_0", "coupler_1", "coupler_2", "crank", "rocker"]
     m = mujoco.MjModel.from_xml_path(str(UNNAMED))
-    q = np.zeros(mech.model.nq)
+    q = np.zeros(mech.physics.model.nq)
     for k, name in enumerate(names):  # a distinct value per joint, by Pinocchio name
-        q[mech.model.joints[mech.model.getJointId(name)].idx_q] = 0.1 * (k + 1)
-    qpos = CoordinateMap(mech.model, m).q_to_mujoco(q)
+        q[mech.physics.model.joints[mech.physics.model.getJointId(name)].idx_q] = 0.1 * (k + 1)
+    qpos = CoordinateMap(mech.physics.model, m).q_to_mujoco(q)
     # MuJoCo's joints in file order: crank; the coupler's slide x, slide z, hinge; the rocker's hinge
     expected = {"crank": 0, "coupler_0": 1, "coupler_1": 2, "coupler_2": 3, "rocker": 4}
     for k, name in enumerate(names):
@@ -193,7 +193,7 @@ def test_unnamed_mjcf_joints_map_to_their_own_mujoco_joints():
 
 def test_unnamed_mjcf_joints_agree_with_mujoco_reading_the_file():
     mech = cl.load_path(UNNAMED)
-    assert (mech.ni, mech.rank) == (1, 4)
+    assert (mech.split.ni, mech.split.rank) == (1, 4)
     engines, _ = build_engines(mech, UNNAMED, ["pinocchio", "mujoco-file"])
     result = cross_check(mech, engines, samples=8, seed=3, span=0.3, tolerance=1e-9)
     assert result["passes"], result["pairs"]

@@ -13,7 +13,7 @@ _BODY = pin.Inertia(1.0, np.array([0.01, 0.02, 0.0]), np.diag([0.01, 0.02, 0.03]
 
 
 def _configuration(mech: cl.ClosedLoopMechanism, rng: np.random.Generator) -> np.ndarray:
-    return pin.normalize(mech.model, rng.uniform(-1.0, 1.0, mech.nq))
+    return pin.normalize(mech.physics.model, rng.uniform(-1.0, 1.0, mech.split.nq))
 
 
 def two_closures() -> cl.ClosedLoopMechanism:
@@ -47,7 +47,7 @@ def mech():
 
 def _one_by_one(mech: cl.ClosedLoopMechanism, q: np.ndarray, v: np.ndarray):
     """(e, J, Jdot v) from fresh Pinocchio constraint objects, stacked by hand."""
-    model, data = mech.model, mech.model.createData()
+    model, data = mech.physics.model, mech.physics.model.createData()
     cms = [cm for c in mech.closures for cm in c.build(model)[0]]
     cds = [cm.createData() for cm in cms]
     pin.computeJointJacobians(model, data, q)
@@ -66,11 +66,11 @@ def _one_by_one(mech: cl.ClosedLoopMechanism, q: np.ndarray, v: np.ndarray):
 
 def test_stacked_residual_jacobian_and_bias(mech):
     rng = np.random.default_rng(4)
-    assert mech.nc == 9
+    assert mech.split.nc == 9
     first = None
     for _ in range(3):
         q = _configuration(mech, rng)
-        v = rng.normal(size=mech.nv)
+        v = rng.normal(size=mech.split.nv)
         e, J = mech.closure_residual(q)
         e_ref, J_ref, b_ref = _one_by_one(mech, q, v)
         np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-15)
@@ -92,10 +92,10 @@ def test_the_point_rows_are_the_derivative_of_the_residual(mech):
     q = _configuration(mech, np.random.default_rng(5))
     _, J = mech.closure_residual(q)
     h = 1e-7
-    for i in range(mech.nv):
-        dv = np.zeros(mech.nv)
+    for i in range(mech.split.nv):
+        dv = np.zeros(mech.split.nv)
         dv[i] = h
-        ep, _ = mech.closure_residual(pin.integrate(mech.model, q, dv))
-        em, _ = mech.closure_residual(pin.integrate(mech.model, q, -dv))
+        ep, _ = mech.closure_residual(pin.integrate(mech.physics.model, q, dv))
+        em, _ = mech.closure_residual(pin.integrate(mech.physics.model, q, -dv))
         np.testing.assert_allclose((ep - em)[6:] / (2 * h), J[6:, i], rtol=0, atol=5e-6)
     assert np.abs(J[6:]).max() > 0.1

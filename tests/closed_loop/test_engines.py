@@ -51,8 +51,8 @@ def case(request):
 def test_structure(case):
     name, mech, _ = case
     rows, rank, free = STRUCTURE[name]
-    assert (mech.nc, mech.rank, set(mech.free_joints)) == (rows, rank, free)
-    assert mech.ni == mech.nv - mech.rank and set(mech.actuated_joints) <= set(mech.independent_joints)
+    assert (mech.split.nc, mech.split.rank, set(mech.free_joints)) == (rows, rank, free)
+    assert mech.split.ni == mech.split.nv - mech.split.rank and set(mech.actuated_joints) <= set(mech.independent_joints)
 
 
 def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
@@ -60,7 +60,7 @@ def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
     qi, dqi, ddqi = independent_samples(mech, 4, seed=len(name))
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi)
     q, v, _ = mech.complete_independent(qi, dqi, ddqi)
-    tau_a = np.random.default_rng(1).normal(0.0, 1.0, (len(qi), mech.na))
+    tau_a = np.random.default_rng(1).normal(0.0, 1.0, (len(qi), mech.split.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     # the over-constrained SPM: the oracle drops its own near-dependent rows, a mechanism 1e-7 m away
     rel = 1e-7 if name == "spm" else 1e-9
@@ -69,7 +69,7 @@ def test_inverse_and_forward_dynamics_agree_with_mujoco(case):
         ref = oracle.inverse_dynamics(q[k], v[k], ddqi[k])
         assert np.linalg.norm(tau[k] - ref) <= rel * np.linalg.norm(ref), (tau[k], ref)
         ref = oracle.forward_dynamics(q[k], v[k], tau_a[k])
-        assert np.linalg.norm(a[k, mech.ind_v] - ref) <= rel * np.linalg.norm(ref), (a[k, mech.ind_v], ref)
+        assert np.linalg.norm(a[k, mech.split.ind_v] - ref) <= rel * np.linalg.norm(ref), (a[k, mech.split.ind_v], ref)
     assert np.linalg.norm(tau) > 1e-2  # not vacuous
 
 
@@ -77,11 +77,11 @@ def test_inverse_then_forward_dynamics_is_the_identity(case):
     # the actuated forces of a motion whose unactuated coordinates follow their own dynamics
     _, mech, _ = case
     qi, dqi, _ = independent_samples(mech, 2, seed=7)
-    tau_a = np.random.default_rng(2).normal(0.0, 1.0, (2, mech.na))
+    tau_a = np.random.default_rng(2).normal(0.0, 1.0, (2, mech.split.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
-    tau, _ = mech.inverse_dynamics_independent(qi, dqi, a[:, mech.ind_v], method="tangent")
-    np.testing.assert_allclose(tau[:, : mech.na], tau_a, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(tau[:, mech.na :], 0.0, rtol=0, atol=1e-9)  # no force on the free coordinates
+    tau, _ = mech.inverse_dynamics_independent(qi, dqi, a[:, mech.split.ind_v], method="tangent")
+    np.testing.assert_allclose(tau[:, : mech.split.na], tau_a, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tau[:, mech.split.na :], 0.0, rtol=0, atol=1e-9)  # no force on the free coordinates
 
 
 def test_the_fixture_files_are_those_make_fixtures_writes():

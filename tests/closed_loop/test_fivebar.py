@@ -50,12 +50,12 @@ def test_apex_position_and_velocity(model):
     th = rng.uniform(-0.4, 0.4, (20, 2))
     dth = rng.normal(0.0, 1.0, (20, 2))
     q, v, _ = mech.complete(th, dth, None)
-    data, fid = mech.model.createData(), frame_id(mech.model, "tip_1", "apex")
+    data, fid = mech.physics.model.createData(), frame_id(mech.physics.model, "tip_1", "apex")
     for k in range(len(th)):
         P, dP = apex(th[k], dth[k])
-        pin.forwardKinematics(mech.model, data, q[k], v[k])
-        pin.updateFramePlacements(mech.model, data)
+        pin.forwardKinematics(mech.physics.model, data, q[k], v[k])
+        pin.updateFramePlacements(mech.physics.model, data)
         np.testing.assert_allclose(data.oMf[fid].translation[:2], P, rtol=0, atol=2e-13)  # m; closes to 1e-13 m
-        vel = pin.getFrameVelocity(mech.model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        vel = pin.getFrameVelocity(mech.physics.model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
         np.testing.assert_allclose(vel[:2], dP, rtol=0, atol=1e-12)  # m/s; the assembly closes to 1e-13 m
-    assert mech.nc - mech.rank == 3
+    assert mech.split.nc - mech.split.rank == 3

@@ -88,8 +88,8 @@ def test_loaded_mechanism_equals_the_one_built_by_hand(tmp_path):
     w, al = np.cos(th), 5 * np.sin(3 * th)
     want = _by_hand().inverse_dynamics(th, w, al, guess=guess)[0]
     for mech in (cl.load(FOURBAR_URDF, FOURBAR_SIDECAR), cl.load(urdf, side), cl.load(str(urdf), str(side))):
-        assert mech.nq == 3 and mech.na == 1 and mech.nc == 3
-        np.testing.assert_allclose(mech.model.gravity.linear, [0, -9.81, 0])
+        assert mech.split.nq == 3 and mech.split.na == 1 and mech.split.nc == 3
+        np.testing.assert_allclose(mech.physics.model.gravity.linear, [0, -9.81, 0])
         np.testing.assert_allclose(mech.inverse_dynamics(th, w, al, guess=guess)[0], want, rtol=0, atol=1e-12)
     assert np.abs(want).max() > 0.1
 
@@ -97,7 +97,7 @@ def test_loaded_mechanism_equals_the_one_built_by_hand(tmp_path):
 def test_gravity_is_optional_and_keeps_pinocchio_s_default():
     side = FOURBAR_SIDECAR.replace("gravity_m_per_s2 = [0.0, -9.81, 0.0]\n", "")
     mech = cl.load(FOURBAR_URDF, side)
-    np.testing.assert_allclose(mech.model.gravity.linear, pin.Model().gravity.linear)
+    np.testing.assert_allclose(mech.physics.model.gravity.linear, pin.Model().gravity.linear)
 
 
 @pytest.mark.parametrize(

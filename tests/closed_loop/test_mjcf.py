@@ -88,13 +88,13 @@ def test_dynamics_agree_with_mujoco(name):
     qi, dqi, ddqi = independent_samples(mech, 4, seed=len(name))
     tau, _ = mech.inverse_dynamics_independent(qi, dqi, ddqi)
     q, v, _ = mech.complete_independent(qi, dqi, ddqi)
-    tau_a = np.random.default_rng(2).normal(0.0, 1.0, (len(qi), mech.na))
+    tau_a = np.random.default_rng(2).normal(0.0, 1.0, (len(qi), mech.split.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     for k in range(len(qi)):
         ref_tau = oracle.inverse_dynamics(q[k], v[k], ddqi[k])
         ref_a = oracle.forward_dynamics(q[k], v[k], tau_a[k])
         assert np.linalg.norm(tau[k] - ref_tau) <= 1e-9 * np.linalg.norm(ref_tau), (k, tau[k], ref_tau)
-        assert np.linalg.norm(a[k][mech.ind_v] - ref_a) <= 1e-9 * np.linalg.norm(ref_a), (k, a[k][mech.ind_v], ref_a)
+        assert np.linalg.norm(a[k][mech.split.ind_v] - ref_a) <= 1e-9 * np.linalg.norm(ref_a), (k, a[k][mech.split.ind_v], ref_a)
 
 
 def test_inertia_from_geoms_is_mujocos_and_not_zero():
@@ -111,10 +111,10 @@ def test_armature_is_in_the_mass_matrix():
     reader = MjcfReader(FIXTURES / "armature.xml")
     np.testing.assert_array_equal(reader.model.armature, [0.02, 0.0, 0.005])  # the default class, overridden twice
     mech = reader.mechanism()
-    no_armature = pin.Model(mech.model)
+    no_armature = pin.Model(mech.physics.model)
     no_armature.armature = np.zeros(3)
     q = mech.q_reference
-    M = pin.crba(mech.model, mech.data, q)
+    M = pin.crba(mech.physics.model, mech.physics.data, q)
     M0 = pin.crba(no_armature, no_armature.createData(), q)
     np.testing.assert_allclose(np.diag(M) - np.diag(M0), [0.02, 0.0, 0.005], rtol=0, atol=1e-15)
 
@@ -232,11 +232,11 @@ def test_invalid_models_are_refused_in_one_line(tmp_path, capfd, monkeypatch, ol
 def test_the_unrefused_template_loads_and_visual_meshes_may_be_missing(tmp_path):
     path = tmp_path / "m.xml"
     path.write_text(MJCF)
-    assert cl.load_mjcf(path).nv == 2
+    assert cl.load_mjcf(path).split.nv == 2
     # a mesh geom of a body with an explicit inertia only draws: its missing file does not stop the model
     path.write_text(MJCF.replace('<site name="tip"', '<geom type="mesh" mesh="nowhere"/><site name="tip"').replace(
         "<worldbody>", '<asset><mesh name="nowhere" file="nowhere.obj"/></asset><worldbody>'))
-    assert cl.load_mjcf(path).nv == 2
+    assert cl.load_mjcf(path).split.nv == 2
 
 
 def test_a_deep_tree_loads_without_recursion(tmp_path):
@@ -253,8 +253,8 @@ def test_a_deep_tree_loads_without_recursion(tmp_path):
         mech = cl.load_mjcf(path)
     finally:
         sys.setrecursionlimit(limit)
-    assert (mech.nv, len(mech.model.frames)) == (9, 1 + 9 + 450)
-    assert mech.model.inertias[1].mass == pytest.approx(0.5, rel=1e-12)  # 50 bodies of 10 g on the first joint
+    assert (mech.split.nv, len(mech.physics.model.frames)) == (9, 1 + 9 + 450)
+    assert mech.physics.model.inertias[1].mass == pytest.approx(0.5, rel=1e-12)  # 50 bodies of 10 g on the first joint
     path.write_text(chain(2000, 100))
     with pytest.raises(cl.MechanismError, match="is not valid XML .*nesting is too deep"):
         cl.load_mjcf(path)
@@ -272,7 +272,7 @@ def test_free_motion_inside_multi_dof_joints_gets_coordinates(tmp_path, capfd):
     path = FIXTURES / "pinned_free.xml"
     qi = pinned.independent_positions(pinned.q_reference)
     rng = np.random.default_rng(4)
-    dqi, ddqi = rng.normal(0.0, 0.5, pinned.ni), rng.normal(0.0, 2.0, pinned.ni)
+    dqi, ddqi = rng.normal(0.0, 0.5, pinned.split.ni), rng.normal(0.0, 2.0, pinned.split.ni)
     header = [f"q_{n}" for n in pinned.independent_q_names] + [f"dq_{n}" for n in pinned.independent_coordinates]
     header += [f"ddq_{n}" for n in pinned.independent_coordinates]
     (tmp_path / "in.csv").write_text(",".join(header) + "\n" + ",".join(repr(float(x)) for x in np.r_[qi, dqi, ddqi]) + "\n")

@@ -47,13 +47,13 @@ def test_placeholder_masses_change_no_result():
 def test_the_mujoco_engine_of_a_loaded_mjcf_agrees(name):
     mech = cl.load_mjcf(FIXTURES / f"{name}.xml")
     mm = clm.build(mech)
-    np.testing.assert_array_equal(mm.model.dof_armature, mech.model.armature)
+    np.testing.assert_array_equal(mm.model.dof_armature, mech.physics.model.armature)
     qi, dqi, ddqi = independent_samples(mech, 3, seed=7)
     tau = mech.inverse_dynamics_independent(qi, dqi, ddqi)[0]
     np.testing.assert_allclose(mm.inverse_dynamics_independent(qi, dqi, ddqi)[0], tau, rtol=1e-10, atol=1e-12)
-    tau_a = np.full((len(qi), mech.na), 0.3)
-    a = mech.forward_dynamics_independent(qi, dqi, tau_a)[0][:, mech.ind_v]
-    np.testing.assert_allclose(mm.forward_dynamics_independent(qi, dqi, tau_a)[0][:, mech.ind_v], a, rtol=1e-9, atol=1e-11)
+    tau_a = np.full((len(qi), mech.split.na), 0.3)
+    a = mech.forward_dynamics_independent(qi, dqi, tau_a)[0][:, mech.split.ind_v]
+    np.testing.assert_allclose(mm.forward_dynamics_independent(qi, dqi, tau_a)[0][:, mech.split.ind_v], a, rtol=1e-9, atol=1e-11)
 
 
 def test_the_builder_writes_ref_back():

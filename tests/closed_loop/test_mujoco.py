@@ -95,13 +95,13 @@ def case(request):
     mech = make()
     rng = np.random.default_rng(5)
     n = 12
-    qa = centre + rng.uniform(-spread, spread, (n, mech.na))
-    motion = qa, rng.uniform(-2, 2, (n, mech.na)), rng.uniform(-5, 5, (n, mech.na))
+    qa = centre + rng.uniform(-spread, spread, (n, mech.split.na))
+    motion = qa, rng.uniform(-2, 2, (n, mech.split.na)), rng.uniform(-5, 5, (n, mech.split.na))
     return mech, clm.build(mech), motion
 
 
 def _same_configuration(mech, q1, q2):
-    return max(np.abs(pin.difference(mech.model, a, b)).max() for a, b in zip(q1, q2))
+    return max(np.abs(pin.difference(mech.physics.model, a, b)).max() for a, b in zip(q1, q2))
 
 
 def test_assembly_matches_pinocchio_and_closes(case):
@@ -121,8 +121,8 @@ def test_the_structure_is_the_mechanisms():
     for make, redundant in ((fourbar, True), (wrist, True), (welded, False)):
         mech = make()
         mm = clm.build(mech)  # a 3D point on a planar loop (3 rows, rank 2); a weld on a ball (6, 3); a weld (6, 6)
-        assert (mm.rank, mm.redundant, mm.rcond_min) == (mech.rank, redundant, mech.rcond_min)
-        assert mm.dep_dof.size == mech.rank and mm.redundant_tolerance == mech.redundant_tolerance
+        assert (mm.rank, mm.redundant, mm.rcond_min) == (mech.split.rank, redundant, mech.numerics.rcond_min)
+        assert mm.dep_dof.size == mech.split.rank and mm.redundant_tolerance == mech.numerics.redundant_tolerance
 
 
 def test_the_reference_follows_the_mechanisms_reference():
@@ -184,7 +184,7 @@ def test_coordinate_maps_round_trip_and_carry_the_mass_matrix(case):
         d.qpos[:] = cmap.q_to_mujoco(q[k])
         mujoco.mj_fwdPosition(mm.model, d)
         T = cmap.velocity_matrix(q[k])
-        M_pin = pin.crba(mech.model, mech.data, q[k])
+        M_pin = pin.crba(mech.physics.model, mech.physics.data, q[k])
         M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
         assert np.abs(T.T @ mjd.full_mass_matrix(mm) @ T - M_pin).max() < 1e-13
 
@@ -237,7 +237,7 @@ def test_rk4_step_with_constant_forces_is_mj_step(case, h):
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
     mujoco.mj_step(m, d)
-    rotational = any(j.shortname() in ("JointModelFreeFlyer", "JointModelSpherical") for j in mech.model.joints)
+    rotational = any(j.shortname() in ("JointModelFreeFlyer", "JointModelSpherical") for j in mech.physics.model.joints)
     tol = 1e-15 if not rotational else 1e3 * h**3
     assert np.abs(d.qpos - q1).max() <= tol and np.abs(d.qvel - v1).max() <= tol
 
@@ -304,8 +304,8 @@ def test_unsupported_joints_are_refused():
 def _bare(model: pin.Model) -> SimpleNamespace:
     """What the builder reads of a mechanism, for a tree closed_loop itself would refuse (no closures,
     nothing actuated)."""
-    return SimpleNamespace(model=model, closures=(), actuated_joints=(), springs=cl.springs.SpringSet(model, ()),
-                           damping=np.zeros(model.nv))
+    return SimpleNamespace(physics=SimpleNamespace(model=model, springs=cl.springs.SpringSet(model, ())), closures=(),
+                           actuated_joints=(), damping=np.zeros(model.nv))
 
 
 def test_free_flyer_below_a_joint_is_refused():
@@ -342,7 +342,7 @@ def test_a_far_sample_assembles_on_the_reference_branch():
 
     mech = cl.load_path(Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop" / "leg.xml")
     mm = clm.build(mech)
-    ref = mech.q_reference[mech.ind_q]
+    ref = mech.q_reference[mech.split.ind_q]
     for shift in (1.5, -1.5):
         branch = mech.q_reference.copy()
         for t in np.linspace(0.0, 1.0, 31)[1:]:  # Pinocchio in steps of 0.05 rad: the reference's branch

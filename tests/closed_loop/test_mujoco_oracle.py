@@ -58,7 +58,7 @@ def bound(variant: str) -> float:
 
 def test_the_same_coordinates(case):
     variant, mech, mm = case
-    assert (mm.ni, mm.na, mm.ni_q) == (mech.ni, mech.na, mech.ind_q.size)
+    assert (mm.ni, mm.na, mm.ni_q) == (mech.split.ni, mech.split.na, mech.split.ind_q.size)
     np.testing.assert_array_equal(mm.ind_dof[: mm.na], mm.act_dof)  # the actuated ones first, as in closed_loop
     assert set(mm.dep_dof) == set(range(mm.nv)) - set(mm.ind_dof)
     assert mm.euclidean == (variant.split("-")[0] != "floating")
@@ -71,7 +71,7 @@ def test_assembly_matches_closed_loop(case):
     qi, _, _ = independent_samples(mech, 4, seed=11)
     q_cl = mech.assemble_independent(qi)
     q_mj = mm.map.q_from_mujoco(mm.assemble_independent(qi))
-    worst = max(np.abs(pin.difference(mech.model, a, b)).max() for a, b in zip(q_cl, q_mj))
+    worst = max(np.abs(pin.difference(mech.physics.model, a, b)).max() for a, b in zip(q_cl, q_mj))
     assert worst < (1e-7 if variant.startswith("spm") else 1e-11)
     for k in range(len(qi)):  # MuJoCo's closure residual at its own assembly
         e = mm.closure_terms(mm.assemble_independent(qi[k]))[0]
@@ -85,10 +85,10 @@ def test_inverse_and_forward_dynamics_match_closed_loop(case):
     tau_mj, _ = mm.inverse_dynamics_independent(qi, dqi, ddqi)
     assert rel(tau_mj, tau_cl) < bound(variant), (tau_mj, tau_cl)
     assert np.linalg.norm(tau_cl) > 1e-2  # not vacuous
-    tau_a = np.random.default_rng(5).normal(0.0, 1.0, (len(qi), mech.na))
+    tau_a = np.random.default_rng(5).normal(0.0, 1.0, (len(qi), mech.split.na))
     a_cl, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
     a_mj, _ = mm.forward_dynamics_independent(qi, dqi, tau_a)
-    assert rel(a_mj[:, mech.ind_v], a_cl[:, mech.ind_v]) < bound(variant)
+    assert rel(a_mj[:, mech.split.ind_v], a_cl[:, mech.split.ind_v]) < bound(variant)
     assert rel(a_mj, a_cl) < 10 * bound(variant)  # the dependent accelerations too
 
 
@@ -97,21 +97,21 @@ def test_mujoco_inverse_of_closed_loop_forward_dynamics_gives_back_the_forces(ca
     # and zero force on the unactuated independent ones (free spins, floating base)
     variant, mech, mm = case
     qi, dqi, _ = independent_samples(mech, 3, seed=2)
-    tau_a = np.random.default_rng(3).normal(0.0, 1.0, (3, mech.na))
+    tau_a = np.random.default_rng(3).normal(0.0, 1.0, (3, mech.split.na))
     a, _ = mech.forward_dynamics_independent(qi, dqi, tau_a)
-    tau, _ = mm.inverse_dynamics_independent(qi, dqi, a[:, mech.ind_v])
+    tau, _ = mm.inverse_dynamics_independent(qi, dqi, a[:, mech.split.ind_v])
     scale = np.abs(tau_a).max()
-    np.testing.assert_allclose(tau[:, : mech.na], tau_a, rtol=0, atol=10 * bound(variant) * scale)
-    np.testing.assert_allclose(tau[:, mech.na :], 0.0, rtol=0, atol=10 * bound(variant) * scale)
+    np.testing.assert_allclose(tau[:, : mech.split.na], tau_a, rtol=0, atol=10 * bound(variant) * scale)
+    np.testing.assert_allclose(tau[:, mech.split.na :], 0.0, rtol=0, atol=10 * bound(variant) * scale)
 
 
 def test_reduced_mass_matrix_matches_closed_loop(case):
     variant, mech, mm = case
     qi, _, _ = independent_samples(mech, 2, seed=4)
     M_cl, M_mj = mech.mass_matrix(qi), mm.mass_matrix(qi)  # G^T M G in the independent coordinates
-    assert M_mj.shape == (2, mech.ni, mech.ni)
+    assert M_mj.shape == (2, mech.split.ni, mech.split.ni)
     for k, q in enumerate(mech.assemble_independent(qi)):  # MuJoCo's velocities of a free joint: T v (world axes)
-        T = mm.map.velocity_matrix(q)[np.ix_(mm.ind_dof, mech.ind_v)]
+        T = mm.map.velocity_matrix(q)[np.ix_(mm.ind_dof, mech.split.ind_v)]
         M_mj[k] = T.T @ M_mj[k] @ T
     assert rel(M_mj, M_cl) < bound(variant)
 
@@ -150,9 +150,9 @@ def test_the_terms_are_mujocos_own(case):
         efc = data.efc_J.reshape(data.nefc, mm.nv)[data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
         def rank(A):  # closed_loop's relative tolerance, which also drops the SPM's near-dependent rows
             sv = np.linalg.svd(A, compute_uv=False)
-            return int(np.sum(sv > mech.rank_rtol * sv[0]))
+            return int(np.sum(sv > mech.numerics.rank_rtol * sv[0]))
 
-        assert rank(J) == rank(np.vstack([J, efc])) == mech.rank
+        assert rank(J) == rank(np.vstack([J, efc])) == mech.split.rank
         tol = 1e-6 if variant.startswith("spm") else 1e-12  # the SPM's v is tangent in least squares
         assert np.abs(J @ v).max() < tol and np.abs(efc @ v).max() < tol  # tangent in MuJoCo's own terms
         flags = m.opt.disableflags

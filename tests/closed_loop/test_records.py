@@ -33,7 +33,7 @@ def test_the_operations_need_nothing_but_the_protocol():
     tau_m, lam_m = mech.inverse_dynamics(qa, dqa, ddqa)
     np.testing.assert_array_equal(tau, tau_m)
     np.testing.assert_array_equal(lam, lam_m)
-    assert residuals.residuals(only, q).max_abs() <= mech.tolerance
+    assert residuals.residuals(only, q).max_abs() <= mech.numerics.tolerance
 
 
 def test_the_split_is_decided_once_and_frozen():
@@ -43,13 +43,14 @@ def test_the_split_is_decided_once_and_frozen():
     assert (s.nq, s.nv, s.na, s.nc, s.rank, s.ni) == (3, 3, 1, 3, 2, 1)
     assert s.act_v.tolist() == s.ind_v.tolist() == s.ind_q.tolist() == [0] and s.dep_v.tolist() == [1, 2]
     assert s.kept_rows.size == 2 and s.euclidean_independent and s.rigid_constraints is None
-    assert (mech.ni, mech.rank, mech.tolerance) == (s.ni, s.rank, mech.numerics.tolerance)  # read-only views
+    # one way to read a mechanism: the records, no alias of their fields on the mechanism
+    assert not any(hasattr(mech, name) for name in ("ni", "rank", "tolerance", "model", "nv", "ind_v", "stack"))
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.ni = 2
     with pytest.raises(ValueError, match="read-only"):
         s.ind_v[0] = 1
-    with pytest.raises(AttributeError):
-        mech.ni = 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        mech.numerics.tolerance = 1.0
 
 
 def test_new_damping_is_a_new_physics_record_that_the_operations_read():

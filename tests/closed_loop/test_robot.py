@@ -62,7 +62,7 @@ def test_assembly_and_completion_are_the_identity(robot):
     np.testing.assert_array_equal(q2, q)
     np.testing.assert_allclose(v2, v, rtol=0, atol=1e-15)
     np.testing.assert_allclose(a2, a, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(mech.tangent_basis(q[0]), np.eye(mech.nv))
+    np.testing.assert_array_equal(mech.tangent_basis(q[0]), np.eye(mech.split.nv))
 
 
 def test_forward_dynamics_is_aba_and_mass_matrix_is_crba(robot):

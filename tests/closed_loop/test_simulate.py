@@ -84,7 +84,7 @@ def test_fivebar_agrees_with_hard_constraint_integration():
     np.testing.assert_array_equal(t[at_knots], knots)  # a row at every time of the forces table
     ours = np.array([x.qi for x in states])[at_knots]
     q_ref = _constraint_dynamics_run(path, x0.q, x0.v, forces, knots)
-    reference = q_ref[:, mech.ind_q]
+    reference = q_ref[:, mech.split.ind_q]
     assert np.abs(ours - reference).max() < 1e-8  # rad, over 1 s at 1e-4 s
     assert np.abs(reference - reference[0]).max() > 0.1  # the mechanism did move
     assert max(np.abs(mech.closure_residual(x.q)[0]).max() for x in states) < 1e-12  # m or rad
@@ -93,9 +93,9 @@ def test_fivebar_agrees_with_hard_constraint_integration():
 @pytest.mark.parametrize("model", ["floating.urdf", "fivebar.xml"])
 def test_unforced_undamped_motion_conserves_energy(model):
     mech = cl.load_path(FIXTURES / model)
-    mech.damping = np.zeros(mech.nv)  # springs and gravity stay
-    run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 1.0]), np.zeros((2, mech.na))))
-    x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.ones(mech.ni))  # rad/s, m/s
+    mech.damping = np.zeros(mech.split.nv)  # springs and gravity stay
+    run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 1.0]), np.zeros((2, mech.split.na))))
+    x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.ones(mech.split.ni))  # rad/s, m/s
     energy, kinetic = [], []
     for x in run.run(x0, sim.time_grid(0.0, 1.0, 1e-3 if model.startswith("floating") else 2.5e-4)):
         energy.append(sim.energy(mech, x.q, x.v))
@@ -105,17 +105,17 @@ def test_unforced_undamped_motion_conserves_energy(model):
     assert np.abs(energy - energy[0]).max() < 1e-9 * kinetic.max()  # J
     # the energy is the tree's: kinetic 1/2 v^T M v plus potential that turns into it
     x = x0
-    M = pin.crba(mech.model, mech.data, x.q)
+    M = pin.crba(mech.physics.model, mech.physics.data, x.q)
     M = np.triu(M) + np.triu(M, 1).T
     assert sim.kinetic_energy(mech, x.q, x.v) == pytest.approx(0.5 * x.v @ M @ x.v, rel=1e-12)
 
 
 def test_floating_base_rk4_is_fourth_order():
     mech = cl.load_path(FIXTURES / "floating.urdf")
-    run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 0.2]), np.full((2, mech.na), 0.3)))
-    x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.linspace(-1.0, 1.0, mech.ni))
+    run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 0.2]), np.full((2, mech.split.na), 0.3)))
+    x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.linspace(-1.0, 1.0, mech.split.ni))
     ends = [list(run.run(x0, sim.time_grid(0.0, 0.2, h)))[-1] for h in (0.02, 0.01, 0.005)]
-    e1, e2 = (np.abs(pin.difference(mech.model, a.q, b.q)).max() for a, b in zip(ends[:-1], ends[1:]))
+    e1, e2 = (np.abs(pin.difference(mech.physics.model, a.q, b.q)).max() for a, b in zip(ends[:-1], ends[1:]))
     assert 12.0 < e1 / e2 < 20.0  # 2^4 = 16: the quaternion of the base is integrated at order 4 too
     q = ends[-1].qi[mech.independent_q_names.index("base_3") : mech.independent_q_names.index("base_6") + 1]
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
@@ -142,8 +142,8 @@ def test_piecewise_linear_scalar_and_vector_agree():
 
 def test_leaving_the_reachable_set_keeps_the_states_before():
     mech = cl.load_path(FIXTURES / "spm.urdf")  # unforced, it falls out of its reachable set under gravity
-    run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 1.0]), np.zeros((2, mech.na))))
-    x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.zeros(mech.ni))
+    run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 1.0]), np.zeros((2, mech.split.na))))
+    x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.zeros(mech.split.ni))
     seen = []
     with pytest.raises(sim.SimulationError, match=r"left the reachable set at t = 0\.1\d+ s") as info:
         for x in run.run(x0, sim.time_grid(0.0, 1.0, 1e-3)):

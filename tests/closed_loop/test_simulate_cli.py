@@ -81,7 +81,7 @@ def test_energy_drift_is_reported_for_an_unforced_undamped_run(capfd, tmp_path):
     sidecar = (FIXTURES / "fivebar.loops.toml").read_text()
     (tmp_path / "fivebar.loops.toml").write_text(sidecar[: sidecar.index("[[dampers]]")])  # no damper
     mech = cl.load_path(urdf)
-    assert not mech.damped
+    assert not mech.physics.damped
     start = _start(tmp_path, mech, mech.independent_positions(mech.q_reference), [1.0, 1.0])
     code, out, err = run(capfd, "simulate", urdf, "--duration", 0.2, "--start", start, "-o", "-", "--step", 2.5e-4)
     assert code == 0
@@ -156,7 +156,7 @@ def test_a_start_out_of_reach_is_refused(capfd, tmp_path):
     mech = cl.load_path(FIXTURES / "delta.urdf")
     qi = mech.independent_positions(mech.q_reference)
     qi[mech.independent_q_names.index("shoulder_0")] = 3.0  # rad: the rods cannot reach the platform
-    start = _start(tmp_path, mech, qi, np.zeros(mech.ni))
+    start = _start(tmp_path, mech, qi, np.zeros(mech.split.ni))
     code, out, err = run(capfd, "simulate", FIXTURES / "delta.urdf", "--duration", 0.01, "--start", start,
                          "-o", tmp_path / "states.csv")
     assert "out of reach at independent coordinates [3, " in one_line_error(code, err)

@@ -28,7 +28,7 @@ mask = [false, true, true, false, false, false]
 
 def test_one_joint_with_a_closure_loads_and_gives_the_slider_dynamics():
     mech = closed_loop.load(URDF, SIDECAR)
-    assert mech.ni == 1 and mech.nc == 2
+    assert mech.split.ni == 1 and mech.split.nc == 2
     tau, _ = mech.inverse_dynamics_independent(np.array([[0.1]]), np.array([[0.0]]), np.array([[2.0]]))
     # m a - m g along x: 1 kg * 2 m/s^2 - 1 kg * 9.81 m/s^2
     np.testing.assert_allclose(tau, [[2.0 - 9.81]], rtol=1e-12)

@@ -25,12 +25,12 @@ def spm(offset: float, **options) -> cl.ClosedLoopMechanism:
 
 def test_free_joints_are_named_and_the_actuated_api_refuses_them():
     mech = cl.load_path(FIXTURES / "delta.urdf")
-    assert mech.na == 3 and mech.ni == 6
+    assert mech.split.na == 3 and mech.split.ni == 6
     with pytest.raises(cl.FreeJointError, match="elbow_0_x, elbow_0_z, elbow_1_x") as info:
         mech.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3))
     assert "elbow_2_z" in info.value.joints
     # the same call in independent coordinates works; the free spins carry no force when they do not accelerate
-    qi = mech.q_reference[mech.ind_q]
+    qi = mech.q_reference[mech.split.ind_q]
     tau, _ = mech.inverse_dynamics_independent(qi, np.zeros(6), np.zeros(6))
     np.testing.assert_allclose(tau[3:], 0.0, atol=1e-12)
     assert np.abs(tau[:3]).min() > 0.1  # gravity on the shoulders
@@ -38,12 +38,12 @@ def test_free_joints_are_named_and_the_actuated_api_refuses_them():
 
 def test_a_cad_model_with_axes_missing_by_1e7_m_is_the_3_dof_mechanism():
     exact, cad = spm(0.0), spm(1e-7)
-    assert (exact.rank, cad.rank, cad.ni) == (6, 6, 3)
+    assert (exact.split.rank, cad.split.rank, cad.split.ni) == (6, 6, 3)
     assert exact.residual_at_reference < 1e-15 and 1e-8 < cad.residual_at_reference < 2e-7
     qa = np.array([[0.1, -0.05, 0.2], [0.0, 0.15, -0.1]])
     dqa, tau = np.full((2, 3), 0.3), np.array([[0.1, 0.0, -0.1], [0.0, 0.2, 0.05]])
-    a_exact = exact.actuated_forward_dynamics(qa, dqa, tau)[0][:, exact.act_v]
-    a_cad = cad.actuated_forward_dynamics(qa, dqa, tau)[0][:, cad.act_v]
+    a_exact = exact.actuated_forward_dynamics(qa, dqa, tau)[0][:, exact.split.act_v]
+    a_cad = cad.actuated_forward_dynamics(qa, dqa, tau)[0][:, cad.split.act_v]
     np.testing.assert_allclose(a_cad, a_exact, rtol=2e-5, atol=0)
     assert np.abs(a_exact).max() > 1.0
 
@@ -74,7 +74,7 @@ def test_a_masked_closure_of_the_planar_axes_equals_the_weld_without_redundant_r
     weld = cl.load_path(FIXTURES / "fivebar.urdf")
     masked = _fivebar({"type": "masked", "frame_a": "tip_1", "frame_b": "pin_frame",
                        "mask": [True, True, False, False, False, True]})
-    assert (weld.nc, weld.rank, masked.nc, masked.rank) == (6, 3, 3, 3)
+    assert (weld.split.nc, weld.split.rank, masked.split.nc, masked.split.rank) == (6, 3, 3, 3)
     qa, dqa, ddqa = np.array([[0.2, -0.1], [-0.3, 0.25]]), np.array([[0.5, -1.0], [0.2, 0.1]]), np.ones((2, 2))
     np.testing.assert_allclose(masked.inverse_dynamics(qa, dqa, ddqa)[0], weld.inverse_dynamics(qa, dqa, ddqa)[0],
                                rtol=1e-12, atol=1e-14)
@@ -87,7 +87,7 @@ def test_a_revolute_closure_point_and_two_axes_keeps_the_third_rotation_free():
     # welding tip_1 to the pin body but leaving the rotation about z free: the pin joint 'tip' is then free
     mech = _fivebar({"type": "masked", "frame_a": "tip_1", "frame_b": "pin_frame",
                      "mask": [True, True, True, True, True, False]})
-    assert (mech.nc, mech.rank, set(mech.free_joints)) == (5, 2, {"tip"})
+    assert (mech.split.nc, mech.split.rank, set(mech.free_joints)) == (5, 2, {"tip"})
     assert mech.independent_coordinates == ("motor_1", "motor_2", "tip")
 
 
@@ -100,8 +100,8 @@ def test_pinocchio_constraint_models_are_accepted():
     mech = cl.from_constraints(model, [cm], ["crank"], springs, gravity=[0, 0, -9.81],
                                dampers=[cl.JointDamper("coupler", 0.03)])
     assert mech.independent_coordinates == ref.independent_coordinates
-    qi = ref.q_reference[ref.ind_q] + 0.01
-    dqi, ddqi = np.linspace(-0.5, 0.5, ref.ni), np.linspace(1.0, -1.0, ref.ni)
+    qi = ref.q_reference[ref.split.ind_q] + 0.01
+    dqi, ddqi = np.linspace(-0.5, 0.5, ref.split.ni), np.linspace(1.0, -1.0, ref.split.ni)
     np.testing.assert_allclose(mech.inverse_dynamics_independent(qi, dqi, ddqi)[0],
                                ref.inverse_dynamics_independent(qi, dqi, ddqi)[0], rtol=1e-12, atol=1e-12)
 
@@ -133,18 +133,18 @@ def test_mjcf_defaults_degrees_keyframe_and_actuators(tmp_path):
     path.write_text(MJCF)
     mech = cl.load_mjcf(path)
     assert mech.actuated_joints == ("rail",)
-    assert mech.springs.springs == (cl.JointSpring("shoulder", 3.0, np.pi / 2),)
+    assert mech.physics.springs.springs == (cl.JointSpring("shoulder", 3.0, np.pi / 2),)
     np.testing.assert_allclose(mech.damping, [0.2, 0.0])  # the default class; rail's own damping="0"
-    np.testing.assert_allclose(mech.model.gravity.linear, [0, 0, -9.81])
-    assert mech.nc == 0 and mech.free_joints == ("shoulder",)  # no closure: the pendulum swings freely
+    np.testing.assert_allclose(mech.physics.model.gravity.linear, [0, 0, -9.81])
+    assert mech.split.nc == 0 and mech.free_joints == ("shoulder",)  # no closure: the pendulum swings freely
     np.testing.assert_array_equal(mech.q_reference, [0.2, 0.3])  # the keyframe
     # the arm points along world +y (euler 90 deg about z), the hinge axis is world -x
-    data = mech.model.createData()
-    pin.framesForwardKinematics(mech.model, data, np.zeros(2))
-    np.testing.assert_allclose(data.oMf[mech.model.getFrameId("tip", pin.FrameType.OP_FRAME)].translation, [0.0, 0.5, 1.0], atol=1e-15)
+    data = mech.physics.model.createData()
+    pin.framesForwardKinematics(mech.physics.model, data, np.zeros(2))
+    np.testing.assert_allclose(data.oMf[mech.physics.model.getFrameId("tip", pin.FrameType.OP_FRAME)].translation, [0.0, 0.5, 1.0], atol=1e-15)
     # forward dynamics at rest at the keyframe: gravity, spring k (90 deg - 0.2 rad) on the free pendulum
     assert mech.independent_coordinates == ("rail", "shoulder")  # actuated first
-    a, _ = mech.forward_dynamics_independent(mech.q_reference[mech.ind_q], np.zeros(2), np.zeros(1))
+    a, _ = mech.forward_dynamics_independent(mech.q_reference[mech.split.ind_q], np.zeros(2), np.zeros(1))
     i_hinge = 0.02 + 1.0 * 0.25**2
     torque = 3.0 * (np.pi / 2 - 0.2) + 1.0 * 9.81 * 0.25 * np.cos(0.2)  # about world -x: gravity lowers the arm
     assert a[0] == pytest.approx(torque / i_hinge, rel=1e-12)
@@ -155,13 +155,13 @@ def test_urdf_dynamics_damping_is_used():
         '<joint name="rocker" type="revolute">', '<joint name="rocker" type="revolute"><dynamics damping="0.7"/>')
     sidecar = FIXTURES / "floating.loops.toml"
     mech, ref = cl.load(text, sidecar), cl.load_path(FIXTURES / "floating.urdf")
-    j = mech.model.joints[mech.model.getJointId("rocker")]
+    j = mech.physics.model.joints[mech.physics.model.getJointId("rocker")]
     assert mech.damping[j.idx_v] == 0.7 and ref.damping[j.idx_v] == 0.0
-    q, v, _ = ref.complete_independent(ref.q_reference[ref.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))
-    tau_d = mech.inverse_dynamics_independent(ref.q_reference[ref.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]
-    tau_0 = ref.inverse_dynamics_independent(ref.q_reference[ref.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]
+    q, v, _ = ref.complete_independent(ref.q_reference[ref.split.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))
+    tau_d = mech.inverse_dynamics_independent(ref.q_reference[ref.split.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]
+    tau_0 = ref.inverse_dynamics_independent(ref.q_reference[ref.split.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]
     G = ref.tangent_basis(q)
-    np.testing.assert_allclose(tau_d - tau_0, G.T @ (0.7 * v * (np.arange(ref.nv) == j.idx_v)), atol=1e-12)
+    np.testing.assert_allclose(tau_d - tau_0, G.T @ (0.7 * v * (np.arange(ref.split.nv) == j.idx_v)), atol=1e-12)
 
 
 def test_unbounded_revolutes_are_one_coordinate_their_angle():
@@ -170,7 +170,7 @@ def test_unbounded_revolutes_are_one_coordinate_their_angle():
     for joint in ("hip", "rod_end_z", "back_top"):
         text = text.replace(f'<joint name="{joint}" type="revolute">', f'<joint name="{joint}" type="continuous">')
     mech, ref = cl.load(text, FIXTURES / "leg.loops.toml"), cl.load_path(FIXTURES / "leg.urdf")
-    assert mech.nq == ref.nq + 3 and mech.independent_coordinates == ref.independent_coordinates == (
+    assert mech.split.nq == ref.split.nq + 3 and mech.independent_coordinates == ref.independent_coordinates == (
         "hip", "knee_motor", "rod_end_z")
     qi, dqi, ddqi = np.array([[0.03, 0.02, 0.4]]), np.array([[0.5, -1.0, 2.0]]), np.array([[1.0, 2.0, -3.0]])
     np.testing.assert_allclose(mech.inverse_dynamics_independent(qi, dqi, ddqi)[0],

@@ -64,7 +64,7 @@ def test_bad_numbers_are_refused_in_one_line(tmp_path, capfd, old, new, message)
 
 def test_the_valid_arm_loads_with_every_number_of_the_file():
     mech = cl.load_path(FIXTURES / "arm.urdf")
-    upper = mech.model.inertias[mech.model.getJointId("shoulder")]
+    upper = mech.physics.model.inertias[mech.physics.model.getJointId("shoulder")]
     assert upper.mass == 1.2
     np.testing.assert_array_equal(upper.lever, [0.0, 0.0, 0.15])
     np.testing.assert_allclose(upper.inertia, np.diag([0.001, 0.0012, 0.0003]), rtol=0, atol=1e-18)  # about the centre
@@ -97,8 +97,8 @@ def test_a_2000_link_chain_loads():
                      f'<child link="l{i + 1}"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>'
                      '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>' for i in range(n))
     mech = cl.load(f'<robot name="chain">{links}{joints}</robot>', {"actuated_joints": ["j0"]})
-    assert mech.nv == 1 and len(mech.model.frames) == 2 * n + 2
-    body = mech.model.inertias[1]  # 2000 links of 0.1 kg, every 0.1 m, merged on the one joint
+    assert mech.split.nv == 1 and len(mech.physics.model.frames) == 2 * n + 2
+    body = mech.physics.model.inertias[1]  # 2000 links of 0.1 kg, every 0.1 m, merged on the one joint
     assert body.mass == pytest.approx(200.0, rel=1e-12)
     assert body.lever[2] == pytest.approx(np.mean(0.1 * np.arange(n) + 0.05), rel=1e-12)
     revolute = joints.replace('"fixed"', '"revolute"')  # every link moving: the tree (the mechanism's data is O(nv^3))
@@ -126,8 +126,8 @@ def test_a_zero_axis_is_refused_only_where_the_joint_moves_about_it(capfd, tmp_p
         return
     mech = cl.load_path(path)
     reference = pin.buildModelFromXML(ARM.replace("</robot>", tool.format(axis="")))
-    assert mech.nv == 2 and mech.model.nv == reference.nv
-    fore = mech.model.inertias[mech.model.getJointId("elbow")]
+    assert mech.split.nv == 2 and mech.physics.model.nv == reference.nv
+    fore = mech.physics.model.inertias[mech.physics.model.getJointId("elbow")]
     assert fore.mass == pytest.approx(0.7 + 0.3, rel=1e-15)  # the tool merged onto the forearm
     np.testing.assert_allclose(fore.lever, reference.inertias[reference.getJointId("elbow")].lever, rtol=0, atol=1e-15)
     assert fore.lever[2] == pytest.approx((0.7 * 0.12 + 0.3 * 0.27) / 1.0, rel=1e-12)

@@ -94,8 +94,8 @@ def dressed_mjcf(tmp_path: Path) -> Path:
 
 def world_points(mech, pieces, q):
     """{piece name: its outline points in the world} at configuration ``q``."""
-    data = mech.model.createData()
-    pin.forwardKinematics(mech.model, data, q)
+    data = mech.physics.model.createData()
+    pin.forwardKinematics(mech.physics.model, data, q)
     return {p.name: p.outline() @ data.oMi[p.joint].rotation.T + data.oMi[p.joint].translation for p in pieces}
 
 
@@ -109,17 +109,17 @@ def test_urdf_visuals_are_where_pinocchio_puts_them(tmp_path):
     assert [p.rgba for p in pieces if p.kind == "sphere"] == [(0.2, 0.3, 0.4, 1.0)]
     # Pinocchio's own URDF geometry parser (which refuses a missing mesh) places the others alike
     other = dressed_urdf(tmp_path / "complete", missing=False)
-    gm = pin.buildGeomFromUrdf(mech.model, str(other), pin.GeometryType.VISUAL, package_dirs=[str(other.parent.parent)])
+    gm = pin.buildGeomFromUrdf(mech.physics.model, str(other), pin.GeometryType.VISUAL, package_dirs=[str(other.parent.parent)])
     q = mech.assemble_independent(np.array([0.3, -0.2]))
     gd = gm.createData()
-    data = mech.model.createData()
-    pin.forwardKinematics(mech.model, data, q)
-    pin.updateGeometryPlacements(mech.model, data, gm, gd)
+    data = mech.physics.model.createData()
+    pin.forwardKinematics(mech.physics.model, data, q)
+    pin.updateGeometryPlacements(mech.physics.model, data, gm, gd)
     theirs = {g.name.rsplit("_", 1)[0]: gd.oMg[k].homogeneous for k, g in enumerate(gm.geometryObjects)}
     for p in pieces:
         link = p.name.split("/")[0]
         if link == "distal_2":  # missing mesh: the link's inertia box at its centre of mass
-            c = data.oMi[p.joint].act(mech.model.inertias[p.joint].lever)
+            c = data.oMi[p.joint].act(mech.physics.model.inertias[p.joint].lever)
             np.testing.assert_allclose((data.oMi[p.joint].homogeneous @ p.placement)[:3, 3], c, atol=1e-12)
             continue
         np.testing.assert_allclose(data.oMi[p.joint].homogeneous @ p.placement, theirs[link], atol=1e-12)
@@ -140,11 +140,11 @@ def test_mjcf_geoms_are_where_mujoco_puts_them(tmp_path):
     q = mech.assemble_independent(np.array([0.3, -0.2]))
     m = mujoco.MjModel.from_xml_path(str(path))
     d = mujoco.MjData(m)
-    for j in range(1, mech.model.njoints):
-        d.qpos[m.joint(mech.model.names[j]).qposadr[0]] = q[mech.model.joints[j].idx_q]
+    for j in range(1, mech.physics.model.njoints):
+        d.qpos[m.joint(mech.physics.model.names[j]).qposadr[0]] = q[mech.physics.model.joints[j].idx_q]
     mujoco.mj_kinematics(m, d)
-    data = mech.model.createData()
-    pin.forwardKinematics(mech.model, data, q)
+    data = mech.physics.model.createData()
+    pin.forwardKinematics(mech.physics.model, data, q)
     for p in pieces:
         if "/cap" in p.name or p.name == "g_plane":
             continue
@@ -164,7 +164,7 @@ def test_a_model_without_geometry_is_drawn_as_inertia_boxes():
     pieces, notices = geometry.model_pieces(mech, FIXTURES / "fivebar.urdf")
     assert "no visual geometry" in notices[0]
     box = next(p for p in pieces if p.name == "motor_1")  # the body of joint motor_1: link crank_1
-    I = mech.model.inertias[box.joint]
+    I = mech.physics.model.inertias[box.joint]
     a, b, c = box.size  # the homogeneous box of the same mass and principal moments
     moments = I.mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
     np.testing.assert_allclose(moments, np.linalg.eigvalsh(I.inertia), rtol=1e-9)
@@ -183,22 +183,22 @@ def test_scene_places_joints_closures_and_an_open_closure_shows(tmp_path):
     frames = view_frames.compute_frames(mech, np.zeros(1), np.array([[0.2, -0.1]]), ghost=True)
     window, vis, sc = scene_of(mech, pieces, frames)
     nodes = sc.placements(frames.q[0], frames.ghost[0])
-    data = mech.model.createData()
-    pin.framesForwardKinematics(mech.model, data, frames.q[0])
-    fa, fb = (mech.model.getFrameId(n) for n in ("tip_1", "pin_frame"))
+    data = mech.physics.model.createData()
+    pin.framesForwardKinematics(mech.physics.model, data, frames.q[0])
+    fa, fb = (mech.physics.model.getFrameId(n) for n in ("tip_1", "pin_frame"))
     np.testing.assert_allclose(nodes[f"{scene.ROOT}/closures/0/a"], data.oMf[fa].homogeneous)
     assert np.abs(nodes[f"{scene.ROOT}/closures/0/gap"][:3, :3]).max() < 1e-12  # closed: a rod of length 0
-    np.testing.assert_allclose(frames.ghost[0][1:, :3, 3], [data.oMi[j].translation for j in range(1, mech.model.njoints)],
+    np.testing.assert_allclose(frames.ghost[0][1:, :3, 3], [data.oMi[j].translation for j in range(1, mech.physics.model.njoints)],
                                atol=1e-9)  # MuJoCo assembles the same configuration
     # an open closure (the tip turned off its assembly) shows as a rod from frame a to frame b
     q = frames.q[0].copy()
-    q[mech.model.joints[mech.model.getJointId("elbow_2")].idx_q] += 0.1
+    q[mech.physics.model.joints[mech.physics.model.getJointId("elbow_2")].idx_q] += 0.1
     gap = sc.placements(q)[f"{scene.ROOT}/closures/0/gap"]
-    pin.framesForwardKinematics(mech.model, data, q)
+    pin.framesForwardKinematics(mech.physics.model, data, q)
     np.testing.assert_allclose(gap[:3, 1], data.oMf[fb].translation - data.oMf[fa].translation, atol=1e-12)
     np.testing.assert_allclose(gap[:3, 3], 0.5 * (data.oMf[fa].translation + data.oMf[fb].translation), atol=1e-12)
     # the camera sees every joint
-    px = sc.camera.project(np.array([data.oMi[j].translation for j in range(mech.model.njoints)]), 800, 600)
+    px = sc.camera.project(np.array([data.oMi[j].translation for j in range(mech.physics.model.njoints)]), 800, 600)
     assert (px > 0).all() and (px[:, 0] < 800).all() and (px[:, 1] < 600).all()
 
 

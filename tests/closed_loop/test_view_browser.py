@@ -59,9 +59,9 @@ def assert_mechanism_in_view(img, empty, mech, sc, q, ground: bool = False):
     if not ground:
         assert rows.min() > 0 and cols.min() > 0 and rows.max() < SIZE[1] - 1 and cols.max() < SIZE[0] - 1  # not cut
         assert rows.max() - rows.min() > 0.3 * SIZE[1] or cols.max() - cols.min() > 0.3 * SIZE[0]  # fills the frame
-    data = mech.model.createData()
-    pin.forwardKinematics(mech.model, data, q)
-    px = sc.camera.project(np.array([data.oMi[j].translation for j in range(1, mech.model.njoints)]), *SIZE)
+    data = mech.physics.model.createData()
+    pin.forwardKinematics(mech.physics.model, data, q)
+    px = sc.camera.project(np.array([data.oMi[j].translation for j in range(1, mech.physics.model.njoints)]), *SIZE)
     assert ((px > 2) & (px < np.array(SIZE) - 3)).all()  # every joint in the frame ...
     for x, y in px.round().astype(int):
         if not (PANEL[0].start <= y < PANEL[0].stop and PANEL[1].start <= x < PANEL[1].stop):

@@ -51,14 +51,14 @@ def geom_poses(m: mujoco.MjModel, mech, q: np.ndarray) -> mujoco.MjData:
     """MuJoCo's kinematics of compiled model ``m`` at closed_loop's configuration ``q`` (hinges only)."""
     d = mujoco.MjData(m)
     for j in range(m.njnt):
-        d.qpos[m.jnt_qposadr[j]] = q[mech.model.joints[mech.model.getJointId(joint_name(m, j))].idx_q]
+        d.qpos[m.jnt_qposadr[j]] = q[mech.physics.model.joints[mech.physics.model.getJointId(joint_name(m, j))].idx_q]
     mujoco.mj_kinematics(m, d)
     return d
 
 
 def assert_where_mujoco_puts_them(m, mech, pieces, q):
-    data = mech.model.createData()
-    pin.forwardKinematics(mech.model, data, q)
+    data = mech.physics.model.createData()
+    pin.forwardKinematics(mech.physics.model, data, q)
     d = geom_poses(m, mech, q)
     for p in pieces:
         if "/cap" in p.name or p.name.endswith("/inertia"):
@@ -72,7 +72,7 @@ def assert_where_mujoco_puts_them(m, mech, pieces, q):
 def test_geoms_of_unnamed_bodies_are_drawn_on_their_bodies(tmp_path):
     path = write(tmp_path, UNNAMED)
     mech = cl.load_path(path)
-    assert {"body_1", "body_2"} <= {f.name for f in mech.model.frames}
+    assert {"body_1", "body_2"} <= {f.name for f in mech.physics.model.frames}
     pieces, notices = geometry.mjcf_pieces(mech, path)
     assert notices == []
     assert sorted(p.name for p in pieces) == ["fore_ball", "fore_capsule", "fore_capsule/cap-1", "fore_capsule/cap1",
@@ -108,8 +108,8 @@ def test_mesh_geoms_whose_files_are_missing_are_drawn_as_their_bodies_inertia_bo
     a, b, c = box.size  # the homogeneous box of the body's mass and principal moments (kg m^2)
     np.testing.assert_allclose(0.5 / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]),
                                sorted([1e-4, 2e-3, 2e-3]), rtol=1e-9)
-    data = mech.model.createData()
-    pin.forwardKinematics(mech.model, data, q)
+    data = mech.physics.model.createData()
+    pin.forwardKinematics(mech.physics.model, data, q)
     centre = data.oMi[box.joint].act(box.placement[:3, 3])
     d = geom_poses(compile_mjcf(path), mech, q)
     np.testing.assert_allclose(centre, d.xipos[1], atol=1e-12)  # at the body's centre of mass, m
