@@ -6,12 +6,10 @@ no closure determines, see :mod:`.structure`) the dependent coordinates solve
 (:func:`closed_loop.solve.gauss_newton`), in the tangent space of the configuration manifold
 (``pin.integrate``, so quaternions stay unit), until the 2-norm of the residual, each row divided
 by its closure's tolerance relative to the mechanism's ``tolerance``, is at most ``tolerance``, then
-one polishing step (closed to rounding: two loads of the same 3-loop mechanism then agree to 1e-13 N
-where stopping at the tolerance left 7e-11 N).
-It fails with an :class:`~closed_loop.errors.AssemblyError` when
+one polishing step (closed to rounding, not merely to the tolerance). It fails with an :class:`~closed_loop.errors.AssemblyError` when
 
-* the loops cannot close (``"out of reach"``: no step decreases the residual, or the iteration
-  limit is hit; the message gives the sample, its independent coordinates and the residual left);
+* the loops cannot close (``"out of reach"``: the message gives the sample, its independent
+  coordinates and the residual left);
 * :math:`J_{k,D}` is singular at the solution (``"singular"``), judged by the condition number of
   the closure system :math:`K = [S_i; -J_k]` of :mod:`.linalg`;
 * a sample that no continuation reaches closes only on another assembly branch than the reference
@@ -22,8 +20,9 @@ configuration alone, never from another sample, so that its result does not depe
 rows of the batch nor on their order. The path :math:`t \mapsto q_{i,ref} \oplus t\,\delta v_i`
 (:math:`\delta v_i = q_i \ominus q_{i,ref}`, the straight line when the independent coordinates
 are euclidean) is followed from the reference by predictor-corrector steps
-(:func:`closed_loop.solve.follow`: first-order predictor :math:`\delta q = G\,\delta q_i` of
-:mod:`.tangent`, then Gauss-Newton; a sample near the reference is one such step). A sample so
+(:func:`closed_loop.solve.follow`; the predictor :math:`\delta q = G\,\delta q_i + a/2`, :math:`a` the
+path's acceleration from the closures' :math:`\dot J v`, :class:`Origin`; then Gauss-Newton; a sample near
+the reference is one step). A sample so
 reached is on the reference's branch by continuity, even where the path crosses a point where
 :math:`K` is singular and :math:`\det K` changes sign while the mechanism moves on smoothly (e.g.
 the in-line pose of a parallelogram four-bar, where its two modes cross). When the path fails
@@ -32,15 +31,10 @@ its tangent, then from the reference itself, and its solution is kept on the ref
 (the sign of :math:`\det K`) only. One ``guess`` (nq,), assembled at its own independent coordinates,
 replaces the reference as every sample's origin (where it does not assemble, every sample is Gauss-Newton
 from it); one guess per sample is that sample's Gauss-Newton start, without a branch check.
-
-:func:`settle` is the least-squares variant used once, on the reference, before the
-structure is known: minimum-norm steps of every joint over every closure row (so that a
-neutral configuration whose actuated coordinates cannot close the loops still assembles).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from typing import NamedTuple
 
@@ -53,7 +47,6 @@ from closed_loop.linalg import ClosureSystem
 from closed_loop.records import Mechanism
 from closed_loop.solve import NotClosed, follow, gauss_newton, largest
 
-_SETTLE_STARTS = 8
 _SECOND_ORDER = 0.1  # the predictor's second-order term is used where it is at most this fraction of the first
 
 
@@ -261,37 +254,6 @@ def _closed(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int, check: b
             residual=largest(e),
         )
     return Assembled(q, J, system)
-
-
-def settle(mech: Mechanism, q: np.ndarray) -> np.ndarray:
-    """Least-squares assembly of every closure row, moving every joint (minimum-norm steps).
-
-    Used once on the reference configuration ``q`` (nq,) before the structure is known.
-    A start where the Gauss-Newton steps stall (e.g. an all-zero neutral configuration with
-    every link in line, a saddle of the residual) is retried from a few nearby starts
-    (seeded, so the result is reproducible); returns the best iterate.
-    """
-    model, numerics = mech.physics.model, mech.numerics
-    if not model.nv:
-        return q
-    rng = np.random.default_rng(0)
-    every = np.arange(model.nv)
-    best, best2 = q, math.inf
-    for attempt in range(_SETTLE_STARTS):
-        start = q if attempt == 0 else pin.integrate(model, q, rng.normal(0.0, 0.1, model.nv))
-        try:
-            qs, e, _ = gauss_newton(start, mech.physics.stack.position, lambda x, dv: pin.integrate(model, x, dv),
-                                    every, numerics.tolerance, numerics.max_iterations, numerics.all_row_scale,
-                                    rcond=numerics.rank_rtol)
-        except NotClosed as exc:
-            qs, e = exc.x, exc.e
-        scaled = e if numerics.all_row_scale is None else e / numerics.all_row_scale
-        err2 = float(scaled.dot(scaled))
-        if err2 < best2:
-            best, best2 = qs, err2
-        if best2 <= numerics.tolerance**2:
-            break
-    return best
 
 
 def _fmt(x: np.ndarray) -> str:

@@ -60,9 +60,9 @@ SOLVERS = ("auto", "reduced")
 
 def inverse_dynamics(
     mech: Mechanism,
-    qa: np.ndarray,
-    dqa: np.ndarray,
-    ddqa: np.ndarray,
+    qi: np.ndarray,
+    dqi: np.ndarray,
+    ddqi: np.ndarray,
     method: str = "kkt",
     guess: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -74,14 +74,14 @@ def inverse_dynamics(
     if method not in METHODS:
         raise ClosedLoopError(f"unknown inverse-dynamics method {method!r} (choose from {', '.join(METHODS)})")
     ni = mech.split.ni
-    qa_f, lead = flatten(qa, mech.split.ind_q.size, "independent coordinates")
-    dqa_f = flatten_like(dqa, ni, lead, "independent velocities")
-    ddqa_f = flatten_like(ddqa, ni, lead, "independent accelerations")
+    qi_f, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
+    dqi_f = flatten_like(dqi, ni, lead, "independent velocities")
+    ddqi_f = flatten_like(ddqi, ni, lead, "independent accelerations")
     model, data, rnea = mech.physics.model, mech.physics.data, pin.rnea
     springs, damping = mech.physics.springs, mech.physics.damping
     spring_matrix = springs.matrix if springs.idx_v.size else None
     damped = mech.physics.damped
-    n = qa_f.shape[0]
+    n = qi_f.shape[0]
     # per sample [tau_i; -lambda], the solution of K^T x = tau_tree (see .linalg); split after the loop
     out = np.empty((n, ni + mech.split.rank))
     kkt = None
@@ -90,11 +90,11 @@ def inverse_dynamics(
         kkt[mech.split.ind_v, np.arange(ni)] = 1.0
         closure_columns = kkt[:, ni:]
     bases = np.empty((n, mech.split.nc, mech.split.rank)) if mech.physics.stack.projected else None
-    for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
+    for k, s in enumerate(iterate(mech, qi_f, lead, guess)):
         q, system = s.q, s.factor
         if bases is not None:
             bases[k] = mech.physics.stack.row_basis(q)
-        v, a = motion(mech, s, dqa_f[k], ddqa_f[k])
+        v, a = motion(mech, s, dqi_f[k], ddqi_f[k])
         tau = rnea(model, data, q, v, a)
         if spring_matrix is not None:
             tau -= spring_matrix.dot(q)
@@ -157,24 +157,24 @@ def forward_dynamics(
 
 
 def independent_forward_dynamics(
-    mech: Mechanism, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None,
+    mech: Mechanism, qi: np.ndarray, dqi: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None,
     solver: str = "auto",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`forward_dynamics` from the independent state: assemble ``qa`` (..., ni_q) (``guess`` as in
-    :mod:`.assembly`), ``v = G dqa``, then accelerations (..., nv) and multipliers (..., nc) under ``tau_a`` (..., na).
+    """:func:`forward_dynamics` from the independent state: assemble ``qi`` (..., ni_q) (``guess`` as in
+    :mod:`.assembly`), ``v = G dqi``, then accelerations (..., nv) and multipliers (..., nc) under ``tau_a`` (..., na).
 
     ``solver``: ``"auto"`` (``constraintDynamics`` when every row is kept unmasked, else the reduced solve)
     or ``"reduced"`` (always the reduced solve of the module docstring)."""
     if solver not in SOLVERS:
         raise ClosedLoopError(f"unknown forward-dynamics solver {solver!r} (choose from {', '.join(SOLVERS)})")
-    qa_f, lead = flatten(qa, mech.split.ind_q.size, "independent coordinates")
-    dqa_f = flatten_like(dqa, mech.split.ni, lead, "independent velocities")
+    qi_f, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
+    dqi_f = flatten_like(dqi, mech.split.ni, lead, "independent velocities")
     tau_f = flatten_like(tau_a, mech.split.na, lead, "actuator forces")
-    n = qa_f.shape[0]
+    n = qi_f.shape[0]
     a_out, lam_out = np.empty((n, mech.split.nv)), np.empty((n, mech.split.rank))
     bases = np.empty((n, mech.split.nc, mech.split.rank)) if mech.physics.stack.projected else None
-    for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
-        a_out[k], lam_out[k] = _acceleration(mech, s.q, s.factor.G.dot(dqa_f[k]), tau_f[k], s.factor,
+    for k, s in enumerate(iterate(mech, qi_f, lead, guess)):
+        a_out[k], lam_out[k] = _acceleration(mech, s.q, s.factor.G.dot(dqi_f[k]), tau_f[k], s.factor,
                                              solver == "reduced")
         if bases is not None:
             bases[k] = mech.physics.stack.row_basis(s.q)
@@ -211,10 +211,10 @@ def _mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     return np.triu(M) + np.triu(M, 1).T
 
 
-def reduced_mass_matrix(mech: Mechanism, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-    """Mass matrix in independent coordinates :math:`G^T M(q) G` (..., ni, ni) at independent coordinates ``qa``."""
-    qa_f, lead = flatten(qa, mech.split.ind_q.size, "independent coordinates")
-    out = np.empty((qa_f.shape[0], mech.split.ni, mech.split.ni))
-    for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
+def reduced_mass_matrix(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+    """Mass matrix in independent coordinates :math:`G^T M(q) G` (..., ni, ni) at independent coordinates ``qi``."""
+    qi_f, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
+    out = np.empty((qi_f.shape[0], mech.split.ni, mech.split.ni))
+    for k, s in enumerate(iterate(mech, qi_f, lead, guess)):
         out[k] = s.G.T.dot(_mass(mech.physics.model, mech.physics.data, s.q)).dot(s.G)
     return out.reshape(lead + (mech.split.ni, mech.split.ni))

@@ -31,13 +31,10 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 
-from closed_loop import assembly, coordinates, dynamics, reference, residuals, structure, tangent
-from closed_loop.closures import Closure, FrameClosure, MaskedClosure, PointClosure
-from closed_loop.constraint_stack import ConstraintStack
+from closed_loop import assembly, coordinates, declaration, dynamics, reference, residuals, tangent
+from closed_loop.closures import Closure
 from closed_loop.errors import AssemblyError, FreeJointError, MechanismError
-from closed_loop.linalg import ClosureLayout
-from closed_loop.records import Numerics, Physics, Split
-from closed_loop.springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
+from closed_loop.springs import JointDamper, JointSpring
 from closed_loop.structure import RANK_RTOL
 
 
@@ -110,103 +107,22 @@ class ClosedLoopMechanism:
         rank_rtol: float = RANK_RTOL,
         redundant_tolerance: float = 1e-5,
     ):
-        model = pin.Model(model)
-        if gravity is not None:
-            g = np.asarray(gravity, dtype=float)
-            if g.shape != (3,) or not np.all(np.isfinite(g)):
-                raise MechanismError(f"gravity must be 3 finite numbers (m/s^2), got {gravity!r}")
-            model.gravity = pin.Motion(g, np.zeros(3))
-        data = model.createData()
-        if not model.check(data):
-            raise MechanismError("the Pinocchio model fails model.check(data) (joint ordering?)")
-        if model.nv == 0:  # refused before any linear algebra sees an empty system
-            raise MechanismError("the tree has no movable joint (every joint is fixed): there is nothing to move")
-        for name, value in (("tolerance", tolerance), ("rank_rtol", rank_rtol), ("redundant_tolerance", redundant_tolerance)):
-            if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
-                raise MechanismError(f"{name} must be a positive number, got {value!r}")
+        model, data = declaration.tree(model, gravity)
+        declaration.check_positive(tolerance=tolerance, rank_rtol=rank_rtol, redundant_tolerance=redundant_tolerance)
         self.closures: tuple[Closure, ...] = tuple(closures)
-        for c in self.closures:
-            if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure)):
-                raise MechanismError(f"closure {c!r} is not a PointClosure, FrameClosure or MaskedClosure")
-        stack = ConstraintStack(model, data, [c.build(model) for c in self.closures])
-        spring_set = SpringSet(model, springs)
         self.dampers = tuple(dampers)
-        damping = _damping(model, damping_vector(model, self.dampers))
-        self.physics = Physics(model, data, stack, spring_set, damping, bool(np.any(damping)))
-        act_v = self._build_actuation(actuated_joints)
-        self.numerics = Numerics(float(tolerance), int(max_iterations), float(rcond_min), float(rank_rtol),
-                                 float(redundant_tolerance), self._row_scale(float(tolerance)), None,
-                                 pin.ProximalSettings(1e-14, 1e-14, 1e-10, 100))
-        self._build_structure(q_reference, act_v, coordinates.preferred(model, independent_joints, act_v))
-
-    # -------------------------------------------------------------- building
-    def _build_actuation(self, names: Sequence[str]) -> np.ndarray:
-        """Check the actuated joints; set ``actuated_joints``, ``act_q``; return ``act_v``."""
-        model = self.physics.model
-        if isinstance(names, str):
-            raise MechanismError(f"actuated_joints must be a list of joint names, got {names!r}")
-        act_q, act_v = [], []
-        for name in names:
-            joint = model.joints[joint_id(model, name, "actuated joint")]
-            if joint.nq != joint.nv and joint.nv != 1:
-                raise MechanismError(
-                    f"actuated joint {name!r}: only 1-dof joints or joints with nq = nv (no quaternion) can be actuated"
-                )
-            if joint.idx_v in act_v:
-                raise MechanismError(f"actuated joint {name!r} is listed twice")
-            act_q += range(joint.idx_q, joint.idx_q + joint.nv)  # an unbounded revolute: its cos slot
-            act_v += range(joint.idx_v, joint.idx_v + joint.nv)
-        self.actuated_joints = tuple(names)
-        self.act_q = np.array(act_q, dtype=int)
-        return np.array(act_v, dtype=int)
-
-    def _row_scale(self, tolerance: float) -> np.ndarray | None:
-        """Per closure row: its tolerance divided by the mechanism's (None when all are the mechanism's)."""
-        scale = []
-        for c in self.closures:
-            lin = tolerance if c.tolerance is None else c.tolerance
-            ang = tolerance if c.angular_tolerance is None else c.angular_tolerance
-            scale += [ang if a else lin for a in c.angular_rows]
-        scale = np.array(scale) / tolerance
-        return None if np.all(scale == 1.0) else scale
-
-    def _build_structure(self, q_reference: np.ndarray | None, act_v: np.ndarray, prefer_v: np.ndarray) -> None:
-        """Assemble the reference in least squares, find the structure there (the :class:`Split`), then
-        assemble it exactly (:mod:`.reference`)."""
-        model, stack = self.physics.model, self.physics.stack
-        q0 = reference.configuration(model, q_reference)
-        q_ls, s = reference.structure(self, q0, act_v, prefer_v)
-        self.singular_values, self.free_joints = s.singular_values, s.free_joints
-        stack.keep(s.rows)
-        if structure.inconsistent(s) and self.numerics.all_row_scale is None:
-            stack.project(s.rows)  # numerically over-constrained: no dependence on the rows dropped
-        all_scale = self.numerics.all_row_scale
-        self.numerics = replace(self.numerics, row_scale=None if all_scale is None else all_scale[s.rows])
-        c = coordinates.independent(model, s.independent_v)
-        self._angles = c.angles
-        self.independent_coordinates = c.names_v  # velocity coordinates, in the order of ind_v
-        self.independent_q_names = c.names_q  # position coordinates, in the order of ind_q
-        self.independent_joints = c.joints
-        ni = s.independent_v.size
-        for index in (act_v, s.independent_v, c.ind_q, s.dependent_v, s.rows):
-            index.flags.writeable = False  # decided once, at the reference
-        self.split = Split(
-            nq=model.nq, nv=model.nv, na=act_v.size, nc=stack.nc, ni=ni, rank=s.rank, act_v=act_v,
-            ind_v=s.independent_v, ind_q=c.ind_q, dep_v=s.dependent_v, kept_rows=s.rows,
-            layout=ClosureLayout(model.nv, s.independent_v, s.rank),
-            # positions and velocities alike (no quaternion, no unbounded revolute): q[ind_q] = qi directly
-            euclidean_independent=c.ind_q.size == ni and not c.angles,
-            rigid_constraints=reference.rigid_constraints(model, self.physics.data, stack, s.rank),
-        )
-        try:
-            try:  # the reference's own independent coordinates first, from the reference itself
-                solved = reference.assemble(self, q0)
-            except AssemblyError:
-                solved = reference.assemble(self, q_ls)
-        except AssemblyError as exc:
-            raise AssemblyError(f"the reference configuration cannot be assembled: {exc}", reason=exc.reason,
-                                residual=exc.residual) from None
-        self._set_reference(solved)
+        self.physics = declaration.physics(model, data, self.closures, springs, self.dampers)
+        self.actuated_joints, self.act_q, act_v = declaration.actuation(model, actuated_joints)
+        self.numerics = declaration.numerics(self.closures, tolerance, max_iterations, rcond_min, rank_rtol,
+                                             redundant_tolerance)
+        d = declaration.decide(self, q_reference, act_v, coordinates.preferred(model, independent_joints, act_v))
+        self.split, self.numerics = d.split, d.numerics
+        self.singular_values, self.free_joints = d.structure.singular_values, d.structure.free_joints
+        self._angles = d.coordinates.angles
+        self.independent_coordinates = d.coordinates.names_v  # velocity coordinates, in the order of ind_v
+        self.independent_q_names = d.coordinates.names_q  # position coordinates, in the order of ind_q
+        self.independent_joints = d.coordinates.joints
+        self._set_reference(declaration.assemble_reference(self, d))
 
     def _set_reference(self, solved: assembly.Assembled) -> None:
         self.residual_at_reference, self._tangent = reference.state(self, solved)
@@ -232,7 +148,7 @@ class ClosedLoopMechanism:
 
     @damping.setter
     def damping(self, d: np.ndarray) -> None:
-        d = _damping(self.physics.model, d)
+        d = declaration.checked_damping(self.physics.model, d)
         self.physics = replace(self.physics, damping=d, damped=bool(np.any(d)))
 
     @property
@@ -338,9 +254,9 @@ class ClosedLoopMechanism:
         self._actuated_only("forward dynamics")
         return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess)
 
-    def mass_matrix(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+    def mass_matrix(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Mass matrix in independent (= actuated, if no joint is free) coordinates, G^T M G (..., ni, ni)."""
-        return dynamics.reduced_mass_matrix(self, qa, guess)
+        return dynamics.reduced_mass_matrix(self, qi, guess)
 
     def residuals(
         self, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None
@@ -381,11 +297,3 @@ class ClosedLoopMechanism:
             f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.split.rank}, springs={len(self.physics.springs.springs)})"
         )
 
-
-def _damping(model: pin.Model, d: np.ndarray) -> np.ndarray:
-    """``d`` checked as viscous damping (nv,) >= 0, N s/m or N m s/rad, as a read-only copy."""
-    d = np.array(d, dtype=float)
-    if d.shape != (model.nv,) or not np.all(np.isfinite(d)) or np.any(d < 0):
-        raise MechanismError(f"damping must be {model.nv} finite numbers >= 0 (N s/m or N m s/rad)")
-    d.flags.writeable = False  # set the whole vector, so that `damped` stays right
-    return d

@@ -3,7 +3,7 @@ r"""The reference configuration of a mechanism: the structure decided there, and
 A mechanism is built around one configuration, the *reference* (default the neutral one):
 
 1. :func:`structure`: the reference is assembled in least squares over every closure row
-   and every joint (:func:`.assembly.settle`) and the closure structure is decided there,
+   and every joint (:func:`settle`) and the closure structure is decided there,
    once (:func:`.structure.analyse`: rank :math:`r`, kept rows, independent and dependent
    coordinates). Refused with a :class:`~closed_loop.errors.MechanismError`: independent joints
    the closures determine; closures that restrict the actuated joints themselves (closure rank
@@ -21,6 +21,8 @@ A mechanism is built around one configuration, the *reference* (default the neut
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -28,7 +30,10 @@ from closed_loop import assembly
 from closed_loop.constraint_stack import ConstraintStack
 from closed_loop.errors import MechanismError, OverconstrainedError
 from closed_loop.records import Mechanism
+from closed_loop.solve import NotClosed, gauss_newton
 from closed_loop.structure import Structure, analyse, joint_of
+
+_SETTLE_STARTS = 8
 
 
 def configuration(model: pin.Model, q: np.ndarray | None) -> np.ndarray:
@@ -48,7 +53,7 @@ def structure(
     ``prefer_v`` as in :func:`analyse`. Reads only ``mech.physics`` and ``mech.numerics``: it runs before
     ``mech.split`` is decided (from its result)."""
     model = mech.physics.model
-    q_ls = assembly.settle(mech, q0)
+    q_ls = settle(mech, q0)
     e, J = mech.physics.stack.position(q_ls)
     s = analyse(model, J, act_v, mech.numerics.rank_rtol, prefer_v)
     taken = sorted({model.names[joint_of(model, v)] for v in np.intersect1d(prefer_v, s.dependent_v)})
@@ -105,3 +110,34 @@ def rigid_constraints(model: pin.Model, data: pin.Data, stack: ConstraintStack, 
         datas.append(rcm.createData())
     pin.initConstraintDynamics(model, data, models, datas)
     return models, datas
+
+
+def settle(mech: Mechanism, q: np.ndarray) -> np.ndarray:
+    """Least-squares assembly of every closure row, moving every joint (minimum-norm steps).
+
+    Used once on the reference configuration ``q`` (nq,) before the structure is known.
+    A start where the Gauss-Newton steps stall (e.g. an all-zero neutral configuration with
+    every link in line, a saddle of the residual) is retried from a few nearby starts
+    (seeded, so the result is reproducible); returns the best iterate.
+    """
+    model, numerics = mech.physics.model, mech.numerics
+    if not model.nv:
+        return q
+    rng = np.random.default_rng(0)
+    every = np.arange(model.nv)
+    best, best2 = q, math.inf
+    for attempt in range(_SETTLE_STARTS):
+        start = q if attempt == 0 else pin.integrate(model, q, rng.normal(0.0, 0.1, model.nv))
+        try:
+            qs, e, _ = gauss_newton(start, mech.physics.stack.position, lambda x, dv: pin.integrate(model, x, dv),
+                                    every, numerics.tolerance, numerics.max_iterations, numerics.all_row_scale,
+                                    rcond=numerics.rank_rtol)
+        except NotClosed as exc:
+            qs, e = exc.x, exc.e
+        scaled = e if numerics.all_row_scale is None else e / numerics.all_row_scale
+        err2 = float(scaled.dot(scaled))
+        if err2 < best2:
+            best, best2 = qs, err2
+        if best2 <= numerics.tolerance**2:
+            break
+    return best

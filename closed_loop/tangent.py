@@ -43,39 +43,39 @@ def tangent_basis(mech: Mechanism, q: np.ndarray) -> np.ndarray:
     return out.reshape(lead + (mech.split.nv, mech.split.ni))
 
 
-def motion(mech: Mechanism, s: Assembled, dqa: np.ndarray, ddqa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v, a) (nv,) of one assembled sample ``s`` for independent velocity ``dqa`` and acceleration ``ddqa``."""
+def motion(mech: Mechanism, s: Assembled, dqi: np.ndarray, ddqi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(v, a) (nv,) of one assembled sample ``s`` for independent velocity ``dqi`` and acceleration ``ddqi``."""
     system = s.factor
-    v = system.G.dot(dqa)
-    return v, system.inverse.dot(mech.physics.stack.bias(s.q, v, ddqa))
+    v = system.G.dot(dqi)
+    return v, system.inverse.dot(mech.physics.stack.bias(s.q, v, ddqi))
 
 
 def complete(
     mech: Mechanism,
-    qa: np.ndarray,
-    dqa: np.ndarray,
-    ddqa: np.ndarray | None,
+    qi: np.ndarray,
+    dqi: np.ndarray,
+    ddqi: np.ndarray | None,
     guess: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    r"""Consistent (q (..., nq), v (..., nv), a (..., nv)) for independent ``qa`` (..., ni_q), ``dqa``, ``ddqa`` (..., ni).
+    r"""Consistent (q (..., nq), v (..., nv), a (..., nv)) for independent ``qi`` (..., ni_q), ``dqi``, ``ddqi`` (..., ni).
 
     ``q`` is assembled (:mod:`.assembly`, ``guess`` as there); ``v`` and ``a``
     satisfy :math:`J v = 0` and :math:`J a + \dot J v = 0` with the independent
-    components equal to ``dqa`` and ``ddqa``. With ``ddqa=None`` only ``(q, v)``
+    components equal to ``dqi`` and ``ddqi``. With ``ddqi=None`` only ``(q, v)``
     are computed (``a`` is ``None``): the state that forward dynamics starts from.
     """
-    qa_f, lead = flatten(qa, mech.split.ind_q.size, "independent coordinates")
-    dqa_f = flatten_like(dqa, mech.split.ni, lead, "independent velocities")
-    ddqa_f = None if ddqa is None else flatten_like(ddqa, mech.split.ni, lead, "independent accelerations")
-    n = qa_f.shape[0]
+    qi_f, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
+    dqi_f = flatten_like(dqi, mech.split.ni, lead, "independent velocities")
+    ddqi_f = None if ddqi is None else flatten_like(ddqi, mech.split.ni, lead, "independent accelerations")
+    n = qi_f.shape[0]
     q, v = np.empty((n, mech.split.nq)), np.empty((n, mech.split.nv))
-    a = None if ddqa_f is None else np.empty((n, mech.split.nv))
-    for k, s in enumerate(iterate(mech, qa_f, lead, guess)):
+    a = None if ddqi_f is None else np.empty((n, mech.split.nv))
+    for k, s in enumerate(iterate(mech, qi_f, lead, guess)):
         q[k] = s.q
         if a is None:
-            v[k] = s.factor.G.dot(dqa_f[k])
+            v[k] = s.factor.G.dot(dqi_f[k])
         else:
-            v[k], a[k] = motion(mech, s, dqa_f[k], ddqa_f[k])
+            v[k], a[k] = motion(mech, s, dqi_f[k], ddqi_f[k])
     return (
         q.reshape(lead + (mech.split.nq,)),
         v.reshape(lead + (mech.split.nv,)),
