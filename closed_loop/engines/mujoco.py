@@ -27,7 +27,6 @@ r"""The two MuJoCo engines behind :class:`~closed_loop.engines.protocol.Engine`.
 
 from __future__ import annotations
 
-import math
 
 import mujoco
 import numpy as np
@@ -179,18 +178,25 @@ class MujocoFileEngine:
         return self._assembled[key].copy()
 
     def _continue(self, qi: np.ndarray) -> np.ndarray:
-        """Assembled qpos at ``qi``, followed from the reference along the straight line in independent
-        coordinates by predictor-corrector steps (:func:`closed_loop.solve.follow`) where they
-        are 1-dof coordinates, else in steps of at most 0.1 (m or rad) of them, each closed by Gauss-Newton."""
-        delta = qi - self.qi_reference
+        r"""Assembled qpos at ``qi``, followed from the reference by predictor-corrector steps
+        (:func:`closed_loop.solve.follow`) along the straight line in MuJoCo's independent velocities,
+        :math:`t \mapsto q_{ref} \oplus t\,\delta v_i` (``mj_integratePos``; the straight line in the
+        coordinates themselves when they are 1-dof)."""
         what = f"independent coordinates {np.round(qi, 6)}"
-        if self.ind_q.size != self.ni:  # a free joint among them: no straight line in velocities
-            steps = max(1, math.ceil(float(abs(delta).max(initial=0.0)) / 0.1))
-            qpos = self.q_reference
-            for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
-                qpos = self._newton(qpos, self.qi_reference + t * delta, what, polish=t == 1.0)
-            return qpos
         ind_dof = self.map.dof[self.ind_v]
+        dv = np.zeros(self.m.nv)
+        mujoco.mj_differentiatePos(self.m, dv, 1.0, self.q_reference, self._with_independent(self.q_reference, qi))
+        delta = dv[ind_dof]
+
+        def independent_at(t):
+            if t >= 1.0:
+                return qi
+            if self.ind_q.size == self.ni:  # 1-dof coordinates: the straight line itself
+                return self.qi_reference + t * delta
+            x, step = self.q_reference.copy(), np.zeros(self.m.nv)
+            step[ind_dof] = t * delta
+            mujoco.mj_integratePos(self.m, x, step, 1.0)
+            return self.map.q_from_mujoco(x)[self.ind_q]
 
         def tangent_at(qpos, G=None):
             try:
@@ -206,8 +212,7 @@ class MujocoFileEngine:
             return start
 
         try:
-            return follow(self.q_reference, tangent_at(self.q_reference), delta,
-                          lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
+            return follow(self.q_reference, tangent_at(self.q_reference), delta, independent_at, predict,
                           lambda start, target: self._closed(start, target, polish=target is qi), tangent_at,
                           lambda a, b: dof_distance(self.m, a, b))
         except NotClosed as exc:
