@@ -38,7 +38,7 @@ def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path) 
         code = closed_loop_main(["inverse-dynamics", str(model), *extra, "-i", str(folder / f"{name}.csv"),
                                  "-o", str(folder / f"{name}_tau.csv"), "--force"])
         if code:
-            return f"| `{model.name}` | {len(s.q)} | the {name} fail (exit {code}) |"
+            return f"| `{model.name}` | {len(s.q)} | the {name} rows fail (exit {code}) |"
     tau, back = _forces(folder / "rows_tau.csv"), _forces(folder / "reversed_tau.csv")[::-1]
     relative = float(np.abs(tau - back).max() / max(np.abs(tau).max(), 1e-300)) if tau.size else 0.0
     return f"| `{model.name}` | {len(s.q)} | {relative:.2g} |"
