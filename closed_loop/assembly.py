@@ -6,7 +6,8 @@ no closure determines, see :mod:`.structure`) the dependent coordinates solve
 (:func:`closed_loop.solve.gauss_newton`), in the tangent space of the configuration manifold
 (``pin.integrate``, so quaternions stay unit), until the 2-norm of the residual, each row divided
 by its closure's tolerance relative to the mechanism's ``tolerance``, is at most ``tolerance``, then
-one polishing step (closed to rounding, not merely to the tolerance). It fails with an :class:`~closed_loop.errors.AssemblyError` when
+one polishing step for every sample of a batch (closed to rounding, not merely to the tolerance;
+:func:`solve` from a given start polishes on request). It fails with an :class:`~closed_loop.errors.AssemblyError` when
 
 * the loops cannot close (``"out of reach"``: the message gives the sample, its independent
   coordinates and the residual left);
@@ -133,7 +134,7 @@ def iterate(
         if g is None or start is not None:
             yield reach(mech, qi[k], k, start)
         else:
-            yield solve(mech, qi[k], pin.normalize(model, g[k]) if per_sample else g, k)
+            yield solve(mech, qi[k], pin.normalize(model, g[k]) if per_sample else g, k, polish=True)
 
 
 def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, source: Origin | None = None) -> Assembled:
@@ -187,7 +188,7 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, source: Origin | None
         return pin.integrate(model, start, step)
 
     def correct(start: np.ndarray, target: np.ndarray) -> Assembled:
-        return _closed(mech, target, start, index, check=target is qi)
+        return _closed(mech, target, start, index, check=target is qi, polish=target is qi)  # polished at the end
 
     def tangent_at(s: Assembled, G: np.ndarray) -> np.ndarray:
         return G if s.factor.singular(rcond_min) else s.factor.G
@@ -202,7 +203,7 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, source: Origin | None
     failure, elsewhere = None, False
     for q in (predict(first, G_ref, 1.0, qi), q_ref.copy()):
         try:
-            s = _closed(mech, qi, q, index, check=True)
+            s = _closed(mech, qi, q, index, check=True, polish=True)
         except NotClosed as exc:
             failure = failure or exc  # the failure reported: Gauss-Newton's from the prediction
             continue
@@ -220,18 +221,18 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, source: Origin | None
     raise _out_of_reach(mech, qi, index, failure)
 
 
-def solve(mech: Mechanism, qi: np.ndarray, start: np.ndarray, index: int = 0) -> Assembled:
+def solve(mech: Mechanism, qi: np.ndarray, start: np.ndarray, index: int = 0, polish: bool = False) -> Assembled:
     """Assemble one sample: independent coordinates ``qi`` (ni_q,), Gauss-Newton from ``start`` (nq,; not modified).
 
     ``index`` is the sample's index reported in an :class:`AssemblyError`.
     """
     try:
-        return _closed(mech, qi, np.array(start, dtype=float), index, check=True)
+        return _closed(mech, qi, np.array(start, dtype=float), index, check=True, polish=polish)
     except NotClosed as exc:
         raise _out_of_reach(mech, qi, index, exc) from None
 
 
-def _closed(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int, check: bool) -> Assembled:
+def _closed(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int, check: bool, polish: bool = False) -> Assembled:
     """Gauss-Newton from ``q`` (nq,; overwritten) with the independent coordinates ``qi``; raises
     :class:`~closed_loop.solve.NotClosed`, and, when ``check``, an :class:`AssemblyError` where the closures
     are singular at the solution."""
@@ -242,7 +243,7 @@ def _closed(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int, check: b
         mech.set_independent(q, qi)
         q = pin.normalize(model, q)
     q, e, J = gauss_newton(q, mech.physics.stack.position_kept, lambda x, dv: pin.integrate(model, x, dv),
-                           split.dep_v, numerics.tolerance, numerics.max_iterations, numerics.row_scale, polish=True)
+                           split.dep_v, numerics.tolerance, numerics.max_iterations, numerics.row_scale, polish=polish)
     system = split.layout.system(J)
     if check and system.singular(numerics.rcond_min):
         raise AssemblyError(
