@@ -23,7 +23,7 @@ import pinocchio as pin
 from closed_loop import coordinates, reference, structure
 from closed_loop.closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from closed_loop.constraint_stack import ConstraintStack
-from closed_loop.errors import AssemblyError, MechanismError
+from closed_loop.errors import AssemblyError, MechanismError, shown
 from closed_loop.linalg import ClosureLayout
 from closed_loop.records import Numerics, Physics, Split
 from closed_loop.springs import JointDamper, JointSpring, SpringSet, damping_vector, joint_id
@@ -36,7 +36,7 @@ def tree(model: pin.Model, gravity) -> tuple[pin.Model, pin.Data]:
     if gravity is not None:
         g = np.asarray(gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise MechanismError(f"gravity must be 3 finite numbers (m/s^2), got {gravity!r}")
+            raise MechanismError(f"gravity must be 3 finite numbers (m/s^2), got {shown(gravity)}")
         model.gravity = pin.Motion(g, np.zeros(3))
     data = model.createData()
     if not model.check(data):
@@ -50,7 +50,7 @@ def check_positive(**values) -> None:
     """A :class:`MechanismError` naming the first of ``values`` that is not a positive finite number."""
     for name, value in values.items():
         if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
-            raise MechanismError(f"{name} must be a positive number, got {value!r}")
+            raise MechanismError(f"{name} must be a positive number, got {shown(value)}")
 
 
 def physics(model: pin.Model, data: pin.Data, closures: Sequence[Closure], springs: Sequence[JointSpring],
@@ -91,7 +91,7 @@ def numerics(closures: Sequence[Closure], tolerance, max_iterations, rcond_min, 
 def actuation(model: pin.Model, names: Sequence[str]) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
     """(actuated joint names, their positions in ``q`` (an unbounded revolute: its cos slot), their velocities)."""
     if isinstance(names, str):
-        raise MechanismError(f"actuated_joints must be a list of joint names, got {names!r}")
+        raise MechanismError(f"actuated_joints must be a list of joint names, got {shown(names)}")
     act_q, act_v = [], []
     for name in names:
         joint = model.joints[joint_id(model, name, "actuated joint")]
