@@ -64,17 +64,8 @@ class MujocoEngine:
         return self._each(len(q), (mm.ni,), lambda s: mm.forward_dynamics_independent(q[s], dq[s], tau[s])[0][0, ind_v])
 
     def mass_matrix(self, q):
-        mm, ind_v = self.mm, self.mech.split.ind_v
-
-        def one(s):
-            M = mm.mass_matrix(q[s])[0]
-            if mm.euclidean:
-                return M
-            T = mm.map.velocity_matrix(mm.map.q_from_mujoco(mm.assemble_independent(q[s])[0]))
-            Ti = T[np.ix_(mm.ind_dof, ind_v)]  # MuJoCo's independent velocities of Pinocchio's
-            return Ti.T @ M @ Ti
-
-        return self._each(len(q), (mm.ni, mm.ni), one)
+        mm = self.mm
+        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix(q[s])[0])
 
     def dependent_positions(self, q):
         mm = self.mm

@@ -167,7 +167,9 @@ def independent_forward_dynamics(mm: Mechanism, qi, dqi, tau_a, guess=None, *, p
 
 
 def reduced_mass_matrix(mm: Mechanism, qi, guess=None) -> np.ndarray:
-    """Mass matrix in independent coordinates :math:`G^T M G` (..., ni, ni) at independent positions ``qi``."""
+    r"""Mass matrix in independent coordinates :math:`G^T M G` (..., ni, ni) at independent positions ``qi``, in
+    Pinocchio's independent velocities (:math:`T_i^T G^T M G\,T_i`, :math:`T_i` MuJoCo's independent velocities of
+    Pinocchio's, the identity but for free joints)."""
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
     out = np.empty((qi_f.shape[0], mm.ni, mm.ni))
     for k, q in enumerate(iterate_assembly(mm, mapped_positions(mm, qi_f), guess)):
@@ -175,4 +177,8 @@ def reduced_mass_matrix(mm: Mechanism, qi, guess=None) -> np.ndarray:
         mujoco.mj_fwdPosition(mm.model, mm.data)
         G = tangent(mm, mm.closure_position()[1])[0]
         out[k] = G.T @ full_mass_matrix(mm) @ G
+        if not mm.euclidean:
+            T = mm.map.velocity_matrix(mm.map.q_from_mujoco(q))
+            Ti = T[np.ix_(mm.ind_dof, mm.mechanism.split.ind_v)]
+            out[k] = Ti.T @ out[k] @ Ti
     return out.reshape(lead + (mm.ni, mm.ni))

@@ -250,7 +250,7 @@ class MujocoMechanism:
         return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess, pinocchio=False)
 
     def mass_matrix(self, qi, guess=None) -> np.ndarray:
-        """Reduced mass matrix G^T M G (..., ni, ni) in MuJoCo's independent velocities; see :mod:`.dynamics`."""
+        """Reduced mass matrix G^T M G (..., ni, ni) in Pinocchio's independent velocities; see :mod:`.dynamics`."""
         return dynamics.reduced_mass_matrix(self, qi, guess)
 
     def __repr__(self) -> str:
