@@ -108,11 +108,9 @@ def test_mujoco_inverse_of_closed_loop_forward_dynamics_gives_back_the_forces(ca
 def test_reduced_mass_matrix_matches_closed_loop(case):
     variant, mech, mm = case
     qi, _, _ = independent_samples(mech, 2, seed=4)
-    M_cl, M_mj = mech.mass_matrix(qi), mm.mass_matrix(qi)  # G^T M G in the independent coordinates
+    # G^T M G in the independent coordinates, both in Pinocchio's velocities (a free joint's linear one in its frame)
+    M_cl, M_mj = mech.mass_matrix(qi), mm.mass_matrix(qi)
     assert M_mj.shape == (2, mech.split.ni, mech.split.ni)
-    for k, q in enumerate(mech.assemble_independent(qi)):  # MuJoCo's velocities of a free joint: T v (world axes)
-        T = mm.map.velocity_matrix(q)[np.ix_(mm.ind_dof, mech.split.ind_v)]
-        M_mj[k] = T.T @ M_mj[k] @ T
     assert rel(M_mj, M_cl) < bound(variant)
 
 
