@@ -20,14 +20,13 @@ r"""The two MuJoCo engines behind :class:`~closed_loop.engines.protocol.Engine`.
   .. math::  \tau_i = G^T(M(G\ddot q_i + a_0) + h),\qquad
              G^T M G\,\ddot q_i = G^T(S_a^T\tau_a - h - M a_0).
 
-  Assembly: Gauss-Newton on ``efc_pos`` over the dependent dofs (least-squares steps,
-  ``mj_integratePos``), continued from MuJoCo's own reference (the file's first keyframe, else
-  ``qpos0``, assembled) in steps of at most 0.1 m or rad of the independent coordinates.
+  Assembly: the shared Gauss-Newton (:mod:`closed_loop.solve`) on ``efc_pos`` over the dependent dofs
+  (least-squares steps, ``mj_integratePos``), continued from MuJoCo's own reference (the file's first
+  keyframe, else ``qpos0``, assembled) by the shared continuation.
 """
 
 from __future__ import annotations
 
-import math
 
 import mujoco
 import numpy as np
@@ -36,7 +35,8 @@ import pinocchio as pin
 from closed_loop.engines.placements import body_placements, positions_layout
 from closed_loop.engines.protocol import ALL, EngineError
 from closed_loop.mujoco import CoordinateMap, MujocoAssemblyError, build
-from closed_loop.mujoco.kinematics import dof_distance, follow
+from closed_loop.mujoco.kinematics import dof_distance
+from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
 
 
 class MujocoEngine:
@@ -46,7 +46,7 @@ class MujocoEngine:
     capabilities = ALL
 
     def __init__(self, mech):
-        self.mech, self.mm = mech, build(mech, tolerance=min(1e-14, mech.tolerance))
+        self.mech, self.mm = mech, build(mech, tolerance=min(1e-14, mech.numerics.tolerance))
         self._dep_index = positions_layout(mech)[1]
 
     def _each(self, n, shape, one):
@@ -60,26 +60,17 @@ class MujocoEngine:
         return self._each(len(q), (mm.ni,), lambda s: mm.inverse_dynamics_independent(q[s], dq[s], ddq[s])[0][0])
 
     def forward_dynamics(self, q, dq, tau):
-        mm, ind_v = self.mm, self.mech.ind_v
+        mm, ind_v = self.mm, self.mech.split.ind_v
         return self._each(len(q), (mm.ni,), lambda s: mm.forward_dynamics_independent(q[s], dq[s], tau[s])[0][0, ind_v])
 
     def mass_matrix(self, q):
-        mm, ind_v = self.mm, self.mech.ind_v
-
-        def one(s):
-            M = mm.mass_matrix(q[s])[0]
-            if mm.euclidean:
-                return M
-            T = mm.map.velocity_matrix(mm.map.q_from_mujoco(mm.assemble_independent(q[s])[0]))
-            Ti = T[np.ix_(mm.ind_dof, ind_v)]  # MuJoCo's independent velocities of Pinocchio's
-            return Ti.T @ M @ Ti
-
-        return self._each(len(q), (mm.ni, mm.ni), one)
+        mm = self.mm
+        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix(q[s])[0])
 
     def dependent_positions(self, q):
         mm = self.mm
         qpos = self._each(len(q), (mm.nq,), lambda s: mm.assemble_independent(q[s])[0])
-        return body_placements(self.mech.model, mm.map.q_from_mujoco(qpos), self._dep_index)
+        return body_placements(self.mech.physics.model, mm.map.q_from_mujoco(qpos), self._dep_index)
 
     def closure_residual(self, q):
         mm = self.mm
@@ -120,16 +111,16 @@ class MujocoFileEngine:
     def __init__(self, mech, path: str, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
         self.m, self.note = _load_file(path, bool(getattr(mech, "spin_rods", ())))
         self.d = mujoco.MjData(self.m)
-        self.pin_model = mech.model
-        self.map = CoordinateMap(mech.model, self.m)
-        if any(mech.model.joints[j].nq == 2 for j in range(1, mech.model.njoints)):
+        self.pin_model = mech.physics.model
+        self.map = CoordinateMap(mech.physics.model, self.m)
+        if any(mech.physics.model.joints[j].nq == 2 for j in range(1, mech.physics.model.njoints)):
             raise EngineError("mujoco-file: unbounded revolute joints have no MJCF counterpart")
-        self.ind_v, self.ind_q, self.act_v = mech.ind_v, mech.ind_q, mech.act_v
-        self.ni, self.nv = mech.ni, mech.model.nv
+        self.ind_v, self.ind_q, self.act_v = mech.split.ind_v, mech.split.ind_q, mech.split.act_v
+        self.ni, self.nv = mech.split.ni, mech.physics.model.nv
         self.dep_dof = self.map.dof[np.setdiff1d(np.arange(self.nv), self.ind_v)]
-        self.rtol = mech.rank_rtol if rtol is None else rtol
-        self.tolerance = min(1e-14, mech.tolerance) if tolerance is None else tolerance
-        self.iterations, self.redundant_tolerance = iterations, mech.redundant_tolerance
+        self.rtol = mech.numerics.rank_rtol if rtol is None else rtol
+        self.tolerance = min(1e-14, mech.numerics.tolerance) if tolerance is None else tolerance
+        self.iterations, self.redundant_tolerance = iterations, mech.numerics.redundant_tolerance
         self._dep_index = positions_layout(mech)[1]
         self._S = np.zeros((self.ni, self.nv))
         self._S[np.arange(self.ni), self.ind_v] = 1.0
@@ -172,42 +163,27 @@ class MujocoFileEngine:
         return self.map.q_to_mujoco(q)
 
     def _newton(self, qpos, qi, what, polish: bool = False) -> np.ndarray:
-        """Gauss-Newton on MuJoCo's equality rows with ``qi`` fixed; ``polish``: one more step once within the
-        tolerance, kept where it decreases the residual (closed to rounding, not merely to the tolerance)."""
-        qpos = self._with_independent(qpos, qi)
-        e, J = self._position(qpos)
-        err = float(abs(e).max(initial=0.0))
-        for _ in range(self.iterations):
-            if err <= self.tolerance or not self.dep_dof.size:
-                if polish and err > 0.0 and self.dep_dof.size:
-                    dq = np.zeros(self.m.nv)
-                    dq[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
-                    trial = qpos.copy()
-                    mujoco.mj_integratePos(self.m, trial, dq, 1.0)
-                    et = self._position(trial)[0]
-                    return trial if np.dot(et, et) < np.dot(e, e) else qpos
-                return qpos
-            step = np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
-            if err <= self.redundant_tolerance and float(abs(step).max()) <= self.tolerance:
-                return qpos  # the least-squares assembly of over-constrained closures: the step has stalled
-            alpha, dq = 1.0, np.zeros(self.m.nv)
-            while alpha > 1e-6:
-                dq[self.dep_dof] = -alpha * step
-                trial = qpos.copy()
-                mujoco.mj_integratePos(self.m, trial, dq, 1.0)
-                et, Jt = self._position(trial)
-                if np.dot(et, et) < np.dot(e, e):
-                    break
-                alpha *= 0.5
-            else:  # no decrease: a least-squares assembly of over-constrained closures, or out of reach
-                if err <= self.redundant_tolerance:
-                    return qpos
-                break
-            qpos, e, J, err = trial, et, Jt, float(abs(et).max(initial=0.0))
-        if err <= self.redundant_tolerance and np.linalg.norm(step) <= 1e3 * self.tolerance:
-            return qpos
-        raise MujocoAssemblyError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {err:.3g} m or rad)",
-                                  residual=err)
+        """Gauss-Newton on MuJoCo's equality rows with ``qi`` fixed (:func:`closed_loop.solve.gauss_newton`);
+        ``polish``: one more step once within the tolerance."""
+        try:
+            return self._closed(qpos, qi, polish)
+        except NotClosed as exc:
+            raise self._failure(what, exc) from None
+
+    def _closed(self, qpos, qi, polish: bool) -> np.ndarray:
+        def advance(x, dv):
+            out = x.copy()
+            mujoco.mj_integratePos(self.m, out, dv, 1.0)
+            return out
+
+        return gauss_newton(self._with_independent(qpos, qi), self._position, advance, self.dep_dof,
+                            self.tolerance, self.iterations, polish=polish, stall=self.redundant_tolerance).x
+
+    @staticmethod
+    def _failure(what, exc: NotClosed) -> MujocoAssemblyError:
+        """The assembly error of a failed assembly (:class:`closed_loop.AssemblyError`, as every engine's)."""
+        return MujocoAssemblyError(f"mujoco-file: MuJoCo cannot close the loops at {what} "
+                                   f"(residual {exc.residual:.3g} m or rad)", residual=exc.residual)
 
     def assemble(self, qi: np.ndarray) -> np.ndarray:
         """Assembled qpos at independent coordinates ``qi`` (ni_q,), continued from the reference (the last
@@ -220,26 +196,31 @@ class MujocoFileEngine:
         return self._assembled[key].copy()
 
     def _continue(self, qi: np.ndarray) -> np.ndarray:
-        """Assembled qpos at ``qi``, followed from the reference along the straight line in independent
-        coordinates by predictor-corrector steps (:func:`closed_loop.mujoco.kinematics.follow`) where they
-        are 1-dof coordinates, else in steps of at most 0.1 (m or rad) of them, each closed by Gauss-Newton."""
-        delta = qi - self.qi_reference
+        r"""Assembled qpos at ``qi``, followed from the reference by predictor-corrector steps
+        (:func:`closed_loop.solve.follow`) along the straight line in MuJoCo's independent velocities,
+        :math:`t \mapsto q_{ref} \oplus t\,\delta v_i` (``mj_integratePos``; the straight line in the
+        coordinates themselves when they are 1-dof)."""
         what = f"independent coordinates {np.round(qi, 6)}"
-        if self.ind_q.size != self.ni:  # a free joint among them: no straight line in velocities
-            steps = max(1, math.ceil(float(abs(delta).max(initial=0.0)) / 0.1))
-            qpos = self.q_reference
-            for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
-                qpos = self._newton(qpos, self.qi_reference + t * delta, what, polish=t == 1.0)
-            return qpos
         ind_dof = self.map.dof[self.ind_v]
+        dv = np.zeros(self.m.nv)
+        mujoco.mj_differentiatePos(self.m, dv, 1.0, self.q_reference, self._with_independent(self.q_reference, qi))
+        delta = dv[ind_dof]
+
+        def independent_at(t):
+            if t >= 1.0:
+                return qi
+            if self.ind_q.size == self.ni:  # 1-dof coordinates: the straight line itself
+                return self.qi_reference + t * delta
+            x, step = self.q_reference.copy(), np.zeros(self.m.nv)
+            step[ind_dof] = t * delta
+            mujoco.mj_integratePos(self.m, x, step, 1.0)
+            return self.map.q_from_mujoco(x)[self.ind_q]
 
         def tangent_at(qpos, G=None):
-            J = self._position(qpos)[1]
-            out = np.zeros((self.m.nv, self.ni))
-            out[ind_dof] = np.eye(self.ni)
-            if self.dep_dof.size:
-                out[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], J[:, ind_dof], rcond=None)[0]
-            return out
+            try:
+                return tangent_basis(self._position(qpos)[1], ind_dof, self.dep_dof, 0.0)[0]
+            except Singular:
+                return G  # singular on the way: keep the last tangent for the prediction
 
         def predict(qpos, G, h, target):
             start = self._with_independent(qpos, target)
@@ -248,10 +229,12 @@ class MujocoFileEngine:
             mujoco.mj_integratePos(self.m, start, step, 1.0)
             return start
 
-        return follow(self.q_reference, tangent_at(self.q_reference), delta,
-                      lambda t: self.qi_reference + t * delta if t < 1.0 else qi, predict,
-                      lambda start, target: self._newton(start, target, what, polish=target is qi), tangent_at,
-                      lambda a, b: dof_distance(self.m, a, b), MujocoAssemblyError, what)
+        try:
+            return follow(self.q_reference, tangent_at(self.q_reference), delta, independent_at, predict,
+                          lambda start, target: self._closed(start, target, polish=target is qi), tangent_at,
+                          lambda a, b: dof_distance(self.m, a, b))
+        except NotClosed as exc:
+            raise self._failure(what, exc) from None
 
     def _terms(self, q, v):
         """(M, h, J, Jdot v) in Pinocchio's coordinates at Pinocchio's (q, v)."""
