@@ -1,0 +1,386 @@
+r"""``lagrange``: the reduced equations of motion from the mechanism's energies alone.
+
+A second opinion that shares with the other engines only the forward kinematics (body placements,
+``pin.forwardKinematics``) and ``closed_loop``'s position-level assembly: no closure Jacobian, no
+:math:`\dot J v`, no RNEA, CRBA or KKT system is in its path.
+
+**Chart.** Around an assembled sample :math:`q^*` the independent coordinates move by :math:`s`
+(ni,): :math:`q(s)` = the assembly at the independent positions of
+:math:`q^* \oplus S_i^T s` (``pin.integrate``; a floating base or a ball turns by a rotation vector),
+so that :math:`q(0) = q^*` and the independent velocities are :math:`\dot q_i = \dot s` at
+:math:`s = 0`. The tree's own coordinates along the chart, :math:`d(s) = q(s) \ominus q^*`
+(``pin.difference``), give the accelerations: along any motion
+:math:`d(t) = t\,v + \tfrac{t^2}{2}\,\dot v + O(t^3)` (the Baker-Campbell-Hausdorff term vanishes),
+so :math:`\ddot q_i = \ddot s + S_i\,\partial^2_{\dot s} d` (zero but for a floating base whose
+translation alone is independent).
+
+**Energies.** With :math:`c_b, R_b` each body's centre of mass and rotation (mass :math:`m_b`,
+inertia :math:`I_b` about :math:`c_b` in body axes) and :math:`\Omega_b = (R_b^T \dot R_b)^\vee`,
+
+.. math::  T(s, \dot s) = \tfrac12 \sum_b \big(m_b |\dot c_b|^2 + \Omega_b^T I_b \Omega_b\big)
+           + \tfrac12 \sum_j \mathrm{armature}_j\, \dot q_j^2, \qquad
+           V(s) = -\sum_b m_b\, g \cdot c_b + \tfrac12 \sum_k k_k (q_k - q_{0,k})^2
+
+(:math:`\dot q_j` a joint's own velocity: the rate of a 1-dof joint, a ball's or free joint's
+velocity in its own frame), and the Rayleigh function :math:`R = \tfrac12 \dot d^T D\,\dot d` of the
+dampers. Writing :math:`T = \tfrac12 \sum \nu^T W \nu` with the velocities
+:math:`\nu = A(s)\,\dot s` above (:math:`W` constant), Euler-Lagrange at :math:`s = 0`,
+:math:`\frac{d}{dt}\partial_{\dot s} T - \partial_s T + \partial_s V + \partial_{\dot s} R = \tau_i`:
+
+.. math::  \tilde M \ddot s + \Gamma(\dot s) + \nabla V + B^T D B\,\dot s = \tau_i, \qquad
+           \tilde M_{jk} = \nu_j^T W \nu_k, \qquad
+           \Gamma_j = (\partial_u \nu_j)^T W \nu_u + \nu_j^T W\, \partial_u \nu_u - \nu_u^T W\, \partial_j \nu_u
+
+(:math:`u = \dot s`, :math:`\nu_j = A e_j`, :math:`\nu_u = A u`, :math:`B = \partial_s d`): the mass
+matrix is the quadratic form of :math:`T`, :math:`\Gamma` its Christoffel terms, the first two of
+:math:`\Gamma` the time derivative of the momentum :math:`\partial_{\dot s} T`, the third
+:math:`\partial_s T`. Inverse dynamics evaluates the left side; forward dynamics solves it for
+:math:`\ddot s` under :math:`\tau_i = [\tau_a; 0]`.
+
+**Differences.** Every derivative of the placements comes from central differences of order
+:data:`ORDER` along straight lines of :math:`s` (:func:`stencil`): along each :math:`e_j` (first and
+second derivatives), along :math:`\hat u = u/|u|` and along :math:`\hat u + e_j`, whose second
+derivatives give the mixed ones, :math:`\partial_{\hat u}\partial_j = \tfrac12(\partial^2_{\hat u + e_j}
+- \partial^2_{\hat u} - \partial^2_j)`; :math:`\nabla V` is the difference of :math:`V` itself.
+That is :math:`(2 n_i + 1)\,` :data:`ORDER` assemblies per sample (:math:`n_i\,` :data:`ORDER` for the
+mass matrix alone). The step :data:`STEP` balances the truncation error against the assembly's
+rounding divided by :math:`h^2`; the accuracy reached (:data:`ACCURACY`) is declared in the
+engine's capabilities and measured by ``tests/closed_loop/test_lagrange.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from closed_loop.engine import Capabilities
+
+#: order of the central differences (points per line: ORDER, the centre aside)
+ORDER = 8
+#: step along a line of independent coordinates (m or rad)
+STEP = 4e-3
+#: the relative accuracy the differences reach on every fixture and published model (measured, with margin)
+ACCURACY = 1e-8
+#: the step of the first look at the tree's rates along each independent coordinate (m or rad), which sets the steps
+PROBE = 1e-5
+#: the relative difference of the two orders of differences above which a line is done again with half the step
+TRUNCATION = 1e-8
+#: how many times at most
+HALVINGS = 2
+
+
+def stencil(order: int = ORDER) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""(offsets :math:`k`, first-derivative weights :math:`a_k`, second-derivative weights :math:`b_k`) of the
+    central differences of ``order`` (even) on the points :math:`k h`, :math:`k = \pm 1 .. \pm order/2`:
+
+    .. math::  f'(0) = \frac1h \sum_k a_k f(kh) + O(h^{order}), \qquad
+               f''(0) = \frac1{h^2} \sum_k b_k \big(f(kh) - f(0)\big) + O(h^{order}),
+
+    from the Taylor conditions :math:`\sum_k a_k k^m / m! = \delta_{m1}` (m = 0 .. order - 1) and
+    :math:`\sum_k b_k k^m / m! = \delta_{m2}` (m = 1 .. order)."""
+    p = order // 2
+    k = np.array([i for i in range(-p, p + 1) if i], dtype=float)
+    fact = np.cumprod(np.r_[1.0, np.arange(1.0, order + 1)])  # m! for m = 0 .. order
+    m0, m1 = np.arange(order), np.arange(1, order + 1)
+    first = np.linalg.solve(k[None, :] ** m0[:, None] / fact[m0, None], (m0 == 1).astype(float))
+    second = np.linalg.solve(k[None, :] ** m1[:, None] / fact[m1, None], (m1 == 2).astype(float))
+    return k, first, second
+
+
+def _vee(A: np.ndarray) -> np.ndarray:
+    """The axial vector (..., 3) of the antisymmetric part of ``A`` (..., 3, 3)."""
+    return 0.5 * np.stack([A[..., 2, 1] - A[..., 1, 2], A[..., 0, 2] - A[..., 2, 0], A[..., 1, 0] - A[..., 0, 1]], -1)
+
+
+def _quat_matrix(x: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions x y z w (..., 4)."""
+    qx, qy, qz, qw = np.moveaxis(x, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)], -1),
+        np.stack([2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)], -1),
+        np.stack([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)], -1),
+    ], -2)
+
+
+def _term(nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W):
+    r"""(mass matrix (n, ni, ni), Christoffel terms (n, ni) or None) of one kind of velocity :math:`\nu = A(s) \dot s`
+    with kinetic energy :math:`\tfrac12 \sum_t \nu_t^T W_t \nu_t`: ``nu_j`` (n, ni, T, k) the velocities of the unit
+    rates, ``W`` (T, k, k); with a velocity ``u``: ``nu_u`` (n, T, k), :math:`\partial_u \nu_j`,
+    :math:`\partial_j \nu_u` (n, ni, T, k), :math:`\partial_u \nu_u` (n, T, k) (module docstring)."""
+    M = np.einsum("nitx,txy,njty->nij", nu_j, W, nu_j)
+    if nu_u is None:
+        return M, None
+    Wu = np.einsum("txy,nty->ntx", W, nu_u)
+    gamma = np.einsum("nitx,ntx->ni", du_nu_j - dj_nu_u, Wu) + np.einsum("nitx,txy,nty->ni", nu_j, W, du_nu_u)
+    return M, gamma
+
+
+def _diag(w: np.ndarray) -> np.ndarray:
+    """(T, k, k) diagonal matrices of the rows of ``w`` (T, k)."""
+    return np.einsum("tk,kl->tkl", w, np.eye(w.shape[1]))
+
+
+class LagrangeEngine:
+    """Euler-Lagrange on the energies of ``mech`` in its independent coordinates (module docstring).
+
+    ``order``, ``step``: the central differences (:func:`stencil`) and their step (m or rad)."""
+
+    name = "lagrange"
+    capabilities = Capabilities(True, True, True, False, False, accuracy=ACCURACY)
+
+    def __init__(self, mech, order: int = ORDER, step: float = STEP):
+        from closed_loop.engine import EngineError
+
+        self.mech, model = mech, mech.model
+        self.model, self.data = model, model.createData()
+        self.offsets, self.first, self.second = stencil(order)
+        self.step = float(step)
+        self.bodies = [j for j in range(1, model.njoints)
+                       if model.inertias[j].mass > 0 or np.any(model.inertias[j].inertia)]
+        self.mass = np.array([model.inertias[j].mass for j in self.bodies])
+        self.lever = np.array([model.inertias[j].lever for j in self.bodies]).reshape(-1, 3)
+        self.inertia = np.array([model.inertias[j].inertia for j in self.bodies]).reshape(-1, 3, 3)
+        self.gravity = np.array(model.gravity.linear)
+        springs = mech.springs
+        self.spring_q, self.spring_k, self.spring_rest = springs.idx_q, springs.stiffness, springs.rest
+        self.damping = np.array(mech.damping)
+        # armature: joint rates (1-dof and vector joints: rates of q; an unbounded revolute: of (cos, sin)), rotations
+        # of balls and free joints (their velocity in their own frame), translations of free joints (in their frame)
+        arm = np.asarray(model.armature, dtype=float).reshape(-1) if len(model.armature) == model.nv else np.zeros(model.nv)
+        rate_q, rate_w, frames, frame_w, moving, moving_w = [], [], [], [], [], []
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            w = arm[jm.idx_v : jm.idx_v + jm.nv]
+            if not np.any(w):
+                continue
+            kind = jm.shortname()
+            if jm.nq == jm.nv:
+                rate_q += range(jm.idx_q, jm.idx_q + jm.nq)
+                rate_w += list(w)
+            elif jm.nq == 2 and jm.nv == 1:
+                rate_q += [jm.idx_q, jm.idx_q + 1]
+                rate_w += [w[0], w[0]]
+            elif kind == "JointModelSpherical":
+                frames.append(jm.idx_q)
+                frame_w.append(w)
+            elif kind == "JointModelFreeFlyer":
+                frames.append(jm.idx_q + 3)
+                frame_w.append(w[3:])
+                moving.append((jm.idx_q, len(frames) - 1))
+                moving_w.append(w[:3])
+            else:
+                raise EngineError(f"lagrange: armature on joint {model.names[j]!r} ({kind}) is not supported")
+        self.rate_q, self.rate_w = np.array(rate_q, dtype=int), np.array(rate_w, dtype=float)
+        self.frames, self.frame_w = np.array(frames, dtype=int), np.array(frame_w, dtype=float).reshape(-1, 3)
+        self.moving = np.array([m[0] for m in moving], dtype=int)
+        self.moving_frame = np.array([m[1] for m in moving], dtype=int)
+        self.moving_w = np.array(moving_w, dtype=float).reshape(-1, 3)
+        nb, nf, nm = len(self.bodies), len(self.frames), len(self.moving)
+        self.layout = {"c": (nb, 3), "R": (nb, 3, 3), "x": (self.rate_q.size,), "F": (nf, 3, 3), "p": (nm, 3),
+                       "V": (), "d": (model.nv,)}
+        self._geometry_cache: tuple | None = None
+        self._motion_cache: tuple | None = None
+
+    # ------------------------------------------------------------------ the chart and its features
+    def _centres(self, q: np.ndarray) -> np.ndarray:
+        """The samples assembled one by one from the reference, on its branch (as every engine assembles them)."""
+        return np.array([self.mech.assemble_independent(q[k : k + 1])[0] for k in range(len(q))])
+
+    def _chart(self, centres: np.ndarray, directions: np.ndarray, t: np.ndarray, B: np.ndarray | None) -> np.ndarray:
+        r"""Configurations (n, nq) at chart coordinates :math:`s = t_k` ``directions`` (n, ni) around ``centres``.
+
+        The independent positions are those of :math:`q^* \oplus S_i^T s`; the assembly starts from the first-order
+        prediction :math:`q^* \oplus B s` when ``B`` (n, ni, nv), the tree's velocity per unit rate, is known."""
+        mech, model = self.mech, self.model
+        out = np.empty_like(centres)
+        v = np.zeros(model.nv)
+        for k in range(len(centres)):
+            s = t[k] * directions[k]
+            v[mech.ind_v] = s
+            independent = mech.independent_positions(pin.integrate(model, centres[k], v))
+            start = pin.integrate(model, centres[k], v if B is None else s.dot(B[k]))
+            out[k] = mech.assemble_from(independent, start, k).q
+        return out
+
+    def _features(self, Q: np.ndarray, centres: np.ndarray) -> np.ndarray:
+        """The placements, joint features, potential energy and tree coordinates of configurations ``Q`` (n, nq),
+        flattened (n, :attr:`layout`)."""
+        model, data = self.model, self.data
+        n, nb = len(Q), len(self.bodies)
+        R, t = np.empty((n, nb, 3, 3)), np.empty((n, nb, 3))
+        d = np.empty((n, model.nv))
+        for k in range(n):
+            pin.forwardKinematics(model, data, Q[k])
+            for b, j in enumerate(self.bodies):
+                placement = data.oMi[j]
+                R[k, b], t[k, b] = placement.rotation, placement.translation
+            d[k] = pin.difference(model, centres[k], Q[k])
+        c = t + np.einsum("nbxy,by->nbx", R, self.lever)
+        V = -np.einsum("b,nbx,x->n", self.mass, c, self.gravity)
+        if self.spring_q.size:
+            stretch = Q[:, self.spring_q] - self.spring_rest
+            V = V + 0.5 * np.einsum("k,nk->n", self.spring_k, stretch * stretch)
+        F = _quat_matrix(Q[:, self.frames[:, None] + np.arange(4)]) if self.frames.size else np.empty((n, 0, 3, 3))
+        parts = {"c": c, "R": R, "x": Q[:, self.rate_q], "F": F, "p": Q[:, self.moving[:, None] + np.arange(3)],
+                 "V": V, "d": d}
+        return np.concatenate([parts[key].reshape(n, -1) for key in self.layout], axis=1)
+
+    def _split(self, flat: np.ndarray) -> dict[str, np.ndarray]:
+        """The parts of features ``flat`` (..., width), shaped (..., *layout[part])."""
+        out, start = {}, 0
+        for key, shape in self.layout.items():
+            size = int(np.prod(shape, dtype=int))
+            out[key] = flat[..., start : start + size].reshape(flat.shape[:-1] + shape)
+            start += size
+        return out
+
+    def _line(self, centres, base, directions, steps, B, second_only: bool = False, halvings: int = HALVINGS):
+        """(first, second) derivatives (n, width) of the features along the chart lines ``s = t directions`` (n, ni),
+        step ``steps`` (n,) per sample. Where the differences of order :data:`ORDER` and ``ORDER - 2`` on the same
+        points differ by more than :data:`TRUNCATION` of the derivative (the step is too long for the curvature
+        there, as near a singular closure), the sample is done again with half the step, up to ``halvings`` times."""
+        k, a, b = self.offsets, self.first, self.second
+        inner = np.abs(k) < k.max()
+        _, a_low, b_low = stencil(len(k) - 2)
+        h = steps[:, None]
+        f = np.array([self._features(self._chart(centres, directions, x * steps, B), centres) for x in k])
+        second = np.einsum("k,knw->nw", b, f - base) / h**2
+        worst = np.abs(second - np.einsum("k,knw->nw", b_low, f[inner] - base) / h**2).max(1)
+        worst = worst / np.maximum(np.abs(second).max(1), 1e-300)
+        first = None
+        if not second_only:
+            first = np.einsum("k,knw->nw", a, f) / h
+            low = np.abs(first - np.einsum("k,knw->nw", a_low, f[inner]) / h).max(1)
+            worst = np.maximum(worst, low / np.maximum(np.abs(first).max(1), 1e-300))
+        redo = np.flatnonzero(worst > TRUNCATION)
+        if halvings and redo.size:
+            f1, f2 = self._line(centres[redo], base[redo], directions[redo], steps[redo] / 2, None if B is None
+                                else B[redo], second_only, halvings - 1)
+            second[redo] = f2
+            if first is not None:
+                first[redo] = f1
+        return (0.0 if first is None else first), second
+
+    def _steps(self, B: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Per sample the step (n,) along ``directions`` (n, ni): :data:`STEP` divided by the largest rate of the tree
+        along them (at least 1), so that no joint moves more than about :data:`STEP` per step."""
+        rates = np.abs(np.einsum("nj,njv->nv", directions, B)).max(1)
+        return self.step / np.maximum(1.0, rates)
+
+    # ------------------------------------------------------------------ the energies' derivatives
+    def _geometry(self, q: np.ndarray):
+        """(centres, features, first and second derivatives along every e_j (n, ni, width)) of samples ``q``."""
+        key = q.tobytes()
+        if self._geometry_cache is not None and self._geometry_cache[0] == key:
+            return self._geometry_cache[1]
+        centres = self._centres(q)
+        base = self._features(centres, centres)
+        n, ni = len(q), self.mech.ni
+        probe = np.full(n, PROBE)
+        B0 = np.empty((n, ni, self.model.nv))
+        for j, e in enumerate(np.eye(ni)):
+            e = np.broadcast_to(e, (n, ni))
+            ends = [self._split(self._features(self._chart(centres, e, sign * probe, None), centres))["d"]
+                    for sign in (1.0, -1.0)]
+            B0[:, j] = (ends[0] - ends[1]) / (2 * PROBE)
+        D1, D2 = np.empty((n, ni) + base.shape[1:]), np.empty((n, ni) + base.shape[1:])
+        for j, e in enumerate(np.eye(ni)):
+            e = np.broadcast_to(e, (n, ni))
+            D1[:, j], D2[:, j] = self._line(centres, base, e, self._steps(B0, e), B0)
+        out = (centres, base, D1, D2)
+        self._geometry_cache = (key, out)
+        return out
+
+    def mass_matrix(self, q):
+        _, base, D1, _ = self._geometry(np.asarray(q, dtype=float))
+        return self._reduced(self._split(base), self._split(D1))[0]
+
+    def _reduced(self, f0, fj, u=None, fju=None, fuu=None):
+        r"""(:math:`\tilde M` (n, ni, ni), :math:`\Gamma(u)` (n, ni) or None) from the features' derivatives."""
+        tr = lambda A: np.swapaxes(A, -1, -2)  # noqa: E731
+        n, ni = fj["c"].shape[:2]
+        M = np.zeros((n, ni, ni))
+        gamma = None if u is None else np.zeros((n, ni))
+        lin = lambda a: None if u is None else np.einsum("nj,nj...->n...", u, a)  # noqa: E731
+        # bodies: centre of mass in the world, rotation (body angular velocity)
+        c_j = fj["c"]
+        terms = [(c_j, lin(c_j), None if u is None else fju["c"], None if u is None else fju["c"],
+                  None if u is None else fuu["c"], np.einsum("b,xy->bxy", self.mass, np.eye(3)))]
+        # joint rates with armature
+        x_j = fj["x"][:, :, None, :]
+        terms.append((x_j, lin(x_j), None if u is None else fju["x"][:, :, None, :],
+                      None if u is None else fju["x"][:, :, None, :], None if u is None else fuu["x"][:, None, :],
+                      _diag(self.rate_w[None, :])))
+        part = lambda f, key: None if f is None else f[key]  # noqa: E731
+        for R0, Rj, Ru, Rju, Ruu, W in ((f0["R"], fj["R"], lin(fj["R"]), part(fju, "R"), part(fuu, "R"), self.inertia),
+                                        (f0["F"], fj["F"], lin(fj["F"]), part(fju, "F"), part(fuu, "F"),
+                                         _diag(self.frame_w))):
+            Om_j = _vee(tr(R0)[:, None] @ Rj)
+            if u is None:
+                terms.append((Om_j, None, None, None, None, W))
+                continue
+            terms.append((Om_j, _vee(tr(R0) @ Ru), _vee(tr(Ru)[:, None] @ Rj + tr(R0)[:, None] @ Rju),
+                          _vee(tr(Rj) @ Ru[:, None] + tr(R0)[:, None] @ Rju), _vee(tr(Ru) @ Ru + tr(R0) @ Ruu), W))
+        if self.moving.size:  # a free joint's translation in its own frame
+            F0, Fj = f0["F"][:, self.moving_frame], fj["F"][:, :, self.moving_frame]
+            p_j = np.einsum("ntyx,nity->nitx", F0, fj["p"])
+            if u is None:
+                terms.append((p_j, None, None, None, None, _diag(self.moving_w)))
+            else:
+                Fu = lin(Fj)
+                pu, pju, puu = lin(fj["p"]), fju["p"], fuu["p"]
+                terms.append((p_j, np.einsum("ntyx,nty->ntx", F0, pu),
+                              np.einsum("ntyx,nity->nitx", Fu, fj["p"]) + np.einsum("ntyx,nity->nitx", F0, pju),
+                              np.einsum("nityx,nty->nitx", Fj, pu) + np.einsum("ntyx,nity->nitx", F0, pju),
+                              np.einsum("ntyx,nty->ntx", Fu, pu) + np.einsum("ntyx,nty->ntx", F0, puu),
+                              _diag(self.moving_w)))
+        for nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W in terms:
+            if nu_j.shape[2] == 0 or nu_j.shape[3] == 0:
+                continue
+            m, g = _term(nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W)
+            M += m
+            if gamma is not None:
+                gamma += g
+        return M, gamma
+
+    def _motion(self, q: np.ndarray, dq: np.ndarray):
+        r"""(:math:`\tilde M`, :math:`\Gamma(\dot q_i) + \nabla V + B^T D B \dot q_i`, the acceleration offset
+        :math:`S_i \partial^2_u d`) at samples ``q``, ``dq``."""
+        key = (q.tobytes(), dq.tobytes())
+        if self._motion_cache is not None and self._motion_cache[0] == key:
+            return self._motion_cache[1]
+        centres, base, D1, D2 = self._geometry(q)
+        n, ni = dq.shape
+        speed = np.linalg.norm(dq, axis=1)
+        Duu, Dju = np.zeros_like(base), np.zeros_like(D1)
+        if np.any(speed > 0):
+            u_hat = dq / np.where(speed > 0, speed, 1.0)[:, None]
+            B = self._split(D1)["d"]
+            Duu = self._line(centres, base, u_hat, self._steps(B, u_hat), B, True)[1]
+            for j, e in enumerate(np.eye(ni)):
+                line = u_hat + e
+                Dju[:, j] = 0.5 * (self._line(centres, base, line, self._steps(B, line), B, True)[1] - Duu - D2[:, j])
+        f0, fj = self._split(base), self._split(D1)
+        fju, fuu = self._split(Dju * speed[:, None, None]), self._split(Duu * (speed * speed)[:, None])
+        M, gamma = self._reduced(f0, fj, dq, fju, fuu)
+        B = fj["d"]  # (n, ni, nv): the tree's velocity per unit independent rate
+        damping = np.einsum("njv,v,nkv,nk->nj", B, self.damping, B, dq)
+        out = (M, gamma + fj["V"] + damping, fuu["d"][:, self.mech.ind_v])
+        self._motion_cache = (key, out)
+        return out
+
+    def inverse_dynamics(self, q, dq, ddq):
+        M, h, offset = self._motion(np.asarray(q, dtype=float), np.asarray(dq, dtype=float))
+        return np.einsum("nij,nj->ni", M, np.asarray(ddq, dtype=float) - offset) + h
+
+    def forward_dynamics(self, q, dq, tau):
+        M, h, offset = self._motion(np.asarray(q, dtype=float), np.asarray(dq, dtype=float))
+        force = -h
+        force[:, : self.mech.na] += np.asarray(tau, dtype=float)
+        return np.linalg.solve(M, force[..., None])[..., 0] + offset
+
+    def dependent_positions(self, q):
+        raise NotImplementedError("lagrange assembles with closed_loop: see the pinocchio engine")
+
+    def closure_residual(self, q):
+        raise NotImplementedError("lagrange assembles with closed_loop: see the pinocchio engine")
