@@ -2,7 +2,8 @@ r"""``closed-loop compare MODEL``: every engine of a mechanism on the same works
 
 Engines (:mod:`closed_loop.compare`): ``pinocchio`` (closed_loop: RNEA + KKT), ``pinocchio-constraint``
 (Pinocchio's ``constraintDynamics``), ``mujoco`` (the mechanism rebuilt in MuJoCo), ``mujoco-file``
-(an MJCF file loaded by MuJoCo itself), and user models ``--model FILE.py:NAME`` /
+(an MJCF file loaded by MuJoCo itself), ``lagrange`` (Euler-Lagrange on the energies alone,
+:mod:`closed_loop.engines.lagrange`), and user models ``--model FILE.py:NAME`` /
 ``--model package.module:NAME`` (:mod:`closed_loop.engines.protocol`). The samples: ``--samples`` draws of
 every independent coordinate uniform in its reference value +- ``--span`` (m or rad, clipped to the
 joint limits), velocities +- ``--velocity``, accelerations +- ``--acceleration``, seeded by ``--seed``;
@@ -32,7 +33,7 @@ HELP = "every engine on the same workspace samples, every pair compared (exit 1 
 DESCRIPTION = (
     "Every engine that applies (pinocchio: closed_loop's RNEA + KKT; pinocchio-constraint: Pinocchio's "
     "constraintDynamics; mujoco: the mechanism rebuilt in MuJoCo; mujoco-file: an MJCF file loaded by MuJoCo "
-    "itself) and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
+    "itself; lagrange: Euler-Lagrange on the energies alone, by central differences) and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
     "coordinate uniform in its reference value +- SPAN (m or rad, clipped to the joint limits), velocities "
     "+- V, accelerations +- A (a ball inside a loop moves mostly along its free directions); unreachable or "
     "near-singular samples, samples whose way from the reference nears a singular closure, and samples an "
@@ -76,7 +77,7 @@ def add_parser(sub) -> None:
     p.add_argument("model", metavar="MODEL", help="a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml")
     p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
     p.add_argument("--engines", metavar="E,E...",
-                   help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file "
+                   help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file, lagrange "
                         "(default: every one that applies to MODEL; 'none' for user models only)")
     p.add_argument("--model", dest="user_models", action="append", default=[], metavar="SPEC",
                    help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() returns an object "

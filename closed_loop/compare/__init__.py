@@ -1,7 +1,7 @@
 r"""Cross-check of engines on any closed-loop mechanism over its workspace (``closed-loop compare``).
 
 :func:`build_engines` makes the built-in engines by name (:data:`ENGINES`: ``pinocchio``,
-``pinocchio-constraint``, ``mujoco``, ``mujoco-file``) and the user models (``FILE.py:NAME``,
+``pinocchio-constraint``, ``mujoco``, ``mujoco-file``, ``lagrange``) and the user models (``FILE.py:NAME``,
 ``package.module:NAME``, :func:`closed_loop.engines.protocol.load_user_model`); :mod:`.sampler` draws the
 workspace samples; :func:`cross_check` evaluates every engine on them and compares every pair
 (:mod:`.harness`), returning plain data (the JSON of ``closed-loop compare``).
@@ -32,7 +32,7 @@ from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
 sample_workspace = sample
 
 #: the built-in engines, in their default order
-ENGINES = ("pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file")
+ENGINES = ("pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file", "lagrange")
 
 
 def load_for_comparison(model_path, loops=None, loaded=None, **options):
@@ -71,10 +71,15 @@ def applicable(mech, model_path: str | None) -> dict[str, str | None]:
         "pinocchio-constraint": constraint_applies(mech),
         "mujoco": None,
         "mujoco-file": None if is_mjcf else "only for MJCF models (MuJoCo loads the file itself)",
+        "lagrange": None,
     }
 
 
 def _builtin(name: str, mech, model_path: str | None) -> Engine:
+    if name == "lagrange":
+        from closed_loop.engines.lagrange import LagrangeEngine
+
+        return LagrangeEngine(mech)
     if name == "pinocchio":
         from closed_loop.engines.pinocchio import PinocchioEngine
 

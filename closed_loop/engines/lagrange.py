@@ -53,7 +53,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.engine import Capabilities
+from closed_loop.engines.protocol import Capabilities
 
 #: order of the central differences (points per line: ORDER, the centre aside)
 ORDER = 8
@@ -129,7 +129,7 @@ class LagrangeEngine:
     capabilities = Capabilities(True, True, True, False, False, accuracy=ACCURACY)
 
     def __init__(self, mech, order: int = ORDER, step: float = STEP):
-        from closed_loop.engine import EngineError
+        from closed_loop.engines.protocol import EngineError
 
         self.mech, model = mech, mech.model
         self.model, self.data = model, model.createData()
