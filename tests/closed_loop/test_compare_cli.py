@@ -45,7 +45,9 @@ def test_every_engine_pair_agrees_on_the_fixtures(capfd, tmp_path, model, tolera
             if st["judged"] == "force_equivalent":  # forward dynamics where a mass matrix is known
                 assert key == "forward_dynamics" and st["force_equivalent"]["mass_matrix_condition_max"] >= 1.0
                 measure = st["force_equivalent"]["relative"]
-            assert measure <= tolerance, (pair["error"], key, st)
+            # judged against the tolerance, or the larger accuracy an engine of the pair declares (lagrange's)
+            assert measure <= st.get("tolerance", tolerance), (pair["error"], key, st)
+            assert "tolerance" not in st or "lagrange" in pair["engines"]
             assert st["scale"] > 0 or key == "closure_residual"
         assert pair["passes"] is True
     assert relative(result, "pinocchio", "mujoco", "inverse_dynamics") > 0.0  # two computations, not one copied
