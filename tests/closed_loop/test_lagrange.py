@@ -1,0 +1,131 @@
+"""``lagrange``: the reduced dynamics from the energies alone agree with closed_loop's own path on every fixture,
+catch a wrong model on their own, and use neither the closure Jacobian's derivatives nor Pinocchio's dynamics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from closed_loop.cli.main import main
+from closed_loop.compare import cross_check, load_for_comparison, sample
+from closed_loop.engines import lagrange
+from closed_loop.engines.lagrange import LagrangeEngine, stencil
+from closed_loop.engines.pinocchio import PinocchioEngine
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURES = ROOT / "tests" / "fixtures"
+MODELS = sorted(
+    [f"closed_loop/{p.name}" for p in (FIXTURES / "closed_loop").iterdir() if p.suffix in (".urdf", ".xml")]
+    + [f"mjcf/{p.name}" for p in (FIXTURES / "mjcf").glob("*.xml") if p.name != "defaults_part.xml"]
+    + ["mjcf/arm.urdf"]
+)
+EXAMPLE = ROOT / "examples" / "fivebar_closed_form.py"
+
+
+@pytest.mark.parametrize("order", [4, 6, 8])
+def test_the_stencils_are_exact_on_polynomials_of_their_order(order):
+    k, first, second = stencil(order)
+    h = 0.3
+    for degree in range(order + 1):
+        f = (0.7 + k * h) ** degree
+        f0 = 0.7**degree
+        assert np.sum(first * f) / h == pytest.approx(degree * 0.7 ** max(degree - 1, 0), rel=1e-11, abs=1e-11)
+        assert np.sum(second * (f - f0)) / h**2 == pytest.approx(degree * (degree - 1) * 0.7 ** max(degree - 2, 0),
+                                                                 rel=1e-10, abs=1e-10)
+
+
+def _relative(a, b):
+    return float(np.abs(a - b).max() / np.abs(a).max())
+
+
+@pytest.mark.parametrize("model", MODELS + ["../../urdf/pps3.urdf"])
+def test_agrees_with_closed_loop_on_every_fixture_at_its_declared_accuracy(model):
+    mech = load_for_comparison(FIXTURES / model)
+    s = sample(mech, 3, 1, 0.3, 1.0, 5.0)
+    ref, eng = PinocchioEngine(mech), LagrangeEngine(mech)
+    tau = ref.inverse_dynamics(s.q, s.dq, s.ddq)
+    M = ref.mass_matrix(s.q)
+    accuracy = eng.capabilities.accuracy
+    assert _relative(tau, eng.inverse_dynamics(s.q, s.dq, s.ddq)) <= accuracy
+    assert _relative(M, eng.mass_matrix(s.q)) <= accuracy
+    # forward dynamics in the force its difference amounts to, as compare judges it
+    ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.na])
+    force = np.einsum("nij,nj->ni", M, ddq - ref.forward_dynamics(s.q, s.dq, tau[:, : mech.na]))
+    assert np.abs(force).max() <= accuracy * np.abs(tau).max()
+    # the unactuated coordinates under the forces they need: the sample's own accelerations back
+    if mech.na == mech.ni:
+        assert np.abs(ddq - s.ddq).max() <= 1e-6 * np.abs(s.ddq).max()
+
+
+def test_is_a_computation_of_its_own(monkeypatch):
+    """No RNEA, CRBA, ABA, non-linear effects, constrained dynamics, closure bias (J-dot v) or tangent basis: every
+    one of them raises, and the energy engine still gives the dynamics closed_loop gave before."""
+    mech = load_for_comparison(FIXTURES / "closed_loop" / "fivebar.urdf")
+    s = sample(mech, 2, 0, 0.3, 1.0, 5.0)
+    ref = PinocchioEngine(mech)
+    tau, M = ref.inverse_dynamics(s.q, s.dq, s.ddq), ref.mass_matrix(s.q)
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the energy engine called a dynamics algorithm")
+
+    for name in ("rnea", "crba", "aba", "nonLinearEffects", "computeGeneralizedGravity", "constraintDynamics",
+                 "computeAllTerms", "computeCoriolisMatrix", "computeMinverse"):
+        monkeypatch.setattr(pin, name, forbidden)
+    monkeypatch.setattr(type(mech.physics.stack), "bias", forbidden)
+    monkeypatch.setattr(type(mech), "tangent_basis", forbidden)
+    eng = LagrangeEngine(mech)
+    assert _relative(tau, eng.inverse_dynamics(s.q, s.dq, s.ddq)) <= eng.capabilities.accuracy
+    assert _relative(M, eng.mass_matrix(s.q)) <= eng.capabilities.accuracy
+
+
+def test_the_steps_follow_the_tree_s_rates_and_halve_where_the_curvature_asks(monkeypatch):
+    mech = load_for_comparison(FIXTURES / "closed_loop" / "leg.urdf")
+    s = sample(mech, 4, 0, 0.3, 1.0, 5.0)
+    ref = PinocchioEngine(mech)
+    tau = ref.inverse_dynamics(s.q, s.dq, s.ddq)
+    errors = {}
+    for halvings in (0, lagrange.HALVINGS):
+        monkeypatch.setattr(lagrange, "HALVINGS", halvings)
+        monkeypatch.setattr(LagrangeEngine._line, "__defaults__", (False, halvings))
+        errors[halvings] = _relative(tau, LagrangeEngine(mech).inverse_dynamics(s.q, s.dq, s.ddq))
+    assert errors[lagrange.HALVINGS] <= lagrange.ACCURACY
+    assert errors[lagrange.HALVINGS] <= errors[0]
+
+
+def test_catches_the_one_percent_off_five_bar_on_its_own(capfd, tmp_path):
+    out = tmp_path / "r.json"
+    code = main(["compare", str(FIXTURES / "closed_loop" / "fivebar.urdf"), "--engines", "lagrange", "--model",
+                 f"{EXAMPLE}:model_inertia_off", "--samples", "6", "--jobs", "1", "-o", str(out)])
+    text = capfd.readouterr().out
+    assert code == 1, text
+    pair = json.loads(out.read_text())["pairs"][0]
+    assert pair["engines"] == ["lagrange", f"{EXAMPLE}:model_inertia_off"] and not pair["passes"]
+    assert pair["quantities"]["mass_matrix"]["relative"] > 1e-4
+    code = main(["compare", str(FIXTURES / "closed_loop" / "fivebar.urdf"), "--engines", "lagrange", "--model",
+                 f"{EXAMPLE}:model", "--samples", "6", "--jobs", "1", "-o", str(out), "--force"])
+    assert code == 0, capfd.readouterr().out
+    result = json.loads(out.read_text())
+    detail = result["engine_details"]["lagrange"]
+    assert detail["accuracy"] == lagrange.ACCURACY and detail["cost_s_per_sample"] > 0
+    assert detail["capabilities"] == ["inverse_dynamics", "forward_dynamics", "mass_matrix"]
+
+
+@pytest.mark.parametrize("mask", [[True, True, False, False, False, False], [True] * 4 + [False] * 2])
+def test_is_a_second_engine_for_masked_closures(mask):
+    """The five-bar's weld as a masked closure no other engine expresses (MuJoCo has no equality for it, Pinocchio's
+    rigid constraints take whole frames): by default, lagrange is the second opinion and agrees."""
+    import closed_loop as cl
+    from closed_loop.compare import build_engines
+
+    toml = (FIXTURES / "closed_loop" / "fivebar.loops.toml").read_text()
+    mech = cl.load(FIXTURES / "closed_loop" / "fivebar.urdf",
+                   toml.replace('type = "frame"', f'type = "masked"\nmask = {str(mask).lower()}'))
+    engines, skipped = build_engines(mech, None)
+    assert [e.name for e in engines] == ["pinocchio", "lagrange"], skipped
+    result = cross_check(mech, engines, 3, seed=0, tolerance=1e-9)
+    assert result["passes"], result["pairs"]
+    assert 0 < result["pairs"][0]["quantities"]["inverse_dynamics"]["relative"] <= lagrange.ACCURACY
