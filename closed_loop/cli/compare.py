@@ -135,7 +135,9 @@ def summary(result: dict) -> str:
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
-    lines.append("passes" if result["passes"] else "FAILS: a pair disagrees beyond the tolerance")
+    odd = result.get("odd_one_out")
+    lines.append("passes" if result["passes"] else
+                 f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}")
     return "\n".join(lines) + "\n"
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from closed_loop.engines.protocol import Engine, EngineError, load_user_model
 from closed_loop.compare import harness
 from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
+from closed_loop.compare.verdict import odd_one_out
 
 sample_workspace = sample
 
@@ -179,6 +180,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
+        "odd_one_out": odd_one_out(pairs),
         "notes": notes(mech),
     }
     if keep_values:
