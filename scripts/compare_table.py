@@ -19,10 +19,15 @@ QUANTITIES = ("inverse_dynamics", "forward_dynamics", "mass_matrix", "dependent_
 
 
 def measure(st: dict) -> float:
-    """The number a quantity is judged by: relative error, or relative error in force for forward dynamics."""
-    if st["judged"] == "force_equivalent":
-        return st["force_equivalent"]["relative"]
-    return st["relative"] if st["judged"] == "relative" else st["max_abs"]
+    """The number a quantity is judged by: its ``"relative"`` (for forward dynamics, in force), or the absolute
+    error of a quantity judged absolutely (the closure residual)."""
+    return st["max_abs"] if st["judged"] == "absolute" else st["relative"]
+
+
+def approximate(result: dict, pair: dict) -> bool:
+    """Whether an engine of ``pair`` declares an accuracy of its own (lagrange's differences): such pairs get a
+    column of their own, so that the exact engines' figures stay visible beside them."""
+    return any(result["engine_details"][e]["accuracy"] > 0 for e in pair["engines"])
 
 
 def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Path) -> str:
@@ -31,13 +36,19 @@ def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Pa
     argv = ["closed-loop", "compare", str(model), "--samples", str(samples), "--seed", str(seed), "-o", str(out), *extra]
     done = subprocess.run([str(ROOT / ".venv" / "bin" / argv[0]), *argv[1:]], capture_output=True, text=True)
     if done.returncode == 2 or not out.exists():
-        return f"| `{model.name}`{note} | refused: {done.stderr.strip()} | | | | | | |"
+        return f"| `{model.name}`{note} | refused: {done.stderr.strip()} | | | | | | | |"
     result = json.loads(out.read_text())
 
-    worst = {q: max((measure(p["quantities"][q]) for p in result["pairs"] if q in p["quantities"]), default=None)
+    exact = [p for p in result["pairs"] if not approximate(result, p)]
+    worst = {q: max((measure(p["quantities"][q]) for p in exact if q in p["quantities"]), default=None)
              for q in QUANTITIES}
-    cells = " | ".join("-" if v is None else f"{v:.1e}" for v in worst.values())
+    declared = max((measure(st) for p in result["pairs"] if approximate(result, p)
+                    for key, st in p["quantities"].items() if key in QUANTITIES[:3]), default=None)
+    cells = " | ".join("-" if v is None else f"{v:.1e}" for v in [*worst.values(), declared])
     verdict = f"{'passes' if result['passes'] else 'FAILS'} at {result['tolerance']:g}"
+    odd = result.get("odd_one_out")
+    if odd:
+        verdict += f" ({odd['text']})"
     return f"| `{model.name}`{note} | {len(result['engines'])} | {result['rejected']} | {cells} | {verdict} (exit {done.returncode}) |"
 
 
@@ -48,10 +59,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     print(f"`closed-loop compare MODEL --samples {args.samples} --seed {args.seed}` (extra arguments after the name); "
-          "largest relative error over every pair, forward dynamics in force:\n")
+          "largest relative error over every pair of exact engines, forward dynamics in force; the last column: "
+          "the largest of the pairs of an engine that declares its own accuracy (lagrange, 1e-8), over inverse and "
+          "forward dynamics and the mass matrix:\n")
     print("| model | engines | rejected | inverse dynamics | forward dynamics | mass matrix | dependent positions | "
-          "verdict |")
-    print("|---|---|---|---|---|---|---|---|")
+          "lagrange pairs | verdict |")
+    print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
         for model, extra in [(m, ()) for m in args.models] or FIXTURES:
             print(row(model, extra, args.samples, args.seed, Path(folder)), flush=True)

@@ -27,6 +27,7 @@ import os
 import numpy as np
 
 from closed_loop.io.atomic import check_output, open_output, write_text
+from closed_loop.compare.judged import not_compared_lines
 from closed_loop.io.cli import Fraction
 
 HELP = "every engine on the same workspace samples, every pair compared (exit 1 if a pair disagrees)"
@@ -123,18 +124,20 @@ def summary(result: dict) -> str:
         lines.append(f"{pair['error']}: {'passes' if pair['passes'] else 'FAILS'}"
                      + "".join(f" ({b})" for b in sorted(bounds)))
         for key, st in pair["quantities"].items():
-            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")
+            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")  # the judged figure
             text = "not finite" if measure is None else f"{measure:.2e}"
             unit = "relative" if st["judged"] != "absolute" else st["unit"]
             force = st.get("force_equivalent")
             if force is not None:  # judged in force: say so, with the acceleration error beside it
-                f = force["relative"]
-                text = f"{'not finite' if f is None else f'{f:.2e}'} relative in force"
-                unit = (f"(accelerations {'not finite' if measure is None else f'{measure:.2e}'} relative, "
-                        f"cond M~ up to {force['mass_matrix_condition_max']:.1e})")
+                text += " relative in force"
+                acc = st.get("acceleration_relative")
+                acc_text = ("accelerations zero to rounding, no relative figure" if st.get("accelerations_zero_to_rounding")
+                            else f"accelerations {'not finite' if acc is None else f'{acc:.2e}'} relative")
+                unit = f"({acc_text}, cond M~ up to {force['mass_matrix_condition_max']:.1e})"
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
+        lines += not_compared_lines(pair)
     odd = result.get("odd_one_out")
     lines.append("passes" if result["passes"] else
                  f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}")
@@ -165,7 +168,7 @@ def run(args) -> int:
     if args.errors is not None:
         values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
         header, rows = harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
-                                                 kept, mech.independent_q_names)
+                                                 kept, mech.independent_q_names, mech.independent_coordinates)
         with open_output(args.errors, args.force, "--errors") as fh:
             fh.write(",".join(f'"{h}"' if "," in h else h for h in header) + "\n")
             np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

@@ -28,6 +28,7 @@ import numpy as np
 from closed_loop.engines.protocol import Engine, EngineError, load_user_model
 from closed_loop.compare import harness
 from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
+from closed_loop.compare.judged import judged
 from closed_loop.compare.verdict import odd_one_out
 
 sample_workspace = sample
@@ -165,6 +166,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     names = [e.name for e in engines]
     accuracies = [float(getattr(e.capabilities, "accuracy", 0.0)) for e in engines]
     pairs = harness.compare(names, values, qs, samples, tolerance, accuracies)
+    judged(pairs, {e.name: e.capabilities.names() for e in engines}, [(q.key, q.name) for q in qs])
     out: dict[str, Any] = {
         "engines": names,
         "engine_details": {e.name: {"capabilities": list(e.capabilities.names()), "accuracy": acc,

@@ -301,12 +301,14 @@ def _force(q: Quantity, a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> d
     return force_equivalent(a[q.key], b[q.key], mass, np.concatenate(forces))
 
 
-def per_sample_errors(names, values, qs, samples: Samples, q_names) -> tuple[list[str], np.ndarray]:
-    """(header, rows (n, k)): per sample its independent positions and, per pair and quantity, the largest
-    absolute error over the components (for ``--errors FILE.csv``)."""
+def per_sample_errors(names, values, qs, samples: Samples, q_names, v_names=None) -> tuple[list[str], np.ndarray]:
+    """(header, rows (n, k)): per sample its independent positions, velocities and accelerations (``v_names``: the
+    velocity coordinates, default those of ``q_names``) and, per pair and quantity, the largest absolute error over
+    the components (for ``--errors FILE.csv``)."""
     header, cols = ["sample"], [np.arange(len(samples), dtype=float)[:, None]]
-    header += [f"q_{c}" for c in q_names]
-    cols.append(samples.q)
+    v_names = q_names if v_names is None else v_names
+    header += [f"q_{c}" for c in q_names] + [f"dq_{c}" for c in v_names] + [f"ddq_{c}" for c in v_names]
+    cols += [samples.q, samples.dq, samples.ddq]
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
             for q in qs:

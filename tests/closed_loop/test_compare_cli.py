@@ -92,6 +92,10 @@ def test_jobs_give_identical_numbers_and_errors_csv(capfd, tmp_path):
     rows = list(csv.reader(outs[0][1].splitlines()))
     assert len(rows) == 1 + outs[0][0]["samples"]["accepted"]
     assert rows[0][:2] == ["sample", "q_hip"] and any(h.startswith("inverse_dynamics: mujoco - pinocchio") for h in rows[0])
+    # each row carries the sample's velocities and accelerations too
+    names = outs[0][0]["independent"]
+    assert rows[0][1 : 1 + 3 * len(names)] == ([f"q_{c}" for c in names] + [f"dq_{c}" for c in names]
+                                                + [f"ddq_{c}" for c in names])
     assert outs[0][0]["rejected"] == sum(outs[0][0]["rejected_by_reason"].values())
 
 

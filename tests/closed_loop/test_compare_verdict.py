@@ -57,3 +57,50 @@ def test_a_wrong_closure_acceleration_offset_in_one_engine_is_named(monkeypatch,
     assert all(p["passes"] == (engine not in p["engines"]) for p in result["pairs"])
     assert text.rstrip().splitlines()[-1] == f"FAILS: {result['odd_one_out']['text']}"
     assert f"FAILS: {engine} disagrees with " in text
+
+
+def test_a_pair_s_relative_is_the_figure_it_was_judged_by(capfd, tmp_path):
+    out = tmp_path / "r.json"
+    code = main(["compare", str(FIVEBAR), "--engines", "pinocchio,mujoco", "--samples", "4", "--jobs", "1",
+                 "--acceleration", "0", "-o", str(out)])
+    text = capfd.readouterr().out
+    assert code == 0, text
+    st = json.loads(out.read_text())["pairs"][0]["quantities"]
+    fd = st["forward_dynamics"]
+    assert fd["judged"] == "force_equivalent" and fd["relative"] == fd["force_equivalent"]["relative"] < 1e-13
+    # under --acceleration 0 every coordinate of the five-bar is actuated: its accelerations are zero to rounding
+    assert fd["acceleration_relative"] is None and fd["accelerations_zero_to_rounding"] is True
+    assert fd["scale"] < 1e-12
+    assert "accelerations zero to rounding, no relative figure" in text and "e-01 relative" not in text
+    res = st["closure_residual"]
+    assert res["judged"] == "absolute" and res["relative"] is None and res["max_abs"] < 1e-15
+    code = main(["compare", str(FIVEBAR), "--engines", "pinocchio,mujoco", "--samples", "4", "--jobs", "1",
+                 "-o", str(out), "--force"])
+    text = capfd.readouterr().out
+    fd = json.loads(out.read_text())["pairs"][0]["quantities"]["forward_dynamics"]
+    assert fd["relative"] == fd["force_equivalent"]["relative"] and 0 < fd["acceleration_relative"] < 1e-12
+    assert "accelerations zero" not in text
+
+
+def test_a_user_model_with_only_inverse_dynamics_says_what_was_not_compared(capfd, tmp_path):
+    model = tmp_path / "only_inverse.py"
+    model.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(FIVEBAR.parents[3] / 'examples')!r})\n"
+        "from fivebar_closed_form import model as full\n\n\n"
+        "class OnlyInverse:\n"
+        "    def __init__(self):\n"
+        "        self.inverse_dynamics = full().inverse_dynamics\n\n\n"
+        "def model():\n"
+        "    return OnlyInverse()\n")
+    out = tmp_path / "r.json"
+    code = main(["compare", str(FIVEBAR), "--engines", "pinocchio", "--model", f"{model}:model", "--samples", "3",
+                 "--jobs", "1", "-o", str(out)])
+    text = capfd.readouterr().out
+    assert code == 0, text
+    pair = json.loads(out.read_text())["pairs"][0]
+    assert list(pair["quantities"]) == ["inverse_dynamics"]
+    assert pair["not_compared"]["forward_dynamics"] == {"name": "forward dynamics", "not_provided_by": [f"{model}:model"]}
+    assert set(pair["not_compared"]) == {"forward_dynamics", "mass_matrix", "dependent_positions", "closure_residual"}
+    assert (f"  not compared: forward dynamics, reduced mass matrix, dependent positions (bodies' centres of mass and "
+            f"inertia), closure residual ({model}:model does not provide them)") in text

@@ -15,7 +15,8 @@ SPEC = "pps3_pin.engines.closed_loop_user:model"
 
 
 def test_the_closed_form_agrees_with_both_engines_to_1e_12(capfd, tmp_path):
-    code = main(["compare", str(URDF), "--model", SPEC, "--samples", "12", "--jobs", "1", "--tolerance", "1e-12",
+    code = main(["compare", str(URDF), "--engines", "pinocchio,pinocchio-constraint,mujoco", "--model", SPEC,
+                 "--samples", "12", "--jobs", "1", "--tolerance", "1e-12",
                  "-o", str(tmp_path / "r.json")])
     out, err = capfd.readouterr()
     assert code == 0, out
