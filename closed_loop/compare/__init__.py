@@ -182,7 +182,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
-        "odd_one_out": odd_one_out(pairs),
+        "odd_one_out": odd_one_out(pairs, {n for n, a in zip(names, accuracies) if a > tolerance}),
         "notes": notes(mech),
     }
     if keep_values:

@@ -34,6 +34,16 @@ def test_the_odd_one_out_is_the_one_engine_in_every_failing_pair_while_the_other
         assert verdict["engine"] is None and verdict["text"].startswith("no majority"), failing
 
 
+def test_an_engine_off_by_less_than_a_declared_accuracy_is_named_among_the_exact_ones():
+    names = ["a", "b", "c", "lagrange"]  # a is off by less than lagrange's declared accuracy: a - lagrange passes
+    pairs = _pairs(names, {("a", "b"), ("a", "c")})
+    assert odd_one_out(pairs)["engine"] is None
+    verdict = odd_one_out(pairs, {"lagrange"})
+    assert verdict["engine"] == "a" and verdict["agreeing"] == ["b", "c"]
+    assert verdict["text"] == ("a disagrees with b and c, which agree among themselves (lagrange, judged at its own "
+                               "accuracy, set aside)")
+
+
 def _compare(capfd, tmp_path):
     out = tmp_path / "r.json"
     code = main(["compare", str(FIVEBAR), "--samples", "4", "--jobs", "1", "-o", str(out), "--force"])
