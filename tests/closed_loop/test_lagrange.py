@@ -129,3 +129,20 @@ def test_is_a_second_engine_for_masked_closures(mask):
     result = cross_check(mech, engines, 3, seed=0, tolerance=1e-9)
     assert result["passes"], result["pairs"]
     assert 0 < result["pairs"][0]["quantities"]["inverse_dynamics"]["relative"] <= lagrange.ACCURACY
+
+
+def test_at_rest_it_needs_no_line_along_the_velocity(monkeypatch):
+    """With every velocity zero (``--velocity 0``) the Christoffel terms vanish: only the lines along the
+    coordinates are assembled, and the forces (gravity, springs) and accelerations still agree."""
+    mech = load_for_comparison(FIXTURES / "closed_loop" / "fivebar.urdf")
+    s = sample(mech, 3, 2, 0.3, 0.0, 5.0)
+    assert not s.dq.any()
+    ref, eng = PinocchioEngine(mech), LagrangeEngine(mech)
+    calls = []
+    chart = eng._chart
+    monkeypatch.setattr(eng, "_chart", lambda *a: calls.append(1) or chart(*a))
+    tau = eng.inverse_dynamics(s.q, s.dq, s.ddq)
+    assert len(calls) == mech.ni * (2 + len(eng.offsets))  # the first look (2 points) and one line per coordinate
+    assert _relative(ref.inverse_dynamics(s.q, s.dq, s.ddq), tau) <= eng.capabilities.accuracy
+    ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.na])
+    assert np.abs(ddq - s.ddq).max() <= 1e-6 * np.abs(s.ddq).max()
