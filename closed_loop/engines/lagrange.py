@@ -17,35 +17,40 @@ translation alone is independent).
 **Energies.** With :math:`c_b, R_b` each body's centre of mass and rotation (mass :math:`m_b`,
 inertia :math:`I_b` about :math:`c_b` in body axes) and :math:`\Omega_b = (R_b^T \dot R_b)^\vee`,
 
-.. math::  T(s, \dot s) = \tfrac12 \sum_b \big(m_b |\dot c_b|^2 + \Omega_b^T I_b \Omega_b\big)
-           + \tfrac12 \sum_j \mathrm{armature}_j\, \dot q_j^2, \qquad
-           V(s) = -\sum_b m_b\, g \cdot c_b + \tfrac12 \sum_k k_k (q_k - q_{0,k})^2
+.. math::  T(s, \dot s) = \tfrac12 \sum_b \big(m_b |\dot c_b|^2 + \Omega_b^T I_b \Omega_b\big), \qquad
+           V(s) = -\sum_b m_b\, g \cdot c_b + \tfrac12 \sum_k k_k (q_k - q_{0,k})^2,
 
-(:math:`\dot q_j` a joint's own velocity: the rate of a 1-dof joint, a ball's or free joint's
-velocity in its own frame), and the Rayleigh function :math:`R = \tfrac12 \dot d^T D\,\dot d` of the
-dampers. Writing :math:`T = \tfrac12 \sum \nu^T W \nu` with the velocities
-:math:`\nu = A(s)\,\dot s` above (:math:`W` constant), Euler-Lagrange at :math:`s = 0`,
+and the Rayleigh function :math:`R = \tfrac12 \dot d^T D\,\dot d` of the dampers. Writing
+:math:`T = \tfrac12 \sum \nu^T W \nu` with the velocities :math:`\nu = A(s)\,\dot s` above (:math:`W`
+constant), Euler-Lagrange at :math:`s = 0`,
 :math:`\frac{d}{dt}\partial_{\dot s} T - \partial_s T + \partial_s V + \partial_{\dot s} R = \tau_i`:
 
-.. math::  \tilde M \ddot s + \Gamma(\dot s) + \nabla V + B^T D B\,\dot s = \tau_i, \qquad
-           \tilde M_{jk} = \nu_j^T W \nu_k, \qquad
+.. math::  \tilde M \ddot s + \Gamma(\dot s) + \nabla V + B^T D B\,\dot s + B^T \Lambda\,\dot v = \tau_i, \qquad
+           \tilde M_{jk} = \nu_j^T W \nu_k + (B^T \Lambda B)_{jk}, \qquad
            \Gamma_j = (\partial_u \nu_j)^T W \nu_u + \nu_j^T W\, \partial_u \nu_u - \nu_u^T W\, \partial_j \nu_u
 
 (:math:`u = \dot s`, :math:`\nu_j = A e_j`, :math:`\nu_u = A u`, :math:`B = \partial_s d`): the mass
 matrix is the quadratic form of :math:`T`, :math:`\Gamma` its Christoffel terms, the first two of
 :math:`\Gamma` the time derivative of the momentum :math:`\partial_{\dot s} T`, the third
-:math:`\partial_s T`. Inverse dynamics evaluates the left side; forward dynamics solves it for
-:math:`\ddot s` under :math:`\tau_i = [\tau_a; 0]`.
+:math:`\partial_s T`. The armature :math:`\Lambda` (diagonal, per joint velocity) is, as Pinocchio and
+MuJoCo define it, an inertia on each joint velocity's own rate, counted by its virtual work with the
+tree's acceleration along the chart :math:`\dot v = B \ddot s + \partial^2_u d` (for a 1-dof joint it is the energy :math:`\tfrac12 \Lambda_j \dot q_j^2`
+exactly; on a ball or free joint it has no gyroscopic term, which is that definition). Inverse dynamics
+evaluates the left side; forward dynamics solves it for :math:`\ddot s` under :math:`\tau_i = [\tau_a; 0]`.
 
 **Differences.** Every derivative of the placements comes from central differences of order
 :data:`ORDER` along straight lines of :math:`s` (:func:`stencil`): along each :math:`e_j` (first and
 second derivatives), along :math:`\hat u = u/|u|` and along :math:`\hat u + e_j`, whose second
 derivatives give the mixed ones, :math:`\partial_{\hat u}\partial_j = \tfrac12(\partial^2_{\hat u + e_j}
 - \partial^2_{\hat u} - \partial^2_j)`; :math:`\nabla V` is the difference of :math:`V` itself.
-That is :math:`(2 n_i + 1)\,` :data:`ORDER` assemblies per sample (:math:`n_i\,` :data:`ORDER` for the
-mass matrix alone). The step :data:`STEP` balances the truncation error against the assembly's
-rounding divided by :math:`h^2`; the accuracy reached (:data:`ACCURACY`) is declared in the
-engine's capabilities and measured by ``tests/closed_loop/test_lagrange.py``.
+The step along a line is :data:`STEP` divided by the largest rate of the tree's joints along it (a first
+look with the step :data:`PROBE`), so that no joint moves more than about :data:`STEP` per step; where the
+differences of order :data:`ORDER` and ``ORDER - 2`` on the same points differ by more than
+:data:`TRUNCATION`, the line is done again with half the step (at most :data:`HALVINGS` times). That is
+:math:`(2 n_i + 1)\,` :data:`ORDER` :math:`+ 2 n_i` assemblies per sample (:math:`n_i (` :data:`ORDER`
+:math:`+ 2)` for the mass matrix alone), kept between the calls on the same samples. The accuracy reached
+(:data:`ACCURACY`) is declared in the engine's capabilities and asserted on every fixture by
+``tests/closed_loop/test_lagrange.py``.
 """
 
 from __future__ import annotations
@@ -92,14 +97,31 @@ def _vee(A: np.ndarray) -> np.ndarray:
     return 0.5 * np.stack([A[..., 2, 1] - A[..., 1, 2], A[..., 0, 2] - A[..., 2, 0], A[..., 1, 0] - A[..., 0, 1]], -1)
 
 
-def _quat_matrix(x: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of unit quaternions x y z w (..., 4)."""
-    qx, qy, qz, qw = np.moveaxis(x, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)], -1),
-        np.stack([2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)], -1),
-        np.stack([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)], -1),
-    ], -2)
+def _tr(A: np.ndarray) -> np.ndarray:
+    return np.swapaxes(A, -1, -2)
+
+
+def _positions(x_j, x_ju=None, x_uu=None, u=None):
+    r"""The velocities :math:`\nu = \dot x` of positions ``x`` (world centres of mass, joint coordinates) from their
+    derivatives along e_j (n, ni, T, k), along e_j and u, and twice along u: (:math:`\nu_j`, :math:`\nu_u`,
+    :math:`\partial_u \nu_j`, :math:`\partial_j \nu_u`, :math:`\partial_u \nu_u`); ``u`` None: :math:`\nu_j` only."""
+    if u is None:
+        return x_j, None, None, None, None
+    return x_j, np.einsum("nj,nj...->n...", u, x_j), x_ju, x_ju, x_uu
+
+
+def _rotations(R0, Rj, Rju=None, Ruu=None, u=None):
+    r"""As :func:`_positions` for the angular velocities in their own axes :math:`\Omega = (R^T \dot R)^\vee` of
+    rotations ``R0`` (n, T, 3, 3) with derivatives ``Rj``, ``Rju`` (n, ni, T, 3, 3), ``Ruu`` (n, T, 3, 3):
+    :math:`\partial_u \Omega_j = (\partial_u R^T \partial_j R + R^T \partial_u \partial_j R)^\vee` and
+    :math:`\partial_j \Omega_u = (\partial_j R^T \partial_u R + R^T \partial_u \partial_j R)^\vee` differ: the
+    gyroscopic terms."""
+    om_j = _vee(_tr(R0)[:, None] @ Rj)
+    if u is None:
+        return om_j, None, None, None, None
+    Ru = np.einsum("nj,nj...->n...", u, Rj)
+    return (om_j, _vee(_tr(R0) @ Ru), _vee(_tr(Ru)[:, None] @ Rj + _tr(R0)[:, None] @ Rju),
+            _vee(_tr(Rj) @ Ru[:, None] + _tr(R0)[:, None] @ Rju), _vee(_tr(Ru) @ Ru + _tr(R0) @ Ruu))
 
 
 def _term(nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W):
@@ -115,11 +137,6 @@ def _term(nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W):
     return M, gamma
 
 
-def _diag(w: np.ndarray) -> np.ndarray:
-    """(T, k, k) diagonal matrices of the rows of ``w`` (T, k)."""
-    return np.einsum("tk,kl->tkl", w, np.eye(w.shape[1]))
-
-
 class LagrangeEngine:
     """Euler-Lagrange on the energies of ``mech`` in its independent coordinates (module docstring).
 
@@ -129,8 +146,6 @@ class LagrangeEngine:
     capabilities = Capabilities(True, True, True, False, False, accuracy=ACCURACY)
 
     def __init__(self, mech, order: int = ORDER, step: float = STEP):
-        from closed_loop.engines.protocol import EngineError
-
         self.mech, model = mech, mech.model
         self.model, self.data = model, model.createData()
         self.offsets, self.first, self.second = stencil(order)
@@ -144,40 +159,9 @@ class LagrangeEngine:
         springs = mech.springs
         self.spring_q, self.spring_k, self.spring_rest = springs.idx_q, springs.stiffness, springs.rest
         self.damping = np.array(mech.damping)
-        # armature: joint rates (1-dof and vector joints: rates of q; an unbounded revolute: of (cos, sin)), rotations
-        # of balls and free joints (their velocity in their own frame), translations of free joints (in their frame)
-        arm = np.asarray(model.armature, dtype=float).reshape(-1) if len(model.armature) == model.nv else np.zeros(model.nv)
-        rate_q, rate_w, frames, frame_w, moving, moving_w = [], [], [], [], [], []
-        for j in range(1, model.njoints):
-            jm = model.joints[j]
-            w = arm[jm.idx_v : jm.idx_v + jm.nv]
-            if not np.any(w):
-                continue
-            kind = jm.shortname()
-            if jm.nq == jm.nv:
-                rate_q += range(jm.idx_q, jm.idx_q + jm.nq)
-                rate_w += list(w)
-            elif jm.nq == 2 and jm.nv == 1:
-                rate_q += [jm.idx_q, jm.idx_q + 1]
-                rate_w += [w[0], w[0]]
-            elif kind == "JointModelSpherical":
-                frames.append(jm.idx_q)
-                frame_w.append(w)
-            elif kind == "JointModelFreeFlyer":
-                frames.append(jm.idx_q + 3)
-                frame_w.append(w[3:])
-                moving.append((jm.idx_q, len(frames) - 1))
-                moving_w.append(w[:3])
-            else:
-                raise EngineError(f"lagrange: armature on joint {model.names[j]!r} ({kind}) is not supported")
-        self.rate_q, self.rate_w = np.array(rate_q, dtype=int), np.array(rate_w, dtype=float)
-        self.frames, self.frame_w = np.array(frames, dtype=int), np.array(frame_w, dtype=float).reshape(-1, 3)
-        self.moving = np.array([m[0] for m in moving], dtype=int)
-        self.moving_frame = np.array([m[1] for m in moving], dtype=int)
-        self.moving_w = np.array(moving_w, dtype=float).reshape(-1, 3)
-        nb, nf, nm = len(self.bodies), len(self.frames), len(self.moving)
-        self.layout = {"c": (nb, 3), "R": (nb, 3, 3), "x": (self.rate_q.size,), "F": (nf, 3, 3), "p": (nm, 3),
-                       "V": (), "d": (model.nv,)}
+        arm = np.asarray(model.armature, dtype=float).reshape(-1)
+        self.armature = arm if arm.size == model.nv else np.zeros(model.nv)
+        self.layout = {"c": (len(self.bodies), 3), "R": (len(self.bodies), 3, 3), "V": (), "d": (model.nv,)}
         self._geometry_cache: tuple | None = None
         self._motion_cache: tuple | None = None
 
@@ -220,9 +204,7 @@ class LagrangeEngine:
         if self.spring_q.size:
             stretch = Q[:, self.spring_q] - self.spring_rest
             V = V + 0.5 * np.einsum("k,nk->n", self.spring_k, stretch * stretch)
-        F = _quat_matrix(Q[:, self.frames[:, None] + np.arange(4)]) if self.frames.size else np.empty((n, 0, 3, 3))
-        parts = {"c": c, "R": R, "x": Q[:, self.rate_q], "F": F, "p": Q[:, self.moving[:, None] + np.arange(3)],
-                 "V": V, "d": d}
+        parts = {"c": c, "R": R, "V": V, "d": d}
         return np.concatenate([parts[key].reshape(n, -1) for key in self.layout], axis=1)
 
     def _split(self, flat: np.ndarray) -> dict[str, np.ndarray]:
@@ -296,51 +278,24 @@ class LagrangeEngine:
         return self._reduced(self._split(base), self._split(D1))[0]
 
     def _reduced(self, f0, fj, u=None, fju=None, fuu=None):
-        r"""(:math:`\tilde M` (n, ni, ni), :math:`\Gamma(u)` (n, ni) or None) from the features' derivatives."""
-        tr = lambda A: np.swapaxes(A, -1, -2)  # noqa: E731
+        r""":math:`\tilde M` (n, ni, ni) and :math:`\Gamma(u)` (n, ni) (None without ``u``) from the features at the
+        samples ``f0``, along e_j ``fj`` and, with a velocity ``u``, along e_j and u ``fju`` and twice along u ``fuu``
+        (split, :meth:`_split`): the sum of :func:`_term` over every kind of velocity of the kinetic energy."""
+        at = lambda f, key: None if f is None else f[key]  # noqa: E731
+        kinds = [(_positions(fj["c"], at(fju, "c"), at(fuu, "c"), u), np.einsum("b,xy->bxy", self.mass, np.eye(3))),
+                 (_rotations(f0["R"], fj["R"], at(fju, "R"), at(fuu, "R"), u), self.inertia)]
         n, ni = fj["c"].shape[:2]
-        M = np.zeros((n, ni, ni))
-        gamma = None if u is None else np.zeros((n, ni))
-        lin = lambda a: None if u is None else np.einsum("nj,nj...->n...", u, a)  # noqa: E731
-        # bodies: centre of mass in the world, rotation (body angular velocity)
-        c_j = fj["c"]
-        terms = [(c_j, lin(c_j), None if u is None else fju["c"], None if u is None else fju["c"],
-                  None if u is None else fuu["c"], np.einsum("b,xy->bxy", self.mass, np.eye(3)))]
-        # joint rates with armature
-        x_j = fj["x"][:, :, None, :]
-        terms.append((x_j, lin(x_j), None if u is None else fju["x"][:, :, None, :],
-                      None if u is None else fju["x"][:, :, None, :], None if u is None else fuu["x"][:, None, :],
-                      _diag(self.rate_w[None, :])))
-        part = lambda f, key: None if f is None else f[key]  # noqa: E731
-        for R0, Rj, Ru, Rju, Ruu, W in ((f0["R"], fj["R"], lin(fj["R"]), part(fju, "R"), part(fuu, "R"), self.inertia),
-                                        (f0["F"], fj["F"], lin(fj["F"]), part(fju, "F"), part(fuu, "F"),
-                                         _diag(self.frame_w))):
-            Om_j = _vee(tr(R0)[:, None] @ Rj)
-            if u is None:
-                terms.append((Om_j, None, None, None, None, W))
-                continue
-            terms.append((Om_j, _vee(tr(R0) @ Ru), _vee(tr(Ru)[:, None] @ Rj + tr(R0)[:, None] @ Rju),
-                          _vee(tr(Rj) @ Ru[:, None] + tr(R0)[:, None] @ Rju), _vee(tr(Ru) @ Ru + tr(R0) @ Ruu), W))
-        if self.moving.size:  # a free joint's translation in its own frame
-            F0, Fj = f0["F"][:, self.moving_frame], fj["F"][:, :, self.moving_frame]
-            p_j = np.einsum("ntyx,nity->nitx", F0, fj["p"])
-            if u is None:
-                terms.append((p_j, None, None, None, None, _diag(self.moving_w)))
-            else:
-                Fu = lin(Fj)
-                pu, pju, puu = lin(fj["p"]), fju["p"], fuu["p"]
-                terms.append((p_j, np.einsum("ntyx,nty->ntx", F0, pu),
-                              np.einsum("ntyx,nity->nitx", Fu, fj["p"]) + np.einsum("ntyx,nity->nitx", F0, pju),
-                              np.einsum("nityx,nty->nitx", Fj, pu) + np.einsum("ntyx,nity->nitx", F0, pju),
-                              np.einsum("ntyx,nty->ntx", Fu, pu) + np.einsum("ntyx,nty->ntx", F0, puu),
-                              _diag(self.moving_w)))
-        for nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W in terms:
-            if nu_j.shape[2] == 0 or nu_j.shape[3] == 0:
-                continue
-            m, g = _term(nu_j, nu_u, du_nu_j, dj_nu_u, du_nu_u, W)
-            M += m
-            if gamma is not None:
-                gamma += g
+        # the armature: an inertia on each joint velocity, by its virtual work (B: the tree's velocity per unit rate,
+        # the tree's acceleration B s'' + d_uu along the chart)
+        B = fj["d"]
+        M = np.einsum("njv,v,nkv->njk", B, self.armature, B)
+        gamma = None if u is None else np.einsum("njv,v,nv->nj", B, self.armature, fuu["d"])
+        for velocities, W in kinds:
+            if velocities[0].shape[2] and velocities[0].shape[3]:
+                m, g = _term(*velocities, W)
+                M += m
+                if gamma is not None:
+                    gamma += g
         return M, gamma
 
     def _motion(self, q: np.ndarray, dq: np.ndarray):

@@ -146,3 +146,17 @@ def test_at_rest_it_needs_no_line_along_the_velocity(monkeypatch):
     assert _relative(ref.inverse_dynamics(s.q, s.dq, s.ddq), tau) <= eng.capabilities.accuracy
     ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.na])
     assert np.abs(ddq - s.ddq).max() <= 1e-6 * np.abs(s.ddq).max()
+
+
+@pytest.mark.parametrize("model", ["closed_loop/floating.urdf", "mjcf/ball_rod.xml", "mjcf/pinned_free.xml"])
+def test_armature_on_every_kind_of_joint(model):
+    """Armature on every velocity (a free joint's translation and rotation, a ball, 1-dof joints): the kinetic
+    energy of each joint's own velocity, as Pinocchio adds it to the mass matrix's diagonal."""
+    mech = load_for_comparison(FIXTURES / model)
+    kinds = {mech.model.joints[j].shortname() for j in range(1, mech.model.njoints)}
+    assert kinds & {"JointModelFreeFlyer", "JointModelSpherical"}, kinds
+    mech.model.armature = np.random.default_rng(0).uniform(0.01, 0.1, mech.model.nv)
+    s = sample(mech, 2, 0, 0.3, 1.0, 5.0)
+    ref, eng = PinocchioEngine(mech), LagrangeEngine(mech)
+    assert _relative(ref.mass_matrix(s.q), eng.mass_matrix(s.q)) <= eng.capabilities.accuracy
+    assert _relative(ref.inverse_dynamics(s.q, s.dq, s.ddq), eng.inverse_dynamics(s.q, s.dq, s.ddq)) <= eng.capabilities.accuracy
