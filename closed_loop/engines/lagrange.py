@@ -46,7 +46,8 @@ derivatives give the mixed ones, :math:`\partial_{\hat u}\partial_j = \tfrac12(\
 The step along a line is :data:`STEP` divided by the largest rate of the tree's joints along it (a first
 look with the step :data:`PROBE`), so that no joint moves more than about :data:`STEP` per step; where the
 differences of order :data:`ORDER` and ``ORDER - 2`` on the same points differ by more than
-:data:`TRUNCATION`, the line is done again with half the step (at most :data:`HALVINGS` times). That is
+:data:`TRUNCATION`, or where a point of the line cannot be assembled (it leaves the workspace), the line
+is done again with half the step (at most :data:`HALVINGS` times). That is
 :math:`(2 n_i + 1)\,` :data:`ORDER` :math:`+ 2 n_i` assemblies per sample (:math:`n_i (` :data:`ORDER`
 :math:`+ 2)` for the mass matrix alone), kept between the calls on the same samples. The accuracy reached
 (:data:`ACCURACY`) is declared in the engine's capabilities and asserted on every fixture by
@@ -59,11 +60,12 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.engines.protocol import Capabilities
+from closed_loop.errors import AssemblyError
 
 #: order of the central differences (points per line: ORDER, the centre aside)
 ORDER = 8
 #: step along a line of independent coordinates (m or rad)
-STEP = 4e-3
+STEP = 8e-3
 #: the relative accuracy the differences reach on every fixture and published model (measured, with margin)
 ACCURACY = 1e-8
 #: the step of the first look at the tree's rates along each independent coordinate (m or rad), which sets the steps
@@ -71,7 +73,7 @@ PROBE = 1e-5
 #: the relative difference of the two orders of differences above which a line is done again with half the step
 TRUNCATION = 1e-8
 #: how many times at most
-HALVINGS = 2
+HALVINGS = 3
 
 
 def stencil(order: int = ORDER) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,11 +172,13 @@ class LagrangeEngine:
         """The samples assembled one by one from the reference, on its branch (as every engine assembles them)."""
         return np.array([self.mech.assemble_independent(q[k : k + 1])[0] for k in range(len(q))])
 
-    def _chart(self, centres: np.ndarray, directions: np.ndarray, t: np.ndarray, B: np.ndarray | None) -> np.ndarray:
+    def _chart(self, centres: np.ndarray, directions: np.ndarray, t: np.ndarray, B: np.ndarray | None,
+               failed: dict | None = None) -> np.ndarray:
         r"""Configurations (n, nq) at chart coordinates :math:`s = t_k` ``directions`` (n, ni) around ``centres``.
 
         The independent positions are those of :math:`q^* \oplus S_i^T s`; the assembly starts from the first-order
-        prediction :math:`q^* \oplus B s` when ``B`` (n, ni, nv), the tree's velocity per unit rate, is known."""
+        prediction :math:`q^* \oplus B s` when ``B`` (n, ni, nv), the tree's velocity per unit rate, is known. With
+        ``failed``, a sample the assembly cannot close there is recorded in it (sample: error) and kept at its centre."""
         mech, model = self.mech, self.model
         out = np.empty_like(centres)
         v = np.zeros(model.nv)
@@ -183,7 +187,13 @@ class LagrangeEngine:
             v[mech.ind_v] = s
             independent = mech.independent_positions(pin.integrate(model, centres[k], v))
             start = pin.integrate(model, centres[k], v if B is None else s.dot(B[k]))
-            out[k] = mech.assemble_from(independent, start, k).q
+            try:
+                out[k] = mech.assemble_from(independent, start, k).q
+            except AssemblyError as exc:
+                if failed is None:
+                    raise
+                failed.setdefault(k, exc)
+                out[k] = centres[k]
         return out
 
     def _features(self, Q: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -220,12 +230,14 @@ class LagrangeEngine:
         """(first, second) derivatives (n, width) of the features along the chart lines ``s = t directions`` (n, ni),
         step ``steps`` (n,) per sample. Where the differences of order :data:`ORDER` and ``ORDER - 2`` on the same
         points differ by more than :data:`TRUNCATION` of the derivative (the step is too long for the curvature
-        there, as near a singular closure), the sample is done again with half the step, up to ``halvings`` times."""
+        there, as near a singular closure), or where a point cannot be assembled (the line leaves the workspace), the
+        sample is done again with half the step, up to ``halvings`` times."""
         k, a, b = self.offsets, self.first, self.second
         inner = np.abs(k) < k.max()
         _, a_low, b_low = stencil(len(k) - 2)
         h = steps[:, None]
-        f = np.array([self._features(self._chart(centres, directions, x * steps, B), centres) for x in k])
+        failed: dict = {}
+        f = np.array([self._features(self._chart(centres, directions, x * steps, B, failed), centres) for x in k])
         second = np.einsum("k,knw->nw", b, f - base) / h**2
         worst = np.abs(second - np.einsum("k,knw->nw", b_low, f[inner] - base) / h**2).max(1)
         worst = worst / np.maximum(np.abs(second).max(1), 1e-300)
@@ -234,6 +246,9 @@ class LagrangeEngine:
             first = np.einsum("k,knw->nw", a, f) / h
             low = np.abs(first - np.einsum("k,knw->nw", a_low, f[inner]) / h).max(1)
             worst = np.maximum(worst, low / np.maximum(np.abs(first).max(1), 1e-300))
+        worst[list(failed)] = np.inf
+        if failed and not halvings:
+            raise failed[min(failed)]
         redo = np.flatnonzero(worst > TRUNCATION)
         if halvings and redo.size:
             f1, f2 = self._line(centres[redo], base[redo], directions[redo], steps[redo] / 2, None if B is None

@@ -82,18 +82,24 @@ def test_is_a_computation_of_its_own(monkeypatch):
     assert _relative(M, eng.mass_matrix(s.q)) <= eng.capabilities.accuracy
 
 
-def test_the_steps_follow_the_tree_s_rates_and_halve_where_the_curvature_asks(monkeypatch):
+def test_the_steps_halve_where_the_curvature_asks_or_a_line_leaves_the_workspace(monkeypatch):
+    """The leg's sample 2 is near the edge of its knee four-bar's workspace: at the full step a line leaves it (the
+    assembly fails) and at half of it the truncation shows; halving the step where the two orders of differences
+    disagree, or where a point cannot be assembled, brings it within the declared accuracy."""
+    from closed_loop.errors import AssemblyError
+
     mech = load_for_comparison(FIXTURES / "closed_loop" / "leg.urdf")
     s = sample(mech, 4, 0, 0.3, 1.0, 5.0)
-    ref = PinocchioEngine(mech)
-    tau = ref.inverse_dynamics(s.q, s.dq, s.ddq)
+    tau = PinocchioEngine(mech).inverse_dynamics(s.q, s.dq, s.ddq)
     errors = {}
-    for halvings in (0, lagrange.HALVINGS):
-        monkeypatch.setattr(lagrange, "HALVINGS", halvings)
+    for step, halvings in ((lagrange.STEP, 0), (lagrange.STEP / 2, 0), (lagrange.STEP, lagrange.HALVINGS)):
         monkeypatch.setattr(LagrangeEngine._line, "__defaults__", (False, halvings))
-        errors[halvings] = _relative(tau, LagrangeEngine(mech).inverse_dynamics(s.q, s.dq, s.ddq))
-    assert errors[lagrange.HALVINGS] <= lagrange.ACCURACY
-    assert errors[lagrange.HALVINGS] <= errors[0]
+        try:
+            errors[step, halvings] = _relative(tau, LagrangeEngine(mech, step=step).inverse_dynamics(s.q, s.dq, s.ddq))
+        except AssemblyError:
+            errors[step, halvings] = None
+    assert errors[lagrange.STEP, 0] is None
+    assert errors[lagrange.STEP, lagrange.HALVINGS] <= lagrange.ACCURACY < errors[lagrange.STEP / 2, 0]
 
 
 def test_catches_the_one_percent_off_five_bar_on_its_own(capfd, tmp_path):
