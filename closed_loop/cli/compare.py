@@ -139,8 +139,10 @@ def summary(result: dict) -> str:
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
         lines += not_compared_lines(pair)
     odd = result.get("odd_one_out")
-    lines.append("passes" if result["passes"] else
-                 f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}")
+    left_out = sorted(result["skipped_engines"])
+    without = f" (without {', '.join(left_out)}: left out, see above)" if left_out else ""
+    lines.append(("passes" if result["passes"] else
+                  f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}") + without)
     return "\n".join(lines) + "\n"
 
 

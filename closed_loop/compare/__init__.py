@@ -183,7 +183,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
         "odd_one_out": odd_one_out(pairs, {n for n, a in zip(names, accuracies) if a > tolerance}),
-        "notes": notes(mech),
+        "notes": notes(mech) + [e.note for e in engines if getattr(e, "note", None)],
     }
     if keep_values:
         out["_values"] = dict(zip(names, values))
