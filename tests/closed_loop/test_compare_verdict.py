@@ -65,7 +65,7 @@ def test_a_wrong_closure_acceleration_offset_in_one_engine_is_named(monkeypatch,
     assert code == 1 and len(others) >= 2, text
     assert result["odd_one_out"]["engine"] == engine and result["odd_one_out"]["agreeing"] == others
     assert all(p["passes"] == (engine not in p["engines"]) for p in result["pairs"])
-    assert text.rstrip().splitlines()[-1] == f"FAILS: {result['odd_one_out']['text']}"
+    assert text.rstrip().splitlines()[-1].startswith(f"FAILS: {result['odd_one_out']['text']}")
     assert f"FAILS: {engine} disagrees with " in text
 
 

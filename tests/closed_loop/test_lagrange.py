@@ -21,7 +21,7 @@ FIXTURES = ROOT / "tests" / "fixtures"
 MODELS = sorted(
     [f"closed_loop/{p.name}" for p in (FIXTURES / "closed_loop").iterdir() if p.suffix in (".urdf", ".xml")]
     + [f"mjcf/{p.name}" for p in (FIXTURES / "mjcf").glob("*.xml") if p.name != "defaults_part.xml"]
-    + ["mjcf/arm.urdf"]
+    + ["mjcf/arm.urdf", "mjcf/rewrites.urdf"]
 )
 EXAMPLE = ROOT / "examples" / "fivebar_closed_form.py"
 
