@@ -124,7 +124,8 @@ def _paragraph(pair: str, engines: Sequence[str], key: str, q: dict[str, Any], t
     limit = float(q.get("tolerance", tolerance))
     out = [f"{pair}: {QUANTITY_NAMES.get(key, key.replace('_', ' '))} {figure:.2e} {how} > {limit:g}"]
     if q.get("judged") == "force_equivalent":
-        out[0] += f" (accelerations {float(q['relative']):.2e} relative)"
+        acc = q.get("acceleration_relative")
+        out[0] += (" (accelerations zero to rounding)" if acc is None else f" (accelerations {float(acc):.2e} relative)")
     worst = q.get("worst")
     if worst:
         a_name, b_name = engines

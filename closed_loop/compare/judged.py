@@ -49,10 +49,16 @@ def judged(pairs: list[dict[str, Any]], offers: dict[str, tuple[str, ...]], keys
         pair["not_compared"] = missing
 
 
+#: the quantities whose absence a pair's output line says (the dependent positions and the closure residual are
+#: the assembly's, which several engines share: their absence is in the JSON only)
+SAID = ("inverse_dynamics", "forward_dynamics", "mass_matrix")
+
+
 def not_compared_lines(pair: dict[str, Any]) -> list[str]:
-    """The output lines of a pair's ``"not_compared"``: the quantities grouped by the engines lacking them."""
+    """The output lines of a pair's ``"not_compared"`` dynamics (:data:`SAID`), grouped by the engines lacking them."""
     groups: dict[tuple[str, ...], list[str]] = {}
-    for entry in pair.get("not_compared", {}).values():
-        groups.setdefault(tuple(entry["not_provided_by"]), []).append(entry["name"])
+    for key, entry in pair.get("not_compared", {}).items():
+        if key in SAID:
+            groups.setdefault(tuple(entry["not_provided_by"]), []).append(entry["name"])
     return [f"  not compared: {', '.join(names)} ({' and '.join(by)} {'does' if len(by) == 1 else 'do'} not provide "
             f"{'it' if len(names) == 1 else 'them'})" for by, names in groups.items()]

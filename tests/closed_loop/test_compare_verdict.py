@@ -112,5 +112,5 @@ def test_a_user_model_with_only_inverse_dynamics_says_what_was_not_compared(capf
     assert list(pair["quantities"]) == ["inverse_dynamics"]
     assert pair["not_compared"]["forward_dynamics"] == {"name": "forward dynamics", "not_provided_by": [f"{model}:model"]}
     assert set(pair["not_compared"]) == {"forward_dynamics", "mass_matrix", "dependent_positions", "closure_residual"}
-    assert (f"  not compared: forward dynamics, reduced mass matrix, dependent positions (bodies' centres of mass and "
-            f"inertia), closure residual ({model}:model does not provide them)") in text
+    assert f"  not compared: forward dynamics, reduced mass matrix ({model}:model does not provide them)" in text
+    assert "not compared: dependent" not in text  # the assembly's quantities: in the JSON only
