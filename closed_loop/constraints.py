@@ -28,6 +28,10 @@ Pinocchio's arithmetic. :class:`ConstraintStack` therefore
 The containers are filled once and never appended to afterwards (appending could
 move the objects the references point into).
 
+**Couplings** (:mod:`.couplings`, rows in joint space) are no Pinocchio constraint: their rows come
+after the anchor constraints' stacked rows, from one vectorized :class:`~.couplings.CouplingSet`, and the
+selection puts every row back in the order of the closures.
+
 **Numerically over-constrained closures** (rows dependent at the reference only to within the rank
 tolerance, e.g. CAD axes that meet to 1e-7 m; :meth:`project`): a fixed subset of rows, chosen at the
 reference, can become ill-conditioned elsewhere, and the answer would depend on which rows were
@@ -49,14 +53,15 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.closures import AnchorConstraint
+from closed_loop.couplings import Coupling, CouplingSet
 
 
 class ConstraintStack:
-    """The anchor constraints of ``built`` on ``model``, evaluated on the shared ``data``.
+    """The anchor constraints and couplings of ``built`` on ``model``, evaluated on the shared ``data``.
 
     ``built`` holds, per closure, its anchor constraints and the indices of its rows
-    among their stacked rows (:meth:`~closed_loop.closures._Closure.build`). The stack
+    among their stacked rows (:meth:`~closed_loop.closures._Closure.build`), or a
+    :class:`~closed_loop.couplings.Coupling` (one row). The stack
     exposes the closures' rows (``nc`` of them, all closures in order) and, after
     :meth:`keep`, the subset of independent rows the mechanism works with.
 
@@ -68,17 +73,27 @@ class ConstraintStack:
         Closure rows (after the masks).
     """
 
-    def __init__(self, model: pin.Model, data: pin.Data, built: Sequence[tuple[Sequence[AnchorConstraint], np.ndarray]]):
+    def __init__(self, model: pin.Model, data: pin.Data, built: Sequence):
         self.model, self.data = model, data
         self._generic_models = pin.StdVec_ConstraintModel()
-        select, offset = [], 0
-        for cms, rows in built:
+        select, offset, coupling_at = [], 0, []
+        for item in built:
+            if isinstance(item, Coupling):  # a joint-space row, evaluated by the CouplingSet (after the anchors)
+                coupling_at.append(len(select))
+                select.append(-1)
+                continue
+            cms, rows = item
             size = 0
             for cm in cms:
                 self._generic_models.append(pin.ConstraintModel(cm))
                 size += 6 if isinstance(cm, pin.FrameAnchorConstraintModel) else 3
             select += list(offset + np.asarray(rows, dtype=int))
             offset += size
+        couplings = [item for item in built if isinstance(item, Coupling)]
+        self.couplings = CouplingSet(model, couplings) if couplings else None
+        for k, at in enumerate(coupling_at):
+            select[at] = offset + k
+        self.n_anchor_rows = offset  # stacked rows of the anchor constraints (before their masks)
         self._generic_datas = pin.StdVec_ConstraintData()
         for gm in self._generic_models:
             self._generic_datas.append(gm.createData())
@@ -90,9 +105,11 @@ class ConstraintStack:
         self._acceleration_views = tuple(cd.constraint_acceleration_error for cd in self.datas)
         self._select = np.array(select, dtype=int)
         self.nc = len(select)
-        self._all = None if self.nc == offset else self._select  # None: every stacked row is a closure row
+        raw = offset + len(couplings)
+        identity = self.nc == raw and np.array_equal(self._select, np.arange(raw))
+        self._all = None if identity else self._select  # None: every stacked row is a closure row, in order
         self._kept = self._all
-        self.unmasked = self._all is None  # every row of every anchor constraint is a closure row
+        self.unmasked = self._all is None and self.couplings is None  # only unmasked anchor constraints
         self._empty_jacobian = np.zeros((0, model.nv))
         self._zero_a = np.zeros(model.nv)
         self._reference_rows: np.ndarray | None = None  # E_k (nc, r) when projecting (see project)
@@ -150,20 +167,43 @@ class ConstraintStack:
     def _evaluate(self, q: np.ndarray, select: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if not self.nc:
             return np.zeros(0), self._empty_jacobian.copy()
-        pin.computeJointJacobians(self.model, self.data, q)
-        self._calc()
-        e = np.concatenate(self._position_views)
-        J = self._jacobian()
+        e, J = self._raw_position(q)
         if select is not None:
             return e[select], J[select]
         return e, J
 
     def _position_unselected(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.couplings is not None:
+            return self._raw_position(q)
         pin.computeJointJacobians(self.model, self.data, q)
         for calc, cd in self._calls:
             calc(self.model, self.data, cd)
         e = np.concatenate(self._position_views)
         return e, self._jacobian()
+
+    def _raw_position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(e, J) of every stacked row: the anchor constraints' (before their masks), then the couplings'."""
+        parts = []
+        if self._calls:
+            pin.computeJointJacobians(self.model, self.data, q)
+            self._calc()
+            parts.append((np.concatenate(self._position_views), self._jacobian()))
+        if self.couplings is not None:
+            parts.append(self.couplings.position(q))
+        if len(parts) == 1:
+            return parts[0]
+        return np.concatenate([p[0] for p in parts]), np.vstack([p[1] for p in parts])
+
+    def _raw_bias(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The acceleration residuals at a = 0 of every stacked row, as parts to concatenate."""
+        parts: tuple[np.ndarray, ...] = ()
+        if self._calls:
+            pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
+            self._calc()
+            parts = self._acceleration_views
+        if self.couplings is not None:
+            parts = (*parts, self.couplings.bias(q, v))
+        return parts
 
     def _jacobian(self) -> np.ndarray:
         """The closure Jacobian (nc, nv) (eigenpy returns a vector for a single row or a single velocity)."""
@@ -187,16 +227,13 @@ class ConstraintStack:
         if not self.nc:
             return np.zeros(0) if head is None else np.array(head, dtype=float)
         U = self.row_basis(q)  # before the kinematics of (q, v): it evaluates the positions at q
-        pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
-        self._calc()
+        parts = self._raw_bias(q, v)
         if U is not None:
-            b = U.T.dot(np.concatenate(self._acceleration_views)[self._all] if self._all is not None
-                        else np.concatenate(self._acceleration_views))
+            b = U.T.dot(np.concatenate(parts)[self._all] if self._all is not None else np.concatenate(parts))
             return b if head is None else np.concatenate((head, b))
         if self._kept is None:
-            parts = self._acceleration_views if head is None else (head, *self._acceleration_views)
-            return np.concatenate(parts)
-        b = np.concatenate(self._acceleration_views)[self._kept]
+            return np.concatenate(parts if head is None else (head, *parts))
+        b = np.concatenate(parts)[self._kept]
         return b if head is None else np.concatenate((head, b))
 
     def residuals(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -204,10 +241,15 @@ class ConstraintStack:
         out = np.zeros((3, self.nc))
         if not self.nc:
             return out
-        pin.forwardKinematics(self.model, self.data, q, v, a)
-        pin.computeJointJacobians(self.model, self.data, q)
-        self._calc()
-        for level, views in enumerate((self._position_views, self._velocity_views, self._acceleration_views)):
-            x = np.concatenate(views)
-            out[level] = x if self._all is None else x[self._all]
+        levels = []
+        if self._calls:
+            pin.forwardKinematics(self.model, self.data, q, v, a)
+            pin.computeJointJacobians(self.model, self.data, q)
+            self._calc()
+            levels.append(np.array([np.concatenate(views) for views in
+                                    (self._position_views, self._velocity_views, self._acceleration_views)]))
+        if self.couplings is not None:
+            levels.append(self.couplings.residuals(q, v, a))
+        x = np.concatenate(levels, axis=1)
+        out[:] = x if self._all is None else x[:, self._all]
         return out

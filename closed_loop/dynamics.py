@@ -79,7 +79,8 @@ def inverse_dynamics(
     ddqa_f = flatten_like(ddqa, ni, lead, "independent accelerations")
     model, data, rnea = mech.physics.model, mech.physics.data, pin.rnea
     springs, damping = mech.physics.springs, mech.physics.damping
-    spring_matrix = springs.matrix if springs.idx_v.size else None
+    spring_matrix = springs.matrix if springs.idx_v.size or springs.tendon_springs else None
+    tendon_damping = springs.damping_matrix
     damped = mech.physics.damped
     n = qa_f.shape[0]
     # per sample [tau_i; -lambda], the solution of K^T x = tau_tree (see .linalg); split after the loop
@@ -102,6 +103,8 @@ def inverse_dynamics(
                 tau -= springs.offset
         if damped:
             tau += damping * v
+        if tendon_damping is not None:
+            tau += tendon_damping.dot(v)
         if kkt is None:
             out[k] = system.inverse.T.dot(tau)
         else:
@@ -130,6 +133,8 @@ def applied_forces(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndar
         tau += springs.offset
     if mech.physics.damped:
         tau -= mech.physics.damping * v
+    if springs.damping_matrix is not None:  # fixed tendons' dampers
+        tau -= springs.damping_matrix.dot(v)
     tau[mech.split.act_v] += tau_a
     return tau
 

@@ -35,6 +35,7 @@ import pinocchio as pin
 from closed_loop import assembly, coordinates, dynamics, reference, residuals, structure, tangent
 from closed_loop.closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from closed_loop.constraints import ConstraintStack
+from closed_loop.couplings import Coupling
 from closed_loop.errors import AssemblyError, FreeJointError, MechanismError
 from closed_loop.linalg import ClosureLayout
 from closed_loop.protocol import Numerics, Physics, Split
@@ -51,11 +52,14 @@ class ClosedLoopMechanism:
         The cut-open tree (copied; the copy's gravity is set from ``gravity``; its ``damping``
         (nv,) is used as viscous damping unless ``dampers`` name the joint).
     closures:
-        :class:`PointClosure` / :class:`FrameClosure` / :class:`MaskedClosure` (frame names of ``model``).
+        :class:`PointClosure` / :class:`FrameClosure` / :class:`MaskedClosure` (frame names of ``model``),
+        :class:`~closed_loop.couplings.Coupling` (joint-space rows: gears, mimic joints, tendon equalities).
     actuated_joints:
         Names of the joints whose coordinates the actuators impose (``nq = nv`` each); may be empty.
     springs, dampers:
         :class:`JointSpring` (N/m or N m/rad) and :class:`JointDamper` (N s/m or N m s/rad) declarations.
+    tendons:
+        :class:`~closed_loop.tendons.FixedTendon` (lengths of 1-dof joints with a spring and a damper on them).
     independent_joints:
         Unactuated joints to take as independent coordinates where the closures leave a choice
         (e.g. which revolute of a ball-ended rod carries its free spin); default: chosen by pivoted QR.
@@ -108,6 +112,7 @@ class ClosedLoopMechanism:
         gravity: Sequence[float] | np.ndarray | None = None,
         *,
         dampers: Sequence[JointDamper] = (),
+        tendons: Sequence = (),
         independent_joints: Sequence[str] = (),
         q_reference: np.ndarray | None = None,
         tolerance: float = 1e-13,
@@ -131,14 +136,16 @@ class ClosedLoopMechanism:
             if not (isinstance(value, (int, float)) and value > 0 and np.isfinite(value)):
                 raise MechanismError(f"{name} must be a positive number, got {value!r}")
         self.closures: tuple[Closure, ...] = tuple(closures)
+        self.notices: tuple[str, ...] = ()  # what the loader read and left out (one line each; the CLI prints them)
         for c in self.closures:
-            if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure)):
-                raise MechanismError(f"closure {c!r} is not a PointClosure, FrameClosure or MaskedClosure")
+            if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure, Coupling)):
+                raise MechanismError(f"closure {c!r} is not a PointClosure, FrameClosure, MaskedClosure or Coupling")
         stack = ConstraintStack(model, data, [c.build(model) for c in self.closures])
-        spring_set = SpringSet(model, springs)
-        self.dampers = tuple(dampers)
+        spring_set = SpringSet(model, springs, tendons)
+        self.dampers, self.tendons = tuple(dampers), spring_set.tendons
         damping = _damping(model, damping_vector(model, self.dampers))
         self.physics = Physics(model, data, stack, spring_set, damping, bool(np.any(damping)))
+        self._tendon_damped = spring_set.damping_matrix is not None
         act_v = self._build_actuation(actuated_joints)
         self.numerics = Numerics(float(tolerance), int(max_iterations), float(rcond_min), float(rank_rtol),
                                  float(redundant_tolerance), self._row_scale(float(tolerance)), None,
@@ -236,7 +243,8 @@ class ClosedLoopMechanism:
     data = property(attrgetter("physics.data"), doc="The Pinocchio data every operation re-uses.")
     stack = property(attrgetter("physics.stack"), doc="The closures' kernels (:mod:`.constraints`).")
     springs = property(attrgetter("physics.springs"), doc="The springs (``springs.springs``: the declarations).")
-    damped = property(attrgetter("physics.damped"), doc="Whether any viscous damping is non-zero.")
+    damped = property(lambda self: self.physics.damped or self._tendon_damped,
+                      doc="Whether any viscous damping (of a joint or a tendon) is non-zero.")
     nq = property(attrgetter("split.nq"), doc="Configuration size of the tree.")
     nv = property(attrgetter("split.nv"), doc="Velocity size of the tree.")
     na = property(attrgetter("split.na"), doc="Actuated velocities.")
@@ -387,20 +395,25 @@ class ClosedLoopMechanism:
             "actuated": list(self.actuated_joints),
             "independent": list(self.independent_coordinates),
             "free": list(self.free_joints),
-            "closures": [{"type": c.kind, "frame_a": c.frame_a, "frame_b": c.frame_b, "mask": list(c.mask)}
+            "closures": [c.describe() if isinstance(c, Coupling) else
+                         {"type": c.kind, "frame_a": c.frame_a, "frame_b": c.frame_b, "mask": list(c.mask)}
                          for c in self.closures],
             "closure_rows": self.nc,
             "rank": self.rank,
             "redundant_rows": self.nc - self.rank,
             "residual_at_reference": self.residual_at_reference,
             "gravity": m.gravity.linear.tolist(),
+            "tendons": [{"name": t.name, "length": [list(x) for x in t.length], "stiffness": t.stiffness,
+                         "damping": t.damping, "springlength": t.springlength} for t in self.tendons],
+            "notices": list(self.notices),
             "springs": [{"joint": s.joint, "stiffness": s.stiffness, "rest": s.rest} for s in self.springs.springs],
             "damping": {m.names[j]: self.damping[m.joints[j].idx_v] for j in range(1, m.njoints)
                         if m.joints[j].nv == 1 and self.damping[m.joints[j].idx_v]},
         }
 
     def __repr__(self) -> str:
-        kinds = ", ".join(f"{c.kind} {c.frame_a}-{c.frame_b}" for c in self.closures)
+        kinds = ", ".join(f"coupling {c.name}" if isinstance(c, Coupling) else f"{c.kind} {c.frame_a}-{c.frame_b}"
+                          for c in self.closures)
         return (
             f"ClosedLoopMechanism(nq={self.nq}, nv={self.nv}, actuated={list(self.actuated_joints)}, "
             f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.rank}, springs={len(self.springs.springs)})"

@@ -26,12 +26,15 @@ compiled ``mjModel``:
   where the file leaves it out; site frames for site equalities); inactive ones are skipped.
 * ``<actuator>`` with a joint transmission: the actuated joints (in order, once each), their
   ``gear`` in :attr:`MjcfReader.gears`; efforts are joint efforts (N m or N), gear included.
+* Fixed tendons, actuators on them, ``<equality>`` ``joint`` and ``tendon`` (couplings): see
+  :mod:`.mjcf_couplings`.
 * ``<option gravity>`` (zero when the gravity flag is disabled) and the first ``<key qpos>`` (else
   ``qpos0``) as the reference configuration.
 
 Ignored (they do not enter the smooth dynamics compared here): contacts, joint limits as forces,
-friction loss, sensors, visuals, actuator gains and dynamics. Refused with one line: tendons,
-flexes, a non-joint actuator transmission, an equality other than connect / weld, a spring on a
+friction loss (of joints and, with a notice, of tendons), sensors, visuals, actuator gains and
+dynamics. Refused with one line: spatial tendons, flexes, an actuator transmission other than a
+joint or a fixed tendon, an equality other than connect / weld / joint / tendon, a spring on a
 ball or free joint, nonlinear stiffness or damping, gravity compensation, fluid forces
 (``density`` / ``viscosity`` / ``wind``), a negative mass, and every error of MuJoCo's parser and
 compiler (zero quaternion or axis, degenerate ``xyaxes``, unknown ``eulerseq``, non-positive-definite
@@ -52,6 +55,7 @@ import pinocchio as pin
 from closed_loop.closures import FrameClosure, PointClosure
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
+from closed_loop.mjcf_couplings import equality_coupling, read_tendons, tendon_actuator_joint
 from closed_loop.mujoco.coordinates import body_name, joint_name
 from closed_loop.springs import JointDamper, JointSpring
 
@@ -109,8 +113,6 @@ def _compile(path: Path) -> mujoco.MjModel:
 def _check_spec(spec: mujoco.MjSpec, path: Path) -> None:
     """Refusals visible before compiling (what the compiler would accept but this loader cannot model)."""
     where = f"MJCF file '{path}'"
-    if len(spec.tendons):
-        raise MechanismError(f"{where}: <tendon> is not supported (its forces would be left out)")
     if len(spec.flexes):
         raise MechanismError(f"{where}: <flex> / <flexcomp> is not supported (deformable bodies)")
     for body in spec.bodies[1:]:
@@ -155,6 +157,8 @@ class MjcfReader:
         self._joint_ids: list[int] = []  # Pinocchio joint id per MuJoCo joint
         self._tree()
         self.gravity = np.zeros(3) if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY else np.array(m.opt.gravity)
+        self._tendons = read_tendons(m, lambda j: self._name("joint", j), self._where)
+        self.tendons, self.notices = self._tendons.tendons, list(self._tendons.notices)
         self.actuated, self.gears = self._actuators()
         self.q0 = self.configuration(m.qpos0)
         self.q_reference = self.configuration(m.key_qpos[0]) if m.nkey else self.q0
@@ -192,7 +196,6 @@ class MjcfReader:
                 raise MechanismError(f"{where}: body {self._name('body', b)!r}: mass {m.body_mass[b]:g} kg and principal "
                                      f"inertia {I.tolist()} kg m^2 are not physical (mass >= 0, A + B >= C)")
         refusals = [
-            (m.ntendon, "<tendon> is not supported"),
             (np.any(m.jnt_stiffnesspoly), "nonlinear joint stiffness is not supported"),
             (np.any(m.dof_dampingpoly), "nonlinear joint damping is not supported"),
             (np.any(m.body_gravcomp), "gravity compensation (gravcomp) is not supported"),
@@ -280,11 +283,17 @@ class MjcfReader:
 
     def _actuators(self) -> tuple[list[str], dict[str, float]]:
         m, names, gears = self.mj, [], {}
+        self.transmissions: dict[str, tuple[str, str]] = {}  # actuator -> (its tendon, the joint it drives)
         for a in range(m.nu):
-            if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
-                raise MechanismError(f"{self._where}: actuator {self._name('actuator', a)!r}: only a joint "
-                                     "transmission is supported")
-            joint = self._name("joint", int(m.actuator_trnid[a, 0]))
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON:  # see closed_loop.mjcf_couplings
+                tendon = self.tendons[int(m.actuator_trnid[a, 0])]
+                joint = tendon_actuator_joint(m, tendon, names, f"{self._where}: actuator {self._name('actuator', a)!r}")
+                self.transmissions[self._name("actuator", a)] = (tendon.name, joint)
+            elif m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+                raise MechanismError(f"{self._where}: actuator {self._name('actuator', a)!r}: only a joint or a fixed "
+                                     "tendon transmission is supported")
+            else:
+                joint = self._name("joint", int(m.actuator_trnid[a, 0]))
             gears[self._name("actuator", a)] = float(m.actuator_gear[a, 0])
             if joint not in names:
                 names.append(joint)
@@ -296,10 +305,14 @@ class MjcfReader:
             if not m.eq_active0[e]:
                 continue
             kind, data, label = int(m.eq_type[e]), m.eq_data[e], self._name("eq", e)
+            if kind in (mujoco.mjtEq.mjEQ_JOINT, mujoco.mjtEq.mjEQ_TENDON):  # see closed_loop.mjcf_couplings
+                closures.append(equality_coupling(m, e, label, lambda j: self._name("joint", j)))
+                continue
             if kind not in (mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_WELD):
                 what = f"equality {label!r}" if m.eq(e).name else f"unnamed equality #{e + 1}"
                 tag = mujoco.mjtEq(kind).name.removeprefix("mjEQ_").lower()
-                raise MechanismError(f"{self._where}: {what}: <{tag}> is not supported, only <connect> and <weld>")
+                raise MechanismError(f"{self._where}: {what}: <{tag}> is not supported, only <connect>, <weld>, "
+                                     "<joint> and <tendon>")
             ids = (int(m.eq_obj1id[e]), int(m.eq_obj2id[e]))
             if m.eq_objtype[e] == mujoco.mjtObj.mjOBJ_SITE:
                 bodies = [int(m.site_bodyid[i]) for i in ids]
@@ -321,7 +334,10 @@ class MjcfReader:
         """The :class:`ClosedLoopMechanism` (``options`` as there; ``q_reference`` defaults to the keyframe)."""
         options.setdefault("q_reference", self.q_reference)
         options.setdefault("dampers", self.dampers)
-        return ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
+        options.setdefault("tendons", self.tendons)
+        mech = ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
+        mech.notices = (*mech.notices, *self.notices)
+        return mech
 
 
 def _se3(quat: np.ndarray, pos: np.ndarray) -> pin.SE3:

@@ -239,6 +239,10 @@ def energy(mech, q: np.ndarray, v: np.ndarray) -> float:
     U = pin.computePotentialEnergy(model, data, q)
     s = mech.springs
     Us = 0.5 * float(np.sum(s.stiffness * (q[s.idx_q] - s.rest) ** 2)) if s.idx_q.size else 0.0
+    if s.tendons:  # fixed tendons' springs, 1/2 k (L - L_s)^2
+        from closed_loop.tendons import tendon_energy
+
+        Us += float(tendon_energy(model, s.tendons, q))
     return float(T + U + Us)
 
 

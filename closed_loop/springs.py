@@ -76,9 +76,11 @@ def number(value, what: str) -> float:
 
 
 class SpringSet:
-    """The springs of a model, gathered into index and value arrays for a vectorized force."""
+    """The springs of a model, gathered into index and value arrays for a vectorized force; with the fixed
+    tendons' springs (in ``matrix``, ``offset``) and dampers (``damping_matrix`` (nv, nv) or None,
+    :math:`\tau = -D v`) of :mod:`.tendons`."""
 
-    def __init__(self, model: pin.Model, springs: Sequence[JointSpring]):
+    def __init__(self, model: pin.Model, springs: Sequence[JointSpring], tendons: Sequence = ()):
         idx_q, idx_v, k, rests = [], [], [], []
         for s in springs:
             if not isinstance(s, JointSpring):
@@ -107,10 +109,20 @@ class SpringSet:
         self.matrix[self.idx_v, self.idx_q] = -self.stiffness
         self.offset = np.zeros(model.nv)
         self.offset[self.idx_v] = self.stiffness * self.rest
+        # fixed tendons (closed_loop.tendons): their springs join the matrix and offset, their dampers make a matrix
+        from closed_loop.tendons import tendon_terms
+
+        self.tendons = tuple(tendons)
+        K, o, self.damping_matrix = tendon_terms(model, self.tendons)
+        self.matrix += K
+        self.offset += o
+        self.tendon_springs = bool(np.any(K))
         self.any_offset = bool(np.any(self.offset))
 
     def force(self, q: np.ndarray, nv: int) -> np.ndarray:
         r"""Generalized spring force :math:`\tau_s` (nv,) at configuration ``q`` (nq,)."""
+        if self.tendon_springs:  # the matrix holds the joints' springs and the tendons'
+            return self.matrix.dot(q) + self.offset
         tau = np.zeros(nv)
         if self.idx_v.size:
             tau[self.idx_v] = -self.stiffness * (q[self.idx_q] - self.rest)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -41,7 +42,10 @@ def load(args) -> closed_loop.ClosedLoopMechanism:
     for flag, path in (("model", args.model), ("--loops", args.loops)):
         if path is not None:
             check_input(path, flag)
-    return closed_loop.load_path(args.model, args.loops)
+    mech = closed_loop.load_path(args.model, args.loops)
+    for text in mech.notices:  # what the model holds and the dynamics leave out
+        print(f"notice: {text}", file=sys.stderr)
+    return mech
 
 
 def read_files(args) -> list[tuple[str, str | None]]:

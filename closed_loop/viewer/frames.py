@@ -55,6 +55,11 @@ def position_units(mech) -> list[str]:
     return out
 
 
+def closure_label(c) -> str:
+    """How the panel names a closure: its two frames, or a coupling's name."""
+    return c.name if c.frame_a is None else f"{c.frame_a} - {c.frame_b}"
+
+
 def closure_residuals(mech, q: np.ndarray) -> np.ndarray:
     """Largest residual (m or rad) of each closure (n_closures,) at one configuration ``q`` (nq,)."""
     e = np.abs(mech.closure_residual(q)[0])
@@ -98,7 +103,7 @@ def panel_texts(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None, res
     units = position_units(mech)
     names = list(mech.independent_q_names)
     acts = list(mech.independent_coordinates[: mech.na])
-    width = max(len(n) for n in names + acts + [c.frame_a + " - " + c.frame_b for c in mech.closures] + ["x"])
+    width = max(len(n) for n in names + acts + [closure_label(c) for c in mech.closures] + ["x"])
     shown, more = _shown_coordinates(mech, names, acts, width + 16)  # as wide as the value rows
     closures = mech.closures[:MAX_ROWS]
     texts = []
@@ -111,7 +116,7 @@ def panel_texts(mech, t: np.ndarray, qi: np.ndarray, tau: np.ndarray | None, res
             lines.append("actuator forces (N or N m):")
             lines += [f"  {name:<{width}}  {tau[i, k]:+.4f}" for k, name in enumerate(acts)]
         lines.append("closure residual (m or rad; red rod when open):")
-        lines += [f"  {c.frame_a + ' - ' + c.frame_b:<{width}}  {residuals[i, k]:.1e}" for k, c in enumerate(closures)]
+        lines += [f"  {closure_label(c):<{width}}  {residuals[i, k]:.1e}" for k, c in enumerate(closures)]
         if len(closures) < len(mech.closures):
             rest = residuals[i, len(closures) :]
             lines.append(f"  +{len(rest)} more, up to {rest.max():.1e}")

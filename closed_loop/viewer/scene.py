@@ -116,7 +116,8 @@ class MechanismScene:
         self.rods: list[tuple[str, str]] = []  # ("joint", j) or ("frame", f) endpoints, per rod
         for j in range(1, model.njoints):
             self.rods.append((("joint", int(model.parents[j])), ("joint", j)))
-        self.closure_frames = [(model.getFrameId(c.frame_a), model.getFrameId(c.frame_b)) for c in mech.closures]
+        self.closure_frames = [(model.getFrameId(c.frame_a), model.getFrameId(c.frame_b)) for c in mech.closures
+                               if c.frame_a is not None]  # couplings (joint space) have no frames
         for fa, fb in self.closure_frames:
             for f in (fa, fb):
                 self.rods.append((("joint", int(model.frames[f].parentJoint)), ("frame", f)))
