@@ -36,7 +36,9 @@ linear ones and two angular ones (a revolute closure about the remaining ``frame
 :math:`u`: two connects, at the frame origins and at points :data:`AXIS_OFFSET` m along
 :math:`u` in each frame, which coincide exactly when the origins do and :math:`R_b u = R_a u`;
 6 rows of rank 5, the same constraint manifold); other masks have no MuJoCo equality and
-are refused with a one-line :class:`~.errors.MujocoError`.
+are refused with a one-line :class:`~.errors.MujocoError`. Couplings (joint-space rows) become joint or
+tendon equalities and the mechanism's fixed tendons MuJoCo tendons (:mod:`.couplings`), after the site
+equalities.
 A hinge or slide gets ``ref`` = its coordinate in ``mech.q_reference`` and its body the placement
 of that reference (MuJoCo moves a joint by :math:`q_{pos} - ref`), a free body the reference pose: the
 bodies move exactly as in Pinocchio (``qpos`` = ``q`` for hinges and slides) and MuJoCo's ``qpos0`` is
@@ -61,6 +63,8 @@ import pinocchio as pin
 
 from closed_loop import FrameClosure, PointClosure, find_frame
 
+from closed_loop.couplings import Coupling
+from closed_loop.mujoco.couplings import add_coupling, add_tendons
 from closed_loop.mujoco.errors import MujocoError
 from closed_loop.mujoco.settings import ConstraintSettings
 
@@ -208,9 +212,14 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
         mj_joint = spec.joint(s.joint)
         mj_joint.stiffness = [float(s.stiffness), 0.0, 0.0]
         mj_joint.springref = float(s.rest)
+    add_tendons(spec, getattr(mech, "tendons", ()))
     sites: set[str] = set()
     names: list[tuple[str, str]] = []
+    couplings = []
     for i, c in enumerate(mech.closures):
+        if isinstance(c, Coupling):  # joint-space rows, written after the site equalities (.couplings)
+            couplings.append((i, c))
+            continue
         for k, (kind, offset) in enumerate(equalities(c)):
             pair = []
             for frame_name in (c.frame_a, c.frame_b):
@@ -227,6 +236,9 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
             eq.name1, eq.name2 = pair
             eq.solref, eq.solimp = settings.solref, settings.solimp
             names.append((pair[0], pair[1]))
+    for i, c in couplings:
+        eq = add_coupling(spec, c, i, q_ref, lambda j: int(model.joints[model.getJointId(j)].idx_q))
+        eq.solref, eq.solimp = settings.solref, settings.solimp
     for name in mech.actuated_joints:
         act = spec.add_actuator(name=f"motor_{name}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()

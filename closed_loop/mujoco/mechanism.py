@@ -13,7 +13,8 @@ with world positions :math:`p_a, p_b` and rotations :math:`R_a, R_b`,
 
 and :math:`\dot J v = (\dot J_b - \dot J_a)\,v` with ``mj_jacDot`` at the site positions:
 the exact velocity-product term of :math:`\ddot e = J a + \dot J v`, which MuJoCo's
-own soft-constraint solver leaves out. Multipliers :math:`\lambda` of these rows are
+own soft-constraint solver leaves out. Joint and tendon equalities (couplings) add their rows
+(:class:`.couplings.CouplingRows`). Multipliers :math:`\lambda` of these rows are
 the force (and torque) the closure applies on the body of site ``b``, in world axes.
 """
 
@@ -26,6 +27,7 @@ from scipy.spatial.transform import Rotation
 from closed_loop.mujoco import dynamics, kinematics
 from closed_loop.mujoco.builder import build_spec, doubled_placeholders
 from closed_loop.mujoco.coordinates import CoordinateMap
+from closed_loop.mujoco.couplings import CouplingRows
 from closed_loop.mujoco.errors import MujocoError
 from closed_loop.mujoco.settings import DEFAULT, ConstraintSettings
 
@@ -98,8 +100,9 @@ class MujocoMechanism:
         def sid(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
         self._sites = [(sid(a), sid(b)) for a, b in self.site_pairs]
-        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(m.neq)]
-        self.nc = sum(6 if w else 3 for w in self._weld)
+        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(len(self.site_pairs))]
+        self._couplings = CouplingRows(m)  # joint and tendon equalities, after the site ones
+        self.nc = sum(6 if w else 3 for w in self._weld) + self._couplings.n
         self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
         if redundant_tolerance is None:
             redundant_tolerance = mechanism.redundant_tolerance
@@ -170,6 +173,8 @@ class MujocoMechanism:
                 e[row : row + 3] = Ra @ Rotation.from_matrix(Ra.T @ Rb).as_rotvec()
                 J[row : row + 3] = jr[1] - jr[0]
                 row += 3
+        if self._couplings.n:
+            e[row:], J[row:] = self._couplings.position(d.qpos)
         return e, J
 
     def closure_bias(self) -> np.ndarray:
@@ -185,6 +190,8 @@ class MujocoMechanism:
             if weld:
                 out[row : row + 3] = (jr[1] - jr[0]) @ d.qvel
                 row += 3
+        if self._couplings.n:
+            out[row:] = self._couplings.bias(d.qpos, d.qvel)
         return out
 
     def closure_terms(self, qpos: np.ndarray, qvel: np.ndarray | None = None):
