@@ -190,3 +190,39 @@ def shifted(polycoef: Sequence[float], d: float) -> np.ndarray:
         for j in range(k, 5):
             out[k] += c[j] * comb(j, k) * d ** (j - k)
     return out
+
+
+#: keys of a ``type = "coupling"`` closure of the URDF sidecar (:mod:`.loader`)
+SIDECAR_KEYS = {"type", "joint", "leader", "polycoef", "joint_ref", "leader_ref", "tolerance"}
+
+
+def sidecar_coupling(table: dict, where: str) -> Coupling:
+    """A sidecar ``[[closures]]`` table of ``type = "coupling"``: ``joint`` (a joint name, or a table
+    ``{joint = coefficient, ...}`` for a length), ``leader`` (optional, same forms), ``polycoef`` (1 to 5
+    numbers, default ``[0, 1]``), ``joint_ref`` / ``leader_ref`` (m or rad, default 0), ``tolerance``."""
+    unknown = sorted(set(table) - SIDECAR_KEYS)
+    if unknown:
+        raise MechanismError(f"{where}: unknown key '{unknown[0]}' (known: {', '.join(sorted(SIDECAR_KEYS))})")
+    if "joint" not in table:
+        raise MechanismError(f"{where}: missing key 'joint'")
+
+    def length(value, key):
+        if isinstance(value, str):
+            return value
+        if isinstance(value, dict) and value and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                      for c in value.values()):
+            return tuple(value.items())
+        raise MechanismError(f"{where}: '{key}' must be a joint name or a table {{joint = coefficient}}, got {value!r}")
+
+    poly = table.get("polycoef", [0.0, 1.0])
+    if not isinstance(poly, list) or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in poly):
+        raise MechanismError(f"{where}: 'polycoef' must be a list of 1 to 5 numbers, got {poly!r}")
+    refs = []
+    for key in ("joint_ref", "leader_ref", "tolerance"):
+        value = table.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise MechanismError(f"{where}: '{key}' must be a number, got {value!r}")
+        refs.append(value)
+    leader = length(table["leader"], "leader") if "leader" in table else None
+    return Coupling(length(table["joint"], "joint"), leader, poly, refs[0] or 0.0, refs[1] or 0.0,
+                    tolerance=refs[2])

@@ -15,6 +15,15 @@ and the rest from a sidecar file::
     # tolerance_m = 1e-12                          # optional assembly tolerances of this closure
     # tolerance_rad = 1e-12
 
+    [[closures]]                                   # a coupling (a gear): joint - joint_ref = p(leader - leader_ref)
+    type = "coupling"
+    joint = "follower"                             # or a length: {joint_1 = 0.5, joint_2 = 0.5}
+    leader = "motor"                               # optional (without it the joint is held at joint_ref + c0)
+    polycoef = [0.0, 3.0]                          # c0..c4 of p(x) = c0 + c1 x + ... + c4 x^4 (default [0, 1])
+    # joint_ref = 0.0                              # optional references (m or rad, default 0)
+    # leader_ref = 0.0
+    # tolerance = 1e-12                            # optional, in the follower's unit
+
     [[springs]]                                    # any number, on 1-dof joints
     joint = "passive_1"
     stiffness = 10000.0                            # N/m (prismatic) or N m/rad (revolute)
@@ -24,7 +33,8 @@ and the rest from a sidecar file::
     joint = "passive_1"
     damping = 2.0                                  # N s/m (prismatic) or N m s/rad (revolute)
 
-``actuated_joints`` may be empty (a passive mechanism). An optional
+A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
+(:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
 coordinates where the closures leave a choice (free spins, floating bases, sprung joints). Unknown keys are rejected, so
 that a typo cannot silently drop a closure. The reference configuration is the neutral
@@ -41,8 +51,10 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
+from closed_loop.couplings import sidecar_coupling
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
+from closed_loop.mimic import mimic_couplings
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.urdf_check import check_urdf
 
@@ -58,10 +70,12 @@ def load(urdf: str | Path, sidecar: str | Path | dict[str, Any], **options: Any)
     ``urdf`` is URDF text (starting with ``<``) or a path; ``sidecar`` is TOML
     text (containing ``=``), a path, or the already parsed dictionary. Extra
     keyword ``options`` go to :class:`~closed_loop.mechanism.ClosedLoopMechanism`.
+    The URDF's ``<mimic>`` joints are couplings (:mod:`.mimic`), after the sidecar's closures.
     """
-    model = build_tree(urdf)
+    text = _text(urdf, "URDF", lambda s: s.lstrip().startswith("<"))
+    model = build_tree(text)
     spec = read_sidecar(sidecar)
-    return from_spec(model, spec, **options)
+    return from_spec(model, spec, extra_closures=mimic_couplings(text), **options)
 
 
 def build_tree(urdf: str | Path) -> pin.Model:
@@ -85,8 +99,8 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
         raise MechanismError(f"sidecar is not valid TOML: {exc}") from None
 
 
-def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedLoopMechanism:
-    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec``."""
+def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
+    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
     if "actuated_joints" not in spec:
         raise MechanismError("sidecar: missing 'actuated_joints'")
@@ -112,11 +126,13 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")
     options.setdefault("independent_joints", independent)
-    return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+    return ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
 
 
 def _closure(c: dict[str, Any], where: str):
     """One closure of the sidecar."""
+    if c.get("type") == "coupling":
+        return sidecar_coupling(c, where)
     _check_keys(c, _CLOSURE_KEYS, where, required={"type", "frame_a", "frame_b"})
     kind = c["type"]
     if kind not in CLOSURE_TYPES:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import sys
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -43,8 +42,9 @@ def load(args) -> closed_loop.ClosedLoopMechanism:
         if path is not None:
             check_input(path, flag)
     mech = closed_loop.load_path(args.model, args.loops)
-    for text in mech.notices:  # what the model holds and the dynamics leave out
-        print(f"notice: {text}", file=sys.stderr)
+    tell = getattr(args, "tell", None)  # the real stderr (fd 2 is silenced while a command runs)
+    for text in mech.notices if tell is not None else ():  # what the model holds and the dynamics leave out
+        tell(f"notice: {text}")
     return mech
 
 
