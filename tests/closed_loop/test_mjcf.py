@@ -194,7 +194,7 @@ REFUSALS = [
     ('<site name="hook"/>', '<site name="hook"/><geom type="sphere" size="nan"/>', "nan size in geom"),
     ("<mujoco>", '<mujoco><option gravity="0 0 nan"/>', "<option gravity> is not finite"),
     ("</worldbody>", '</worldbody><tendon><spatial name="t"><site site="tip"/><site site="hook"/></spatial></tendon>',
-     "tendon 't': a spatial tendon (sites, geoms, pulleys) is not supported, only <fixed> tendons"),
+     "tendon 't': a spatial tendon"),
     ('<motor joint="rail"/>', '<motor site="tip" gear="1 0 0 0 0 0"/>',
      "only a joint or a fixed tendon transmission is supported"),
     # a coupling (read since couplings are closures) that ties the actuated rail to the shoulder: over-actuated
