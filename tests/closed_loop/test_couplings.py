@@ -10,11 +10,11 @@ import pytest
 
 import closed_loop as cl
 from closed_loop.compare import build_engines, cross_check
-from closed_loop.compare.mujoco_engines import MujocoFileEngine
-from closed_loop.compare.pinocchio_engines import PinocchioEngine
+from closed_loop.engines.mujoco import MujocoFileEngine
+from closed_loop.engines.pinocchio import PinocchioEngine
 from closed_loop.couplings import Coupling, shifted
 from closed_loop.errors import MechanismError
-from closed_loop.mjcf import MjcfReader
+from closed_loop.loaders.mjcf import MjcfReader
 
 MJCF = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf"
 URDF = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"

@@ -19,7 +19,7 @@ compiled ``mjModel``:
   slide -> ``model.lower/upperPositionLimit`` (recorded, not enforced). Ball and free coordinates are
   Pinocchio's (x y z, then the quaternion x y z w; MuJoCo writes w x y z); free motion inside them (a
   ball-ended rod's spin, a body pinned inside its free joint) makes a block of them independent
-  (:mod:`.coordinates`). An unnamed joint is named after its body.
+  (:mod:`closed_loop.mujoco.coordinates`). An unnamed joint is named after its body.
 * ``<equality>`` ``connect`` -> :class:`~closed_loop.closures.PointClosure` and ``weld`` ->
   :class:`~closed_loop.closures.FrameClosure` between frames placed as MuJoCo's constraint does
   (body anchors from the compiled ``eq_data``, the second anchor or relative pose taken at ``qpos0``
@@ -55,7 +55,7 @@ import pinocchio as pin
 from closed_loop.closures import FrameClosure, PointClosure
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
-from closed_loop.mjcf_couplings import equality_coupling, read_tendons, tendon_actuator_joint
+from closed_loop.loaders.mjcf_couplings import equality_coupling, read_tendons, tendon_actuator_joint
 from closed_loop.mujoco.coordinates import body_name, joint_name
 from closed_loop.springs import JointDamper, JointSpring
 
@@ -285,7 +285,7 @@ class MjcfReader:
         m, names, gears = self.mj, [], {}
         self.transmissions: dict[str, tuple[str, str]] = {}  # actuator -> (its tendon, the joint it drives)
         for a in range(m.nu):
-            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON:  # see closed_loop.mjcf_couplings
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON:  # see closed_loop.loaders.mjcf_couplings
                 tendon = self.tendons[int(m.actuator_trnid[a, 0])]
                 joint = tendon_actuator_joint(m, tendon, names, f"{self._where}: actuator {self._name('actuator', a)!r}")
                 self.transmissions[self._name("actuator", a)] = (tendon.name, joint)
@@ -305,7 +305,7 @@ class MjcfReader:
             if not m.eq_active0[e]:
                 continue
             kind, data, label = int(m.eq_type[e]), m.eq_data[e], self._name("eq", e)
-            if kind in (mujoco.mjtEq.mjEQ_JOINT, mujoco.mjtEq.mjEQ_TENDON):  # see closed_loop.mjcf_couplings
+            if kind in (mujoco.mjtEq.mjEQ_JOINT, mujoco.mjtEq.mjEQ_TENDON):  # see closed_loop.loaders.mjcf_couplings
                 closures.append(equality_coupling(m, e, label, lambda j: self._name("joint", j)))
                 continue
             if kind not in (mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_WELD):
