@@ -75,7 +75,7 @@ def info(args) -> int:
         f"actuated ({len(d['actuated'])}): {', '.join(d['actuated']) or '-'}",
         f"independent coordinates ({len(d['independent'])}): {', '.join(d['independent'])}",
         f"free joints ({len(d['free'])}): {', '.join(d['free']) or '-'}",
-        (f"closures: {len(d['closures'])}, {d['closure_rows']} rows, rank {d['rank']}, "
+        (f"closures: {len(d['closures'])}{_couplings(d)}, {d['closure_rows']} rows, rank {d['rank']}, "
          f"{d['redundant_rows']} redundant rows dropped"),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
         f"gravity: {d['gravity']} m/s^2",
@@ -86,6 +86,12 @@ def info(args) -> int:
         write_text(args.json, text, args.force, "--json")
     write_text("-", "\n".join(lines) + "\n")
     return 0
+
+
+def _couplings(d: dict) -> str:
+    """`` (K couplings)`` when some closures are joint-space couplings (gears, mimic joints, tendon equalities)."""
+    k = sum(c["type"] == "coupling" for c in d["closures"])
+    return f" ({k} coupling{'s' * (k != 1)})" if k else ""
 
 
 def columns(prefix: str, names: Sequence[str]) -> list[str]:
