@@ -14,7 +14,11 @@ ROOT = Path(__file__).resolve().parents[1]
 #: 1e-6), the 3PPS with its closed form as a user model, at 1e-12
 FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ())
             for name in ("delta", "fivebar", "leg", "floating", "spm", "spm_cad")] + [
-    (ROOT / "urdf" / "pps3.urdf", ("--model", "pps3_pin.engines.closed_loop_user:model", "--tolerance", "1e-12"))]
+    (ROOT / "urdf" / "pps3.urdf", ("--model", "pps3_pin.engines.closed_loop_user:model", "--tolerance", "1e-12"))] + [
+    # couplings and fixed tendons (docs/notes/couplings-and-tendons.md)
+    (ROOT / "tests" / "fixtures" / "mjcf" / f"{name}.xml", ()) for name in ("gear_coupling", "tendon_actuator",
+                                                                          "tendon_equality")] + [
+    (ROOT / "tests" / "fixtures" / "closed_loop" / "mimic_gripper.urdf", ())]
 QUANTITIES = ("inverse_dynamics", "forward_dynamics", "mass_matrix", "dependent_positions")
 
 
