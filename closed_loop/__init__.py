@@ -2,8 +2,8 @@
 
 A general package: it knows nothing of any particular mechanism. A mechanism is
 a cut-open Pinocchio tree plus :class:`PointClosure` / :class:`FrameClosure` /
-:class:`MaskedClosure` declarations, actuated joints, :class:`JointSpring` springs,
-:class:`JointDamper` dampers and gravity (:class:`ClosedLoopMechanism`; or
+:class:`MaskedClosure` declarations (:class:`Coupling` rows in joint space), actuated joints,
+:class:`JointSpring` springs, :class:`JointDamper` dampers, :class:`FixedTendon` tendons and gravity (:class:`ClosedLoopMechanism`; or
 :func:`load` from a URDF and a TOML sidecar, :func:`load_mjcf` from MJCF,
 :func:`load_path` from either file, :func:`from_constraints` from Pinocchio
 constraint models). The structure (:mod:`.structure`) splits the coordinates into
@@ -34,6 +34,8 @@ _PUBLIC = {
     "MaskedClosure": "closed_loop.closures",
     "PointClosure": "closed_loop.closures",
     "find_frame": "closed_loop.closures",
+    "Coupling": "closed_loop.couplings",
+    "FixedTendon": "closed_loop.tendons",
     "flatten": "closed_loop.batch",
     "flatten_like": "closed_loop.batch",
     "least_squares": "closed_loop.linalg",
@@ -90,8 +92,10 @@ __all__ = [
     "Capabilities",
     "ClosedLoopError",
     "ClosedLoopMechanism",
+    "Coupling",
     "Engine",
     "EngineError",
+    "FixedTendon",
     "FrameClosure",
     "FreeJointError",
     "JointDamper",

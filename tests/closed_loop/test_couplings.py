@@ -200,3 +200,16 @@ def test_info_prints_the_notices(tmp_path, capfd):
     err = capfd.readouterr().err
     assert "notice: tendon 't2': its range [-1, 1] is recorded, not enforced" in err
     assert "notice: tendon 't2': its frictionloss 0.05 is left out" in err
+
+
+def test_coupling_rows_in_the_structure():
+    """A gear whose motor is actuated makes the link dependent; a coupling written twice is a redundant row."""
+    mech = cl.load_path(MJCF / "gear_coupling.xml")
+    link_v = mech.model.joints[mech.model.getJointId("link")].idx_v
+    assert (mech.rank, mech.independent_coordinates, mech.dep_v.tolist()) == (1, ("motor", "tip"), [link_v])
+    twice = cl.ClosedLoopMechanism(mech.model, [*mech.closures, mech.closures[0]], mech.actuated_joints,
+                                   mech.springs.springs, dampers=mech.dampers, q_reference=mech.q_reference)
+    assert (twice.nc, twice.rank) == (2, 1) and twice.singular_values[1] < 1e-12 * twice.singular_values[0]
+    tau = twice.inverse_dynamics_independent(np.array([0.3, 0.1]), np.array([1.0, 0.5]), np.array([0.2, 0.3]))[0]
+    ref = mech.inverse_dynamics_independent(np.array([0.3, 0.1]), np.array([1.0, 0.5]), np.array([0.2, 0.3]))[0]
+    np.testing.assert_allclose(tau, ref, rtol=1e-13)
