@@ -183,6 +183,10 @@ class ConstraintStack:
 
     def _raw_position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(e, J) of every stacked row: the anchor constraints' (before their masks), then the couplings'."""
+        if self.couplings is None:  # the usual case, without building lists
+            pin.computeJointJacobians(self.model, self.data, q)
+            self._calc()
+            return np.concatenate(self._position_views), self._jacobian()
         parts = []
         if self._calls:
             pin.computeJointJacobians(self.model, self.data, q)
