@@ -7,7 +7,9 @@ Around the assembled reference configuration :math:`q_{ref}` with independent po
 vector of at most s rad in each component; a ball inside a loop moves by s only along its free
 directions, e.g. a rod's spin, and by :data:`BLOCK_SPAN` s along the others, see
 :func:`block_directions`), and a 1-dof coordinate is clipped to its joint limits
-(URDF ``<limit>``, MJCF ``range``, when finite). Each candidate is then assembled on its own from
+(URDF ``<limit>``, MJCF ``range``, when finite), widened to include the reference's own value where the
+assembled reference lies outside them (Gepetto's Talos closes its leg loops with a shin joint below its
+URDF range: clipping to the range would put every sample out of reach). Each candidate is then assembled on its own from
 the reference, on the reference's branch (:mod:`closed_loop.assembly`: prediction along the
 tangent, continuation in small steps when needed). A candidate is *rejected*, and counted by
 reason, when it cannot be assembled (out of reach, another branch) or when the closure system
@@ -129,6 +131,8 @@ def sample(mech, n: int, seed: int = 0, span: float = 0.3, velocity: float = 1.0
     lo, hi = limits(mech)
     blocks = block_directions(mech)
     q_ref = mech.q_reference
+    qi_ref = mech.independent_positions(q_ref)
+    lo, hi = np.minimum(lo, qi_ref), np.maximum(hi, qi_ref)  # the reference itself is always in range
     accepted_q, accepted_dq, accepted_ddq = [], [], []
     rejected: dict[str, int] = {}
     for _ in range(max_rounds):

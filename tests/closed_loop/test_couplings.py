@@ -213,3 +213,20 @@ def test_coupling_rows_in_the_structure():
     tau = twice.inverse_dynamics_independent(np.array([0.3, 0.1]), np.array([1.0, 0.5]), np.array([0.2, 0.3]))[0]
     ref = mech.inverse_dynamics_independent(np.array([0.3, 0.1]), np.array([1.0, 0.5]), np.array([0.2, 0.3]))[0]
     np.testing.assert_allclose(tau, ref, rtol=1e-13)
+
+
+def test_samples_around_a_reference_outside_the_joint_range(tmp_path):
+    """The sampler clips to the joint ranges widened to the reference's own value (a published model may close
+    its loops outside a URDF range): the samples stay around the reference, none is out of reach."""
+    from closed_loop.compare import sample
+
+    text = (MJCF / "gear_coupling.xml").read_text().replace('name="tip" type="hinge"',
+                                                             'name="tip" type="hinge" range="0.5 1.0"')
+    path = tmp_path / "gear_range.xml"
+    path.write_text(text)
+    mech = cl.load_path(path)
+    slot = mech.independent_coordinates.index("tip")
+    assert mech.independent_positions(mech.q_reference)[slot] == 0.0  # below its range
+    s = sample(mech, 20, seed=0, span=0.3)
+    tip = s.q[:, slot]
+    assert not s.rejected and tip.min() >= 0.0 and tip.max() <= 0.3 and np.count_nonzero(tip < 0.5) == 20
