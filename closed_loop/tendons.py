@@ -68,3 +68,26 @@ def tendon_energy(model: pin.Model, tendons, q: np.ndarray) -> np.ndarray:
             Cq, _ = length_rows(model, [t.length], f"tendon {t.name!r}")
             out += 0.5 * t.stiffness * (q @ Cq[0] - t.springlength) ** 2
     return out
+
+
+#: keys of a ``[[tendons]]`` table of the URDF sidecar (:mod:`closed_loop.loaders.urdf`)
+SIDECAR_KEYS = {"name", "joints", "stiffness", "damping", "springlength"}
+
+
+def sidecar_tendon(table: dict, where: str) -> FixedTendon:
+    """A sidecar ``[[tendons]]`` table: ``name``, ``joints`` (a table ``{joint = coefficient}``), optional
+    ``stiffness``, ``damping``, ``springlength`` (default 0)."""
+    unknown = sorted(set(table) - SIDECAR_KEYS)
+    if unknown:
+        raise MechanismError(f"{where}: unknown key '{unknown[0]}' (known: {', '.join(sorted(SIDECAR_KEYS))})")
+    for key in ("name", "joints"):
+        if key not in table:
+            raise MechanismError(f"{where}: missing key '{key}'")
+    joints = table["joints"]
+    if not (isinstance(joints, dict) and joints and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                        for c in joints.values())):
+        raise MechanismError(f"{where}: 'joints' must be a table {{joint = coefficient}}, got {joints!r}")
+    if not isinstance(table["name"], str):
+        raise MechanismError(f"{where}: 'name' must be a string, got {table['name']!r}")
+    return FixedTendon(table["name"], tuple((j, float(c)) for j, c in joints.items()),
+                       *(table.get(k, 0.0) for k in ("stiffness", "damping", "springlength")))

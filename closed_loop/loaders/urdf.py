@@ -33,6 +33,13 @@ and the rest from a sidecar file::
     joint = "passive_1"
     damping = 2.0                                  # N s/m (prismatic) or N m s/rad (revolute)
 
+    [[tendons]]                                    # fixed tendons (closed_loop.tendons), any number
+    name = "split"
+    joints = {left = 0.5, right = 0.5}            # length L = sum coef q (1-dof joints)
+    stiffness = 0.0                                # N/m or N m/rad of L (optional, default 0)
+    damping = 0.0                                  # N s/m or N m s/rad of L (optional, default 0)
+    springlength = 0.0                             # rest length, m or rad (optional, default 0)
+
 A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
 (:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
@@ -52,13 +59,14 @@ import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.couplings import sidecar_coupling
+from closed_loop.tendons import sidecar_tendon
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.loaders.mimic import mimic_couplings
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.loaders.urdf_check import check_urdf
 
-_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers"}
+_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers", "tendons"}
 _CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
 _SPRING_KEYS = {"joint", "stiffness", "rest"}
 _DAMPER_KEYS = {"joint", "damping"}
@@ -122,6 +130,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
             raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}")
         gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
     options.setdefault("dampers", dampers)
+    options.setdefault("tendons", [sidecar_tendon(t, f"sidecar tendons[{i}]") for i, t in enumerate(_tables(spec, "tendons"))])
     independent = spec.get("independent_joints", [])
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")

@@ -230,3 +230,18 @@ def test_samples_around_a_reference_outside_the_joint_range(tmp_path):
     s = sample(mech, 20, seed=0, span=0.3)
     tip = s.q[:, slot]
     assert not s.rejected and tip.min() >= 0.0 and tip.max() <= 0.3 and np.count_nonzero(tip < 0.5) == 20
+
+
+def test_sidecar_tendons_match_the_mujoco_rebuild():
+    urdf = (URDF / "mimic_gripper.urdf").read_text()
+    sidecar = ('actuated_joints = ["left"]\n[[tendons]]\nname = "t"\njoints = {wrist = 1.0, left = -0.5}\n'
+               'stiffness = 0.3\ndamping = 0.05\nspringlength = 0.1\n')
+    mech = cl.load(urdf, sidecar)
+    assert mech.tendons == (cl.FixedTendon("t", (("wrist", 1.0), ("left", -0.5)), 0.3, 0.05, 0.1),)
+    assert mech.damped and mech.describe()["tendons"][0]["springlength"] == 0.1
+    built, _ = build_engines(mech, None, ["pinocchio", "mujoco"])
+    assert cross_check(mech, built, samples=4, seed=1)["passes"]
+    with pytest.raises(MechanismError, match="unknown key 'coef'"):
+        cl.load(urdf, sidecar + "coef = 1\n")
+    with pytest.raises(MechanismError, match="'joints' must be a table"):
+        cl.load(urdf, sidecar.replace("{wrist = 1.0, left = -0.5}", '"wrist"'))
