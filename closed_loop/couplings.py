@@ -78,10 +78,14 @@ class Coupling:
     def __init__(self, follower, leader=None, polycoef=(0.0, 1.0), follower_ref: float = 0.0, leader_ref: float = 0.0,
                  name: str = "", tolerance: float | None = None):
         where = f"coupling {name or follower!r}"
-        coefs = [float(c) for c in polycoef]
+        try:
+            coefs = [float(c) for c in polycoef]
+            refs = (float(follower_ref), float(leader_ref))
+        except (TypeError, ValueError, OverflowError):
+            raise MechanismError(f"{where}: polycoef and the references must be numbers, got {polycoef!r}, "
+                                 f"{follower_ref!r}, {leader_ref!r}") from None
         if not 1 <= len(coefs) <= 5 or not all(np.isfinite(coefs)):
             raise MechanismError(f"{where}: polycoef must be 1 to 5 finite numbers, got {polycoef!r}")
-        refs = (float(follower_ref), float(leader_ref))
         if not all(np.isfinite(refs)):
             raise MechanismError(f"{where}: reference lengths must be finite, got {refs}")
         if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not tolerance > 0):
