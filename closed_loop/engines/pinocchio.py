@@ -86,8 +86,9 @@ def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
     if mech.stack.couplings is not None:
         return ("Pinocchio 4.1's constraintDynamics takes point and frame contacts only (RigidConstraintModel); its "
-                "joint constraints (JointLimitConstraintModel, JointFrictionConstraintModel) are inequalities, so a "
-                "joint coupling (gear, mimic, tendon equality) has no counterpart there")
+                "joint constraints (JointLimitConstraintModel, JointFrictionConstraintModel) are inequalities, and "
+                "its mimic joints (transformJointIntoMimic) are refused by constraintDynamics and aba, so a joint "
+                "coupling (gear, mimic, tendon equality) has no counterpart there")
     if not mech.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
     worst = over_constraint(mech.singular_values, mech.rank)
