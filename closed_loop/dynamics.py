@@ -5,7 +5,8 @@ Equations of motion of the cut-open tree with the forces of the kept closure row
 
 .. math::  M a + h = S_a^T \tau_a + \tau_s + \tau_d + J^T \lambda .
 
-The independent coordinates :math:`q_i` are the actuated ones followed by the unactuated
+(:math:`\tau_s`, :math:`\tau_d`: the joints' springs and dampers and the fixed tendons', :mod:`.tendons`;
+:math:`J` holds the couplings' joint-space rows too, :mod:`.couplings`.) The independent coordinates :math:`q_i` are the actuated ones followed by the unactuated
 ones no closure determines (free joints, floating bases); :math:`S_i` selects them from
 ``v``. With :math:`K = [S_i; -J]` (square, :mod:`.linalg`) and :math:`G = K^{-1}[:, :n_i]`:
 
