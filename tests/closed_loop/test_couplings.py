@@ -197,7 +197,8 @@ def test_info_prints_the_notices(tmp_path, capfd):
     from closed_loop.cli.main import main
 
     assert main(["info", str(MJCF / "tendon_equality.xml")]) == 0
-    err = capfd.readouterr().err
+    out, err = capfd.readouterr()
+    assert "closures: 2 (2 couplings), 2 rows, rank 2" in out
     assert "notice: tendon 't2': its range [-1, 1] is recorded, not enforced" in err
     assert "notice: tendon 't2': its frictionloss 0.05 is left out" in err
 
