@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -42,9 +43,9 @@ def load(args) -> closed_loop.ClosedLoopMechanism:
         if path is not None:
             check_input(path, flag)
     mech = closed_loop.load_path(args.model, args.loops)
-    tell = getattr(args, "tell", None)  # the real stderr (fd 2 is silenced while a command runs)
-    for text in mech.notices if tell is not None else ():  # what the model holds and the dynamics leave out
-        tell(f"notice: {text}")
+    tell = getattr(args, "tell", None) or (lambda text: sys.stderr.write(f"closed-loop: {text}\n"))
+    for notice in getattr(mech, "notices", ()):  # what the loader left out as MuJoCo does, one line each
+        tell(f"notice: {notice}")
     return mech
 
 

@@ -155,10 +155,13 @@ class MjcfReader:
         self.springs: list[JointSpring] = []
         self.dampers: list[JointDamper] = []
         self._joint_ids: list[int] = []  # Pinocchio joint id per MuJoCo joint
+        #: what was left out as MuJoCo leaves it out, one sentence each (the command line prints them)
+        self.notices: list[str] = []
         self._tree()
         self.gravity = np.zeros(3) if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY else np.array(m.opt.gravity)
         self._tendons = read_tendons(m, lambda j: self._name("joint", j), self._where)
-        self.tendons, self.notices = self._tendons.tendons, list(self._tendons.notices)
+        self.tendons = self._tendons.tendons
+        self.notices.extend(self._tendons.notices)  # tendon limits and friction loss, left out as the joints' are
         self.actuated, self.gears = self._actuators()
         self.q0 = self.configuration(m.qpos0)
         self.q_reference = self.configuration(m.key_qpos[0]) if m.nkey else self.q0
@@ -336,7 +339,7 @@ class MjcfReader:
         options.setdefault("dampers", self.dampers)
         options.setdefault("tendons", self.tendons)
         mech = ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
-        mech.notices = (*mech.notices, *self.notices)
+        mech.notices = tuple(self.notices)
         return mech
 
 

@@ -186,8 +186,9 @@ def test_mjcf_refusals_and_notices(tmp_path):
                '<equality><joint joint1="b" polycoef="0.1" active="false"/></equality>')
     mech = cl.load_path(_mjcf(tmp_path, limited))
     assert mech.closures == () and mech.ni == 2  # the inactive equality is skipped
-    assert mech.notices == ("tendon 't': its range [-1, 1] is recorded, not enforced (as joint limits are)",
-                            "tendon 't': its frictionloss 0.2 is left out (as the joints' friction loss is)")
+    for notice in ("tendon 't': its range [-1, 1] is recorded, not enforced (as joint limits are)",
+                   "tendon 't': its frictionloss 0.2 is left out (as the joints' friction loss is)"):
+        assert notice in mech.notices
     held = cl.load_path(_mjcf(tmp_path, '<equality><joint joint1="b" polycoef="0.1"/></equality>'))
     assert held.independent_coordinates == ("a",)
     assert held.q_reference[held.model.joints[held.model.getJointId("b")].idx_q] == pytest.approx(0.1, abs=1e-15)
