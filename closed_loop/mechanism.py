@@ -144,8 +144,9 @@ class ClosedLoopMechanism:
         spring_set = SpringSet(model, springs, tendons)
         self.dampers, self.tendons = tuple(dampers), spring_set.tendons
         damping = _damping(model, damping_vector(model, self.dampers))
-        self.physics = Physics(model, data, stack, spring_set, damping, bool(np.any(damping)))
-        self._tendon_damped = spring_set.damping_matrix is not None
+        # damped: any viscous damping, of a joint or of a fixed tendon (springs.damping_matrix)
+        self.physics = Physics(model, data, stack, spring_set, damping,
+                               bool(np.any(damping)) or spring_set.damping_matrix is not None)
         act_v = self._build_actuation(actuated_joints)
         self.numerics = Numerics(float(tolerance), int(max_iterations), float(rcond_min), float(rank_rtol),
                                  float(redundant_tolerance), self._row_scale(float(tolerance)), None,
@@ -243,8 +244,7 @@ class ClosedLoopMechanism:
     data = property(attrgetter("physics.data"), doc="The Pinocchio data every operation re-uses.")
     stack = property(attrgetter("physics.stack"), doc="The closures' kernels (:mod:`.constraint_stack`).")
     springs = property(attrgetter("physics.springs"), doc="The springs (``springs.springs``: the declarations).")
-    damped = property(lambda self: self.physics.damped or self._tendon_damped,
-                      doc="Whether any viscous damping (of a joint or a tendon) is non-zero.")
+    damped = property(attrgetter("physics.damped"), doc="Whether any viscous damping (of a joint or a tendon) is non-zero.")
     nq = property(attrgetter("split.nq"), doc="Configuration size of the tree.")
     nv = property(attrgetter("split.nv"), doc="Velocity size of the tree.")
     na = property(attrgetter("split.na"), doc="Actuated velocities.")
@@ -271,7 +271,8 @@ class ClosedLoopMechanism:
     @damping.setter
     def damping(self, d: np.ndarray) -> None:
         d = _damping(self.physics.model, d)
-        self.physics = replace(self.physics, damping=d, damped=bool(np.any(d)))
+        self.physics = replace(self.physics, damping=d,
+                               damped=bool(np.any(d)) or self.physics.springs.damping_matrix is not None)
 
     @property
     def q_reference(self) -> np.ndarray:

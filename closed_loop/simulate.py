@@ -242,7 +242,7 @@ def energy(mech, q: np.ndarray, v: np.ndarray) -> float:
     if s.tendons:  # fixed tendons' springs, 1/2 k (L - L_s)^2
         from closed_loop.tendons import tendon_energy
 
-        Us += float(tendon_energy(mech.model, s.tendons, q))
+        Us += float(tendon_energy(mech.physics.model, s.tendons, q))
     return float(T + U + Us)
 
 

@@ -84,7 +84,7 @@ class PinocchioEngine:
 
 def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
-    if mech.stack.couplings is not None:
+    if mech.physics.stack.couplings is not None:
         return ("Pinocchio 4.1's constraintDynamics takes point and frame contacts only (RigidConstraintModel); its "
                 "joint constraints (JointLimitConstraintModel, JointFrictionConstraintModel) are inequalities, and "
                 "its mimic joints (transformJointIntoMimic) are refused by constraintDynamics and aba, so a joint "

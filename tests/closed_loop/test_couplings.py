@@ -25,7 +25,7 @@ def _mujoco_rows(path: Path, mech, q: np.ndarray) -> tuple[np.ndarray, np.ndarra
     (hinges and slides only: qpos = q, matched by joint name)."""
     m = mujoco.MjModel.from_xml_path(str(path))
     d = mujoco.MjData(m)
-    model = mech.model
+    model = mech.physics.model
     for j in range(m.njnt):
         d.qpos[m.jnt_qposadr[j]] = q[model.joints[model.getJointId(m.joint(j).name)].idx_q]
     mujoco.mj_fwdPosition(m, d)
@@ -45,8 +45,8 @@ def test_coupling_rows_are_mujocos_own(name):
     mech = cl.load_path(path)
     rng = np.random.default_rng(1)
     for _ in range(3):
-        q = mech.q_reference + rng.uniform(-0.4, 0.4, mech.nq)
-        e, J = mech.stack.position(q)
+        q = mech.q_reference + rng.uniform(-0.4, 0.4, mech.split.nq)
+        e, J = mech.physics.stack.position(q)
         e_mj, J_mj = _mujoco_rows(path, mech, q)
         assert np.abs(e).max() > 1e-3  # not assembled: the rows are compared where they are not zero
         np.testing.assert_allclose(e, e_mj, rtol=0, atol=1e-14)
@@ -56,11 +56,11 @@ def test_coupling_rows_are_mujocos_own(name):
 def test_coupling_bias_is_the_derivative_of_J_v():
     mech = cl.load_path(MJCF / "tendon_equality.xml")
     rng = np.random.default_rng(2)
-    q, v = mech.q_reference + rng.uniform(-0.8, 0.8, mech.nq), np.array([2.0, -2.0, 1.0, 1.0])  # a, b, c, d
+    q, v = mech.q_reference + rng.uniform(-0.8, 0.8, mech.split.nq), np.array([2.0, -2.0, 1.0, 1.0])  # a, b, c, d
     h = 1e-5
-    Jv = [mech.stack.position(q + s * h * v)[1] @ v for s in (1, -1, 2, -2)]
+    Jv = [mech.physics.stack.position(q + s * h * v)[1] @ v for s in (1, -1, 2, -2)]
     numeric = (8 * (Jv[0] - Jv[1]) - (Jv[2] - Jv[3])) / (12 * h)
-    bias = mech.stack.bias(q, v)
+    bias = mech.physics.stack.bias(q, v)
     assert abs(bias[0]) > 0.1  # t2's length moves at 3 rad/s
     np.testing.assert_allclose(bias, numeric, rtol=0, atol=1e-8)
 
@@ -140,9 +140,9 @@ def test_a_tendon_actuator_drives_the_first_joint_of_its_tendon():
     assert moment[m.joint("right_driver").dofadr[0]] == pytest.approx(2 * 0.5, abs=1e-14)
     assert moment[m.joint("left_driver").dofadr[0]] == pytest.approx(2 * 0.5, abs=1e-14)
     G = mech.tangent_basis(mech.q_reference)
-    c = np.zeros(mech.nv)
+    c = np.zeros(mech.split.nv)
     for joint in ("right_driver", "left_driver"):
-        c[mech.model.joints[mech.model.getJointId(joint)].idx_v] = 0.5
+        c[mech.physics.model.joints[mech.physics.model.getJointId(joint)].idx_v] = 0.5
     assert c @ G[:, 0] == pytest.approx(1.0, abs=1e-14)  # the drivers move 1:1: one unit of u per unit of tau
 
 
@@ -185,13 +185,13 @@ def test_mjcf_refusals_and_notices(tmp_path):
                '<joint joint="b" coef="-1"/></fixed></tendon>'
                '<equality><joint joint1="b" polycoef="0.1" active="false"/></equality>')
     mech = cl.load_path(_mjcf(tmp_path, limited))
-    assert mech.closures == () and mech.ni == 2  # the inactive equality is skipped
+    assert mech.closures == () and mech.split.ni == 2  # the inactive equality is skipped
     for notice in ("tendon 't': its range [-1, 1] is recorded, not enforced (as joint limits are)",
                    "tendon 't': its frictionloss 0.2 is left out (as the joints' friction loss is)"):
         assert notice in mech.notices
     held = cl.load_path(_mjcf(tmp_path, '<equality><joint joint1="b" polycoef="0.1"/></equality>'))
     assert held.independent_coordinates == ("a",)
-    assert held.q_reference[held.model.joints[held.model.getJointId("b")].idx_q] == pytest.approx(0.1, abs=1e-15)
+    assert held.q_reference[held.physics.model.joints[held.physics.model.getJointId("b")].idx_q] == pytest.approx(0.1, abs=1e-15)
 
 
 def test_info_prints_the_notices(tmp_path, capfd):
@@ -207,11 +207,11 @@ def test_info_prints_the_notices(tmp_path, capfd):
 def test_coupling_rows_in_the_structure():
     """A gear whose motor is actuated makes the link dependent; a coupling written twice is a redundant row."""
     mech = cl.load_path(MJCF / "gear_coupling.xml")
-    link_v = mech.model.joints[mech.model.getJointId("link")].idx_v
-    assert (mech.rank, mech.independent_coordinates, mech.dep_v.tolist()) == (1, ("motor", "tip"), [link_v])
-    twice = cl.ClosedLoopMechanism(mech.model, [*mech.closures, mech.closures[0]], mech.actuated_joints,
-                                   mech.springs.springs, dampers=mech.dampers, q_reference=mech.q_reference)
-    assert (twice.nc, twice.rank) == (2, 1) and twice.singular_values[1] < 1e-12 * twice.singular_values[0]
+    link_v = mech.physics.model.joints[mech.physics.model.getJointId("link")].idx_v
+    assert (mech.split.rank, mech.independent_coordinates, mech.split.dep_v.tolist()) == (1, ("motor", "tip"), [link_v])
+    twice = cl.ClosedLoopMechanism(mech.physics.model, [*mech.closures, mech.closures[0]], mech.actuated_joints,
+                                   mech.physics.springs.springs, dampers=mech.dampers, q_reference=mech.q_reference)
+    assert (twice.split.nc, twice.split.rank) == (2, 1) and twice.singular_values[1] < 1e-12 * twice.singular_values[0]
     tau = twice.inverse_dynamics_independent(np.array([0.3, 0.1]), np.array([1.0, 0.5]), np.array([0.2, 0.3]))[0]
     ref = mech.inverse_dynamics_independent(np.array([0.3, 0.1]), np.array([1.0, 0.5]), np.array([0.2, 0.3]))[0]
     np.testing.assert_allclose(tau, ref, rtol=1e-13)
@@ -240,7 +240,7 @@ def test_sidecar_tendons_match_the_mujoco_rebuild():
                'stiffness = 0.3\ndamping = 0.05\nspringlength = 0.1\n')
     mech = cl.load(urdf, sidecar)
     assert mech.tendons == (cl.FixedTendon("t", (("wrist", 1.0), ("left", -0.5)), 0.3, 0.05, 0.1),)
-    assert mech.damped and mech.describe()["tendons"][0]["springlength"] == 0.1
+    assert mech.physics.damped and mech.describe()["tendons"][0]["springlength"] == 0.1
     built, _ = build_engines(mech, None, ["pinocchio", "mujoco"])
     assert cross_check(mech, built, samples=4, seed=1)["passes"]
     with pytest.raises(MechanismError, match="unknown key 'coef'"):
