@@ -45,6 +45,7 @@ a model whose mesh files are missing loads as long as no inertia comes from a me
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import FrameClosure, PointClosure
-from closed_loop.errors import MechanismError
+from closed_loop.errors import FreeJointError, MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.loaders.mjcf_couplings import equality_coupling, read_tendons, tendon_actuator_joint
 from closed_loop.mujoco.coordinates import body_name, joint_name
@@ -66,8 +67,21 @@ _FINITE = ("body_pos", "body_quat", "body_mass", "body_inertia", "body_ipos", "b
 
 
 def load_mjcf(path: str | Path, **options: Any) -> ClosedLoopMechanism:
-    """The mechanism of the MJCF file ``path``; ``options`` go to :class:`ClosedLoopMechanism`."""
-    return MjcfReader(path).mechanism(**options)
+    """The mechanism of the MJCF file ``path``; ``options`` go to :class:`ClosedLoopMechanism`. Where a ball
+    joint has free motion inside it that the other joints cannot hold (a rod with a ball at each end), the
+    file is read again with a spin follower per rod (:mod:`.spin_rods`), the spins as independent coordinates."""
+    try:
+        return MjcfReader(path).mechanism(**options)
+    except FreeJointError as exc:
+        if "within a multi-dof joint" not in str(exc):
+            raise
+        reader = MjcfReader(path, spin_rods=True)
+        if not reader.spins:
+            raise
+    options.setdefault("independent_joints", reader.spins)
+    mech = reader.mechanism(**options)
+    mech.spin_rods = tuple(reader.spins)
+    return mech
 
 
 def _one_line(exc: Exception) -> str:
@@ -75,20 +89,26 @@ def _one_line(exc: Exception) -> str:
     return "; ".join(p.strip() for p in str(exc).replace("|", "\n").splitlines() if p.strip())
 
 
-def compile_mjcf(path: str | Path) -> mujoco.MjModel:
+def compile_mjcf(path: str | Path, spin_rods: bool = False) -> mujoco.MjModel:
     """MuJoCo's compiled model of ``path`` as this loader reads it (mesh geoms of explicit-inertia bodies
     and visual files dropped), or a one-line :class:`MechanismError`. MuJoCo's warnings (e.g. "XML contains
     a 'NaN'") are kept from the terminal and from its log file in the working folder; what they warn of
-    is refused here in one line."""
+    is refused here in one line. ``spin_rods``: with a spin follower per rod with a ball at each end
+    (:mod:`.spin_rods`)."""
+    return compile_with_spins(path, spin_rods)[0]
+
+
+def compile_with_spins(path: str | Path, spin_rods: bool = False) -> tuple[mujoco.MjModel, list[str]]:
+    """(:func:`compile_mjcf`'s model, the names of the spin joints added: none unless ``spin_rods``)."""
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda text: None)
     try:
-        return _compile(Path(path))
+        return _compile(Path(path), spin_rods)
     finally:
         mujoco.set_mju_user_warning(previous)
 
 
-def _compile(path: Path) -> mujoco.MjModel:
+def _compile(path: Path, spin_rods: bool) -> tuple[mujoco.MjModel, list[str]]:
     try:
         path.read_bytes().decode("utf-8")
     except OSError as exc:
@@ -101,13 +121,34 @@ def _compile(path: Path) -> mujoco.MjModel:
         text = _one_line(exc)
         if text.startswith("XML parse error"):
             raise MechanismError(f"MJCF file '{path}' is not valid XML ({text})") from None
+        missing = _missing_plugin(text)
+        if missing:
+            raise MechanismError(f"MJCF file '{path}' needs the MuJoCo plugin {missing!r}, which the installed MuJoCo "
+                                 f"({mujoco.__version__}) lacks ({text})") from None
         raise MechanismError(f"MJCF file '{path}': {text}") from None
     _check_spec(spec, path)
     _drop_visuals(spec)
     try:
-        return spec.compile()
+        spins = _add_spin_followers(spec) if spin_rods else []
+        return spec.compile(), spins
     except ValueError as exc:
         raise MechanismError(f"MJCF file '{path}': {_one_line(exc)}") from None
+
+
+def _add_spin_followers(spec: mujoco.MjSpec) -> list[str]:
+    """A spin follower per rod with a ball at each end (:mod:`.spin_rods`); the names of their spin joints."""
+    from closed_loop.loaders import spin_rods
+
+    before = spec.compile()
+    spins = spin_rods.add_followers(spec, before, spin_rods.rods(before))
+    spin_rods.with_keyframes(spec, before, spins)
+    return spins
+
+
+def _missing_plugin(text: str) -> str | None:
+    """The name of the plugin MuJoCo's error ``text`` says it cannot find (``plugin NAME not found``), else None."""
+    found = re.search(r"plugin (\S+) not found", text)
+    return found.group(1).strip("'\"") if found else None
 
 
 def _check_spec(spec: mujoco.MjSpec, path: Path) -> None:
@@ -123,13 +164,14 @@ def _check_spec(spec: mujoco.MjSpec, path: Path) -> None:
 
 def _drop_visuals(spec: mujoco.MjSpec) -> None:
     """Remove what only draws: mesh geoms of bodies with an explicit inertia (when the geoms do not override
-    it), then unused meshes and texture files. Sensors and contact pairs may name geoms: removed too."""
+    it) and of static bodies (welded to the world: their inertia moves nothing), then unused meshes and texture
+    files. Sensors and contact pairs may name geoms: removed too."""
     keep_geoms = spec.compiler.inertiafromgeom == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
     used: set[str] = set()
     for geom in list(spec.geoms):
         if geom.type != mujoco.mjtGeom.mjGEOM_MESH:
             continue
-        if not keep_geoms and geom.parent.explicitinertial:
+        if is_static(geom.parent) or (not keep_geoms and geom.parent.explicitinertial):
             spec.delete(geom)
         else:
             used.add(geom.meshname)
@@ -142,12 +184,23 @@ def _drop_visuals(spec: mujoco.MjSpec) -> None:
         material.textures = [""] * len(material.textures)
 
 
+def is_static(body) -> bool:
+    """Whether the body (an ``MjsBody`` of a spec) is welded to the world: no joint between it and the world, no
+    mocap body on the way. MuJoCo simulates nothing of it, so its inertia matters to no result."""
+    while body.name != "world":
+        if len(body.joints) or body.mocap:
+            return False
+        body = body.parent
+    return True
+
+
 class MjcfReader:
     """One MJCF file turned into a Pinocchio tree, closures, springs, dampers, actuators, gravity."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, spin_rods: bool = False):
         self.path = Path(path)
-        self.mj = m = compile_mjcf(self.path)
+        self.mj, self.spins = compile_with_spins(self.path, spin_rods)
+        m = self.mj
         self._where = f"MJCF file '{self.path}'"
         self._check_compiled()
         self.model = pin.Model()
@@ -305,7 +358,7 @@ class MjcfReader:
     def _equalities(self) -> list:
         m, model, closures = self.mj, self.model, []
         for e in range(m.neq):
-            if not m.eq_active0[e]:
+            if self._skipped_equality(e):
                 continue
             kind, data, label = int(m.eq_type[e]), m.eq_data[e], self._name("eq", e)
             if kind in (mujoco.mjtEq.mjEQ_JOINT, mujoco.mjtEq.mjEQ_TENDON):  # see closed_loop.loaders.mjcf_couplings
@@ -332,6 +385,28 @@ class MjcfReader:
                 model.addFrame(pin.Frame(names[-1], int(self._joint_of_body[b]), placement, pin.FrameType.OP_FRAME))
             closures.append((FrameClosure if weld else PointClosure)(*names))
         return closures
+
+    def _skipped_equality(self, e: int) -> bool:
+        """Whether equality ``e`` is left out, as MuJoCo leaves it out (a notice in :attr:`notices`): inactive
+        (``active="false"``), or between two static bodies (both welded to the world: no dof, so MuJoCo makes no
+        row of it). Two moving bodies welded to each other are not skipped: MuJoCo keeps rows whose Jacobian is
+        zero only to rounding, and the closure is refused as constraining nothing."""
+        m = self.mj
+        what = f"equality {m.eq(e).name!r}" if m.eq(e).name else f"unnamed equality #{e + 1}"
+        if not m.eq_active0[e]:
+            self.notices.append(f"{what} is inactive (active=\"false\"): skipped, as MuJoCo does")
+            return True
+        kind, objtype = int(m.eq_type[e]), int(m.eq_objtype[e])
+        if kind not in (mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_WELD):
+            return False
+        ids = (int(m.eq_obj1id[e]), int(m.eq_obj2id[e]))
+        bodies = [int(m.site_bodyid[i]) for i in ids] if objtype == mujoco.mjtObj.mjOBJ_SITE else list(ids)
+        if int(m.body_weldid[bodies[0]]) or int(m.body_weldid[bodies[1]]):
+            return False
+        names = " and ".join(repr(self._name("body", b)) for b in bodies)
+        self.notices.append(f"{what} between bodies {names} (both welded to the world) constrains nothing: skipped, "
+                            "as MuJoCo does")
+        return True
 
     def mechanism(self, **options: Any) -> ClosedLoopMechanism:
         """The :class:`ClosedLoopMechanism` (``options`` as there; ``q_reference`` defaults to the keyframe)."""

@@ -40,6 +40,11 @@ and the rest from a sidecar file::
     damping = 0.0                                  # N s/m or N m s/rad of L (optional, default 0)
     springlength = 0.0                             # rest length, m or rad (optional, default 0)
 
+    [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type
+    spherical_free_hip = "SPHERICAL"               # a ball at the revolute's origin
+    free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
+    toe_rev = "FIXED"                              # welded at zero (closed_loop.loaders.joint_rewrites)
+
 A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
 (:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
@@ -66,7 +71,8 @@ from closed_loop.loaders.mimic import mimic_couplings
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.loaders.urdf_check import check_urdf
 
-_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers", "tendons"}
+_TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers",
+             "joint_types", "tendons"}
 _CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
 _SPRING_KEYS = {"joint", "stiffness", "rest"}
 _DAMPER_KEYS = {"joint", "damping"}
@@ -110,6 +116,11 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
 def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
     """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
+    notices: list[str] = []
+    if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
+        from closed_loop.loaders.joint_rewrites import rewrite
+
+        model = rewrite(model, spec["joint_types"], notices)
     if "actuated_joints" not in spec:
         raise MechanismError("sidecar: missing 'actuated_joints'")
     actuated = spec["actuated_joints"]
@@ -135,7 +146,14 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")
     options.setdefault("independent_joints", independent)
-    return ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
+    try:
+        mech = ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
+    except MechanismError as exc:
+        if not notices:
+            raise
+        raise type(exc)(f"{exc} (note: {'; '.join(notices)})") from None
+    mech.notices = tuple(notices)
+    return mech
 
 
 def _closure(c: dict[str, Any], where: str):
