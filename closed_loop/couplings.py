@@ -140,6 +140,14 @@ def length_rows(model: pin.Model, lengths: Sequence[Length | None], what: str) -
     return Cq, Cv
 
 
+def polynomial(c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Row-wise polynomials (Horner): ``c`` (n, k) coefficients from the constant up, ``x`` (n,) -> (n,)."""
+    out = c[:, -1].copy()
+    for k in range(c.shape[1] - 2, -1, -1):
+        out = out * x + c[:, k]
+    return out
+
+
 class CouplingSet:
     """Every coupling of a mechanism, evaluated together (rows in the order given)."""
 
@@ -157,22 +165,16 @@ class CouplingSet:
     def _x(self, q: np.ndarray) -> np.ndarray:
         return self.Aq.dot(q) - self.a0
 
-    @staticmethod
-    def _poly(c: np.ndarray, x: np.ndarray) -> np.ndarray:
-        out = c[:, -1].copy()
-        for k in range(c.shape[1] - 2, -1, -1):
-            out = out * x + c[:, k]
-        return out
 
     def position(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(e (n,), J (n, nv)) at configuration ``q`` (nq,)."""
         x = self._x(q)
-        e = self.Bq.dot(q) - self.b0 - self._poly(self.coef, x)
-        return e, self.Bv - self._poly(self.d1, x)[:, None] * self.Av
+        e = self.Bq.dot(q) - self.b0 - polynomial(self.coef, x)
+        return e, self.Bv - polynomial(self.d1, x)[:, None] * self.Av
 
     def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         r""":math:`\dot J v = -p''(x)\,(C_a v)^2` (n,)."""
-        return -self._poly(self.d2, self._x(q)) * self.Av.dot(v) ** 2
+        return -polynomial(self.d2, self._x(q)) * self.Av.dot(v) ** 2
 
     def residuals(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """(3, n): position, velocity (J v) and acceleration (J a + Jdot v) residuals."""

@@ -23,7 +23,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from closed_loop.couplings import Coupling, shifted
+from closed_loop.couplings import Coupling, polynomial, shifted
 
 
 def add_tendons(spec: mujoco.MjSpec, tendons) -> None:
@@ -32,13 +32,13 @@ def add_tendons(spec: mujoco.MjSpec, tendons) -> None:
         tendon = spec.add_tendon(name=t.name)
         for joint, coef in t.length:
             tendon.wrap_joint(joint, float(coef))
-        tendon.stiffness = _poly(tendon.stiffness, t.stiffness)
-        tendon.damping = _poly(tendon.damping, t.damping)
+        tendon.stiffness = _as_spec(tendon.stiffness, t.stiffness)
+        tendon.damping = _as_spec(tendon.damping, t.damping)
         tendon.springlength = [float(t.springlength)] * 2
         tendon.limited = mujoco.mjtLimited.mjLIMITED_FALSE
 
 
-def _poly(current, value: float):
+def _as_spec(current, value: float):
     """``value`` in the form MjSpec holds the attribute (a number, or MuJoCo 4's coefficient array)."""
     if np.ndim(current):
         out = np.zeros(len(current))
@@ -108,17 +108,10 @@ class CouplingRows:
         self.d1 = self.coef[:, 1:] * np.arange(1.0, 5.0)
         self.d2 = self.d1[:, 1:] * np.arange(1.0, 4.0)
 
-    @staticmethod
-    def _poly(c, x):
-        out = c[:, -1].copy()
-        for k in range(c.shape[1] - 2, -1, -1):
-            out = out * x + c[:, k]
-        return out
-
     def position(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = self.Xq @ qpos - self.x0
-        e = self.Yq @ qpos - self.y0 - self._poly(self.coef, x)
-        return e, self.Y - self._poly(self.d1, x)[:, None] * self.X
+        e = self.Yq @ qpos - self.y0 - polynomial(self.coef, x)
+        return e, self.Y - polynomial(self.d1, x)[:, None] * self.X
 
     def bias(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        return -self._poly(self.d2, self.Xq @ qpos - self.x0) * (self.X @ qvel) ** 2
+        return -polynomial(self.d2, self.Xq @ qpos - self.x0) * (self.X @ qvel) ** 2
