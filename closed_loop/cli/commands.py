@@ -78,8 +78,14 @@ def info(args) -> int:
         f"free joints ({len(d['free'])}): {', '.join(d['free']) or '-'}",
         (f"closures: {len(d['closures'])}{_couplings(d)}, {d['closure_rows']} rows, rank {d['rank']}, "
          f"{d['redundant_rows']} redundant rows dropped"),
+        *(_closure_line(c) for c in d["closures"]),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
-        f"gravity: {d['gravity']} m/s^2",
+        "gravity: (" + ", ".join(f"{g:g}" for g in d["gravity"]) + ") m/s^2",
+        f"springs ({len(d['springs'])}): " + (", ".join(
+            f"{s['joint']} {s['stiffness']:g} {_unit(mech, s['joint'], 'N/m', 'N m/rad')} "
+            f"(rest {s['rest']:g} {_unit(mech, s['joint'], 'm', 'rad')})" for s in d["springs"]) or "-"),
+        f"dampers ({len(d['damping'])}): " + (", ".join(
+            f"{j} {c:g} {_unit(mech, j, 'N s/m', 'N m s/rad')}" for j, c in d["damping"].items()) or "-"),
         *(f"{name}: columns {', '.join(c['input'])} -> {', '.join(c['output'])}" for name, c in d["columns"].items()),
         "independent positions at the reference: " + ", ".join(f"{k}={v:.6g}" for k, v in d["reference"].items()),
     ]
@@ -89,10 +95,32 @@ def info(args) -> int:
     return 0
 
 
+def _closure_line(c: dict) -> str:
+    """One closure of ``info``: its type and frames, or a coupling's name and polynomial."""
+    if c["type"] == "coupling":  # (L_b - L_b0) = p(L_a - L_a0), m or rad
+        def side(length, ref):
+            terms = [("" if k == 1.0 else f"{abs(k):g} ") + j for j, k in length]
+            text = terms[0] if length[0][1] >= 0 or length[0][1] == 1.0 else f"-{terms[0]}"
+            for (_, k), term in zip(length[1:], terms[1:]):
+                text += f" {'-' if k < 0 else '+'} {term}"
+            return text + (f" {'-' if ref > 0 else '+'} {abs(ref):g}" if ref else "")
+        poly = " ".join(f"{x:g}" for x in c["polycoef"])
+        follower = side(c["follower"], c["follower_ref"])
+        leader = f"p({side(c['leader'], c['leader_ref'])})" if c["leader"] else "c0"
+        return f"  coupling {c['name']}: {follower} = {leader}, polycoef {poly}"
+    return f"  {c['type']} {c['frame_a']} - {c['frame_b']}"
+
+
 def _couplings(d: dict) -> str:
     """`` (K couplings)`` when some closures are joint-space couplings (gears, mimic joints, tendon equalities)."""
     k = sum(c["type"] == "coupling" for c in d["closures"])
     return f" ({k} coupling{'s' * (k != 1)})" if k else ""
+
+
+def _unit(mech, joint: str, prismatic: str, revolute: str) -> str:
+    """``prismatic`` for a prismatic joint of ``mech``, else ``revolute`` (springs and dampers sit on 1-dof joints)."""
+    kind = mech.model.joints[mech.model.getJointId(joint)].shortname()
+    return prismatic if "Prismatic" in kind or kind[-2:] in ("PX", "PY", "PZ") else revolute
 
 
 def columns(prefix: str, names: Sequence[str]) -> list[str]:

@@ -65,7 +65,7 @@ import pinocchio as pin
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.couplings import sidecar_coupling
 from closed_loop.tendons import sidecar_tendon
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.loaders.mimic import mimic_couplings
 from closed_loop.springs import JointDamper, JointSpring, number
@@ -125,7 +125,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
         raise MechanismError("sidecar: missing 'actuated_joints'")
     actuated = spec["actuated_joints"]
     if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
-        raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {actuated!r}")
+        raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {shown(actuated)}")
     closures = [_closure(c, f"sidecar closures[{i}]") for i, c in enumerate(_tables(spec, "closures"))]
     springs = []
     for i, s in enumerate(_tables(spec, "springs")):
@@ -138,13 +138,13 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
     gravity = spec.get("gravity_m_per_s2")
     if gravity is not None:
         if not isinstance(gravity, list):
-            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {gravity!r}")
+            raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {shown(gravity)}")
         gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
     options.setdefault("dampers", dampers)
     options.setdefault("tendons", [sidecar_tendon(t, f"sidecar tendons[{i}]") for i, t in enumerate(_tables(spec, "tendons"))])
     independent = spec.get("independent_joints", [])
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
-        raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {independent!r}")
+        raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
     try:
         mech = ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
@@ -173,7 +173,7 @@ def _closure(c: dict[str, Any], where: str):
             raise MechanismError(f"{where}: missing key 'mask'")
         mask = c["mask"]
         if not isinstance(mask, list) or not all(isinstance(x, bool) for x in mask):
-            raise MechanismError(f"{where}: mask must be 6 booleans, got {mask!r}")
+            raise MechanismError(f"{where}: mask must be 6 booleans, got {shown(mask)}")
         return MaskedClosure(c["frame_a"], c["frame_b"], mask, **tolerances)
     if "mask" in c:
         raise MechanismError(f"{where}: 'mask' belongs to type \"masked\" only")

@@ -200,6 +200,8 @@ def test_info_prints_the_notices(tmp_path, capfd):
     assert main(["info", str(MJCF / "tendon_equality.xml")]) == 0
     out, err = capfd.readouterr()
     assert "closures: 2 (2 couplings), 2 rows, rank 2" in out
+    # the row as MuJoCo writes it: L1 - L1(qpos0) = p(L2 - L2(qpos0)), lengths and references in m or rad
+    assert "  coupling eq_0: 2 c + 0.3 d - 0.1 = p(a - 0.5 b - 0.3), polycoef 0.02 0.4 -0.2 0.1 0.05\n" in out
     assert "notice: tendon 't2': its range [-1, 1] is recorded, not enforced" in err
     assert "notice: tendon 't2': its frictionloss 0.05 is left out" in err
 
