@@ -95,7 +95,7 @@ def test_the_tendons_forces_are_not_left_out():
     dq, ddq = np.array([[0.7, -0.4]]), np.array([[1.0, 2.0]])
     for tendons, agree in ((reader.tendons, True), ((), False)):
         mech = reader.mechanism(tendons=tendons)
-        a = MujocoFileEngine(path, mech).inverse_dynamics(qi, dq, ddq)
+        a = MujocoFileEngine(mech=mech, path=path).inverse_dynamics(qi, dq, ddq)
         b = PinocchioEngine(mech).inverse_dynamics(qi, dq, ddq)
         assert np.allclose(a, b, rtol=1e-11, atol=1e-13) == agree
 
@@ -118,7 +118,7 @@ def test_mimic_joints_against_mujocos_urdf_import(tmp_path, monkeypatch):
     xml.write_text(spec.to_xml())
     monkeypatch.setattr(mujoco.MjModel, "from_xml_path", staticmethod(lambda _: compiled))
     qi, dq, ddq = np.array([[0.3], [-0.5]]), np.array([[0.8], [-1.1]]), np.array([[2.0], [0.5]])
-    a = MujocoFileEngine(xml, mech).inverse_dynamics(qi, dq, ddq)
+    a = MujocoFileEngine(mech=mech, path=xml).inverse_dynamics(qi, dq, ddq)
     b = PinocchioEngine(mech).inverse_dynamics(qi, dq, ddq)
     assert np.abs(b).min() > 1e-3
     np.testing.assert_allclose(a, b, rtol=1e-11)
