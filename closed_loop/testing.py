@@ -115,7 +115,7 @@ def _user_engine(cls, obj: Any, name: str, mech):
     third = list(inspect.signature(cls).parameters)[2]
     if third == "mech":
         return cls(obj, name, mech)
-    return cls(obj, name, (int(mech.ind_q.size), int(mech.ni), int(mech.na)))
+    return cls(obj, name, (int(mech.split.ind_q.size), int(mech.split.ni), int(mech.split.na)))
 
 
 def _paragraph(pair: str, engines: Sequence[str], key: str, q: dict[str, Any], tolerance: float,

@@ -36,14 +36,16 @@ linear ones and two angular ones (a revolute closure about the remaining ``frame
 :math:`u`: two connects, at the frame origins and at points :data:`AXIS_OFFSET` m along
 :math:`u` in each frame, which coincide exactly when the origins do and :math:`R_b u = R_a u`;
 6 rows of rank 5, the same constraint manifold); other masks have no MuJoCo equality and
-are refused with a one-line :class:`~.errors.MujocoError`.
+are refused with a one-line :class:`~.errors.MujocoError`. Couplings (joint-space rows) become joint or
+tendon equalities and the mechanism's fixed tendons MuJoCo tendons (:mod:`.couplings`), after the site
+equalities.
 A hinge or slide gets ``ref`` = its coordinate in ``mech.q_reference`` and its body the placement
 of that reference (MuJoCo moves a joint by :math:`q_{pos} - ref`), a free body the reference pose: the
 bodies move exactly as in Pinocchio (``qpos`` = ``q`` for hinges and slides) and MuJoCo's ``qpos0`` is
 the mechanism's reference, as when the mechanism was read from an MJCF file with ``ref``.
 Springs :math:`-k (q - q_0)` are joint ``stiffness`` (first of MuJoCo 4's three
 coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) as joint damping; one motor (gear 1, unlimited) per actuated
-joint, in the order of ``mech.actuated_joints``; gravity ``mech.model.gravity.linear``.
+joint, in the order of ``mech.actuated_joints``; gravity ``mech.physics.model.gravity.linear``.
 ``model.armature`` (nv,) as joint armature (MuJoCo adds it to the diagonal of its mass matrix, as
 Pinocchio does; one value per joint). Joint limits and contacts are off, friction loss zero, the Jacobian
 dense, the integrator RK4, the compiler's angles radians (``MjSpec`` defaults to degrees,
@@ -61,6 +63,8 @@ import pinocchio as pin
 
 from closed_loop import FrameClosure, PointClosure, find_frame
 
+from closed_loop.couplings import Coupling
+from closed_loop.mujoco.couplings import add_coupling, add_tendons
 from closed_loop.mujoco.errors import MujocoError
 from closed_loop.mujoco.settings import ConstraintSettings
 
@@ -157,7 +161,7 @@ def _equality_kind(closure) -> mujoco.mjtEq:
 
 def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[str], list[tuple[str, str]]]:
     """(spec, placeholder bodies, site names (a, b) per closure) of ``mech`` (a ClosedLoopMechanism)."""
-    model = mech.model
+    model = mech.physics.model
     spec = mujoco.MjSpec()
     spec.modelname = "closed_loop"
     spec.compiler.degree = False  # MjSpec defaults to degrees: a hinge springref 1.2 would become 1.2 deg
@@ -204,13 +208,18 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
             raise MujocoError(f"joint {name!r}: MuJoCo has one armature per joint, got {armature.tolist()}")
         mj_joint.armature = float(armature[0])
         mj_joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-    for s in mech.springs.springs:
+    for s in mech.physics.springs.springs:
         mj_joint = spec.joint(s.joint)
         mj_joint.stiffness = [float(s.stiffness), 0.0, 0.0]
         mj_joint.springref = float(s.rest)
+    add_tendons(spec, getattr(mech, "tendons", ()))
     sites: set[str] = set()
     names: list[tuple[str, str]] = []
+    couplings = []
     for i, c in enumerate(mech.closures):
+        if isinstance(c, Coupling):  # joint-space rows, written after the site equalities (.couplings)
+            couplings.append((i, c))
+            continue
         for k, (kind, offset) in enumerate(equalities(c)):
             pair = []
             for frame_name in (c.frame_a, c.frame_b):
@@ -227,6 +236,9 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
             eq.name1, eq.name2 = pair
             eq.solref, eq.solimp = settings.solref, settings.solimp
             names.append((pair[0], pair[1]))
+    for i, c in couplings:
+        eq = add_coupling(spec, c, i, q_ref, lambda j: int(model.joints[model.getJointId(j)].idx_q))
+        eq.solref, eq.solimp = settings.solref, settings.solimp
     for name in mech.actuated_joints:
         act = spec.add_actuator(name=f"motor_{name}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()

@@ -122,7 +122,7 @@ def test_joint_types_rewrite_the_tree_as_gepetto_does():
 
 def test_a_rewritten_model_passes_compare_with_the_mujoco_rebuild():
     mech = cl.load_path(FIXTURES / "rewrites.urdf")
-    assert mech.independent_coordinates == ("crank",) and mech.rank == 6
+    assert mech.independent_coordinates == ("crank",) and mech.split.rank == 6
     engines, skipped = build_engines(mech, str(FIXTURES / "rewrites.urdf"))
     assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco"]
     result = cross_check(mech, engines, 10, seed=3)
@@ -178,7 +178,7 @@ def test_s_s_rods_have_mujocos_energy_of_the_file_as_published():
     original = mujoco.MjModel.from_xml_path(str(path))
     original.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
     d = mujoco.MjData(original)
-    cmap = CoordinateMap(mech.model, with_followers)
+    cmap = CoordinateMap(mech.physics.model, with_followers)
     m = with_followers
     kept = [j for j in range(m.njnt) if not m.joint(j).name.endswith(("_spin", "_swing_1", "_swing_2"))]
     width = {0: (7, 6), 1: (4, 3)}  # free, ball: (positions, velocities); hinges and slides: 1, 1
@@ -186,7 +186,7 @@ def test_s_s_rods_have_mujocos_energy_of_the_file_as_published():
     keep_v = [a for j in kept for a in range(m.jnt_dofadr[j], m.jnt_dofadr[j] + width.get(int(m.jnt_type[j]), (1, 1))[1])]
     rng = np.random.default_rng(5)
     qr = mech.independent_positions(mech.q_reference)
-    qi, dqi = qr + rng.uniform(-0.2, 0.2, (3, mech.ni)), rng.uniform(-1, 1, (3, mech.ni))
+    qi, dqi = qr + rng.uniform(-0.2, 0.2, (3, mech.split.ni)), rng.uniform(-1, 1, (3, mech.split.ni))
     q, v, _ = mech.complete_independent(qi, dqi, None)
     for k in range(3):
         d.qpos[:] = cmap.q_to_mujoco(q[k])[keep_q]
