@@ -18,9 +18,12 @@ translation alone is independent).
 inertia :math:`I_b` about :math:`c_b` in body axes) and :math:`\Omega_b = (R_b^T \dot R_b)^\vee`,
 
 .. math::  T(s, \dot s) = \tfrac12 \sum_b \big(m_b |\dot c_b|^2 + \Omega_b^T I_b \Omega_b\big), \qquad
-           V(s) = -\sum_b m_b\, g \cdot c_b + \tfrac12 \sum_k k_k (q_k - q_{0,k})^2,
+           V(s) = -\sum_b m_b\, g \cdot c_b + \tfrac12 \sum_k k_k (q_k - q_{0,k})^2
+                  + \tfrac12 \sum_t k_t (L_t - L_{s,t})^2,
 
-and the Rayleigh function :math:`R = \tfrac12 \dot d^T D\,\dot d` of the dampers. Writing
+(the joints' springs and the fixed tendons', :math:`L_t = c_t^T q`, :mod:`closed_loop.tendons`) and the
+Rayleigh function :math:`R = \tfrac12 \dot d^T D\,\dot d` of the dampers (the joints' and the tendons'
+:math:`d_t c_t c_t^T`). Writing
 :math:`T = \tfrac12 \sum \nu^T W \nu` with the velocities :math:`\nu = A(s)\,\dot s` above (:math:`W`
 constant), Euler-Lagrange at :math:`s = 0`,
 :math:`\frac{d}{dt}\partial_{\dot s} T - \partial_s T + \partial_s V + \partial_{\dot s} R = \tau_i`:
@@ -61,6 +64,7 @@ import pinocchio as pin
 
 from closed_loop.engines.protocol import Capabilities
 from closed_loop.errors import AssemblyError
+from closed_loop.tendons import tendon_energy
 
 #: order of the central differences (points per line: ORDER, the centre aside)
 ORDER = 8
@@ -148,7 +152,7 @@ class LagrangeEngine:
     capabilities = Capabilities(True, True, True, False, False, accuracy=ACCURACY)
 
     def __init__(self, mech, order: int = ORDER, step: float = STEP):
-        self.mech, model = mech, mech.model
+        self.mech, model = mech, mech.physics.model
         self.model, self.data = model, model.createData()
         self.offsets, self.first, self.second = stencil(order)
         self.step = float(step)
@@ -158,9 +162,13 @@ class LagrangeEngine:
         self.lever = np.array([model.inertias[j].lever for j in self.bodies]).reshape(-1, 3)
         self.inertia = np.array([model.inertias[j].inertia for j in self.bodies]).reshape(-1, 3, 3)
         self.gravity = np.array(model.gravity.linear)
-        springs = mech.springs
+        springs = mech.physics.springs
         self.spring_q, self.spring_k, self.spring_rest = springs.idx_q, springs.stiffness, springs.rest
-        self.damping = np.array(mech.damping)
+        self.tendons = tuple(getattr(springs, "tendons", ()))
+        # the dampers' Rayleigh matrix: the joints' (diagonal) and the fixed tendons' (d c c^T)
+        self.damping = np.diag(np.array(mech.damping, dtype=float))
+        if getattr(springs, "damping_matrix", None) is not None:
+            self.damping = self.damping + springs.damping_matrix
         arm = np.asarray(model.armature, dtype=float).reshape(-1)
         self.armature = arm if arm.size == model.nv else np.zeros(model.nv)
         self.layout = {"c": (len(self.bodies), 3), "R": (len(self.bodies), 3, 3), "V": (), "d": (model.nv,)}
@@ -184,7 +192,7 @@ class LagrangeEngine:
         v = np.zeros(model.nv)
         for k in range(len(centres)):
             s = t[k] * directions[k]
-            v[mech.ind_v] = s
+            v[mech.split.ind_v] = s
             independent = mech.independent_positions(pin.integrate(model, centres[k], v))
             start = pin.integrate(model, centres[k], v if B is None else s.dot(B[k]))
             try:
@@ -214,6 +222,8 @@ class LagrangeEngine:
         if self.spring_q.size:
             stretch = Q[:, self.spring_q] - self.spring_rest
             V = V + 0.5 * np.einsum("k,nk->n", self.spring_k, stretch * stretch)
+        if self.tendons:
+            V = V + tendon_energy(model, self.tendons, Q)
         parts = {"c": c, "R": R, "V": V, "d": d}
         return np.concatenate([parts[key].reshape(n, -1) for key in self.layout], axis=1)
 
@@ -272,7 +282,7 @@ class LagrangeEngine:
             return self._geometry_cache[1]
         centres = self._centres(q)
         base = self._features(centres, centres)
-        n, ni = len(q), self.mech.ni
+        n, ni = len(q), self.mech.split.ni
         probe = np.full(n, PROBE)
         B0 = np.empty((n, ni, self.model.nv))
         for j, e in enumerate(np.eye(ni)):
@@ -334,8 +344,8 @@ class LagrangeEngine:
         fju, fuu = self._split(Dju * speed[:, None, None]), self._split(Duu * (speed * speed)[:, None])
         M, gamma = self._reduced(f0, fj, dq, fju, fuu)
         B = fj["d"]  # (n, ni, nv): the tree's velocity per unit independent rate
-        damping = np.einsum("njv,v,nkv,nk->nj", B, self.damping, B, dq)
-        out = (M, gamma + fj["V"] + damping, fuu["d"][:, self.mech.ind_v])
+        damping = np.einsum("njv,vw,nkw,nk->nj", B, self.damping, B, dq)
+        out = (M, gamma + fj["V"] + damping, fuu["d"][:, self.mech.split.ind_v])
         self._motion_cache = (key, out)
         return out
 
@@ -346,7 +356,7 @@ class LagrangeEngine:
     def forward_dynamics(self, q, dq, tau):
         M, h, offset = self._motion(np.asarray(q, dtype=float), np.asarray(dq, dtype=float))
         force = -h
-        force[:, : self.mech.na] += np.asarray(tau, dtype=float)
+        force[:, : self.mech.split.na] += np.asarray(tau, dtype=float)
         return np.linalg.solve(M, force[..., None])[..., 0] + offset
 
     def dependent_positions(self, q):

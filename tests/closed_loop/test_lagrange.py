@@ -53,17 +53,18 @@ def test_agrees_with_closed_loop_on_every_fixture_at_its_declared_accuracy(model
     assert _relative(tau, eng.inverse_dynamics(s.q, s.dq, s.ddq)) <= accuracy
     assert _relative(M, eng.mass_matrix(s.q)) <= accuracy
     # forward dynamics in the force its difference amounts to, as compare judges it
-    ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.na])
-    force = np.einsum("nij,nj->ni", M, ddq - ref.forward_dynamics(s.q, s.dq, tau[:, : mech.na]))
+    ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.split.na])
+    force = np.einsum("nij,nj->ni", M, ddq - ref.forward_dynamics(s.q, s.dq, tau[:, : mech.split.na]))
     assert np.abs(force).max() <= accuracy * np.abs(tau).max()
     # the unactuated coordinates under the forces they need: the sample's own accelerations back
-    if mech.na == mech.ni:
+    if mech.split.na == mech.split.ni:
         assert np.abs(ddq - s.ddq).max() <= 1e-6 * np.abs(s.ddq).max()
 
 
 def test_is_a_computation_of_its_own(monkeypatch):
-    """No RNEA, CRBA, ABA, non-linear effects, constrained dynamics, closure bias (J-dot v) or tangent basis: every
-    one of them raises, and the energy engine still gives the dynamics closed_loop gave before."""
+    """No RNEA, CRBA, ABA, non-linear effects, constrained dynamics, closure bias (J-dot v, but inside the
+    position-level assembly, whose continuation predicts its starting points with it) or tangent basis: every one of
+    them raises, and the energy engine still gives the dynamics closed_loop gave before."""
     mech = load_for_comparison(FIXTURES / "closed_loop" / "fivebar.urdf")
     s = sample(mech, 2, 0, 0.3, 1.0, 5.0)
     ref = PinocchioEngine(mech)
@@ -75,7 +76,16 @@ def test_is_a_computation_of_its_own(monkeypatch):
     for name in ("rnea", "crba", "aba", "nonLinearEffects", "computeGeneralizedGravity", "constraintDynamics",
                  "computeAllTerms", "computeCoriolisMatrix", "computeMinverse"):
         monkeypatch.setattr(pin, name, forbidden)
-    monkeypatch.setattr(type(mech.physics.stack), "bias", forbidden)
+    bias = type(mech.physics.stack).bias
+
+    def assembly_only(self, *args, **kwargs):  # the assembly's continuation predicts its starts to second order
+        import inspect
+
+        if not any(f.filename.endswith(("closed_loop/assembly.py", "closed_loop/solve.py")) for f in inspect.stack()):
+            raise AssertionError("the energy engine called J-dot v")
+        return bias(self, *args, **kwargs)
+
+    monkeypatch.setattr(type(mech.physics.stack), "bias", assembly_only)
     monkeypatch.setattr(type(mech), "tangent_basis", forbidden)
     eng = LagrangeEngine(mech)
     assert _relative(tau, eng.inverse_dynamics(s.q, s.dq, s.ddq)) <= eng.capabilities.accuracy
@@ -148,9 +158,9 @@ def test_at_rest_it_needs_no_line_along_the_velocity(monkeypatch):
     chart = eng._chart
     monkeypatch.setattr(eng, "_chart", lambda *a: calls.append(1) or chart(*a))
     tau = eng.inverse_dynamics(s.q, s.dq, s.ddq)
-    assert len(calls) == mech.ni * (2 + len(eng.offsets))  # the first look (2 points) and one line per coordinate
+    assert len(calls) == mech.split.ni * (2 + len(eng.offsets))  # the first look (2 points) and one line per coordinate
     assert _relative(ref.inverse_dynamics(s.q, s.dq, s.ddq), tau) <= eng.capabilities.accuracy
-    ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.na])
+    ddq = eng.forward_dynamics(s.q, s.dq, tau[:, : mech.split.na])
     assert np.abs(ddq - s.ddq).max() <= 1e-6 * np.abs(s.ddq).max()
 
 
@@ -159,9 +169,9 @@ def test_armature_on_every_kind_of_joint(model):
     """Armature on every velocity (a free joint's translation and rotation, a ball, 1-dof joints): the kinetic
     energy of each joint's own velocity, as Pinocchio adds it to the mass matrix's diagonal."""
     mech = load_for_comparison(FIXTURES / model)
-    kinds = {mech.model.joints[j].shortname() for j in range(1, mech.model.njoints)}
+    kinds = {mech.physics.model.joints[j].shortname() for j in range(1, mech.physics.model.njoints)}
     assert kinds & {"JointModelFreeFlyer", "JointModelSpherical"}, kinds
-    mech.model.armature = np.random.default_rng(0).uniform(0.01, 0.1, mech.model.nv)
+    mech.physics.model.armature = np.random.default_rng(0).uniform(0.01, 0.1, mech.physics.model.nv)
     s = sample(mech, 2, 0, 0.3, 1.0, 5.0)
     ref, eng = PinocchioEngine(mech), LagrangeEngine(mech)
     assert _relative(ref.mass_matrix(s.q), eng.mass_matrix(s.q)) <= eng.capabilities.accuracy
