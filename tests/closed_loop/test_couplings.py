@@ -73,10 +73,10 @@ def test_polynomial_re_expansion_is_exact():
 
 
 @pytest.mark.parametrize("path, engines", [
-    (MJCF / "gear_coupling.xml", {"pinocchio", "mujoco", "mujoco-file"}),
-    (MJCF / "tendon_actuator.xml", {"pinocchio", "mujoco", "mujoco-file"}),
-    (MJCF / "tendon_equality.xml", {"pinocchio", "mujoco", "mujoco-file"}),
-    (URDF / "mimic_gripper.urdf", {"pinocchio", "mujoco"}),
+    (MJCF / "gear_coupling.xml", {"pinocchio", "mujoco", "mujoco-file", "lagrange"}),
+    (MJCF / "tendon_actuator.xml", {"pinocchio", "mujoco", "mujoco-file", "lagrange"}),
+    (MJCF / "tendon_equality.xml", {"pinocchio", "mujoco", "mujoco-file", "lagrange"}),
+    (URDF / "mimic_gripper.urdf", {"pinocchio", "mujoco", "lagrange"}),
 ])
 def test_every_engine_that_applies_agrees(path, engines):
     mech = cl.load_path(path)

@@ -45,7 +45,7 @@ def test_equalities_that_constrain_nothing_are_skipped_as_mujoco_skips_them(capf
 def test_a_static_weld_model_compares_with_mujoco_loading_the_file(capfd):
     mech = cl.load_path(FIXTURES / "static_weld.xml")
     engines, skipped = build_engines(mech, str(FIXTURES / "static_weld.xml"))
-    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file"] and not skipped
+    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file", "lagrange"] and not skipped
     result = cross_check(mech, engines, 8, seed=1)
     assert result["passes"] and result["rejected"] == 0, result["pairs"]
 
@@ -124,7 +124,7 @@ def test_a_rewritten_model_passes_compare_with_the_mujoco_rebuild():
     mech = cl.load_path(FIXTURES / "rewrites.urdf")
     assert mech.independent_coordinates == ("crank",) and mech.split.rank == 6
     engines, skipped = build_engines(mech, str(FIXTURES / "rewrites.urdf"))
-    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco"]
+    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco", "lagrange"]
     result = cross_check(mech, engines, 10, seed=3)
     assert result["passes"], result["pairs"]
 
@@ -200,7 +200,7 @@ def test_an_s_s_hexapod_passes_compare_with_mujoco_loading_the_file():
     path = FIXTURES / "ss_hexapod.xml"
     mech = cl.load_path(path)
     engines, skipped = build_engines(mech, str(path))
-    assert [e.name for e in engines] == ["pinocchio", "mujoco", "mujoco-file"]
+    assert [e.name for e in engines] == ["pinocchio", "mujoco", "mujoco-file", "lagrange"]
     assert "proximal iterations do not converge" in skipped["pinocchio-constraint"]
     result = cross_check(mech, engines, 6, seed=2)
     assert result["passes"] and result["rejected"] == 0, result["pairs"]
