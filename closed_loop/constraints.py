@@ -49,6 +49,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from closed_loop import projection
 from closed_loop.closures import AnchorConstraint
 
 
@@ -135,12 +136,20 @@ class ConstraintStack:
         return self._basis_cache[1]
 
     def _position_projected(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(U_r^T e, U_r^T J + C): the projected residual and its exact Jacobian (:mod:`.projection`); leaves
+        ``data`` at ``q``."""
         e, J = self._evaluate(q, self._all)
-        U = np.linalg.svd(J, full_matrices=False)[0][:, : self._reference_rows.shape[1]]
-        A, _, Bt = np.linalg.svd(U.T.dot(self._reference_rows))
-        U = U.dot(A.dot(Bt))
+        U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
+        C = projection.basis_rate(self._rows, self._step, q, U, e, self.model.nv)
+        self._evaluate(q, self._all)  # the data back at q
         self._basis_cache = (q.tobytes(), U)
-        return U.T.dot(e), U.T.dot(J)
+        return U.T.dot(e), U.T.dot(J) + C
+
+    def _rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._evaluate(q, self._all)
+
+    def _step(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        return pin.integrate(self.model, q, dv)
 
     def _calc(self) -> None:
         model, data = self.model, self.data
@@ -187,11 +196,13 @@ class ConstraintStack:
         if not self.nc:
             return np.zeros(0) if head is None else np.array(head, dtype=float)
         U = self.row_basis(q)  # before the kinematics of (q, v): it evaluates the positions at q
+        if U is not None:  # the terms of the basis's motion, 2 dU^T J v + ddU^T e (:mod:`.projection`)
+            turn = projection.basis_curvature(self._rows, self._step, q, v, U)
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
         self._calc()
         if U is not None:
             b = U.T.dot(np.concatenate(self._acceleration_views)[self._all] if self._all is not None
-                        else np.concatenate(self._acceleration_views))
+                        else np.concatenate(self._acceleration_views)) + turn
             return b if head is None else np.concatenate((head, b))
         if self._kept is None:
             parts = self._acceleration_views if head is None else (head, *self._acceleration_views)

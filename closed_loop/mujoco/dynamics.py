@@ -37,9 +37,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from closed_loop import flatten, flatten_like, least_squares
+from closed_loop import flatten, flatten_like, least_squares, projection
 
-from closed_loop.mujoco.kinematics import iterate_assembly, iterate_states, mapped_positions, tangent
+from closed_loop.mujoco.kinematics import exact_rows, iterate_assembly, iterate_states, mapped_positions, tangent
 from closed_loop.mujoco.protocol import Mechanism
 
 
@@ -91,11 +91,14 @@ def inverse_dynamics(mm: Mechanism, qi, dqi, ddqi, guess=None) -> tuple[np.ndarr
     ddqi_f = flatten_like(ddqi, mm.ni, lead, "independent accelerations")
     n, ni = qi_f.shape[0], mm.ni
     out = np.empty((n, ni + mm.nc))
-    kkt = np.zeros((mm.nv, ni + mm.nc))
+    kkt = np.zeros((mm.nv, ni + (mm.rank if mm.over_constrained else mm.nc)))
     kkt[mm.ind_dof, np.arange(ni)] = 1.0
     for k, (qpos, _, qacc, J) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
-        kkt[:, ni:] = J.T
-        out[k] = least_squares(kkt, tree_force(mm, qacc))
+        kkt[:, ni:] = J.T  # over-constrained: the exact rows J_F, whose multipliers are mapped by U_r
+        x = least_squares(kkt, tree_force(mm, qacc))
+        if mm.over_constrained:
+            x = np.concatenate((x[:ni], dominant_rows(mm, qpos) @ x[ni:]))
+        out[k] = x
         if not mm.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
             f = np.zeros(mm.nv)
             f[mm.ind_dof] = out[k, :ni]
@@ -115,10 +118,29 @@ def independent_combinations(mm: Mechanism, J: np.ndarray, b: np.ndarray):
     return sv[:r, None] * Vt[:r], U[:, :r].T @ b, U[:, :r]
 
 
-def _hard_acceleration(mm: Mechanism, tau_a: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(a, lambda) at the state of ``mm.data`` (after ``mj_fwdVelocity``), closure Jacobian ``J`` there."""
+def dominant_rows(mm: Mechanism, qpos: np.ndarray) -> np.ndarray:
+    r""":math:`U_r` (nc, r) at ``qpos``: the row combinations of over-constrained closures (multipliers of every row
+    :math:`U_r \lambda_r`); leaves ``mm.data`` at ``qpos`` (``mj_kinematics``) -- call it when done with the data."""
+    return projection.dominant_basis(mm.closure_terms(qpos)[1], mm.rank)
+
+
+def acceleration_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray):
+    r"""(J_r, b_r, U or None): the independent closure rows and right-hand sides :math:`J_r a = b_r` at (``qpos``,
+    ``qvel``), ``mm.data`` left there after ``mj_fwdVelocity``: the exact rows of :math:`U_r^T e = 0`
+    (:func:`.kinematics.exact_rows`) for numerically over-constrained closures, else
+    :func:`independent_combinations` of :math:`J, -\dot J v`."""
+    if mm.over_constrained:
+        J, b, U = exact_rows(mm, qpos, qvel)
+        return J, -b, U
+    e, J, bias = mm.closure_terms(qpos, qvel)
+    return independent_combinations(mm, J, -bias)
+
+
+def _hard_acceleration(mm: Mechanism, tau_a: np.ndarray, rows) -> tuple[np.ndarray, np.ndarray]:
+    """(a, lambda) at the state of ``mm.data`` (after ``mj_fwdVelocity``), closure rows ``rows``
+    (:func:`acceleration_rows`) there."""
     nv = mm.nv
-    J, b, U = independent_combinations(mm, J, -mm.closure_bias())
+    J, b, U = rows
     nc = J.shape[0]
     K = np.zeros((nv + nc, nv + nc))
     K[:nv, :nv] = full_mass_matrix(mm)
@@ -139,12 +161,8 @@ def forward_dynamics(mm: Mechanism, qpos, qvel, tau_a) -> tuple[np.ndarray, np.n
     v_f = flatten_like(qvel, mm.nv, lead, "velocities")
     tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
     a_out, lam_out = np.empty((q_f.shape[0], mm.nv)), np.empty((q_f.shape[0], mm.nc))
-    m, d = mm.model, mm.data
     for k in range(q_f.shape[0]):
-        d.qpos[:], d.qvel[:] = q_f[k], v_f[k]
-        mujoco.mj_fwdPosition(m, d)
-        mujoco.mj_fwdVelocity(m, d)
-        a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k], mm.closure_position()[1])
+        a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k], acceleration_rows(mm, q_f[k], v_f[k]))
     return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
@@ -157,8 +175,8 @@ def independent_forward_dynamics(mm: Mechanism, qi, dqi, tau_a, guess=None, *, p
     tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
     nv = mm.mechanism.model.nv if pinocchio else mm.nv
     a_out, lam_out = np.empty((qi_f.shape[0], nv)), np.empty((qi_f.shape[0], mm.nc))
-    for k, (qpos, qvel, _, J) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
-        qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k], J)
+    for k, (qpos, qvel, _, _) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
+        qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k], acceleration_rows(mm, qpos, qvel))
         if pinocchio:
             q = mm.map.q_from_mujoco(qpos)
             qacc = mm.map.a_from_mujoco(q, mm.map.v_from_mujoco(q, qvel), qacc)
@@ -171,8 +189,9 @@ def reduced_mass_matrix(mm: Mechanism, qi, guess=None) -> np.ndarray:
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
     out = np.empty((qi_f.shape[0], mm.ni, mm.ni))
     for k, q in enumerate(iterate_assembly(mm, mapped_positions(mm, qi_f), guess)):
+        J = exact_rows(mm, q)[0] if mm.over_constrained else None
         mm.data.qpos[:] = q
         mujoco.mj_fwdPosition(mm.model, mm.data)
-        G = tangent(mm, mm.closure_position()[1])[0]
+        G = tangent(mm, mm.closure_position()[1] if J is None else J)[0]
         out[k] = G.T @ full_mass_matrix(mm) @ G
     return out.reshape(lead + (mm.ni, mm.ni))

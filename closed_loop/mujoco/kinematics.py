@@ -43,7 +43,7 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
-from closed_loop import flatten, flatten_like, least_squares
+from closed_loop import flatten, flatten_like, least_squares, projection
 
 from closed_loop.mujoco.errors import MujocoAssemblyError, MujocoError
 from closed_loop.mujoco.protocol import Mechanism
@@ -75,6 +75,43 @@ def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return G, pinv
 
 
+def exact_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray | None = None):
+    r"""(J_F (r, nv), b_F (r,) or None, U_r (nc, r)) of numerically over-constrained closures at ``qpos`` (and
+    ``qvel``): the exact velocity rows :math:`U_r^T J + C` of :math:`F = U_r^T e` and their velocity-product
+    term :math:`U_r^T \dot J v + 2 \dot U_r^T J v + \ddot U_r^T e` (:mod:`closed_loop.projection`; MuJoCo's rows
+    are in world axes, where the dropped directions turn with the links). Leaves ``mm.data`` at ``qpos``
+    (after ``mj_kinematics`` + ``mj_comPos``), or at (``qpos``, ``qvel``) after ``mj_fwdPosition`` +
+    ``mj_fwdVelocity`` when ``qvel`` is given."""
+    e, J, _ = mm.closure_terms(qpos)
+    U = projection.dominant_basis(J, mm.rank)
+
+    def rows(x):
+        return mm.closure_terms(x)[:2]
+
+    def step(x, dv):
+        out = x.copy()
+        mujoco.mj_integratePos(mm.model, out, dv, 1.0)
+        return out
+
+    JF = U.T @ J + projection.basis_rate(rows, step, qpos, U, e, mm.nv)
+    if qvel is None:
+        mm.closure_terms(qpos)
+        return JF, None, U
+    turn = projection.basis_curvature(rows, step, qpos, qvel, U)
+    bias = mm.closure_terms(qpos, qvel)[2]
+    return JF, U.T @ bias + turn, U
+
+
+def kept_rows(mm: Mechanism, e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(e, J) of the rows a Gauss-Newton step closes: all of them, or, for numerically over-constrained closures,
+    their projection :math:`U_r^T e`, :math:`U_r^T J` on the dominant left singular subspace (so that the
+    assembly lands on :math:`U_r^T e = 0`, the set of ``closed_loop``, not on the least squares of the rows)."""
+    if not mm.over_constrained:
+        return e, J
+    U = projection.dominant_basis(J, mm.rank)
+    return U.T @ e, U.T @ J
+
+
 def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: bool = True) -> np.ndarray:
     """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``; ``polish``:
     one more step once within the tolerance (:func:`_polished`)."""
@@ -89,10 +126,11 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: 
             return _polished(mm, qpos, e, J) if polish and worst else qpos
         if not np.isfinite(worst):
             break
-        step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
+        ek, Jk = kept_rows(mm, e, J)
+        step[mm.dep_dof] = -least_squares(Jk[:, mm.dep_dof], ek)
         if mm.redundant and worst <= mm.redundant_tolerance and np.abs(step).max() <= mm.tolerance:
             return qpos  # the least-squares assembly of numerically over-constrained closures
-        stepped = _line_search(mm, qpos, step, float(e.dot(e)))
+        stepped = _line_search(mm, qpos, step, _merit(mm, e, J))
         if stepped is None:  # no shorter step decreases the residual (rounding, inconsistent rows): the full one
             mujoco.mj_integratePos(mm.model, qpos, step, 1.0)
             e, J, _ = mm.closure_terms(qpos)
@@ -109,11 +147,17 @@ def _polished(mm: Mechanism, qpos: np.ndarray, e: np.ndarray, J: np.ndarray) -> 
     converges quadratically, so the result is closed to rounding rather than merely to the tolerance, whatever
     the start (a residual of 1e-14 m is 1e-10 N through the 3PPS's 1e4 N/m flexures)."""
     step = np.zeros(mm.nv)
-    step[mm.dep_dof] = -least_squares(J[:, mm.dep_dof], e)
+    ek, Jk = kept_rows(mm, e, J)
+    step[mm.dep_dof] = -least_squares(Jk[:, mm.dep_dof], ek)
     trial = qpos.copy()
     mujoco.mj_integratePos(mm.model, trial, step, 1.0)
-    et = mm.closure_terms(trial)[0]
-    return trial if float(et.dot(et)) < float(e.dot(e)) else qpos
+    return trial if _merit(mm, *mm.closure_terms(trial)[:2]) < _merit(mm, e, J) else qpos
+
+
+def _merit(mm: Mechanism, e: np.ndarray, J: np.ndarray) -> float:
+    """The squared residual a Gauss-Newton step decreases: of the rows :func:`kept_rows` keeps."""
+    ek = kept_rows(mm, e, J)[0]
+    return float(ek.dot(ek))
 
 
 def _line_search(mm: Mechanism, qpos: np.ndarray, step: np.ndarray, cost: float):
@@ -125,7 +169,7 @@ def _line_search(mm: Mechanism, qpos: np.ndarray, step: np.ndarray, cost: float)
         trial = qpos.copy()
         mujoco.mj_integratePos(mm.model, trial, step, alpha)
         e, J, _ = mm.closure_terms(trial)
-        if float(e.dot(e)) < cost:
+        if _merit(mm, e, J) < cost:
             return trial, e, J
         alpha *= 0.5
     return None
@@ -293,20 +337,28 @@ def iterate_states(mm: Mechanism, qi_f, dqi_f, ddqi_f=None, guess=None) -> Itera
 
 
 def state(mm: Mechanism, qpos: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | None):
-    """(qpos, qvel, qacc or None, closure Jacobian J (nc, nv)) of one assembled sample from MuJoCo's independent
+    """(qpos, qvel, qacc or None, closure rows J (nc, nv)) of one assembled sample from MuJoCo's independent
     velocities and accelerations (``ind_dof``); leaves ``mm.data`` at (qpos, qvel) after ``mj_fwdPosition`` +
-    ``mj_fwdVelocity`` (so its M, bias and passive forces are current, and J is that of ``mm.closure_position``)."""
+    ``mj_fwdVelocity`` (so its M, bias and passive forces are current). J is that of ``mm.closure_position``, or,
+    for numerically over-constrained closures, the exact rows J_F (r, nv) of :func:`exact_rows`."""
     m, d = mm.model, mm.data
+    if mm.over_constrained:
+        J = exact_rows(mm, qpos)[0]
     d.qpos[:] = qpos
     mujoco.mj_fwdPosition(m, d)
-    J = mm.closure_position()[1]
+    if not mm.over_constrained:
+        J = mm.closure_position()[1]
     G, pinv = tangent(mm, J)
     qvel = G @ dqi
-    d.qvel[:] = qvel
-    mujoco.mj_fwdVelocity(m, d)
+    if mm.over_constrained and ddqi is not None:
+        bias = exact_rows(mm, qpos, qvel)[1]  # leaves data at (qpos, qvel)
+    else:
+        d.qvel[:] = qvel
+        mujoco.mj_fwdVelocity(m, d)
+        bias = None if ddqi is None else mm.closure_bias()
     if ddqi is None:
         return qpos, qvel, None, J
     qacc = np.zeros(mm.nv)
     qacc[mm.ind_dof] = ddqi
-    qacc[mm.dep_dof] = -pinv @ (J[:, mm.ind_dof] @ ddqi + mm.closure_bias())
+    qacc[mm.dep_dof] = -pinv @ (J[:, mm.ind_dof] @ ddqi + bias)
     return qpos, qvel, qacc, J

@@ -28,6 +28,7 @@ from closed_loop.mujoco.builder import build_spec, doubled_placeholders
 from closed_loop.mujoco.coordinates import CoordinateMap
 from closed_loop.mujoco.errors import MujocoError
 from closed_loop.mujoco.settings import DEFAULT, ConstraintSettings
+from closed_loop.structure import over_constraint
 
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 _QPOS = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4, **dict.fromkeys(_ONE_DOF, 1)}
@@ -64,6 +65,8 @@ class MujocoMechanism:
         the closure Jacobian are singular (``mechanism.rcond_min``). MuJoCo's rows are not Pinocchio's
         (world axes, a revolute closure as two connects), so the rows kept are the rank's leading SVD
         combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.kept_rows``.
+        ``over_constrained``: the dropped rows are only numerically dependent (a CAD model): the assembly is
+        on :math:`U_r^T e = 0` and the motion and the forces use its exact rows (:func:`.kinematics.exact_rows`).
     tolerance, max_iterations, redundant_tolerance:
         Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or, only when
         ``redundant``, when its step is below ``tolerance`` with a residual below ``redundant_tolerance``
@@ -106,6 +109,7 @@ class MujocoMechanism:
         self.redundant_tolerance = float(redundant_tolerance)
         self.rank, self.rcond_min = mechanism.rank, mechanism.rcond_min
         self.redundant = self.rank < self.nc
+        self.over_constrained = self.redundant and over_constraint(mechanism.singular_values, self.rank) > 0.0
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self._reference_cache: tuple | None = None
 

@@ -1,0 +1,104 @@
+r"""The exact kinematics of numerically over-constrained closures: the derivatives of :math:`U_r^T e`.
+
+A CAD model whose joint axes meet only to ~1e-7 m gives closure rows :math:`e(q)` (:math:`n_c`) whose
+Jacobian :math:`J` has :math:`r` singular values of order one and a few tiny ones. No configuration
+closes every row; every engine assembles on the least-squares set
+
+.. math::  F(q) = U_r(q)^T e(q) = 0
+
+(:math:`U_r` the dominant :math:`r`-dimensional left singular subspace of :math:`J`; the set does not
+depend on the basis chosen inside it, nor on the axes the rows are written in: rotating the rows of
+a closure rotates :math:`U_r` with them). Its velocity and acceleration constraints are the exact time
+derivatives of :math:`F` along the motion:
+
+.. math::  \dot F = \underbrace{(U_r^T J + C)}_{J_F}\, v = 0, \qquad C_{:,j} = (\partial_j U_r)^T e,
+
+.. math::  \ddot F = J_F\, a + U_r^T \dot J v + 2\, \dot U_r^T J v + \ddot U_r^T e = 0 .
+
+:math:`J v` is not zero on this set (only :math:`J_F v` is), and :math:`e` is of the size of the CAD
+gap, so the two terms of :math:`\dot U_r` are of relative size :math:`|e| / \sigma_r`: 1e-10 where the
+rows are written in axes that turn with the dropped directions (frame_a axes of a ball closure), but
+1e-5 in world axes (a 5 cm SPM). Dropping them (a frozen basis) is what made the MuJoCo engines
+disagree with ``closed_loop`` by 1e-5. :math:`J_F` is also the direction of the closure forces,
+:math:`J_F^T \lambda` (the gradient of the constraint that holds).
+
+Both terms multiply :math:`e` or :math:`\dot U_r` and are small, so simple differences of the
+basis along a smoothly aligned family give them to rounding: with :math:`U(x)` the basis at :math:`x`
+aligned to :math:`U_0 = U(q)` by orthogonal Procrustes (:func:`dominant_basis`),
+
+.. math::  C_{:,j} = \frac{(U(q \oplus h\,\mathbf 1_j) - U(q \ominus h\,\mathbf 1_j))^T e(q)}{2h}
+           \quad (h = 10^{-4}),
+
+with truncation :math:`h^2 |e|` (1e-15 of the rows) and rounding :math:`\epsilon |e| / h`; and, with
+:math:`\psi(s) = (U(q \oplus s v) - U_0)^T e(q \oplus s v)` along the path of zero acceleration
+(:math:`\psi(0) = 0`),
+
+.. math::  2\,\dot U_r^T J v + \ddot U_r^T e = \psi''(0)
+           = \tfrac43 D(h) - \tfrac13 D(2h),\qquad D(h) = \frac{\psi(h) + \psi(-h)}{h^2}
+
+(Richardson; :math:`h |v|_\infty = 10^{-3}`), whose rounding is :math:`\epsilon` times
+:math:`|e(q \oplus h v)| / h^2 \lesssim |e| / h^2 + |\dot J v|`. Nothing here knows an engine: ``rows(x)``
+gives :math:`(e, J)` at configuration :math:`x` in the engine's own axes, ``step(x, dv)`` the
+configuration :math:`x \oplus dv`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+#: step (rad or m of a dof) of the central difference of the basis in :func:`basis_rate`
+RATE_STEP = 1e-4
+#: largest move (rad or m of any dof) of the second difference of :func:`basis_curvature`
+CURVATURE_STEP = 1e-3
+
+Rows = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+Step = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def dominant_basis(J: np.ndarray, r: int, reference: np.ndarray | None = None) -> np.ndarray:
+    r""":math:`U_r` (nc, r) of ``J`` (nc, nv): its r leading left singular vectors, rotated inside their span to
+    the nearest of ``reference`` (nc, r) (orthogonal Procrustes: :math:`U \leftarrow U A B^T` with
+    :math:`U^T E = A S B^T`), so that nearby configurations get nearby bases."""
+    U = np.linalg.svd(J, full_matrices=False)[0][:, :r]
+    if reference is not None:
+        A, _, Bt = np.linalg.svd(U.T.dot(reference))
+        U = U.dot(A.dot(Bt))
+    return U
+
+
+def basis_rate(rows: Rows, step: Step, q: np.ndarray, U0: np.ndarray, e0: np.ndarray, nv: int) -> np.ndarray:
+    r""":math:`C` (r, nv), :math:`C_{:,j} = (\partial_j U_r)^T e` at ``q`` (module docstring); ``U0``, ``e0`` the
+    basis and the residual there. The exact velocity rows are :math:`U_0^T J + C`."""
+    C = np.empty((U0.shape[1], nv))
+    dv = np.zeros(nv)
+    r = U0.shape[1]
+    for j in range(nv):
+        dv[j] = RATE_STEP
+        plus = dominant_basis(rows(step(q, dv))[1], r, U0)
+        dv[j] = -RATE_STEP
+        minus = dominant_basis(rows(step(q, dv))[1], r, U0)
+        dv[j] = 0.0
+        C[:, j] = (plus - minus).T.dot(e0) / (2.0 * RATE_STEP)
+    return C
+
+
+def basis_curvature(rows: Rows, step: Step, q: np.ndarray, v: np.ndarray, U0: np.ndarray) -> np.ndarray:
+    r""":math:`2\,\dot U_r^T J v + \ddot U_r^T e` (r,) at ``q`` along ``v`` (module docstring): add it to
+    :math:`U_0^T \dot J v` for the exact velocity-product term of :math:`\ddot F`."""
+    speed = float(np.abs(v).max(initial=0.0))
+    if speed == 0.0:
+        return np.zeros(U0.shape[1])
+    r = U0.shape[1]
+
+    def psi(s: float) -> np.ndarray:
+        e, J = rows(step(q, s * v))
+        return (dominant_basis(J, r, U0) - U0).T.dot(e)
+
+    h = CURVATURE_STEP / speed
+
+    def D(k: float) -> np.ndarray:
+        return (psi(k) + psi(-k)) / (k * k)
+
+    return (4.0 * D(h) - D(2.0 * h)) / 3.0
