@@ -98,12 +98,13 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return q
 
 
-def _inertial(body, inertia: pin.Inertia, name: str, placeholders: list[str]) -> None:
+def _inertial(body, inertia: pin.Inertia, name: str, placeholders: list[str], quiet: bool = False) -> None:
     body.explicitinertial = True
     mass = float(inertia.mass)
     if mass <= 0.0:
         placeholders.append(name)
-        log.warning("body %s is massless: MuJoCo placeholder %g kg", name, PLACEHOLDER_MASS)
+        if not quiet:
+            log.warning("body %s is massless: MuJoCo placeholder %g kg", name, PLACEHOLDER_MASS)
         body.mass, body.ipos, body.inertia = PLACEHOLDER_MASS, [0.0, 0.0, 0.0], [PLACEHOLDER_INERTIA] * 3
         return
     moments, axes = np.linalg.eigh(np.asarray(inertia.inertia, dtype=float))
@@ -127,6 +128,20 @@ def doubled_placeholders(model: mujoco.MjModel, bodies: list[str]) -> mujoco.MjM
     return twin
 
 
+def carrier(closure) -> tuple[list[int], int | None]:
+    """(free linear axes, free angular axis or None) of a masked closure that no equality expresses alone: the
+    massless slides (along those ``frame_a`` axes) and hinge that carry its ``frame_a`` site (:func:`build_spec`);
+    ([], None) when a connect, a weld or a pair of connects expresses it (:func:`equalities`)."""
+    mask = getattr(closure, "mask", None)
+    if mask is None:
+        return [], None
+    mask = tuple(bool(m) for m in mask)
+    lin, ang = mask[:3], mask[3:]
+    if all(lin) or sum(ang) == 1:
+        return [], None
+    return [k for k in range(3) if not lin[k]], (ang.index(False) if sum(ang) == 2 else None)
+
+
 def equalities(closure) -> list[tuple[mujoco.mjtEq, np.ndarray]]:
     """The MuJoCo equalities of one closure: (kind, offset (3,) of both sites along ``frame_a``'s axes, m)."""
     origin = np.zeros(3)
@@ -134,6 +149,11 @@ def equalities(closure) -> list[tuple[mujoco.mjtEq, np.ndarray]]:
     where = f"{closure.kind} closure {closure.frame_a!r}-{closure.frame_b!r}"
     if mask is not None:
         mask = tuple(bool(m) for m in mask)
+        slides, hinge = carrier(closure)
+        if slides:  # frame_a's site carried by massless slides (and a hinge): a connect or a weld closes the rest
+            if not any(mask[3:]):
+                return [(mujoco.mjtEq.mjEQ_CONNECT, origin)]
+            return [(mujoco.mjtEq.mjEQ_WELD, origin)]
         if mask == _LINEAR:
             return [(mujoco.mjtEq.mjEQ_CONNECT, origin)]
         if mask == _ALL:
@@ -142,7 +162,8 @@ def equalities(closure) -> list[tuple[mujoco.mjtEq, np.ndarray]]:
             axis = np.eye(3)[mask[3:].index(False)] * AXIS_OFFSET
             return [(mujoco.mjtEq.mjEQ_CONNECT, origin), (mujoco.mjtEq.mjEQ_CONNECT, axis)]
         raise MujocoError(f"{where}: mask {list(mask)} has no MuJoCo equality (MuJoCo closes all six axes, "
-                          "the three linear ones, or the three linear and two angular ones)")
+                          "the three linear ones, or the three linear and two angular ones, through massless "
+                          "slides for free linear axes; one angular axis alone is no joint)")
     if isinstance(closure, PointClosure):
         return [(mujoco.mjtEq.mjEQ_CONNECT, origin)]
     if isinstance(closure, FrameClosure):
@@ -150,13 +171,36 @@ def equalities(closure) -> list[tuple[mujoco.mjtEq, np.ndarray]]:
     raise MujocoError(f"closure {closure!r} is neither a PointClosure nor a FrameClosure")
 
 
+def _carried_site(spec_body, closure, i: int, placement: pin.SE3, placeholders: list[str]) -> tuple[str, int]:
+    """The site of ``frame_a`` (at ``placement`` in ``spec_body``) on a chain of massless bodies: one slide per free
+    linear axis, then a hinge about the free angular axis (:func:`carrier`), all in ``frame_a``'s axes with
+    ``ref`` 0 (qpos0: the frames as placed). (site name, number of dofs added)."""
+    slides, hinge = carrier(closure)
+    body, added = spec_body, 0
+    axes = [("slide", k) for k in slides] + ([("hinge", hinge)] if hinge is not None else [])
+    for n, (kind, k) in enumerate(axes):
+        name = f"closure_{i}_carrier_{n}"
+        first = n == 0
+        body = body.add_body(name=name, pos=placement.translation if first else [0.0, 0.0, 0.0],
+                             quat=_quat(placement.rotation) if first else [1.0, 0.0, 0.0, 0.0])
+        _inertial(body, pin.Inertia.Zero(), name, placeholders, quiet=True)
+        joint = body.add_joint(name=name, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind.upper()}"))
+        joint.axis = np.eye(3)[k]
+        joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        added += 1
+    site = f"{closure.frame_a}@closure_{i}_carrier"
+    body.add_site(name=site, pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
+    return site, added
+
+
 def _equality_kind(closure) -> mujoco.mjtEq:
     """The kind of the first equality of ``closure`` (see :func:`equalities`)."""
     return equalities(closure)[0][0]
 
 
-def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[str], list[tuple[str, str]]]:
-    """(spec, placeholder bodies, site names (a, b) per closure) of ``mech`` (a ClosedLoopMechanism)."""
+def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[str], list[tuple[str, str]], int]:
+    """(spec, placeholder bodies, site names (a, b) per equality, dofs added by carriers) of ``mech`` (a
+    ClosedLoopMechanism)."""
     model = mech.model
     spec = mujoco.MjSpec()
     spec.modelname = "closed_loop"
@@ -210,12 +254,21 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
         mj_joint.springref = float(s.rest)
     sites: set[str] = set()
     names: list[tuple[str, str]] = []
+    carried = 0
     for i, c in enumerate(mech.closures):
-        for k, (kind, offset) in enumerate(equalities(c)):
+        kinds = equalities(c)
+        carried_site = None
+        if carrier(c)[0]:
+            frame = find_frame(model, c.frame_a, f"{c.kind} closure")
+            carried_site, added = _carried_site(bodies[int(frame.parentJoint)], c, i, frame.placement, placeholders)
+            carried += added
+        for k, (kind, offset) in enumerate(kinds):
             pair = []
             for frame_name in (c.frame_a, c.frame_b):
                 site = frame_name if not offset.any() else f"{frame_name}@closure_{i}_{k}"
-                if site not in sites:
+                if carried_site is not None and frame_name == c.frame_a:
+                    site = carried_site
+                elif site not in sites:
                     frame = find_frame(model, frame_name, f"{c.kind} closure")
                     placement = frame.placement * pin.SE3(np.eye(3), offset)
                     sites.add(site)
@@ -233,4 +286,4 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
         act.gear = [1.0, 0, 0, 0, 0, 0]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
-    return spec, placeholders, names
+    return spec, placeholders, names, carried

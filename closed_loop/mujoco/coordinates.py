@@ -88,7 +88,7 @@ class CoordinateMap:
     def q_to_mujoco(self, q: np.ndarray) -> np.ndarray:
         """MuJoCo qpos (..., nq_mj) of Pinocchio configurations ``q`` (..., nq)."""
         q = np.asarray(q, dtype=float)
-        out = np.empty(q.shape[:-1] + (self.nq_mj,))
+        out = np.zeros(q.shape[:-1] + (self.nq_mj,))  # MuJoCo joints of no Pinocchio joint (carriers) at 0
         out[..., self._mq] = q[..., self._pq]
         for iq, _, qadr, _ in self._balls:
             out[..., qadr] = q[..., iq + 3]
@@ -126,7 +126,7 @@ class CoordinateMap:
     def v_to_mujoco(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """MuJoCo qvel (..., nv_mj) of Pinocchio velocities ``v`` (..., nv) at configurations ``q``."""
         v = np.asarray(v, dtype=float)
-        out = np.empty(v.shape[:-1] + (self.nv_mj,))
+        out = np.zeros(v.shape[:-1] + (self.nv_mj,))
         out[..., self.dof] = v
         for (_, iv, _, dadr, *_), Rw in zip(self._frees, self._world_rotations(np.asarray(q, dtype=float))):
             out[..., dadr : dadr + 3] = np.einsum("...ij,...j->...i", Rw, v[..., iv : iv + 3])

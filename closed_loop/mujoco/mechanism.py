@@ -54,6 +54,10 @@ class MujocoMechanism:
         floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
         order of ``mechanism.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
         their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
+    carried:
+        Dofs of the massless slides and hinges that carry the ``frame_a`` site of masked closures no equality
+        expresses alone (:func:`.builder.carrier`): dependent dofs of MuJoCo's model only, at 0 in
+        :meth:`CoordinateMap.q_to_mujoco <.coordinates.CoordinateMap.q_to_mujoco>` and closed by the assembly.
     placeholders:
         Names of the massless bodies given a placeholder mass (:mod:`.builder`); ``twin`` / ``twin_data``,
         the model with doubled placeholders that removes them exactly from M and the forces (or None).
@@ -78,7 +82,7 @@ class MujocoMechanism:
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
                  max_iterations: int = 30, redundant_tolerance: float | None = None):
         self.mechanism = mechanism
-        self.spec, self.placeholders, self.site_pairs = build_spec(mechanism, settings)
+        self.spec, self.placeholders, self.site_pairs, self.carried = build_spec(mechanism, settings)
         try:
             self.model = self.spec.compile()
         except ValueError as exc:
@@ -107,9 +111,10 @@ class MujocoMechanism:
         if redundant_tolerance is None:
             redundant_tolerance = mechanism.redundant_tolerance
         self.redundant_tolerance = float(redundant_tolerance)
-        self.rank, self.rcond_min = mechanism.rank, mechanism.rcond_min
+        # the massless carriers of masked closures (:mod:`.builder`) add as many dependent dofs as closure rows
+        self.rank, self.rcond_min = mechanism.rank + self.carried, mechanism.rcond_min
         self.redundant = self.rank < self.nc
-        self.over_constrained = self.redundant and over_constraint(mechanism.singular_values, self.rank) > 0.0
+        self.over_constrained = self.redundant and over_constraint(mechanism.singular_values, mechanism.rank) > 0.0
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self._reference_cache: tuple | None = None
 
