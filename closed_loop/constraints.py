@@ -196,14 +196,11 @@ class ConstraintStack:
         if not self.nc:
             return np.zeros(0) if head is None else np.array(head, dtype=float)
         U = self.row_basis(q)  # before the kinematics of (q, v): it evaluates the positions at q
-        if U is not None:  # the terms of the basis's motion, 2 dU^T J v + ddU^T e (:mod:`.projection`)
-            turn = projection.basis_curvature(self._rows, self._step, q, v, U)
+        if U is not None:  # d2/ds2 U_r^T e along v, the basis's motion included (:mod:`.projection`)
+            b = projection.curvature(projection.projected(self._rows, U), self._step, q, v)
+            return b if head is None else np.concatenate((head, b))
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
         self._calc()
-        if U is not None:
-            b = U.T.dot(np.concatenate(self._acceleration_views)[self._all] if self._all is not None
-                        else np.concatenate(self._acceleration_views)) + turn
-            return b if head is None else np.concatenate((head, b))
         if self._kept is None:
             parts = self._acceleration_views if head is None else (head, *self._acceleration_views)
             return np.concatenate(parts)

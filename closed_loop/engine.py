@@ -16,7 +16,9 @@ among the independent coordinates. Every engine answers in the same coordinates:
   inertia in world axes per unit mass (m^2) (:func:`body_placements`; the joint angles
   themselves are not unique: whole turns, the two solutions of a three-hinge ball, a
   massless link's flip all give the same mass distribution);
-* ``closure_residual(q)`` -> (n,) the largest closure residual there, m or rad.
+* ``closure_residual(q)`` -> (n,) the largest closure residual there, m or rad: the largest length of a
+  closure's linear or angular residual vector (:func:`largest_residual`; a length depends on no axes, where a
+  component of an over-constrained closure's residual depends on the axes the rows are written in).
 
 Which of them an engine has is *declared* in its :class:`Capabilities` record (a user
 model's are read once, when :class:`UserEngine` wraps it: the only place an object's
@@ -137,6 +139,12 @@ def placement_layout(model, ind_q: np.ndarray) -> tuple[tuple[str, ...], np.ndar
               if model.inertias[j].mass > 0 and any(dependent(s) for s in model.supports[j] if s > 0)]
     parts = ("cx", "cy", "cz", "kxx", "kyy", "kzz", "kxy", "kxz", "kyz")
     return tuple(f"{model.names[j]}_{p}" for j in joints for p in parts), np.array(joints, dtype=int)
+
+
+def largest_residual(e: np.ndarray, blocks) -> float:
+    """The largest Euclidean length (m or rad) of the residual ``e`` (nc,) over its ``blocks`` (index arrays: the
+    linear rows of a closure, its angular rows), 0 without rows."""
+    return max((float(np.linalg.norm(e[b])) for b in blocks if len(b)), default=0.0)
 
 
 def body_placements(model, q: np.ndarray, joints: np.ndarray) -> np.ndarray:

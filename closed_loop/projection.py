@@ -102,3 +102,53 @@ def basis_curvature(rows: Rows, step: Step, q: np.ndarray, v: np.ndarray, U0: np
         return (psi(k) + psi(-k)) / (k * k)
 
     return (4.0 * D(h) - D(2.0 * h)) / 3.0
+
+
+def projected(rows: Rows, U0: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    r""":math:`x \mapsto U(x)^T e(x)`, the residual :math:`F` with the basis aligned to ``U0`` (:func:`dominant_basis`)."""
+    r = U0.shape[1]
+
+    def F(x: np.ndarray) -> np.ndarray:
+        e, J = rows(x)
+        return dominant_basis(J, r, U0).T.dot(e)
+
+    return F
+
+
+def curvature(F: Callable[[np.ndarray], np.ndarray], step: Step, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    r""":math:`\frac{d^2}{ds^2} F(q \oplus s v)` at :math:`s = 0` (r,): the whole velocity-product term
+    :math:`U_r^T \dot J v + 2 \dot U_r^T J v + \ddot U_r^T e` of :math:`\ddot F = J_F a + \dots` along the path of
+    zero acceleration, by the Richardson-extrapolated central second difference (:math:`h |v|_\infty` =
+    :data:`CURVATURE_STEP`). :math:`F` is small there (:math:`F(q) = 0` and :math:`J_F v = 0` on the manifold), so its
+    rounding :math:`\epsilon\,|e(q \oplus h v)| / h^2` is :math:`\epsilon` relative: this needs no :math:`\dot J v`,
+    nor rows whose Jacobian is exact."""
+    speed = float(np.abs(v).max(initial=0.0))
+    if speed == 0.0:
+        return np.zeros_like(F(q))
+    h, f0 = CURVATURE_STEP / speed, F(q)
+
+    def D(k: float) -> np.ndarray:
+        return (F(step(q, k * v)) + F(step(q, -k * v)) - 2.0 * f0) / (k * k)
+
+    return (4.0 * D(h) - D(2.0 * h)) / 3.0
+
+
+def rate(F: Callable[[np.ndarray], np.ndarray], step: Step, q: np.ndarray, nv: int) -> np.ndarray:
+    r""":math:`J_F = \partial F / \partial q` (r, nv) by Richardson-extrapolated central differences (step
+    :data:`CURVATURE_STEP` per dof): for rows whose own Jacobian is not the exact derivative of their residual
+    (MuJoCo's weld rows, the derivative of its quaternion error only where it vanishes); truncation
+    :math:`h^4`, rounding :math:`\epsilon |J|` (F is of the size of :math:`h J` there)."""
+    dv, out = np.zeros(nv), []
+    h = CURVATURE_STEP
+
+    def D(j: int, k: float) -> np.ndarray:
+        dv[j] = k
+        plus = F(step(q, dv))
+        dv[j] = -k
+        minus = F(step(q, dv))
+        dv[j] = 0.0
+        return (plus - minus) / (2.0 * k)
+
+    for j in range(nv):
+        out.append((4.0 * D(j, h) - D(j, 2.0 * h)) / 3.0)
+    return np.array(out).T

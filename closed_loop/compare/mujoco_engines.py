@@ -33,8 +33,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.engine import ALL, EngineError, body_placements
+from closed_loop.engine import ALL, EngineError, body_placements, largest_residual
+from closed_loop import projection
 from closed_loop.mujoco import CoordinateMap, build
+from closed_loop.structure import over_constraint
 from closed_loop.mujoco.kinematics import dof_distance, follow
 from closed_loop.compare.pinocchio_engines import positions_layout
 
@@ -82,8 +84,12 @@ class MujocoEngine:
         return body_placements(self.mech.model, mm.map.q_from_mujoco(qpos), self._dep_index)
 
     def closure_residual(self, q):
-        mm = self.mm
-        return self._each(len(q), (), lambda s: abs(mm.closure_terms(mm.assemble_independent(q[s])[0])[0]).max(initial=0.0))
+        mm, blocks, row = self.mm, [], 0
+        for weld in mm._weld:  # a connect's 3 rows, a weld's 3 linear and 3 angular ones (world axes)
+            blocks += [np.arange(row, row + 3)] + ([np.arange(row + 3, row + 6)] if weld else [])
+            row += 6 if weld else 3
+        return self._each(len(q), (), lambda s: largest_residual(mm.closure_terms(mm.assemble_independent(q[s])[0])[0],
+                                                                 blocks))
 
 
 class MujocoFileEngine:
@@ -108,6 +114,8 @@ class MujocoFileEngine:
         self.rtol = mech.rank_rtol if rtol is None else rtol
         self.tolerance = min(1e-14, mech.tolerance) if tolerance is None else tolerance
         self.iterations, self.redundant_tolerance = iterations, mech.redundant_tolerance
+        self.rank = mech.rank
+        self.over_constrained = over_constraint(mech.singular_values, mech.rank) > 0.0
         self._dep_index = positions_layout(mech)[1]
         self._S = np.zeros((self.ni, self.nv))
         self._S[np.arange(self.ni), self.ind_v] = 1.0
@@ -141,6 +149,14 @@ class MujocoFileEngine:
         mujoco.mj_fwdPosition(self.m, self.d)
         return self._equality_rows()
 
+    def _kept(self, e, J):
+        """(e, J), or their projection U_r^T e, U_r^T J for numerically over-constrained closures, so that the
+        assembly lands on U_r^T e = 0 (:mod:`closed_loop.projection`)."""
+        if not self.over_constrained:
+            return e, J
+        U = projection.dominant_basis(J, self.rank)
+        return U.T @ e, U.T @ J
+
     def _with_independent(self, qpos, qi):
         q = self.map.q_from_mujoco(qpos)
         q[self.ind_q] = qi
@@ -156,13 +172,15 @@ class MujocoFileEngine:
             if err <= self.tolerance or not self.dep_dof.size:
                 if polish and err > 0.0 and self.dep_dof.size:
                     dq = np.zeros(self.m.nv)
-                    dq[self.dep_dof] = -np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
+                    ek, Jk = self._kept(e, J)
+                    dq[self.dep_dof] = -np.linalg.lstsq(Jk[:, self.dep_dof], ek, rcond=None)[0]
                     trial = qpos.copy()
                     mujoco.mj_integratePos(self.m, trial, dq, 1.0)
-                    et = self._position(trial)[0]
-                    return trial if np.dot(et, et) < np.dot(e, e) else qpos
+                    et = self._kept(*self._position(trial))[0]
+                    return trial if np.dot(et, et) < np.dot(ek, ek) else qpos
                 return qpos
-            step = np.linalg.lstsq(J[:, self.dep_dof], e, rcond=None)[0]
+            ek, Jk = self._kept(e, J)
+            step = np.linalg.lstsq(Jk[:, self.dep_dof], ek, rcond=None)[0]
             if err <= self.redundant_tolerance and float(abs(step).max()) <= self.tolerance:
                 return qpos  # the least-squares assembly of over-constrained closures: the step has stalled
             alpha, dq = 1.0, np.zeros(self.m.nv)
@@ -171,7 +189,7 @@ class MujocoFileEngine:
                 trial = qpos.copy()
                 mujoco.mj_integratePos(self.m, trial, dq, 1.0)
                 et, Jt = self._position(trial)
-                if np.dot(et, et) < np.dot(e, e):
+                if np.dot(*(2 * [self._kept(et, Jt)[0]])) < np.dot(ek, ek):
                     break
                 alpha *= 0.5
             else:  # no decrease: a least-squares assembly of over-constrained closures, or out of reach
@@ -261,12 +279,44 @@ class MujocoFileEngine:
 
     def _state(self, qi, dqi):
         q = self.map.q_from_mujoco(self.assemble(qi))
+        if self.over_constrained:
+            return self._exact_state(q, dqi)
         e, J = self._position(self.map.q_to_mujoco(q))
         G, _ = self._reduction(J @ self.map.velocity_matrix(q), np.zeros(J.shape[0]))
         v = G @ dqi
         M, h, J, Jdv = self._terms(q, v)
         G, a0 = self._reduction(J, Jdv)
         return M, h, G, a0
+
+    def _exact_state(self, q, dqi):
+        r"""(M, h, G, a0) of numerically over-constrained closures: on :math:`F = U_r^T e = 0` (MuJoCo's equality rows,
+        basis aligned), :math:`J_F` and :math:`d^2/ds^2 F(q \oplus s v)` by differences in Pinocchio's coordinates
+        (:func:`closed_loop.projection.rate`, :func:`~closed_loop.projection.curvature`): MuJoCo's weld rows are
+        the derivative of its quaternion error only where it vanishes, and the basis turns with the links."""
+        e, J = self._position(self.map.q_to_mujoco(q))
+        U = projection.dominant_basis(J, self.rank)
+
+        def rows(x):
+            return self._position(self.map.q_to_mujoco(x))
+
+        def step(x, dv):
+            return pin.integrate(self.pin_model, x, dv)
+
+        F = projection.projected(rows, U)
+        JF = projection.rate(F, step, q, self.nv)
+        G = self._tangent(JF)
+        v = G @ dqi
+        b = projection.curvature(F, step, q, v)
+        M, h, _, _ = self._terms(q, v)
+        a0 = np.linalg.lstsq(np.vstack([JF, self._S]), np.r_[-b, np.zeros(self.ni)], rcond=None)[0]
+        return M, h, G, a0 - G @ a0[self.ind_v]
+
+    def _tangent(self, JF):
+        """G (nv, ni) with J_F G = 0 and S_i G = I (Pinocchio's velocities)."""
+        K = np.vstack([self._S, JF])
+        rhs = np.zeros((self.nv, self.ni))
+        rhs[: self.ni] = np.eye(self.ni)
+        return np.linalg.solve(K, rhs)
 
     def inverse_dynamics(self, q, dq, ddq):
         out = np.empty((len(q), self.ni))
@@ -296,4 +346,13 @@ class MujocoFileEngine:
         return body_placements(self.pin_model, qs, self._dep_index)
 
     def closure_residual(self, q):
-        return np.array([abs(self._position(self.assemble(x))[0]).max(initial=0.0) for x in q])
+        out = np.empty(len(q))
+        for k, x in enumerate(q):
+            e, _ = self._position(self.assemble(x))
+            ids = self.d.efc_id[: self.d.nefc][self.d.efc_type[: self.d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
+            blocks = []  # per equality: its first 3 rows (linear), then a weld's 3 angular ones
+            for eq in np.unique(ids):
+                at = np.flatnonzero(ids == eq)
+                blocks += [at[:3], at[3:]]
+            out[k] = largest_residual(e, blocks)
+        return out

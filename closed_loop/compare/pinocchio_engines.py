@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop import dynamics
-from closed_loop.engine import ALL, Capabilities, body_placements, placement_layout
+from closed_loop.engine import ALL, Capabilities, body_placements, largest_residual, placement_layout
 
 from closed_loop.structure import over_constraint
 
@@ -78,8 +78,12 @@ class PinocchioEngine:
         return body_placements(self.mech.model, self._configurations(q), self._dep_index)
 
     def closure_residual(self, q):
-        e = [self.mech.closure_residual(x)[0] for x in self._configurations(q)]
-        return np.array([float(abs(x).max()) if x.size else 0.0 for x in e])
+        blocks, row = [], 0
+        for c in self.mech.closures:  # the rows of each closure, linear then angular (frame_a axes)
+            ang = c.angular_rows
+            blocks += [row + np.flatnonzero(~ang), row + np.flatnonzero(ang)]
+            row += ang.size
+        return np.array([largest_residual(self.mech.closure_residual(x)[0], blocks) for x in self._configurations(q)])
 
 
 def constraint_applies(mech) -> str | None:

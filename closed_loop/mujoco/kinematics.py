@@ -78,7 +78,7 @@ def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def exact_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray | None = None):
     r"""(J_F (r, nv), b_F (r,) or None, U_r (nc, r)) of numerically over-constrained closures at ``qpos`` (and
     ``qvel``): the exact velocity rows :math:`U_r^T J + C` of :math:`F = U_r^T e` and their velocity-product
-    term :math:`U_r^T \dot J v + 2 \dot U_r^T J v + \ddot U_r^T e` (:mod:`closed_loop.projection`; MuJoCo's rows
+    term :math:`d^2/ds^2\,F(q \oplus s v)` (:mod:`closed_loop.projection`; MuJoCo's rows
     are in world axes, where the dropped directions turn with the links). Leaves ``mm.data`` at ``qpos``
     (after ``mj_kinematics`` + ``mj_comPos``), or at (``qpos``, ``qvel``) after ``mj_fwdPosition`` +
     ``mj_fwdVelocity`` when ``qvel`` is given."""
@@ -97,9 +97,9 @@ def exact_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray | None = None):
     if qvel is None:
         mm.closure_terms(qpos)
         return JF, None, U
-    turn = projection.basis_curvature(rows, step, qpos, qvel, U)
-    bias = mm.closure_terms(qpos, qvel)[2]
-    return JF, U.T @ bias + turn, U
+    bias = projection.curvature(projection.projected(rows, U), step, qpos, qvel)
+    mm.closure_terms(qpos, qvel)
+    return JF, bias, U
 
 
 def kept_rows(mm: Mechanism, e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,8 +8,10 @@ with world positions :math:`p_a, p_b` and rotations :math:`R_a, R_b`,
 
 * connect (point closure): :math:`e = p_b - p_a`, :math:`J = J^p_b - J^p_a`
   (``mj_jacSite``; equal to MuJoCo's own equality rows ``efc_J`` up to their sign);
-* weld (frame closure): additionally :math:`e_\omega = R_a \log(R_a^T R_b)` (world axes) and
-  :math:`J_\omega = J^r_b - J^r_a`, the derivative of :math:`e_\omega` where it vanishes;
+* weld (frame closure): additionally :math:`e_\omega = R_a \theta`, :math:`\theta = \log(R_a^T R_b)` (world axes) and
+  its exact derivative :math:`J_\omega = -[e_\omega]_\times J^r_a + R_a J_r^{-1}(\theta) R_b^T (J^r_b - J^r_a)`
+  (:math:`J_r^{-1}` that of :math:`\log`; :math:`J^r_b - J^r_a` where :math:`\theta = 0`), so that the rows of
+  numerically over-constrained welds, where :math:`\theta` stays ~1e-8 rad, have their exact Jacobian;
 
 and :math:`\dot J v = (\dot J_b - \dot J_a)\,v` with ``mj_jacDot`` at the site positions:
 the exact velocity-product term of :math:`\ddot e = J a + \dot J v`, which MuJoCo's
@@ -32,6 +34,20 @@ from closed_loop.structure import over_constraint
 
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 _QPOS = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4, **dict.fromkeys(_ONE_DOF, 1)}
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _jlog3_inverse(theta: np.ndarray) -> np.ndarray:
+    r""":math:`J_r^{-1}(\theta)`, :math:`\frac{d}{dt}\log(R) = J_r^{-1}(\theta)\,\omega` for :math:`\dot R = R[\omega]_\times`:
+    :math:`I + \tfrac12[\theta]_\times + (1/t^2 - (1 + \cos t)/(2 t \sin t))[\theta]_\times^2`, :math:`t = |\theta|`
+    (the last coefficient 1/12 + t^2/720 for small t)."""
+    t = float(np.linalg.norm(theta))
+    c = 1.0 / 12.0 + t * t / 720.0 if t < 1e-3 else 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t))
+    K = _skew(theta)
+    return np.eye(3) + 0.5 * K + c * K @ K
 
 
 class MujocoMechanism:
@@ -176,8 +192,9 @@ class MujocoMechanism:
             row += 3
             if weld:
                 Ra, Rb = d.site_xmat[sa].reshape(3, 3), d.site_xmat[sb].reshape(3, 3)
-                e[row : row + 3] = Ra @ Rotation.from_matrix(Ra.T @ Rb).as_rotvec()
-                J[row : row + 3] = jr[1] - jr[0]
+                theta = Rotation.from_matrix(Ra.T @ Rb).as_rotvec()
+                e[row : row + 3] = Ra @ theta
+                J[row : row + 3] = -_skew(e[row : row + 3]) @ jr[0] + Ra @ _jlog3_inverse(theta) @ Rb.T @ (jr[1] - jr[0])
                 row += 3
         return e, J
 
