@@ -91,7 +91,7 @@ def add_parser(sub) -> None:
                    help="half-width of the acceleration draw, m/s^2 or rad/s^2 (default 5)")
     p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
                    help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
-                        "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
+                        "for every model)")
     p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.json",
                    help="write the result as JSON ('-': only the JSON, to standard output)")
     p.add_argument("--errors", metavar="FILE.csv", help="per-sample errors: one row per sample, one column per pair and quantity")

@@ -183,10 +183,10 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     return out
 
 
-#: the default tolerance of a comparison (relative; the closure residual: absolute, m or rad)
+#: the default tolerance of a comparison (relative; the closure residual: absolute, m or rad), for every model:
+#: numerically over-constrained closures included, whose exact treatment every engine shares
+#: (:mod:`closed_loop.projection`: the engines agree to ~1e-10 on CAD models)
 DEFAULT_TOLERANCE = 1e-9
-#: the default for numerically over-constrained closures (:func:`over_constrained`): their own ambiguity
-OVER_CONSTRAINED_TOLERANCE = 1e-6
 
 
 def over_constrained(mech) -> float:
@@ -198,23 +198,23 @@ def over_constrained(mech) -> float:
 
 
 def default_tolerance(mech) -> float:
-    """:data:`DEFAULT_TOLERANCE`, or :data:`OVER_CONSTRAINED_TOLERANCE` for numerically over-constrained closures."""
-    return OVER_CONSTRAINED_TOLERANCE if over_constrained(mech) else DEFAULT_TOLERANCE
+    """:data:`DEFAULT_TOLERANCE`, whatever the model (over-constrained closures are no excuse)."""
+    return DEFAULT_TOLERANCE
 
 
 def notes(mech) -> list[str]:
     """What the reader of a verdict should know about the model itself (one sentence each): closures that are
     numerically over-constrained (dependent rows that are not exactly consistent, as a CAD export makes them),
-    where the engines' least-squares treatments agree only to the model's own ambiguity."""
+    which every engine assembles on the same least-squares set, with its exact derivatives."""
     worst = over_constrained(mech)
     if not worst:
         return []
     return [f"the closures are numerically over-constrained (rows dependent only to {worst:.2g} of the largest "
-            "singular value, as a CAD export makes them): no configuration closes every row, each engine takes "
-            "a least-squares one, and they agree only to the model's own ambiguity (about 1e-8..1e-6 relative "
-            "for axes 1e-7..1e-6 m apart: the default tolerance is 1e-6 for such a model)"]
+            "singular value, as a CAD export makes them): no configuration closes every row; every engine "
+            "assembles on the least-squares set U_r^T e = 0 and moves on it with its exact derivatives, the "
+            "basis's motion included (on the CAD SPMs measured, engines agree to ~1e-10)"]
 
 
-__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "OVER_CONSTRAINED_TOLERANCE", "Samples", "applicable", "build_engines",
+__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "Samples", "applicable", "build_engines",
            "cross_check", "default_tolerance", "load_for_comparison", "notes", "over_constrained", "sample",
            "sample_workspace"]

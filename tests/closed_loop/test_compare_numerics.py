@@ -125,16 +125,14 @@ def test_workers_return_in_order_and_a_dead_worker_ends_the_run_at_once():
         map_blocks(_doubled_or_dies, [0, 1, 3, 4], 2)
 
 
-def test_the_default_tolerance_is_the_model_s_own_ambiguity_for_numerically_over_constrained_closures(capfd, tmp_path):
+def test_every_model_is_judged_at_1e9_by_default_over_constrained_ones_included(capfd, tmp_path):
     from closed_loop.cli.main import main
 
-    for name, tolerance, noted in (("spm_cad.urdf", 1e-6, True), ("fivebar.urdf", 1e-9, False)):
+    for name, noted in (("spm_cad.urdf", True), ("fivebar.urdf", False)):
         out = tmp_path / f"{name}.json"
         code = main(["compare", str(FIXTURES / "closed_loop" / name), "--samples", "4", "--jobs", "1", "-o", str(out)])
         text = capfd.readouterr().out
         result = json.loads(out.read_text())
-        assert (code, result["tolerance"], bool(result["notes"])) == (0, tolerance, noted), text
+        assert (code, result["tolerance"], bool(result["notes"])) == (0, 1e-9, noted), text
         assert ("note: the closures are numerically over-constrained" in text) is noted
-    code = main(["compare", str(FIXTURES / "closed_loop" / "spm_cad.urdf"), "--samples", "4", "--jobs", "1",
-                 "--tolerance", "1e-9", "-o", str(tmp_path / "strict.json")])
-    assert code == 1 and "FAILS" in capfd.readouterr().out  # asked for: the ambiguity shows
+        assert "own ambiguity" not in text

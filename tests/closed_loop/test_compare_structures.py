@@ -17,21 +17,23 @@ FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 
 
 # ------------------------------------------------------------------ over-constrained: the CAD-made SPM
-def test_cad_spm_agrees_with_mujocos_reduction_over_half_a_radian():
-    path = FIXTURES / "spm_cad.xml"
+@pytest.mark.parametrize("name", ["spm_cad", "spm"])
+def test_cad_spms_agree_at_1e9_with_every_engine_over_half_a_radian(name):
+    # the exact dynamics on U_r^T e = 0 (closed_loop.projection) in every engine: no tolerance excuse
+    path = FIXTURES / f"{name}.xml"
     mech = cl.load_path(path)
     assert (mech.nc, mech.rank) == (12, 6) and mech.residual_at_reference > 1e-8  # inconsistent closures
     engines, skipped = build_engines(mech, path, ["pinocchio", "mujoco", "mujoco-file"])
-    result = cross_check(mech, engines, samples=12, seed=5, span=0.5, tolerance=1e-6)
-    assert result["passes"], result["pairs"]
+    result = cross_check(mech, engines, samples=4, seed=5, span=0.5, tolerance=1e-9)
+    assert result["passes"], result["pairs"]  # forward dynamics judged in force
     for pair in result["pairs"]:
-        for key in ("inverse_dynamics", "forward_dynamics", "mass_matrix"):
-            assert pair["quantities"][key]["relative"] <= 1e-6
+        for key in ("inverse_dynamics", "mass_matrix"):
+            assert pair["quantities"][key]["relative"] <= 1e-9
         # every engine assembles the same least-squares configuration
         assert pair["quantities"]["dependent_positions"]["relative"] <= 1e-10
-    # the engines differ by the model's own ambiguity (~1e-7), not by rounding
-    pin_file = next(p for p in result["pairs"] if set(p["engines"]) == {"pinocchio", "mujoco-file"})
-    assert pin_file["quantities"]["forward_dynamics"]["relative"] > 1e-12
+    # the two MuJoCo paths (world axes, the basis's motion included) agree closer still
+    mujocos = next(p for p in result["pairs"] if set(p["engines"]) == {"mujoco", "mujoco-file"})
+    assert mujocos["quantities"]["inverse_dynamics"]["relative"] <= 1e-10
 
 
 def _with_kept_rows(mech, rows, project: bool):

@@ -283,7 +283,7 @@ def test_massless_body_gets_a_placeholder():
     assert mm.model.body_mass[1] == clm.builder.PLACEHOLDER_MASS
 
 
-@pytest.mark.parametrize("mask, ok", [((True,) * 3 + (False,) * 3, True), ((True,) * 2 + (False,) * 4, False)])
+@pytest.mark.parametrize("mask, ok", [((True,) * 3 + (False,) * 3, True), ((True,) * 4 + (False,) * 2, False)])
 def test_masked_closures_are_mapped_or_refused(mask, ok):
     closure = cl.MaskedClosure("tip", "anchor", mask)
     if ok:

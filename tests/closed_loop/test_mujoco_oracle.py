@@ -123,14 +123,29 @@ def test_actuated_api_names_the_free_joints():
     assert "\n" not in str(info.value) and "_independent" in str(info.value)
 
 
-@pytest.mark.parametrize("mask", [[True, True, False, False, False, False], [False] * 3 + [True] * 3,
-                                  [True] * 4 + [False] * 2])
+@pytest.mark.parametrize("mask", [[True] * 4 + [False] * 2, [True, True, False, True, False, False]])
 def test_closures_mujoco_cannot_express_are_refused_in_one_line(mask):
     toml = (FIXTURES / "fivebar.loops.toml").read_text()
     mech = cl.load(FIXTURES / "fivebar.urdf", toml.replace('type = "frame"', f'type = "masked"\nmask = {str(mask).lower()}'))
     with pytest.raises(clm.MujocoError, match="has no MuJoCo equality") as info:
         clm.build(mech)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("mask", [[True, True, False, False, False, False], [False] * 3 + [True] * 3,
+                                  [True, False, True, True, True, False]])
+def test_masked_closures_on_massless_carriers_match_closed_loop(mask):
+    # free linear axes of a masked closure: massless slides (and a hinge) carry frame_a's site, the placeholder
+    # masses removed exactly; the dynamics are closed_loop's to rounding
+    from closed_loop.compare import build_engines, cross_check
+
+    toml = (FIXTURES / "fivebar.loops.toml").read_text()
+    mech = cl.load(FIXTURES / "fivebar.urdf", toml.replace('type = "frame"', f'type = "masked"\nmask = {str(mask).lower()}'))
+    mm = clm.build(mech)
+    assert mm.carried == mask[:3].count(False) + (1 if mask[3:].count(False) == 1 else 0)
+    engines, _ = build_engines(mech, None, ["pinocchio", "mujoco"])
+    result = cross_check(mech, engines, samples=4, seed=3, tolerance=1e-11)
+    assert result["passes"], result["pairs"]
 
 
 def test_the_terms_are_mujocos_own(case):

@@ -1,0 +1,55 @@
+"""The exact kinematics of numerically over-constrained closures (closed_loop.projection) in closed_loop and MuJoCo:
+velocities and accelerations are the time derivatives of each engine's own assembled positions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import closed_loop as cl
+from closed_loop import mujoco as clm
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
+#: 8th-order central differences of the first and second derivative
+D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
+D2 = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
+
+
+def _derivatives(assemble, difference, path, h1=1e-3, h2=1e-2):
+    out = []
+    for h, w, p in ((h1, D1, 1), (h2, D2, 2)):
+        qs = [assemble(path(t)) for t in h * np.arange(-4, 5)]
+        out.append(w @ np.array([difference(qs[4], x) for x in qs]) / h**p)
+    return out
+
+
+@pytest.mark.parametrize("name", ["spm", "spm_cad"])
+def test_velocities_are_the_derivative_of_the_assembled_positions(name):
+    mech = cl.load_path(FIXTURES / f"{name}.urdf")
+    assert mech.stack.projected  # numerically over-constrained
+    rng = np.random.default_rng(1)
+    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.ni)
+    dqi, ddqi = rng.uniform(-1, 1, mech.ni), rng.uniform(-5, 5, mech.ni)
+
+    def path(t):
+        return qi + t * dqi + t * t / 2 * ddqi
+
+    q, v, a = mech.complete_independent(qi, dqi, ddqi)
+    vf, af = _derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.model, p, x), path)
+    assert np.abs(v - vf).max() < 1e-11 * np.abs(v).max()
+    assert np.abs(a - af).max() < 5e-9 * np.abs(a).max()  # the differences' own noise
+    mm = clm.build(mech, tolerance=1e-14)
+    qp, vp, ap = mm.complete_independent(qi, dqi, ddqi)
+
+    def diff(p, x):
+        out = np.zeros(mm.nv)
+        mujoco.mj_differentiatePos(mm.model, out, 1.0, p, x)
+        return out
+
+    vf, af = _derivatives(lambda x: mm.assemble_independent(x, guess=qp), diff, path)
+    assert np.abs(vp - vf).max() < 1e-11 * np.abs(vp).max()  # the world-axes basis turns: 1e-5 when frozen
+    assert np.abs(ap - af).max() < 5e-9 * np.abs(ap).max()
