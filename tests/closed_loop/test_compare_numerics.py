@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import closed_loop as cl
+from closed_loop.engines import Capabilities
 from closed_loop.compare import cross_check, harness, sample
 from closed_loop.compare import sampler as sampler_module
 from closed_loop.engines.mujoco import MujocoFileEngine
@@ -67,7 +68,7 @@ def test_without_a_mass_matrix_forward_dynamics_is_judged_in_acceleration():
 
     class NoMass(PinocchioEngine):
         name = "no-mass"
-        capabilities = cl.engine.Capabilities(True, True, False, False, False)
+        capabilities = Capabilities(True, True, False, False, False)
 
     a, b = NoMass(mech), NoMass(mech)
     b.name = "no-mass-2"
