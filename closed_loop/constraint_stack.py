@@ -73,10 +73,13 @@ class ConstraintStack:
         self.model, self.data = model, data
         self._generic_models = pin.StdVec_ConstraintModel()
         select, offset = [], 0
+        self._frame_rows: list[int] = []  # first stacked row of each frame anchor (6 rows: log6)
         for cms, rows in built:
             size = 0
             for cm in cms:
                 self._generic_models.append(pin.ConstraintModel(cm))
+                if isinstance(cm, pin.FrameAnchorConstraintModel):
+                    self._frame_rows.append(offset + size)
                 size += 6 if isinstance(cm, pin.FrameAnchorConstraintModel) else 3
             select += list(offset + np.asarray(rows, dtype=int))
             offset += size
@@ -138,7 +141,7 @@ class ConstraintStack:
     def _position_projected(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(U_r^T e, U_r^T J + C): the projected residual and its exact Jacobian (:mod:`.projection`); leaves
         ``data`` at ``q``."""
-        e, J = self._evaluate(q, self._all)
+        e, J = self._rows(q)
         U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
         C = projection.basis_rate(self._rows, self._step, q, U, e, self.model.nv)
         self._evaluate(q, self._all)  # the data back at q
@@ -146,7 +149,17 @@ class ConstraintStack:
         return U.T.dot(e), U.T.dot(J) + C
 
     def _rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self._evaluate(q, self._all)
+        r"""(e, J) of every closure row at ``q`` with the exact Jacobian :math:`\partial e / \partial q`: a frame
+        anchor's rows :math:`e = \log_6({}^aM_b)` have Pinocchio's Jacobian :math:`J_6`, the derivative where
+        :math:`e = 0` only, and :math:`\partial e / \partial q = J_{\log_6}(\exp_6 e)^{-1} J_6` (measured against
+        differences of :math:`e` to 1e-13; over-constrained welds keep :math:`|e|` ~ 1e-7, where :math:`J_6` is
+        1e-7 off)."""
+        if not self.nc:
+            return self._evaluate(q, None)
+        e, J = self._evaluate(q, None)
+        for k in self._frame_rows:
+            J[k : k + 6] = np.linalg.solve(pin.Jlog6(pin.exp6(e[k : k + 6])), J[k : k + 6])
+        return (e, J) if self._all is None else (e[self._all], J[self._all])
 
     def _step(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
         return pin.integrate(self.model, q, dv)

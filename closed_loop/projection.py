@@ -36,8 +36,8 @@ with truncation :math:`h^2 |e|` (1e-15 of the rows) and rounding :math:`\epsilon
 .. math::  2\,\dot U_r^T J v + \ddot U_r^T e = \psi''(0)
            = \tfrac43 D(h) - \tfrac13 D(2h),\qquad D(h) = \frac{\psi(h) + \psi(-h)}{h^2}
 
-(Richardson; :math:`h |v|_\infty = 10^{-3}`), whose rounding is :math:`\epsilon` times
-:math:`|e(q \oplus h v)| / h^2 \lesssim |e| / h^2 + |\dot J v|`. Nothing here knows an engine: ``rows(x)``
+(Richardson; :math:`h |v|_\infty` = :data:`CURVATURE_STEP`), whose rounding is that of :math:`F` (~4e-16 on a
+5 cm SPM) over :math:`h^2`. Nothing here knows an engine: ``rows(x)``
 gives :math:`(e, J)` at configuration :math:`x` in the engine's own axes, ``step(x, dv)`` the
 configuration :math:`x \oplus dv`.
 """
@@ -50,8 +50,12 @@ import numpy as np
 
 #: step (rad or m of a dof) of the central difference of the basis in :func:`basis_rate`
 RATE_STEP = 1e-4
-#: largest move (rad or m of any dof) of the second difference of :func:`basis_curvature`
-CURVATURE_STEP = 1e-3
+#: largest move (rad or m of any dof) of the second differences of :func:`basis_curvature` and :func:`curvature`
+#: (measured on spm_cad, error of d2F/ds2 against the motion's own F: 3e-8 at 1e-4, 4e-10 at 1e-3 (rounding of F,
+#: ~4e-16, over h^2), 3e-11 at 3e-3, 6e-10 at 1e-2 (truncation))
+CURVATURE_STEP = 3e-3
+#: step (rad or m of a dof) of the Richardson first differences of :func:`rate`
+DIFFERENCE_STEP = 1e-3
 
 Rows = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 Step = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -135,11 +139,11 @@ def curvature(F: Callable[[np.ndarray], np.ndarray], step: Step, q: np.ndarray, 
 
 def rate(F: Callable[[np.ndarray], np.ndarray], step: Step, q: np.ndarray, nv: int) -> np.ndarray:
     r""":math:`J_F = \partial F / \partial q` (r, nv) by Richardson-extrapolated central differences (step
-    :data:`CURVATURE_STEP` per dof): for rows whose own Jacobian is not the exact derivative of their residual
+    :data:`DIFFERENCE_STEP` per dof): for rows whose own Jacobian is not the exact derivative of their residual
     (MuJoCo's weld rows, the derivative of its quaternion error only where it vanishes); truncation
     :math:`h^4`, rounding :math:`\epsilon |J|` (F is of the size of :math:`h J` there)."""
     dv, out = np.zeros(nv), []
-    h = CURVATURE_STEP
+    h = DIFFERENCE_STEP
 
     def D(j: int, k: float) -> np.ndarray:
         dv[j] = k

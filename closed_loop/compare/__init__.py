@@ -185,7 +185,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
 
 #: the default tolerance of a comparison (relative; the closure residual: absolute, m or rad), for every model:
 #: numerically over-constrained closures included, whose exact treatment every engine shares
-#: (:mod:`closed_loop.projection`: the engines agree to ~1e-10 on CAD models)
+#: (:mod:`closed_loop.projection`: the engines agree to ~1e-12 on the CAD SPMs)
 DEFAULT_TOLERANCE = 1e-9
 
 
@@ -212,7 +212,7 @@ def notes(mech) -> list[str]:
     return [f"the closures are numerically over-constrained (rows dependent only to {worst:.2g} of the largest "
             "singular value, as a CAD export makes them): no configuration closes every row; every engine "
             "assembles on the least-squares set U_r^T e = 0 and moves on it with its exact derivatives, the "
-            "basis's motion included (on the CAD SPMs measured, engines agree to ~1e-10)"]
+            "basis's motion included (on the CAD SPMs measured, the engines agree to ~1e-12)"]
 
 
 __all__ = ["DEFAULT_TOLERANCE", "ENGINES", "Samples", "applicable", "build_engines",

@@ -19,7 +19,7 @@ D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0, 4 / 5, -1 / 5, 4 / 105, -1 /
 D2 = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
 
 
-def _derivatives(assemble, difference, path, h1=1e-3, h2=1e-2):
+def _derivatives(assemble, difference, path, h1=1e-3, h2=4e-3):
     out = []
     for h, w, p in ((h1, D1, 1), (h2, D2, 2)):
         qs = [assemble(path(t)) for t in h * np.arange(-4, 5)]
@@ -29,7 +29,7 @@ def _derivatives(assemble, difference, path, h1=1e-3, h2=1e-2):
 
 @pytest.mark.parametrize("name", ["spm", "spm_cad"])
 def test_velocities_are_the_derivative_of_the_assembled_positions(name):
-    mech = cl.load_path(FIXTURES / f"{name}.urdf")
+    mech = cl.load_path(FIXTURES / f"{name}.urdf", tolerance=1e-15)  # positions closed to rounding: differenced
     assert mech.stack.projected  # numerically over-constrained
     rng = np.random.default_rng(1)
     qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.ni)
@@ -41,8 +41,8 @@ def test_velocities_are_the_derivative_of_the_assembled_positions(name):
     q, v, a = mech.complete_independent(qi, dqi, ddqi)
     vf, af = _derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.model, p, x), path)
     assert np.abs(v - vf).max() < 1e-11 * np.abs(v).max()
-    assert np.abs(a - af).max() < 5e-9 * np.abs(a).max()  # the differences' own noise
-    mm = clm.build(mech, tolerance=1e-14)
+    assert np.abs(a - af).max() < 1e-9 * np.abs(a).max()  # measured 8e-12 relative (the differences' own noise)
+    mm = clm.build(mech, tolerance=1e-15)
     qp, vp, ap = mm.complete_independent(qi, dqi, ddqi)
 
     def diff(p, x):
@@ -52,4 +52,4 @@ def test_velocities_are_the_derivative_of_the_assembled_positions(name):
 
     vf, af = _derivatives(lambda x: mm.assemble_independent(x, guess=qp), diff, path)
     assert np.abs(vp - vf).max() < 1e-11 * np.abs(vp).max()  # the world-axes basis turns: 1e-5 when frozen
-    assert np.abs(ap - af).max() < 5e-9 * np.abs(ap).max()
+    assert np.abs(ap - af).max() < 1e-9 * np.abs(ap).max()  # frozen basis, weld rows as MuJoCo's: 1e-5..1e-8
