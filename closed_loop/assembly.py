@@ -107,7 +107,7 @@ def assemble(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -
     """
     flat, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
     out = np.empty((flat.shape[0], mech.split.nq))
-    for k, s in enumerate(iterate(mech, flat, lead, guess)):
+    for k, s in enumerate(iterate(mech, flat, lead, guess, exact=False)):
         out[k] = s.q
     return out.reshape(lead + (mech.split.nq,))
 
@@ -126,9 +126,10 @@ def _predict(mech: Mechanism, q: np.ndarray, G: np.ndarray, qi_from: np.ndarray,
 
 
 def iterate(
-    mech: Mechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None
+    mech: Mechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None, exact: bool = True
 ) -> Iterator[Assembled]:
-    """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last."""
+    """Assemble the samples of ``qi`` (N, ni_q) one after the other, warm-starting each from the last; ``exact``:
+    each with the exact rows of numerically over-constrained closures (:func:`exact_rows`), for its motion."""
     g, per_sample = guesses(guess, mech.split.nq, lead)
     previous: Assembled | None = None
     first: Assembled | None = None
@@ -153,7 +154,18 @@ def iterate(
         if previous is None:
             first = current
         previous = current
-        yield current
+        yield exact_rows(mech, current) if exact else current
+
+
+def exact_rows(mech: Mechanism, s: Assembled) -> Assembled:
+    """``s`` with the exact rows of numerically over-constrained closures, :math:`U_r^T J + C`
+    (:meth:`~closed_loop.constraint_stack.ConstraintStack.position_kept`; the Gauss-Newton steps use the
+    frozen-basis ones, ``position_step``), or ``s`` itself for other closures."""
+    stack = mech.physics.stack
+    if not stack.projected:
+        return s
+    J = stack.position_kept(s.q)[1]
+    return Assembled(s.q, J, mech.split.layout.system(J))
 
 
 def _continue(
@@ -332,7 +344,8 @@ def _err2(e: np.ndarray, scale: np.ndarray | None) -> float:
 def _solve(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int) -> Assembled:
     """:func:`solve` from ``q``, a fresh start array (nq,) that it overwrites."""
     split, numerics = mech.split, mech.numerics
-    model, dep_v, position, integrate = mech.physics.model, split.dep_v, mech.physics.stack.position_kept, pin.integrate
+    stack = mech.physics.stack
+    model, dep_v, position, integrate = mech.physics.model, split.dep_v, stack.position_step, pin.integrate
     scale = numerics.row_scale
     tol2 = numerics.tolerance**2  # on the squared (scaled) 2-norm, which bounds every component
     if split.euclidean_independent:

@@ -96,6 +96,7 @@ class ConstraintStack:
         self.nc = len(select)
         self._all = None if self.nc == offset else self._select  # None: every stacked row is a closure row
         self._kept = self._all
+        self.position_step = self.position_kept  # the rows of a Gauss-Newton step (see project)
         self.unmasked = self._all is None  # every row of every anchor constraint is a closure row
         self._empty_jacobian = np.zeros((0, model.nv))
         self._zero_a = np.zeros(model.nv)
@@ -108,12 +109,14 @@ class ConstraintStack:
         rows = np.asarray(rows, dtype=int)
         self._reference_rows, self._basis_cache = None, None
         self.__dict__.pop("position_kept", None)
+        self.__dict__.pop("position_step", None)
         if rows.size == self.nc and np.array_equal(rows, np.arange(self.nc)):
             self._kept = self._all
         else:
             self._kept = self._select[rows]
         if self._kept is None and self.nc:  # the hot path of a mechanism without dropped rows: no selection
             self.position_kept = self._position_unselected
+        self.position_step = self.position_kept
 
     def project(self, rows: np.ndarray) -> None:
         """Keep, at every configuration, the dominant singular subspace of the closure rows (module docstring),
@@ -123,6 +126,15 @@ class ConstraintStack:
         E[rows, np.arange(rows.size)] = 1.0
         self._reference_rows = E
         self.position_kept = self._position_projected
+        self.position_step = self._position_projected_step
+
+    def _position_projected_step(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(U_r^T e, U_r^T J): the projected residual with the frozen-basis Jacobian, for Gauss-Newton steps (they
+        converge to the same U_r^T e = 0, at a rate of the basis's motion, ~1e-5 per step); 2 nv evaluations
+        cheaper than :meth:`position_kept`'s exact one."""
+        e, J = self._evaluate(q, self._all)
+        U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
+        return U.T.dot(e), U.T.dot(J)
 
     @property
     def projected(self) -> bool:

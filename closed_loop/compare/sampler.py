@@ -189,7 +189,7 @@ def _rejection(mech, qi: np.ndarray, rcond_min: float, path: np.ndarray) -> str 
 def gain(mech, q: np.ndarray) -> float:
     r"""The largest rate :math:`\max|G|` (m or rad per m or rad) at which a coordinate moves with the
     independent ones, at the assembled configuration ``q``: it grows without bound near a singular closure."""
-    G = mech.split.layout.system(mech.stack.position_kept(q)[1]).G
+    G = mech.split.layout.system(mech.stack.position_step(q)[1]).G  # a gain: the frozen-basis rows will do
     return float(np.abs(G).max(initial=0.0))
 
 
