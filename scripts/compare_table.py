@@ -10,8 +10,8 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: (model, extra arguments): the fixtures (the SPMs, CAD-like with axes 1e-7 m apart, judged at their default
-#: 1e-6), the 3PPS with its closed form as a user model, at 1e-12
+#: (model, extra arguments): the fixtures (the SPMs, CAD-like with axes 1e-7 m apart, judged at the default 1e-9
+#: like every model), the 3PPS with its closed form as a user model, at 1e-12
 FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ())
             for name in ("delta", "fivebar", "leg", "floating", "spm", "spm_cad")] + [
     (ROOT / "urdf" / "pps3.urdf", ("--model", "pps3_pin.engines.closed_loop_user:model", "--tolerance", "1e-12"))]
