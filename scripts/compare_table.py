@@ -28,17 +28,18 @@ def measure(st: dict) -> float:
 def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Path) -> str:
     out = folder / f"{model.stem}-{abs(hash(str(model)))}.json"
     note = f" ({' '.join(extra)})" if extra else ""
+    name = f"{model.parent.name}/{model.name}" if model.stem == "robot" else model.name  # placo's robot.urdf
     argv = ["closed-loop", "compare", str(model), "--samples", str(samples), "--seed", str(seed), "-o", str(out), *extra]
     done = subprocess.run([str(ROOT / ".venv" / "bin" / argv[0]), *argv[1:]], capture_output=True, text=True)
     if done.returncode == 2 or not out.exists():
-        return f"| `{model.name}`{note} | refused: {done.stderr.strip()} | | | | | | |"
+        return f"| `{name}`{note} | refused: {done.stderr.strip()} | | | | | | |"
     result = json.loads(out.read_text())
 
     worst = {q: max((measure(p["quantities"][q]) for p in result["pairs"] if q in p["quantities"]), default=None)
              for q in QUANTITIES}
     cells = " | ".join("-" if v is None else f"{v:.1e}" for v in worst.values())
     verdict = f"{'passes' if result['passes'] else 'FAILS'} at {result['tolerance']:g}"
-    return f"| `{model.name}`{note} | {len(result['engines'])} | {result['rejected']} | {cells} | {verdict} (exit {done.returncode}) |"
+    return f"| `{name}`{note} | {len(result['engines'])} | {result['rejected']} | {cells} | {verdict} (exit {done.returncode}) |"
 
 
 def main(argv: list[str]) -> int:
