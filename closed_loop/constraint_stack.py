@@ -151,27 +151,37 @@ class ConstraintStack:
         return self._basis_cache[1]
 
     def _position_projected(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(U_r^T e, U_r^T J + C): the projected residual and its exact Jacobian (:mod:`.projection`); leaves
-        ``data`` at ``q``."""
-        e, J = self._rows(q)
+        r"""(U_r^T e, U_r^T J + C): the projected residual and its exact Jacobian (:mod:`.projection`; U_r that of
+        the rows' Jacobian :meth:`_basis_rows`, J the exact :math:`\partial e / \partial q`, :meth:`_exact_jacobian`);
+        leaves ``data`` at ``q``."""
+        e, J = self._basis_rows(q)
         U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
-        C = projection.basis_rate(self._rows, self._step, q, U, e, self.model.nv)
-        self._evaluate(q, self._all)  # the data back at q
+        C = projection.basis_rate(self._basis_rows, self._step, q, U, e, self.model.nv)
+        e, J = self._basis_rows(q)  # the data back at q
         self._basis_cache = (q.tobytes(), U)
-        return U.T.dot(e), U.T.dot(J) + C
+        return U.T.dot(e), U.T.dot(self._exact_jacobian(e, J)) + C
 
-    def _rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r"""(e, J) of every closure row at ``q`` with the exact Jacobian :math:`\partial e / \partial q`: a frame
-        anchor's rows :math:`e = \log_6({}^aM_b)` have Pinocchio's Jacobian :math:`J_6`, the derivative where
+    def _basis_rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(e, J) of every closure row at ``q``: the residual and Pinocchio's Jacobian, whose dominant subspace is
+        the basis U_r of the projection (the set U_r^T e = 0 is the same as with the exact Jacobian's to O(|e|^2),
+        ~1e-14 of the rows)."""
+        return self._evaluate(q, self._all)
+
+    def _exact_jacobian(self, e: np.ndarray, J: np.ndarray) -> np.ndarray:
+        r""":math:`\partial e / \partial q` of every closure row from Pinocchio's Jacobian ``J`` and residual ``e``: a
+        frame anchor's rows :math:`e = \log_6({}^aM_b)` have the Jacobian :math:`J_6` that is the derivative where
         :math:`e = 0` only, and :math:`\partial e / \partial q = J_{\log_6}(\exp_6 e)^{-1} J_6` (measured against
-        differences of :math:`e` to 1e-13; over-constrained welds keep :math:`|e|` ~ 1e-7, where :math:`J_6` is
-        1e-7 off)."""
-        if not self.nc:
-            return self._evaluate(q, None)
-        e, J = self._evaluate(q, None)
+        differences of :math:`e` to 8e-14; over-constrained welds keep :math:`|e|` ~ 1e-7, where :math:`J_6` is
+        1.5e-7 off)."""
+        if not self._frame_rows:
+            return J
+        if self._all is None:
+            full_e, full_J = e, J.copy()
+        else:  # masked rows: every row of the anchors, as the data holds them (at the q of e and J)
+            full_e, full_J = np.concatenate(self._position_views), self._jacobian()
         for k in self._frame_rows:
-            J[k : k + 6] = np.linalg.solve(pin.Jlog6(pin.exp6(e[k : k + 6])), J[k : k + 6])
-        return (e, J) if self._all is None else (e[self._all], J[self._all])
+            full_J[k : k + 6] = np.linalg.solve(pin.Jlog6(pin.exp6(full_e[k : k + 6])), full_J[k : k + 6])
+        return full_J if self._all is None else full_J[self._all]
 
     def _step(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
         return pin.integrate(self.model, q, dv)
@@ -222,7 +232,7 @@ class ConstraintStack:
             return np.zeros(0) if head is None else np.array(head, dtype=float)
         U = self.row_basis(q)  # before the kinematics of (q, v): it evaluates the positions at q
         if U is not None:  # d2/ds2 U_r^T e along v, the basis's motion included (:mod:`.projection`)
-            b = projection.curvature(projection.projected(self._rows, U), self._step, q, v)
+            b = projection.curvature(projection.projected(self._basis_rows, U), self._step, q, v)
             return b if head is None else np.concatenate((head, b))
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
         self._calc()

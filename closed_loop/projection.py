@@ -26,10 +26,10 @@ Both terms multiply :math:`e` or :math:`\dot U_r` and are small, so simple diffe
 basis along a smoothly aligned family give them to rounding: with :math:`U(x)` the basis at :math:`x`
 aligned to :math:`U_0 = U(q)` by orthogonal Procrustes (:func:`dominant_basis`),
 
-.. math::  C_{:,j} = \frac{(U(q \oplus h\,\mathbf 1_j) - U(q \ominus h\,\mathbf 1_j))^T e(q)}{2h}
-           \quad (h = 10^{-4}),
+.. math::  C_{:,j} = \frac{(U(q \oplus h\,\mathbf 1_j) - U_0)^T e(q)}{h}
+           \quad (h = 10^{-7}),
 
-with truncation :math:`h^2 |e|` (1e-15 of the rows) and rounding :math:`\epsilon |e| / h`; and, with
+with truncation :math:`h |e|` and rounding :math:`\epsilon |e| / h` (both below 1e-15 of the rows); and, with
 :math:`\psi(s) = (U(q \oplus s v) - U_0)^T e(q \oplus s v)` along the path of zero acceleration
 (:math:`\psi(0) = 0`),
 
@@ -48,8 +48,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-#: step (rad or m of a dof) of the central difference of the basis in :func:`basis_rate`
-RATE_STEP = 1e-4
+#: step (rad or m of a dof) of the forward difference of the basis in :func:`basis_rate`
+RATE_STEP = 1e-7
 #: largest move (rad or m of any dof) of the second differences of :func:`basis_curvature` and :func:`curvature`
 #: (measured on spm_cad, error of d2F/ds2 against the motion's own F: 3e-8 at 1e-4, 4e-10 at 1e-3 (rounding of F,
 #: ~4e-16, over h^2), 3e-11 at 3e-3, 6e-10 at 1e-2 (truncation))
@@ -74,17 +74,17 @@ def dominant_basis(J: np.ndarray, r: int, reference: np.ndarray | None = None) -
 
 def basis_rate(rows: Rows, step: Step, q: np.ndarray, U0: np.ndarray, e0: np.ndarray, nv: int) -> np.ndarray:
     r""":math:`C` (r, nv), :math:`C_{:,j} = (\partial_j U_r)^T e` at ``q`` (module docstring); ``U0``, ``e0`` the
-    basis and the residual there. The exact velocity rows are :math:`U_0^T J + C`."""
+    basis and the residual there. The exact velocity rows are :math:`U_0^T J + C`. Forward differences of the
+    aligned basis, step :data:`RATE_STEP`: they multiply the tiny :math:`e`, so truncation :math:`h |e|` and
+    rounding :math:`\epsilon |e| / h` both stay below 1e-15 of the rows."""
     C = np.empty((U0.shape[1], nv))
     dv = np.zeros(nv)
     r = U0.shape[1]
     for j in range(nv):
         dv[j] = RATE_STEP
-        plus = dominant_basis(rows(step(q, dv))[1], r, U0)
-        dv[j] = -RATE_STEP
-        minus = dominant_basis(rows(step(q, dv))[1], r, U0)
+        ahead = dominant_basis(rows(step(q, dv))[1], r, U0)
         dv[j] = 0.0
-        C[:, j] = (plus - minus).T.dot(e0) / (2.0 * RATE_STEP)
+        C[:, j] = (ahead - U0).T.dot(e0) / RATE_STEP
     return C
 
 
