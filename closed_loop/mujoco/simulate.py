@@ -81,6 +81,10 @@ def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarra
     the actuator forces ``tau`` (n, na) (N or N m) tabulated at times ``t`` (n,); ``settings`` default to
     the mechanism's current ones. ``grid``: the step times (s, from ``t[0]`` to ``t[-1]``; default
     :func:`closed_loop.simulate.time_grid` of ``step``, ``opt.timestep`` being ``step`` either way)."""
+    if mm.carried:
+        raise MujocoError("masked closures with free linear axes are written through massless carrier joints, exact "
+                          "for the hard-constraint dynamics but not for MuJoCo's soft constraints (their impedance "
+                          "scales with the inverse mass): simulate this mechanism with the pinocchio model")
     t = np.asarray(t, dtype=float)
     tau = np.asarray(tau, dtype=float)
     if t.ndim != 1 or t.size < 2 or tau.shape != (t.size, mm.na) or not np.all(np.diff(t) > 0.0):

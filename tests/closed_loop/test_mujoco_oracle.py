@@ -146,6 +146,12 @@ def test_masked_closures_on_massless_carriers_match_closed_loop(mask):
     engines, _ = build_engines(mech, None, ["pinocchio", "mujoco"])
     result = cross_check(mech, engines, samples=4, seed=3, tolerance=1e-11)
     assert result["passes"], result["pairs"]
+    # MuJoCo's soft constraints cannot hold a massless carrier (their impedance scales with the inverse mass)
+    from closed_loop.mujoco import simulate as mjsim
+
+    with pytest.raises(clm.MujocoError, match="pinocchio model") as info:
+        mjsim.replay(mm, np.array([0.0, 0.01]), np.zeros((2, mm.na)), mm.qpos_reference, np.zeros(mm.nv), 1e-3)
+    assert "\n" not in str(info.value)
 
 
 def test_the_terms_are_mujocos_own(case):
