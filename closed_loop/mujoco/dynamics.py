@@ -30,6 +30,11 @@ joint springs :math:`-k(q - q_{ref})` and damping :math:`-d\,v`) and the closure
   constrained acceleration.
 * **Reduced mass matrix**: :math:`G^T M G` (ni x ni), in MuJoCo's independent velocities (Pinocchio's
   when no free joint is independent).
+
+For numerically over-constrained closures the rows :math:`J` are the exact rows :math:`J_F` of
+:math:`F = U_r^T e = 0` and :math:`\dot J v` its velocity-product term (:func:`.kinematics.exact_rows`,
+:func:`acceleration_rows`), in all three: they are also the directions of the closure forces; the multipliers
+of every row are :math:`U_r \lambda_r`.
 """
 
 from __future__ import annotations

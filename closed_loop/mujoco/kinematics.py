@@ -19,7 +19,9 @@ component is at most ``tolerance``, then one more step (closed to rounding, what
 (``mechanism.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained, dependent
 at the reference yet not exactly consistent), until the step stalls below ``tolerance`` with a
 residual below ``redundant_tolerance`` (the least-squares assembly); otherwise a residual left is
-out of reach. The structure (rank, dependent and independent coordinates, tolerances) is the
+out of reach. Numerically over-constrained closures are stepped on their projection
+:math:`U_r^T e`, :math:`U_r^T J` (:func:`kept_rows`), so that MuJoCo lands on ``closed_loop``'s set
+:math:`U_r^T e = 0` (:mod:`closed_loop.projection`). The structure (rank, dependent and independent coordinates, tolerances) is the
 mechanism's (:mod:`closed_loop.structure`): MuJoCo makes no rank decision of its own.
 Every sample starts from the same prediction, the assembled reference configuration moved
 along its tangent, :math:`q_{ref} \oplus G_{ref}\,(q_i \ominus q_{i,ref})`, so that results
@@ -34,6 +36,10 @@ closure, on a joint angle many turns away).
 
 .. math::  v = G \dot q_i,\quad G = \begin{bmatrix} I \\ -J_d^{+} J_i \end{bmatrix}, \qquad
            a_d = -J_d^{+} (J_i \ddot q_i + \dot J v) .
+
+For numerically over-constrained closures :math:`J` and :math:`\dot J v` are the exact rows of
+:math:`F = U_r^T e`, :math:`J_F = U_r^T J + C` and :math:`d^2/ds^2\,F(q \oplus s v)` (:func:`exact_rows`): in
+world axes the dropped directions turn with the links, and a frozen basis is 1e-5 off on a 5 cm SPM.
 """
 
 from __future__ import annotations
