@@ -23,6 +23,12 @@ r"""The two MuJoCo engines behind :class:`~closed_loop.engines.protocol.Engine`.
   Assembly: Gauss-Newton on ``efc_pos`` over the dependent dofs (least-squares steps,
   ``mj_integratePos``), continued from MuJoCo's own reference (the file's first keyframe, else
   ``qpos0``, assembled) in steps of at most 0.1 m or rad of the independent coordinates.
+
+  Numerically over-constrained closures (a CAD model): Gauss-Newton on the projection :math:`U_r^T e` of the
+  rows, so the assembly lands on :math:`F = U_r^T e = 0`, and the motion from the exact rows of :math:`F`,
+  :math:`J_F` and :math:`d^2/ds^2 F(q \oplus s v)` by differences of :math:`F` in Pinocchio's coordinates
+  (:mod:`closed_loop.projection`): a weld's ``efc_J`` is the derivative of MuJoCo's quaternion error only
+  where it vanishes, and in world axes the basis turns with the links.
 """
 
 from __future__ import annotations
