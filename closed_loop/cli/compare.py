@@ -10,8 +10,8 @@ samples the loops cannot reach, where they are near-singular, or whose way from 
 singular closure are rejected and counted.
 
 Exit status 0 when every pair agrees within ``--tolerance`` (relative, forward dynamics in the force its
-difference amounts to; the closure residual absolute, m or rad; default 1e-9, or 1e-6 for numerically
-over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
+difference amounts to; the closure residual absolute, m or rad; default 1e-9 for every model), 1 when a
+pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
 """
