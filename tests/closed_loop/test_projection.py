@@ -53,3 +53,22 @@ def test_velocities_are_the_derivative_of_the_assembled_positions(name):
     vf, af = _derivatives(lambda x: mm.assemble_independent(x, guess=qp), diff, path)
     assert np.abs(vp - vf).max() < 1e-11 * np.abs(vp).max()  # the world-axes basis turns: 1e-5 when frozen
     assert np.abs(ap - af).max() < 1e-9 * np.abs(ap).max()  # frozen basis, weld rows as MuJoCo's: 1e-5..1e-8
+
+
+@pytest.mark.parametrize("name", ["spm", "spm_cad"])
+def test_the_exact_rows_are_the_jacobian_of_the_projected_residual(name):
+    # J_F = U_r^T J + C (the SVD's perturbation, frame anchors through J_log6^-1) against Richardson differences
+    # of F = U_r^T e itself; without C (a frozen basis) or with Pinocchio's frame-anchor rows as they are, 1e-9..1e-7
+    from closed_loop import projection
+
+    mech = cl.load_path(FIXTURES / f"{name}.urdf", tolerance=1e-15)
+    q = mech.assemble_independent(mech.independent_positions(mech.q_reference) + 0.25)
+    stack = mech.stack
+    JF = stack.position_kept(q)[1]
+    U = stack.row_basis(q)
+    F = projection.projected(stack._basis_rows, U)
+    assert np.abs(F(q)).max() < 1e-15  # assembled on U_r^T e = 0
+    differenced = projection.rate(F, stack._step, q, mech.model.nv)
+    assert np.abs(JF - differenced).max() < 1e-12
+    e, J = stack._basis_rows(q)
+    assert np.abs(U.T @ J - differenced).max() > 1e-10  # the frozen basis is not it: the test can fail
