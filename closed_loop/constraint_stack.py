@@ -242,6 +242,19 @@ class ConstraintStack:
         b = np.concatenate(self._acceleration_views)[self._kept]
         return b if head is None else np.concatenate((head, b))
 
+    def bias_step(self, q: np.ndarray, v: np.ndarray, head: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`bias`, or, for projected rows, the frozen-basis :math:`U_r^T \\dot J v` (a prediction's: cheaper
+        than the exact term by the basis's motion, ~1e-5 of it)."""
+        if self._reference_rows is None or not self.nc:
+            return self.bias(q, v, head)
+        J = self._evaluate(q, self._all)[1]
+        U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
+        pin.forwardKinematics(self.model, self.data, q, v, self._zero_a)
+        self._calc()
+        full = np.concatenate(self._acceleration_views)
+        b = U.T.dot(full if self._all is None else full[self._all])
+        return b if head is None else np.concatenate((head, b))
+
     def residuals(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """(3, nc): position, velocity and acceleration residuals of every closure row at (q, v, a)."""
         out = np.zeros((3, self.nc))

@@ -34,15 +34,15 @@ def derivatives(assemble, difference, path):
 def measure(path: Path) -> list[str]:
     mech = cl.load_path(path, tolerance=1e-15)
     rng = np.random.default_rng(1)
-    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.ni)
-    dqi, ddqi = rng.uniform(-1, 1, mech.ni), rng.uniform(-5, 5, mech.ni)
+    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.split.ni)
+    dqi, ddqi = rng.uniform(-1, 1, mech.split.ni), rng.uniform(-5, 5, mech.split.ni)
 
     def way(t):
         return qi + t * dqi + t * t / 2 * ddqi
 
     rows = []
     q, v, a = mech.complete_independent(qi, dqi, ddqi)
-    vf, af = derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.model, p, x), way)
+    vf, af = derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.physics.model, p, x), way)
     rows.append(("pinocchio", v, a, vf, af))
     mm = clm.build(mech, tolerance=1e-15)
     qp, vp, ap = mm.complete_independent(qi, dqi, ddqi)

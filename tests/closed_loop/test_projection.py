@@ -30,16 +30,16 @@ def _derivatives(assemble, difference, path, h1=1e-3, h2=4e-3):
 @pytest.mark.parametrize("name", ["spm", "spm_cad"])
 def test_velocities_are_the_derivative_of_the_assembled_positions(name):
     mech = cl.load_path(FIXTURES / f"{name}.urdf", tolerance=1e-15)  # positions closed to rounding: differenced
-    assert mech.stack.projected  # numerically over-constrained
+    assert mech.physics.stack.projected  # numerically over-constrained
     rng = np.random.default_rng(1)
-    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.ni)
-    dqi, ddqi = rng.uniform(-1, 1, mech.ni), rng.uniform(-5, 5, mech.ni)
+    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.split.ni)
+    dqi, ddqi = rng.uniform(-1, 1, mech.split.ni), rng.uniform(-5, 5, mech.split.ni)
 
     def path(t):
         return qi + t * dqi + t * t / 2 * ddqi
 
     q, v, a = mech.complete_independent(qi, dqi, ddqi)
-    vf, af = _derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.model, p, x), path)
+    vf, af = _derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.physics.model, p, x), path)
     assert np.abs(v - vf).max() < 1e-11 * np.abs(v).max()
     assert np.abs(a - af).max() < 1e-9 * np.abs(a).max()  # measured 8e-12 relative (the differences' own noise)
     mm = clm.build(mech, tolerance=1e-15)
@@ -63,12 +63,12 @@ def test_the_exact_rows_are_the_jacobian_of_the_projected_residual(name):
 
     mech = cl.load_path(FIXTURES / f"{name}.urdf", tolerance=1e-15)
     q = mech.assemble_independent(mech.independent_positions(mech.q_reference) + 0.25)
-    stack = mech.stack
+    stack = mech.physics.stack
     JF = stack.position_kept(q)[1]
     U = stack.row_basis(q)
     F = projection.projected(stack._basis_rows, U)
     assert np.abs(F(q)).max() < 1e-15  # assembled on U_r^T e = 0
-    differenced = projection.rate(F, stack._step, q, mech.model.nv)
+    differenced = projection.rate(F, stack._step, q, mech.physics.model.nv)
     assert np.abs(JF - differenced).max() < 1e-12
     e, J = stack._basis_rows(q)
     assert np.abs(U.T @ J - differenced).max() > 1e-10  # the frozen basis is not it: the test can fail
