@@ -23,6 +23,7 @@ import pinocchio as pin
 from closed_loop import coordinates, reference, structure
 from closed_loop.closures import Closure, FrameClosure, MaskedClosure, PointClosure
 from closed_loop.constraint_stack import ConstraintStack
+from closed_loop.couplings import Coupling
 from closed_loop.errors import AssemblyError, MechanismError, shown
 from closed_loop.linalg import ClosureLayout
 from closed_loop.records import Numerics, Physics, Split
@@ -54,15 +55,18 @@ def check_positive(**values) -> None:
 
 
 def physics(model: pin.Model, data: pin.Data, closures: Sequence[Closure], springs: Sequence[JointSpring],
-            dampers: Sequence[JointDamper]) -> Physics:
-    """The :class:`~.records.Physics` of the checked tree closed by ``closures``."""
+            dampers: Sequence[JointDamper], tendons: Sequence = ()) -> Physics:
+    """The :class:`~.records.Physics` of the checked tree closed by ``closures`` (couplings included), with the
+    springs and dampers of the joints and of the fixed ``tendons`` (:mod:`.tendons`)."""
     for c in closures:
-        if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure)):
-            raise MechanismError(f"closure {c!r} is not a PointClosure, FrameClosure or MaskedClosure")
+        if not isinstance(c, (PointClosure, FrameClosure, MaskedClosure, Coupling)):
+            raise MechanismError(f"closure {c!r} is not a PointClosure, FrameClosure, MaskedClosure or Coupling")
     stack = ConstraintStack(model, data, [c.build(model) for c in closures])
-    spring_set = SpringSet(model, springs)
+    spring_set = SpringSet(model, springs, tendons)
     damping = checked_damping(model, damping_vector(model, dampers))
-    return Physics(model, data, stack, spring_set, damping, bool(np.any(damping)))
+    # damped: any viscous damping, of a joint or of a fixed tendon (springs.damping_matrix)
+    return Physics(model, data, stack, spring_set, damping,
+                   bool(np.any(damping)) or spring_set.damping_matrix is not None)
 
 
 def checked_damping(model: pin.Model, d) -> np.ndarray:

@@ -35,6 +35,7 @@ from closed_loop import assembly, coordinates, declaration, dynamics, reference,
 from closed_loop.closures import Closure
 from closed_loop.errors import AssemblyError, FreeJointError, MechanismError
 from closed_loop.springs import JointDamper, JointSpring
+from closed_loop.couplings import Coupling
 from closed_loop.structure import RANK_RTOL
 
 
@@ -47,11 +48,14 @@ class ClosedLoopMechanism:
         The cut-open tree (copied; the copy's gravity is set from ``gravity``; its ``damping``
         (nv,) is used as viscous damping unless ``dampers`` name the joint).
     closures:
-        :class:`PointClosure` / :class:`FrameClosure` / :class:`MaskedClosure` (frame names of ``model``).
+        :class:`PointClosure` / :class:`FrameClosure` / :class:`MaskedClosure` (frame names of ``model``),
+        :class:`~closed_loop.couplings.Coupling` (joint-space rows: gears, mimic joints, tendon equalities).
     actuated_joints:
         Names of the joints whose coordinates the actuators impose (``nq = nv`` each); may be empty.
     springs, dampers:
         :class:`JointSpring` (N/m or N m/rad) and :class:`JointDamper` (N s/m or N m s/rad) declarations.
+    tendons:
+        :class:`~closed_loop.tendons.FixedTendon` (lengths of 1-dof joints with a spring and a damper on them).
     independent_joints:
         Unactuated joints to take as independent coordinates where the closures leave a choice
         (e.g. which revolute of a ball-ended rod carries its free spin); default: chosen by pivoted QR.
@@ -99,6 +103,7 @@ class ClosedLoopMechanism:
         gravity: Sequence[float] | np.ndarray | None = None,
         *,
         dampers: Sequence[JointDamper] = (),
+        tendons: Sequence = (),
         independent_joints: Sequence[str] = (),
         q_reference: np.ndarray | None = None,
         tolerance: float = 1e-13,
@@ -110,8 +115,10 @@ class ClosedLoopMechanism:
         model, data = declaration.tree(model, gravity)
         declaration.check_positive(tolerance=tolerance, rank_rtol=rank_rtol, redundant_tolerance=redundant_tolerance)
         self.closures: tuple[Closure, ...] = tuple(closures)
+        self.notices: tuple[str, ...] = ()  # what the loader read and left out (one line each; the CLI prints them)
         self.dampers = tuple(dampers)
-        self.physics = declaration.physics(model, data, self.closures, springs, self.dampers)
+        self.physics = declaration.physics(model, data, self.closures, springs, self.dampers, tendons)
+        self.tendons = self.physics.springs.tendons
         self.actuated_joints, self.act_q, act_v = declaration.actuation(model, actuated_joints)
         self.numerics = declaration.numerics(self.closures, tolerance, max_iterations, rcond_min, rank_rtol,
                                              redundant_tolerance)
@@ -149,7 +156,7 @@ class ClosedLoopMechanism:
     @damping.setter
     def damping(self, d: np.ndarray) -> None:
         d = declaration.checked_damping(self.physics.model, d)
-        self.physics = replace(self.physics, damping=d, damped=bool(np.any(d)))
+        self.physics = replace(self.physics, damping=d, damped=bool(np.any(d)) or self.physics.springs.damping_matrix is not None)
 
     @property
     def q_reference(self) -> np.ndarray:
@@ -278,20 +285,25 @@ class ClosedLoopMechanism:
             "actuated": list(self.actuated_joints),
             "independent": list(self.independent_coordinates),
             "free": list(self.free_joints),
-            "closures": [{"type": c.kind, "frame_a": c.frame_a, "frame_b": c.frame_b, "mask": list(c.mask)}
+            "closures": [c.describe() if isinstance(c, Coupling) else
+                         {"type": c.kind, "frame_a": c.frame_a, "frame_b": c.frame_b, "mask": list(c.mask)}
                          for c in self.closures],
             "closure_rows": self.split.nc,
             "rank": self.split.rank,
             "redundant_rows": self.split.nc - self.split.rank,
             "residual_at_reference": self.residual_at_reference,
             "gravity": m.gravity.linear.tolist(),
+            "tendons": [{"name": t.name, "length": [list(x) for x in t.length], "stiffness": t.stiffness,
+                         "damping": t.damping, "springlength": t.springlength} for t in self.tendons],
+            "notices": list(self.notices),
             "springs": [{"joint": s.joint, "stiffness": s.stiffness, "rest": s.rest} for s in self.physics.springs.springs],
             "damping": {m.names[j]: self.damping[m.joints[j].idx_v] for j in range(1, m.njoints)
                         if m.joints[j].nv == 1 and self.damping[m.joints[j].idx_v]},
         }
 
     def __repr__(self) -> str:
-        kinds = ", ".join(f"{c.kind} {c.frame_a}-{c.frame_b}" for c in self.closures)
+        kinds = ", ".join(f"coupling {c.name}" if isinstance(c, Coupling) else f"{c.kind} {c.frame_a}-{c.frame_b}"
+                          for c in self.closures)
         return (
             f"ClosedLoopMechanism(nq={self.split.nq}, nv={self.split.nv}, actuated={list(self.actuated_joints)}, "
             f"free={list(self.free_joints)}, closures=[{kinds}], rank={self.split.rank}, springs={len(self.physics.springs.springs)})"
