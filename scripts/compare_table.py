@@ -11,8 +11,8 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: (model, extra arguments): the fixtures (the SPMs, CAD-like with axes 1e-7 m apart, judged at their default
-#: 1e-6), the 3PPS with its closed form as a user model, at 1e-12
+#: (model, extra arguments): the fixtures (the SPMs, CAD-like with axes 1e-7 m apart, judged at the default 1e-9
+#: like every model), the 3PPS with its closed form as a user model, at 1e-12
 FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ())
             for name in ("delta", "fivebar", "leg", "floating", "spm", "spm_cad")] + [
     (ROOT / "tests" / "fixtures" / "mjcf" / name, ())  # what published models need: S-S rods, static welds ...
@@ -65,7 +65,7 @@ def row(model: Path, extra: tuple[str, ...], samples: int, seed: int, folder: Pa
     out = folder / f"{model.stem}-{abs(hash(str(model)))}.json"
     shown = [a if not a.startswith("/") else Path(a).name for a in extra]
     note = f" ({' '.join(shown)})" if extra else ""
-    name = label or model.name
+    name = label or (f"{model.parent.name}/{model.name}" if model.stem == "robot" else model.name)  # robot.urdf
     argv = ["closed-loop", "compare", str(model), "--samples", str(samples), "--seed", str(seed), "-o", str(out), *extra]
     done = subprocess.run([str(ROOT / ".venv" / "bin" / argv[0]), *argv[1:]], capture_output=True, text=True)
     if done.returncode == 2 or not out.exists():

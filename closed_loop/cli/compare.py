@@ -11,8 +11,8 @@ samples the loops cannot reach, where they are near-singular, or whose way from 
 singular closure are rejected and counted.
 
 Exit status 0 when every pair agrees within ``--tolerance`` (relative, forward dynamics in the force its
-difference amounts to; the closure residual absolute, m or rad; default 1e-9, or 1e-6 for numerically
-over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
+difference amounts to; the closure residual absolute, m or rad; default 1e-9 for every model), 1 when a
+pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
 """
@@ -93,7 +93,7 @@ def add_parser(sub) -> None:
                    help="half-width of the acceleration draw, m/s^2 or rad/s^2 (default 5)")
     p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
                    help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
-                        "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
+                        "for every model)")
     p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.json",
                    help="write the result as JSON ('-': only the JSON, to standard output)")
     p.add_argument("--errors", metavar="FILE.csv", help="per-sample errors: one row per sample, one column per pair and quantity")
