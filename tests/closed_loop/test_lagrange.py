@@ -132,8 +132,8 @@ def test_catches_the_one_percent_off_five_bar_on_its_own(capfd, tmp_path):
 
 @pytest.mark.parametrize("mask", [[True, True, False, False, False, False], [True] * 4 + [False] * 2])
 def test_is_a_second_engine_for_masked_closures(mask):
-    """The five-bar's weld as a masked closure no other engine expresses (MuJoCo has no equality for it, Pinocchio's
-    rigid constraints take whole frames): by default, lagrange is the second opinion and agrees."""
+    """The five-bar's weld as a masked closure, which Pinocchio's rigid constraints cannot express (and the MuJoCo
+    rebuild only for some masks): by default, lagrange is among the engines and agrees."""
     import closed_loop as cl
     from closed_loop.compare import build_engines
 
@@ -141,10 +141,13 @@ def test_is_a_second_engine_for_masked_closures(mask):
     mech = cl.load(FIXTURES / "closed_loop" / "fivebar.urdf",
                    toml.replace('type = "frame"', f'type = "masked"\nmask = {str(mask).lower()}'))
     engines, skipped = build_engines(mech, None)
-    assert [e.name for e in engines] == ["pinocchio", "lagrange"], skipped
+    names = [e.name for e in engines]
+    assert names[0] == "pinocchio" and names[-1] == "lagrange" and "pinocchio-constraint" in skipped, skipped
+    assert set(names) <= {"pinocchio", "mujoco", "lagrange"}  # the MuJoCo rebuild where it writes the mask exactly
     result = cross_check(mech, engines, 3, seed=0, tolerance=1e-9)
     assert result["passes"], result["pairs"]
-    assert 0 < result["pairs"][0]["quantities"]["inverse_dynamics"]["relative"] <= lagrange.ACCURACY
+    pair = next(p for p in result["pairs"] if p["engines"] == ["pinocchio", "lagrange"])
+    assert 0 < pair["quantities"]["inverse_dynamics"]["relative"] <= lagrange.ACCURACY
 
 
 def test_at_rest_it_needs_no_line_along_the_velocity(monkeypatch):
