@@ -5,7 +5,8 @@ Equations of motion of the cut-open tree with the forces of the kept closure row
 
 .. math::  M a + h = S_a^T \tau_a + \tau_s + \tau_d + J^T \lambda .
 
-The independent coordinates :math:`q_i` are the actuated ones followed by the unactuated
+(:math:`\tau_s`, :math:`\tau_d`: the joints' springs and dampers and the fixed tendons', :mod:`.tendons`;
+:math:`J` holds the couplings' joint-space rows too, :mod:`.couplings`.) The independent coordinates :math:`q_i` are the actuated ones followed by the unactuated
 ones no closure determines (free joints, floating bases); :math:`S_i` selects them from
 ``v``. With :math:`K = [S_i; -J]` (square, :mod:`.linalg`) and :math:`G = K^{-1}[:, :n_i]`:
 
@@ -79,7 +80,8 @@ def inverse_dynamics(
     ddqi_f = flatten_like(ddqi, ni, lead, "independent accelerations")
     model, data, rnea = mech.physics.model, mech.physics.data, pin.rnea
     springs, damping = mech.physics.springs, mech.physics.damping
-    spring_matrix = springs.matrix if springs.idx_v.size else None
+    spring_matrix = springs.matrix if springs.idx_v.size or springs.tendon_springs else None
+    tendon_damping = springs.damping_matrix
     damped = mech.physics.damped
     n = qi_f.shape[0]
     # per sample [tau_i; -lambda], the solution of K^T x = tau_tree (see .linalg); split after the loop
@@ -102,6 +104,8 @@ def inverse_dynamics(
                 tau -= springs.offset
         if damped:
             tau += damping * v
+        if tendon_damping is not None:
+            tau += tendon_damping.dot(v)
         if kkt is None:
             out[k] = system.inverse.T.dot(tau)
         else:
@@ -130,6 +134,8 @@ def applied_forces(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndar
         tau += springs.offset
     if mech.physics.damped:
         tau -= mech.physics.damping * v
+    if springs.damping_matrix is not None:  # fixed tendons' dampers
+        tau -= springs.damping_matrix.dot(v)
     tau[mech.split.act_v] += tau_a
     return tau
 

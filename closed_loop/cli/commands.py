@@ -76,9 +76,9 @@ def info(args) -> int:
         f"actuated ({len(d['actuated'])}): {', '.join(d['actuated']) or '-'}",
         f"independent coordinates ({len(d['independent'])}): {', '.join(d['independent'])}",
         f"free joints ({len(d['free'])}): {', '.join(d['free']) or '-'}",
-        (f"closures: {len(d['closures'])}, {d['closure_rows']} rows, rank {d['rank']}, "
+        (f"closures: {len(d['closures'])}{_couplings(d)}, {d['closure_rows']} rows, rank {d['rank']}, "
          f"{d['redundant_rows']} redundant rows dropped"),
-        *(f"  {c['type']} {c['frame_a']} - {c['frame_b']}" for c in d["closures"]),
+        *(_closure_line(c) for c in d["closures"]),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
         "gravity: (" + ", ".join(f"{g:g}" for g in d["gravity"]) + ") m/s^2",
         f"springs ({len(d['springs'])}): " + (", ".join(
@@ -93,6 +93,28 @@ def info(args) -> int:
         write_text(args.json, text, args.force, "--json")
     write_text("-", "\n".join(lines) + "\n")
     return 0
+
+
+def _closure_line(c: dict) -> str:
+    """One closure of ``info``: its type and frames, or a coupling's name and polynomial."""
+    if c["type"] == "coupling":  # (L_b - L_b0) = p(L_a - L_a0), m or rad
+        def side(length, ref):
+            terms = [("" if k == 1.0 else f"{abs(k):g} ") + j for j, k in length]
+            text = terms[0] if length[0][1] >= 0 or length[0][1] == 1.0 else f"-{terms[0]}"
+            for (_, k), term in zip(length[1:], terms[1:]):
+                text += f" {'-' if k < 0 else '+'} {term}"
+            return text + (f" {'-' if ref > 0 else '+'} {abs(ref):g}" if ref else "")
+        poly = " ".join(f"{x:g}" for x in c["polycoef"])
+        follower = side(c["follower"], c["follower_ref"])
+        leader = f"p({side(c['leader'], c['leader_ref'])})" if c["leader"] else "c0"
+        return f"  coupling {c['name']}: {follower} = {leader}, polycoef {poly}"
+    return f"  {c['type']} {c['frame_a']} - {c['frame_b']}"
+
+
+def _couplings(d: dict) -> str:
+    """`` (K couplings)`` when some closures are joint-space couplings (gears, mimic joints, tendon equalities)."""
+    k = sum(c["type"] == "coupling" for c in d["closures"])
+    return f" ({k} coupling{'s' * (k != 1)})" if k else ""
 
 
 def _unit(mech, joint: str, prismatic: str, revolute: str) -> str:

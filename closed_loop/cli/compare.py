@@ -9,8 +9,8 @@ samples the loops cannot reach, where they are near-singular, or whose way from 
 singular closure are rejected and counted.
 
 Exit status 0 when every pair agrees within ``--tolerance`` (relative, forward dynamics in the force its
-difference amounts to; the closure residual absolute, m or rad; default 1e-9, or 1e-6 for numerically
-over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
+difference amounts to; the closure residual absolute, m or rad; default 1e-9 for every model), 1 when a
+pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
 """
@@ -26,6 +26,7 @@ import numpy as np
 
 from closed_loop.engines.registry import ENGINES
 from closed_loop.io.atomic import check_output, open_output, write_text
+from closed_loop.compare.judged import not_compared_lines
 from closed_loop.io.cli import Fraction
 
 HELP = "every engine on the same workspace samples, every pair compared (exit 1 if a pair disagrees)"
@@ -91,7 +92,7 @@ def add_parser(sub) -> None:
                    help="half-width of the acceleration draw, m/s^2 or rad/s^2 (default 5)")
     p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
                    help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
-                        "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
+                        "for every model)")
     p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.json",
                    help="write the result as JSON ('-': only the JSON, to standard output)")
     p.add_argument("--errors", metavar="FILE.csv", help="per-sample errors: one row per sample, one column per pair and quantity")
@@ -122,21 +123,25 @@ def summary(result: dict) -> str:
         lines.append(f"{pair['error']}: {'passes' if pair['passes'] else 'FAILS'}"
                      + "".join(f" ({b})" for b in sorted(bounds)))
         for key, st in pair["quantities"].items():
-            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")
+            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")  # the judged figure
             text = "not finite" if measure is None else f"{measure:.2e}"
             unit = "relative" if st["judged"] != "absolute" else st["unit"]
             force = st.get("force_equivalent")
             if force is not None:  # judged in force: say so, with the acceleration error beside it
-                f = force["relative"]
-                text = f"{'not finite' if f is None else f'{f:.2e}'} relative in force"
-                unit = (f"(accelerations {'not finite' if measure is None else f'{measure:.2e}'} relative, "
-                        f"cond M~ up to {force['mass_matrix_condition_max']:.1e})")
+                text += " relative in force"
+                acc = st.get("acceleration_relative")
+                acc_text = ("accelerations zero to rounding, no relative figure" if st.get("accelerations_zero_to_rounding")
+                            else f"accelerations {'not finite' if acc is None else f'{acc:.2e}'} relative")
+                unit = f"({acc_text}, cond M~ up to {force['mass_matrix_condition_max']:.1e})"
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
+        lines += not_compared_lines(pair)
+    odd = result.get("odd_one_out")
     left_out = sorted(result["skipped_engines"])
     without = f" (without {', '.join(left_out)}: left out, see above)" if left_out else ""
-    lines.append(("passes" if result["passes"] else "FAILS: a pair disagrees beyond the tolerance") + without)
+    lines.append(("passes" if result["passes"] else
+                  f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}") + without)
     return "\n".join(lines) + "\n"
 
 
@@ -163,7 +168,7 @@ def run(args) -> int:
                              tolerance, jobs, bar.update, skipped)
     result = dict(checked.result)
     if args.errors is not None:
-        header, rows = checked.errors_table(mech.independent_q_names)
+        header, rows = checked.errors_table(mech.independent_q_names, mech.independent_coordinates)
         with open_output(args.errors, args.force, "--errors") as fh:
             fh.write(",".join(f'"{h}"' if "," in h else h for h in header) + "\n")
             np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

@@ -4,7 +4,8 @@ r"""Cross-check of engines on any closed-loop mechanism over its workspace (``cl
 (:data:`closed_loop.engines.registry.ENGINES`) and the user models (:mod:`closed_loop.engines.user`);
 :mod:`.sampler` draws the workspace samples; :mod:`.crosscheck` evaluates every engine on them and
 compares every pair (:mod:`.harness`, the statistics of :mod:`.statistics`), returning plain data
-(the JSON of ``closed-loop compare``); :mod:`.tolerance` holds the default tolerances and the notes
+(the JSON of ``closed-loop compare``; :mod:`.judged` and :mod:`.verdict` say what each pair was judged
+by and which engine is the odd one out); :mod:`.tolerance` holds the default tolerance and the notes
 on the model.
 
 A script compares engines so::
@@ -23,17 +24,11 @@ from __future__ import annotations
 from closed_loop.compare.crosscheck import CrossCheck, cross_check, evaluate_pairs
 from closed_loop.compare.sampler import Samples, sample
 from closed_loop.compare.setup import build_engine, build_engines, load_for_comparison
-from closed_loop.compare.tolerance import (
-    DEFAULT_TOLERANCE,
-    OVER_CONSTRAINED_TOLERANCE,
-    default_tolerance,
-    notes,
-    over_constrained,
-)
+from closed_loop.compare.tolerance import DEFAULT_TOLERANCE, default_tolerance, notes, over_constrained
 from closed_loop.engines.registry import ENGINES, applicable
 
 sample_workspace = sample
 
-__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "OVER_CONSTRAINED_TOLERANCE", "CrossCheck", "Samples", "applicable",
+__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "CrossCheck", "Samples", "applicable",
            "build_engine", "build_engines", "cross_check", "default_tolerance", "evaluate_pairs",
            "load_for_comparison", "notes", "over_constrained", "sample", "sample_workspace"]

@@ -15,8 +15,10 @@ from typing import Any
 import numpy as np
 
 from closed_loop.compare import harness
+from closed_loop.compare.judged import judged
 from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
 from closed_loop.compare.tolerance import notes
+from closed_loop.compare.verdict import odd_one_out
 from closed_loop.engines.placements import positions_layout
 from closed_loop.engines.protocol import Engine, EngineError
 
@@ -66,6 +68,7 @@ def evaluate_pairs(mech, engines: list[Engine], samples: int | Samples = 100, se
     names = [e.name for e in engines]
     accuracies = [e.capabilities.accuracy for e in engines]
     pairs = harness.compare(names, values, qs, samples, tolerance, accuracies)
+    judged(pairs, {e.name: e.capabilities.names() for e in engines}, [(q.key, q.name) for q in qs])
     out: dict[str, Any] = {
         "engines": names,
         "engine_details": {e.name: {"capabilities": list(e.capabilities.names()), "accuracy": acc,
@@ -81,6 +84,7 @@ def evaluate_pairs(mech, engines: list[Engine], samples: int | Samples = 100, se
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
+        "odd_one_out": odd_one_out(pairs, {n for n, a in zip(names, accuracies) if a > tolerance}),
         "notes": notes(mech) + [e.note for e in engines if getattr(e, "note", None)],
     }
     return CrossCheck(out, samples, qs, dict(zip(names, values)))

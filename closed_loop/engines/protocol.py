@@ -16,7 +16,9 @@ among the independent coordinates. Every engine answers in the same coordinates:
   inertia in world axes per unit mass (m^2) (:func:`~closed_loop.engines.placements.body_placements`;
   the joint angles themselves are not unique: whole turns, the two solutions of a three-hinge
   ball, a massless link's flip all give the same mass distribution);
-* ``closure_residual(q)`` -> (n,) the largest closure residual there, m or rad.
+* ``closure_residual(q)`` -> (n,) the largest closure residual there, m or rad: the largest length of a
+  closure's linear or angular residual vector (:func:`largest_residual`; a length depends on no axes, where a
+  component of an over-constrained closure's residual depends on the axes the rows are written in).
 
 Only ``inverse_dynamics`` is required. Which operations an engine has it *declares*, by name, in
 its :class:`Capabilities` record (its ``capabilities`` attribute): the ones above, and any
@@ -113,3 +115,9 @@ def operation(engine: Engine, name: str):
         raise UndeclaredOperation(f"engine {engine.name} does not declare {name} "
                                   f"(it declares {', '.join(engine.capabilities.names())})")
     return getattr(engine, name)
+
+
+def largest_residual(e: np.ndarray, blocks) -> float:
+    """The largest Euclidean length (m or rad) of the residual ``e`` (nc,) over its ``blocks`` (index arrays: the
+    linear rows of a closure, its angular rows), 0 without rows."""
+    return max((float(np.linalg.norm(e[b])) for b in blocks if len(b)), default=0.0)

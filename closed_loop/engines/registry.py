@@ -85,6 +85,8 @@ ENGINES = EngineRegistry({
     "mujoco": EngineEntry("closed_loop.engines.mujoco:MujocoEngine", summary="the mechanism rebuilt in MuJoCo"),
     "mujoco-file": EngineEntry("closed_loop.engines.mujoco:MujocoFileEngine", "closed_loop.engines.registry:mjcf_only",
                          "an MJCF file loaded by MuJoCo itself"),
+    "lagrange": EngineEntry("closed_loop.engines.lagrange:LagrangeEngine",
+                            summary="Euler-Lagrange on the energies alone, by central differences"),
 })
 
 
