@@ -43,6 +43,7 @@ import pinocchio as pin
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
+from closed_loop.mjcf_files import regular_file
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.urdf_check import check_urdf
 
@@ -94,6 +95,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
     if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
         raise MechanismError(f"sidecar: 'actuated_joints' must be a list of joint names, got {actuated!r}")
     closures = [_closure(c, f"sidecar closures[{i}]") for i, c in enumerate(_tables(spec, "closures"))]
+    _bound_tolerances(model, closures)
     springs = []
     for i, s in enumerate(_tables(spec, "springs")):
         _check_keys(s, _SPRING_KEYS, f"sidecar springs[{i}]", required={"joint", "stiffness"})
@@ -137,10 +139,43 @@ def _closure(c: dict[str, Any], where: str):
     return CLOSURE_TYPES[kind](c["frame_a"], c["frame_b"], **tolerances)
 
 
+#: the largest closure tolerance a sidecar may set: this fraction of the mechanism's size (m per m), and in rad
+TOLERANCE_MAX_RELATIVE = 1e-3
+TOLERANCE_MAX_RAD = 1e-3
+#: the smallest size a mechanism is taken to have, m (so that a model drawn at one point still gets a bound)
+SIZE_MIN_M = 1e-3
+
+
+def characteristic_length(model: pin.Model) -> float:
+    """The mechanism's size, m: the diagonal of the box around every frame's origin at the neutral configuration
+    (at least :data:`SIZE_MIN_M`)."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    points = np.array([f.translation for f in data.oMf])
+    return max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), SIZE_MIN_M)
+
+
+def _bound_tolerances(model: pin.Model, closures) -> None:
+    """Refuse a sidecar closure tolerance above :data:`TOLERANCE_MAX_RELATIVE` of the mechanism's size (m) or
+    :data:`TOLERANCE_MAX_RAD` (rad): a loop "closed" that loosely gives forces off by as much."""
+    size = None
+    for i, c in enumerate(closures):
+        if c.tolerance is not None:
+            size = characteristic_length(model) if size is None else size
+            if c.tolerance > TOLERANCE_MAX_RELATIVE * size:
+                raise MechanismError(
+                    f"sidecar closures[{i}]: 'tolerance_m' = {c.tolerance:g} m is above {TOLERANCE_MAX_RELATIVE:g} "
+                    f"of the mechanism's size ({size:.3g} m, the diagonal of its frames at the neutral "
+                    f"configuration): at most {TOLERANCE_MAX_RELATIVE * size:.3g} m")
+        if c.angular_tolerance is not None and c.angular_tolerance > TOLERANCE_MAX_RAD:
+            raise MechanismError(f"sidecar closures[{i}]: 'tolerance_rad' = {c.angular_tolerance:g} rad is above "
+                                 f"{TOLERANCE_MAX_RAD:g} rad")
+
+
 def _text(source: str | Path, what: str, is_text) -> str:
     if isinstance(source, str) and is_text(source):
         return source
-    path = Path(source)
+    path = regular_file(source, f"{what} file")  # checked before it is opened: a FIFO would block the read
     try:
         return path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -172,7 +207,7 @@ def load_path(model: str | Path, loops: str | Path | None = None, **options: Any
     suffix = path.suffix.lower()
     if suffix == ".urdf":
         sidecar = path.with_suffix(".loops.toml") if loops is None else Path(loops)
-        if not sidecar.is_file():
+        if not (sidecar.exists() or sidecar.is_symlink()):  # one that is not a regular file: said by _text
             raise MechanismError(f"no loop sidecar '{sidecar}' for '{path}' (give one with --loops)")
         return load(path, sidecar, **options)
     if suffix == ".xml":

@@ -52,6 +52,7 @@ import pinocchio as pin
 from closed_loop.closures import FrameClosure, PointClosure
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
+from closed_loop.mjcf_files import model_files
 from closed_loop.mujoco.coordinates import body_name, joint_name
 from closed_loop.springs import JointDamper, JointSpring
 
@@ -85,6 +86,7 @@ def compile_mjcf(path: str | Path) -> mujoco.MjModel:
 
 
 def _compile(path: Path) -> mujoco.MjModel:
+    model_files(path)  # the file and its <include> tree are regular files (a FIFO would block MuJoCo's parser)
     try:
         path.read_bytes().decode("utf-8")
     except OSError as exc:

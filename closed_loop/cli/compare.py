@@ -27,6 +27,7 @@ import numpy as np
 
 from closed_loop.io.atomic import check_output, open_output, write_text
 from closed_loop.io.cli import Fraction
+from closed_loop.io.roles import input_argument, output_argument
 
 HELP = "every engine on the same workspace samples, every pair compared (exit 1 if a pair disagrees)"
 DESCRIPTION = (
@@ -73,12 +74,13 @@ def _bounded(name: str, low: float, high: float):
 def add_parser(sub) -> None:
     """Register ``compare`` on the sub-command parsers ``sub`` of ``closed-loop``."""
     p = sub.add_parser("compare", help=HELP, description=DESCRIPTION)
-    p.add_argument("model", metavar="MODEL", help="a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml")
-    p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
+    from closed_loop.cli.main import add_model_arguments
+
+    add_model_arguments(p)
     p.add_argument("--engines", metavar="E,E...",
                    help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file "
                         "(default: every one that applies to MODEL; 'none' for user models only)")
-    p.add_argument("--model", dest="user_models", action="append", default=[], metavar="SPEC",
+    input_argument(p, "--model", dest="user_models", path=user_model_file, action="append", default=[], metavar="SPEC",
                    help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() returns an object "
                         "with inverse_dynamics(q, dq, ddq) and optionally forward_dynamics(q, dq, tau), mass_matrix(q)")
     p.add_argument("--samples", type=_positive_int, default=100, metavar="N", help="samples to draw (default 100, at most 1e6)")
@@ -92,13 +94,30 @@ def add_parser(sub) -> None:
     p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
                    help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
                         "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
-    p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.json",
-                   help="write the result as JSON ('-': only the JSON, to standard output)")
-    p.add_argument("--errors", metavar="FILE.csv", help="per-sample errors: one row per sample, one column per pair and quantity")
+    output_argument(p, "-o", "--output", "--out", dest="output", metavar="FILE.json",
+                    help="write the result as JSON ('-': only the JSON, to standard output)")
+    output_argument(p, "--errors", metavar="FILE.csv",
+                    help="per-sample errors: one row per sample, one column per pair and quantity")
     p.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
                    help="processes to split the samples over (default: every core); results do not depend on it")
     p.add_argument("--force", action="store_true", help="overwrite output files that exist")
     p.set_defaults(_run=run)
+
+
+def user_model_file(spec: str) -> str | None:
+    """The file of the user model ``spec``: ``FILE.py`` of ``FILE.py:NAME``, the source of a top-level module
+    ``module:NAME`` (found without importing it; a ``package.module`` is left out: finding it would run the
+    package's code)."""
+    where = spec.rpartition(":")[0]
+    if where.endswith(".py") or "/" in where or os.sep in where:
+        return where
+    if where.isidentifier():
+        from importlib.machinery import PathFinder
+
+        found = PathFinder.find_spec(where)
+        if found is not None and found.origin and os.path.isfile(found.origin):
+            return found.origin
+    return None
 
 
 def _engine_names(text: str | None) -> list[str] | None:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from closed_loop.errors import ClosedLoopError
 from closed_loop.io import CliIOError
 from closed_loop.io.cli import CommandLine, OneLineParser, VersionAction
+from closed_loop.io.roles import derived_files, input_argument, output_argument
 
 COLUMNS_HELP = """\
 CSV columns (header row required, SI units; J = joint name, see 'closed-loop info MODEL'):
@@ -33,6 +34,29 @@ velocity in its own frame). Extra columns are ignored; rows are written in input
 standard input or output."""
 
 
+MODEL_HELP = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"
+
+
+def model_files(args: argparse.Namespace) -> tuple[list[tuple[str, str]], list]:
+    """The files MODEL reads that no flag names: the sidecar beside a URDF (without --loops), an MJCF file's
+    ``<include>`` tree and asset files (a file that is not a regular file is left out, and not opened)."""
+    model = str(args.model)
+    if model.lower().endswith(".urdf"):
+        return ([("sidecar", model[: -len(".urdf")] + ".loops.toml")] if args.loops is None else []), []
+    if model.lower().endswith(".xml"):
+        from closed_loop.mjcf_files import model_files as mjcf_files
+
+        return [("MJCF <include> or asset file", str(p)) for p in mjcf_files(model, strict=False)[1:]], []
+    return [], []
+
+
+def add_model_arguments(p: argparse.ArgumentParser) -> None:
+    """MODEL and ``--loops``, both read, and the files MODEL reads (:func:`model_files`)."""
+    input_argument(p, "model", metavar="MODEL", help=MODEL_HELP)
+    input_argument(p, "--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
+    derived_files(p, model_files)
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     from closed_loop.cli import commands, compare
 
@@ -41,7 +65,6 @@ def get_argument_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=VersionAction, distribution="pps3-pin")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
-    model_help = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"
     specs = (
         ("info", commands.info, "joints, actuated / independent / free coordinates, closure rows and rank"),
         ("inverse-dynamics", commands.inverse_dynamics,
@@ -52,17 +75,16 @@ def get_argument_parser() -> argparse.ArgumentParser:
     for name, run, text in specs:
         p = sub.add_parser(name, help=text, description=text, epilog=None if name == "info" else COLUMNS_HELP,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        p.add_argument("model", metavar="MODEL", help=model_help)
-        p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
+        add_model_arguments(p)
         if name == "info":
-            p.add_argument("--json", metavar="FILE.json",
-                           help="also write the structure as JSON; '-' writes only the JSON, to standard output")
+            output_argument(p, "--json", metavar="FILE.json",
+                            help="also write the structure as JSON; '-' writes only the JSON, to standard output")
         else:
-            p.add_argument("-i", "--input", required=True, metavar="IN.csv",
+            input_argument(p, "-i", "--input", required=True, metavar="IN.csv",
                            help="input samples (CSV with a header row, SI units; extra columns are ignored, "
                                 "a t column (s) is carried through); '-' reads standard input")
-            p.add_argument("-o", "--output", "--out", dest="output", required=True, metavar="OUT.csv",
-                           help="output CSV, rows in input order; '-' writes to standard output")
+            output_argument(p, "-o", "--output", "--out", dest="output", required=True, metavar="OUT.csv",
+                            help="output CSV, rows in input order; '-' writes to standard output")
         p.add_argument("--force", action="store_true", help="overwrite an output file that exists")
         p.set_defaults(_run=run)
     compare.add_parser(sub)
@@ -70,8 +92,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
     for module in (simulate, view):  # commands that declare their own flags
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
-        p.add_argument("model", metavar="MODEL", help=model_help)
-        p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
+        add_model_arguments(p)
         module.add_arguments(p)
         p.add_argument("--force", action="store_true", help="overwrite an output file that exists")
         p.set_defaults(_run=module.run)

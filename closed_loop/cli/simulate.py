@@ -28,14 +28,16 @@ CHUNK_ROWS = 500
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--forces", metavar="FORCES.csv",
+    from closed_loop.io.roles import input_argument, output_argument
+
+    input_argument(p, "--forces", metavar="FORCES.csv",
                    help="actuator forces: columns t (s) and tau_J (N or N m) of every actuated joint J, read as "
                         "piecewise linear in t; the run covers the table's times. '-' reads standard input. "
                         "Without it: no actuator force, for --duration s from t = 0")
-    p.add_argument("--start", metavar="START.csv",
+    input_argument(p, "--start", metavar="START.csv",
                    help="one row with the q_J and dq_J columns of every independent coordinate (m or rad, m/s or "
                         "rad/s); default: the reference configuration at rest")
-    p.add_argument("-o", "--output", "--out", dest="output", required=True, metavar="STATES.csv",
+    output_argument(p, "-o", "--output", "--out", dest="output", required=True, metavar="STATES.csv",
                    help="output CSV, one row per step: t, q_J, dq_J, closure_residual (m or rad), energy (J); "
                         "'-' writes to standard output")
     p.add_argument("--step", type=float, default=1e-3, metavar="SECONDS",

@@ -19,17 +19,19 @@ MAX_FRAMES = 20_000
 
 
 def add_arguments(p) -> None:
+    from closed_loop.io.roles import input_argument, output_argument
+
     src = p.add_mutually_exclusive_group()
     src.add_argument("--joints", metavar="J=VALUE,...",
                      help="independent coordinates to show (m or rad; names as in 'closed-loop info'), the others "
                           "at the reference configuration (the default)")
-    src.add_argument("--trajectory", metavar="FILE.csv",
+    input_argument(src, "--trajectory", metavar="FILE.csv",
                      help="animate a CSV with columns t (s) and q_J of every independent coordinate (e.g. the output "
                           "of 'closed-loop simulate'); tau_J of the actuated joints are shown when present")
     p.add_argument("--rate", type=float, default=25.0, metavar="HZ",
                    help=f"animation frames per second of trajectory time, up to {RATE_RANGE_HZ[1]:g} (default 25); "
                         f"at most {MAX_FRAMES} frames")
-    p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.html",
+    output_argument(p, "-o", "--output", "--out", dest="output", metavar="FILE.html",
                    help="write a self-contained HTML page (opens with no network) instead of serving the viewer; "
                         "'-' writes it to standard output")
     p.add_argument("--ghost", choices=("mujoco",), help="also draw MuJoCo's assembly of each configuration as a "

@@ -15,6 +15,8 @@ policy, so that both keep the same contract:
   closed stdin only when the command reads ``-`` (:mod:`closed_loop.io.csvstream`); the
   closed descriptors are filled with ``/dev/null`` so that no file the command opens lands on
   0, 1 or 2;
+* no output is one of the run's inputs or another of its outputs (:func:`closed_loop.io.roles.check_files`,
+  on the files each command declares), checked before the command does any work;
 * a reader of standard output that stops early (``| head``) ends the command quietly with
   status 141 (:data:`EXIT_BROKEN_PIPE`, as SIGPIPE would);
 * no library warning, floating-point warning or log record reaches the user; with ``quiet``
@@ -39,6 +41,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 from closed_loop.io.errors import CliIOError, describe
+from closed_loop.io.roles import check_files
 from closed_loop.io.temporaries import hold, holding, remove_temporaries, signals_held
 
 EXIT_BAD_INPUT = 2
@@ -255,6 +258,7 @@ class CommandLine:
     def _run(self, args: argparse.Namespace, prefix: str) -> int:
         self.on_start(args.command)
         try:
+            check_files(args)  # one rule for every command: no output onto an input or onto another output
             with contextlib.ExitStack() as stack:
                 stack.enter_context(warnings.catch_warnings())
                 warnings.simplefilter("ignore")

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from closed_loop.io.atomic import check_input
 from closed_loop.io.atomic import check_output as _check_output
+from closed_loop.io.roles import input_argument, output_argument
 from pps3_pin.engines.registry import MODEL_NAMES
 from pps3_pin.errors import InputError
 from pps3_pin.mechanism.params import Params
@@ -32,8 +33,8 @@ STIFFNESS_HELP = (
 
 def add_params_arguments(parser: argparse.ArgumentParser) -> None:
     """``--params FILE.toml`` and ``--stiffness K``."""
-    parser.add_argument(
-        "--params", metavar="FILE.toml", help="mechanism parameters (TOML, SI units; default: the paper's Table 1)"
+    input_argument(
+        parser, "--params", metavar="FILE.toml", help="mechanism parameters (TOML, SI units; default: the paper's Table 1)"
     )
     parser.add_argument("--stiffness", metavar="K[N/mm|N/m]", help=STIFFNESS_HELP)
 
@@ -59,10 +60,11 @@ def load_params(args: argparse.Namespace) -> Params:
 
 def add_output_arguments(parser: argparse.ArgumentParser, what: str = "output CSV", required: bool = True,
                          metavar: str = "FILE.csv", stdout: bool = True,
-                         force: str = "overwrite output files that exist") -> None:
-    """``-o/--output`` (alias ``--out``; with ``stdout``, ``-`` = standard output) and ``--force``."""
-    parser.add_argument("--output", "-o", "--out", dest="output", required=required, metavar=metavar,
-                        help=f"{what}; '-' writes to standard output" if stdout else what)
+                         force: str = "overwrite output files that exist", kind: str = "file") -> None:
+    """``-o/--output`` (alias ``--out``; with ``stdout``, ``-`` = standard output; ``kind``: a file or a folder)
+    and ``--force``."""
+    output_argument(parser, "--output", "-o", "--out", dest="output", required=required, metavar=metavar, kind=kind,
+                    help=f"{what}; '-' writes to standard output" if stdout else what)
     parser.add_argument("--force", action="store_true", help=force)
 
 

@@ -7,6 +7,7 @@ import json
 import sys
 
 from closed_loop.io.atomic import write_text
+from closed_loop.io.roles import output_argument
 from comparisons.bench.timings import Settings, format_report, run_bench
 from comparisons.cli import progress
 from comparisons.cli.common import add_params_arguments, check_output, load_params
@@ -21,7 +22,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", "-o", "--output", "--out", dest="json", metavar="FILE.json",
+    output_argument(parser, "--json", "-o", "--output", "--out", dest="json", metavar="FILE.json",
                         help="also write every measurement as JSON (s, us, bytes); '-' = standard output")
     parser.add_argument("--quick", action="store_true", help="small sizes and few repeats (a CI smoke run, seconds)")
     parser.add_argument("--force", action="store_true", help="overwrite the JSON file if it exists")

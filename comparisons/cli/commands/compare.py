@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from closed_loop.io.atomic import write_text
+from closed_loop.io.roles import output_argument
 from comparisons.cli import progress
 from comparisons.cli.common import add_params_arguments, check_output, load_params
 from comparisons.cli.units import bounded, format_stiffness
@@ -57,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--models", nargs="+", type=_model_list, default=[list(MODEL_NAMES)], metavar="M[,M...]",
                         help=f"two or more models, comma-separated (default: {','.join(MODEL_NAMES)}); every pair "
                         "A, B in that order is compared, error = B - A")
-    parser.add_argument("--json", "-o", "--output", "--out", dest="json", metavar="FILE.json",
+    output_argument(parser, "--json", "-o", "--output", "--out", dest="json", metavar="FILE.json",
                         help="also write the full result as JSON; '-' writes it to standard output")
     parser.add_argument("--force", action="store_true", help="overwrite the JSON file if it exists")
     add_params_arguments(parser)

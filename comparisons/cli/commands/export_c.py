@@ -13,6 +13,7 @@ from pathlib import Path
 
 from closed_loop.io.atomic import is_stdio
 from closed_loop.io.folder import build_aside
+from closed_loop.io.roles import output_argument
 from comparisons.cli.common import add_params_arguments, load_params
 from pps3_pin.codegen import c as c_export
 from pps3_pin.errors import InputError
@@ -26,7 +27,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--output", "-o", "--out", dest="output", required=True, metavar="DIR",
+    output_argument(parser, "--output", "-o", "--out", dest="output", required=True, metavar="DIR", kind="folder",
                         help="a new or an existing empty folder (or an earlier export, with --force)")
     parser.add_argument("--force", action="store_true", help="replace an earlier export in DIR")
     add_params_arguments(parser)

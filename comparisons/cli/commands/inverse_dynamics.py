@@ -7,6 +7,7 @@ import os
 
 import numpy as np
 
+from closed_loop.io.roles import input_argument
 from comparisons.cli import progress
 from comparisons.cli.columns import FORCE_COLUMNS, JOINT_COLUMNS
 from comparisons.cli.common import (
@@ -31,7 +32,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--input", "-i", required=True, metavar="IN.csv",
+    input_argument(parser, "--input", "-i", required=True, metavar="IN.csv",
                         help="input CSV (header row required); '-' reads standard input")
     add_output_arguments(parser, "output CSV with t (if given) and tau1,tau2,tau3 in N")
     add_model_argument(parser)

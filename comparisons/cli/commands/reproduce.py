@@ -34,7 +34,7 @@ HELP = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_output_arguments(parser, "output folder (default: results)", required=False, metavar="DIR", stdout=False,
-                         force="replace an earlier report in DIR")
+                         force="replace an earlier report in DIR", kind="folder")
     parser.set_defaults(output="results")
     add_params_arguments(parser)
 

@@ -11,6 +11,7 @@ import argparse
 
 import numpy as np
 
+from closed_loop.io.roles import input_argument
 from comparisons.cli import progress
 from comparisons.cli.columns import FORCE_COLUMNS
 from comparisons.cli.common import (
@@ -45,8 +46,8 @@ NATIVE_MAX_STEPS = 200_000
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_model_argument(parser, "dynamic model to integrate")
-    parser.add_argument(
-        "--forces", "-i", "--input", dest="forces", required=True, metavar="FORCES.csv",
+    input_argument(
+        parser, "--forces", "-i", "--input", dest="forces", required=True, metavar="FORCES.csv",
         help="actuator forces, columns t (s), tau1, tau2, tau3 (N), as written by 'pps3 inverse-dynamics'; "
         "'-' reads standard input",
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from closed_loop.io.atomic import is_stdio, write_texts
+from closed_loop.io.roles import derived_files
 from comparisons.cli.common import add_output_arguments, add_params_arguments, check_output, load_params
 from pps3_pin.engines import urdf
 from pps3_pin.errors import InputError
@@ -19,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
     add_output_arguments(parser, what="output URDF file; the sidecar <stem>.loops.toml is written next to it",
                          metavar="FILE.urdf", stdout=False, force="overwrite the URDF and its sidecar if they exist")
+    derived_files(parser, lambda args: ([], [("sidecar", urdf.sidecar_path(args.output))] if args.output != "-" else []))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from closed_loop.io.atomic import is_stdio, write_text
+from closed_loop.io.roles import input_argument, output_argument
 from comparisons.cli.common import add_params_arguments, check_output, load_params, parse_floats
 from comparisons.cli.csvio import read_all, stack, write_columns
 from comparisons.cli.units import bounded
@@ -34,16 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group()
     src.add_argument("--pose", metavar="UX,UY,MZ", help="platform pose: tilt u_x, u_y (unitless) and height M_z (m)")
     src.add_argument("--joints", metavar="QA1,QA2,QA3", help="active joint positions, m (default: home, 0,0,0)")
-    src.add_argument(
-        "--trajectory", metavar="FILE.csv",
+    input_argument(
+        src, "--trajectory", metavar="FILE.csv",
         help="animate a CSV with columns t (s), qa1..qa3 (m) (the output of `pps3 trajectory`); "
         "forces are shown when dqa1..dqa3 (m/s) and ddqa1..ddqa3 (m/s^2) are present too",
     )
     src.add_argument("--paper", action="store_true", help="animate the paper's validation trajectory (Eqs. 52-54)")
     add_params_arguments(parser)
-    parser.add_argument("--html", "-o", "--output", "--out", dest="html", metavar="FILE.html",
+    output_argument(parser, "--html", "-o", "--output", "--out", dest="html", metavar="FILE.html",
                         help="write the scene as a self-contained HTML page instead of serving it ('-' = standard output)")
-    parser.add_argument("--table", metavar="FILE.csv",
+    output_argument(parser, "--table", metavar="FILE.csv",
                         help="also write the values of every shown frame as CSV: t, qa1..3, dqa1..3, ddqa1..3 "
                         "(readable by inverse-dynamics and view --trajectory), then qp, tau, tau_closed_form, flexure, "
                         "sphere_force, ghost_offset")
