@@ -177,13 +177,10 @@ class UserEngine:
         self.capabilities = Capabilities(True, has["forward_dynamics"], has["mass_matrix"])
 
     def _call(self, method: str, shape: tuple[int, ...], *args: np.ndarray) -> np.ndarray:
-        try:
-            out = getattr(self._obj, method)(*(np.array(a, dtype=float) for a in args))
-            arr = np.asarray(out, dtype=float)
-        except Exception as exc:  # the user's code: any failure is reported in one line naming it
-            text = str(exc).splitlines()[0] if str(exc) else ""
-            raise UserModelError(f"user model {self.name}: {method} raised {type(exc).__name__}"
-                                 + (f": {text}" if text else "")) from None
+        from closed_loop.user_code import call, real_array  # behind the fence: exits, prints, complex answers
+
+        inputs = [np.array(a, dtype=float) for a in args]
+        arr = real_array(self.name, method, call(self.name, method, lambda: getattr(self._obj, method)(*inputs)))
         if arr.shape != shape:
             raise UserModelError(f"user model {self.name}: {method} returned shape {arr.shape}, expected {shape}")
         if not np.isfinite(arr).all():
@@ -214,28 +211,26 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
     where, colon, name = spec.rpartition(":")
     if not colon or not where or not name.isidentifier():
         raise UserModelError(f"user model {spec}: write it as FILE.py:NAME or package.module:NAME")
-    try:
-        if where.endswith(".py") or os.sep in where or "/" in where:
-            if not os.path.isfile(where):
-                raise UserModelError(f"user model {spec}: file '{where}' does not exist")
-            module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
-            loader_spec = importlib.util.spec_from_file_location(module_name, where)
-            module = importlib.util.module_from_spec(loader_spec)
-            sys.modules[module_name] = module
-            loader_spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(where)
-    except UserModelError:
-        raise
-    except Exception as exc:  # the user's module: any failure is reported in one line naming it
-        raise UserModelError(f"user model {spec}: importing '{where}' raised {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
-    factory = getattr(module, name, None)
+    from closed_loop.user_code import call  # behind the fence: exits, prints
+
+    if where.endswith(".py") or os.sep in where or "/" in where:
+        if not os.path.isfile(where):
+            raise UserModelError(f"user model {spec}: file '{where}' does not exist")
+        module = call(spec, f"importing '{where}'", _import_file, where)
+    else:
+        module = call(spec, f"importing '{where}'", importlib.import_module, where)
+    factory = call(spec, f"reading {name}", getattr, module, name, None)
     if not callable(factory):
         raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
-    try:
-        obj = factory()
-    except Exception as exc:
-        raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
-    return UserEngine(obj, spec, sizes)
+    obj = call(spec, f"{name}()", factory)
+    return call(spec, f"probing {name}()'s methods", UserEngine, obj, spec, sizes)
+
+
+def _import_file(where: str):
+    """The module of the Python file ``where``."""
+    module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
+    loader_spec = importlib.util.spec_from_file_location(module_name, where)
+    module = importlib.util.module_from_spec(loader_spec)
+    sys.modules[module_name] = module
+    loader_spec.loader.exec_module(module)
+    return module

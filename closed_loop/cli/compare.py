@@ -58,6 +58,20 @@ def _positive_int(text: str) -> int:
     return value
 
 
+#: the largest --seed (numpy's generators take any non-negative integer; pps3 compare takes the same range)
+SEED_MAX = 2**63 - 1
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be 0..{SEED_MAX}, got {value}")
+    return value
+
+
 def _bounded(name: str, low: float, high: float):
     def parse(text: str) -> float:
         try:
@@ -84,7 +98,7 @@ def add_parser(sub) -> None:
                    help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() returns an object "
                         "with inverse_dynamics(q, dq, ddq) and optionally forward_dynamics(q, dq, tau), mass_matrix(q)")
     p.add_argument("--samples", type=_positive_int, default=100, metavar="N", help="samples to draw (default 100, at most 1e6)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="S", help=f"random seed, 0..{SEED_MAX} (default 0)")
     p.add_argument("--span", type=_bounded("--span", 0.0, 10.0), default=0.3, metavar="M_OR_RAD",
                    help="half-width of the draw around the reference, m or rad (default 0.3)")
     p.add_argument("--velocity", type=_bounded("--velocity", 0.0, 1e3), default=1.0, metavar="PER_S",
@@ -171,17 +185,29 @@ def run(args) -> int:
     if args.errors == "-" and args.output == "-":
         raise closed_loop.ClosedLoopError("--output and --errors cannot both be standard output")
     mech = load_for_comparison(args.model, args.loops, load(args))  # read as every command reads it, then tightened
-    engines, skipped = build_engines(mech, args.model, _engine_names(args.engines), args.user_models)
     samples = sample(mech, args.samples, args.seed, args.span, args.velocity, args.acceleration)
-    bar = Fraction(args.tell, f"{len(samples)} samples on {len(engines)} engines", len(samples))
+    bar = Fraction(args.tell, f"{len(samples)} samples on every engine", len(samples))
     jobs = args.jobs or os.cpu_count() or 1
     tolerance = default_tolerance(mech) if args.tolerance is None else args.tolerance
-    result = cross_check(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
-                         tolerance, jobs, bar.update, skipped, keep_values=args.errors is not None)
-    if args.errors is not None:
+
+    def work(progress):
+        engines, skipped = build_engines(mech, args.model, _engine_names(args.engines), args.user_models)
+        result = cross_check(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
+                             tolerance, jobs, progress, skipped, keep_values=args.errors is not None)
+        if args.errors is None:
+            return result, None
         values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
-        header, rows = harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
+        return result, harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
                                                  kept, mech.independent_q_names)
+
+    if args.user_models:  # their code runs in a child process: only one that finished gives the verdict
+        from closed_loop.user_code import run_apart
+
+        result, errors = run_apart(work, bar.update, args.tell, f"{len(samples)} samples")
+    else:
+        result, errors = work(bar.update)
+    if errors is not None:
+        header, rows = errors
         with open_output(args.errors, args.force, "--errors") as fh:
             fh.write(",".join(f'"{h}"' if "," in h else h for h in header) + "\n")
             np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

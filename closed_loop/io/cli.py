@@ -173,6 +173,15 @@ def _say(line: str) -> None:
         sys.stderr.flush()
 
 
+#: the descriptor of the real standard error while fd 2 is silenced (:func:`_quiet_fd2`)
+_REAL_STDERR: list[int] = []
+
+
+def real_stderr_fd() -> int:
+    """The file descriptor of the real standard error: 2, or the saved one while a quiet command runs."""
+    return _REAL_STDERR[-1] if _REAL_STDERR else 2
+
+
 @contextlib.contextmanager
 def _quiet_fd2(prefix: str) -> Iterator[Callable[[str], None]]:
     """File descriptor 2 (C and C++ writes included) to /dev/null; yield a writer of ``PREFIX: text`` lines
@@ -188,9 +197,11 @@ def _quiet_fd2(prefix: str) -> Iterator[Callable[[str], None]]:
         with contextlib.suppress(OSError):
             os.write(saved, f"{prefix}: {text}\n".encode())
 
+    _REAL_STDERR.append(saved)
     try:
         yield tell
     finally:
+        _REAL_STDERR.pop()
         with signals_held():
             with contextlib.suppress(OSError, ValueError, AttributeError):
                 sys.stderr.flush()
@@ -275,6 +286,11 @@ class CommandLine:
             return status
         except self.bad_input as exc:
             error = str(exc).replace("\n", " ")
+            status = getattr(exc, "exit_status", EXIT_BAD_INPUT)  # 130: user code that raised KeyboardInterrupt
+            if status != EXIT_BAD_INPUT:
+                self.on_error()
+                _say(f"{prefix}: error: {error}")
+                return status
         except CliIOError as exc:
             error = str(exc).replace("\n", " ")
         except OSError as exc:  # standard output on a full disk or a closed pipe; a file a library opened
