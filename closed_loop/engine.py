@@ -180,7 +180,8 @@ class UserEngine:
         from closed_loop.user_code import call, real_array  # behind the fence: exits, prints, complex answers
 
         inputs = [np.array(a, dtype=float) for a in args]
-        arr = real_array(self.name, method, call(self.name, method, lambda: getattr(self._obj, method)(*inputs)))
+        out = call(self.name, method, lambda: getattr(self._obj, method)(*inputs), error=UserModelError)
+        arr = real_array(self.name, method, out, error=UserModelError)
         if arr.shape != shape:
             raise UserModelError(f"user model {self.name}: {method} returned shape {arr.shape}, expected {shape}")
         if not np.isfinite(arr).all():
@@ -216,14 +217,14 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
     if where.endswith(".py") or os.sep in where or "/" in where:
         if not os.path.isfile(where):
             raise UserModelError(f"user model {spec}: file '{where}' does not exist")
-        module = call(spec, f"importing '{where}'", _import_file, where)
+        module = call(spec, f"importing '{where}'", _import_file, where, error=UserModelError)
     else:
-        module = call(spec, f"importing '{where}'", importlib.import_module, where)
-    factory = call(spec, f"reading {name}", getattr, module, name, None)
+        module = call(spec, f"importing '{where}'", importlib.import_module, where, error=UserModelError)
+    factory = call(spec, f"reading {name}", getattr, module, name, None, error=UserModelError)
     if not callable(factory):
         raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
-    obj = call(spec, f"{name}()", factory)
-    return call(spec, f"probing {name}()'s methods", UserEngine, obj, spec, sizes)
+    obj = call(spec, f"{name}()", factory, error=UserModelError)
+    return call(spec, f"probing {name}()'s methods", UserEngine, obj, spec, sizes, error=UserModelError)
 
 
 def _import_file(where: str):

@@ -29,8 +29,6 @@ def regular_file(path: str | os.PathLike, what: str) -> Path:
     path = Path(path)
     try:
         mode = os.stat(path).st_mode
-    except FileNotFoundError:
-        raise MechanismError(f"{what} '{path}' does not exist") from None
     except OSError as exc:
         raise MechanismError(f"cannot read {what} '{path}': {exc.strerror or exc}") from None
     if stat.S_ISREG(mode):

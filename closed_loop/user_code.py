@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from closed_loop.errors import ClosedLoopError
 from closed_loop.io.cli import Interrupted, real_stderr_fd
 from closed_loop.io.temporaries import signals_held
 
@@ -43,10 +44,8 @@ _RECORD_BYTES = 512
 _record: list[mmap.mmap | None] = [None]
 
 
-def _error(message: str, status: int = 2):
-    from closed_loop.engine import UserModelError
-
-    exc = UserModelError(message)
+def _error(error: type[Exception], message: str, status: int = 2) -> Exception:
+    exc = error(message)
     if status != 2:
         exc.exit_status = status
     return exc
@@ -94,9 +93,11 @@ def stdout_to_stderr() -> Iterator[None]:
             os.close(saved)
 
 
-def call(spec: str, what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+def call(spec: str, what: str, fn: Callable[..., Any], *args: Any, error: type[Exception] = ClosedLoopError,
+         **kwargs: Any) -> Any:
     """``fn(*args, **kwargs)``, code of the user model ``spec``, behind the fence (see the module docstring);
-    ``what`` says what it was doing in the error line (``inverse_dynamics``, ``importing 'm.py'``, ``make()``)."""
+    ``what`` says what it was doing in the error line (``inverse_dynamics``, ``importing 'm.py'``, ``make()``);
+    the line is an ``error`` (:class:`~closed_loop.engine.UserModelError` for the engines), which passes as is."""
     _mark(spec)
     try:
         with stdout_to_stderr():
@@ -104,31 +105,29 @@ def call(spec: str, what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any
     except Interrupted:
         raise  # SIGINT or SIGTERM: the command's own one line
     except Exception as exc:
-        from closed_loop.engine import UserModelError
-
-        if isinstance(exc, UserModelError):  # already one line naming a model
+        if isinstance(exc, error):  # already one line naming a model
             raise
         text = _first_line(exc)
-        raise _error(f"user model {spec}: {what} raised {type(exc).__name__}" + (f": {text}" if text else "")) from None
+        raise _error(error, f"user model {spec}: {what} raised {type(exc).__name__}" + (f": {text}" if text else "")) from None
     except SystemExit as exc:
         code = exc.code
-        raise _error(f"user model {spec}: {what} tried to end the process (sys.exit({code!r})); a model answers, "
+        raise _error(error, f"user model {spec}: {what} tried to end the process (sys.exit({code!r})); a model answers, "
                      "it may not exit") from None
     except KeyboardInterrupt:
-        raise _error(f"user model {spec}: {what} raised KeyboardInterrupt", EXIT_INTERRUPTED) from None
+        raise _error(error, f"user model {spec}: {what} raised KeyboardInterrupt", EXIT_INTERRUPTED) from None
     finally:
         _mark(None)
 
 
-def real_array(spec: str, what: str, out: Any) -> np.ndarray:
+def real_array(spec: str, what: str, out: Any, error: type[Exception] = ClosedLoopError) -> np.ndarray:
     """The answer ``out`` of the user model ``spec`` as a float array: its dtype must be real (floating point
     or integer); complex, object, boolean or string values are refused, never cast."""
-    arr = call(spec, what, np.asarray, out)
+    arr = call(spec, what, np.asarray, out, error=error)
     if arr.dtype.kind not in "fiu":
         kind = {"c": "complex", "O": "Python object", "b": "boolean", "U": "string", "S": "bytes"}.get(
             arr.dtype.kind, str(arr.dtype))
         extra = " (an integer too large for 64 bits?)" if arr.dtype.kind == "O" else ""
-        raise _error(f"user model {spec}: {what} returned {kind} values{extra}; it must return real floating-point "
+        raise _error(error, f"user model {spec}: {what} returned {kind} values{extra}; it must return real floating-point "
                      "numbers")
     return arr.astype(float)
 
@@ -138,12 +137,13 @@ HEARTBEAT_S = 5.0
 
 
 def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[int], None] | None = None,
-              tell: Callable[[str], None] | None = None, label: str = "comparing") -> Any:
+              tell: Callable[[str], None] | None = None, label: str = "comparing",
+              error: type[Exception] = ClosedLoopError) -> Any:
     """``work(progress)`` computed in a forked child process; its result, or the exception it raised (raised
     again here). ``progress(k)`` calls of the child come back to the parent's ``progress``; ``tell`` gets a
     line whenever :data:`HEARTBEAT_S` s pass without one (``LABEL: still running, 15 s``). A child that ends
     without a result (``os._exit``, a crash in compiled code, killed) is a one-line error naming the user model
-    that was running."""
+    that was running (an ``error``)."""
     context = multiprocessing.get_context("fork")
     parent, child = context.Pipe(duplex=False)
     record = mmap.mmap(-1, _RECORD_BYTES)
@@ -158,7 +158,7 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
         try:
             child.send(result)
         except Exception as exc:  # noqa: BLE001 (an exception that cannot be pickled: its text)
-            child.send(("error", _error(f"{type(result[1]).__name__}: {result[1]}" if result[0] == "error"
+            child.send(("error", _error(error, f"{type(result[1]).__name__}: {result[1]}" if result[0] == "error"
                                         else f"the result could not be sent back ({exc})")))
         child.close()
 
@@ -184,7 +184,7 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
                 if kind == "error":
                     running = _marked(record)
                     if running is not None and not getattr(value, "exit_status", None) and "worker" in str(value):
-                        raise _error(f"user model {running} was running when {value}") from None  # a --jobs worker died in it
+                        raise _error(error, f"user model {running} was running when {value}") from None  # a --jobs worker died in it
                     raise value
                 return value
             now = time.monotonic()
@@ -198,9 +198,9 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
         status = process.exitcode
         how = (f"killed by signal {-status}" if status is not None and status < 0 else f"exit status {status}")
         if running is not None:
-            raise _error(f"user model {running} ended the process while it ran ({how}: os._exit, or a crash in "
+            raise _error(error, f"user model {running} ended the process while it ran ({how}: os._exit, or a crash in "
                          "its compiled code); no verdict, nothing was written")
-        raise _error(f"the comparison's process ended before it finished ({how}: killed, or out of memory?); "
+        raise _error(error, f"the comparison's process ended before it finished ({how}: killed, or out of memory?); "
                      "no verdict, nothing was written")
     finally:
         if process.is_alive():

@@ -25,6 +25,7 @@ import os
 
 import numpy as np
 
+from closed_loop.cli.arguments import add_model_arguments
 from closed_loop.io.atomic import check_output, open_output, write_text
 from closed_loop.io.cli import Fraction
 from closed_loop.io.roles import input_argument, output_argument
@@ -88,8 +89,6 @@ def _bounded(name: str, low: float, high: float):
 def add_parser(sub) -> None:
     """Register ``compare`` on the sub-command parsers ``sub`` of ``closed-loop``."""
     p = sub.add_parser("compare", help=HELP, description=DESCRIPTION)
-    from closed_loop.cli.main import add_model_arguments
-
     add_model_arguments(p)
     p.add_argument("--engines", metavar="E,E...",
                    help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file "
@@ -203,7 +202,8 @@ def run(args) -> int:
     if args.user_models:  # their code runs in a child process: only one that finished gives the verdict
         from closed_loop.user_code import run_apart
 
-        result, errors = run_apart(work, bar.update, args.tell, f"{len(samples)} samples")
+        result, errors = run_apart(work, bar.update, args.tell, f"{len(samples)} samples",
+                                   error=closed_loop.UserModelError)
     else:
         result, errors = work(bar.update)
     if errors is not None:

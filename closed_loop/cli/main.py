@@ -20,7 +20,8 @@ from collections.abc import Sequence
 from closed_loop.errors import ClosedLoopError
 from closed_loop.io import CliIOError
 from closed_loop.io.cli import CommandLine, OneLineParser, VersionAction
-from closed_loop.io.roles import derived_files, input_argument, output_argument
+from closed_loop.cli.arguments import add_model_arguments
+from closed_loop.io.roles import input_argument, output_argument
 
 COLUMNS_HELP = """\
 CSV columns (header row required, SI units; J = joint name, see 'closed-loop info MODEL'):
@@ -32,29 +33,6 @@ CSV columns (header row required, SI units; J = joint name, see 'closed-loop inf
 A floating base J has q_J_0..q_J_6 (x y z, quaternion x y z w) and dq_J_0..dq_J_5 (linear, angular
 velocity in its own frame). Extra columns are ignored; rows are written in input order; '-' is
 standard input or output."""
-
-
-MODEL_HELP = "a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml"
-
-
-def model_files(args: argparse.Namespace) -> tuple[list[tuple[str, str]], list]:
-    """The files MODEL reads that no flag names: the sidecar beside a URDF (without --loops), an MJCF file's
-    ``<include>`` tree and asset files (a file that is not a regular file is left out, and not opened)."""
-    model = str(args.model)
-    if model.lower().endswith(".urdf"):
-        return ([("sidecar", model[: -len(".urdf")] + ".loops.toml")] if args.loops is None else []), []
-    if model.lower().endswith(".xml"):
-        from closed_loop.mjcf_files import model_files as mjcf_files
-
-        return [("MJCF <include> or asset file", str(p)) for p in mjcf_files(model, strict=False)[1:]], []
-    return [], []
-
-
-def add_model_arguments(p: argparse.ArgumentParser) -> None:
-    """MODEL and ``--loops``, both read, and the files MODEL reads (:func:`model_files`)."""
-    input_argument(p, "model", metavar="MODEL", help=MODEL_HELP)
-    input_argument(p, "--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
-    derived_files(p, model_files)
 
 
 def get_argument_parser() -> argparse.ArgumentParser:

@@ -156,9 +156,9 @@ def check_files(args: argparse.Namespace) -> None:
         key = _identity(p)
         if key in ids:
             what, source = ids[key]
-            same = "is" if os.path.normpath(source) == os.path.normpath(p) else "is the same file as"
-            raise CliIOError(f"{_shown(label, p)} {same} {_shown(what, source)}, an input of this run: an output "
-                             "may not replace an input (--force or not); write it to another file")
+            also = "" if os.path.normpath(source) == os.path.normpath(p) else f" '{source}'"
+            raise CliIOError(f"{label} '{p}' is the {what} file itself{also}: an output may not replace an input of "
+                             "the same run, --force or not; write it to another file")
         if kind == "folder":
             for what, source in inputs:
                 if _inside(source, p):
