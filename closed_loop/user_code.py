@@ -26,7 +26,6 @@ import mmap
 import multiprocessing
 import os
 import sys
-import time
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import wait
 from typing import Any
@@ -132,16 +131,10 @@ def real_array(spec: str, what: str, out: Any, error: type[Exception] = ClosedLo
     return arr.astype(float)
 
 
-#: the longest silence, s, of :func:`run_apart` while the child works
-HEARTBEAT_S = 5.0
-
-
 def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[int], None] | None = None,
-              tell: Callable[[str], None] | None = None, label: str = "comparing",
               error: type[Exception] = ClosedLoopError) -> Any:
     """``work(progress)`` computed in a forked child process; its result, or the exception it raised (raised
-    again here). ``progress(k)`` calls of the child come back to the parent's ``progress``; ``tell`` gets a
-    line whenever :data:`HEARTBEAT_S` s pass without one (``LABEL: still running, 15 s``). A child that ends
+    again here). ``progress(k)`` calls of the child come back to the parent's ``progress``. A child that ends
     without a result (``os._exit``, a crash in compiled code, killed) is a one-line error naming the user model
     that was running (an ``error``)."""
     context = multiprocessing.get_context("fork")
@@ -166,7 +159,6 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
     record[:2] = b"\0\0"
     process.start()
     child.close()
-    start = last = time.monotonic()
     try:
         while True:
             ready = wait([parent, process.sentinel], timeout=0.5)
@@ -178,7 +170,6 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
                 if kind == "progress":
                     if progress is not None:
                         progress(value)
-                    last = time.monotonic()
                     continue
                 process.join(5.0)
                 if kind == "error":
@@ -187,12 +178,8 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
                         raise _error(error, f"user model {running} was running when {value}") from None  # a --jobs worker died in it
                     raise value
                 return value
-            now = time.monotonic()
             if process.sentinel in ready and not parent.poll():
                 break
-            if tell is not None and now - last >= HEARTBEAT_S:
-                tell(f"{label}: still running, {now - start:.0f} s")
-                last = now
         process.join(1.0)
         running = _marked(record)
         status = process.exitcode

@@ -41,7 +41,14 @@ def load(args) -> closed_loop.ClosedLoopMechanism:
     for flag, path in (("model", args.model), ("--loops", args.loops)):
         if path is not None:
             check_input(path, flag)
+    stage(args, f"loading the model '{args.model}'")
     return closed_loop.load_path(args.model, args.loops)
+
+
+def stage(args, text: str | None) -> None:
+    """Say what the command now does: a heartbeat line repeats it while nothing else is printed for 5 s
+    (:class:`closed_loop.io.cli.Heartbeat`)."""
+    getattr(args, "stage", lambda text: None)(text)
 
 
 def read_files(args) -> list[tuple[str, str | None]]:
@@ -124,6 +131,7 @@ def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
                        f"{reader.shown if stdin else repr(reader.shown)}", 0 if stdin else os.path.getsize(args.input))
         has_t = "t" in reader.columns
         writer = None  # the header waits for the first computed chunk: a bad first chunk leaves stdout empty
+        stage(args, f"{args.command.replace('-', ' ')} of {reader.shown if stdin else repr(reader.shown)}")
         n = len(inputs)
         for chunk in reader:
             if not len(chunk.lines):

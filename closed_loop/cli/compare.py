@@ -174,7 +174,7 @@ def run(args) -> int:
     """The ``compare`` command (see the module docstring)."""
     import closed_loop
     from closed_loop.compare import build_engines, cross_check, default_tolerance, harness, load_for_comparison, sample
-    from closed_loop.cli.commands import load
+    from closed_loop.cli.commands import load, stage
 
     if args.samples > 1_000_000:
         raise closed_loop.ClosedLoopError(f"--samples must be at most 1e6, got {args.samples}")
@@ -184,10 +184,13 @@ def run(args) -> int:
     if args.errors == "-" and args.output == "-":
         raise closed_loop.ClosedLoopError("--output and --errors cannot both be standard output")
     mech = load_for_comparison(args.model, args.loops, load(args))  # read as every command reads it, then tightened
+    stage(args, f"drawing {args.samples} workspace samples")
     samples = sample(mech, args.samples, args.seed, args.span, args.velocity, args.acceleration)
     bar = Fraction(args.tell, f"{len(samples)} samples on every engine", len(samples))
     jobs = args.jobs or os.cpu_count() or 1
     tolerance = default_tolerance(mech) if args.tolerance is None else args.tolerance
+
+    stage(args, f"{len(samples)} samples on every engine")
 
     def work(progress):
         engines, skipped = build_engines(mech, args.model, _engine_names(args.engines), args.user_models)
@@ -202,8 +205,7 @@ def run(args) -> int:
     if args.user_models:  # their code runs in a child process: only one that finished gives the verdict
         from closed_loop.user_code import run_apart
 
-        result, errors = run_apart(work, bar.update, args.tell, f"{len(samples)} samples",
-                                   error=closed_loop.UserModelError)
+        result, errors = run_apart(work, bar.update, error=closed_loop.UserModelError)
     else:
         result, errors = work(bar.update)
     if errors is not None:

@@ -35,6 +35,10 @@ velocity in its own frame). Extra columns are ignored; rows are written in input
 standard input or output."""
 
 
+#: the longest silence of a long closed-loop command, s (:class:`closed_loop.io.cli.Heartbeat`)
+HEARTBEAT_S = 5.0
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     from closed_loop.cli import commands, compare
 
@@ -80,7 +84,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
 #: the policy of this command line (:class:`closed_loop.io.cli.CommandLine`): bad input is a
 #: :class:`closed_loop.ClosedLoopError` (models, samples) or a :class:`closed_loop.io.CliIOError` (files)
 COMMAND_LINE = CommandLine("closed-loop", get_argument_parser, (ClosedLoopError, CliIOError), quiet=True,
-                           memory_hint="give fewer rows at a time")
+                           memory_hint="give fewer rows at a time", heartbeat_s=HEARTBEAT_S)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -112,7 +112,7 @@ def _start(args, mech) -> tuple[np.ndarray, np.ndarray]:
 def run(args) -> int:
     from closed_loop import ClosedLoopError
     from closed_loop import simulate as sim
-    from closed_loop.cli.commands import load
+    from closed_loop.cli.commands import load, stage
     from closed_loop.io.atomic import check_output, open_output
     from closed_loop.io.cli import Fraction
     from closed_loop.io.csvstream import CsvWriter
@@ -135,6 +135,7 @@ def run(args) -> int:
     bar = Fraction(tell, f"simulate, {args.engine} model", grid.size - 1)
     failure, energies, kinetic = None, [], 0.0
     rows = (_mujoco_rows if args.engine == "mujoco" else _pinocchio_rows)(mech, t, tau, grid, qi0, dqi0)
+    stage(args, f"simulate, {args.engine} model: {grid.size - 1} steps")
     with open_output(args.output, args.force) as fh:
         writer = CsvWriter(fh, header)
         try:

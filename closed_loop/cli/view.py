@@ -95,7 +95,7 @@ def run(args) -> int:
 
     import closed_loop
     from closed_loop import ClosedLoopError
-    from closed_loop.cli.commands import load
+    from closed_loop.cli.commands import load, stage
     from closed_loop.io.atomic import check_output, is_stdio, write_text
     from closed_loop.viewer import frames as view_frames
     from closed_loop.viewer import scene
@@ -118,6 +118,7 @@ def run(args) -> int:
         qi = _joints(args.joints, mech) if args.joints else mech.independent_positions(mech.q_reference)
         qi, tau, lines, t = qi[None], None, None, np.zeros(1)
         what = "one configuration"
+    stage(args, f"assembling {what}")
     try:
         frames = view_frames.compute_frames(mech, t, qi, tau, ghost=args.ghost == "mujoco", label=label)
     except closed_loop.AssemblyError as exc:
@@ -139,6 +140,7 @@ def run(args) -> int:
         if args.open:
             webbrowser.open(Path(html).resolve().as_uri())
         return 0
+    stage(args, None)  # serving until Ctrl-C: nothing to repeat
     with scene.LiveViewer() as live:
         scene.populate(live.vis, mech, pieces, frames, repetitions=1000)
         print(f"meshcat viewer: {live.url}  ({label}, {what}; serving on 127.0.0.1, Ctrl-C to stop)", flush=True)

@@ -222,6 +222,9 @@ class CommandLine:
         Exception classes whose message is the one error line (status 2).
     quiet:
         Silence file descriptor 2 while the command runs (progress through ``args.tell``).
+    heartbeat_s:
+        The longest silence of a command once it named what it is doing (``args.stage(text)``), s; a
+        :class:`Heartbeat` line fills it (None: no heartbeat).
     memory_hint:
         Words after "out of memory" (what to ask for instead).
     on_start, on_error, on_end:
@@ -232,6 +235,7 @@ class CommandLine:
     parser: Callable[[], argparse.ArgumentParser]
     bad_input: tuple[type[BaseException], ...]
     quiet: bool = False
+    heartbeat_s: float | None = None
     memory_hint: str = ""
     on_start: Callable[[str], None] = lambda command: None
     on_error: Callable[[], None] = lambda: None
@@ -277,9 +281,14 @@ class CommandLine:
                 if numpy is not None:
                     stack.enter_context(numpy.errstate(all="ignore"))  # results are checked for finiteness
                 if self.quiet:
-                    args.tell = stack.enter_context(_quiet_fd2(prefix))
+                    tell = stack.enter_context(_quiet_fd2(prefix))
                 else:
-                    args.tell = lambda text: _say(f"{prefix}: {text}")
+                    tell = lambda text: _say(f"{prefix}: {text}")  # noqa: E731
+                if self.heartbeat_s:
+                    beat = stack.enter_context(Heartbeat(tell, self.heartbeat_s))
+                    args.tell, args.stage = beat.tell, beat.stage
+                else:
+                    args.tell, args.stage = tell, lambda text: None
                 status = int(args._run(args) or 0)
                 sys.stdout.flush()
             self.on_end()
@@ -307,6 +316,51 @@ class CommandLine:
         self.on_error()
         _say(f"{prefix}: error: {error}")
         return EXIT_BAD_INPUT
+
+
+class Heartbeat:
+    """Lines through ``tell``, and a watcher thread that fills any silence longer than ``every_s`` s with
+    ``STAGE (still running, 12 s)`` once the command said what it is doing (:meth:`stage`), so that no long
+    step (loading a large model, a MuJoCo run, a slow user model) is silent. The silence is counted from the
+    last line (or the start): a command shorter than ``every_s`` s prints nothing more."""
+
+    def __init__(self, tell: Callable[[str], None], every_s: float = 5.0):
+        self._tell, self.every_s = tell, every_s
+        self._lock = threading.Lock()
+        self._text: str | None = None
+        self._since = self._last = time.monotonic()
+        self._stopped = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def tell(self, text: str) -> None:
+        """One line now."""
+        with self._lock:
+            self._tell(text)
+            self._last = time.monotonic()
+
+    def stage(self, text: str | None) -> None:
+        """The command now does ``text`` (None: nothing worth a heartbeat, e.g. serving until Ctrl-C)."""
+        with self._lock:
+            self._text, self._since = text, time.monotonic()  # the silence is counted from the last line
+        if self._thread is None and text is not None:
+            self._thread = threading.Thread(target=self._watch, name="progress heartbeat", daemon=True)
+            self._thread.start()
+
+    def _watch(self) -> None:
+        while not self._stopped.wait(min(0.25, self.every_s / 4)):
+            with self._lock:
+                now = time.monotonic()
+                if self._text is not None and now - self._last >= self.every_s:
+                    self._tell(f"{self._text} (still running, {now - self._since:.0f} s)")
+                    self._last = now
+
+    def __enter__(self) -> Heartbeat:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stopped.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
 
 
 class Fraction:
