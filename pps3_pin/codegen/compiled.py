@@ -132,10 +132,14 @@ def simulate_pieces(qa0, dqa0, forces, t0: float, t1: float, step: float, params
 
     The pieces follow the grid of :func:`~pps3_pin.engines.simulation.time_grid` exactly
     (:math:`t_0 + h k`, the last point :math:`t_1`), each started from the previous piece's last state, so the
-    states are bitwise those of one run while memory stays that of one piece. Yields
+    states are bitwise those of one run while memory stays that of one piece. ``forces`` may also be a table
+    read piece by piece (an object with ``window(ta, tb)`` giving the rows that span ``[ta, tb]`` as a
+    :class:`~pps3_pin.engines.simulation.PiecewiseLinear`, :class:`comparisons.cli.force_table.StreamedForces`),
+    so that memory does not grow with the forces either. Yields
     :class:`~pps3_pin.engines.simulation.SimulationResult` pieces (the first one from ``t0``, the next ones
     without the repeated row); on leaving the workspace the last piece's valid rows are the error's ``partial``."""
-    run = _prepared_run(forces, params)
+    windowed = hasattr(forces, "window")  # a table streamed piece by piece: each piece gets the rows it spans
+    run = _prepared_run(forces.window(t0, t0) if windowed else forces, params)
     if run is None:
         return None
     x0 = simulation.start_state(qa0, dqa0, params)
@@ -146,7 +150,8 @@ def simulate_pieces(qa0, dqa0, forces, t0: float, t1: float, step: float, params
         for t, first in simulation.grid_pieces(t0, t1, step, chunk):
             x = np.empty((t.size, 6))
             x[0] = x_prev
-            yield _checked(run, t, x, params, result, 0 if first == 0 else 1)
+            piece = _prepared_run(forces.window(float(t[0]), float(t[-1])), params) if windowed else run
+            yield _checked(piece, t, x, params, result, 0 if first == 0 else 1)
             x_prev = x[-1].copy()
 
     return pieces()

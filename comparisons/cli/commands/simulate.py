@@ -1,7 +1,8 @@
 """``pps3 simulate``: forward simulation under actuator forces read from CSV (RK4, fixed step).
 
-The rows are computed and written in chunks of :data:`CHUNK_STEPS` steps (memory does
-not grow with the run). When the motion leaves the workspace, the rows up to the last
+The rows are computed and written in chunks of :data:`CHUNK_STEPS` steps, and the forces table is
+read once and then streamed (:class:`comparisons.cli.force_table.StreamedForces`): memory does not
+grow with the run. When the motion leaves the workspace, the rows up to the last
 valid step are kept (the file is complete up to there) and the one-line error says so.
 """
 
@@ -22,10 +23,11 @@ from comparisons.cli.common import (
     load_params,
     parse_floats,
 )
-from comparisons.cli.csvio import CsvWriter, open_output, read_all, stack
+from comparisons.cli.csvio import CsvWriter, open_output
+from comparisons.cli.force_table import StreamedForces
 from comparisons.cli.units import bounded
 from pps3_pin.engines.registry import get_model
-from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate, start_state, step_count, steps
+from pps3_pin.engines.simulation import Simulator, simulate, start_state, step_count, steps
 from pps3_pin.errors import InputError, WorkspaceError
 
 
@@ -84,24 +86,18 @@ def run(args: argparse.Namespace) -> int:
     start = parse_floats(args.start, 6, "--start")
     params = load_params(args)
     check_output(args.output, args.force, args=args)
-    cols, lines = read_all(args.forces, ["t", *FORCE_COLUMNS])
-    t = cols["t"]
-    if t.size < 2:
-        raise InputError(f"'{args.forces}' needs at least 2 rows (a start and an end time), got {t.size}")
-    bad = np.flatnonzero(~(np.diff(t) > 0.0))
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise InputError(
-            f"'{args.forces}' line {lines[i]}: t = {float(t[i])!r} s does not increase (previous {float(t[i - 1])!r})"
-        )
-    t0, t1 = float(t[0]), float(t[-1])
+    with StreamedForces(args.forces, FORCE_COLUMNS) as table:  # read once, then streamed: memory flat in its rows
+        return _run(args, params, start, table)
+
+
+def _run(args: argparse.Namespace, params, start, table: StreamedForces) -> int:
+    t0, t1 = table.t0, table.t1
     span = t1 - t0
     if not np.isfinite(span) or span / args.step > MAX_STEPS:
         raise InputError(
             f"{span:g} s at --step {args.step:g} s would take more than {MAX_STEPS:.0e} steps; use a larger step"
         )
     x0 = start_state(np.array(start[:3]), np.array(start[3:]), params)
-    forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS))
     n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
     offers = simulator.model.capabilities
@@ -109,6 +105,10 @@ def run(args: argparse.Namespace) -> int:
     if offers.native_only and not native:
         raise InputError(f"--model {args.model} runs at most {NATIVE_MAX_STEPS:.0e} steps (its simulator's state "
                          f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
+    # the closed form's C loop and the Python loop take the table piece by piece; a one-piece native run whole
+    forces = table if offers.native_pieces or not native else table.whole()
+    if native and not offers.native_pieces:  # one piece, no fraction before its end: say what runs
+        progress.step(f"forward simulation, {args.model} model: {n} steps in one run")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
     with open_output(args.output, args.force) as fh:
