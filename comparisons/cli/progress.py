@@ -4,7 +4,8 @@ Nothing is printed before the command has checked its input, flags and output
 paths (so that a bad input gives exactly one error line): notices (e.g. a bare
 stiffness in N/m) are queued by :func:`notice` and shown with the first progress
 line, or at the end of a successful run (:func:`flush`). Progress of a step that
-may last more than a couple of seconds is :func:`step` (a line when it starts)
+may last more than a couple of seconds is :func:`step` (a line when it starts), :func:`stage` (a
+line only once it has lasted :data:`HEARTBEAT_S` s)
 and :class:`Fraction` (``forward simulation, Pinocchio plant: 40 %``, at most one
 line every :data:`EVERY_S` seconds, after the first :data:`EVERY_S`). Once a command has
 printed a progress line, a watcher thread repeats the last one with the time it has been running
@@ -35,6 +36,14 @@ class _Heartbeat:
         self.text, self.since, self.last = "", 0.0, 0.0
         self.stopped = threading.Event()
         self.thread: threading.Thread | None = None
+
+    def staged(self, text: str) -> None:
+        """``text`` is repeated once :data:`HEARTBEAT_S` s pass without a line, without being printed now."""
+        now = time.monotonic()
+        self.text, self.since, self.last = text, now, now
+        if self.thread is None and not self.stopped.is_set():
+            self.thread = threading.Thread(target=self._watch, name="pps3 progress", daemon=True)
+            self.thread.start()
 
     def printed(self, text: str, repeat: bool) -> None:
         now = time.monotonic()
@@ -107,6 +116,14 @@ def step(text: str) -> None:
     """One progress line (``pps3 reproduce: Figure 11, the stiffness sweep ...``)."""
     flush()
     _print(text)
+
+
+def stage(text: str) -> None:
+    """A step that prints nothing until it has lasted :data:`HEARTBEAT_S` s, then ``text (still running, 5 s)``
+    every :data:`HEARTBEAT_S` s (a one-piece MuJoCo run): a short run, or one that fails at once, says nothing
+    more than its result."""
+    with _lock:
+        _heartbeat[0].staged(text)
 
 
 class Fraction(cli.Fraction):

@@ -108,7 +108,7 @@ def _run(args: argparse.Namespace, params, start, table: StreamedForces) -> int:
     # the closed form's C loop and the Python loop take the table piece by piece; a one-piece native run whole
     forces = table if offers.native_pieces or not native else table.whole()
     if native and not offers.native_pieces:  # one piece, no fraction before its end: say what runs
-        progress.step(f"forward simulation, {args.model} model: {n} steps in one run")
+        progress.stage(f"forward simulation, {args.model} model: {n} steps in one run")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
     with open_output(args.output, args.force) as fh:
