@@ -17,7 +17,7 @@ def model_files(args: argparse.Namespace) -> tuple[list[tuple[str, str]], list]:
     if model.lower().endswith(".urdf"):
         return ([("--loops", model[: -len(".urdf")] + ".loops.toml")] if args.loops is None else []), []
     if model.lower().endswith(".xml"):
-        from closed_loop.mjcf_files import model_files as mjcf_files
+        from closed_loop.loaders.files import model_files as mjcf_files
 
         return [("MJCF <include> or asset file", str(p)) for p in mjcf_files(model, strict=False)[1:]], []
     return [], []

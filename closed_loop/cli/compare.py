@@ -203,7 +203,7 @@ def run(args) -> int:
                                                  kept, mech.independent_q_names)
 
     if args.user_models:  # their code runs in a child process: only one that finished gives the verdict
-        from closed_loop.user_code import run_apart
+        from closed_loop.engines.fence import run_apart
 
         result, errors = run_apart(work, bar.update, error=closed_loop.UserModelError)
     else:

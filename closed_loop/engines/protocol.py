@@ -177,7 +177,7 @@ class UserEngine:
         self.capabilities = Capabilities(True, has["forward_dynamics"], has["mass_matrix"])
 
     def _call(self, method: str, shape: tuple[int, ...], *args: np.ndarray) -> np.ndarray:
-        from closed_loop.user_code import call, real_array  # behind the fence: exits, prints, complex answers
+        from closed_loop.engines.fence import call, real_array  # behind the fence: exits, prints, complex answers
 
         inputs = [np.array(a, dtype=float) for a in args]
         out = call(self.name, method, lambda: getattr(self._obj, method)(*inputs), error=UserModelError)
@@ -212,7 +212,7 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
     where, colon, name = spec.rpartition(":")
     if not colon or not where or not name.isidentifier():
         raise UserModelError(f"user model {spec}: write it as FILE.py:NAME or package.module:NAME")
-    from closed_loop.user_code import call  # behind the fence: exits, prints
+    from closed_loop.engines.fence import call  # behind the fence: exits, prints
 
     if where.endswith(".py") or os.sep in where or "/" in where:
         if not os.path.isfile(where):

@@ -51,8 +51,8 @@ import pinocchio as pin
 
 from closed_loop.closures import FrameClosure, PointClosure
 from closed_loop.errors import MechanismError
+from closed_loop.loaders.files import model_files
 from closed_loop.mechanism import ClosedLoopMechanism
-from closed_loop.mjcf_files import model_files
 from closed_loop.mujoco.coordinates import body_name, joint_name
 from closed_loop.springs import JointDamper, JointSpring
 

@@ -43,7 +43,7 @@ import pinocchio as pin
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.errors import MechanismError
 from closed_loop.mechanism import ClosedLoopMechanism
-from closed_loop.mjcf_files import regular_file
+from closed_loop.loaders.files import regular_file
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.loaders.urdf_check import check_urdf
 

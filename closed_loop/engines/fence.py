@@ -2,7 +2,7 @@
 
 Every call into a user model (its import, its factory, each of its methods) goes through :func:`call`:
 
-* an exception of *any* kind becomes one :class:`~closed_loop.engine.UserModelError` line naming the model
+* an exception of *any* kind becomes one :class:`~closed_loop.engines.protocol.UserModelError` line naming the model
   and what it was doing: ``SystemExit`` (``sys.exit(0)`` included: ending the process is not an answer)
   with exit status 2, a ``KeyboardInterrupt`` the code raised itself with status 130 (a real Ctrl-C or
   ``kill`` is still the command's own "interrupted");
@@ -96,7 +96,7 @@ def call(spec: str, what: str, fn: Callable[..., Any], *args: Any, error: type[E
          **kwargs: Any) -> Any:
     """``fn(*args, **kwargs)``, code of the user model ``spec``, behind the fence (see the module docstring);
     ``what`` says what it was doing in the error line (``inverse_dynamics``, ``importing 'm.py'``, ``make()``);
-    the line is an ``error`` (:class:`~closed_loop.engine.UserModelError` for the engines), which passes as is."""
+    the line is an ``error`` (:class:`~closed_loop.engines.protocol.UserModelError` for the engines), which passes as is."""
     _mark(spec)
     try:
         with stdout_to_stderr():

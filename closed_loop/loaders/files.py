@@ -1,4 +1,4 @@
-"""The files an MJCF model reads, found and checked before MuJoCo opens any of them.
+"""The files a model reads, found and checked to be regular files before anything opens them.
 
 MuJoCo's parser opens every ``<include file="...">`` (and the asset files: meshes, height fields,
 textures, skins) itself; a FIFO among them would block it forever, a folder or a device would give a
