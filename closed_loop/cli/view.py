@@ -47,11 +47,16 @@ def _joints(text: str, mech):
 
     qi = mech.independent_positions(mech.q_reference)
     names = list(mech.independent_q_names)
+    given: dict[str, str] = {}
     for item in (x.strip() for x in text.split(",")):
         name, eq, value = item.partition("=")
         name = name.strip().removeprefix("q_")
         if not eq or name not in names:
             raise ClosedLoopError(f"--joints: {item!r} is not J=VALUE with J one of {', '.join(names)}")
+        if name in given:
+            raise ClosedLoopError(f"--joints: {name} is given twice ({given[name]!r} and {item!r}); give each "
+                                  "coordinate once")
+        given[name] = item
         try:
             x = float(value)
         except ValueError:

@@ -165,7 +165,7 @@ def _bound_tolerances(model: pin.Model, closures) -> None:
             if c.tolerance > TOLERANCE_MAX_RELATIVE * size:
                 raise MechanismError(
                     f"sidecar closures[{i}]: 'tolerance_m' = {c.tolerance:g} m is above {TOLERANCE_MAX_RELATIVE:g} "
-                    f"of the mechanism's size ({size:.3g} m, the diagonal of its frames at the neutral "
+                    f"of the mechanism's size ({size:.3g} m, the diagonal of the box around its frames at the neutral "
                     f"configuration): at most {TOLERANCE_MAX_RELATIVE * size:.3g} m")
         if c.angular_tolerance is not None and c.angular_tolerance > TOLERANCE_MAX_RAD:
             raise MechanismError(f"sidecar closures[{i}]: 'tolerance_rad' = {c.angular_tolerance:g} rad is above "
