@@ -19,7 +19,7 @@ def model_files(args: argparse.Namespace) -> tuple[list[tuple[str, str]], list]:
     if model.lower().endswith(".xml"):
         from closed_loop.loaders.files import model_files as mjcf_files
 
-        return [("MJCF <include> or asset file", str(p)) for p in mjcf_files(model, strict=False)[1:]], []
+        return [("MJCF <include> or asset", str(p)) for p in mjcf_files(model, strict=False)[1:]], []
     return [], []
 
 
