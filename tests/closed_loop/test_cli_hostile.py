@@ -351,3 +351,55 @@ def test_a_tree_with_no_movable_joint_is_one_line_and_no_lapack_chatter(tmp_path
     r = subprocess.run([*CLOSED_LOOP, "info", path], env=ENV, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == "" and r.stderr.splitlines() == [
         "closed-loop info: error: the tree has no movable joint (every joint is fixed): there is nothing to move"]
+
+
+@pytest.mark.parametrize("which", ["include", "sidecar"])
+def test_a_fifo_include_or_sidecar_is_refused_without_opening_it(tmp_path, which):
+    """Checked with os.stat before anything opens it (MuJoCo's parser, the TOML reader would block on it)."""
+    if which == "include":
+        main_file = tmp_path / "m.xml"
+        main_file.write_text((ROOT / "tests" / "fixtures" / "mjcf" / "defaults.xml").read_text()
+                             .replace("defaults_part.xml", "part.xml"))
+        os.mkfifo(tmp_path / "part.xml")
+        expected = f"MJCF file '{main_file}': <include> file '{tmp_path / 'part.xml'}' is a FIFO (named pipe)"
+    else:
+        main_file = tmp_path / "fivebar.urdf"
+        main_file.write_text(FIVEBAR.read_text())
+        os.mkfifo(tmp_path / "fivebar.loops.toml")
+        expected = f"sidecar file '{tmp_path / 'fivebar.loops.toml'}' is a FIFO (named pipe)"
+    r = subprocess.run([*CLOSED_LOOP, "info", main_file], env=ENV, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stdout == "" and len(r.stderr.splitlines()) == 1, r.stderr
+    assert expected in r.stderr
+
+
+def test_view_refuses_a_coordinate_given_twice(capfd, tmp_path):
+    out = tmp_path / "v.html"
+    for joints in ("motor_1=0.1,motor_1=0.2", "q_motor_1=0.1,motor_2=0,motor_1=0.1"):
+        line = one_line(capfd, "view", FIVEBAR, "--joints", joints, "-o", out)
+        assert "--joints: motor_1 is given twice" in line and not out.exists()
+
+
+@pytest.mark.parametrize("key, value, accepted", [
+    ("tolerance_m", "1e9", False), ("tolerance_m", "0.01", False), ("tolerance_rad", "0.5", False),
+    ("tolerance_m", "1e-6", True), ("tolerance_rad", "1e-4", True),
+])
+def test_sidecar_closure_tolerances_are_bounded_by_the_mechanism_size(capfd, tmp_path, key, value, accepted):
+    """At most 1e-3 of the mechanism's size (the five-bar's frames span 0.402 m: 4.02e-4 m) and 1e-3 rad."""
+    sidecar = (FIXTURES / "fivebar.loops.toml").read_text().replace('frame_b = "pin_frame"',
+                                                                     f'frame_b = "pin_frame"\n{key} = {value}')
+    path = model_files(tmp_path, "fivebar", FIVEBAR.read_text(), sidecar)
+    if accepted:
+        assert main(["info", str(path)]) == 0
+        capfd.readouterr()
+        return
+    line = one_line(capfd, "info", path)
+    assert f"sidecar closures[0]: '{key}' = {float(value):g}" in line
+    assert ("at most 0.000402 m" in line) if key == "tolerance_m" else ("above 0.001 rad" in line)
+
+
+@pytest.mark.parametrize("seed, message", [("-1", "must be 0..9223372036854775807, got -1"),
+                                           (str(2**63), "must be 0..9223372036854775807"),
+                                           ("1.5", "not an integer: '1.5'"), ("x", "not an integer: 'x'")])
+def test_compare_seed_is_validated_like_every_integer_flag(capfd, seed, message):
+    line = one_line(capfd, "compare", FIVEBAR, "--seed", seed)
+    assert "argument --seed" in line and message in line
