@@ -12,8 +12,9 @@ and the rest from a sidecar file::
     frame_a = "link_a_tip"                         # frame (URDF link) names of the tree
     frame_b = "link_b_tip"
     # mask = [true, true, true, true, true, false] # "masked" only: linear x y z, angular x y z (frame_a axes)
-    # tolerance_m = 1e-12                          # optional assembly tolerances of this closure
-    # tolerance_rad = 1e-12
+    # tolerance_m = 1e-12                          # optional assembly tolerances of this closure: at most
+    # tolerance_rad = 1e-12                        # 1e-3 of the mechanism's size (m; the diagonal of the box
+                                                   # around its frames at the neutral configuration) and 1e-3 rad
 
     [[springs]]                                    # any number, on 1-dof joints
     joint = "passive_1"
