@@ -24,7 +24,7 @@ from comparisons.cli.common import (
     parse_floats,
 )
 from comparisons.cli.csvio import CsvWriter, open_output
-from comparisons.cli.force_table import StreamedForces
+from comparisons.cli.force_table import WINDOW_ROWS, StreamedForces
 from comparisons.cli.units import bounded
 from pps3_pin.engines.registry import get_model
 from pps3_pin.engines.simulation import Simulator, simulate, start_state, step_count, steps
@@ -64,14 +64,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
 
 
-def _native(simulator, x0, forces, t0: float, t1: float, h: float):
+def _native(simulator, x0, forces, t0: float, t1: float, h: float, chunk: int = CHUNK_STEPS):
     """The model's own integrator (:func:`pps3_pin.engines.simulation.simulate`), yielded in pieces of
     :data:`CHUNK_STEPS` steps where the model runs it so (memory bounded), else as one result; on leaving the
     workspace the steps before it are yielded, then the error is raised."""
     try:
         pieces = None
         if simulator.model.capabilities.native_pieces:
-            pieces = simulator.model.native_pieces(x0[:3], x0[3:], forces, t0, t1, h, CHUNK_STEPS)
+            pieces = simulator.model.native_pieces(x0[:3], x0[3:], forces, t0, t1, h, chunk)
         if pieces is None:
             yield simulate(simulator, x0[:3], x0[3:], forces, t0, t1, h)
         else:
@@ -107,6 +107,8 @@ def _run(args: argparse.Namespace, params, start, table: StreamedForces) -> int:
                          f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
     # the closed form's C loop and the Python loop take the table piece by piece; a one-piece native run whole
     forces = table if offers.native_pieces or not native else table.whole()
+    # a piece of the C loop holds the force rows its time spans: fewer steps a piece where a step spans many rows
+    chunk = max(1, min(CHUNK_STEPS, WINDOW_ROWS * n // table.rows))
     if native and not offers.native_pieces:  # one piece, no fraction before its end: say what runs
         progress.stage(f"forward simulation, {args.model} model: {n} steps in one run")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
@@ -114,7 +116,7 @@ def _run(args: argparse.Namespace, params, start, table: StreamedForces) -> int:
     with open_output(args.output, args.force) as fh:
         writer = None
         try:
-            for result in _native(simulator, x0, forces, t0, t1, args.step) if native else (
+            for result in _native(simulator, x0, forces, t0, t1, args.step, chunk) if native else (
                 simulator.result(tc, xc) for tc, xc in steps(simulator, x0, forces, t0, t1, args.step, chunk=CHUNK_STEPS)
             ):
                 columns = result.columns()
