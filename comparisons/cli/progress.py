@@ -37,10 +37,10 @@ class _Heartbeat:
         self.stopped = threading.Event()
         self.thread: threading.Thread | None = None
 
-    def staged(self, text: str) -> None:
+    def staged(self, text: str | None) -> None:
         """``text`` is repeated once :data:`HEARTBEAT_S` s pass without a line, without being printed now."""
         now = time.monotonic()
-        self.text, self.since, self.last = text, now, now
+        self.text, self.since, self.last = text or "", now, now
         if self.thread is None and not self.stopped.is_set():
             self.thread = threading.Thread(target=self._watch, name="pps3 progress", daemon=True)
             self.thread.start()
@@ -118,10 +118,10 @@ def step(text: str) -> None:
     _print(text)
 
 
-def stage(text: str) -> None:
+def stage(text: str | None) -> None:
     """A step that prints nothing until it has lasted :data:`HEARTBEAT_S` s, then ``text (still running, 5 s)``
     every :data:`HEARTBEAT_S` s (a one-piece MuJoCo run): a short run, or one that fails at once, says nothing
-    more than its result."""
+    more than its result. None: nothing to repeat (a viewer serving until Ctrl-C)."""
     with _lock:
         _heartbeat[0].staged(text)
 

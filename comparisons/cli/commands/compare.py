@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         check_output(args.json, args.force, args=args)
     samples = standard_set(params, args.samples, args.seed, RateRanges(args.velocity, args.acceleration))
+    progress.stage(f"building the models {', '.join(names)}")
     models = [(n, get_model(n, params)) for n in names]
     bar = progress.Fraction(f"comparing {', '.join(names)} on {len(samples)} samples", len(samples))
     result = compare_all(models, samples, progress=bar.update)

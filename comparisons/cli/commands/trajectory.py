@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from comparisons.cli import progress
 from comparisons.cli.common import add_output_arguments, add_params_arguments, check_output, load_params
 from comparisons.cli.csvio import CsvWriter, JOINT_COLUMNS, open_output
 from comparisons.cli.units import bounded
@@ -48,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, args.force, args=args)
     params = load_params(args)
     n = intervals + 1
+    bar = progress.Fraction("paper trajectory", n)
     with open_output(args.output, args.force) as fh:  # written piece by piece: memory does not grow with n
         writer = CsvWriter(fh, ["t", *JOINT_COLUMNS])
         for lo in range(0, n, CHUNK_ROWS):
@@ -58,4 +60,5 @@ def run(args: argparse.Namespace) -> int:
             except WorkspaceError as exc:
                 raise exc.reworded(exc.describe(f"trajectory sample {lo + exc.index}"), index=lo + exc.index) from None
             writer.write(np.column_stack([tr.t, tr.qa, tr.dqa, tr.ddqa]))
+            bar.update(tr.t.size)
     return 0

@@ -10,6 +10,7 @@ import numpy as np
 
 from closed_loop.io.atomic import is_stdio, write_text
 from closed_loop.io.roles import input_argument, output_argument
+from comparisons.cli import progress
 from comparisons.cli.common import add_params_arguments, check_output, load_params, parse_floats
 from comparisons.cli.csvio import read_all, stack, write_columns
 from comparisons.cli.units import bounded
@@ -124,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     def pick(a):
         return None if a is None else a[idx]
 
+    progress.stage(f"computing {len(idx)} frame(s) of {label}")
     model = PinocchioModel(params)
     states = view_states.compute_states(model, t[idx], qa[idx], pick(dqa), pick(ddqa), static=static)
     _check_finite(view_states.frame_columns(states), states.t, label)
@@ -146,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
         if args.open:
             webbrowser.open(Path(html).resolve().as_uri())
         return 0
+    progress.stage(None)  # serving until Ctrl-C: nothing to repeat
     with viewer.LiveViewer() as live:
         viewer.populate(live.vis, model, states, repetitions=1000)
         print(f"meshcat viewer: {live.url}  ({label}, {len(states)} frame(s); serving on 127.0.0.1, Ctrl-C to stop)")
