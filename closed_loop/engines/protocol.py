@@ -215,8 +215,9 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
     from closed_loop.engines.fence import call  # behind the fence: exits, prints
 
     if where.endswith(".py") or os.sep in where or "/" in where:
-        if not os.path.isfile(where):
-            raise UserModelError(f"user model {spec}: file '{where}' does not exist")
+        if not os.path.isfile(where):  # checked before it is opened: a FIFO would block the import
+            what = "is not a regular file (a FIFO, a folder?)" if os.path.exists(where) else "does not exist"
+            raise UserModelError(f"user model {spec}: file '{where}' {what}")
         module = call(spec, f"importing '{where}'", _import_file, where, error=UserModelError)
     else:
         module = call(spec, f"importing '{where}'", importlib.import_module, where, error=UserModelError)

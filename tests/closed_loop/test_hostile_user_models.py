@@ -6,6 +6,7 @@ file and the outputs are left untouched."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -121,3 +122,11 @@ def test_a_model_that_kills_its_process_never_gives_a_verdict(tmp_path, jobs, co
     how = how if jobs == 1 else how.replace("signal ", "exit status -")  # a --jobs worker's death, as it is told
     assert f"user model {path}:make" in lines[0] and how in lines[0] and "Traceback" not in proc.stderr
     assert proc.stdout == "" and not result.exists()
+
+
+def test_a_model_file_that_is_a_fifo_is_refused_without_opening_it(tmp_path, capfd):
+    fifo = tmp_path / "fifo_model.py"
+    os.mkfifo(fifo)
+    got, out, lines = compare(capfd, fifo)
+    assert got == 2 and lines == [f"closed-loop compare: error: user model {fifo}:make: file '{fifo}' is not a "
+                                  "regular file (a FIFO, a folder?)"]
