@@ -38,6 +38,8 @@ from closed_loop.io.temporaries import signals_held
 
 #: the exit status of a user model that raised KeyboardInterrupt itself
 EXIT_INTERRUPTED = 130
+#: how long a child that is told to stop may take to stop its own workers, s
+CLEANUP_S = 3.0
 #: bytes of the shared record of the user model running (its spec, UTF-8, cut to fit)
 _RECORD_BYTES = 512
 _record: list[mmap.mmap | None] = [None]
@@ -190,6 +192,9 @@ def run_apart(work: Callable[[Callable[[int], None]], Any], progress: Callable[[
         raise _error(error, f"the comparison's process ended before it finished ({how}: killed, or out of memory?); "
                      "no verdict, nothing was written")
     finally:
+        if process.is_alive():  # interrupted here: the child stops too, and first stops its --jobs workers
+            process.terminate()  # SIGTERM (a child that got the same Ctrl-C ignores it and is already stopping)
+            process.join(CLEANUP_S)
         if process.is_alive():
             process.kill()
         process.join()

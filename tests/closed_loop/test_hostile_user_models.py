@@ -130,3 +130,27 @@ def test_a_model_file_that_is_a_fifo_is_refused_without_opening_it(tmp_path, cap
     got, out, lines = compare(capfd, fifo)
     assert got == 2 and lines == [f"closed-loop compare: error: user model {fifo}:make: file '{fifo}' is not a "
                                   "regular file (a FIFO, a folder?)"]
+
+
+def test_ctrl_c_while_a_model_runs_is_the_commands_own_interrupt(tmp_path):
+    """SIGINT to the whole process group (Ctrl-C) reaches the parent, the child running the model and its
+    --jobs workers: one line "interrupted", status 130, no process left, nothing written."""
+    import os
+    import signal
+    import time
+
+    path = user_model(tmp_path, in_method="__import__('time').sleep(0.5)")
+    result = tmp_path / "r.json"
+    proc = subprocess.Popen([sys.executable, "-m", "closed_loop.cli", "compare", str(FIVEBAR), "--engines", "pinocchio",
+                             "--model", f"{path}:make", "--samples", "40", "--jobs", "2", "-o", str(result)],
+                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True,
+                                                              text=True).stdout.split()) < 4:
+        time.sleep(0.2)  # the parent, the child that runs the comparison and its two workers
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    time.sleep(0.5)
+    assert proc.returncode == 130 and err.splitlines() == ["closed-loop compare: interrupted"], err
+    assert out == "" and not result.exists() and not list(tmp_path.glob(".*"))
+    assert subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout == ""
