@@ -14,6 +14,10 @@ difference amounts to; the closure residual absolute, m or rad; default 1e-9, or
 over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
+
+User models run behind a fence (:mod:`closed_loop.engines.fence`): their ``sys.exit``, prints and answers
+that are not real numbers are one line naming them, and the comparison runs in a child process whose
+result the command waits for, so a model that ends its process (``os._exit``, a crash) never gives exit 0.
 """
 
 from __future__ import annotations

@@ -99,7 +99,7 @@ def files(args: argparse.Namespace) -> tuple[list[tuple[str, str]], list[tuple[s
             values = value if isinstance(value, list) else [value]
             for v in values:
                 if v is not None and r.path is not None:
-                    v = r.path(v)
+                    v = _derived(r.path, v)
                 if v is None:
                     continue
                 if r.role == "input":
@@ -107,10 +107,18 @@ def files(args: argparse.Namespace) -> tuple[list[tuple[str, str]], list[tuple[s
                 else:
                     outputs.append((r.label, os.fspath(v), r.kind))
         else:
-            more_in, more_out = r(args)
+            more_in, more_out = _derived(r, args) or ((), ())
             inputs += [(label, os.fspath(p)) for label, p in more_in if p is not None]
             outputs += [(label, os.fspath(p), "file") for label, p in more_out if p is not None]
     return inputs, outputs
+
+
+def _derived(derive: Callable, value):
+    """``derive(value)``; None when it fails (a path it cannot read: the command itself says what is wrong)."""
+    try:
+        return derive(value)
+    except Exception:  # noqa: BLE001 (a derived file is a courtesy of the check, never its failure)
+        return None
 
 
 def _identity(path: str) -> tuple:
