@@ -8,8 +8,9 @@ Every call into a user model (its import, its factory, each of its methods) goes
   ``kill`` is still the command's own "interrupted");
 * what it writes to standard output, through Python (``print``) or to file descriptor 1 (C code), goes
   to standard error while it runs, so that ``compare -o -`` stays pure JSON;
-* its answer must be real numbers (:func:`real_array`): complex, object (a Python integer too large for
-  64 bits, a ``Decimal``), string or boolean arrays are refused by their dtype, never cast.
+* its answer must be real floating-point numbers (:func:`real_array`): complex, object (a Python integer
+  too large for 64 bits, a ``Decimal``), integer (its arithmetic wraps around silently), string or boolean
+  arrays are refused by their dtype, never cast.
 
 A process can still end inside the user's code (``os._exit``, a segmentation fault in its C code): then no
 exception is raised at all. :func:`run_apart` runs the work that calls user code in a forked child
@@ -121,13 +122,15 @@ def call(spec: str, what: str, fn: Callable[..., Any], *args: Any, error: type[E
 
 
 def real_array(spec: str, what: str, out: Any, error: type[Exception] = ClosedLoopError) -> np.ndarray:
-    """The answer ``out`` of the user model ``spec`` as a float array: its dtype must be real (floating point
-    or integer); complex, object, boolean or string values are refused, never cast."""
+    """The answer ``out`` of the user model ``spec`` as a float array: its dtype must be real floating point;
+    complex, object (a Python integer too large for 64 bits), integer (whose arithmetic may have wrapped
+    around), boolean or string values are refused, never cast."""
     arr = call(spec, what, np.asarray, out, error=error)
-    if arr.dtype.kind not in "fiu":
-        kind = {"c": "complex", "O": "Python object", "b": "boolean", "U": "string", "S": "bytes"}.get(
-            arr.dtype.kind, str(arr.dtype))
-        extra = " (an integer too large for 64 bits?)" if arr.dtype.kind == "O" else ""
+    if arr.dtype.kind != "f":
+        kind = {"c": "complex", "O": "Python object", "b": "boolean", "U": "string", "S": "bytes", "i": "integer",
+                "u": "unsigned integer"}.get(arr.dtype.kind, str(arr.dtype))
+        wraps = " (integer arithmetic wraps around silently on overflow)"
+        extra = {"O": " (an integer too large for 64 bits?)", "i": wraps, "u": wraps}.get(arr.dtype.kind, "")
         raise _error(error, f"user model {spec}: {what} returned {kind} values{extra}; it must return real floating-point "
                      "numbers")
     return arr.astype(float)

@@ -91,20 +91,15 @@ def test_what_a_model_prints_goes_to_stderr_and_stdout_stays_json(tmp_path, capf
     ("out + 0j", "complex values"),  # imaginary parts all zero: still not a real answer
     ("np.array(out.tolist(), dtype=object) * 0 + 10**40", "Python object values (an integer too large"),
     ("out > 0", "boolean values"),
+    ("np.zeros(out.shape, dtype=np.int64)", "integer values (integer arithmetic wraps around"),
+    ("np.zeros(out.shape, dtype=np.uint8)", "unsigned integer values"),
     ("[['1.0'] * out.shape[1]] * out.shape[0]", "string values"),
 ])
-def test_an_answer_that_is_not_real_is_refused_by_its_dtype(tmp_path, capfd, answer, kind):
+def test_an_answer_that_is_not_real_floating_point_is_refused_by_its_dtype(tmp_path, capfd, answer, kind):
     path = user_model(tmp_path, answer=answer)
     got, out, lines = compare(capfd, path, "--jobs", 1)
     assert got == 2 and len(lines) == 1, lines
     assert f"user model {path}:make: inverse_dynamics returned {kind}" in lines[0] and out == ""
-
-
-def test_integer_answers_are_real_numbers(tmp_path, capfd):
-    path = user_model(tmp_path, answer="np.zeros(out.shape, dtype=np.int64)")
-    got, out, lines = compare(capfd, path, "--jobs", 1)
-    assert got == 1 and lines == [], lines  # accepted as numbers (and wrong: the pair fails)
-    assert f"{path}:make - pinocchio: FAILS" in out
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
