@@ -1,5 +1,5 @@
-"""The engines of a closed-loop mechanism: one protocol (:mod:`.protocol`) and the built-in engines
-(:mod:`.pinocchio`, :mod:`.mujoco`)."""
+"""The engines of a closed-loop mechanism: one protocol (:mod:`.protocol`), the built-in engines
+(:mod:`.pinocchio`, :mod:`.mujoco`) and the fence around user models (:mod:`.fence`)."""
 
 from closed_loop.engines.protocol import (
     ALL,

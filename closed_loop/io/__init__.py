@@ -7,6 +7,8 @@ carrying one line, which a command line prints as is and exits with status 2.
 - :mod:`closed_loop.io.cli`: :class:`~closed_loop.io.cli.CommandLine`, the one policy of both
   command lines (one error line and status 2, SIGINT / SIGTERM, closed standard streams, 141 for
   a reader that stops early), the one-line argument parser, progress fractions;
+- :mod:`closed_loop.io.roles`: the files each command declares it reads and writes, and the one rule
+  checked for every command (no output onto an input or onto another output, whatever the spelling);
 - :mod:`closed_loop.io.atomic`: :func:`~closed_loop.io.atomic.check_output`,
   :func:`~closed_loop.io.atomic.check_input`, :func:`~closed_loop.io.atomic.open_output`
   (temporary file in the same folder, fsync, rename; ``-`` = standard output),
