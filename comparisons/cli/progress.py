@@ -55,7 +55,7 @@ class _Heartbeat:
             self.thread.start()
 
     def _watch(self) -> None:
-        while not self.stopped.wait(0.25):
+        while not self.stopped.wait(min(0.25, HEARTBEAT_S / 4)):
             now = time.monotonic()
             if self.text and now - self.last >= HEARTBEAT_S:
                 _print(f"{self.text} (still running, {now - self.since:.0f} s)", repeat=True)

@@ -93,13 +93,13 @@ def test_bad_rows_keep_their_line_numbers_across_chunks(tmp_path, capsys, small_
 
 
 def test_a_one_piece_mujoco_run_is_not_silent(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(progress, "HEARTBEAT_S", 0.1)
+    monkeypatch.setattr(progress, "HEARTBEAT_S", 0.02)
     trajectory, forces = tmp_path / "t.csv", tmp_path / "f.csv"
-    assert main(["trajectory", "--duration", "2", "-o", str(trajectory)]) == 0
+    assert main(["trajectory", "--duration", "4", "-o", str(trajectory)]) == 0
     assert main(["inverse-dynamics", "-i", str(trajectory), "-o", str(forces)]) == 0
     start = ",".join(trajectory.read_text().splitlines()[1].split(",")[1:7])
     capsys.readouterr()
     code = main(["simulate", "--model", "mujoco", "--forces", str(forces), "--start", start, "-o", str(tmp_path / "s.csv")])
     err = capsys.readouterr().err
     assert code == 0, err
-    assert "pps3 simulate: forward simulation, mujoco model: 2000 steps in one run (still running, " in err
+    assert "pps3 simulate: forward simulation, mujoco model: 4000 steps in one run (still running, " in err
