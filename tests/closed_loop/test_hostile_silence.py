@@ -42,11 +42,11 @@ def quick(every_s: float):
 
 def test_a_mujoco_simulation_is_not_silent(tmp_path, capfd):
     out = tmp_path / "s.csv"
-    code = quick(0.1).main(["simulate", str(FIVEBAR), "--model", "mujoco", "--duration", "1", "-o", str(out)])
+    code = quick(0.02).main(["simulate", str(FIVEBAR), "--model", "mujoco", "--duration", "2", "-o", str(out)])
     err = capfd.readouterr().err
     assert code == 0, err
-    assert "closed-loop simulate: simulate, mujoco model: 1000 steps (still running, " in err
-    assert out.read_text().count("\n") == 1002
+    assert "closed-loop simulate: simulate, mujoco model: 2000 steps (still running, " in err
+    assert out.read_text().count("\n") == 2002
 
 
 def test_a_slow_user_model_is_not_silent_and_stdout_stays_json(tmp_path, capfd):
