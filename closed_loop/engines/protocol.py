@@ -28,6 +28,7 @@ non-finite value in its answer is a :class:`UserModelError` naming the spec.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
 import os
@@ -214,17 +215,21 @@ def load_user_model(spec: str, sizes: tuple[int, int, int]) -> UserEngine:
         raise UserModelError(f"user model {spec}: write it as FILE.py:NAME or package.module:NAME")
     from closed_loop.engines.fence import call  # behind the fence: exits, prints
 
-    if where.endswith(".py") or os.sep in where or "/" in where:
-        if not os.path.isfile(where):  # checked before it is opened: a FIFO would block the import
-            what = "is not a regular file (a FIFO, a folder?)" if os.path.exists(where) else "does not exist"
-            raise UserModelError(f"user model {spec}: file '{where}' {what}")
-        module = call(spec, f"importing '{where}'", _import_file, where, error=UserModelError)
-    else:
-        module = call(spec, f"importing '{where}'", importlib.import_module, where, error=UserModelError)
-    factory = call(spec, f"reading {name}", getattr, module, name, None, error=UserModelError)
-    if not callable(factory):
-        raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
-    obj = call(spec, f"{name}()", factory, error=UserModelError)
+    is_file = where.endswith(".py") or os.sep in where or "/" in where
+    if is_file and not os.path.isfile(where):  # checked before it is opened: a FIFO would block the import
+        what = "is not a regular file (a FIFO, a folder?)" if os.path.exists(where) else "does not exist"
+        raise UserModelError(f"user model {spec}: file '{where}' {what}")
+    # as `python FILE.py` does, the file's folder is first on the import path while it loads (its import and the
+    # call of NAME), so that it can import a helper module beside it
+    with _import_path(os.path.dirname(os.path.abspath(where)) if is_file else None):
+        if is_file:
+            module = call(spec, f"importing '{where}'", _import_file, where, error=UserModelError)
+        else:
+            module = call(spec, f"importing '{where}'", importlib.import_module, where, error=UserModelError)
+        factory = call(spec, f"reading {name}", getattr, module, name, None, error=UserModelError)
+        if not callable(factory):
+            raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
+        obj = call(spec, f"{name}()", factory, error=UserModelError)
     return call(spec, f"probing {name}()'s methods", UserEngine, obj, spec, sizes, error=UserModelError)
 
 
@@ -236,3 +241,19 @@ def _import_file(where: str):
     sys.modules[module_name] = module
     loader_spec.loader.exec_module(module)
     return module
+
+
+@contextlib.contextmanager
+def _import_path(folder: str | None):
+    """``folder`` first on ``sys.path`` inside the block (nothing when None), as it was after."""
+    if folder is None:
+        yield
+        return
+    sys.path.insert(0, folder)
+    try:
+        yield
+    finally:
+        try:
+            sys.path.remove(folder)
+        except ValueError:  # the user's code took it out itself
+            pass
