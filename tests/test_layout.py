@@ -5,6 +5,9 @@
   (module top, inside a function, under ``if TYPE_CHECKING:``).
 * No module imports another module's underscore names, nor a private (underscore) module of
   another package; the tests are held to this too.
+* ``closed_loop`` names no particular mechanism (no "pps3" or "3PPS" in any of its files).
+* One Gauss-Newton: only ``closed_loop.solve`` has a function whose loop solves a linear system and steps
+  a configuration by it (:func:`newton_loops`); every back end calls it with its own residual.
 * Modules outside the ``closed_loop`` package itself (its sub-packages ``closed_loop.mujoco``,
   ``closed_loop.cli``, ... included) use only ``closed_loop``'s public names: those listed in
   ``closed_loop.__all__``, imported from ``closed_loop``, not from its modules.
@@ -172,6 +175,47 @@ def test_other_packages_use_only_the_public_names_of_closed_loop():
             elif target == "closed_loop" and imported is not None and imported not in public:
                 leaks.append(f"{name} imports closed_loop.{imported}, not a public name")
     assert leaks == []
+
+
+def test_closed_loop_names_no_particular_mechanism():
+    """``closed_loop`` is a general package: no file of it (code, docstrings, pages) names the 3PPS."""
+    words = ("pps3", "3pps", "3-pps")
+    hits = [f"{path.relative_to(ROOT)}:{n}" for path in sorted((ROOT / "closed_loop").rglob("*"))
+            if path.is_file() and path.suffix != ".pyc" and "__pycache__" not in path.parts
+            for n, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1)
+            if any(w in line.lower() for w in words)]
+    assert len(list((ROOT / "closed_loop").rglob("*.py"))) > 50  # the package is read
+    assert hits == []
+
+
+#: a call of one of these in a loop steps a configuration (``pin.integrate``, ``mj_integratePos``, the core's ``advance``) ...
+_STEPS = {"integrate", "mj_integratePos", "advance"}
+#: ... by the solution of a linear system (a Newton loop)
+_LINEAR_SOLVES = {"least_squares", "lstsq", "solve", "pinv", "solve_step"}
+
+
+def newton_loops(path: Path) -> list[str]:
+    """The functions of ``path`` with a loop that both solves a linear system and steps a configuration by it."""
+    found = []
+    for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for loop in ast.walk(fn):
+            if not isinstance(loop, (ast.For, ast.While)):
+                continue
+            called = {c.func.attr if isinstance(c.func, ast.Attribute) else getattr(c.func, "id", "")
+                      for c in ast.walk(loop) if isinstance(c, ast.Call)}
+            if called & _STEPS and called & _LINEAR_SOLVES:
+                found.append(fn.name)
+                break
+    return found
+
+
+def test_one_gauss_newton_the_numerical_core_s():
+    """Only :mod:`closed_loop.solve` runs a Newton loop; every back end calls it with its own residual."""
+    loops = {name: newton_loops(path) for name, (path, _) in MODULES.items()}
+    assert loops["closed_loop.solve"] == ["gauss_newton"]  # the rule sees the one it allows
+    assert {name: found for name, found in loops.items() if found and name != "closed_loop.solve"} == {}
 
 
 KERNEL = ROOT / "pps3_pin" / "closed_form" / "kernel.py"

@@ -83,9 +83,9 @@ def info(args) -> int:
         f"actuated ({len(d['actuated'])}): {', '.join(d['actuated']) or '-'}",
         f"independent coordinates ({len(d['independent'])}): {', '.join(d['independent'])}",
         f"free joints ({len(d['free'])}): {', '.join(d['free']) or '-'}",
-        (f"closures: {len(d['closures'])}, {d['closure_rows']} rows, rank {d['rank']}, "
+        (f"closures: {len(d['closures'])}{_couplings(d)}, {d['closure_rows']} rows, rank {d['rank']}, "
          f"{d['redundant_rows']} redundant rows dropped"),
-        *(f"  {c['type']} {c['frame_a']} - {c['frame_b']}" for c in d["closures"]),
+        *(_closure_line(c) for c in d["closures"]),
         f"residual at the assembled reference: {d['residual_at_reference']:.3g} m or rad",
         "gravity: (" + ", ".join(f"{g:g}" for g in d["gravity"]) + ") m/s^2",
         f"springs ({len(d['springs'])}): " + (", ".join(
@@ -102,9 +102,31 @@ def info(args) -> int:
     return 0
 
 
+def _closure_line(c: dict) -> str:
+    """One closure of ``info``: its type and frames, or a coupling's name and polynomial."""
+    if c["type"] == "coupling":  # (L_b - L_b0) = p(L_a - L_a0), m or rad
+        def side(length, ref):
+            terms = [("" if k == 1.0 else f"{abs(k):g} ") + j for j, k in length]
+            text = terms[0] if length[0][1] >= 0 or length[0][1] == 1.0 else f"-{terms[0]}"
+            for (_, k), term in zip(length[1:], terms[1:]):
+                text += f" {'-' if k < 0 else '+'} {term}"
+            return text + (f" {'-' if ref > 0 else '+'} {abs(ref):g}" if ref else "")
+        poly = " ".join(f"{x:g}" for x in c["polycoef"])
+        follower = side(c["follower"], c["follower_ref"])
+        leader = f"p({side(c['leader'], c['leader_ref'])})" if c["leader"] else "c0"
+        return f"  coupling {c['name']}: {follower} = {leader}, polycoef {poly}"
+    return f"  {c['type']} {c['frame_a']} - {c['frame_b']}"
+
+
+def _couplings(d: dict) -> str:
+    """`` (K couplings)`` when some closures are joint-space couplings (gears, mimic joints, tendon equalities)."""
+    k = sum(c["type"] == "coupling" for c in d["closures"])
+    return f" ({k} coupling{'s' * (k != 1)})" if k else ""
+
+
 def _unit(mech, joint: str, prismatic: str, revolute: str) -> str:
     """``prismatic`` for a prismatic joint of ``mech``, else ``revolute`` (springs and dampers sit on 1-dof joints)."""
-    kind = mech.model.joints[mech.model.getJointId(joint)].shortname()
+    kind = mech.physics.model.joints[mech.physics.model.getJointId(joint)].shortname()
     return prismatic if "Prismatic" in kind or kind[-2:] in ("PX", "PY", "PZ") else revolute
 
 
@@ -175,7 +197,7 @@ def _stream(args, mech, inputs: Sequence[str], outputs: Sequence[str],
 def table_columns(mech) -> dict[str, tuple[list[str], list[str]]]:
     """{command: (input columns, output columns)} of the two dynamics commands (``t`` optional, not listed)."""
     state = columns("q", mech.independent_q_names) + columns("dq", mech.independent_coordinates)
-    actuated = list(mech.independent_coordinates[: mech.na])  # the actuated velocities come first
+    actuated = list(mech.independent_coordinates[: mech.split.na])  # the actuated velocities come first
     return {
         "inverse-dynamics": (state + columns("ddq", mech.independent_coordinates),
                              columns("tau", mech.independent_coordinates)),
@@ -188,7 +210,7 @@ def _dynamics(args, table: str, compute) -> int:
     gets the independent positions (n, ni_q), velocities (n, ni) and the third input block of each chunk."""
     check_output(args.output, args.force, inputs=read_files(args))
     mech = load(args)
-    nq, ni = len(mech.independent_q_names), mech.ni
+    nq, ni = len(mech.independent_q_names), mech.split.ni
     inputs, outputs = table_columns(mech)[table]
     return _stream(args, mech, inputs, outputs,
                    lambda x: compute(mech, x[:, :nq], x[:, nq : nq + ni], x[:, nq + ni :]))
@@ -203,4 +225,4 @@ def inverse_dynamics(args) -> int:
 def forward_dynamics(args) -> int:
     """ddq_J for every independent coordinate from q_J, dq_J and tau_J (N or N m) of every actuated coordinate."""
     return _dynamics(args, "forward-dynamics",
-                     lambda mech, q, dq, tau: mech.forward_dynamics_independent(q, dq, tau)[0][:, mech.ind_v])
+                     lambda mech, q, dq, tau: mech.forward_dynamics_independent(q, dq, tau)[0][:, mech.split.ind_v])

@@ -13,7 +13,8 @@ with world positions :math:`p_a, p_b` and rotations :math:`R_a, R_b`,
 
 and :math:`\dot J v = (\dot J_b - \dot J_a)\,v` with ``mj_jacDot`` at the site positions:
 the exact velocity-product term of :math:`\ddot e = J a + \dot J v`, which MuJoCo's
-own soft-constraint solver leaves out. Multipliers :math:`\lambda` of these rows are
+own soft-constraint solver leaves out. Joint and tendon equalities (couplings) add their rows
+(:class:`.couplings.CouplingRows`). Multipliers :math:`\lambda` of these rows are
 the force (and torque) the closure applies on the body of site ``b``, in world axes.
 """
 
@@ -26,6 +27,7 @@ from scipy.spatial.transform import Rotation
 from closed_loop.mujoco import dynamics, kinematics
 from closed_loop.mujoco.builder import build_spec, doubled_placeholders
 from closed_loop.mujoco.coordinates import CoordinateMap
+from closed_loop.mujoco.couplings import CouplingRows
 from closed_loop.mujoco.errors import MujocoError
 from closed_loop.mujoco.settings import DEFAULT, ConstraintSettings
 
@@ -51,19 +53,19 @@ class MujocoMechanism:
     ni, ni_q, ind_dof, ind_qpos, dep_dof, euclidean:
         The independent coordinates of ``mechanism`` (``ind_v``: actuated first, then free spins,
         floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
-        order of ``mechanism.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
+        order of ``mechanism.split.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
         their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
     placeholders:
         Names of the massless bodies given a placeholder mass (:mod:`.builder`); ``twin`` / ``twin_data``,
         the model with doubled placeholders that removes them exactly from M and the forces (or None).
     rank, redundant, rcond_min:
         The structure is the mechanism's, decided once by :mod:`closed_loop.structure`: the closure rank
-        (``mechanism.rank``, = the dependent dofs), whether MuJoCo's ``nc`` closure rows exceed it (redundant
+        (``mechanism.split.rank``, = the dependent dofs), whether MuJoCo's ``nc`` closure rows exceed it (redundant
         rows: a planar loop closed by a connect, a revolute closure's six rows of rank 5, rows dependent to
-        within ``mechanism.rank_rtol``), and the reciprocal condition below which the dependent columns of
-        the closure Jacobian are singular (``mechanism.rcond_min``). MuJoCo's rows are not Pinocchio's
+        within ``mechanism.numerics.rank_rtol``), and the reciprocal condition below which the dependent columns of
+        the closure Jacobian are singular (``mechanism.numerics.rcond_min``). MuJoCo's rows are not Pinocchio's
         (world axes, a revolute closure as two connects), so the rows kept are the rank's leading SVD
-        combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.kept_rows``.
+        combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.split.kept_rows``.
     tolerance, max_iterations, redundant_tolerance:
         Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or, only when
         ``redundant``, when its step is below ``tolerance`` with a residual below ``redundant_tolerance``
@@ -84,7 +86,7 @@ class MujocoMechanism:
         self.data = mujoco.MjData(self.model)
         self.twin = doubled_placeholders(self.model, self.placeholders)  # the placeholders' exact removal
         self.twin_data = None if self.twin is None else mujoco.MjData(self.twin)
-        self.map = CoordinateMap(mechanism.model, self.model)
+        self.map = CoordinateMap(mechanism.physics.model, self.model)
         self.settings = settings
         self.set_settings(settings)
         m = self.model
@@ -98,20 +100,21 @@ class MujocoMechanism:
         def sid(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
         self._sites = [(sid(a), sid(b)) for a, b in self.site_pairs]
-        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(m.neq)]
-        self.nc = sum(6 if w else 3 for w in self._weld)
+        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(len(self.site_pairs))]
+        self._couplings = CouplingRows(m)  # joint and tendon equalities, after the site ones
+        self.nc = sum(6 if w else 3 for w in self._weld) + self._couplings.n
         self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
         if redundant_tolerance is None:
-            redundant_tolerance = mechanism.redundant_tolerance
+            redundant_tolerance = mechanism.numerics.redundant_tolerance
         self.redundant_tolerance = float(redundant_tolerance)
-        self.rank, self.rcond_min = mechanism.rank, mechanism.rcond_min
+        self.rank, self.rcond_min = mechanism.split.rank, mechanism.numerics.rcond_min
         self.redundant = self.rank < self.nc
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self._reference_cache: tuple | None = None
 
     def _index_independent(self, mech) -> None:
         m = self.model
-        self.ind_dof = self.map.dof[mech.ind_v].astype(int)
+        self.ind_dof = self.map.dof[mech.split.ind_v].astype(int)
         self.dep_dof = np.setdiff1d(np.arange(self.nv), self.ind_dof)
         self.ni = self.ind_dof.size
         owners = dict.fromkeys(int(m.dof_jntid[d]) for d in self.ind_dof)
@@ -124,7 +127,7 @@ class MujocoMechanism:
                 slots += range(a, a + _QPOS[int(m.jnt_type[j])])
         self.ind_qpos = np.array(slots, dtype=int)
         self.euclidean = all(int(m.jnt_type[j]) in _ONE_DOF for j in owners)
-        self.ni_q = self.ind_qpos.size if self.euclidean else mech.ind_q.size
+        self.ni_q = self.ind_qpos.size if self.euclidean else mech.split.ind_q.size
 
     @property
     def qpos_reference(self) -> np.ndarray:
@@ -170,6 +173,8 @@ class MujocoMechanism:
                 e[row : row + 3] = Ra @ Rotation.from_matrix(Ra.T @ Rb).as_rotvec()
                 J[row : row + 3] = jr[1] - jr[0]
                 row += 3
+        if self._couplings.n:
+            e[row:], J[row:] = self._couplings.position(d.qpos)
         return e, J
 
     def closure_bias(self) -> np.ndarray:
@@ -185,6 +190,8 @@ class MujocoMechanism:
             if weld:
                 out[row : row + 3] = (jr[1] - jr[0]) @ d.qvel
                 row += 3
+        if self._couplings.n:
+            out[row:] = self._couplings.bias(d.qpos, d.qvel)
         return out
 
     def closure_terms(self, qpos: np.ndarray, qvel: np.ndarray | None = None):
@@ -250,7 +257,7 @@ class MujocoMechanism:
         return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess, pinocchio=False)
 
     def mass_matrix(self, qi, guess=None) -> np.ndarray:
-        """Reduced mass matrix G^T M G (..., ni, ni) in MuJoCo's independent velocities; see :mod:`.dynamics`."""
+        """Reduced mass matrix G^T M G (..., ni, ni) in Pinocchio's independent velocities; see :mod:`.dynamics`."""
         return dynamics.reduced_mass_matrix(self, qi, guess)
 
     def __repr__(self) -> str:
