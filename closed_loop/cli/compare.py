@@ -63,7 +63,7 @@ def _positive_int(text: str) -> int:
     return value
 
 
-#: the largest --seed (numpy's generators take any non-negative integer; pps3 compare takes the same range)
+#: the largest --seed (numpy's generators take any non-negative integer; a signed 64-bit range, as elsewhere)
 SEED_MAX = 2**63 - 1
 
 
