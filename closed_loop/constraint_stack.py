@@ -53,6 +53,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from closed_loop import projection
 from closed_loop.couplings import Coupling, CouplingSet
 
 
@@ -77,6 +78,7 @@ class ConstraintStack:
         self.model, self.data = model, data
         self._generic_models = pin.StdVec_ConstraintModel()
         select, offset, coupling_at = [], 0, []
+        self._frame_rows: list[int] = []  # first stacked row of each frame anchor (6 rows: log6)
         for item in built:
             if isinstance(item, Coupling):  # a joint-space row, evaluated by the CouplingSet (after the anchors)
                 coupling_at.append(len(select))
@@ -86,6 +88,8 @@ class ConstraintStack:
             size = 0
             for cm in cms:
                 self._generic_models.append(pin.ConstraintModel(cm))
+                if isinstance(cm, pin.FrameAnchorConstraintModel):
+                    self._frame_rows.append(offset + size)
                 size += 6 if isinstance(cm, pin.FrameAnchorConstraintModel) else 3
             select += list(offset + np.asarray(rows, dtype=int))
             offset += size
@@ -109,6 +113,7 @@ class ConstraintStack:
         identity = self.nc == raw and np.array_equal(self._select, np.arange(raw))
         self._all = None if identity else self._select  # None: every stacked row is a closure row, in order
         self._kept = self._all
+        self.position_step = self.position_kept  # the rows of a Gauss-Newton step (see project)
         self.unmasked = self._all is None and self.couplings is None  # only unmasked anchor constraints
         self._empty_jacobian = np.zeros((0, model.nv))
         self._zero_a = np.zeros(model.nv)
@@ -121,12 +126,14 @@ class ConstraintStack:
         rows = np.asarray(rows, dtype=int)
         self._reference_rows, self._basis_cache = None, None
         self.__dict__.pop("position_kept", None)
+        self.__dict__.pop("position_step", None)
         if rows.size == self.nc and np.array_equal(rows, np.arange(self.nc)):
             self._kept = self._all
         else:
             self._kept = self._select[rows]
         if self._kept is None and self.nc:  # the hot path of a mechanism without dropped rows: no selection
             self.position_kept = self._position_unselected
+        self.position_step = self.position_kept
 
     def project(self, rows: np.ndarray) -> None:
         """Keep, at every configuration, the dominant singular subspace of the closure rows (module docstring),
@@ -136,6 +143,15 @@ class ConstraintStack:
         E[rows, np.arange(rows.size)] = 1.0
         self._reference_rows = E
         self.position_kept = self._position_projected
+        self.position_step = self._position_projected_step
+
+    def _position_projected_step(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(U_r^T e, U_r^T J): the projected residual with the frozen-basis Jacobian, for Gauss-Newton steps (they
+        converge to the same U_r^T e = 0, at a rate of the basis's motion, ~1e-5 per step); 2 nv evaluations
+        cheaper than :meth:`position_kept`'s exact one."""
+        e, J = self._evaluate(q, self._all)
+        U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
+        return U.T.dot(e), U.T.dot(J)
 
     @property
     def projected(self) -> bool:
@@ -152,12 +168,46 @@ class ConstraintStack:
         return self._basis_cache[1]
 
     def _position_projected(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        e, J = self._evaluate(q, self._all)
-        U = np.linalg.svd(J, full_matrices=False)[0][:, : self._reference_rows.shape[1]]
-        A, _, Bt = np.linalg.svd(U.T.dot(self._reference_rows))
-        U = U.dot(A.dot(Bt))
+        r"""(U_r^T e, U_r^T J + C): the projected residual and its exact Jacobian (:mod:`.projection`; U_r that of
+        the rows' Jacobian :meth:`_basis_rows`, J the exact :math:`\partial e / \partial q`, :meth:`_exact_jacobian`);
+        leaves ``data`` at ``q``."""
+        e, J = self._basis_rows(q)
+        U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
+        C = projection.basis_rate(self._basis_rows, self._step, q, U, e, self.model.nv)
+        e, J = self._basis_rows(q)  # the data back at q
         self._basis_cache = (q.tobytes(), U)
-        return U.T.dot(e), U.T.dot(J)
+        return U.T.dot(e), U.T.dot(self._exact_jacobian(e, J)) + C
+
+    def _basis_rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(e, J) of every closure row at ``q``: the residual and Pinocchio's Jacobian, whose dominant subspace is
+        the basis U_r of the projection (the set U_r^T e = 0 is the same as with the exact Jacobian's to O(|e|^2),
+        ~1e-14 of the rows)."""
+        return self._evaluate(q, self._all)
+
+    def _exact_jacobian(self, e: np.ndarray, J: np.ndarray) -> np.ndarray:
+        r""":math:`\partial e / \partial q` of every closure row from Pinocchio's Jacobian ``J`` and residual ``e``: a
+        frame anchor's rows :math:`e = \log_6({}^aM_b)` have the Jacobian :math:`J_6` that is the derivative where
+        :math:`e = 0` only, and :math:`\partial e / \partial q = J_{\log_6}(\exp_6 e)^{-1} J_6` (measured against
+        differences of :math:`e` to 8e-14; over-constrained welds keep :math:`|e|` ~ 1e-7, where :math:`J_6` is
+        1.5e-7 off)."""
+        if not self._frame_rows:
+            return J
+        if self._all is None:
+            full_e, full_J = e, J.copy()
+        else:  # masked rows: every row of the anchors, as the data holds them (at the q of e and J)
+            full_e, full_J = np.concatenate(self._position_views), self._jacobian()
+            if self.couplings is not None:  # the couplings' rows after them (their Jacobian is exact already)
+                at = self._select >= self.n_anchor_rows
+                k = self._select[at] - self.n_anchor_rows
+                full_e = np.concatenate((full_e, np.zeros(self.couplings.n)))
+                full_J = np.vstack((full_J, np.zeros((self.couplings.n, full_J.shape[1]))))
+                full_e[self.n_anchor_rows + k], full_J[self.n_anchor_rows + k] = e[at], J[at]
+        for k in self._frame_rows:
+            full_J[k : k + 6] = np.linalg.solve(pin.Jlog6(pin.exp6(full_e[k : k + 6])), full_J[k : k + 6])
+        return full_J if self._all is None else full_J[self._all]
+
+    def _step(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        return pin.integrate(self.model, q, dv)
 
     def _calc(self) -> None:
         model, data = self.model, self.data
@@ -231,13 +281,24 @@ class ConstraintStack:
         if not self.nc:
             return np.zeros(0) if head is None else np.array(head, dtype=float)
         U = self.row_basis(q)  # before the kinematics of (q, v): it evaluates the positions at q
-        parts = self._raw_bias(q, v)
-        if U is not None:
-            b = U.T.dot(np.concatenate(parts)[self._all] if self._all is not None else np.concatenate(parts))
+        if U is not None:  # d2/ds2 U_r^T e along v, the basis's motion included (:mod:`.projection`)
+            b = projection.curvature(projection.projected(self._basis_rows, U), self._step, q, v)
             return b if head is None else np.concatenate((head, b))
+        parts = self._raw_bias(q, v)
         if self._kept is None:
             return np.concatenate(parts if head is None else (head, *parts))
         b = np.concatenate(parts)[self._kept]
+        return b if head is None else np.concatenate((head, b))
+
+    def bias_step(self, q: np.ndarray, v: np.ndarray, head: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`bias`, or, for projected rows, the frozen-basis :math:`U_r^T \\dot J v` (a prediction's: cheaper
+        than the exact term by the basis's motion, ~1e-5 of it)."""
+        if self._reference_rows is None or not self.nc:
+            return self.bias(q, v, head)
+        J = self._evaluate(q, self._all)[1]
+        U = projection.dominant_basis(J, self._reference_rows.shape[1], self._reference_rows)
+        full = np.concatenate(self._raw_bias(q, v))  # every stacked row, the couplings' included
+        b = U.T.dot(full if self._all is None else full[self._all])
         return b if head is None else np.concatenate((head, b))
 
     def residuals(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -1,17 +1,16 @@
 r"""``closed-loop compare MODEL``: every engine of a mechanism on the same workspace samples, every pair compared.
 
-Engines (:mod:`closed_loop.compare`): ``pinocchio`` (closed_loop: RNEA + KKT), ``pinocchio-constraint``
-(Pinocchio's ``constraintDynamics``), ``mujoco`` (the mechanism rebuilt in MuJoCo), ``mujoco-file``
-(an MJCF file loaded by MuJoCo itself), and user models ``--model FILE.py:NAME`` /
-``--model package.module:NAME`` (:mod:`closed_loop.engines.protocol`). The samples: ``--samples`` draws of
+Engines: the built-in ones of the registry (:data:`closed_loop.engines.registry.ENGINES`, whose
+names, summaries and tests of whether an engine applies this command reads), and user models
+``--model FILE.py:NAME`` / ``--model package.module:NAME`` (:mod:`closed_loop.engines.user`). The samples: ``--samples`` draws of
 every independent coordinate uniform in its reference value +- ``--span`` (m or rad, clipped to the
 joint limits), velocities +- ``--velocity``, accelerations +- ``--acceleration``, seeded by ``--seed``;
 samples the loops cannot reach, where they are near-singular, or whose way from the reference nears a
 singular closure are rejected and counted.
 
 Exit status 0 when every pair agrees within ``--tolerance`` (relative, forward dynamics in the force its
-difference amounts to; the closure residual absolute, m or rad; default 1e-9, or 1e-6 for numerically
-over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
+difference amounts to; the closure residual absolute, m or rad; default 1e-9 for every model), 1 when a
+pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
 
@@ -30,15 +29,16 @@ import os
 import numpy as np
 
 from closed_loop.cli.arguments import add_model_arguments
+from closed_loop.engines.registry import ENGINES
 from closed_loop.io.atomic import check_output, open_output, write_text
+from closed_loop.compare.judged import not_compared_lines
 from closed_loop.io.cli import Fraction
 from closed_loop.io.roles import input_argument, output_argument
 
 HELP = "every engine on the same workspace samples, every pair compared (exit 1 if a pair disagrees)"
 DESCRIPTION = (
-    "Every engine that applies (pinocchio: closed_loop's RNEA + KKT; pinocchio-constraint: Pinocchio's "
-    "constraintDynamics; mujoco: the mechanism rebuilt in MuJoCo; mujoco-file: an MJCF file loaded by MuJoCo "
-    "itself) and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
+    f"Every engine that applies ({'; '.join(f'{n}: {e.summary}' for n, e in ENGINES.items())}) "
+    "and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
     "coordinate uniform in its reference value +- SPAN (m or rad, clipped to the joint limits), velocities "
     "+- V, accelerations +- A (a ball inside a loop moves mostly along its free directions); unreachable or "
     "near-singular samples, samples whose way from the reference nears a singular closure, and samples an "
@@ -95,11 +95,12 @@ def add_parser(sub) -> None:
     p = sub.add_parser("compare", help=HELP, description=DESCRIPTION)
     add_model_arguments(p)
     p.add_argument("--engines", metavar="E,E...",
-                   help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file "
+                   help=f"built-in engines, comma-separated: {', '.join(ENGINES)} "
                         "(default: every one that applies to MODEL; 'none' for user models only)")
     input_argument(p, "--model", dest="user_models", path=user_model_file, action="append", default=[], metavar="SPEC",
-                   help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() returns an object "
-                        "with inverse_dynamics(q, dq, ddq) and optionally forward_dynamics(q, dq, tau), mass_matrix(q)")
+                   help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() or NAME(mech) "
+                        "returns an object with inverse_dynamics(q, dq, ddq) and optionally "
+                        "forward_dynamics(q, dq, tau), mass_matrix(q)")
     p.add_argument("--samples", type=_positive_int, default=100, metavar="N", help="samples to draw (default 100, at most 1e6)")
     p.add_argument("--seed", type=_seed, default=0, metavar="S", help=f"random seed, 0..{SEED_MAX} (default 0)")
     p.add_argument("--span", type=_bounded("--span", 0.0, 10.0), default=0.3, metavar="M_OR_RAD",
@@ -110,7 +111,7 @@ def add_parser(sub) -> None:
                    help="half-width of the acceleration draw, m/s^2 or rad/s^2 (default 5)")
     p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
                    help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
-                        "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
+                        "for every model)")
     output_argument(p, "-o", "--output", "--out", dest="output", metavar="FILE.json",
                     help="write the result as JSON ('-': only the JSON, to standard output)")
     output_argument(p, "--errors", metavar="FILE.csv",
@@ -158,28 +159,32 @@ def summary(result: dict) -> str:
         lines.append(f"{pair['error']}: {'passes' if pair['passes'] else 'FAILS'}"
                      + "".join(f" ({b})" for b in sorted(bounds)))
         for key, st in pair["quantities"].items():
-            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")
+            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")  # the judged figure
             text = "not finite" if measure is None else f"{measure:.2e}"
             unit = "relative" if st["judged"] != "absolute" else st["unit"]
             force = st.get("force_equivalent")
             if force is not None:  # judged in force: say so, with the acceleration error beside it
-                f = force["relative"]
-                text = f"{'not finite' if f is None else f'{f:.2e}'} relative in force"
-                unit = (f"(accelerations {'not finite' if measure is None else f'{measure:.2e}'} relative, "
-                        f"cond M~ up to {force['mass_matrix_condition_max']:.1e})")
+                text += " relative in force"
+                acc = st.get("acceleration_relative")
+                acc_text = ("accelerations zero to rounding, no relative figure" if st.get("accelerations_zero_to_rounding")
+                            else f"accelerations {'not finite' if acc is None else f'{acc:.2e}'} relative")
+                unit = f"({acc_text}, cond M~ up to {force['mass_matrix_condition_max']:.1e})"
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
+        lines += not_compared_lines(pair)
+    odd = result.get("odd_one_out")
     left_out = sorted(result["skipped_engines"])
     without = f" (without {', '.join(left_out)}: left out, see above)" if left_out else ""
-    lines.append(("passes" if result["passes"] else "FAILS: a pair disagrees beyond the tolerance") + without)
+    lines.append(("passes" if result["passes"] else
+                  f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}") + without)
     return "\n".join(lines) + "\n"
 
 
 def run(args) -> int:
     """The ``compare`` command (see the module docstring)."""
     import closed_loop
-    from closed_loop.compare import build_engines, cross_check, default_tolerance, harness, load_for_comparison, sample
+    from closed_loop.compare import build_engines, default_tolerance, evaluate_pairs, load_for_comparison, sample
     from closed_loop.cli.commands import load, stage
 
     if args.samples > 1_000_000:
@@ -200,13 +205,11 @@ def run(args) -> int:
 
     def work(progress):
         engines, skipped = build_engines(mech, args.model, _engine_names(args.engines), args.user_models)
-        result = cross_check(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
-                             tolerance, jobs, progress, skipped, keep_values=args.errors is not None)
-        if args.errors is None:
-            return result, None
-        values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
-        return result, harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
-                                                 kept, mech.independent_q_names)
+        checked = evaluate_pairs(mech, engines, samples, args.seed, args.span, args.velocity, args.acceleration,
+                                 tolerance, jobs, progress, skipped)
+        errors = None if args.errors is None else checked.errors_table(mech.independent_q_names,
+                                                                        mech.independent_coordinates)
+        return dict(checked.result), errors
 
     if args.user_models:  # their code runs in a child process: only one that finished gives the verdict
         from closed_loop.engines.fence import run_apart

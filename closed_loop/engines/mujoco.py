@@ -23,6 +23,12 @@ r"""The two MuJoCo engines behind :class:`~closed_loop.engines.protocol.Engine`.
   Assembly: the shared Gauss-Newton (:mod:`closed_loop.solve`) on ``efc_pos`` over the dependent dofs
   (least-squares steps, ``mj_integratePos``), continued from MuJoCo's own reference (the file's first
   keyframe, else ``qpos0``, assembled) by the shared continuation.
+
+  Numerically over-constrained closures (a CAD model): Gauss-Newton on the projection :math:`U_r^T e` of the
+  rows, so the assembly lands on :math:`F = U_r^T e = 0`, and the motion from the exact rows of :math:`F`,
+  :math:`J_F` and :math:`d^2/ds^2 F(q \oplus s v)` by differences of :math:`F` in Pinocchio's coordinates
+  (:mod:`closed_loop.projection`): a weld's ``efc_J`` is the derivative of MuJoCo's quaternion error only
+  where it vanishes, and in world axes the basis turns with the links.
 """
 
 from __future__ import annotations
@@ -32,10 +38,12 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.engines.protocol import ALL, EngineError, body_placements
-from closed_loop.mujoco import CoordinateMap, build
+from closed_loop import projection
+from closed_loop.engines.placements import body_placements, positions_layout
+from closed_loop.engines.protocol import ALL, EngineError, largest_residual
+from closed_loop.mujoco import CoordinateMap, MujocoAssemblyError, build
+from closed_loop.structure import over_constraint
 from closed_loop.mujoco.kinematics import dof_distance
-from closed_loop.engines.pinocchio import positions_layout
 from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
 
 
@@ -73,8 +81,12 @@ class MujocoEngine:
         return body_placements(self.mech.physics.model, mm.map.q_from_mujoco(qpos), self._dep_index)
 
     def closure_residual(self, q):
-        mm = self.mm
-        return self._each(len(q), (), lambda s: abs(mm.closure_terms(mm.assemble_independent(q[s])[0])[0]).max(initial=0.0))
+        mm, blocks, row = self.mm, [], 0
+        for weld in mm._weld:  # a connect's 3 rows, a weld's 3 linear and 3 angular ones (world axes)
+            blocks += [np.arange(row, row + 3)] + ([np.arange(row + 3, row + 6)] if weld else [])
+            row += 6 if weld else 3
+        return self._each(len(q), (), lambda s: largest_residual(mm.closure_terms(mm.assemble_independent(q[s])[0])[0],
+                                                                 blocks))
 
 
 def _load_file(path, spins: bool = False) -> tuple[mujoco.MjModel, str | None]:
@@ -108,7 +120,7 @@ class MujocoFileEngine:
     name = "mujoco-file"
     capabilities = ALL
 
-    def __init__(self, path: str, mech, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
+    def __init__(self, mech, path: str, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
         self.m, self.note = _load_file(path, bool(getattr(mech, "spin_rods", ())))
         self.d = mujoco.MjData(self.m)
         self.pin_model = mech.physics.model
@@ -121,13 +133,18 @@ class MujocoFileEngine:
         self.rtol = mech.numerics.rank_rtol if rtol is None else rtol
         self.tolerance = min(1e-14, mech.numerics.tolerance) if tolerance is None else tolerance
         self.iterations, self.redundant_tolerance = iterations, mech.numerics.redundant_tolerance
+        self.rank = mech.split.rank
+        self.over_constrained = over_constraint(mech.singular_values, mech.split.rank) > 0.0
         self._dep_index = positions_layout(mech)[1]
         self._S = np.zeros((self.ni, self.nv))
         self._S[np.arange(self.ni), self.ind_v] = 1.0
         self._assembled: dict[bytes, np.ndarray] = {}
         self._row_scales: dict[bytes, np.ndarray] = {}
         qpos0 = self.m.key_qpos[0].copy() if self.m.nkey else self.m.qpos0.copy()
-        self.q_reference = self._newton(qpos0, self.map.q_from_mujoco(qpos0)[self.ind_q], "the reference")
+        try:
+            self.q_reference = self._newton(qpos0, self.map.q_from_mujoco(qpos0)[self.ind_q], "the reference")
+        except MujocoAssemblyError as exc:  # no reference: the engine cannot be built for this model
+            raise EngineError(str(exc)) from None
         self.qi_reference = self.map.q_from_mujoco(self.q_reference)[self.ind_q]
 
     # ------------------------------------------------------------ MuJoCo kinematics
@@ -154,6 +171,15 @@ class MujocoFileEngine:
         mujoco.mj_fwdPosition(self.m, self.d)
         return self._equality_rows()
 
+    def _kept(self, qpos):
+        """(e, J) of the rows a Gauss-Newton step closes: all of them, or, for numerically over-constrained closures,
+        their projection U_r^T e, U_r^T J, so that the assembly lands on U_r^T e = 0 (:mod:`closed_loop.projection`)."""
+        e, J = self._position(qpos)
+        if not self.over_constrained:
+            return e, J
+        U = projection.dominant_basis(J, self.rank)
+        return U.T @ e, U.T @ J
+
     def _with_independent(self, qpos, qi):
         q = self.map.q_from_mujoco(qpos)
         q[self.ind_q] = qi
@@ -173,12 +199,14 @@ class MujocoFileEngine:
             mujoco.mj_integratePos(self.m, out, dv, 1.0)
             return out
 
-        return gauss_newton(self._with_independent(qpos, qi), self._position, advance, self.dep_dof,
+        return gauss_newton(self._with_independent(qpos, qi), self._kept, advance, self.dep_dof,
                             self.tolerance, self.iterations, polish=polish, stall=self.redundant_tolerance).x
 
     @staticmethod
-    def _failure(what, exc: NotClosed) -> EngineError:
-        return EngineError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {exc.residual:.3g} m or rad)")
+    def _failure(what, exc: NotClosed) -> MujocoAssemblyError:
+        """The assembly error of a failed assembly (:class:`closed_loop.AssemblyError`, as every engine's)."""
+        return MujocoAssemblyError(f"mujoco-file: MuJoCo cannot close the loops at {what} "
+                                   f"(residual {exc.residual:.3g} m or rad)", residual=exc.residual)
 
     def assemble(self, qi: np.ndarray) -> np.ndarray:
         """Assembled qpos at independent coordinates ``qi`` (ni_q,), continued from the reference (the last
@@ -265,12 +293,38 @@ class MujocoFileEngine:
 
     def _state(self, qi, dqi):
         q = self.map.q_from_mujoco(self.assemble(qi))
+        if self.over_constrained:
+            return self._exact_state(q, dqi)
         e, J = self._position(self.map.q_to_mujoco(q))
         G, _ = self._reduction(J @ self.map.velocity_matrix(q), np.zeros(J.shape[0]))
         v = G @ dqi
         M, h, J, Jdv = self._terms(q, v)
         G, a0 = self._reduction(J, Jdv)
         return M, h, G, a0
+
+    def _exact_state(self, q, dqi):
+        r"""(M, h, G, a0) of numerically over-constrained closures: on :math:`F = U_r^T e = 0` (MuJoCo's equality rows,
+        basis aligned), :math:`J_F` and :math:`d^2/ds^2 F(q \oplus s v)` by differences in Pinocchio's coordinates
+        (:func:`closed_loop.projection.rate`, :func:`~closed_loop.projection.curvature`): MuJoCo's weld rows are
+        the derivative of its quaternion error only where it vanishes, and the basis turns with the links."""
+        e, J = self._position(self.map.q_to_mujoco(q))
+        U = projection.dominant_basis(J, self.rank)
+
+        def rows(x):
+            return self._position(self.map.q_to_mujoco(x))
+
+        def step(x, dv):
+            return pin.integrate(self.pin_model, x, dv)
+
+        F = projection.projected(rows, U)
+        JF = projection.rate(F, step, q, self.nv)
+        K = np.vstack([self._S, JF])  # G: J_F G = 0, S_i G = I (Pinocchio's velocities)
+        G = np.linalg.solve(K, np.eye(self.nv)[:, : self.ni])
+        v = G @ dqi
+        b = projection.curvature(F, step, q, v)
+        M, h, _, _ = self._terms(q, v)
+        a0 = np.linalg.lstsq(np.vstack([JF, self._S]), np.r_[-b, np.zeros(self.ni)], rcond=None)[0]
+        return M, h, G, a0 - G @ a0[self.ind_v]
 
     def inverse_dynamics(self, q, dq, ddq):
         out = np.empty((len(q), self.ni))
@@ -300,4 +354,13 @@ class MujocoFileEngine:
         return body_placements(self.pin_model, qs, self._dep_index)
 
     def closure_residual(self, q):
-        return np.array([abs(self._position(self.assemble(x))[0]).max(initial=0.0) for x in q])
+        out = np.empty(len(q))
+        for k, x in enumerate(q):
+            e, _ = self._position(self.assemble(x))
+            ids = self.d.efc_id[: self.d.nefc][self.d.efc_type[: self.d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
+            blocks = []  # per equality: its first 3 rows (linear), then a weld's 3 angular ones
+            for eq in np.unique(ids):
+                at = np.flatnonzero(ids == eq)
+                blocks += [at[:3], at[3:]]
+            out[k] = largest_residual(e, blocks)
+        return out

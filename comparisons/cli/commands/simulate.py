@@ -26,6 +26,7 @@ from comparisons.cli.common import (
 from comparisons.cli.csvio import CsvWriter, open_output
 from comparisons.cli.force_table import WINDOW_ROWS, StreamedForces
 from comparisons.cli.units import bounded
+from closed_loop import operation
 from pps3_pin.engines.registry import get_model
 from pps3_pin.engines.simulation import Simulator, simulate, start_state, step_count, steps
 from pps3_pin.errors import InputError, WorkspaceError
@@ -70,8 +71,8 @@ def _native(simulator, x0, forces, t0: float, t1: float, h: float, chunk: int = 
     workspace the steps before it are yielded, then the error is raised."""
     try:
         pieces = None
-        if simulator.model.capabilities.native_pieces:
-            pieces = simulator.model.native_pieces(x0[:3], x0[3:], forces, t0, t1, h, chunk)
+        if "native_pieces" in simulator.model.capabilities:
+            pieces = operation(simulator.model, "native_pieces")(x0[:3], x0[3:], forces, t0, t1, h, chunk)
         if pieces is None:
             yield simulate(simulator, x0[:3], x0[3:], forces, t0, t1, h)
         else:
@@ -101,15 +102,15 @@ def _run(args: argparse.Namespace, params, start, table: StreamedForces) -> int:
     n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
     offers = simulator.model.capabilities
-    native = offers.native_pieces or (offers.native_simulation and n <= NATIVE_MAX_STEPS)
+    native = "native_pieces" in offers or ("native_simulation" in offers and n <= NATIVE_MAX_STEPS)
     if offers.native_only and not native:
         raise InputError(f"--model {args.model} runs at most {NATIVE_MAX_STEPS:.0e} steps (its simulator's state "
                          f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
     # the closed form's C loop and the Python loop take the table piece by piece; a one-piece native run whole
-    forces = table if offers.native_pieces or not native else table.whole()
+    forces = table if "native_pieces" in offers or not native else table.whole()
     # a piece of the C loop holds the force rows its time spans: fewer steps a piece where a step spans many rows
     chunk = max(1, min(CHUNK_STEPS, WINDOW_ROWS * n // table.rows))
-    if native and not offers.native_pieces:  # one piece, no fraction before its end: say what runs
+    if native and "native_pieces" not in offers:  # one piece, no fraction before its end: say what runs
         progress.stage(f"forward simulation, {args.model} model: {n} steps in one run")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
