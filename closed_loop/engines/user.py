@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from closed_loop.engines.fence import call, real_array
 from closed_loop.engines.protocol import QUANTITY_METHODS, Capabilities, UserModelError, operation
 
 #: the operations read from a user's object that declares none
@@ -77,13 +78,9 @@ class UserEngine:
 
     def _call(self, method: str, shape: tuple[int, ...], *args: np.ndarray) -> np.ndarray:
         operation(self, method)  # an operation the object does not offer: the protocol's one rule
-        try:
-            out = getattr(self._obj, method)(*(np.array(a, dtype=float) for a in args))
-            arr = np.asarray(out, dtype=float)
-        except Exception as exc:  # the user's code: any failure is reported in one line naming it
-            text = str(exc).splitlines()[0] if str(exc) else ""
-            raise UserModelError(f"user model {self.name}: {method} raised {type(exc).__name__}"
-                                 + (f": {text}" if text else "")) from None
+        inputs = [np.array(a, dtype=float) for a in args]  # behind the fence: exits, prints, answers not real
+        out = call(self.name, method, lambda: getattr(self._obj, method)(*inputs), error=UserModelError)
+        arr = real_array(self.name, method, out, error=UserModelError)
         if arr.shape != shape:
             raise UserModelError(f"user model {self.name}: {method} returned shape {arr.shape}, expected {shape}")
         if not np.isfinite(arr).all():
@@ -106,10 +103,6 @@ class UserEngine:
         return self._call("closure_residual", (len(q),), q)
 
 
-def _first_line(exc: Exception) -> str:
-    return str(exc).splitlines()[0] if str(exc) else ""
-
-
 def load_user_model(spec: str, mech, path=None) -> UserEngine:
     """The user model ``FILE.py:NAME`` or ``package.module:NAME`` for the mechanism ``mech`` (loaded from
     ``path``): ``NAME`` called as :func:`make` says, its object wrapped as a :class:`UserEngine`.
@@ -120,32 +113,31 @@ def load_user_model(spec: str, mech, path=None) -> UserEngine:
     if not colon or not where or not name.isidentifier():
         raise UserModelError(f"user model {spec}: write it as FILE.py:NAME or package.module:NAME")
     is_file = where.endswith(".py") or os.sep in where or "/" in where
-    if is_file and not os.path.isfile(where):
-        raise UserModelError(f"user model {spec}: file '{where}' does not exist")
+    if is_file and not os.path.isfile(where):  # checked before it is opened: a FIFO would block the import
+        what = "is not a regular file (a FIFO, a folder?)" if os.path.exists(where) else "does not exist"
+        raise UserModelError(f"user model {spec}: file '{where}' {what}")
     # as `python FILE.py` does, the file's folder is first on the import path while it loads (its import and the
-    # call of NAME), so that it can import a helper module beside it
+    # call of NAME), so that it can import a helper module beside it; every call behind the fence
     with _import_path(os.path.dirname(os.path.abspath(where)) if is_file else None):
-        try:
-            if is_file:
-                module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
-                loader_spec = importlib.util.spec_from_file_location(module_name, where)
-                module = importlib.util.module_from_spec(loader_spec)
-                sys.modules[module_name] = module
-                loader_spec.loader.exec_module(module)
-            else:
-                module = importlib.import_module(where)
-        except Exception as exc:  # the user's module: any failure is reported in one line naming it
-            raise UserModelError(f"user model {spec}: importing '{where}' raised {type(exc).__name__}: "
-                                 f"{_first_line(exc)}".rstrip(": ")) from None
-        factory = getattr(module, name, None)
+        if is_file:
+            module = call(spec, f"importing '{where}'", _import_file, where, error=UserModelError)
+        else:
+            module = call(spec, f"importing '{where}'", importlib.import_module, where, error=UserModelError)
+        factory = call(spec, f"reading {name}", getattr, module, name, None, error=UserModelError)
         if not callable(factory):
             raise UserModelError(f"user model {spec}: '{where}' has no callable {name}")
-        try:
-            obj = make(factory, mech, path)
-        except Exception as exc:
-            raise UserModelError(f"user model {spec}: {name}() raised {type(exc).__name__}: "
-                                 f"{_first_line(exc)}".rstrip(": ")) from None
-    return UserEngine(obj, spec, mech)
+        obj = call(spec, f"{name}()", make, factory, mech, path, error=UserModelError)
+    return call(spec, f"probing {name}()'s methods", UserEngine, obj, spec, mech, error=UserModelError)
+
+
+def _import_file(where: str):
+    """The module of the Python file ``where``."""
+    module_name = "closed_loop_user_model_" + str(abs(hash(os.path.abspath(where))))
+    loader_spec = importlib.util.spec_from_file_location(module_name, where)
+    module = importlib.util.module_from_spec(loader_spec)
+    sys.modules[module_name] = module
+    loader_spec.loader.exec_module(module)
+    return module
 
 
 @contextlib.contextmanager

@@ -15,6 +15,8 @@ policy, so that every command line of the project keeps the same contract:
   closed stdin only when the command reads ``-`` (:mod:`closed_loop.io.csvstream`); the
   closed descriptors are filled with ``/dev/null`` so that no file the command opens lands on
   0, 1 or 2;
+* no output is one of the run's inputs or another of its outputs (:func:`closed_loop.io.roles.check_files`,
+  on the files each command declares), checked before the command does any work;
 * a reader of standard output that stops early (``| head``) ends the command quietly with
   status 141 (:data:`EXIT_BROKEN_PIPE`, as SIGPIPE would);
 * no library warning, floating-point warning or log record reaches the user; with ``quiet``
@@ -39,6 +41,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 from closed_loop.io.errors import CliIOError, describe
+from closed_loop.io.roles import check_files
 from closed_loop.io.temporaries import hold, holding, remove_temporaries, signals_held
 
 EXIT_BAD_INPUT = 2
@@ -178,6 +181,15 @@ def _say(line: str) -> None:
         sys.stderr.flush()
 
 
+#: the descriptor of the real standard error while fd 2 is silenced (:func:`_quiet_fd2`)
+_REAL_STDERR: list[int] = []
+
+
+def real_stderr_fd() -> int:
+    """The file descriptor of the real standard error: 2, or the saved one while a quiet command runs."""
+    return _REAL_STDERR[-1] if _REAL_STDERR else 2
+
+
 @contextlib.contextmanager
 def _quiet_fd2(prefix: str) -> Iterator[Callable[[str], None]]:
     """File descriptor 2 (C and C++ writes included) to /dev/null; yield a writer of ``PREFIX: text`` lines
@@ -193,9 +205,11 @@ def _quiet_fd2(prefix: str) -> Iterator[Callable[[str], None]]:
         with contextlib.suppress(OSError):
             os.write(saved, f"{prefix}: {text}\n".encode())
 
+    _REAL_STDERR.append(saved)
     try:
         yield tell
     finally:
+        _REAL_STDERR.pop()
         with signals_held():
             with contextlib.suppress(OSError, ValueError, AttributeError):
                 sys.stderr.flush()
@@ -216,6 +230,9 @@ class CommandLine:
         Exception classes whose message is the one error line (status 2).
     quiet:
         Silence file descriptor 2 while the command runs (progress through ``args.tell``).
+    heartbeat_s:
+        The longest silence of a command once it named what it is doing (``args.stage(text)``), s; a
+        :class:`Heartbeat` line fills it (None: no heartbeat).
     memory_hint:
         Words after "out of memory" (what to ask for instead).
     on_start, on_error, on_end:
@@ -226,6 +243,7 @@ class CommandLine:
     parser: Callable[[], argparse.ArgumentParser]
     bad_input: tuple[type[BaseException], ...]
     quiet: bool = False
+    heartbeat_s: float | None = None
     memory_hint: str = ""
     on_start: Callable[[str], None] = lambda command: None
     on_error: Callable[[], None] = lambda: None
@@ -263,6 +281,7 @@ class CommandLine:
     def _run(self, args: argparse.Namespace, prefix: str) -> int:
         self.on_start(args.command)
         try:
+            check_files(args)  # one rule for every command: no output onto an input or onto another output
             with contextlib.ExitStack() as stack:
                 stack.enter_context(warnings.catch_warnings())
                 warnings.simplefilter("ignore")
@@ -270,15 +289,25 @@ class CommandLine:
                 if numpy is not None:
                     stack.enter_context(numpy.errstate(all="ignore"))  # results are checked for finiteness
                 if self.quiet:
-                    args.tell = stack.enter_context(_quiet_fd2(prefix))
+                    tell = stack.enter_context(_quiet_fd2(prefix))
                 else:
-                    args.tell = lambda text: _say(f"{prefix}: {text}")
+                    tell = lambda text: _say(f"{prefix}: {text}")  # noqa: E731
+                if self.heartbeat_s:
+                    beat = stack.enter_context(Heartbeat(tell, self.heartbeat_s))
+                    args.tell, args.stage = beat.tell, beat.stage
+                else:
+                    args.tell, args.stage = tell, lambda text: None
                 status = int(args._run(args) or 0)
                 sys.stdout.flush()
             self.on_end()
             return status
         except self.bad_input as exc:
             error = str(exc).replace("\n", " ")
+            status = getattr(exc, "exit_status", EXIT_BAD_INPUT)  # 130: user code that raised KeyboardInterrupt
+            if status != EXIT_BAD_INPUT:
+                self.on_error()
+                _say(f"{prefix}: error: {error}")
+                return status
         except CliIOError as exc:
             error = str(exc).replace("\n", " ")
         except OSError as exc:  # standard output on a full disk or a closed pipe; a file a library opened
@@ -295,6 +324,51 @@ class CommandLine:
         self.on_error()
         _say(f"{prefix}: error: {error}")
         return EXIT_BAD_INPUT
+
+
+class Heartbeat:
+    """Lines through ``tell``, and a watcher thread that fills any silence longer than ``every_s`` s with
+    ``STAGE (still running, 12 s)`` once the command said what it is doing (:meth:`stage`), so that no long
+    step (loading a large model, a MuJoCo run, a slow user model) is silent. The silence is counted from the
+    last line (or the start): a command shorter than ``every_s`` s prints nothing more."""
+
+    def __init__(self, tell: Callable[[str], None], every_s: float = 5.0):
+        self._tell, self.every_s = tell, every_s
+        self._lock = threading.Lock()
+        self._text: str | None = None
+        self._since = self._last = time.monotonic()
+        self._stopped = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def tell(self, text: str) -> None:
+        """One line now."""
+        with self._lock:
+            self._tell(text)
+            self._last = time.monotonic()
+
+    def stage(self, text: str | None) -> None:
+        """The command now does ``text`` (None: nothing worth a heartbeat, e.g. serving until Ctrl-C)."""
+        with self._lock:
+            self._text, self._since = text, time.monotonic()  # the silence is counted from the last line
+        if self._thread is None and text is not None:
+            self._thread = threading.Thread(target=self._watch, name="progress heartbeat", daemon=True)
+            self._thread.start()
+
+    def _watch(self) -> None:
+        while not self._stopped.wait(min(0.25, self.every_s / 4)):
+            with self._lock:
+                now = time.monotonic()
+                if self._text is not None and now - self._last >= self.every_s:
+                    self._tell(f"{self._text} (still running, {now - self._since:.0f} s)")
+                    self._last = now
+
+    def __enter__(self) -> Heartbeat:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stopped.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
 
 
 class Fraction:

@@ -55,6 +55,7 @@ import pinocchio as pin
 
 from closed_loop.closures import FrameClosure, PointClosure
 from closed_loop.errors import FreeJointError, MechanismError
+from closed_loop.loaders.files import model_files
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.loaders.mjcf_couplings import equality_coupling, read_tendons, tendon_actuator_joint
 from closed_loop.mujoco.coordinates import body_name, joint_name
@@ -109,6 +110,7 @@ def compile_with_spins(path: str | Path, spin_rods: bool = False) -> tuple[mujoc
 
 
 def _compile(path: Path, spin_rods: bool) -> tuple[mujoco.MjModel, list[str]]:
+    model_files(path)  # the file and its <include> tree are regular files (a FIFO would block MuJoCo's parser)
     try:
         path.read_bytes().decode("utf-8")
     except OSError as exc:
