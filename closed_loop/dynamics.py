@@ -58,7 +58,7 @@ METHODS = ("kkt", "tangent")
 SOLVERS = ("auto", "reduced")
 
 
-def inverse_dynamics(
+def inverse_dynamics_independent(
     mech: Mechanism,
     qi: np.ndarray,
     dqi: np.ndarray,
@@ -134,7 +134,7 @@ def applied_forces(mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndar
     return tau
 
 
-def forward_dynamics(
+def forward_dynamics_tree(
     mech: Mechanism, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""Accelerations ``a`` (..., nv) and multipliers ``lambda`` (..., nc) for actuator forces ``tau_a`` (..., na).
@@ -156,11 +156,11 @@ def forward_dynamics(
     return a_out.reshape(lead + (mech.split.nv,)), _multipliers(mech, lam_out, bases).reshape(lead + (mech.split.nc,))
 
 
-def independent_forward_dynamics(
+def forward_dynamics_independent(
     mech: Mechanism, qi: np.ndarray, dqi: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None,
     solver: str = "auto",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`forward_dynamics` from the independent state: assemble ``qi`` (..., ni_q) (``guess`` as in
+    """:func:`forward_dynamics_tree` from the independent state: assemble ``qi`` (..., ni_q) (``guess`` as in
     :mod:`.assembly`), ``v = G dqi``, then accelerations (..., nv) and multipliers (..., nc) under ``tau_a`` (..., na).
 
     ``solver``: ``"auto"`` (``constraintDynamics`` when every row is kept unmasked, else the reduced solve)
@@ -211,7 +211,7 @@ def _mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     return np.triu(M) + np.triu(M, 1).T
 
 
-def reduced_mass_matrix(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+def mass_matrix_independent(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
     """Mass matrix in independent coordinates :math:`G^T M(q) G` (..., ni, ni) at independent coordinates ``qi``."""
     qi_f, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
     out = np.empty((qi_f.shape[0], mech.split.ni, mech.split.ni))

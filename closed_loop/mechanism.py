@@ -17,10 +17,11 @@ viscous damping :math:`\tau_d = -d\,v` per joint. The operations live in
 :mod:`.assembly`, :mod:`.tangent`, :mod:`.dynamics` and :mod:`.residuals`; this
 class validates the declaration, builds the three frozen records they read (:mod:`.records`:
 the tree with its kernels and forces, the split decided at the reference, the numerics)
-and exposes the operations as methods: in
-*independent* coordinates (``*_independent``, any mechanism) and in *actuated*
-coordinates (when every independent coordinate is actuated; otherwise a
-:class:`~closed_loop.errors.FreeJointError` names the free joints).
+and exposes the operations as methods on one grid: ``<op>`` in *actuated* coordinates
+(when every independent coordinate is actuated; otherwise a
+:class:`~closed_loop.errors.FreeJointError` names the free joints), ``<op>_independent`` in
+*independent* coordinates (any mechanism), ``<op>_tree`` from the tree state ``(q, v)``, for
+``<op>`` in ``assemble``, ``complete``, ``inverse_dynamics``, ``forward_dynamics``, ``mass_matrix``.
 """
 
 from __future__ import annotations
@@ -228,35 +229,41 @@ class ClosedLoopMechanism:
 
     def inverse_dynamics_independent(self, qi, dqi, ddqi, method: str = "kkt", guess=None):
         """Generalized forces (..., ni) on the independent coordinates and multipliers (..., nc)."""
-        return dynamics.inverse_dynamics(self, qi, dqi, ddqi, method, guess)
+        return dynamics.inverse_dynamics_independent(self, qi, dqi, ddqi, method, guess)
 
     def inverse_dynamics(
         self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, method: str = "kkt", guess: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Actuator forces (..., na) and closure multipliers (..., nc). See :mod:`.dynamics`."""
         self._actuated_only("inverse dynamics")
-        return dynamics.inverse_dynamics(self, qa, dqa, ddqa, method, guess)
-
-    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Accelerations (..., nv) and closure multipliers (..., nc) under actuator forces (..., na)."""
-        return dynamics.forward_dynamics(self, q, v, tau_a)
+        return dynamics.inverse_dynamics_independent(self, qa, dqa, ddqa, method, guess)
 
     def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None):
         """Accelerations (..., nv) and multipliers (..., nc) from independent positions (..., ni_q) and
         velocities (..., ni) under actuator forces (..., na). See :mod:`.dynamics`."""
-        return dynamics.independent_forward_dynamics(self, qi, dqi, tau_a, guess)
+        return dynamics.forward_dynamics_independent(self, qi, dqi, tau_a, guess)
 
-    def actuated_forward_dynamics(
+    def forward_dynamics(
         self, qa: np.ndarray, dqa: np.ndarray, tau_a: np.ndarray, guess: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Accelerations (..., nv) and multipliers (..., nc) from actuated positions, velocities and
         actuator forces (..., na): assembly, v = G dqa, forward dynamics. See :mod:`.dynamics`."""
         self._actuated_only("forward dynamics")
-        return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess)
+        return dynamics.forward_dynamics_independent(self, qa, dqa, tau_a, guess)
 
-    def mass_matrix(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """Mass matrix in independent (= actuated, if no joint is free) coordinates, G^T M G (..., ni, ni)."""
-        return dynamics.reduced_mass_matrix(self, qi, guess)
+    def forward_dynamics_tree(self, q: np.ndarray, v: np.ndarray, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Accelerations (..., nv) and closure multipliers (..., nc) at an assembled tree state ``q`` (..., nq),
+        tangent ``v`` (..., nv), under actuator forces (..., na)."""
+        return dynamics.forward_dynamics_tree(self, q, v, tau_a)
+
+    def mass_matrix_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Mass matrix in independent coordinates, G^T M G (..., ni, ni), at independent positions (..., ni_q)."""
+        return dynamics.mass_matrix_independent(self, qi, guess)
+
+    def mass_matrix(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Mass matrix in actuated coordinates, G^T M G (..., na, na), at actuated positions (..., na)."""
+        self._actuated_only("mass matrix")
+        return dynamics.mass_matrix_independent(self, qa, guess)
 
     def residuals(
         self, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None

@@ -198,7 +198,7 @@ class Simulation:
         return s
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        return self.mech.forward_dynamics(q, v, self.forces(t))[0][self.mech.split.ind_v]
+        return self.mech.forward_dynamics_tree(q, v, self.forces(t))[0][self.mech.split.ind_v]
 
     def step(self, x: State, t1: float) -> State:
         """The state at ``t1`` after one RK4 step from ``x`` (module docstring)."""

@@ -219,10 +219,11 @@ def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
     """The rows of MuJoCo's soft-constraint replay at the hardened settings, as one block."""
     from closed_loop import mujoco as clm
     from closed_loop import simulate as sim
+    from closed_loop.mujoco import kinematics
     from closed_loop.mujoco import simulate as mjsim
 
     mm = clm.build(mech, clm.HARDENED)
-    qpos0, qvel0, _ = mm.complete_independent(qi0, dqi0)
+    qpos0, qvel0, _ = kinematics.complete(mm, qi0, dqi0)  # MuJoCo's coordinates
     rep = mjsim.replay(mm, t, tau, qpos0, qvel0, float(np.diff(grid).max()), grid=grid)
     out, T = np.empty((rep.t.size, 1 + mech.split.ind_q.size + mech.split.ni + 2)), np.empty(rep.t.size)
     for k, (qpos, qvel) in enumerate(zip(rep.qpos, rep.qvel)):

@@ -34,6 +34,7 @@ import pinocchio as pin
 
 from closed_loop.engines.protocol import ALL, EngineError, body_placements
 from closed_loop.mujoco import CoordinateMap, build
+from closed_loop.mujoco import kinematics
 from closed_loop.mujoco.kinematics import dof_distance
 from closed_loop.engines.pinocchio import positions_layout
 from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
@@ -65,16 +66,16 @@ class MujocoEngine:
 
     def mass_matrix(self, q):
         mm = self.mm
-        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix(q[s])[0])
+        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix_independent(q[s])[0])
 
     def dependent_positions(self, q):
         mm = self.mm
-        qpos = self._each(len(q), (mm.nq,), lambda s: mm.assemble_independent(q[s])[0])
-        return body_placements(self.mech.physics.model, mm.map.q_from_mujoco(qpos), self._dep_index)
+        q_pin = self._each(len(q), (self.mech.split.nq,), lambda s: mm.assemble_independent(q[s])[0])
+        return body_placements(self.mech.physics.model, q_pin, self._dep_index)
 
     def closure_residual(self, q):
         mm = self.mm
-        return self._each(len(q), (), lambda s: abs(mm.closure_terms(mm.assemble_independent(q[s])[0])[0]).max(initial=0.0))
+        return self._each(len(q), (), lambda s: abs(mm.closure_terms(kinematics.assemble(mm, q[s])[0])[0]).max(initial=0.0))
 
 
 def _load_file(path, spins: bool = False) -> tuple[mujoco.MjModel, str | None]:

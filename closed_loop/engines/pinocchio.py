@@ -55,20 +55,20 @@ class PinocchioEngine:
 
     def inverse_dynamics(self, q, dq, ddq):
         m = self.mech
-        return self._each(len(q), (m.split.ni,), lambda s: dynamics.inverse_dynamics(m, q[s], dq[s], ddq[s])[0][0])
+        return self._each(len(q), (m.split.ni,), lambda s: dynamics.inverse_dynamics_independent(m, q[s], dq[s], ddq[s])[0][0])
 
     def forward_dynamics(self, q, dq, tau):
         m = self.mech
 
         def one(s):
-            a = dynamics.independent_forward_dynamics(m, q[s], dq[s], tau[s], solver="reduced")[0]
+            a = dynamics.forward_dynamics_independent(m, q[s], dq[s], tau[s], solver="reduced")[0]
             return a[0, m.split.ind_v]
 
         return self._each(len(q), (m.split.ni,), one)
 
     def mass_matrix(self, q):
         m = self.mech
-        return self._each(len(q), (m.split.ni, m.split.ni), lambda s: dynamics.reduced_mass_matrix(m, q[s])[0])
+        return self._each(len(q), (m.split.ni, m.split.ni), lambda s: dynamics.mass_matrix_independent(m, q[s])[0])
 
     def _configurations(self, q) -> np.ndarray:
         m = self.mech

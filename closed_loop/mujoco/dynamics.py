@@ -83,7 +83,7 @@ def full_mass_matrix(mm: Mechanism) -> np.ndarray:
     return _massless(mm, f)
 
 
-def inverse_dynamics(mm: Mechanism, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
+def inverse_dynamics_independent(mm: Mechanism, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
     """Generalized forces (..., ni) (N or N m, Pinocchio's axes) on the independent coordinates and closure
     multipliers (..., nc) for the independent motion: positions (..., ni_q), velocities, accelerations (..., ni)."""
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
@@ -132,7 +132,7 @@ def _hard_acceleration(mm: Mechanism, tau_a: np.ndarray, J: np.ndarray) -> tuple
     return x[:nv], (x[nv:] if U is None else U @ x[nv:])
 
 
-def forward_dynamics(mm: Mechanism, qpos, qvel, tau_a) -> tuple[np.ndarray, np.ndarray]:
+def forward_dynamics_tree(mm: Mechanism, qpos, qvel, tau_a) -> tuple[np.ndarray, np.ndarray]:
     """Hard-constraint accelerations qacc (..., nv) and multipliers (..., nc) at assembled ``qpos`` (..., nq),
     tangent ``qvel`` (..., nv), under actuator forces ``tau_a`` (..., na)."""
     q_f, lead = flatten(qpos, mm.nq, "configurations")
@@ -148,8 +148,8 @@ def forward_dynamics(mm: Mechanism, qpos, qvel, tau_a) -> tuple[np.ndarray, np.n
     return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
-def independent_forward_dynamics(mm: Mechanism, qi, dqi, tau_a, guess=None, *, pinocchio: bool = True):
-    """:func:`forward_dynamics` from the independent state: assemble ``qi`` (..., ni_q), ``v = G dqi``
+def forward_dynamics_independent(mm: Mechanism, qi, dqi, tau_a, guess=None, *, pinocchio: bool = True):
+    """:func:`forward_dynamics_tree` from the independent state: assemble ``qi`` (..., ni_q), ``v = G dqi``
     (..., ni), then (accelerations (..., nv), multipliers (..., nc)) under ``tau_a`` (..., na); the
     accelerations in Pinocchio's coordinates, or MuJoCo's (qacc) with ``pinocchio=False``."""
     qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
@@ -166,7 +166,7 @@ def independent_forward_dynamics(mm: Mechanism, qi, dqi, tau_a, guess=None, *, p
     return a_out.reshape(lead + (nv,)), lam_out.reshape(lead + (mm.nc,))
 
 
-def reduced_mass_matrix(mm: Mechanism, qi, guess=None) -> np.ndarray:
+def mass_matrix_independent(mm: Mechanism, qi, guess=None) -> np.ndarray:
     r"""Mass matrix in independent coordinates :math:`G^T M G` (..., ni, ni) at independent positions ``qi``, in
     Pinocchio's independent velocities (:math:`T_i^T G^T M G\,T_i`, :math:`T_i` MuJoCo's independent velocities of
     Pinocchio's, the identity but for free joints)."""

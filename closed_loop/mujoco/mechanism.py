@@ -201,57 +201,76 @@ class MujocoMechanism:
         return (*self.closure_position(), self.closure_bias())
 
     # ------------------------------------------------------------ operations (batched, (..., n))
+    # Every method answers in Pinocchio's coordinates (the mechanism's); the module functions of
+    # :mod:`.kinematics` and :mod:`.dynamics` are MuJoCo's (qpos, qvel, qacc), for MuJoCo's own use.
     def _actuated_only(self, what: str) -> None:
         if self.ni != self.na:
             free = sorted(set(self.mechanism.independent_joints) - set(self.mechanism.actuated_joints))
             raise MujocoError(f"{what} in actuated coordinates: joint(s) {', '.join(free)} move without changing "
                               "any closure; use the *_independent operations")
 
+    def _pinocchio(self, qpos, qvel=None, qacc=None):
+        """(q, v, a) in Pinocchio's coordinates of MuJoCo's (qpos, qvel, qacc); None stays None."""
+        q = self.map.q_from_mujoco(qpos)
+        v = None if qvel is None else self.map.v_from_mujoco(q, qvel)
+        a = None if qacc is None else self.map.a_from_mujoco(q, v, qacc)
+        return q, v, a
+
     def assemble_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """Assembled qpos (..., nq) at independent coordinates ``qi`` (..., ni_q), Pinocchio's convention."""
-        return kinematics.assemble(self, qi, guess)
+        """Assembled configurations q (..., nq_pin) at independent coordinates ``qi`` (..., ni_q), both
+        Pinocchio's (MuJoCo's qpos: :func:`.kinematics.assemble`)."""
+        return self.map.q_from_mujoco(kinematics.assemble(self, qi, guess))
 
     def complete_independent(self, qi, dqi, ddqi=None, guess=None):
-        """Consistent (qpos, qvel, qacc) from the independent motion; see :mod:`.kinematics`."""
-        return kinematics.complete(self, qi, dqi, ddqi, guess)
+        """Consistent (q, v, a or None) in Pinocchio's coordinates from the independent motion (MuJoCo's
+        qpos, qvel, qacc: :func:`.kinematics.complete`)."""
+        return self._pinocchio(*kinematics.complete(self, qi, dqi, ddqi, guess))
 
     def inverse_dynamics_independent(self, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """(generalized forces (..., ni) on the independent coordinates, Pinocchio's axes, multipliers (..., nc))."""
-        return dynamics.inverse_dynamics(self, qi, dqi, ddqi, guess)
+        return dynamics.inverse_dynamics_independent(self, qi, dqi, ddqi, guess)
 
     def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
-        """Hard-constraint (accelerations (..., nv) in Pinocchio's coordinates, multipliers (..., nc)) from the
+        """Hard-constraint (accelerations (..., nv_pin) in Pinocchio's coordinates, multipliers (..., nc)) from the
         independent state under actuator forces ``tau_a`` (..., na); see :mod:`.dynamics`."""
-        return dynamics.independent_forward_dynamics(self, qi, dqi, tau_a, guess)
+        return dynamics.forward_dynamics_independent(self, qi, dqi, tau_a, guess)
+
+    def mass_matrix_independent(self, qi, guess=None) -> np.ndarray:
+        """Reduced mass matrix G^T M G (..., ni, ni) in Pinocchio's independent velocities; see :mod:`.dynamics`."""
+        return dynamics.mass_matrix_independent(self, qi, guess)
 
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """Assembled qpos (..., nq) at actuated coordinates ``qa`` (..., na); see :mod:`.kinematics`."""
+        """Assembled configurations q (..., nq_pin), Pinocchio's, at actuated coordinates ``qa`` (..., na)."""
         self._actuated_only("assembly")
-        return kinematics.assemble(self, qa, guess)
+        return self.assemble_independent(qa, guess)
 
     def complete(self, qa, dqa, ddqa=None, guess=None):
-        """Consistent (qpos, qvel, qacc) from the actuated motion; see :mod:`.kinematics`."""
+        """Consistent (q, v, a or None) in Pinocchio's coordinates from the actuated motion."""
         self._actuated_only("completion")
-        return kinematics.complete(self, qa, dqa, ddqa, guess)
+        return self.complete_independent(qa, dqa, ddqa, guess)
 
     def inverse_dynamics(self, qa, dqa, ddqa, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """(actuator forces (..., na), multipliers (..., nc)); see :mod:`.dynamics`."""
         self._actuated_only("inverse dynamics")
-        return dynamics.inverse_dynamics(self, qa, dqa, ddqa, guess)
+        return dynamics.inverse_dynamics_independent(self, qa, dqa, ddqa, guess)
 
-    def forward_dynamics(self, qpos, qvel, tau_a) -> tuple[np.ndarray, np.ndarray]:
-        """Hard-constraint (qacc (..., nv), multipliers (..., nc)); see :mod:`.dynamics`."""
-        return dynamics.forward_dynamics(self, qpos, qvel, tau_a)
-
-    def actuated_forward_dynamics(self, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
-        """Hard-constraint (qacc (..., nv) in MuJoCo's coordinates, multipliers (..., nc)) from the actuated
-        state; see :mod:`.dynamics`."""
+    def forward_dynamics(self, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
+        """Hard-constraint (accelerations (..., nv_pin) in Pinocchio's coordinates, multipliers (..., nc)) from
+        the actuated state; see :mod:`.dynamics`."""
         self._actuated_only("forward dynamics")
-        return dynamics.independent_forward_dynamics(self, qa, dqa, tau_a, guess, pinocchio=False)
+        return dynamics.forward_dynamics_independent(self, qa, dqa, tau_a, guess)
 
-    def mass_matrix(self, qi, guess=None) -> np.ndarray:
-        """Reduced mass matrix G^T M G (..., ni, ni) in Pinocchio's independent velocities; see :mod:`.dynamics`."""
-        return dynamics.reduced_mass_matrix(self, qi, guess)
+    def mass_matrix(self, qa, guess=None) -> np.ndarray:
+        """Reduced mass matrix (..., na, na) in the actuated velocities at actuated coordinates ``qa`` (..., na)."""
+        self._actuated_only("mass matrix")
+        return dynamics.mass_matrix_independent(self, qa, guess)
+
+    def forward_dynamics_tree(self, q, v, tau_a) -> tuple[np.ndarray, np.ndarray]:
+        """Hard-constraint (accelerations a (..., nv_pin), multipliers (..., nc)) at an assembled tree state
+        (``q`` (..., nq_pin), tangent ``v`` (..., nv_pin)), all Pinocchio's (MuJoCo's: :func:`.dynamics.forward_dynamics_tree`)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        qacc, lam = dynamics.forward_dynamics_tree(self, self.map.q_to_mujoco(q), self.map.v_to_mujoco(q, v), tau_a)
+        return self.map.a_from_mujoco(q, v, qacc), lam
 
     def __repr__(self) -> str:
         return f"MujocoMechanism(nq={self.nq}, nv={self.nv}, na={self.na}, nc={self.nc}, settings={self.settings})"

@@ -225,9 +225,10 @@ def mujoco_ghost(mech, qi: np.ndarray) -> np.ndarray:
     import mujoco
 
     from closed_loop import mujoco as clm
+    from closed_loop.mujoco import kinematics
 
     mm = clm.build(mech)
-    qpos = np.asarray(mm.assemble_independent(qi)).reshape(len(qi), -1)
+    qpos = np.asarray(kinematics.assemble(mm, qi)).reshape(len(qi), -1)  # MuJoCo's qpos
     model = mech.physics.model
     bodies = [mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_BODY, model.names[j]) for j in range(model.njoints)]
     out = np.tile(np.eye(4), (len(qi), model.njoints, 1, 1))

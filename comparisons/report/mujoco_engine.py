@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import closed_loop.mujoco as clm
+from closed_loop.mujoco import kinematics
 from closed_loop.mujoco import simulate as mjs
 from pps3_pin.closed_form import dynamics
 from pps3_pin.engines.mujoco import MujocoModel
@@ -81,7 +82,7 @@ def softness_run(mj: MujocoModel, tr, tau: np.ndarray, label: str, settings: clm
     """Replay ``tau`` (n, 3) N of trajectory ``tr`` at ``settings``; joint and force errors on the samples."""
     eng = mj.engine
     step = min(1e-3, settings.timeconst / 2.0)
-    qpos0, qvel0, _ = eng.complete(tr.qa[0], tr.dqa[0], None)
+    qpos0, qvel0, _ = kinematics.complete(eng, tr.qa[0], tr.dqa[0], None)  # MuJoCo's coordinates
     run = mjs.replay(eng, tr.t, tau, qpos0, qvel0, step, settings)
     every = round((tr.t[1] - tr.t[0]) / step)
     rows = slice(None, None, every)  # the replay's states at the trajectory's sample times

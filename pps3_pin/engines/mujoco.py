@@ -32,6 +32,7 @@ from scipy.spatial.transform import Rotation
 
 import closed_loop
 import closed_loop.mujoco
+from closed_loop.mujoco import kinematics
 from closed_loop.mujoco import simulate as mj_simulate
 from closed_loop.mujoco.costs import costs
 
@@ -83,11 +84,11 @@ class MujocoModel:
 
     def assemble(self, qa: np.ndarray) -> np.ndarray:
         """Assembled MuJoCo qpos (..., 13) for active joints ``qa`` (..., 3), m."""
-        return _call(self.engine.assemble, self._check(qa))
+        return _call(kinematics.assemble, self.engine, self._check(qa))  # qa: every independent coordinate
 
     def complete(self, qa, dqa, ddqa) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Consistent MuJoCo (qpos (..., 13), qvel (..., 12), qacc (..., 12)) for the active joint motion."""
-        return _call(self.engine.complete, self._check(qa), dqa, ddqa)
+        return _call(kinematics.complete, self.engine, self._check(qa), dqa, ddqa)
 
     def inverse_dynamics(self, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray) -> np.ndarray:
         """Active forces (..., 3), N along +z, for positions m, velocities m/s, accelerations m/s^2."""
@@ -95,8 +96,8 @@ class MujocoModel:
 
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N (hard constraints)."""
-        a, _ = _call(self.engine.actuated_forward_dynamics, self._check(qa), dqa, tau)
-        return a[..., self.engine.act_dof]
+        a, _ = _call(self.engine.forward_dynamics, self._check(qa), dqa, tau)
+        return a[..., self.engine.mechanism.split.act_v]
 
     def mass_matrix(self, qa: np.ndarray) -> np.ndarray:
         """Reduced mass matrix G^T M G (..., 3, 3), kg."""
@@ -170,7 +171,7 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
     """
     mj = MujocoModel(params) if model is None else model
     start = start_state(np.ravel(start)[:3], np.ravel(start)[3:], mj.params)
-    qpos0, qvel0, _ = _call(mj.engine.complete, start[:3], start[3:], None)
+    qpos0, qvel0, _ = _call(kinematics.complete, mj.engine, start[:3], start[3:], None)
     run = _call(mj_simulate.replay, mj.engine, t, tau, qpos0, qvel0, step, settings)
     qa = run.qpos[:, mj.engine.act_qpos]
 

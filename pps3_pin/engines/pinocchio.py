@@ -126,7 +126,7 @@ class PinocchioModel:
 
     def forward_dynamics(self, qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Active joint accelerations (..., 3), m/s^2, under active forces ``tau`` (..., 3), N."""
-        a, _ = self._call(self.mechanism.actuated_forward_dynamics, self._check(qa), dqa, tau)
+        a, _ = self._call(self.mechanism.forward_dynamics, self._check(qa), dqa, tau)
         return a[..., self.mechanism.split.act_v]
 
     def platform_pose(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -163,7 +163,7 @@ class PinocchioModel:
         def f(qa: np.ndarray, dqa: np.ndarray, tau: np.ndarray) -> np.ndarray:
             q, v, _ = self._call(mech.complete, qa, dqa, None, last[0])
             last[0] = q
-            return self._call(mech.forward_dynamics, q, v, tau)[0][mech.split.act_v]
+            return self._call(mech.forward_dynamics_tree, q, v, tau)[0][mech.split.act_v]
 
         return f
 

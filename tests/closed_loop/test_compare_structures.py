@@ -89,7 +89,7 @@ def test_a_passive_mechanism_moves_under_gravity_and_springs(passive_fivebar):
     assert np.abs(ddq).min() > 1e-3  # it falls: not a stub
     # the free motion needs no generalized force: inverse dynamics of it is zero
     tau = mech.inverse_dynamics_independent(s.q, s.dq, ddq)[0]
-    assert np.abs(tau).max() < 1e-12 * np.abs(mech.mass_matrix(s.q)).max() * np.abs(ddq).max() + 1e-12
+    assert np.abs(tau).max() < 1e-12 * np.abs(mech.mass_matrix_independent(s.q)).max() * np.abs(ddq).max() + 1e-12
 
 
 def test_compare_on_a_passive_mechanism(capfd, passive_fivebar, tmp_path):

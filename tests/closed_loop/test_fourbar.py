@@ -157,11 +157,11 @@ def test_inverse_then_forward_dynamics_returns_the_acceleration(sweep):
     mech = fourbar()
     q, v, a = mech.complete(th2, w2, al2, guess)
     tau, lam = mech.inverse_dynamics(th2, w2, al2, guess=guess)
-    a_fd, lam_fd = mech.forward_dynamics(q, v, tau)
+    a_fd, lam_fd = mech.forward_dynamics_tree(q, v, tau)
     np.testing.assert_allclose(a_fd, a, rtol=0, atol=1e-10)
     np.testing.assert_allclose(lam_fd[:, :2], lam[:, :2], rtol=0, atol=1e-8)
     # the same from the actuated state (assembly and v = G dqa inside)
-    a_act, lam_act = mech.actuated_forward_dynamics(th2, w2, tau, guess)
+    a_act, lam_act = mech.forward_dynamics(th2, w2, tau, guess)
     np.testing.assert_allclose(a_act, a_fd, rtol=0, atol=1e-12)
     np.testing.assert_allclose(lam_act, lam_fd, rtol=0, atol=1e-10)
 

@@ -37,8 +37,8 @@ def test_placeholder_masses_change_no_result():
     assert np.abs(mm.inverse_dynamics_independent(qi, dqi, ddqi)[0] - tau).max() <= 1e-14 * np.abs(tau).max()
     a = mech.forward_dynamics_independent(qi, dqi, tau)[0]
     assert np.abs(mm.forward_dynamics_independent(qi, dqi, tau)[0] - a).max() <= 1e-12 * np.abs(a).max()
-    M = mech.mass_matrix(qi)
-    assert np.abs(mm.mass_matrix(qi) - M).max() <= 1e-14 * np.abs(M).max()
+    M = mech.mass_matrix_independent(qi)
+    assert np.abs(mm.mass_matrix_independent(qi) - M).max() <= 1e-14 * np.abs(M).max()
     mm.twin = None  # the placeholders left in: the error the twin removes is larger than the bound above
     assert np.abs(mm.inverse_dynamics_independent(qi, dqi, ddqi)[0] - tau).max() > 1e-13 * np.abs(tau).max()
 

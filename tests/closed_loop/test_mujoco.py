@@ -23,6 +23,7 @@ import pytest
 import closed_loop as cl
 import closed_loop.mujoco as clm
 from closed_loop.mujoco import dynamics as mjd
+from closed_loop.mujoco import kinematics as mjk
 from closed_loop.mujoco import simulate as mjs
 
 _I = pin.SE3.Identity()
@@ -106,9 +107,10 @@ def _same_configuration(mech, q1, q2):
 
 def test_assembly_matches_pinocchio_and_closes(case):
     mech, mm, (qa, _, _) = case
-    qpos = mm.assemble(qa)
+    qpos = mjk.assemble(mm, qa)  # MuJoCo's qpos
     assert np.abs(qpos[:, mm.act_qpos] - qa).max() == 0.0
-    assert _same_configuration(mech, mm.map.q_from_mujoco(qpos), mech.assemble(qa)) < 1e-12
+    np.testing.assert_array_equal(mm.assemble(qa), mm.map.q_from_mujoco(qpos))  # the method answers Pinocchio's q
+    assert _same_configuration(mech, mm.assemble(qa), mech.assemble(qa)) < 1e-12
     assert max(np.abs(mm.closure_terms(q)[0]).max() for q in qpos) <= mm.tolerance
 
 
@@ -129,12 +131,12 @@ def test_the_reference_follows_the_mechanisms_reference():
     mech = fourbar()
     mm = clm.build(mech)
     qa = np.array([[0.25], [0.35]])
-    first = mm.assemble(qa)
+    first = mjk.assemble(mm, qa)
     other = mech.assemble(np.array([0.3]), np.array([0.3, -1.3, -2.0]))  # the other assembly branch at qa = 0.3
     mech.q_reference = other
     np.testing.assert_array_equal(mm.qpos_reference, mm.map.q_to_mujoco(mech.q_reference))
     assert np.abs(mm.reference()[0] - mm.map.q_to_mujoco(other)).max() < 1e-12
-    second = mm.assemble(qa)
+    second = mjk.assemble(mm, qa)
     assert np.abs(second[:, 1] - first[:, 1]).min() > 1.0  # the coupler on the other branch
     assert _same_configuration(mech, mm.map.q_from_mujoco(second), mech.assemble(qa)) < 1e-12
 
@@ -151,18 +153,26 @@ def test_reduced_mass_matrix_and_hard_forward_dynamics_match_pinocchio(case):
     mech, mm, (qa, dqa, ddqa) = case
     M = mm.mass_matrix(qa)
     assert np.abs(M - mech.mass_matrix(qa)).max() < 1e-12 * np.abs(M).max()
+    np.testing.assert_array_equal(M, mm.mass_matrix_independent(qa))
     tau, _ = mech.inverse_dynamics(qa, dqa, ddqa)
-    a, _ = mm.actuated_forward_dynamics(qa, dqa, tau)
-    assert np.abs(a[:, mm.act_dof] - ddqa).max() < 1e-9
-    qpos, qvel, qacc = mm.complete(qa, dqa, ddqa)
-    a2, _ = mm.forward_dynamics(qpos, qvel, tau)
+    a, _ = mm.forward_dynamics(qa, dqa, tau)  # Pinocchio's accelerations
+    assert np.abs(a[:, mech.split.act_v] - ddqa).max() < 1e-9
+    qpos, qvel, qacc = mjk.complete(mm, qa, dqa, ddqa)
+    a2, _ = mjd.forward_dynamics_tree(mm, qpos, qvel, tau)  # MuJoCo's coordinates
     assert np.abs(a2 - qacc).max() < 1e-9
+    q, v, a_pin = mm.complete(qa, dqa, ddqa)  # the same state in Pinocchio's coordinates
+    a3, _ = mm.forward_dynamics_tree(q, v, tau)
+    assert np.abs(a3 - a_pin).max() < 1e-9
 
 
 def test_completion_is_tangent_and_maps_to_pinocchio(case):
     mech, mm, (qa, dqa, ddqa) = case
-    qpos, qvel, qacc = mm.complete(qa, dqa, ddqa)
+    qpos, qvel, qacc = mjk.complete(mm, qa, dqa, ddqa)
     q, v, a = mech.complete(qa, dqa, ddqa)
+    q_mm, v_mm, a_mm = mm.complete(qa, dqa, ddqa)  # the method answers Pinocchio's (q, v, a)
+    np.testing.assert_array_equal(q_mm, mm.map.q_from_mujoco(qpos))
+    np.testing.assert_array_equal(v_mm, mm.map.v_from_mujoco(q_mm, qvel))
+    np.testing.assert_array_equal(a_mm, mm.map.a_from_mujoco(q_mm, v_mm, qacc))
     cmap = mm.map
     assert np.abs(cmap.v_from_mujoco(q, qvel) - v).max() < 1e-11
     assert np.abs(cmap.a_from_mujoco(q, v, qacc) - a).max() < 1e-9
@@ -191,7 +201,7 @@ def test_coordinate_maps_round_trip_and_carry_the_mass_matrix(case):
 
 def test_jacobian_is_mujocos_equality_jacobian_and_jdot_v_is_the_derivative(case):
     _, mm, (qa, dqa, _) = case
-    qpos, qvel, _ = mm.complete(qa[:3], dqa[:3], None)
+    qpos, qvel, _ = mjk.complete(mm, qa[:3], dqa[:3], None)
     for q, v in zip(qpos, qvel):
         _, J, Jdv = mm.closure_terms(q, v)
         d = mm.data
@@ -209,7 +219,7 @@ def test_jacobian_is_mujocos_equality_jacobian_and_jdot_v_is_the_derivative(case
 
 def test_tree_force_equals_mj_inverse_without_equalities(case):
     _, mm, motion = case
-    qpos, qvel, qacc = mm.complete(*(x[:2] for x in motion))
+    qpos, qvel, qacc = mjk.complete(mm, *(x[:2] for x in motion))
     m = mm.model
     d = mujoco.MjData(m)
     flags = m.opt.disableflags
@@ -230,7 +240,7 @@ def test_tree_force_equals_mj_inverse_without_equalities(case):
 def test_rk4_step_with_constant_forces_is_mj_step(case, h):
     """Exactly mj_step on hinges and slides; with a free or ball joint the two differ by O(h^3)."""
     mech, mm, (qa, dqa, _) = case
-    qpos, qvel, _ = mm.complete(qa[0], dqa[0], None)
+    qpos, qvel, _ = mjk.complete(mm, qa[0], dqa[0], None)
     m, ctrl = mm.model, np.full(mm.na, 0.7)
     m.opt.timestep = h
     q1, v1, _ = mjs.rk4_step(mm, qpos, qvel, h, np.broadcast_to(ctrl, (4, mm.na)))
@@ -248,7 +258,7 @@ def test_replay_of_pinocchio_forces_stays_on_the_motion_when_hardened():
     t = np.linspace(0.0, 0.2, 201)
     qa, dqa, ddqa = (0.3 + 2.0 * t**2)[:, None], (4.0 * t)[:, None], np.full((t.size, 1), 4.0)
     tau, _ = mech.inverse_dynamics(qa, dqa, ddqa)
-    qpos0, qvel0, _ = mm.complete(qa[0], dqa[0], None)
+    qpos0, qvel0, _ = mjk.complete(mm, qa[0], dqa[0], None)
     soft, hard = mjs.hardness_study(mm, t, tau, qpos0, qvel0, qa, 1e-4, [clm.DEFAULT, clm.HARDENED])
     assert hard["max_error"] < 1e-7 < soft["max_error"]
     assert mm.settings == clm.DEFAULT  # restored
@@ -323,7 +333,7 @@ def test_mechanism_damping_becomes_joint_damping_in_the_passive_force():
     mech.damping = np.array([0.1, 0.2, 0.3])  # N m s/rad per velocity, as a damping-aware closed_loop may carry
     mm = clm.build(mech)
     np.testing.assert_array_equal(mm.model.dof_damping, [0.1, 0.2, 0.3])
-    qpos, qvel, _ = mm.complete(np.array([0.4]), np.array([1.5]), None)
+    qpos, qvel, _ = mjk.complete(mm, np.array([0.4]), np.array([1.5]), None)
     d = mm.data
     spring = np.zeros(3)
     rocker = mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
@@ -347,5 +357,5 @@ def test_a_far_sample_assembles_on_the_reference_branch():
         branch = mech.q_reference.copy()
         for t in np.linspace(0.0, 1.0, 31)[1:]:  # Pinocchio in steps of 0.05 rad: the reference's branch
             branch = mech.assemble_independent((ref + t * shift)[None], branch)[0]
-        q_mj = mm.map.q_from_mujoco(mm.assemble_independent(ref + shift))
+        q_mj = mm.assemble_independent(ref + shift)  # Pinocchio's coordinates
         np.testing.assert_allclose(q_mj, branch, rtol=0, atol=1e-9)

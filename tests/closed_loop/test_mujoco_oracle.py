@@ -23,6 +23,7 @@ import pytest
 
 import closed_loop as cl
 import closed_loop.mujoco as clm
+from closed_loop.mujoco import kinematics as mjk
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 NAMES = ("delta", "fivebar", "spm", "leg", "floating")
@@ -70,11 +71,11 @@ def test_assembly_matches_closed_loop(case):
     variant, mech, mm = case
     qi, _, _ = independent_samples(mech, 4, seed=11)
     q_cl = mech.assemble_independent(qi)
-    q_mj = mm.map.q_from_mujoco(mm.assemble_independent(qi))
+    q_mj = mm.assemble_independent(qi)  # Pinocchio's coordinates
     worst = max(np.abs(pin.difference(mech.physics.model, a, b)).max() for a, b in zip(q_cl, q_mj))
     assert worst < (1e-7 if variant.startswith("spm") else 1e-11)
     for k in range(len(qi)):  # MuJoCo's closure residual at its own assembly
-        e = mm.closure_terms(mm.assemble_independent(qi[k]))[0]
+        e = mm.closure_terms(mjk.assemble(mm, qi[k]))[0]
         assert np.abs(e).max() < (2e-7 if variant.startswith("spm") else 1e-13)
 
 
@@ -109,7 +110,7 @@ def test_reduced_mass_matrix_matches_closed_loop(case):
     variant, mech, mm = case
     qi, _, _ = independent_samples(mech, 2, seed=4)
     # G^T M G in the independent coordinates, both in Pinocchio's velocities (a free joint's linear one in its frame)
-    M_cl, M_mj = mech.mass_matrix(qi), mm.mass_matrix(qi)
+    M_cl, M_mj = mech.mass_matrix_independent(qi), mm.mass_matrix_independent(qi)
     assert M_mj.shape == (2, mech.split.ni, mech.split.ni)
     assert rel(M_mj, M_cl) < bound(variant)
 
@@ -140,7 +141,7 @@ def test_the_terms_are_mujocos_own(case):
 
     variant, mech, mm = case
     qi, dqi, ddqi = independent_samples(mech, 2, seed=9)
-    qpos, qvel, qacc = mm.complete_independent(qi, dqi, ddqi)
+    qpos, qvel, qacc = mjk.complete(mm, qi, dqi, ddqi)  # MuJoCo's coordinates
     m, d = mm.model, mujoco.MjData(mm.model)
     for q, v, a in zip(qpos, qvel, qacc):
         J = mm.closure_terms(q, v)[1]

@@ -161,7 +161,7 @@ def test_s_s_rods_get_their_spins_as_coordinates():
     assert mech.independent_coordinates == tuple(f"motor_{i}" for i in range(6)) + spins
     # the spin carries kinetic energy through the rod's axial inertia and the ball's armature only:
     # M~[spin, spin] = 5e-8 + 1e-4 kg m^2 at the reference (the spin axis is the rod's principal x axis)
-    M = mech.mass_matrix(mech.independent_positions(mech.q_reference))  # independent coordinates
+    M = mech.mass_matrix_independent(mech.independent_positions(mech.q_reference))  # independent coordinates
     np.testing.assert_allclose(np.diag(M)[6:], 5e-8 + 1e-4, rtol=1e-12)
 
 

@@ -29,7 +29,7 @@ def test_the_operations_need_nothing_but_the_protocol():
     q = assembly.assemble(only, qa)
     np.testing.assert_array_equal(q, mech.assemble(qa))
     np.testing.assert_array_equal(tangent.tangent_basis(only, q), mech.tangent_basis(q))
-    tau, lam = dynamics.inverse_dynamics(only, qa, dqa, ddqa)
+    tau, lam = dynamics.inverse_dynamics_independent(only, qa, dqa, ddqa)
     tau_m, lam_m = mech.inverse_dynamics(qa, dqa, ddqa)
     np.testing.assert_array_equal(tau, tau_m)
     np.testing.assert_array_equal(lam, lam_m)

@@ -69,9 +69,9 @@ def test_forward_dynamics_is_aba_and_mass_matrix_is_crba(robot):
     mech, ref, q, v, a = robot
     data = ref.createData()
     tau = np.array([pin.rnea(ref, data, *x) for x in zip(q, v, a)])
-    a_fd, _ = mech.forward_dynamics(q, v, tau)
+    a_fd, _ = mech.forward_dynamics_tree(q, v, tau)
     np.testing.assert_allclose(a_fd, a, rtol=0, atol=1e-9)
-    a_act, lam = mech.actuated_forward_dynamics(q, v, tau)  # every joint actuated: the same
+    a_act, lam = mech.forward_dynamics(q, v, tau)  # every joint actuated: the same
     np.testing.assert_array_equal(a_act, a_fd)
     assert lam.shape == (len(q), 0)
     M = mech.mass_matrix(q)

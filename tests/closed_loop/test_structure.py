@@ -42,8 +42,8 @@ def test_a_cad_model_with_axes_missing_by_1e7_m_is_the_3_dof_mechanism():
     assert exact.residual_at_reference < 1e-15 and 1e-8 < cad.residual_at_reference < 2e-7
     qa = np.array([[0.1, -0.05, 0.2], [0.0, 0.15, -0.1]])
     dqa, tau = np.full((2, 3), 0.3), np.array([[0.1, 0.0, -0.1], [0.0, 0.2, 0.05]])
-    a_exact = exact.actuated_forward_dynamics(qa, dqa, tau)[0][:, exact.split.act_v]
-    a_cad = cad.actuated_forward_dynamics(qa, dqa, tau)[0][:, cad.split.act_v]
+    a_exact = exact.forward_dynamics(qa, dqa, tau)[0][:, exact.split.act_v]
+    a_cad = cad.forward_dynamics(qa, dqa, tau)[0][:, cad.split.act_v]
     np.testing.assert_allclose(a_cad, a_exact, rtol=2e-5, atol=0)
     assert np.abs(a_exact).max() > 1.0
 
@@ -79,8 +79,8 @@ def test_a_masked_closure_of_the_planar_axes_equals_the_weld_without_redundant_r
     np.testing.assert_allclose(masked.inverse_dynamics(qa, dqa, ddqa)[0], weld.inverse_dynamics(qa, dqa, ddqa)[0],
                                rtol=1e-12, atol=1e-14)
     tau = np.array([[0.05, -0.02], [0.0, 0.03]])
-    np.testing.assert_allclose(masked.actuated_forward_dynamics(qa, dqa, tau)[0],
-                               weld.actuated_forward_dynamics(qa, dqa, tau)[0], rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(masked.forward_dynamics(qa, dqa, tau)[0],
+                               weld.forward_dynamics(qa, dqa, tau)[0], rtol=1e-11, atol=1e-12)
 
 
 def test_a_revolute_closure_point_and_two_axes_keeps_the_third_rotation_free():

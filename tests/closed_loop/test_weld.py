@@ -97,7 +97,7 @@ def test_round_trip_and_multipliers(motion):
     t2, l2 = mech.inverse_dynamics(qa, dqa, ddqa, "tangent")
     np.testing.assert_allclose(t1, t2, rtol=0, atol=1e-10)
     np.testing.assert_allclose(l1, l2, rtol=0, atol=1e-10)
-    a_fd, l_fd = mech.forward_dynamics(q, v, t1)
+    a_fd, l_fd = mech.forward_dynamics_tree(q, v, t1)
     np.testing.assert_allclose(a_fd, a, rtol=0, atol=1e-10)
     np.testing.assert_allclose(l_fd, l1, rtol=0, atol=1e-9)
 
