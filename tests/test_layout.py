@@ -277,3 +277,33 @@ def test_the_rule_of_the_kernel_finds_work_state_and_back_ends():
 
 def test_the_kernel_is_its_maths_alone():
     assert import_time_work(KERNEL.read_text(encoding="utf-8")) == []
+
+
+# ------------------------------------------------------------------ one naming grid for the operations
+GRID_OPERATIONS = ("assemble", "complete", "inverse_dynamics", "forward_dynamics", "mass_matrix")
+OLD_OPERATION_NAMES = ("actuated_forward_dynamics", "independent_forward_dynamics", "reduced_mass_matrix")
+
+
+def _methods(path: Path, cls: str) -> set[str]:
+    tree = ast.parse(path.read_text())
+    node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
+    return {f.name for f in node.body if isinstance(f, ast.FunctionDef) and not f.name.startswith("_")}
+
+
+def test_both_mechanisms_name_their_operations_on_one_grid():
+    # <op> takes actuated coordinates, <op>_independent the independent ones, forward_dynamics_tree the tree state
+    grid = {*GRID_OPERATIONS, *(f"{op}_independent" for op in GRID_OPERATIONS), "forward_dynamics_tree"}
+    for path, cls in ((ROOT / "closed_loop" / "mechanism.py", "ClosedLoopMechanism"),
+                      (ROOT / "closed_loop" / "mujoco" / "mechanism.py", "MujocoMechanism")):
+        methods = _methods(path, cls)
+        assert grid <= methods, (cls, sorted(grid - methods))
+        # (assemble_from: one Gauss-Newton run from a given start, the simulator's step, not an operation)
+        ops = {m for m in methods if any(m.startswith(op) for op in GRID_OPERATIONS)} - {"assemble_from"}
+        assert ops == grid, (cls, sorted(ops - grid))
+
+
+def test_no_old_operation_name_is_left_in_closed_loop():
+    # (the 3PPS closed form keeps its paper's reduced_mass_matrix, M~ of Eq. 48: another object)
+    found = [f"{path.relative_to(ROOT)}: {name}" for path, _ in _modules(ROOT / "closed_loop").values()
+             for name in OLD_OPERATION_NAMES if name in path.read_text()]
+    assert not found, found
