@@ -216,28 +216,37 @@ class MujocoMechanism:
         a = None if qacc is None else self.map.a_from_mujoco(q, v, qacc)
         return q, v, a
 
+    def _guess(self, guess):
+        """MuJoCo's qpos of a guess given as Pinocchio configurations (nq_pin,) or (N, nq_pin); None stays None."""
+        if guess is None:
+            return None
+        g, nq = np.asarray(guess, dtype=float), self.map.nq
+        if g.ndim not in (1, 2) or g.shape[-1] != nq or not np.isfinite(g).all():
+            raise MujocoError(f"guess must be finite Pinocchio configurations with shape ({nq},) or (N, {nq})")
+        return self.map.q_to_mujoco(g)
+
     def assemble_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Assembled configurations q (..., nq_pin) at independent coordinates ``qi`` (..., ni_q), both
-        Pinocchio's (MuJoCo's qpos: :func:`.kinematics.assemble`)."""
-        return self.map.q_from_mujoco(kinematics.assemble(self, qi, guess))
+        Pinocchio's, as ``guess`` (nq_pin,) or (N, nq_pin) (MuJoCo's qpos: :func:`.kinematics.assemble`)."""
+        return self.map.q_from_mujoco(kinematics.assemble(self, qi, self._guess(guess)))
 
     def complete_independent(self, qi, dqi, ddqi=None, guess=None):
         """Consistent (q, v, a or None) in Pinocchio's coordinates from the independent motion (MuJoCo's
         qpos, qvel, qacc: :func:`.kinematics.complete`)."""
-        return self._pinocchio(*kinematics.complete(self, qi, dqi, ddqi, guess))
+        return self._pinocchio(*kinematics.complete(self, qi, dqi, ddqi, self._guess(guess)))
 
     def inverse_dynamics_independent(self, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """(generalized forces (..., ni) on the independent coordinates, Pinocchio's axes, multipliers (..., nc))."""
-        return dynamics.inverse_dynamics_independent(self, qi, dqi, ddqi, guess)
+        return dynamics.inverse_dynamics_independent(self, qi, dqi, ddqi, self._guess(guess))
 
     def forward_dynamics_independent(self, qi, dqi, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """Hard-constraint (accelerations (..., nv_pin) in Pinocchio's coordinates, multipliers (..., nc)) from the
         independent state under actuator forces ``tau_a`` (..., na); see :mod:`.dynamics`."""
-        return dynamics.forward_dynamics_independent(self, qi, dqi, tau_a, guess)
+        return dynamics.forward_dynamics_independent(self, qi, dqi, tau_a, self._guess(guess))
 
     def mass_matrix_independent(self, qi, guess=None) -> np.ndarray:
         """Reduced mass matrix G^T M G (..., ni, ni) in Pinocchio's independent velocities; see :mod:`.dynamics`."""
-        return dynamics.mass_matrix_independent(self, qi, guess)
+        return dynamics.mass_matrix_independent(self, qi, self._guess(guess))
 
     def assemble(self, qa: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Assembled configurations q (..., nq_pin), Pinocchio's, at actuated coordinates ``qa`` (..., na)."""
@@ -252,18 +261,18 @@ class MujocoMechanism:
     def inverse_dynamics(self, qa, dqa, ddqa, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """(actuator forces (..., na), multipliers (..., nc)); see :mod:`.dynamics`."""
         self._actuated_only("inverse dynamics")
-        return dynamics.inverse_dynamics_independent(self, qa, dqa, ddqa, guess)
+        return dynamics.inverse_dynamics_independent(self, qa, dqa, ddqa, self._guess(guess))
 
     def forward_dynamics(self, qa, dqa, tau_a, guess=None) -> tuple[np.ndarray, np.ndarray]:
         """Hard-constraint (accelerations (..., nv_pin) in Pinocchio's coordinates, multipliers (..., nc)) from
         the actuated state; see :mod:`.dynamics`."""
         self._actuated_only("forward dynamics")
-        return dynamics.forward_dynamics_independent(self, qa, dqa, tau_a, guess)
+        return dynamics.forward_dynamics_independent(self, qa, dqa, tau_a, self._guess(guess))
 
     def mass_matrix(self, qa, guess=None) -> np.ndarray:
         """Reduced mass matrix (..., na, na) in the actuated velocities at actuated coordinates ``qa`` (..., na)."""
         self._actuated_only("mass matrix")
-        return dynamics.mass_matrix_independent(self, qa, guess)
+        return dynamics.mass_matrix_independent(self, qa, self._guess(guess))
 
     def forward_dynamics_tree(self, q, v, tau_a) -> tuple[np.ndarray, np.ndarray]:
         """Hard-constraint (accelerations a (..., nv_pin), multipliers (..., nc)) at an assembled tree state

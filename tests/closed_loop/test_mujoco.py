@@ -359,3 +359,12 @@ def test_a_far_sample_assembles_on_the_reference_branch():
             branch = mech.assemble_independent((ref + t * shift)[None], branch)[0]
         q_mj = mm.assemble_independent(ref + shift)  # Pinocchio's coordinates
         np.testing.assert_allclose(q_mj, branch, rtol=0, atol=1e-9)
+
+
+def test_a_guess_is_a_pinocchio_configuration(case):
+    # every method of MujocoMechanism takes and answers Pinocchio's coordinates, a guess included
+    mech, mm, (qa, _, _) = case
+    q = mm.assemble(qa)
+    np.testing.assert_array_equal(mm.assemble(qa, guess=q), mm.map.q_from_mujoco(mjk.assemble(mm, qa, mm.map.q_to_mujoco(q))))
+    with pytest.raises(clm.MujocoError, match="guess must be finite Pinocchio configurations"):
+        mm.assemble(qa, guess=np.zeros(mm.nq + 1))
