@@ -7,7 +7,8 @@ gravity); :mod:`.coordinates` maps Pinocchio's coordinates to MuJoCo's; :mod:`.k
 assembles and completes motions with MuJoCo's kinematics in the mechanism's independent
 coordinates (actuated joints, free spins, floating bases); :mod:`.dynamics` gives inverse
 dynamics (KKT), hard-constraint forward dynamics and the reduced mass matrix
-(``*_independent`` methods for any mechanism, the actuated ones when nothing is free); :mod:`.simulate` replays tabulated
+(``*_independent`` methods for any mechanism, the actuated ones when nothing is free; every method in
+Pinocchio's coordinates, the module functions in MuJoCo's); :mod:`.simulate` replays tabulated
 forces with MuJoCo's soft constraints (:mod:`.settings`); :mod:`.costs` times them.
 """
 

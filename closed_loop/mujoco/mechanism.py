@@ -1,7 +1,10 @@
 r"""A closed-loop mechanism on MuJoCo: the compiled model, its data, coordinate maps and closure kernels.
 
-Everything here is in MuJoCo's coordinates (``qpos`` (nq_mj,), ``qvel`` (nv_mj,);
-:mod:`.coordinates` maps to Pinocchio's). The closures stack into one residual
+The closure kernels here work in MuJoCo's coordinates (``qpos`` (nq_mj,), ``qvel`` (nv_mj,)), as do the
+functions of :mod:`.kinematics` and :mod:`.dynamics`; the operations of :class:`MujocoMechanism` take and
+answer Pinocchio's, those of the source mechanism (:mod:`.coordinates` maps them at the boundary), on the
+grid of :class:`closed_loop.ClosedLoopMechanism`: ``<op>`` in actuated coordinates, ``<op>_independent``
+in independent ones, ``forward_dynamics_tree`` from the tree state. The closures stack into one residual
 :math:`e(q)` (nc,), Jacobian :math:`J` (nc x nv) and bias :math:`\dot J v` (nc,),
 computed from MuJoCo's own kinematics (no Pinocchio): for closure sites ``a``, ``b``
 with world positions :math:`p_a, p_b` and rotations :math:`R_a, R_b`,
