@@ -112,15 +112,32 @@ def assemble(mech: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -
     """
     flat, lead = flatten(qi, mech.split.ind_q.size, "independent coordinates")
     out = np.empty((flat.shape[0], mech.split.nq))
-    for k, s in enumerate(iterate(mech, flat, lead, guess)):
+    for k, s in enumerate(iterate(mech, flat, lead, guess, exact=False)):
         out[k] = s.q
     return out.reshape(lead + (mech.split.nq,))
 
 
 def iterate(
-    mech: Mechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None
+    mech: Mechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None, exact: bool = True
 ) -> Iterator[Assembled]:
-    """Assemble the samples of ``qi`` (N, ni_q) one after the other, each on its own (the batch policy)."""
+    """Assemble the samples of ``qi`` (N, ni_q) one after the other, each on its own (the batch policy); ``exact``:
+    each with the exact rows of numerically over-constrained closures (:func:`exact_rows`), for its motion."""
+    for s in _iterate(mech, qi, lead, guess):
+        yield exact_rows(mech, s) if exact else s
+
+
+def exact_rows(mech: Mechanism, s: Assembled) -> Assembled:
+    """``s`` with the exact rows of numerically over-constrained closures, :math:`U_r^T J + C`
+    (:meth:`~closed_loop.constraint_stack.ConstraintStack.position_kept`; the Gauss-Newton steps use the
+    frozen-basis ones, ``position_step``), or ``s`` itself for other closures."""
+    stack = mech.physics.stack
+    if not stack.projected:
+        return s
+    J = stack.position_kept(s.q)[1]
+    return Assembled(s.q, J, mech.split.layout.system(J))
+
+
+def _iterate(mech: Mechanism, qi: np.ndarray, lead: tuple[int, ...], guess: np.ndarray | None) -> Iterator[Assembled]:
     g, per_sample = guesses(guess, mech.split.nq, lead)
     model = mech.physics.model
     start = None
@@ -144,7 +161,8 @@ def reach(mech: Mechanism, qi: np.ndarray, index: int = 0, source: Origin | None
     source = mech.reference() if source is None else source
     first, qi_ref, G_ref, branch = source.solution, source.qi, source.G, source.branch
     q_ref = first.q
-    bias, zeros, rcond_min = mech.physics.stack.bias, np.zeros(split.ni), mech.numerics.rcond_min
+    # a prediction's bias: the frozen-basis one of over-constrained closures will do (bias_step)
+    bias, zeros, rcond_min = mech.physics.stack.bias_step, np.zeros(split.ni), mech.numerics.rcond_min
     if split.euclidean_independent:
         dvi = qi - qi_ref
 
@@ -242,7 +260,8 @@ def _closed(mech: Mechanism, qi: np.ndarray, q: np.ndarray, index: int, check: b
     else:
         mech.set_independent(q, qi)
         q = pin.normalize(model, q)
-    q, e, J = gauss_newton(q, mech.physics.stack.position_kept, lambda x, dv: pin.integrate(model, x, dv),
+    # the steps of over-constrained closures on their frozen-basis rows (position_step); exact rows: exact_rows
+    q, e, J = gauss_newton(q, mech.physics.stack.position_step, lambda x, dv: pin.integrate(model, x, dv),
                            split.dep_v, numerics.tolerance, numerics.max_iterations, numerics.row_scale, polish=polish)
     system = split.layout.system(J)
     if check and system.singular(numerics.rcond_min):

@@ -2,7 +2,8 @@ r"""``closed-loop compare MODEL``: every engine of a mechanism on the same works
 
 Engines (:mod:`closed_loop.compare`): ``pinocchio`` (closed_loop: RNEA + KKT), ``pinocchio-constraint``
 (Pinocchio's ``constraintDynamics``), ``mujoco`` (the mechanism rebuilt in MuJoCo), ``mujoco-file``
-(an MJCF file loaded by MuJoCo itself), and user models ``--model FILE.py:NAME`` /
+(an MJCF file loaded by MuJoCo itself), ``lagrange`` (Euler-Lagrange on the energies alone,
+:mod:`closed_loop.engines.lagrange`), and user models ``--model FILE.py:NAME`` /
 ``--model package.module:NAME`` (:mod:`closed_loop.engines.protocol`). The samples: ``--samples`` draws of
 every independent coordinate uniform in its reference value +- ``--span`` (m or rad, clipped to the
 joint limits), velocities +- ``--velocity``, accelerations +- ``--acceleration``, seeded by ``--seed``;
@@ -10,8 +11,8 @@ samples the loops cannot reach, where they are near-singular, or whose way from 
 singular closure are rejected and counted.
 
 Exit status 0 when every pair agrees within ``--tolerance`` (relative, forward dynamics in the force its
-difference amounts to; the closure residual absolute, m or rad; default 1e-9, or 1e-6 for numerically
-over-constrained closures), 1 when a pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
+difference amounts to; the closure residual absolute, m or rad; default 1e-9 for every model), 1 when a
+pair does not, 2 on bad input (one line on stderr). ``-o FILE.json`` writes the
 result (``-`` standard output: then only the JSON is printed), ``--errors FILE.csv`` one row per sample
 with its largest error per pair and quantity; both atomically, an existing file only with ``--force``.
 """
@@ -26,13 +27,14 @@ import os
 import numpy as np
 
 from closed_loop.io.atomic import check_output, open_output, write_text
+from closed_loop.compare.judged import not_compared_lines
 from closed_loop.io.cli import Fraction
 
 HELP = "every engine on the same workspace samples, every pair compared (exit 1 if a pair disagrees)"
 DESCRIPTION = (
     "Every engine that applies (pinocchio: closed_loop's RNEA + KKT; pinocchio-constraint: Pinocchio's "
     "constraintDynamics; mujoco: the mechanism rebuilt in MuJoCo; mujoco-file: an MJCF file loaded by MuJoCo "
-    "itself) and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
+    "itself; lagrange: Euler-Lagrange on the energies alone, by central differences) and your own models (--model FILE.py:NAME) on the same workspace samples: each independent "
     "coordinate uniform in its reference value +- SPAN (m or rad, clipped to the joint limits), velocities "
     "+- V, accelerations +- A (a ball inside a loop moves mostly along its free directions); unreachable or "
     "near-singular samples, samples whose way from the reference nears a singular closure, and samples an "
@@ -76,7 +78,7 @@ def add_parser(sub) -> None:
     p.add_argument("model", metavar="MODEL", help="a .urdf (sidecar NAME.loops.toml beside it unless --loops) or an MJCF .xml")
     p.add_argument("--loops", metavar="FILE", help="the loop sidecar of a URDF model (TOML)")
     p.add_argument("--engines", metavar="E,E...",
-                   help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file "
+                   help="built-in engines, comma-separated: pinocchio, pinocchio-constraint, mujoco, mujoco-file, lagrange "
                         "(default: every one that applies to MODEL; 'none' for user models only)")
     p.add_argument("--model", dest="user_models", action="append", default=[], metavar="SPEC",
                    help="a user model FILE.py:NAME or package.module:NAME (repeatable); NAME() returns an object "
@@ -91,7 +93,7 @@ def add_parser(sub) -> None:
                    help="half-width of the acceleration draw, m/s^2 or rad/s^2 (default 5)")
     p.add_argument("--tolerance", type=_bounded("--tolerance", 0.0, 1.0), default=None, metavar="T",
                    help="largest relative error of a pair (the closure residual: absolute, m or rad; default 1e-9, "
-                        "or 1e-6 for numerically over-constrained closures, whose own ambiguity is about that)")
+                        "for every model)")
     p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.json",
                    help="write the result as JSON ('-': only the JSON, to standard output)")
     p.add_argument("--errors", metavar="FILE.csv", help="per-sample errors: one row per sample, one column per pair and quantity")
@@ -122,21 +124,25 @@ def summary(result: dict) -> str:
         lines.append(f"{pair['error']}: {'passes' if pair['passes'] else 'FAILS'}"
                      + "".join(f" ({b})" for b in sorted(bounds)))
         for key, st in pair["quantities"].items():
-            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")
+            measure = st.get("relative") if st["judged"] != "absolute" else st.get("max_abs")  # the judged figure
             text = "not finite" if measure is None else f"{measure:.2e}"
             unit = "relative" if st["judged"] != "absolute" else st["unit"]
             force = st.get("force_equivalent")
             if force is not None:  # judged in force: say so, with the acceleration error beside it
-                f = force["relative"]
-                text = f"{'not finite' if f is None else f'{f:.2e}'} relative in force"
-                unit = (f"(accelerations {'not finite' if measure is None else f'{measure:.2e}'} relative, "
-                        f"cond M~ up to {force['mass_matrix_condition_max']:.1e})")
+                text += " relative in force"
+                acc = st.get("acceleration_relative")
+                acc_text = ("accelerations zero to rounding, no relative figure" if st.get("accelerations_zero_to_rounding")
+                            else f"accelerations {'not finite' if acc is None else f'{acc:.2e}'} relative")
+                unit = f"({acc_text}, cond M~ up to {force['mass_matrix_condition_max']:.1e})"
             worst = st.get("worst")
             where = f" (worst: sample {worst['sample']}, {worst['component']})" if worst else ""
             lines.append(f"  {key.replace('_', ' '):<20} {text} {unit}{where}{'' if st['passes'] else '  <- over'}")
+        lines += not_compared_lines(pair)
+    odd = result.get("odd_one_out")
     left_out = sorted(result["skipped_engines"])
     without = f" (without {', '.join(left_out)}: left out, see above)" if left_out else ""
-    lines.append(("passes" if result["passes"] else "FAILS: a pair disagrees beyond the tolerance") + without)
+    lines.append(("passes" if result["passes"] else
+                  f"FAILS: {odd['text'] if odd else 'a pair disagrees beyond the tolerance'}") + without)
     return "\n".join(lines) + "\n"
 
 
@@ -164,7 +170,7 @@ def run(args) -> int:
     if args.errors is not None:
         values, qs, kept = result.pop("_values"), result.pop("_quantities"), result.pop("_samples")
         header, rows = harness.per_sample_errors(result["engines"], [values[n] for n in result["engines"]], qs,
-                                                 kept, mech.independent_q_names)
+                                                 kept, mech.independent_q_names, mech.independent_coordinates)
         with open_output(args.errors, args.force, "--errors") as fh:
             fh.write(",".join(f'"{h}"' if "," in h else h for h in header) + "\n")
             np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

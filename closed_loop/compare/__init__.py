@@ -1,7 +1,7 @@
 r"""Cross-check of engines on any closed-loop mechanism over its workspace (``closed-loop compare``).
 
 :func:`build_engines` makes the built-in engines by name (:data:`ENGINES`: ``pinocchio``,
-``pinocchio-constraint``, ``mujoco``, ``mujoco-file``) and the user models (``FILE.py:NAME``,
+``pinocchio-constraint``, ``mujoco``, ``mujoco-file``, ``lagrange``) and the user models (``FILE.py:NAME``,
 ``package.module:NAME``, :func:`closed_loop.engines.protocol.load_user_model`); :mod:`.sampler` draws the
 workspace samples; :func:`cross_check` evaluates every engine on them and compares every pair
 (:mod:`.harness`), returning plain data (the JSON of ``closed-loop compare``).
@@ -28,11 +28,13 @@ import numpy as np
 from closed_loop.engines.protocol import Engine, EngineError, load_user_model
 from closed_loop.compare import harness
 from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
+from closed_loop.compare.judged import judged
+from closed_loop.compare.verdict import odd_one_out
 
 sample_workspace = sample
 
 #: the built-in engines, in their default order
-ENGINES = ("pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file")
+ENGINES = ("pinocchio", "pinocchio-constraint", "mujoco", "mujoco-file", "lagrange")
 
 
 def load_for_comparison(model_path, loops=None, loaded=None, **options):
@@ -71,10 +73,15 @@ def applicable(mech, model_path: str | None) -> dict[str, str | None]:
         "pinocchio-constraint": constraint_applies(mech),
         "mujoco": None,
         "mujoco-file": None if is_mjcf else "only for MJCF models (MuJoCo loads the file itself)",
+        "lagrange": None,
     }
 
 
 def _builtin(name: str, mech, model_path: str | None) -> Engine:
+    if name == "lagrange":
+        from closed_loop.engines.lagrange import LagrangeEngine
+
+        return LagrangeEngine(mech)
     if name == "pinocchio":
         from closed_loop.engines.pinocchio import PinocchioEngine
 
@@ -159,6 +166,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     names = [e.name for e in engines]
     accuracies = [float(getattr(e.capabilities, "accuracy", 0.0)) for e in engines]
     pairs = harness.compare(names, values, qs, samples, tolerance, accuracies)
+    judged(pairs, {e.name: e.capabilities.names() for e in engines}, [(q.key, q.name) for q in qs])
     out: dict[str, Any] = {
         "engines": names,
         "engine_details": {e.name: {"capabilities": list(e.capabilities.names()), "accuracy": acc,
@@ -174,6 +182,7 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
         "error": "engine b - engine a; relative = max |error| / max |value| over the samples",
         "pairs": pairs,
         "passes": all(p["passes"] for p in pairs),
+        "odd_one_out": odd_one_out(pairs, {n for n, a in zip(names, accuracies) if a > tolerance}),
         "notes": notes(mech) + [e.note for e in engines if getattr(e, "note", None)],
     }
     if keep_values:
@@ -183,10 +192,10 @@ def cross_check(mech, engines: list[Engine], samples: int | Samples = 100, seed:
     return out
 
 
-#: the default tolerance of a comparison (relative; the closure residual: absolute, m or rad)
+#: the default tolerance of a comparison (relative; the closure residual: absolute, m or rad), for every model:
+#: numerically over-constrained closures included, whose exact treatment every engine shares
+#: (:mod:`closed_loop.projection`: the engines agree to ~1e-12 on the CAD SPMs)
 DEFAULT_TOLERANCE = 1e-9
-#: the default for numerically over-constrained closures (:func:`over_constrained`): their own ambiguity
-OVER_CONSTRAINED_TOLERANCE = 1e-6
 
 
 def over_constrained(mech) -> float:
@@ -198,23 +207,23 @@ def over_constrained(mech) -> float:
 
 
 def default_tolerance(mech) -> float:
-    """:data:`DEFAULT_TOLERANCE`, or :data:`OVER_CONSTRAINED_TOLERANCE` for numerically over-constrained closures."""
-    return OVER_CONSTRAINED_TOLERANCE if over_constrained(mech) else DEFAULT_TOLERANCE
+    """:data:`DEFAULT_TOLERANCE`, whatever the model (over-constrained closures are no excuse)."""
+    return DEFAULT_TOLERANCE
 
 
 def notes(mech) -> list[str]:
     """What the reader of a verdict should know about the model itself (one sentence each): closures that are
     numerically over-constrained (dependent rows that are not exactly consistent, as a CAD export makes them),
-    where the engines' least-squares treatments agree only to the model's own ambiguity."""
+    which every engine assembles on the same least-squares set, with its exact derivatives."""
     worst = over_constrained(mech)
     if not worst:
         return []
     return [f"the closures are numerically over-constrained (rows dependent only to {worst:.2g} of the largest "
-            "singular value, as a CAD export makes them): no configuration closes every row, each engine takes "
-            "a least-squares one, and they agree only to the model's own ambiguity (about 1e-8..1e-6 relative "
-            "for axes 1e-7..1e-6 m apart: the default tolerance is 1e-6 for such a model)"]
+            "singular value, as a CAD export makes them): no configuration closes every row; every engine "
+            "assembles on the least-squares set U_r^T e = 0 and moves on it with its exact derivatives, the "
+            "basis's motion included (on the CAD SPMs measured, the engines agree to ~1e-12)"]
 
 
-__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "OVER_CONSTRAINED_TOLERANCE", "Samples", "applicable", "build_engines",
+__all__ = ["DEFAULT_TOLERANCE", "ENGINES", "Samples", "applicable", "build_engines",
            "cross_check", "default_tolerance", "load_for_comparison", "notes", "over_constrained", "sample",
            "sample_workspace"]

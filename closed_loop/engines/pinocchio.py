@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop import dynamics
-from closed_loop.engines.protocol import ALL, Capabilities, body_placements, placement_layout
+from closed_loop.engines.protocol import ALL, Capabilities, body_placements, largest_residual, placement_layout
 
 from closed_loop.structure import over_constraint
 
@@ -78,12 +78,21 @@ class PinocchioEngine:
         return body_placements(self.mech.physics.model, self._configurations(q), self._dep_index)
 
     def closure_residual(self, q):
-        e = [self.mech.closure_residual(x)[0] for x in self._configurations(q)]
-        return np.array([float(abs(x).max()) if x.size else 0.0 for x in e])
+        blocks, row = [], 0
+        for c in self.mech.closures:  # the rows of each closure, linear then angular (frame_a axes)
+            ang = c.angular_rows
+            blocks += [row + np.flatnonzero(~ang), row + np.flatnonzero(ang)]
+            row += ang.size
+        return np.array([largest_residual(self.mech.closure_residual(x)[0], blocks) for x in self._configurations(q)])
 
 
 def constraint_applies(mech) -> str | None:
     """None when ``pinocchio-constraint`` applies to ``mech``, else why not (one phrase)."""
+    if mech.physics.stack.couplings is not None:
+        return ("Pinocchio 4.1's constraintDynamics takes point and frame contacts only (RigidConstraintModel); its "
+                "joint constraints (JointLimitConstraintModel, JointFrictionConstraintModel) are inequalities, and "
+                "its mimic joints (transformJointIntoMimic) are refused by constraintDynamics and aba, so a joint "
+                "coupling (gear, mimic, tendon equality) has no counterpart there")
     if not mech.physics.stack.unmasked:
         return "Pinocchio's rigid constraints cannot express masked closures"
     worst = over_constraint(mech.singular_values, mech.split.rank)

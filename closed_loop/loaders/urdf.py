@@ -15,6 +15,15 @@ and the rest from a sidecar file::
     # tolerance_m = 1e-12                          # optional assembly tolerances of this closure
     # tolerance_rad = 1e-12
 
+    [[closures]]                                   # a coupling (a gear): joint - joint_ref = p(leader - leader_ref)
+    type = "coupling"
+    joint = "follower"                             # or a length: {joint_1 = 0.5, joint_2 = 0.5}
+    leader = "motor"                               # optional (without it the joint is held at joint_ref + c0)
+    polycoef = [0.0, 3.0]                          # c0..c4 of p(x) = c0 + c1 x + ... + c4 x^4 (default [0, 1])
+    # joint_ref = 0.0                              # optional references (m or rad, default 0)
+    # leader_ref = 0.0
+    # tolerance = 1e-12                            # optional, in the follower's unit
+
     [[springs]]                                    # any number, on 1-dof joints
     joint = "passive_1"
     stiffness = 10000.0                            # N/m (prismatic) or N m/rad (revolute)
@@ -24,12 +33,20 @@ and the rest from a sidecar file::
     joint = "passive_1"
     damping = 2.0                                  # N s/m (prismatic) or N m s/rad (revolute)
 
+    [[tendons]]                                    # fixed tendons (closed_loop.tendons), any number
+    name = "split"
+    joints = {left = 0.5, right = 0.5}            # length L = sum coef q (1-dof joints)
+    stiffness = 0.0                                # N/m or N m/rad of L (optional, default 0)
+    damping = 0.0                                  # N s/m or N m s/rad of L (optional, default 0)
+    springlength = 0.0                             # rest length, m or rad (optional, default 0)
+
     [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type
     spherical_free_hip = "SPHERICAL"               # a ball at the revolute's origin
     free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
     toe_rev = "FIXED"                              # welded at zero (closed_loop.loaders.joint_rewrites)
 
-``actuated_joints`` may be empty (a passive mechanism). An optional
+A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
+(:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
 coordinates where the closures leave a choice (free spins, floating bases, sprung joints). Unknown keys are rejected, so
 that a typo cannot silently drop a closure. The reference configuration is the neutral
@@ -46,13 +63,16 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
+from closed_loop.couplings import sidecar_coupling
+from closed_loop.tendons import sidecar_tendon
 from closed_loop.errors import MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
+from closed_loop.loaders.mimic import mimic_couplings
 from closed_loop.springs import JointDamper, JointSpring, number
 from closed_loop.loaders.urdf_check import check_urdf
 
 _TOP_KEYS = {"actuated_joints", "independent_joints", "gravity_m_per_s2", "closures", "springs", "dampers",
-             "joint_types"}
+             "joint_types", "tendons"}
 _CLOSURE_KEYS = {"type", "frame_a", "frame_b", "mask", "tolerance_m", "tolerance_rad"}
 _SPRING_KEYS = {"joint", "stiffness", "rest"}
 _DAMPER_KEYS = {"joint", "damping"}
@@ -64,10 +84,12 @@ def load(urdf: str | Path, sidecar: str | Path | dict[str, Any], **options: Any)
     ``urdf`` is URDF text (starting with ``<``) or a path; ``sidecar`` is TOML
     text (containing ``=``), a path, or the already parsed dictionary. Extra
     keyword ``options`` go to :class:`~closed_loop.mechanism.ClosedLoopMechanism`.
+    The URDF's ``<mimic>`` joints are couplings (:mod:`.mimic`), after the sidecar's closures.
     """
-    model = build_tree(urdf)
+    text = _text(urdf, "URDF", lambda s: s.lstrip().startswith("<"))
+    model = build_tree(text)
     spec = read_sidecar(sidecar)
-    return from_spec(model, spec, **options)
+    return from_spec(model, spec, extra_closures=mimic_couplings(text), **options)
 
 
 def build_tree(urdf: str | Path) -> pin.Model:
@@ -91,8 +113,8 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
         raise MechanismError(f"sidecar is not valid TOML: {exc}") from None
 
 
-def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedLoopMechanism:
-    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec``."""
+def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
+    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
     notices: list[str] = []
     if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
@@ -119,12 +141,13 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
             raise MechanismError(f"sidecar: 'gravity_m_per_s2' must be 3 numbers, got {shown(gravity)}")
         gravity = np.array([number(g, "sidecar: 'gravity_m_per_s2'") for g in gravity])
     options.setdefault("dampers", dampers)
+    options.setdefault("tendons", [sidecar_tendon(t, f"sidecar tendons[{i}]") for i, t in enumerate(_tables(spec, "tendons"))])
     independent = spec.get("independent_joints", [])
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
     try:
-        mech = ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+        mech = ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
     except MechanismError as exc:
         if not notices:
             raise
@@ -135,6 +158,8 @@ def from_spec(model: pin.Model, spec: dict[str, Any], **options: Any) -> ClosedL
 
 def _closure(c: dict[str, Any], where: str):
     """One closure of the sidecar."""
+    if c.get("type") == "coupling":
+        return sidecar_coupling(c, where)
     _check_keys(c, _CLOSURE_KEYS, where, required={"type", "frame_a", "frame_b"})
     kind = c["type"]
     if kind not in CLOSURE_TYPES:

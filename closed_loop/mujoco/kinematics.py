@@ -15,7 +15,9 @@ solution, so redundant closure rows are fine), to the mechanism's tolerance, the
 (closed to rounding, whatever the start); when the closures have redundant rows
 (``mechanism.split.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained), an
 iterate within ``redundant_tolerance`` is accepted where the steps stall (the least-squares
-assembly). The structure (rank, dependent and independent coordinates, tolerances) is the
+assembly). Numerically over-constrained closures are stepped on their projection :math:`U_r^T e`,
+:math:`U_r^T J` (:func:`kept_rows`), so that MuJoCo lands on ``closed_loop``'s set :math:`U_r^T e = 0`
+(:mod:`closed_loop.projection`). The structure (rank, dependent and independent coordinates, tolerances) is the
 mechanism's (:mod:`closed_loop.structure`): MuJoCo makes no rank decision of its own. Every sample
 is reached from the assembled reference alone (the batch policy of :mod:`closed_loop.solve`), by the
 shared continuation (:func:`closed_loop.solve.follow`) along
@@ -27,6 +29,10 @@ only, never on the order of a batch, and the assembly stays on the reference's b
 
 .. math::  v = G \dot q_i,\quad G = \begin{bmatrix} I \\ -J_d^{+} J_i \end{bmatrix}, \qquad
            a_d = -J_d^{+} (J_i \ddot q_i + \dot J v) .
+
+For numerically over-constrained closures :math:`J` and :math:`\dot J v` are the exact rows of
+:math:`F = U_r^T e`, :math:`J_F = U_r^T J + C` and :math:`d^2/ds^2\,F(q \oplus s v)` (:func:`exact_rows`): in
+world axes the dropped directions turn with the links, and a frozen basis is 1e-5 off on a 5 cm SPM.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
-from closed_loop import flatten, flatten_like
+from closed_loop import flatten, flatten_like, projection
 from closed_loop.mujoco.errors import MujocoAssemblyError, MujocoError
 from closed_loop.mujoco.records import Mechanism
 from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
@@ -51,6 +57,41 @@ def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise MujocoError(str(exc)) from None
 
 
+def exact_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray | None = None):
+    r"""(J_F (r, nv), b_F (r,) or None, U_r (nc, r)) of numerically over-constrained closures at ``qpos`` (and
+    ``qvel``): the exact velocity rows :math:`U_r^T J + C` of :math:`F = U_r^T e` and their velocity-product
+    term :math:`d^2/ds^2\,F(q \oplus s v)` (:mod:`closed_loop.projection`; MuJoCo's rows
+    are in world axes, where the dropped directions turn with the links). Leaves ``mm.data`` at ``qpos``
+    (after ``mj_kinematics`` + ``mj_comPos``), or at (``qpos``, ``qvel``) after ``mj_fwdPosition`` +
+    ``mj_fwdVelocity`` when ``qvel`` is given."""
+    e, J, _ = mm.closure_terms(qpos)
+    U = projection.dominant_basis(J, mm.rank)
+
+    def rows(x):
+        return mm.closure_terms(x)[:2]
+
+    def step(x, dv):
+        return _integrated(mm.model, x, dv)
+
+    JF = U.T @ J + projection.basis_rate(rows, step, qpos, U, e, mm.nv)
+    if qvel is None:
+        mm.closure_terms(qpos)
+        return JF, None, U
+    bias = projection.curvature(projection.projected(rows, U), step, qpos, qvel)
+    mm.closure_terms(qpos, qvel)
+    return JF, bias, U
+
+
+def kept_rows(mm: Mechanism, e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(e, J) of the rows a Gauss-Newton step closes: all of them, or, for numerically over-constrained closures,
+    their projection :math:`U_r^T e`, :math:`U_r^T J` on the dominant left singular subspace (so that the
+    assembly lands on :math:`U_r^T e = 0`, the set of ``closed_loop``, not on the least squares of the rows)."""
+    if not mm.over_constrained:
+        return e, J
+    U = projection.dominant_basis(J, mm.rank)
+    return U.T @ e, U.T @ J
+
+
 def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: bool = True) -> np.ndarray:
     """Assembled qpos with ``qpos[ind_qpos] = qi`` (MuJoCo's values), Gauss-Newton from ``qpos``
     (:func:`closed_loop.solve.gauss_newton`); ``polish``: one more step once within the tolerance."""
@@ -63,7 +104,7 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: 
 def _closed(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, polish: bool) -> np.ndarray:
     qpos = qpos.copy()
     qpos[mm.ind_qpos] = qi
-    return gauss_newton(qpos, lambda x: mm.closure_terms(x)[:2], lambda x, dv: _integrated(mm.model, x, dv),
+    return gauss_newton(qpos, lambda x: kept_rows(mm, *mm.closure_terms(x)[:2]), lambda x, dv: _integrated(mm.model, x, dv),
                         mm.dep_dof, mm.tolerance, mm.max_iterations, polish=polish,
                         stall=mm.redundant_tolerance if mm.redundant else None).x
 
@@ -205,20 +246,28 @@ def iterate_states(mm: Mechanism, qi_f, dqi_f, ddqi_f=None, guess=None) -> Itera
 
 
 def state(mm: Mechanism, qpos: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | None):
-    """(qpos, qvel, qacc or None, closure Jacobian J (nc, nv)) of one assembled sample from MuJoCo's independent
+    """(qpos, qvel, qacc or None, closure rows J (nc, nv)) of one assembled sample from MuJoCo's independent
     velocities and accelerations (``ind_dof``); leaves ``mm.data`` at (qpos, qvel) after ``mj_fwdPosition`` +
-    ``mj_fwdVelocity`` (so its M, bias and passive forces are current, and J is that of ``mm.closure_position``)."""
+    ``mj_fwdVelocity`` (so its M, bias and passive forces are current). J is that of ``mm.closure_position``, or,
+    for numerically over-constrained closures, the exact rows J_F (r, nv) of :func:`exact_rows`."""
     m, d = mm.model, mm.data
+    if mm.over_constrained:
+        J = exact_rows(mm, qpos)[0]
     d.qpos[:] = qpos
     mujoco.mj_fwdPosition(m, d)
-    J = mm.closure_position()[1]
+    if not mm.over_constrained:
+        J = mm.closure_position()[1]
     G, pinv = tangent(mm, J)
     qvel = G @ dqi
-    d.qvel[:] = qvel
-    mujoco.mj_fwdVelocity(m, d)
+    if mm.over_constrained and ddqi is not None:
+        bias = exact_rows(mm, qpos, qvel)[1]  # leaves data at (qpos, qvel)
+    else:
+        d.qvel[:] = qvel
+        mujoco.mj_fwdVelocity(m, d)
+        bias = None if ddqi is None else mm.closure_bias()
     if ddqi is None:
         return qpos, qvel, None, J
     qacc = np.zeros(mm.nv)
     qacc[mm.ind_dof] = ddqi
-    qacc[mm.dep_dof] = -pinv @ (J[:, mm.ind_dof] @ ddqi + mm.closure_bias())
+    qacc[mm.dep_dof] = -pinv @ (J[:, mm.ind_dof] @ ddqi + bias)
     return qpos, qvel, qacc, J

@@ -11,12 +11,15 @@ with world positions :math:`p_a, p_b` and rotations :math:`R_a, R_b`,
 
 * connect (point closure): :math:`e = p_b - p_a`, :math:`J = J^p_b - J^p_a`
   (``mj_jacSite``; equal to MuJoCo's own equality rows ``efc_J`` up to their sign);
-* weld (frame closure): additionally :math:`e_\omega = R_a \log(R_a^T R_b)` (world axes) and
-  :math:`J_\omega = J^r_b - J^r_a`, the derivative of :math:`e_\omega` where it vanishes;
+* weld (frame closure): additionally :math:`e_\omega = R_a \theta`, :math:`\theta = \log(R_a^T R_b)` (world axes) and
+  its exact derivative :math:`J_\omega = -[e_\omega]_\times J^r_a + R_a J_r^{-1}(\theta) R_b^T (J^r_b - J^r_a)`
+  (:math:`J_r^{-1}` that of :math:`\log`; :math:`J^r_b - J^r_a` where :math:`\theta = 0`), so that the rows of
+  numerically over-constrained welds, where :math:`\theta` stays ~1e-8 rad, have their exact Jacobian;
 
 and :math:`\dot J v = (\dot J_b - \dot J_a)\,v` with ``mj_jacDot`` at the site positions:
 the exact velocity-product term of :math:`\ddot e = J a + \dot J v`, which MuJoCo's
-own soft-constraint solver leaves out. Multipliers :math:`\lambda` of these rows are
+own soft-constraint solver leaves out. Joint and tendon equalities (couplings) add their rows
+(:class:`.couplings.CouplingRows`). Multipliers :math:`\lambda` of these rows are
 the force (and torque) the closure applies on the body of site ``b``, in world axes.
 """
 
@@ -29,11 +32,27 @@ from scipy.spatial.transform import Rotation
 from closed_loop.mujoco import dynamics, kinematics
 from closed_loop.mujoco.builder import build_spec, doubled_placeholders
 from closed_loop.mujoco.coordinates import CoordinateMap
+from closed_loop.mujoco.couplings import CouplingRows
 from closed_loop.mujoco.errors import MujocoError
 from closed_loop.mujoco.settings import DEFAULT, ConstraintSettings
+from closed_loop.structure import over_constraint
 
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 _QPOS = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4, **dict.fromkeys(_ONE_DOF, 1)}
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _jlog3_inverse(theta: np.ndarray) -> np.ndarray:
+    r""":math:`J_r^{-1}(\theta)`, :math:`\frac{d}{dt}\log(R) = J_r^{-1}(\theta)\,\omega` for :math:`\dot R = R[\omega]_\times`:
+    :math:`I + \tfrac12[\theta]_\times + (1/t^2 - (1 + \cos t)/(2 t \sin t))[\theta]_\times^2`, :math:`t = |\theta|`
+    (the last coefficient 1/12 + t^2/720 for small t)."""
+    t = float(np.linalg.norm(theta))
+    c = 1.0 / 12.0 + t * t / 720.0 if t < 1e-3 else 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t))
+    K = _skew(theta)
+    return np.eye(3) + 0.5 * K + c * K @ K
 
 
 class MujocoMechanism:
@@ -56,6 +75,10 @@ class MujocoMechanism:
         floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
         order of ``mechanism.split.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
         their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
+    carried:
+        Dofs of the massless slides and hinges that carry the ``frame_a`` site of masked closures no equality
+        expresses alone (:func:`.builder.carrier`): dependent dofs of MuJoCo's model only, at 0 in
+        :meth:`CoordinateMap.q_to_mujoco <.coordinates.CoordinateMap.q_to_mujoco>` and closed by the assembly.
     placeholders:
         Names of the massless bodies given a placeholder mass (:mod:`.builder`); ``twin`` / ``twin_data``,
         the model with doubled placeholders that removes them exactly from M and the forces (or None).
@@ -67,6 +90,8 @@ class MujocoMechanism:
         the closure Jacobian are singular (``mechanism.numerics.rcond_min``). MuJoCo's rows are not Pinocchio's
         (world axes, a revolute closure as two connects), so the rows kept are the rank's leading SVD
         combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.split.kept_rows``.
+        ``over_constrained``: the dropped rows are only numerically dependent (a CAD model): the assembly is
+        on :math:`U_r^T e = 0` and the motion and the forces use its exact rows (:func:`.kinematics.exact_rows`).
     tolerance, max_iterations, redundant_tolerance:
         Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or, only when
         ``redundant``, when its step is below ``tolerance`` with a residual below ``redundant_tolerance``
@@ -78,7 +103,7 @@ class MujocoMechanism:
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
                  max_iterations: int = 30, redundant_tolerance: float | None = None):
         self.mechanism = mechanism
-        self.spec, self.placeholders, self.site_pairs = build_spec(mechanism, settings)
+        self.spec, self.placeholders, self.site_pairs, self.carried = build_spec(mechanism, settings)
         try:
             self.model = self.spec.compile()
         except ValueError as exc:
@@ -101,14 +126,17 @@ class MujocoMechanism:
         def sid(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
         self._sites = [(sid(a), sid(b)) for a, b in self.site_pairs]
-        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(m.neq)]
-        self.nc = sum(6 if w else 3 for w in self._weld)
+        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(len(self.site_pairs))]
+        self._couplings = CouplingRows(m)  # joint and tendon equalities, after the site ones
+        self.nc = sum(6 if w else 3 for w in self._weld) + self._couplings.n
         self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
         if redundant_tolerance is None:
             redundant_tolerance = mechanism.numerics.redundant_tolerance
         self.redundant_tolerance = float(redundant_tolerance)
-        self.rank, self.rcond_min = mechanism.split.rank, mechanism.numerics.rcond_min
+        # the massless carriers of masked closures (:mod:`.builder`) add as many dependent dofs as closure rows
+        self.rank, self.rcond_min = mechanism.split.rank + self.carried, mechanism.numerics.rcond_min
         self.redundant = self.rank < self.nc
+        self.over_constrained = self.redundant and over_constraint(mechanism.singular_values, mechanism.split.rank) > 0.0
         self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
         self._reference_cache: tuple | None = None
 
@@ -170,9 +198,12 @@ class MujocoMechanism:
             row += 3
             if weld:
                 Ra, Rb = d.site_xmat[sa].reshape(3, 3), d.site_xmat[sb].reshape(3, 3)
-                e[row : row + 3] = Ra @ Rotation.from_matrix(Ra.T @ Rb).as_rotvec()
-                J[row : row + 3] = jr[1] - jr[0]
+                theta = Rotation.from_matrix(Ra.T @ Rb).as_rotvec()
+                e[row : row + 3] = Ra @ theta
+                J[row : row + 3] = -_skew(e[row : row + 3]) @ jr[0] + Ra @ _jlog3_inverse(theta) @ Rb.T @ (jr[1] - jr[0])
                 row += 3
+        if self._couplings.n:
+            e[row:], J[row:] = self._couplings.position(d.qpos)
         return e, J
 
     def closure_bias(self) -> np.ndarray:
@@ -188,6 +219,8 @@ class MujocoMechanism:
             if weld:
                 out[row : row + 3] = (jr[1] - jr[0]) @ d.qvel
                 row += 3
+        if self._couplings.n:
+            out[row:] = self._couplings.bias(d.qpos, d.qvel)
         return out
 
     def closure_terms(self, qpos: np.ndarray, qvel: np.ndarray | None = None):

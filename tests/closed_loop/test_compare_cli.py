@@ -45,7 +45,9 @@ def test_every_engine_pair_agrees_on_the_fixtures(capfd, tmp_path, model, tolera
             if st["judged"] == "force_equivalent":  # forward dynamics where a mass matrix is known
                 assert key == "forward_dynamics" and st["force_equivalent"]["mass_matrix_condition_max"] >= 1.0
                 measure = st["force_equivalent"]["relative"]
-            assert measure <= tolerance, (pair["error"], key, st)
+            # judged against the tolerance, or the larger accuracy an engine of the pair declares (lagrange's)
+            assert measure <= st.get("tolerance", tolerance), (pair["error"], key, st)
+            assert "tolerance" not in st or "lagrange" in pair["engines"]
             assert st["scale"] > 0 or key == "closure_residual"
         assert pair["passes"] is True
     assert relative(result, "pinocchio", "mujoco", "inverse_dynamics") > 0.0  # two computations, not one copied
@@ -90,6 +92,10 @@ def test_jobs_give_identical_numbers_and_errors_csv(capfd, tmp_path):
     rows = list(csv.reader(outs[0][1].splitlines()))
     assert len(rows) == 1 + outs[0][0]["samples"]["accepted"]
     assert rows[0][:2] == ["sample", "q_hip"] and any(h.startswith("inverse_dynamics: mujoco - pinocchio") for h in rows[0])
+    # each row carries the sample's velocities and accelerations too
+    names = outs[0][0]["independent"]
+    assert rows[0][1 : 1 + 3 * len(names)] == ([f"q_{c}" for c in names] + [f"dq_{c}" for c in names]
+                                                + [f"ddq_{c}" for c in names])
     assert outs[0][0]["rejected"] == sum(outs[0][0]["rejected_by_reason"].values())
 
 

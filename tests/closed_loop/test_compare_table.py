@@ -31,4 +31,4 @@ def test_a_model_list_gives_paths_arguments_and_labels_from_its_folder(tmp_path)
 def test_a_row_of_the_table_runs_compare(tmp_path):
     fixture = ROOT / "tests" / "fixtures" / "mjcf" / "static_weld.xml"
     line = compare_table.row(fixture, ("--span", "0.2"), 4, 0, tmp_path, "static weld")
-    assert line.startswith("| `static weld` (--span 0.2) | 4 | 0 | ") and line.endswith("| passes at 1e-09 (exit 0) |")
+    assert line.startswith("| `static weld` (--span 0.2) | 5 | 0 | ") and line.endswith("| passes at 1e-09 (exit 0) |")
