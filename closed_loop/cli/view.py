@@ -19,17 +19,19 @@ MAX_FRAMES = 20_000
 
 
 def add_arguments(p) -> None:
+    from closed_loop.io.roles import input_argument, output_argument
+
     src = p.add_mutually_exclusive_group()
     src.add_argument("--joints", metavar="J=VALUE,...",
                      help="independent coordinates to show (m or rad; names as in 'closed-loop info'), the others "
                           "at the reference configuration (the default)")
-    src.add_argument("--trajectory", metavar="FILE.csv",
+    input_argument(src, "--trajectory", metavar="FILE.csv",
                      help="animate a CSV with columns t (s) and q_J of every independent coordinate (e.g. the output "
                           "of 'closed-loop simulate'); tau_J of the actuated joints are shown when present")
     p.add_argument("--rate", type=float, default=25.0, metavar="HZ",
                    help=f"animation frames per second of trajectory time, up to {RATE_RANGE_HZ[1]:g} (default 25); "
                         f"at most {MAX_FRAMES} frames")
-    p.add_argument("-o", "--output", "--out", dest="output", metavar="FILE.html",
+    output_argument(p, "-o", "--output", "--out", dest="output", metavar="FILE.html",
                    help="write a self-contained HTML page (opens with no network) instead of serving the viewer; "
                         "'-' writes it to standard output")
     p.add_argument("--ghost", choices=("mujoco",), help="also draw MuJoCo's assembly of each configuration as a "
@@ -45,11 +47,16 @@ def _joints(text: str, mech):
 
     qi = mech.independent_positions(mech.q_reference)
     names = list(mech.independent_q_names)
+    given: dict[str, str] = {}
     for item in (x.strip() for x in text.split(",")):
         name, eq, value = item.partition("=")
         name = name.strip().removeprefix("q_")
         if not eq or name not in names:
             raise ClosedLoopError(f"--joints: {item!r} is not J=VALUE with J one of {', '.join(names)}")
+        if name in given:
+            raise ClosedLoopError(f"--joints: {name} is given twice ({given[name]!r} and {item!r}); give each "
+                                  "coordinate once")
+        given[name] = item
         try:
             x = float(value)
         except ValueError:
@@ -93,7 +100,7 @@ def run(args) -> int:
 
     import closed_loop
     from closed_loop import ClosedLoopError
-    from closed_loop.cli.commands import load
+    from closed_loop.cli.commands import load, stage
     from closed_loop.io.atomic import check_output, is_stdio, write_text
     from closed_loop.viewer import frames as view_frames
     from closed_loop.viewer import scene
@@ -116,6 +123,7 @@ def run(args) -> int:
         qi = _joints(args.joints, mech) if args.joints else mech.independent_positions(mech.q_reference)
         qi, tau, lines, t = qi[None], None, None, np.zeros(1)
         what = "one configuration"
+    stage(args, f"assembling {what}")
     try:
         frames = view_frames.compute_frames(mech, t, qi, tau, ghost=args.ghost == "mujoco", label=label)
     except closed_loop.AssemblyError as exc:
@@ -137,6 +145,7 @@ def run(args) -> int:
         if args.open:
             webbrowser.open(Path(html).resolve().as_uri())
         return 0
+    stage(args, None)  # serving until Ctrl-C: nothing to repeat
     with scene.LiveViewer() as live:
         scene.populate(live.vis, mech, pieces, frames, repetitions=1000)
         print(f"meshcat viewer: {live.url}  ({label}, {what}; serving on 127.0.0.1, Ctrl-C to stop)", flush=True)

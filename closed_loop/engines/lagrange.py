@@ -149,7 +149,7 @@ class LagrangeEngine:
     ``order``, ``step``: the central differences (:func:`stencil`) and their step (m or rad)."""
 
     name = "lagrange"
-    capabilities = Capabilities(True, True, True, False, False, accuracy=ACCURACY)
+    capabilities = Capabilities("forward_dynamics", "mass_matrix", accuracy=ACCURACY)
 
     def __init__(self, mech, order: int = ORDER, step: float = STEP):
         self.mech, model = mech, mech.physics.model
@@ -358,9 +358,3 @@ class LagrangeEngine:
         force = -h
         force[:, : self.mech.split.na] += np.asarray(tau, dtype=float)
         return np.linalg.solve(M, force[..., None])[..., 0] + offset
-
-    def dependent_positions(self, q):
-        raise NotImplementedError("lagrange assembles with closed_loop: see the pinocchio engine")
-
-    def closure_residual(self, q):
-        raise NotImplementedError("lagrange assembles with closed_loop: see the pinocchio engine")

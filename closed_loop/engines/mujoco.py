@@ -39,12 +39,12 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop import projection
-from closed_loop.engines.protocol import ALL, EngineError, body_placements, largest_residual
-from closed_loop.mujoco import CoordinateMap, build
+from closed_loop.engines.placements import body_placements, positions_layout
+from closed_loop.engines.protocol import ALL, EngineError, largest_residual
+from closed_loop.mujoco import CoordinateMap, MujocoAssemblyError, build
 from closed_loop.mujoco import kinematics
 from closed_loop.structure import over_constraint
 from closed_loop.mujoco.kinematics import dof_distance
-from closed_loop.engines.pinocchio import positions_layout
 from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
 
 
@@ -121,7 +121,7 @@ class MujocoFileEngine:
     name = "mujoco-file"
     capabilities = ALL
 
-    def __init__(self, path: str, mech, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
+    def __init__(self, mech, path: str, rtol: float | None = None, tolerance: float | None = None, iterations: int = 50):
         self.m, self.note = _load_file(path, bool(getattr(mech, "spin_rods", ())))
         self.d = mujoco.MjData(self.m)
         self.pin_model = mech.physics.model
@@ -142,7 +142,10 @@ class MujocoFileEngine:
         self._assembled: dict[bytes, np.ndarray] = {}
         self._row_scales: dict[bytes, np.ndarray] = {}
         qpos0 = self.m.key_qpos[0].copy() if self.m.nkey else self.m.qpos0.copy()
-        self.q_reference = self._newton(qpos0, self.map.q_from_mujoco(qpos0)[self.ind_q], "the reference")
+        try:
+            self.q_reference = self._newton(qpos0, self.map.q_from_mujoco(qpos0)[self.ind_q], "the reference")
+        except MujocoAssemblyError as exc:  # no reference: the engine cannot be built for this model
+            raise EngineError(str(exc)) from None
         self.qi_reference = self.map.q_from_mujoco(self.q_reference)[self.ind_q]
 
     # ------------------------------------------------------------ MuJoCo kinematics
@@ -201,8 +204,10 @@ class MujocoFileEngine:
                             self.tolerance, self.iterations, polish=polish, stall=self.redundant_tolerance).x
 
     @staticmethod
-    def _failure(what, exc: NotClosed) -> EngineError:
-        return EngineError(f"mujoco-file: MuJoCo cannot close the loops at {what} (residual {exc.residual:.3g} m or rad)")
+    def _failure(what, exc: NotClosed) -> MujocoAssemblyError:
+        """The assembly error of a failed assembly (:class:`closed_loop.AssemblyError`, as every engine's)."""
+        return MujocoAssemblyError(f"mujoco-file: MuJoCo cannot close the loops at {what} "
+                                   f"(residual {exc.residual:.3g} m or rad)", residual=exc.residual)
 
     def assemble(self, qi: np.ndarray) -> np.ndarray:
         """Assembled qpos at independent coordinates ``qi`` (ni_q,), continued from the reference (the last

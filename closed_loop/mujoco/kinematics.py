@@ -50,11 +50,12 @@ from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent
 
 def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(G (nv, ni), J_d^+ (nd, nc)) of closure Jacobian ``J`` (nc, nv) (:func:`closed_loop.solve.tangent_basis`);
-    a :class:`MujocoError` where the dependent columns are singular (relative to ``mechanism.numerics.rcond_min``)."""
+    a :class:`MujocoAssemblyError` (reason ``"singular"``) where the dependent columns are singular (relative to
+    ``mechanism.numerics.rcond_min``)."""
     try:
         return tangent_basis(J, mm.ind_dof, mm.dep_dof, mm.rcond_min)
     except Singular as exc:
-        raise MujocoError(str(exc)) from None
+        raise MujocoAssemblyError(str(exc), reason="singular") from None
 
 
 def exact_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray | None = None):

@@ -1,7 +1,8 @@
 """``pps3 simulate``: forward simulation under actuator forces read from CSV (RK4, fixed step).
 
-The rows are computed and written in chunks of :data:`CHUNK_STEPS` steps (memory does
-not grow with the run). When the motion leaves the workspace, the rows up to the last
+The rows are computed and written in chunks of :data:`CHUNK_STEPS` steps, and the forces table is
+read once and then streamed (:class:`comparisons.cli.force_table.StreamedForces`): memory does not
+grow with the run. When the motion leaves the workspace, the rows up to the last
 valid step are kept (the file is complete up to there) and the one-line error says so.
 """
 
@@ -11,6 +12,7 @@ import argparse
 
 import numpy as np
 
+from closed_loop.io.roles import input_argument
 from comparisons.cli import progress
 from comparisons.cli.columns import FORCE_COLUMNS
 from comparisons.cli.common import (
@@ -21,10 +23,12 @@ from comparisons.cli.common import (
     load_params,
     parse_floats,
 )
-from comparisons.cli.csvio import CsvWriter, open_output, read_all, stack
+from comparisons.cli.csvio import CsvWriter, open_output
+from comparisons.cli.force_table import WINDOW_ROWS, StreamedForces
 from comparisons.cli.units import bounded
+from closed_loop import operation
 from pps3_pin.engines.registry import get_model
-from pps3_pin.engines.simulation import PiecewiseLinear, Simulator, simulate, start_state, step_count, steps
+from pps3_pin.engines.simulation import Simulator, simulate, start_state, step_count, steps
 from pps3_pin.errors import InputError, WorkspaceError
 
 
@@ -45,8 +49,8 @@ NATIVE_MAX_STEPS = 200_000
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_model_argument(parser, "dynamic model to integrate")
-    parser.add_argument(
-        "--forces", "-i", "--input", dest="forces", required=True, metavar="FORCES.csv",
+    input_argument(
+        parser, "--forces", "-i", "--input", dest="forces", required=True, metavar="FORCES.csv",
         help="actuator forces, columns t (s), tau1, tau2, tau3 (N), as written by 'pps3 inverse-dynamics'; "
         "'-' reads standard input",
     )
@@ -61,14 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_arguments(parser)
 
 
-def _native(simulator, x0, forces, t0: float, t1: float, h: float):
+def _native(simulator, x0, forces, t0: float, t1: float, h: float, chunk: int = CHUNK_STEPS):
     """The model's own integrator (:func:`pps3_pin.engines.simulation.simulate`), yielded in pieces of
     :data:`CHUNK_STEPS` steps where the model runs it so (memory bounded), else as one result; on leaving the
     workspace the steps before it are yielded, then the error is raised."""
     try:
         pieces = None
-        if simulator.model.capabilities.native_pieces:
-            pieces = simulator.model.native_pieces(x0[:3], x0[3:], forces, t0, t1, h, CHUNK_STEPS)
+        if "native_pieces" in simulator.model.capabilities:
+            pieces = operation(simulator.model, "native_pieces")(x0[:3], x0[3:], forces, t0, t1, h, chunk)
         if pieces is None:
             yield simulate(simulator, x0[:3], x0[3:], forces, t0, t1, h)
         else:
@@ -83,37 +87,37 @@ def run(args: argparse.Namespace) -> int:
     start = parse_floats(args.start, 6, "--start")
     params = load_params(args)
     check_output(args.output, args.force, args=args)
-    cols, lines = read_all(args.forces, ["t", *FORCE_COLUMNS])
-    t = cols["t"]
-    if t.size < 2:
-        raise InputError(f"'{args.forces}' needs at least 2 rows (a start and an end time), got {t.size}")
-    bad = np.flatnonzero(~(np.diff(t) > 0.0))
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise InputError(
-            f"'{args.forces}' line {lines[i]}: t = {float(t[i])!r} s does not increase (previous {float(t[i - 1])!r})"
-        )
-    t0, t1 = float(t[0]), float(t[-1])
+    with StreamedForces(args.forces, FORCE_COLUMNS) as table:  # read once, then streamed: memory flat in its rows
+        return _run(args, params, start, table)
+
+
+def _run(args: argparse.Namespace, params, start, table: StreamedForces) -> int:
+    t0, t1 = table.t0, table.t1
     span = t1 - t0
     if not np.isfinite(span) or span / args.step > MAX_STEPS:
         raise InputError(
             f"{span:g} s at --step {args.step:g} s would take more than {MAX_STEPS:.0e} steps; use a larger step"
         )
     x0 = start_state(np.array(start[:3]), np.array(start[3:]), params)
-    forces = PiecewiseLinear(t, stack(cols, FORCE_COLUMNS))
     n = step_count(t0, t1, args.step)
     simulator = Simulator(get_model(args.model, params))
     offers = simulator.model.capabilities
-    native = offers.native_pieces or (offers.native_simulation and n <= NATIVE_MAX_STEPS)
+    native = "native_pieces" in offers or ("native_simulation" in offers and n <= NATIVE_MAX_STEPS)
     if offers.native_only and not native:
         raise InputError(f"--model {args.model} runs at most {NATIVE_MAX_STEPS:.0e} steps (its simulator's state "
                          f"is not carried across chunks); {span:g} s at --step {args.step:g} s is {n} steps")
+    # the closed form's C loop and the Python loop take the table piece by piece; a one-piece native run whole
+    forces = table if "native_pieces" in offers or not native else table.whole()
+    # a piece of the C loop holds the force rows its time spans: fewer steps a piece where a step spans many rows
+    chunk = max(1, min(CHUNK_STEPS, WINDOW_ROWS * n // table.rows))
+    if native and "native_pieces" not in offers:  # one piece, no fraction before its end: say what runs
+        progress.stage(f"forward simulation, {args.model} model: {n} steps in one run")
     bar = progress.Fraction(f"forward simulation, {args.model} model", n)
     failure = None
     with open_output(args.output, args.force) as fh:
         writer = None
         try:
-            for result in _native(simulator, x0, forces, t0, t1, args.step) if native else (
+            for result in _native(simulator, x0, forces, t0, t1, args.step, chunk) if native else (
                 simulator.result(tc, xc) for tc, xc in steps(simulator, x0, forces, t0, t1, args.step, chunk=CHUNK_STEPS)
             ):
                 columns = result.columns()
