@@ -18,6 +18,7 @@ import pinocchio as pin
 
 import closed_loop as cl
 from closed_loop import mujoco as clm
+from closed_loop.mujoco import kinematics as mjk
 
 D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
 D2 = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
@@ -45,14 +46,14 @@ def measure(path: Path) -> list[str]:
     vf, af = derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.physics.model, p, x), way)
     rows.append(("pinocchio", v, a, vf, af))
     mm = clm.build(mech, tolerance=1e-15)
-    qp, vp, ap = mm.complete_independent(qi, dqi, ddqi)
+    qp, vp, ap = mjk.complete(mm, qi, dqi, ddqi)  # MuJoCo's coordinates
 
     def diff(p, x):
         out = np.zeros(mm.nv)
         mujoco.mj_differentiatePos(mm.model, out, 1.0, p, x)
         return out
 
-    vf, af = derivatives(lambda x: mm.assemble_independent(x, guess=qp), diff, way)
+    vf, af = derivatives(lambda x: mjk.assemble(mm, x, guess=qp), diff, way)
     rows.append(("mujoco", vp, ap, vf, af))
     label = f"{path.parent.name}/{path.name}" if path.stem == "robot" else path.name
     return [f"| `{label}` | {name} | {np.abs(v - vf).max() / np.abs(v).max():.1e} | "

@@ -42,6 +42,7 @@ from closed_loop import projection
 from closed_loop.engines.placements import body_placements, positions_layout
 from closed_loop.engines.protocol import ALL, EngineError, largest_residual
 from closed_loop.mujoco import CoordinateMap, MujocoAssemblyError, build
+from closed_loop.mujoco import kinematics
 from closed_loop.structure import over_constraint
 from closed_loop.mujoco.kinematics import dof_distance
 from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent_basis
@@ -73,19 +74,19 @@ class MujocoEngine:
 
     def mass_matrix(self, q):
         mm = self.mm
-        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix(q[s])[0])
+        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix_independent(q[s])[0])
 
     def dependent_positions(self, q):
         mm = self.mm
-        qpos = self._each(len(q), (mm.nq,), lambda s: mm.assemble_independent(q[s])[0])
-        return body_placements(self.mech.physics.model, mm.map.q_from_mujoco(qpos), self._dep_index)
+        q_pin = self._each(len(q), (self.mech.split.nq,), lambda s: mm.assemble_independent(q[s])[0])
+        return body_placements(self.mech.physics.model, q_pin, self._dep_index)
 
     def closure_residual(self, q):
         mm, blocks, row = self.mm, [], 0
         for weld in mm._weld:  # a connect's 3 rows, a weld's 3 linear and 3 angular ones (world axes)
             blocks += [np.arange(row, row + 3)] + ([np.arange(row + 3, row + 6)] if weld else [])
             row += 6 if weld else 3
-        return self._each(len(q), (), lambda s: largest_residual(mm.closure_terms(mm.assemble_independent(q[s])[0])[0],
+        return self._each(len(q), (), lambda s: largest_residual(mm.closure_terms(kinematics.assemble(mm, q[s])[0])[0],
                                                                  blocks))
 
 

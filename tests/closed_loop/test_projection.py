@@ -12,6 +12,7 @@ import pytest
 
 import closed_loop as cl
 from closed_loop import mujoco as clm
+from closed_loop.mujoco import kinematics as mjk
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 #: 8th-order central differences of the first and second derivative
@@ -43,14 +44,14 @@ def test_velocities_are_the_derivative_of_the_assembled_positions(name):
     assert np.abs(v - vf).max() < 1e-11 * np.abs(v).max()
     assert np.abs(a - af).max() < 1e-9 * np.abs(a).max()  # measured 8e-12 relative (the differences' own noise)
     mm = clm.build(mech, tolerance=1e-15)
-    qp, vp, ap = mm.complete_independent(qi, dqi, ddqi)
+    qp, vp, ap = mjk.complete(mm, qi, dqi, ddqi)  # MuJoCo's coordinates
 
     def diff(p, x):
         out = np.zeros(mm.nv)
         mujoco.mj_differentiatePos(mm.model, out, 1.0, p, x)
         return out
 
-    vf, af = _derivatives(lambda x: mm.assemble_independent(x, guess=qp), diff, path)
+    vf, af = _derivatives(lambda x: mjk.assemble(mm, x, guess=qp), diff, path)
     assert np.abs(vp - vf).max() < 1e-11 * np.abs(vp).max()  # the world-axes basis turns: 1e-5 when frozen
     assert np.abs(ap - af).max() < 1e-9 * np.abs(ap).max()  # frozen basis, weld rows as MuJoCo's: 1e-5..1e-8
 
