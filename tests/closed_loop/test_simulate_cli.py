@@ -75,6 +75,11 @@ def test_mujoco_soft_constraints_follow_the_same_motion(capfd, tmp_path):
     assert 0.0 < mujoco[:, 5].max() < 1e-4  # MuJoCo lets the closure open a little (m or rad)
 
 
+def _said(err: str) -> list[str]:
+    """stderr's lines without the heartbeats a run slowed down by a loaded machine adds after 5 s of silence."""
+    return [x for x in err.splitlines() if "(still running, " not in x]
+
+
 def test_energy_drift_is_reported_for_an_unforced_undamped_run(capfd, tmp_path):
     urdf = tmp_path / "fivebar.urdf"
     urdf.write_text((FIXTURES / "fivebar.urdf").read_text())
@@ -85,7 +90,7 @@ def test_energy_drift_is_reported_for_an_unforced_undamped_run(capfd, tmp_path):
     start = _start(tmp_path, mech, mech.independent_positions(mech.q_reference), [1.0, 1.0])
     code, out, err = run(capfd, "simulate", urdf, "--duration", 0.2, "--start", start, "-o", "-", "--step", 2.5e-4)
     assert code == 0
-    (line,) = err.splitlines()
+    (line,) = _said(err)
     drift = float(re.search(r"max \|E - E\(0\)\| = (\S+) J over 801 rows", line).group(1))
     energy = np.loadtxt(out.splitlines()[1:], delimiter=",")[:, -1]
     assert drift == pytest.approx(np.abs(energy - energy[0]).max(), rel=1e-2)
@@ -96,7 +101,7 @@ def test_leaving_the_reachable_set_keeps_the_rows_before(capfd, tmp_path):
     out_path = tmp_path / "states.csv"
     code, out, err = run(capfd, "simulate", FIXTURES / "spm.urdf", "--duration", 1.0, "-o", out_path)
     # unforced and undamped: the energy warning and the drift line come before the one error line
-    warning, drift, error = err.splitlines()
+    warning, drift, error = _said(err)
     error = one_line_error(code, error)
     assert warning.startswith("closed-loop simulate: warning: the energy error passed 0.001 of the largest kinetic")
     assert re.fullmatch(r"closed-loop simulate: energy drift \(no actuator force, no damping\): max \|E - E\(0\)\| = "

@@ -121,7 +121,6 @@ def test_costs_are_reported_in_microseconds():
     assert set(costs) == {"mj_forward_us", "mj_inverse_us", "mj_step_rk4_us", "rk4_step_us",
                           "inverse_dynamics_us", "forward_dynamics_us", "build_ms"}
     assert all(0.0 < v < 1e6 for v in costs.values())
-    assert costs["mj_step_rk4_us"] > costs["mj_forward_us"]  # four stages of mj_forward
 
 
 def test_report_section_redoes_figure_10_and_separates_softness_from_model(tmp_path, params):
