@@ -278,7 +278,7 @@ class MujocoFileEngine:
         def D(eps):
             return (Jv(pin.integrate(self.pin_model, q, eps * v)) - Jv(pin.integrate(self.pin_model, q, -eps * v))) / (2 * eps)
 
-        eps = 1e-4
+        eps = 3e-5  # Richardson of central differences: truncation ~ eps^4, rounding ~ 1e-16 / eps (both ~1e-12 here)
         return T.T @ M_mj @ T, h, J, (4.0 * D(eps) - D(2 * eps)) / 3.0
 
     def _reduction(self, J, Jdv):
