@@ -72,8 +72,8 @@ def assert_cross_check(model: str | Path, user_model: Any = None, *, engines: Se
     ``user_model``: a spec ``"FILE.py:NAME"`` / ``"package.module:NAME"`` (loaded as ``--model`` loads it), an
     object with ``inverse_dynamics(q, dq, ddq)`` (and optionally ``forward_dynamics``, ``mass_matrix``), or a list
     of them. ``engines``: the built-in engines to compare (default: every one that applies). ``tolerance``:
-    relative (the closure residual: absolute, m or rad); default that of ``closed-loop compare`` for this model
-    (1e-9, or 1e-6 for numerically over-constrained closures). Bad input (a model that cannot be loaded, a user
+    relative (the closure residual: absolute, m or rad); default that of ``closed-loop compare``
+    (1e-9, for every model). Bad input (a model that cannot be loaded, a user
     model that raises or returns the wrong shape) raises the :class:`closed_loop.ClosedLoopError` the command
     would print."""
     from closed_loop.compare import build_engines, cross_check, default_tolerance, load_for_comparison

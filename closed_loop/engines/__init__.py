@@ -8,7 +8,7 @@
 - :mod:`.fence`: user code behind a fence (its exits, prints and answers that are not real numbers);
 - :mod:`.placements`: where each body's mass is, the dependent positions every engine compares;
 - the built-in engines: :mod:`.pinocchio` (``pinocchio``, ``pinocchio-constraint``), :mod:`.mujoco`
-  (``mujoco``, ``mujoco-file``).
+  (``mujoco``, ``mujoco-file``), :mod:`.lagrange` (``lagrange``).
 
 Importing this package imports no back end: the engines' modules are imported when one is made.
 """
