@@ -3,6 +3,7 @@ velocities and accelerations are the time derivatives of each engine's own assem
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import mujoco
@@ -15,17 +16,11 @@ from closed_loop import mujoco as clm
 from closed_loop.mujoco import kinematics as mjk
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
-#: 8th-order central differences of the first and second derivative
-D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
-D2 = np.array([-1 / 560, 8 / 315, -1 / 5, 8 / 5, -205 / 72, 8 / 5, -1 / 5, 8 / 315, -1 / 560])
-
-
-def _derivatives(assemble, difference, path, h1=1e-3, h2=4e-3):
-    out = []
-    for h, w, p in ((h1, D1, 1), (h2, D2, 2)):
-        qs = [assemble(path(t)) for t in h * np.arange(-4, 5)]
-        out.append(w @ np.array([difference(qs[4], x) for x in qs]) / h**p)
-    return out
+#: scripts/exactness.py, whose figures this test asserts: its 8th-order differences of assembled positions
+_spec = importlib.util.spec_from_file_location("exactness", Path(__file__).resolve().parents[2] / "scripts" / "exactness.py")
+exactness = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(exactness)
+_derivatives = exactness.derivatives
 
 
 @pytest.mark.parametrize("name", ["spm", "spm_cad"])
