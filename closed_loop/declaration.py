@@ -110,6 +110,78 @@ def actuation(model: pin.Model, names: Sequence[str]) -> tuple[tuple[str, ...], 
     return tuple(names), np.array(act_q, dtype=int), np.array(act_v, dtype=int)
 
 
+def leaders(closures: Sequence[Closure]) -> dict[str, list[tuple[str, Coupling]]]:
+    """{follower joint: [(leader joint, coupling)]} of the couplings between two single joints (a URDF ``<mimic>``,
+    a sidecar ``type = "coupling"``, an MJCF joint equality: its ``joint1`` follows its ``joint2``)."""
+    out: dict[str, list[tuple[str, Coupling]]] = {}
+    for c in closures:
+        if isinstance(c, Coupling) and c.leader is not None and len(c.follower) == 1 and len(c.leader) == 1:
+            out.setdefault(c.follower[0][0], []).append((c.leader[0][0], c))
+    return out
+
+
+def _leading(joint: str, led: dict, chosen) -> str | None:
+    """The first joint of ``chosen`` met walking from ``joint`` up its chain of couplings (``led``, :func:`leaders`;
+    ``joint`` itself excluded), else None; the root of the chain when ``chosen`` is None."""
+    seen, todo, root = {joint}, [joint], None
+    while todo:
+        for leader, _ in led.get(todo.pop(0), ()):
+            if leader in seen:
+                continue
+            if chosen is not None and leader in chosen:
+                return leader
+            seen.add(leader)
+            todo.append(leader)
+            root = leader if leader not in led else root
+    return root if chosen is None else None
+
+
+def coupled_motors(closures: Sequence[Closure], names: Sequence[str]) -> tuple[list[str], str | None]:
+    r"""(``names`` without the actuated coupling followers whose leader is actuated too, the notice that says so).
+
+    A coupling's follower :math:`q_b = p(q_a)` is moved by its leader; when the leader (following the chain of
+    couplings) is actuated, a motor on the follower adds nothing to the leader's: both act on the one coordinate
+    :math:`q_a` (the follower's force :math:`\tau_b` reaches it as :math:`p'(q_a)\,\tau_b`), and inverse
+    dynamics cannot split that coordinate's force between two motors. Such a follower is left out of the
+    actuated joints, its motor's force with it (one notice line names the followers and their leaders)."""
+    if isinstance(names, str):
+        raise MechanismError(f"actuated_joints must be a list of joint names, got {shown(names)}")
+    led = leaders(closures)
+    kept = list(names)
+    for name in names:  # in order: a chain's first actuated joint from the top stays (a cycle keeps one)
+        if name in led and _leading(name, led, set(kept) - {name}) is not None:
+            kept.remove(name)
+    dropped = [n for n in names if n not in kept]
+    if not dropped:
+        return kept, None
+    groups: dict[str, list[str]] = {}
+    for name in dropped:
+        groups.setdefault(_leading(name, led, set(kept)), []).append(name)
+    said = "; ".join(f"{', '.join(fs)} (leader {leader})" for leader, fs in groups.items())
+    return kept, (f"actuated joint(s) that follow an actuated leader through a coupling, left out of the actuated "
+                  f"joints: {said}. Their motors' force is left out: it acts through the coupling on the leader's "
+                  "coordinate, and inverse dynamics cannot split one coordinate's force between two motors")
+
+
+def follower_hint(closures: Sequence[Closure], names: Sequence[str]) -> str | None:
+    """What to declare instead when the actuated joints include coupling followers whose leaders (their chains'
+    roots) are not actuated, e.g. ``"declare the leader x actuated instead of its mimic follower y"``."""
+    led = leaders(closures)
+    groups: dict[str, list[tuple[str, Coupling]]] = {}
+    for name in names:
+        if name in led:
+            root = _leading(name, led, None) or led[name][0][0]  # a cycle of couplings: its first leader
+            groups.setdefault(root, []).append((name, led[name][0][1]))
+    if not groups:
+        return None
+    parts = []
+    for leader, followers in groups.items():
+        kind = "mimic follower" if all(c.name.startswith("mimic ") for _, c in followers) else "coupling follower"
+        parts.append(f"the leader {leader} actuated instead of its {kind}{'s' if len(followers) > 1 else ''} "
+                     + ", ".join(f for f, _ in followers))
+    return "declare " + "; ".join(parts)
+
+
 class Decided(NamedTuple):
     """What :func:`decide` finds at the reference: the split, the numerics with their kept rows' scale, the
     structure (:class:`~.structure.Structure`), the independent coordinates (:func:`.coordinates.independent`),

@@ -64,6 +64,10 @@ class OverconstrainedError(MechanismError):
         self.residual = residual
 
 
+class OveractuatedError(MechanismError):
+    """The closures constrain the actuated joints themselves: fewer joints must be declared actuated."""
+
+
 def nearest_names(name: object, names: Iterable[str], kind: str, shown: int = 8) -> str:
     """The clause an "unknown NAME" message ends with: the existing names nearest ``name`` (:mod:`difflib`),
     or, when none is near, the first ``shown`` of them, e.g. ``"; nearest frames: 'slider', 'slider_tip'"``."""

@@ -34,7 +34,7 @@ import pinocchio as pin
 
 from closed_loop import assembly, coordinates, declaration, dynamics, reference, residuals, tangent
 from closed_loop.closures import Closure
-from closed_loop.errors import AssemblyError, FreeJointError, MechanismError
+from closed_loop.errors import AssemblyError, FreeJointError, MechanismError, OveractuatedError
 from closed_loop.springs import JointDamper, JointSpring
 from closed_loop.couplings import Coupling
 from closed_loop.structure import RANK_RTOL
@@ -52,7 +52,8 @@ class ClosedLoopMechanism:
         :class:`PointClosure` / :class:`FrameClosure` / :class:`MaskedClosure` (frame names of ``model``),
         :class:`~closed_loop.couplings.Coupling` (joint-space rows: gears, mimic joints, tendon equalities).
     actuated_joints:
-        Names of the joints whose coordinates the actuators impose (``nq = nv`` each); may be empty.
+        Names of the joints whose coordinates the actuators impose (``nq = nv`` each); may be empty. A coupling
+        follower whose leader is actuated too is left out, with a notice (:func:`.declaration.coupled_motors`).
     springs, dampers:
         :class:`JointSpring` (N/m or N m/rad) and :class:`JointDamper` (N s/m or N m s/rad) declarations.
     tendons:
@@ -86,7 +87,10 @@ class ClosedLoopMechanism:
     damping:
         Viscous damping (nv,) per velocity, N s/m or N m s/rad (settable as a whole vector).
     closures, dampers, actuated_joints, act_q:
-        As given; the positions of the actuated joints in ``q``.
+        As given (the actuated joints without the followers of actuated leaders); the positions of the
+        actuated joints in ``q``.
+    notices:
+        What was read and left out, one line each (the loader's, then the declaration's own).
     free_joints, independent_joints, independent_coordinates, independent_q_names:
         Joints that move without changing any closure; joints of the independent coordinates
         (actuated first); names of the independent velocities (order of ``ind_v``) and positions (``ind_q``).
@@ -116,14 +120,22 @@ class ClosedLoopMechanism:
         model, data = declaration.tree(model, gravity)
         declaration.check_positive(tolerance=tolerance, rank_rtol=rank_rtol, redundant_tolerance=redundant_tolerance)
         self.closures: tuple[Closure, ...] = tuple(closures)
-        self.notices: tuple[str, ...] = ()  # what the loader read and left out (one line each; the CLI prints them)
+        actuated_joints, notice = declaration.coupled_motors(self.closures, actuated_joints)
+        self._own_notices = () if notice is None else (notice,)  # what the declaration itself leaves out
+        self.notices = ()  # what the loader read and left out (one line each; the CLI prints them)
         self.dampers = tuple(dampers)
         self.physics = declaration.physics(model, data, self.closures, springs, self.dampers, tendons)
         self.tendons = self.physics.springs.tendons
         self.actuated_joints, self.act_q, act_v = declaration.actuation(model, actuated_joints)
         self.numerics = declaration.numerics(self.closures, tolerance, max_iterations, rcond_min, rank_rtol,
                                              redundant_tolerance)
-        d = declaration.decide(self, q_reference, act_v, coordinates.preferred(model, independent_joints, act_v))
+        try:
+            d = declaration.decide(self, q_reference, act_v, coordinates.preferred(model, independent_joints, act_v))
+        except OveractuatedError as exc:
+            hint = declaration.follower_hint(self.closures, self.actuated_joints)
+            if hint is None:
+                raise
+            raise OveractuatedError(f"{exc} ({hint})") from None
         self.split, self.numerics = d.split, d.numerics
         self.singular_values, self.free_joints = d.structure.singular_values, d.structure.free_joints
         self._angles = d.coordinates.angles
@@ -148,6 +160,16 @@ class ClosedLoopMechanism:
         q[self.split.ind_q] = qi
         for slot, iq in self._angles:
             q[iq], q[iq + 1] = np.cos(qi[slot]), np.sin(qi[slot])
+
+    @property
+    def notices(self) -> tuple[str, ...]:
+        """What was read and left out, one line each (the CLI prints them): the loader's (set by it), then the
+        declaration's own (actuated coupling followers of an actuated leader, :func:`.declaration.coupled_motors`)."""
+        return self._loader_notices + self._own_notices
+
+    @notices.setter
+    def notices(self, notices) -> None:
+        self._loader_notices = tuple(notices)
 
     @property
     def damping(self) -> np.ndarray:

@@ -28,7 +28,7 @@ import pinocchio as pin
 
 from closed_loop import assembly
 from closed_loop.constraint_stack import ConstraintStack
-from closed_loop.errors import MechanismError, OverconstrainedError
+from closed_loop.errors import MechanismError, OveractuatedError, OverconstrainedError
 from closed_loop.records import Mechanism
 from closed_loop.solve import NotClosed, gauss_newton
 from closed_loop.structure import Structure, analyse, joint_of
@@ -65,7 +65,7 @@ def structure(
         residual = float(abs(e).max())
         if residual > mech.numerics.redundant_tolerance:
             raise overconstrained(residual, mech.numerics.redundant_tolerance)
-        raise MechanismError(
+        raise OveractuatedError(
             f"the closures constrain the actuated joints themselves (closure rank {s.rank}, of which the "
             f"passive joints carry {s.passive_rank}): declare fewer actuated joints"
         )
