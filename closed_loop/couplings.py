@@ -30,7 +30,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, nearest_names
 
 #: (joint name, coefficient) pairs: the length :math:`\sum_i c_i q_i`
 Length = tuple[tuple[str, float], ...]
@@ -122,7 +122,7 @@ class Coupling:
 def velocity_of(model: pin.Model, joint: str, what: str) -> tuple[int, int]:
     """(q index, v index) of the 1-dof joint ``joint`` (nq = nv = 1), or a one-line MechanismError."""
     if not isinstance(joint, str) or not model.existJointName(joint) or model.getJointId(joint) == 0:
-        raise MechanismError(f"{what}: unknown joint {joint!r}")
+        raise MechanismError(f"{what}: unknown joint {joint!r}" + nearest_names(joint, list(model.names)[1:], "joints"))
     j = model.joints[model.getJointId(joint)]
     if j.nq != 1 or j.nv != 1:
         raise MechanismError(f"{what}: joint {joint!r} is not a 1-dof joint with nq = nv = 1 (a hinge or a slide)")

@@ -8,6 +8,7 @@ error type without losing information.
 from __future__ import annotations
 
 import difflib
+import unicodedata
 from collections.abc import Iterable
 
 
@@ -68,18 +69,38 @@ class OveractuatedError(MechanismError):
     """The closures constrain the actuated joints themselves: fewer joints must be declared actuated."""
 
 
+def folded(name: str) -> str:
+    """``name`` compared as a person reads it: Unicode NFKD (compatibility decomposition), combining marks dropped,
+    case folded (``'left_sĥerical'`` -> ``'left_sherical'``, ``'Ｊoint'`` -> ``'joint'``)."""
+    return "".join(c for c in unicodedata.normalize("NFKD", name) if not unicodedata.combining(c)).casefold()
+
+
 def nearest_names(name: object, names: Iterable[str], kind: str, shown: int = 8) -> str:
-    """The clause an "unknown NAME" message ends with: the existing names nearest ``name`` (:mod:`difflib`),
-    or, when none is near, the first ``shown`` of them, e.g. ``"; nearest frames: 'slider', 'slider_tip'"``."""
+    """The clause an "unknown NAME" message ends with: the existing names nearest ``name`` (:mod:`difflib` on the
+    :func:`folded` names), or, when none is near, the first ``shown`` of them, e.g.
+    ``"; nearest frames: 'slider', 'slider_tip'"``. A near name with characters outside ASCII says which (a
+    ``ĥ`` reads as an ``h``): a near name is never taken for the one asked."""
     existing = list(dict.fromkeys(n for n in names if n))
     if not existing:
         return f"; the model has no {kind}"
-    near = difflib.get_close_matches(name, existing, n=3, cutoff=0.6) if isinstance(name, str) else []
+    near = []
+    if isinstance(name, str):
+        by_fold: dict[str, list[str]] = {}
+        for n in existing:
+            by_fold.setdefault(folded(n), []).append(n)
+        for f in difflib.get_close_matches(folded(name), list(by_fold), n=3, cutoff=0.6):
+            near += by_fold[f]
     if near:
-        return f"; nearest {kind}: " + ", ".join(repr(n) for n in near)
+        return f"; nearest {kind}: " + ", ".join(_spelt(n, name) for n in near[:3])
     listed = ", ".join(repr(n) for n in existing[:shown])
     more = f" and {len(existing) - shown} more" if len(existing) > shown else ""
     return f"; {kind} of the model: {listed}{more}"
+
+
+def _spelt(near: str, asked: str) -> str:
+    """``repr(near)``, followed by its characters outside ASCII that ``asked`` lacks (code points)."""
+    odd = [c for c in dict.fromkeys(near) if ord(c) > 127 and c not in asked]
+    return repr(near) + (f" (with {', '.join(f'{c!r} U+{ord(c):04X}' for c in odd)})" if odd else "")
 
 
 def shown(value: object) -> str:

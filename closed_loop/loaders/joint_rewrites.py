@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import pinocchio as pin
 
-from closed_loop.errors import MechanismError
+from closed_loop.errors import MechanismError, nearest_names
 
 _AXES = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}
 #: the types accepted (upper case)
@@ -45,18 +45,16 @@ def check(rewrites: object, where: str = "sidecar: 'joint_types'") -> dict[str, 
     return out
 
 
-def rewrite(model: pin.Model, rewrites: dict[str, str], notices: list[str] | None = None) -> pin.Model:
+def rewrite(model: pin.Model, rewrites: dict[str, str]) -> pin.Model:
     """The tree ``model`` with the joints of ``rewrites`` ({name: type}, :func:`check`) replaced (module docstring).
-    A name that no joint of the tree has is left out, as Gepetto's loader leaves it out, with a sentence in
-    ``notices`` (e.g. ``disney_robot``'s ``left_spherical_free_foot``, spelt ``left_sĥerical_free_foot`` in its
-    URDF: that joint stays a revolute)."""
-    rewrites = check(rewrites)
-    for name in sorted(set(rewrites) - set(model.names[1:])):
-        del rewrites[name]
-        if notices is not None:
-            notices.append(f"sidecar 'joint_types': no joint {name!r} in the tree: left out (the tree keeps its "
-                           "joints as the URDF writes them)")
+    A name that no joint of the tree has is refused in one line with the nearest joint names (Unicode-folded,
+    :func:`~closed_loop.errors.nearest_names`): leaving it out, as Gepetto's loader does, would keep a revolute
+    where the file asks for another joint, a model other than the one declared (``disney_robot`` names
+    ``left_spherical_free_foot``, which its URDF spells ``left_sĥerical_free_foot``)."""
+    rewrites, joints = check(rewrites), list(model.names)[1:]
     for name in rewrites:
+        if name not in joints:
+            raise MechanismError(f"sidecar 'joint_types': unknown joint {name!r}" + nearest_names(name, joints, "joints"))
         if model.joints[model.getJointId(name)].nv != 1:
             raise MechanismError(f"sidecar: 'joint_types': joint {name!r} is not a 1-dof joint")
     new = pin.Model()

@@ -118,11 +118,10 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
 def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
     """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
-    notices: list[str] = []
     if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
         from closed_loop.loaders.joint_rewrites import rewrite
 
-        model = rewrite(model, spec["joint_types"], notices)
+        model = rewrite(model, spec["joint_types"])
     if "actuated_joints" not in spec:
         raise MechanismError("sidecar: missing 'actuated_joints'")
     actuated = spec["actuated_joints"]
@@ -149,14 +148,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
-    try:
-        mech = ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
-    except MechanismError as exc:
-        if not notices:
-            raise
-        raise type(exc)(f"{exc} (note: {'; '.join(notices)})") from None
-    mech.notices = tuple(notices)
-    return mech
+    return ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
 
 
 def _closure(c: dict[str, Any], where: str):

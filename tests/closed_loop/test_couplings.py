@@ -249,3 +249,66 @@ def test_sidecar_tendons_match_the_mujoco_rebuild():
         cl.load(urdf, sidecar + "coef = 1\n")
     with pytest.raises(MechanismError, match="'joints' must be a table"):
         cl.load(urdf, sidecar.replace("{wrist = 1.0, left = -0.5}", '"wrist"'))
+
+
+FOLLOWER_NOTICE = ("actuated joint(s) that follow an actuated leader through a coupling, left out of the actuated "
+                   "joints: right, wrist (leader left). Their motors' force is left out: it acts through the coupling "
+                   "on the leader's coordinate, and inverse dynamics cannot split one coordinate's force between two "
+                   "motors")
+
+
+def test_actuated_followers_of_an_actuated_leader_are_left_out(capfd):
+    """The right finger (a <mimic> follower) and the wrist (a sidecar coupling's follower), declared actuated beside
+    their leader, add no motor: the mechanism is the one without them, to the last bit, and one notice says so."""
+    from closed_loop.cli.main import main
+
+    path = URDF / "mimic_gripper.urdf"
+    mech = cl.load(path, URDF / "mimic_gripper_motors.loops.toml")
+    ref = cl.load_path(path)
+    assert (mech.actuated_joints, ref.actuated_joints) == (("left",), ("left",))
+    assert mech.notices == (FOLLOWER_NOTICE,) and ref.notices == ()
+    assert mech.describe()["notices"] == [FOLLOWER_NOTICE]
+    qi, dq, ddq = np.array([[0.3], [-0.5]]), np.array([[0.8], [-1.1]]), np.array([[2.0], [0.5]])
+    tau = mech.inverse_dynamics_independent(qi, dq, ddq)[0]
+    assert np.abs(tau).min() > 1e-3
+    np.testing.assert_array_equal(tau, ref.inverse_dynamics_independent(qi, dq, ddq)[0])
+    built, _ = build_engines(mech, path, ["pinocchio", "mujoco"])
+    assert cross_check(mech, built, samples=4, seed=1)["passes"]
+    assert main(["info", str(path), "--loops", str(URDF / "mimic_gripper_motors.loops.toml")]) == 0
+    out, err = capfd.readouterr()
+    assert err.count("notice: ") == 1 and f"notice: {FOLLOWER_NOTICE}\n" in err
+    assert "actuated (1): left\n" in out
+
+
+def test_a_follower_reaches_its_actuated_leader_through_a_chain_of_couplings():
+    """wrist follows right, right follows left (<mimic>): with left actuated, the wrist's motor is left out though
+    its own leader is passive; the leader named is the chain's actuated one."""
+    urdf = (URDF / "mimic_gripper.urdf").read_text()
+    chain = '[[closures]]\ntype = "coupling"\njoint = "wrist"\nleader = "right"\npolycoef = [0.0, 0.5]\n'
+    mech = cl.load(urdf, 'actuated_joints = ["wrist", "left"]\n' + chain)
+    assert mech.actuated_joints == ("left",) and "wrist (leader left)" in mech.notices[0]
+    alone = cl.load(urdf, 'actuated_joints = ["wrist"]\n' + chain)  # a follower driving a passive chain: accepted
+    assert alone.actuated_joints == ("wrist",) and alone.notices == () and alone.independent_coordinates == ("wrist",)
+
+
+def test_followers_of_a_passive_leader_refused_naming_the_leader():
+    urdf = (URDF / "mimic_gripper.urdf").read_text()
+    with pytest.raises(MechanismError) as exc:
+        cl.load(urdf, 'actuated_joints = ["right", "pusher"]\n')
+    assert str(exc.value) == (
+        "the closures constrain the actuated joints themselves (closure rank 2, of which the passive joints carry 1): "
+        "declare fewer actuated joints (declare the leader left actuated instead of its mimic followers right, pusher)")
+
+
+def test_an_mjcf_joint_equality_follower_beside_its_actuated_leader(tmp_path):
+    """joint1 of a joint equality follows joint2: a motor on each keeps only joint2's (MuJoCo's own reading of the
+    file agrees with the mechanism's under that one motor)."""
+    body = ('<equality><joint joint1="b" joint2="a" polycoef="0.1 -2"/></equality>'
+            '<actuator><motor joint="b"/><motor joint="a"/></actuator>')
+    path = _mjcf(tmp_path, body)
+    mech = cl.load_path(path)
+    assert mech.actuated_joints == ("a",) and mech.notices[0].endswith(
+        "left out of the actuated joints: b (leader a). Their motors' force is left out: it acts through the coupling "
+        "on the leader's coordinate, and inverse dynamics cannot split one coordinate's force between two motors")
+    built, _ = build_engines(mech, path, ["pinocchio", "mujoco", "mujoco-file"])
+    assert cross_check(mech, built, samples=4, seed=1)["passes"]

@@ -141,12 +141,25 @@ def test_bad_joint_types_are_one_line(table, expected):
         cl.load(FIXTURES / "rewrites.urdf", spec)
 
 
-def test_a_joint_types_name_not_in_the_tree_is_left_out_with_a_notice():
+def test_a_joint_types_name_not_in_the_tree_is_refused_with_the_nearest_names():
+    """Leaving the rewrite out (as Gepetto's loader does) would keep a revolute where the file asks for a ball: a
+    model other than the one declared. The nearest names are said, none is taken."""
     spec = {"actuated_joints": ["crank"], "closures": [{"type": "frame", "frame_a": "coupler_end", "frame_b": "link_b_end"}],
-            "joint_types": {"ball_a": "SPHERICAL", "u_b": "UJOINT_XY", "tab_pin": "FIXED", "left_spherical_foot": "SPHERICAL"}}
-    mech = cl.load(FIXTURES / "rewrites.urdf", spec)
-    assert mech.notices == ("sidecar 'joint_types': no joint 'left_spherical_foot' in the tree: left out (the tree "
-                            "keeps its joints as the URDF writes them)",)
+            "joint_types": {"ball_a": "SPHERICAL", "u_b": "UJOINT_XY", "tab_pin": "FIXED", "bal_b": "SPHERICAL"}}
+    with pytest.raises(MechanismError) as exc:
+        cl.load(FIXTURES / "rewrites.urdf", spec)
+    assert str(exc.value) == "sidecar 'joint_types': unknown joint 'bal_b'; nearest joints: 'ball_a'"
+
+
+def test_nearest_names_fold_unicode_and_say_the_characters_outside_ascii():
+    from closed_loop.errors import nearest_names
+
+    # Gepetto's disney_robot: robot.yaml names left_spherical_free_foot, its URDF spells left_sĥerical_free_foot
+    assert nearest_names("left_spherical_free_foot", ["left_sĥerical_free_foot", "crank"], "joints") == (
+        "; nearest joints: 'left_sĥerical_free_foot' (with 'ĥ' U+0125)")
+    # NFKD folding: 'été' is 'ete' with accents (difflib alone finds them 1/3 alike), 'ＡＢ' full-width 'ab'
+    assert nearest_names("ete", ["été", "zzz"], "joints") == "; nearest joints: 'été' (with 'é' U+00E9)"
+    assert nearest_names("ab_joint", ["ＡＢ_joint", "zzz"], "joints").startswith("; nearest joints: 'ＡＢ_joint'")
 
 
 # ---------------------------------------------------------------- rods with a ball at each end
