@@ -64,7 +64,8 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
-from closed_loop.couplings import sidecar_coupling
+from closed_loop import structure
+from closed_loop.couplings import Coupling, sidecar_coupling, velocity_of
 from closed_loop.tendons import sidecar_tendon
 from closed_loop.errors import MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
@@ -191,12 +192,37 @@ def characteristic_length(model: pin.Model) -> float:
     return max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), SIZE_MIN_M)
 
 
+def coupling_tolerance_max(model: pin.Model, coupling: Coupling, size: float) -> tuple[float, str]:
+    r"""(the largest tolerance of ``coupling``'s row, its unit): a joint :math:`q_i` of the follower length
+    :math:`L_b = \sum_i c_i q_i` may then miss its value by at most the point and frame closures' bounds,
+    :data:`TOLERANCE_MAX_RAD` for a hinge, :data:`TOLERANCE_MAX_RELATIVE` of the mechanism's ``size`` (m) for a
+    slide: :math:`\min_i |c_i|\,\text{bound}_i`, in the follower's unit (rad, m, or the length's)."""
+    bounds, units = [], set()
+    for joint, c in coupling.follower:
+        iv = velocity_of(model, joint, f"coupling {coupling.name!r}")[1]
+        slide = model.joints[structure.joint_of(model, iv)].shortname().startswith("JointModelP")
+        units.add("m" if slide else "rad")
+        bounds.append(abs(c) * (TOLERANCE_MAX_RELATIVE * size if slide else TOLERANCE_MAX_RAD))
+    return min(bounds), units.pop() if len(units) == 1 else "(m and rad)"
+
+
 def _bound_tolerances(model: pin.Model, closures) -> None:
     """Refuse a sidecar closure tolerance above :data:`TOLERANCE_MAX_RELATIVE` of the mechanism's size (m) or
-    :data:`TOLERANCE_MAX_RAD` (rad): a loop "closed" that loosely gives forces off by as much."""
+    :data:`TOLERANCE_MAX_RAD` (rad), a coupling's above the same bounds on its follower's joints
+    (:func:`coupling_tolerance_max`): a loop "closed" that loosely gives forces off by as much."""
     size = None
-    geometric = tuple(CLOSURE_TYPES.values())  # point, frame, masked (a coupling's tolerance is in its joint's unit)
+    geometric = tuple(CLOSURE_TYPES.values())  # point, frame, masked
     for i, c in enumerate(closures):
+        if isinstance(c, Coupling) and c.tolerance is not None:
+            size = characteristic_length(model) if size is None else size
+            bound, unit = coupling_tolerance_max(model, c, size)
+            if c.tolerance > bound:
+                follower = " + ".join(j if k == 1.0 else f"{k:g} {j}" for j, k in c.follower)
+                raise MechanismError(
+                    f"sidecar closures[{i}]: coupling 'tolerance' = {c.tolerance:g} {unit} is above {bound:.3g} {unit}, "
+                    f"the bound of its follower {follower!r} ({TOLERANCE_MAX_RAD:g} rad for a hinge, "
+                    f"{TOLERANCE_MAX_RELATIVE:g} of the mechanism's size, {size:.3g} m, for a slide; times the "
+                    "joint's coefficient)")
         if not isinstance(c, geometric):
             continue
         if c.tolerance is not None:

@@ -312,3 +312,29 @@ def test_an_mjcf_joint_equality_follower_beside_its_actuated_leader(tmp_path):
         "on the leader's coordinate, and inverse dynamics cannot split one coordinate's force between two motors")
     built, _ = build_engines(mech, path, ["pinocchio", "mujoco", "mujoco-file"])
     assert cross_check(mech, built, samples=4, seed=1)["passes"]
+
+
+@pytest.mark.parametrize("joint, tolerance, bound", [
+    ('"wrist"', 1e6, "0.001 rad"),  # a hinge: 1e-3 rad, as a frame closure's angular rows
+    ('"wrist"', 2e-3, "0.001 rad"),
+    ('{wrist = 2.0}', 2.5e-3, "0.002 rad"),  # the row is 2 wrist: the wrist itself may miss by 1.25e-3 rad
+    ('"pusher"', 1e-3, "0.000163 m"),  # a slide: 1e-3 of the mechanism's size (its frames span 0.163 m)
+    ('"wrist"', 1e-3, None), ('{wrist = 2.0}', 2e-3, None), ('"pusher"', 1.5e-4, None),
+])
+def test_a_coupling_tolerance_is_bounded_as_the_closures_are(capfd, tmp_path, joint, tolerance, bound):
+    from closed_loop.cli.main import main
+
+    urdf = (URDF / "mimic_gripper.urdf").read_text().replace('<mimic joint="left" multiplier="0.02"/>', "")
+    sidecar = (f'actuated_joints = ["left"]\n[[closures]]\ntype = "coupling"\njoint = {joint}\nleader = "left"\n'
+               f'tolerance = {tolerance!r}\n')
+    (tmp_path / "m.urdf").write_text(urdf)
+    (tmp_path / "m.loops.toml").write_text(sidecar)
+    assert main(["info", str(tmp_path / "m.urdf")]) == (0 if bound is None else 2)
+    err = capfd.readouterr().err
+    if bound is None:
+        assert "error" not in err
+        return
+    unit = bound.split()[1]
+    assert err.count("\n") == 1 and (
+        f"sidecar closures[0]: coupling 'tolerance' = {tolerance:g} {unit} is above {bound}, the bound of its follower"
+        in err), err
