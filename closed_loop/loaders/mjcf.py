@@ -134,7 +134,28 @@ def _compile(path: Path, spin_rods: bool) -> tuple[mujoco.MjModel, list[str]]:
         spins = _add_spin_followers(spec) if spin_rods else []
         return spec.compile(), spins
     except ValueError as exc:
-        raise MechanismError(f"MJCF file '{path}': {_one_line(exc)}") from None
+        text = _one_line(exc)
+        needed = _mesh_inertia(spec, text)
+        if needed:
+            raise MechanismError(f"MJCF file '{path}': {needed}, and the mass the file means cannot be known without "
+                                 f"that file ({text})") from None
+        raise MechanismError(f"MJCF file '{path}': {text}") from None
+
+
+def _mesh_inertia(spec: mujoco.MjSpec, text: str) -> str | None:
+    """When MuJoCo's error ``text`` is a mesh file it cannot open and moving bodies take their inertia from that
+    mesh (no ``<inertial>``; the only mesh geoms left after :func:`_drop_visuals`), which bodies: one phrase."""
+    found = re.search(r"Error opening file '([^']+)'", text)
+    if not found:
+        return None
+    name = Path(found.group(1)).name
+    meshes = {m.name for m in spec.meshes if Path(m.file).name == name}
+    bodies = sorted({g.parent.name for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname in meshes})
+    if not bodies:
+        return None
+    return (f"moving bod{'y' if len(bodies) == 1 else 'ies'} {', '.join(repr(b) for b in bodies)} "
+            f"take{'s' if len(bodies) == 1 else ''} {'its' if len(bodies) == 1 else 'their'} inertia from mesh file "
+            f"'{name}' (no <inertial>), which is missing")
 
 
 def _add_spin_followers(spec: mujoco.MjSpec) -> list[str]:

@@ -77,6 +77,17 @@ def test_missing_meshes_matter_to_nothing_read_and_mujoco_file_still_runs(tmp_pa
     assert "note: mujoco-file: MuJoCo cannot load the file as it is" in text
 
 
+def test_a_moving_body_whose_inertia_comes_from_a_missing_mesh_is_refused_naming_it(tmp_path, capfd):
+    text = (FIXTURES / "missing_mesh.xml").read_text()
+    text = text.replace('<inertial pos="0 0.06 0" mass="0.4" diaginertia="4.8e-4 4e-5 4.8e-4"/>', "", 1)
+    text = text.replace('meshdir="absent_meshes"', f'meshdir="{tmp_path / "absent_meshes"}"')
+    path = tmp_path / "crank_mass_from_mesh.xml"
+    path.write_text(text)
+    line = one_line_error(*run(capfd, "info", path)[::2])
+    assert ("moving body 'crank_1' takes its inertia from mesh file 'crank.stl' (no <inertial>), which is missing, "
+            "and the mass the file means cannot be known without that file") in line
+
+
 def test_the_verdict_line_names_every_engine_left_out(tmp_path, capfd):
     path = FIXTURES / "static_weld.xml"
     code, text, err = run(capfd, "compare", path, "--samples", "4", "--engines", "pinocchio,mujoco")
