@@ -12,13 +12,13 @@ the operations of the 3PPS (:data:`OPERATIONS`: forward dynamics, the mass matri
 the passive joints, the energies) and what more it offers the simulator (:mod:`pps3_pin.engines.simulation`
 and the command line read that record rather than probe the object):
 
-============  ===================  =======  ==================  ===========
-engine        stage dynamics       outputs  native simulation   native only
-============  ===================  =======  ==================  ===========
-closed-form   scalar (compiled)    no       compiled RK4 loop   no
-pinocchio     batched, warm start  yes      no                  no
-mujoco        no                   no       soft-constraint     yes
-============  ===================  =======  ==================  ===========
+============  ===========================  =======  ==================  ===========
+engine        stage dynamics               outputs  native simulation   native only
+============  ===========================  =======  ==================  ===========
+closed-form   scalar (compiled)            no       compiled RK4 loop   no
+pinocchio     assembly from the last call  yes      no                  no
+mujoco        no                           no       soft-constraint     yes
+============  ===========================  =======  ==================  ===========
 
 The simulator's operations: ``stage_dynamics()`` returning ``(qa (3,), dqa (3,), tau (3,)) -> ddqa (3,)`` for
 an integrator stepping one state at a time (it may warm-start from its previous call);
