@@ -148,6 +148,8 @@ def coupled_motors(closures: Sequence[Closure], names: Sequence[str]) -> tuple[l
         raise MechanismError(f"actuated_joints must be a list of joint names, got {shown(names)}")
     led = leaders(closures)
     kept = list(names)
+    if not all(isinstance(n, str) for n in names) or len(set(names)) < len(kept):
+        return kept, None  # refused by actuation() in its own words
     for name in names:  # in order: a chain's first actuated joint from the top stays (a cycle keeps one)
         if name in led and _leading(name, led, set(kept) - {name}) is not None:
             kept.remove(name)

@@ -289,6 +289,8 @@ def test_a_follower_reaches_its_actuated_leader_through_a_chain_of_couplings():
     assert mech.actuated_joints == ("left",) and "wrist (leader left)" in mech.notices[0]
     alone = cl.load(urdf, 'actuated_joints = ["wrist"]\n' + chain)  # a follower driving a passive chain: accepted
     assert alone.actuated_joints == ("wrist",) and alone.notices == () and alone.independent_coordinates == ("wrist",)
+    with pytest.raises(MechanismError, match="^actuated joint 'wrist' is listed twice$"):
+        cl.load(urdf, 'actuated_joints = ["wrist", "left", "wrist"]\n' + chain)
 
 
 def test_followers_of_a_passive_leader_refused_naming_the_leader():
