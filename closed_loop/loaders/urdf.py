@@ -64,7 +64,6 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
-from closed_loop import structure
 from closed_loop.couplings import Coupling, sidecar_coupling, velocity_of
 from closed_loop.tendons import sidecar_tendon
 from closed_loop.errors import MechanismError, shown
@@ -199,8 +198,8 @@ def coupling_tolerance_max(model: pin.Model, coupling: Coupling, size: float) ->
     slide: :math:`\min_i |c_i|\,\text{bound}_i`, in the follower's unit (rad, m, or the length's)."""
     bounds, units = [], set()
     for joint, c in coupling.follower:
-        iv = velocity_of(model, joint, f"coupling {coupling.name!r}")[1]
-        slide = model.joints[structure.joint_of(model, iv)].shortname().startswith("JointModelP")
+        velocity_of(model, joint, f"coupling {coupling.name!r}")  # a hinge or a slide, or a one-line refusal
+        slide = model.joints[model.getJointId(joint)].shortname().startswith("JointModelP")  # PX, PY, PZ, unaligned
         units.add("m" if slide else "rad")
         bounds.append(abs(c) * (TOLERANCE_MAX_RELATIVE * size if slide else TOLERANCE_MAX_RAD))
     return min(bounds), units.pop() if len(units) == 1 else "(m and rad)"
