@@ -167,21 +167,23 @@ def coupled_motors(closures: Sequence[Closure], names: Sequence[str]) -> tuple[l
 
 def follower_hint(closures: Sequence[Closure], names: Sequence[str]) -> str | None:
     """What to declare instead when the actuated joints include coupling followers whose leaders (their chains'
-    roots) are not actuated, e.g. ``"declare the leader x actuated instead of its mimic follower y"``."""
+    roots) are not actuated, e.g. ``"declare the leader x actuated instead of its mimic follower y"``, or joints a
+    coupling holds; None when they include neither."""
     led = leaders(closures)
     groups: dict[str, list[tuple[str, Coupling]]] = {}
     for name in names:
         if name in led:
             root = _leading(name, led, None) or led[name][0][0]  # a cycle of couplings: its first leader
             groups.setdefault(root, []).append((name, led[name][0][1]))
-    if not groups:
-        return None
     parts = []
     for leader, followers in groups.items():
         kind = "mimic follower" if all(c.name.startswith("mimic ") for _, c in followers) else "coupling follower"
-        parts.append(f"the leader {leader} actuated instead of its {kind}{'s' if len(followers) > 1 else ''} "
+        parts.append(f"declare the leader {leader} actuated instead of its {kind}{'s' if len(followers) > 1 else ''} "
                      + ", ".join(f for f, _ in followers))
-    return "declare " + "; ".join(parts)
+    parts += [f"{c.follower[0][0]} is held by its coupling {c.name!r}: leave it out of the actuated joints"
+              for c in closures if isinstance(c, Coupling) and c.leader is None and len(c.follower) == 1
+              and c.follower[0][0] in names]
+    return "; ".join(parts) or None
 
 
 class Decided(NamedTuple):

@@ -340,3 +340,11 @@ def test_a_coupling_tolerance_is_bounded_as_the_closures_are(capfd, tmp_path, jo
     assert err.count("\n") == 1 and (
         f"sidecar closures[0]: coupling 'tolerance' = {tolerance:g} {unit} is above {bound}, the bound of its follower"
         in err), err
+
+
+def test_an_actuated_joint_a_coupling_holds_is_refused_naming_the_coupling(tmp_path):
+    body = '<equality><joint name="hold" joint1="b" polycoef="0.1"/></equality><actuator><motor joint="b"/></actuator>'
+    with pytest.raises(MechanismError) as exc:
+        cl.load_path(_mjcf(tmp_path, body))
+    assert str(exc.value).endswith("declare fewer actuated joints (b is held by its coupling 'hold': leave it out of "
+                                   "the actuated joints)")
