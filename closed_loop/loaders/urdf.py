@@ -23,7 +23,8 @@ and the rest from a sidecar file::
     polycoef = [0.0, 3.0]                          # c0..c4 of p(x) = c0 + c1 x + ... + c4 x^4 (default [0, 1])
     # joint_ref = 0.0                              # optional references (m or rad, default 0)
     # leader_ref = 0.0
-    # tolerance = 1e-12                            # optional, in the follower's unit
+    # tolerance = 1e-12                            # optional, in the follower's unit: at most 1e-3 rad (hinge) or
+                                                   # 1e-3 of the mechanism's size (slide), times the coefficient
 
     [[springs]]                                    # any number, on 1-dof joints
     joint = "passive_1"
@@ -41,13 +42,15 @@ and the rest from a sidecar file::
     damping = 0.0                                  # N s/m or N m s/rad of L (optional, default 0)
     springlength = 0.0                             # rest length, m or rad (optional, default 0)
 
-    [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type
+    [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type (an
+                                                   # unknown name is refused, with the nearest joint names)
     spherical_free_hip = "SPHERICAL"               # a ball at the revolute's origin
     free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
     toe_rev = "FIXED"                              # welded at zero (closed_loop.loaders.joint_rewrites)
 
 A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
-(:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism). An optional
+(:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism); a coupling follower
+listed beside its actuated leader is left out of them with a notice (:func:`closed_loop.declaration.coupled_motors`). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
 coordinates where the closures leave a choice (free spins, floating bases, sprung joints). Unknown keys are rejected, so
 that a typo cannot silently drop a closure. The reference configuration is the neutral
@@ -195,7 +198,7 @@ def coupling_tolerance_max(model: pin.Model, coupling: Coupling, size: float) ->
     r"""(the largest tolerance of ``coupling``'s row, its unit): a joint :math:`q_i` of the follower length
     :math:`L_b = \sum_i c_i q_i` may then miss its value by at most the point and frame closures' bounds,
     :data:`TOLERANCE_MAX_RAD` for a hinge, :data:`TOLERANCE_MAX_RELATIVE` of the mechanism's ``size`` (m) for a
-    slide: :math:`\min_i |c_i|\,\text{bound}_i`, in the follower's unit (rad, m, or the length's)."""
+    slide: :math:`\min_i |c_i|\,\text{bound}_i`, in the follower's unit (rad, m, or "(m and rad)" for a length of both)."""
     bounds, units = [], set()
     for joint, c in coupling.follower:
         velocity_of(model, joint, f"coupling {coupling.name!r}")  # a hinge or a slide, or a one-line refusal
