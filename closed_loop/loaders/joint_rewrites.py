@@ -20,9 +20,11 @@ translate one to one. The MuJoCo rebuild (:mod:`closed_loop.mujoco.builder`) wri
 
 from __future__ import annotations
 
+import numpy as np
 import pinocchio as pin
 
 from closed_loop.errors import MechanismError, nearest_names
+from closed_loop.loaders import rod_balls
 
 _AXES = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}
 #: the types accepted (upper case)
@@ -45,8 +47,10 @@ def check(rewrites: object, where: str = "sidecar: 'joint_types'") -> dict[str, 
     return out
 
 
-def rewrite(model: pin.Model, rewrites: dict[str, str]) -> pin.Model:
-    """The tree ``model`` with the joints of ``rewrites`` ({name: type}, :func:`check`) replaced (module docstring).
+def rewrite(model: pin.Model, rewrites: dict[str, str], spins: dict[str, np.ndarray] | None = None) -> pin.Model:
+    """The tree ``model`` with the joints of ``rewrites`` ({name: type}, :func:`check`) replaced (module docstring);
+    a ``SPHERICAL`` joint named in ``spins`` ({name: the rod's unit axis in its joint frame}) is written as the
+    three hinges of a rod's ball instead (:mod:`.rod_balls`).
     A name that no joint of the tree has is refused in one line with the nearest joint names (Unicode-folded,
     :func:`~closed_loop.errors.nearest_names`): leaving it out, as Gepetto's loader does, would keep a revolute
     where the file asks for another joint, a model other than the one declared (``disney_robot`` names
@@ -57,6 +61,9 @@ def rewrite(model: pin.Model, rewrites: dict[str, str]) -> pin.Model:
             raise MechanismError(f"sidecar 'joint_types': unknown joint {name!r}" + nearest_names(name, joints, "joints"))
         if model.joints[model.getJointId(name)].nv != 1:
             raise MechanismError(f"sidecar: 'joint_types': joint {name!r} is not a 1-dof joint")
+        if rewrites[name] != "FIXED":
+            _refuse_dropped_numbers(model, name, rewrites[name])
+    spins = spins or {}
     new = pin.Model()
     new.name, new.gravity = model.name, model.gravity
     carrier = {0: (0, pin.SE3.Identity())}  # old joint id -> (new joint carrying its body, its frame in that joint's)
@@ -72,8 +79,15 @@ def rewrite(model: pin.Model, rewrites: dict[str, str]) -> pin.Model:
             carrier[jid] = (parent, place)
             first[jid] = parent
             continue
-        jmodel = model.joints[jid]
-        if kind == "SPHERICAL":
+        jmodel, offset = model.joints[jid], pin.SE3.Identity()
+        if kind == "SPHERICAL" and name in spins:  # a rod's ball: swing, swing, spin (rod_balls)
+            turn = pin.SE3(rod_balls.chart(spins[name]), np.zeros(3))
+            swing_1, swing_2, spin = rod_balls.hinge_names(name)
+            parent = new.addJoint(parent, pin.JointModelRX(), place * turn, swing_1)
+            first[jid] = parent
+            parent = new.addJoint(parent, pin.JointModelRY(), pin.SE3.Identity(), swing_2)
+            jmodel, place, name, offset = pin.JointModelRZ(), pin.SE3.Identity(), spin, turn.inverse()
+        elif kind == "SPHERICAL":
             jmodel = pin.JointModelSpherical()
         elif kind is not None:  # UJOINT_AB
             a, b = kind[-2], kind[-1]
@@ -81,14 +95,28 @@ def rewrite(model: pin.Model, rewrites: dict[str, str]) -> pin.Model:
             first[jid] = parent
             jmodel, place, name = _AXES[b](), pin.SE3.Identity(), f"{name}_{b}"
         nid = new.addJoint(parent, jmodel, place, name)
-        new.appendBodyToJoint(nid, model.inertias[jid], pin.SE3.Identity())
-        carrier[jid] = (nid, pin.SE3.Identity())
+        new.appendBodyToJoint(nid, model.inertias[jid], offset)
+        carrier[jid] = (nid, offset)
         first.setdefault(jid, nid)
         if kind is None:
             kept.append((jid, nid))
     _copy_joint_numbers(model, new, kept)
-    _copy_frames(model, new, rewrites, carrier, first)
+    _copy_frames(model, new, rewrites, carrier, first, spins)
     return new
+
+
+def _refuse_dropped_numbers(model: pin.Model, name: str, kind: str) -> None:
+    """A one-line refusal when the revolute ``name`` that becomes a ball or a universal joint has armature,
+    damping or dry friction: they act on the revolute's one velocity, which the new joint does not have (a
+    welded joint's do no work, so ``FIXED`` drops them exactly)."""
+    j = model.joints[model.getJointId(name)]
+    given = [(field, float(getattr(model, field)[j.idx_v])) for field in ("armature", "damping", "friction")
+             if getattr(model, field)[j.idx_v] != 0.0]
+    if given:
+        numbers = ", ".join(f"{field} {value:g}" for field, value in given)
+        raise MechanismError(f"sidecar 'joint_types': joint {name!r} becomes {kind} but its URDF revolute has {numbers} "
+                             "(on its one velocity, which a ball or universal joint does not have): set them to 0 in "
+                             "the URDF, or keep the joint a revolute")
 
 
 def _copy_joint_numbers(old: pin.Model, new: pin.Model, kept: list[tuple[int, int]]) -> None:
@@ -104,10 +132,11 @@ def _copy_joint_numbers(old: pin.Model, new: pin.Model, kept: list[tuple[int, in
         setattr(new, field, dst)
 
 
-def _copy_frames(old: pin.Model, new: pin.Model, rewrites: dict[str, str], carrier: dict, first: dict) -> None:
+def _copy_frames(old: pin.Model, new: pin.Model, rewrites: dict[str, str], carrier: dict, first: dict,
+                 spins: dict) -> None:
     """Every frame of ``old`` (but the universe), same name, type and placement, on the joint that now carries
-    it; a universal joint's JOINT frame becomes the JOINT frames of its two revolutes; a fixed joint's JOINT frame
-    becomes a FIXED_JOINT frame on its parent."""
+    it; a universal joint's JOINT frame becomes the JOINT frames of its two revolutes, a rod's ball's those of its
+    three hinges; a fixed joint's JOINT frame becomes a FIXED_JOINT frame on its parent."""
     index = {}  # old frame id -> new frame id
     for fid in range(1, len(old.frames)):
         f = old.frames[fid]
@@ -121,6 +150,12 @@ def _copy_frames(old: pin.Model, new: pin.Model, rewrites: dict[str, str], carri
                                        pin.FrameType.JOINT), False)
             index[fid] = new.addFrame(pin.Frame(f"{base}_{kind[-1]}", nid, a, pin.SE3.Identity(),
                                                 pin.FrameType.JOINT), False)
+            continue
+        if f.type == pin.FrameType.JOINT and kind == "SPHERICAL" and old.names[joint] in spins:
+            for k, hinge in enumerate(rod_balls.hinge_names(old.names[joint])):
+                parent_frame = new.addFrame(pin.Frame(hinge, first[joint] + k, parent_frame, pin.SE3.Identity(),
+                                                      pin.FrameType.JOINT), False)
+            index[fid] = parent_frame
             continue
         ftype = pin.FrameType.FIXED_JOINT if kind == "FIXED" and f.type == pin.FrameType.JOINT else f.type
         frame = pin.Frame(f.name, nid, parent_frame, offset * pin.SE3(f.placement), ftype)

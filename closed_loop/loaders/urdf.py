@@ -69,7 +69,7 @@ import pinocchio as pin
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.couplings import Coupling, sidecar_coupling, velocity_of
 from closed_loop.tendons import sidecar_tendon
-from closed_loop.errors import MechanismError, shown
+from closed_loop.errors import FreeJointError, MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.loaders.files import regular_file
 from closed_loop.loaders.mimic import mimic_couplings
@@ -121,6 +121,7 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
 def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
     """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
+    tree = model
     if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
         from closed_loop.loaders.joint_rewrites import rewrite
 
@@ -151,7 +152,23 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
-    return ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
+    closures = [*closures, *extra_closures]
+    try:
+        return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+    except FreeJointError as exc:
+        if "joint_types" not in spec or "within a multi-dof joint" not in str(exc):
+            raise
+        from closed_loop.loaders import rod_balls
+
+        found = rod_balls.rods(model, closures)
+        if not found:
+            raise
+    # rods whose balls' spins the other joints cannot hold: each ball written as swing, swing, spin hinges
+    model = rewrite(tree, spec["joint_types"], spins={r.ball: r.axis for r in found})
+    options["independent_joints"] = [*options["independent_joints"], *(rod_balls.hinge_names(r.ball)[2] for r in found)]
+    mech = ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+    mech.notices = (rod_balls.notice(found),)
+    return mech
 
 
 def _closure(c: dict[str, Any], where: str):
