@@ -1,0 +1,192 @@
+"""Rods with a ball at each end in URDF + sidecar models (closed_loop.loaders.rod_balls): the S-S rod hexapod of
+tests/fixtures/closed_loop (make_ss_hexapod.py), its balls as sidecar rewrites, against the same mechanism written
+by hand with three URDF revolutes per ball."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import independent_samples, one_line_error, run_closed_loop as run
+
+import closed_loop as cl
+from closed_loop.compare import build_engines, cross_check
+from closed_loop.errors import FreeJointError, MechanismError
+from closed_loop.loaders import rod_balls
+from closed_loop.loaders.joint_rewrites import rewrite
+from closed_loop.loaders.urdf import build_tree, read_sidecar
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
+BALLS, HINGES = FIXTURES / "ss_hexapod.urdf", FIXTURES / "ss_hexapod_hinges.urdf"
+RODS = ["ball_0", "ball_5b", "ball_1", "ball_2", "ball_3", "ball_4"]  # Pinocchio's joint order
+SPINS = tuple(f"{b}_spin" for b in RODS)
+
+
+def _maker():
+    spec = importlib.util.spec_from_file_location("make_ss_hexapod", FIXTURES / "make_ss_hexapod.py")
+    make = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make)
+    return make
+
+
+@pytest.fixture(scope="module")
+def mechs():
+    return cl.load_path(BALLS), cl.load_path(HINGES)
+
+
+def test_the_fixture_files_are_those_make_ss_hexapod_writes():
+    for name, text in _maker().files().items():
+        assert (FIXTURES / name).read_text() == text, name
+
+
+def test_the_rule_finds_each_rod_once_and_no_other_ball():
+    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_hexapod.loops.toml")["joint_types"])
+    closures = cl.load_path(HINGES).closures
+    found = rod_balls.rods(tree, closures)
+    # not platform_ball (the platform is held at five points), not ball_5a (rod 5's second ball: one per group)
+    assert [r.ball for r in found] == RODS
+    assert dict((r.ball, r.group) for r in found)["ball_5b"] == ("ball_5b", "ball_5a")
+    g = _maker().geometry()
+    for r in found:  # every frame is world-aligned at the neutral configuration: the axes are world directions
+        i = int(r.ball[5])
+        start, end = (g["P"][5], g["C"][5]) if r.ball == "ball_5b" else (g["C"][i], g["P"][i])
+        np.testing.assert_allclose(r.axis, (end - start) / np.linalg.norm(end - start), rtol=0, atol=1e-15)
+        assert r.length == pytest.approx(np.linalg.norm(end - start), rel=1e-15)
+    R0 = rod_balls.chart(found[0].axis)
+    np.testing.assert_allclose(R0.T @ R0, np.eye(3), atol=1e-15)
+    assert np.linalg.det(R0) == pytest.approx(1.0) and np.allclose(R0[:, 2], found[0].axis)
+
+
+def test_a_ball_held_otherwise_is_no_rod():
+    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_hexapod.loops.toml")["joint_types"])
+    closures = list(cl.load_path(HINGES).closures)
+    weld_to_world = cl.FrameClosure("tip_1", "world")  # rod 1 held whole: no spin left
+    masked = cl.MaskedClosure("tip_2", "anchor_3", [True, True, True, True, False, False])
+    assert [r.ball for r in rod_balls.rods(tree, [*closures, weld_to_world, masked])] == ["ball_0", "ball_5b",
+                                                                                       "ball_3", "ball_4"]
+
+
+def test_the_chart_is_swing_swing_spin_about_the_rods_axis_and_the_neutral_is_the_balls():
+    sidecar = read_sidecar(FIXTURES / "ss_hexapod.loops.toml")
+    balls = rewrite(build_tree(BALLS), sidecar["joint_types"])
+    axis = rod_balls.rods(balls, cl.load_path(HINGES).closures)[2].axis  # ball_1
+    hinged = rewrite(build_tree(BALLS), sidecar["joint_types"], spins={"ball_1": axis})
+    assert [hinged.names[j] for j in range(6, 9)] == ["ball_1_swing_1", "ball_1_swing_2", "ball_1_spin"]
+    assert all(hinged.existFrame(n, pin.FrameType.JOINT) for n in hinged.names[6:9])
+    assert all(hinged.inertias[j].mass == 0.0 for j in (6, 7))  # the intermediate bodies are massless
+    data_b, data_h = balls.createData(), hinged.createData()
+    pin.framesForwardKinematics(balls, data_b, pin.neutral(balls))
+    pin.framesForwardKinematics(hinged, data_h, pin.neutral(hinged))
+    for f in balls.frames[1:]:  # every frame where the ball tree puts it at the neutral configuration
+        if f.type != pin.FrameType.JOINT:
+            assert data_h.oMf[hinged.getFrameId(f.name, f.type)].isApprox(data_b.oMf[balls.getFrameId(f.name, f.type)], 1e-15)
+    q = pin.neutral(hinged)
+    q1, q2, q3 = 0.3, -0.7, 1.1
+    q[[hinged.joints[j].idx_q for j in (6, 7, 8)]] = q1, q2, q3
+    pin.framesForwardKinematics(hinged, data_h, q)
+    R0 = rod_balls.chart(axis)
+    rot = [pin.exp3(np.array(e) * x) for e, x in zip(np.eye(3), (q1, q2, q3))]
+    expected = data_b.oMf[balls.getFrameId("rod_1", pin.FrameType.BODY)].rotation @ R0 @ rot[0] @ rot[1] @ rot[2] @ R0.T
+    np.testing.assert_allclose(data_h.oMf[hinged.getFrameId("rod_1", pin.FrameType.BODY)].rotation, expected, atol=1e-15)
+
+
+def test_info_lists_the_spin_hinges_as_independent_coordinates(capfd):
+    code, out, err = run(capfd, "info", BALLS)
+    assert code == 0
+    assert err.count("closed-loop info: notice:") == 1
+    assert "ball(s) ball_0, ball_5b, ball_1, ball_2, ball_3, ball_4 end rods" in err and "NAME_spin" in err
+    assert (f"independent coordinates (12): crank_0, crank_1, crank_2, crank_3, crank_4, crank_5, {', '.join(SPINS)}"
+            in out.splitlines())
+    assert "closures: 5, 18 rows, rank 18, 0 redundant rows dropped" in out
+
+
+def test_compare_passes_with_every_engine_that_applies(capfd, mechs):
+    engines, skipped = build_engines(mechs[0], str(BALLS))
+    assert [e.name for e in engines] == ["pinocchio", "pinocchio-constraint", "mujoco", "lagrange"]
+    assert list(skipped) == ["mujoco-file"]  # only for MJCF models
+    code, out, err = run(capfd, "compare", BALLS, "--samples", "6")
+    assert code == 0 and out.splitlines()[-1] == "passes (without mujoco-file: left out, see above)", out
+    result = cross_check(mechs[0], engines, 6, seed=4)
+    assert result["passes"] and result["rejected"] == 0, result["pairs"]
+
+
+def test_the_same_dynamics_as_the_mechanism_written_with_1_dof_joints(mechs):
+    """An exact, independent check: the hand-written revolutes are parsed by Pinocchio from the URDF, no rewrite."""
+    balls, hinges = mechs
+    assert balls.independent_coordinates == hinges.independent_coordinates == (*(f"crank_{i}" for i in range(6)),
+                                                                                *SPINS)
+    qi, dqi, ddqi = independent_samples(hinges, 6, seed=2)
+    qi = qi + np.random.default_rng(5).uniform(-1.0, 1.0, qi.shape) * np.r_[np.zeros(6), np.ones(6)]  # spins too
+    tau_b, _ = balls.inverse_dynamics_independent(qi, dqi, ddqi)
+    tau_h, _ = hinges.inverse_dynamics_independent(qi, dqi, ddqi)
+    assert np.abs(tau_h).max() > 1e-2
+    np.testing.assert_allclose(tau_b, tau_h, rtol=0, atol=1e-14 * np.abs(tau_h).max())
+    for k in range(len(qi)):
+        Mb, Mh = balls.mass_matrix_independent(qi[k]), hinges.mass_matrix_independent(qi[k])
+        np.testing.assert_allclose(Mb, Mh, rtol=0, atol=1e-13 * np.abs(Mh).max())
+
+
+def test_the_spins_carry_the_rods_own_axial_inertia_only(mechs):
+    r"""The independent mass matrix's diagonal on a spin is the rod's inertia about the line through its ball
+    centres, :math:`k^T (I_c + m(|d|^2 1 - d d^T)) k` summed over the rod's bodies (d: centre of mass from the
+    ball), from the fixture's own numbers, at any configuration: a spin moves that rod only."""
+    make = _maker()
+    g = make.geometry()
+    expected = {}
+    for ball in RODS:
+        i = int(ball[5])
+        if ball == "ball_5b":
+            M5 = 0.5 * (g["C"][5] + g["P"][5])
+            parts = [(make.rod_inertia(np.zeros(3), M5 - g["P"][5], 0.01), np.zeros(3)),
+                     (make.rod_inertia(np.zeros(3), M5 - g["C"][5], 0.01), g["C"][5] - g["P"][5])]
+            k = g["C"][5] - g["P"][5]
+        else:
+            parts = [(make.rod_inertia(np.zeros(3), g["P"][i] - g["C"][i], 0.02), np.zeros(3))]
+            k = g["P"][i] - g["C"][i]
+        k = k / np.linalg.norm(k)
+        total = 0.0
+        for inertia, origin in parts:  # each body's frame origin from the rewritten ball's centre
+            d = origin + inertia["com"]
+            d_perp = d - (d @ k) * k
+            total += k @ inertia["I"] @ k + inertia["mass"] * d_perp @ d_perp
+        expected[f"{ball}_spin"] = total
+    mech = mechs[0]
+    names = mech.independent_coordinates
+    qi, _, _ = independent_samples(mech, 3, seed=7)
+    for q in (mech.independent_positions(mech.q_reference), *qi):
+        M = mech.mass_matrix_independent(q)
+        for name, value in expected.items():
+            s = names.index(name)
+            assert M[s, s] == pytest.approx(value, rel=1e-12), name
+    assert 4e-7 < min(expected.values()) < 1e-6  # the rods' own axial 4e-7 kg m^2 plus 1 mm off axis
+
+
+def test_a_model_that_loads_with_its_balls_keeps_them(capfd):
+    """Only where the balls' free spins cannot be held by the other joints (FreeJointError) are they rewritten."""
+    mech = cl.load_path(FIXTURES.parent / "mjcf" / "rewrites.urdf")
+    assert "ball_a" in mech.physics.model.names and not mech.notices
+
+
+def test_without_the_rule_the_model_is_refused_as_before():
+    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_hexapod.loops.toml")["joint_types"])
+    hinges = cl.load_path(HINGES)
+    with pytest.raises(FreeJointError, match="within a multi-dof joint"):
+        cl.ClosedLoopMechanism(tree, hinges.closures, hinges.actuated_joints)
+
+
+def test_a_rewritten_revolute_with_damping_or_friction_is_refused_in_one_line(tmp_path, capfd):
+    text = BALLS.read_text().replace('<axis xyz="0.0 0.0 1.0"/><limit lower="-100" upper="100" effort="1000" '
+                                     'velocity="1000"/></joint>', '<axis xyz="0.0 0.0 1.0"/><limit lower="-100" '
+                                     'upper="100" effort="1000" velocity="1000"/><dynamics damping="0.01" '
+                                     'friction="0.2"/></joint>', 1)
+    assert "damping" in text
+    (tmp_path / "m.urdf").write_text(text)
+    (tmp_path / "m.loops.toml").write_text((FIXTURES / "ss_hexapod.loops.toml").read_text())
+    with pytest.raises(MechanismError, match="joint 'ball_0' becomes SPHERICAL but its URDF revolute has "
+                                             "damping 0.01, friction 0.2"):
+        cl.load_path(tmp_path / "m.urdf")
+    line = one_line_error(*run(capfd, "info", tmp_path / "m.urdf")[::2])
+    assert line.startswith("closed-loop info: error: sidecar 'joint_types': joint 'ball_0'")
