@@ -12,9 +12,13 @@ at the same joint placement (the URDF joint's origin), the same bodies, inertias
 * ``FIXED``: no joint, the body welded to its parent at the revolute's zero (what ``pin.buildReducedModel``
   does at the neutral configuration; its JOINT frame becomes a FIXED_JOINT frame).
 
-Types are case-insensitive. A replaced joint keeps none of the revolute's own numbers (damping, armature,
-friction, limits: a ball or universal joint has other coordinates), as in Gepetto's loader; every other
-joint keeps all of them. Frames keep their names and placements, so the closures of ``robot.yaml``
+Types are case-insensitive. A revolute that becomes a ball or a universal joint must have no armature, damping
+or dry friction: they act on its one velocity, which the new joint does not have, so they are refused in one
+line rather than dropped (Gepetto's loader drops them); its limits are not kept (a ball or universal joint has
+other coordinates). A ``FIXED`` joint's numbers are dropped exactly (a welded joint's do no work). Every other
+joint keeps all of them. A ball that ends a rod held at one more point may be written as three hinges, swing,
+swing and spin about the rod's axis, when its free spin needs a coordinate of its own (``spins``,
+:mod:`.rod_balls`, the maths and the rule there). Frames keep their names and placements, so the closures of ``robot.yaml``
 translate one to one. The MuJoCo rebuild (:mod:`closed_loop.mujoco.builder`) writes the rewritten tree.
 """
 
