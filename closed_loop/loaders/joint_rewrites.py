@@ -51,10 +51,10 @@ def check(rewrites: object, where: str = "sidecar: 'joint_types'") -> dict[str, 
     return out
 
 
-def rewrite(model: pin.Model, rewrites: dict[str, str], spins: dict[str, np.ndarray] | None = None) -> pin.Model:
+def rewrite(model: pin.Model, rewrites: dict[str, str], spins: dict | None = None) -> pin.Model:
     """The tree ``model`` with the joints of ``rewrites`` ({name: type}, :func:`check`) replaced (module docstring);
-    a ``SPHERICAL`` joint named in ``spins`` ({name: the rod's unit axis in its joint frame}) is written as the
-    three hinges of a rod's ball instead (:mod:`.rod_balls`).
+    a ``SPHERICAL`` joint named in ``spins`` ({name: (the rod's unit axis in its body frame, the body's rotation
+    at the hinges' zero, 3 x 3)}) is written as the three hinges of a rod's ball instead (:mod:`.rod_balls`).
     A name that no joint of the tree has is refused in one line with the nearest joint names (Unicode-folded,
     :func:`~closed_loop.errors.nearest_names`): leaving it out, as Gepetto's loader does, would keep a revolute
     where the file asks for another joint, a model other than the one declared (``disney_robot`` names
@@ -85,12 +85,13 @@ def rewrite(model: pin.Model, rewrites: dict[str, str], spins: dict[str, np.ndar
             continue
         jmodel, offset = model.joints[jid], pin.SE3.Identity()
         if kind == "SPHERICAL" and name in spins:  # a rod's ball: swing, swing, spin (rod_balls)
-            turn = pin.SE3(rod_balls.chart(spins[name]), np.zeros(3))
+            axis, start = spins[name]
+            R0 = rod_balls.chart(axis)
             swing_1, swing_2, spin = rod_balls.hinge_names(name)
-            parent = new.addJoint(parent, pin.JointModelRX(), place * turn, swing_1)
+            parent = new.addJoint(parent, pin.JointModelRX(), place * pin.SE3(start @ R0, np.zeros(3)), swing_1)
             first[jid] = parent
             parent = new.addJoint(parent, pin.JointModelRY(), pin.SE3.Identity(), swing_2)
-            jmodel, place, name, offset = pin.JointModelRZ(), pin.SE3.Identity(), spin, turn.inverse()
+            jmodel, place, name, offset = pin.JointModelRZ(), pin.SE3.Identity(), spin, pin.SE3(R0.T, np.zeros(3))
         elif kind == "SPHERICAL":
             jmodel = pin.JointModelSpherical()
         elif kind is not None:  # UJOINT_AB

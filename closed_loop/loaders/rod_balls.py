@@ -30,7 +30,10 @@ last hinge as they were on the ball (placed by :math:`R_0^T`, so the body's fram
 direction only where :math:`R_y^T e_x` and :math:`e_z` are parallel: the chart is singular at
 :math:`q_2 = \pm 90` degrees of the middle swing, and regular everywhere else. It is built at the ball's neutral
 orientation, that of the reference as the file is drawn (the loader's reference is the neutral configuration,
-assembled); a swing of 90 degrees from there is beyond the reach of the rods of any real mechanism.
+assembled; Gepetto's ``disney_robot`` assembles with middle swings of 0.08 rad at most). Where a rod's middle
+swing at the assembled reference reaches :data:`SWING_MAX` (45 degrees), its chart is built again there,
+:math:`R = R_{ref} R_0 R_x R_y R_z R_0^T` (:func:`hinged`), so that the hinges are zero at the reference and the
+singularity 90 degrees of swing away from it.
 
 The spin :math:`q_3` is an angle of the rod about its axis; the closures leave it free, so it is an independent
 coordinate (rad; rad/s its rate; preferred as one, :func:`closed_loop.coordinates.preferred`) like any passive
@@ -43,6 +46,7 @@ every number is carried exactly, and the dynamics are the ball's.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -52,6 +56,8 @@ from closed_loop.closures import FrameClosure, PointClosure
 
 #: two points closer than this (m), relative to the rod's size plus 1 m, are one point
 SAME_POINT = 1e-9
+#: rad: a rod's middle swing at the reference from which its chart is built again there (90 degrees: singular)
+SWING_MAX = math.pi / 4
 
 
 class Rod(NamedTuple):
@@ -90,6 +96,29 @@ def rods(model: pin.Model, closures) -> list[Rod]:
         length = float(np.linalg.norm(far))
         out.append(Rod(model.names[root], far / length, length, tuple(model.names[j] for j in sorted(group))))
     return out
+
+
+def hinged(build, tree: pin.Model, rewrites: dict[str, str], found: list[Rod]):
+    """The mechanism ``build(model, q_reference)`` of ``tree`` with the ``rewrites`` (:mod:`.joint_rewrites`) and
+    each rod of ``found`` written as three hinges: their chart at the ball's neutral orientation, built again at
+    the assembled reference (the hinges' zero there, ``q_reference`` the same configuration) for the rods whose
+    middle swing reaches :data:`SWING_MAX` at the reference."""
+    from closed_loop.loaders.joint_rewrites import rewrite
+
+    spins = {r.ball: (r.axis, np.eye(3)) for r in found}
+    mech = build(rewrite(tree, rewrites, spins), None)
+    model, q = mech.physics.model, mech.q_reference.copy()
+    again = False
+    for r in found:
+        first = model.getJointId(hinge_names(r.ball)[0])
+        slots = [model.joints[first + k].idx_q for k in range(3)]
+        if abs(q[slots[1]]) >= SWING_MAX:
+            R0 = chart(r.axis)
+            turns = [pin.exp3(e * x) for e, x in zip(np.eye(3), q[slots])]
+            spins[r.ball] = (r.axis, R0 @ turns[0] @ turns[1] @ turns[2] @ R0.T)
+            q[slots] = 0.0
+            again = True
+    return build(rewrite(tree, rewrites, spins), q) if again else mech
 
 
 def chart(axis: np.ndarray) -> np.ndarray:
@@ -180,4 +209,4 @@ def _held_points(model: pin.Model, group: dict[int, pin.SE3], points) -> list[np
     return held
 
 
-__all__ = ["Rod", "SAME_POINT", "chart", "hinge_names", "notice", "rods"]
+__all__ = ["Rod", "SAME_POINT", "SWING_MAX", "chart", "hinge_names", "hinged", "notice", "rods"]

@@ -164,9 +164,14 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
         if not found:
             raise
     # rods whose balls' spins the other joints cannot hold: each ball written as swing, swing, spin hinges
-    model = rewrite(tree, spec["joint_types"], spins={r.ball: r.axis for r in found})
     options["independent_joints"] = [*options["independent_joints"], *(rod_balls.hinge_names(r.ball)[2] for r in found)]
-    mech = ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
+
+    def build(tree_, q_reference):
+        return ClosedLoopMechanism(tree_, closures, actuated, springs, gravity,
+                                   **{**options, "q_reference": q_reference if q_reference is not None
+                                      else options.get("q_reference")})
+
+    mech = rod_balls.hinged(build, tree, spec["joint_types"], found)
     mech.notices = (rod_balls.notice(found),)
     return mech
 

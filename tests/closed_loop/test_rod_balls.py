@@ -73,7 +73,7 @@ def test_the_chart_is_swing_swing_spin_about_the_rods_axis_and_the_neutral_is_th
     sidecar = read_sidecar(FIXTURES / "ss_hexapod.loops.toml")
     balls = rewrite(build_tree(BALLS), sidecar["joint_types"])
     axis = rod_balls.rods(balls, cl.load_path(HINGES).closures)[2].axis  # ball_1
-    hinged = rewrite(build_tree(BALLS), sidecar["joint_types"], spins={"ball_1": axis})
+    hinged = rewrite(build_tree(BALLS), sidecar["joint_types"], spins={"ball_1": (axis, np.eye(3))})
     assert [hinged.names[j] for j in range(6, 9)] == ["ball_1_swing_1", "ball_1_swing_2", "ball_1_spin"]
     assert all(hinged.existFrame(n, pin.FrameType.JOINT) for n in hinged.names[6:9])
     assert all(hinged.inertias[j].mass == 0.0 for j in (6, 7))  # the intermediate bodies are massless
@@ -190,3 +190,36 @@ def test_a_rewritten_revolute_with_damping_or_friction_is_refused_in_one_line(tm
         cl.load_path(tmp_path / "m.urdf")
     line = one_line_error(*run(capfd, "info", tmp_path / "m.urdf")[::2])
     assert line.startswith("closed-loop info: error: sidecar 'joint_types': joint 'ball_0'")
+
+
+def test_a_rod_far_from_its_neutral_at_the_reference_gets_its_chart_built_there(tmp_path, monkeypatch):
+    """Rod 1 drawn 3 % too long: the reference (assembled) swings every rod away from its neutral orientation.
+    With the threshold at 0 every rod's chart is built again at the reference: the hinges are zero there, the
+    reference is the same configuration, and the engines still agree."""
+    import re
+
+    text = BALLS.read_text()
+    line = next(x for x in text.splitlines() if 'name="tip_1_fixed"' in x)
+    xyz = np.array([float(v) for v in re.search(r'origin xyz="([^"]+)"', line).group(1).split()])
+    (tmp_path / "m.urdf").write_text(text.replace(line, line.replace(" ".join(repr(float(v)) for v in xyz),
+                                                                      " ".join(repr(float(v)) for v in 1.03 * xyz))))
+    (tmp_path / "m.loops.toml").write_text((FIXTURES / "ss_hexapod.loops.toml").read_text())
+    neutral = cl.load_path(tmp_path / "m.urdf")
+    monkeypatch.setattr(rod_balls, "SWING_MAX", 0.0)
+    there = cl.load_path(tmp_path / "m.urdf")
+    hinges = [j for j in range(1, there.physics.model.njoints) if "_swing_" in there.physics.model.names[j]
+              or there.physics.model.names[j].endswith("_spin")]
+    slots = [there.physics.model.joints[j].idx_q for j in hinges]
+    assert len(slots) == 18 and np.abs(neutral.q_reference[slots]).max() > 1e-3
+    np.testing.assert_allclose(there.q_reference[slots], 0.0, rtol=0, atol=1e-12)
+    frames = []
+    for mech in (neutral, there):
+        model, data = mech.physics.model, mech.physics.model.createData()
+        pin.framesForwardKinematics(model, data, mech.q_reference)
+        frames.append({f.name: data.oMf[i] for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY})
+    assert frames[0].keys() == frames[1].keys()
+    for name, M in frames[0].items():
+        assert frames[1][name].isApprox(M, 1e-12), name
+    engines, _ = build_engines(there, str(tmp_path / "m.urdf"))
+    result = cross_check(there, engines, 4, seed=1)
+    assert result["passes"], result["pairs"]
