@@ -101,7 +101,8 @@ def _load_file(path, spins: bool = False) -> tuple[mujoco.MjModel, str | None]:
     from closed_loop.loaders.spin_rods import file_with_followers
 
     added = (" plus a spin follower per rod with a ball at each end (closed_loop.loaders.spin_rods: three hinges "
-             "and a weld each, half the rod's inertia on it)") if spins else ""
+             "and a weld each) and per free body held at two points (closed_loop.loaders.two_point_free: three "
+             "slides, three hinges and a weld each), half the body's inertia on it") if spins else ""
     try:
         m = file_with_followers(path) if spins else mujoco.MjModel.from_xml_path(str(path))
         return m, (f"mujoco-file: MuJoCo's compile of the file{added}" if spins else None)

@@ -141,10 +141,7 @@ def _add_spin_followers(spec: mujoco.MjSpec) -> list[str]:
     """A spin follower per rod with a ball at each end (:mod:`.spin_rods`); the names of their spin joints."""
     from closed_loop.loaders import spin_rods
 
-    before = spec.compile()
-    spins = spin_rods.add_followers(spec, before, spin_rods.rods(before))
-    spin_rods.with_keyframes(spec, before, spins)
-    return spins
+    return spin_rods.add_all(spec)
 
 
 def _missing_plugin(text: str) -> str | None:
@@ -213,6 +210,7 @@ class MjcfReader:
         #: what was left out as MuJoCo leaves it out, one sentence each (the command line prints them)
         self.notices: list[str] = []
         self._tree()
+        self.notices.extend(self._left_out_of_joints())
         self.gravity = np.zeros(3) if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY else np.array(m.opt.gravity)
         self._tendons = read_tendons(m, lambda j: self._name("joint", j), self._where)
         self.tendons = self._tendons.tendons
@@ -324,6 +322,25 @@ class MjcfReader:
         self.dampers.append(JointDamper(name, float(m.dof_damping[iv])))
         return after, jid
 
+    def _left_out_of_joints(self) -> list[str]:
+        """One notice for the limited hinges and slides (their ``range`` recorded, not enforced) and one for the
+        joints with a ``frictionloss`` (left out), each naming the first three (units: m or rad, N or N m)."""
+        m, out = self.mj, []
+        linear = {int(_JNT.mjJNT_SLIDE): ("m", "N")}
+        limited = [j for j in range(m.njnt) if m.jnt_limited[j] and int(m.jnt_type[j]) in (_JNT.mjJNT_HINGE, _JNT.mjJNT_SLIDE)]
+        ranges = [f"{self._name('joint', j)} [{m.jnt_range[j, 0]:g}, {m.jnt_range[j, 1]:g}] "
+                  f"{linear.get(int(m.jnt_type[j]), ('rad',))[0]}" for j in limited]
+        rubbing = [j for j in range(m.njnt) if np.any(m.dof_frictionloss[m.jnt_dofadr[j] : m.jnt_dofadr[j] + _nv(m, j)])]
+        losses = [f"{self._name('joint', j)} {float(np.max(m.dof_frictionloss[m.jnt_dofadr[j] : m.jnt_dofadr[j] + _nv(m, j)])):g} "
+                  f"{linear.get(int(m.jnt_type[j]), (None, 'N m'))[1]}" for j in rubbing]
+        for items, text in ((ranges, "the range of {n} joint(s) ({shown}) is recorded, not enforced (no limit "
+                             "constraint is modelled)"),
+                            (losses, "the frictionloss of {n} joint(s) ({shown}) is left out (no dry friction is "
+                             "modelled)")):
+            if items:
+                out.append(text.format(n=len(items), shown=", ".join(items[:3]) + (", ..." if len(items) > 3 else "")))
+        return out
+
     # ------------------------------------------------------------ the rest
     def configuration(self, qpos: np.ndarray) -> np.ndarray:
         """Pinocchio configuration (nq,) of a MuJoCo ``qpos`` (nq,): hinge and slide values as they are,
@@ -418,6 +435,11 @@ class MjcfReader:
         mech = ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
         mech.notices = tuple(self.notices)
         return mech
+
+
+def _nv(m: mujoco.MjModel, j: int) -> int:
+    """The number of velocities of joint ``j``."""
+    return {int(_JNT.mjJNT_FREE): 6, int(_JNT.mjJNT_BALL): 3}.get(int(m.jnt_type[j]), 1)
 
 
 def _se3(quat: np.ndarray, pos: np.ndarray) -> pin.SE3:

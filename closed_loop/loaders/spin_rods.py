@@ -40,6 +40,8 @@ import numpy as np
 MASS = 2e-15
 INERTIA = 2e-15
 _BALL = mujoco.mjtJoint.mjJNT_BALL
+#: the tails of the names of the joints a follower may carry (``BALL_spin``: the spin joint)
+FOLLOWER_JOINTS = ("_slide_x", "_slide_y", "_slide_z", "_swing_1", "_swing_2", "_spin")
 
 
 class Rod(NamedTuple):
@@ -103,11 +105,12 @@ def _held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | 
     return points
 
 
-def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod]) -> list[str]:
+def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod], bodies: list | None = None) -> list[str]:
     """Add a spin follower (module docstring) for each rod of ``found`` to ``spec`` (which compiles to ``m``);
-    the names of the spin joints."""
+    the names of the spin joints. ``bodies``: the spec's bodies in the compiled order, taken before any body was
+    added (default: now)."""
     spins = []
-    bodies = list(spec.bodies)  # in the compiled order, taken before any body is added
+    bodies = list(spec.bodies) if bodies is None else bodies  # in the compiled order, before any body is added
     for rod in found:
         body = bodies[rod.body]
         if not body.name:
@@ -119,26 +122,42 @@ def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod]) -> l
         mujoco.mju_quat2Mat(R, quat)
         follower = parent.add_body(name=f"{ball}_spin", pos=m.body_pos[rod.body] + R.reshape(3, 3) @ rod.centre,
                                    quat=quat)
-        _share_inertia(spec, body, follower, m, rod)
-        a = np.cross(rod.axis, np.eye(3)[int(np.argmin(np.abs(rod.axis)))])
-        a /= np.linalg.norm(a)
-        for name, axis in ((f"{ball}_swing_1", a), (f"{ball}_swing_2", np.cross(rod.axis, a)),
-                           (f"{ball}_spin", rod.axis)):
-            joint = follower.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=[0.0, 0.0, 0.0])
-            joint.armature = joint.frictionloss = joint.ref = joint.springref = 0.0
-            joint.damping, joint.stiffness, joint.springdamper = np.zeros(3), np.zeros(3), np.zeros(2)
-            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-            joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        weld = spec.add_equality(name=f"{ball}_spin_weld", type=mujoco.mjtEq.mjEQ_WELD,
-                                 objtype=mujoco.mjtObj.mjOBJ_BODY, name1=follower.name, name2=body.name)
-        data = np.array(weld.data)
-        data[0:3] = rod.centre + rod.axis  # the anchor (on the rod) a unit length along its axis
-        weld.data = data
+        share_inertia(spec, body, follower, m, rod)
+        add_hinges(follower, ball, rod.axis)
+        weld_to(spec, follower, body, rod)
         spins.append(f"{ball}_spin")
     return spins
 
 
-def _share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: Rod) -> None:
+def add_joint(follower, name: str, kind: int, axis: np.ndarray) -> None:
+    """A hinge or slide of a follower: no armature, damping, spring, limit or friction."""
+    joint = follower.add_joint(name=name, type=kind, axis=axis, pos=[0.0, 0.0, 0.0])
+    joint.armature = joint.frictionloss = joint.ref = joint.springref = 0.0
+    joint.damping, joint.stiffness, joint.springdamper = np.zeros(3), np.zeros(3), np.zeros(2)
+    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+    joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def add_hinges(follower, name: str, axis: np.ndarray) -> None:
+    """The follower's ``NAME_swing_1``, ``NAME_swing_2`` (about two axes square to ``axis``, in the follower's
+    frame) and ``NAME_spin`` (about ``axis``) hinges at its origin."""
+    a = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
+    a /= np.linalg.norm(a)
+    for tail, direction in (("_swing_1", a), ("_swing_2", np.cross(axis, a)), ("_spin", axis)):
+        add_joint(follower, f"{name}{tail}", mujoco.mjtJoint.mjJNT_HINGE, direction)
+
+
+def weld_to(spec: mujoco.MjSpec, follower, body, rod: Rod) -> None:
+    """Weld the follower to ``body`` (their relative pose at ``qpos0``), the anchor on ``body`` a unit length
+    along the axis from the centre (no identically zero row)."""
+    weld = spec.add_equality(name=f"{follower.name}_weld", type=mujoco.mjtEq.mjEQ_WELD,
+                             objtype=mujoco.mjtObj.mjOBJ_BODY, name1=follower.name, name2=body.name)
+    data = np.array(weld.data)
+    data[0:3] = rod.centre + rod.axis  # the anchor (on the rod) a unit length along its axis
+    weld.data = data
+
+
+def share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: Rod) -> None:
     """Half the rod's compiled inertia (mass, centre of mass, principal moments) to the follower, half kept: the
     two move as one body (the weld), so the model's dynamics are the same; the follower's hinges and the ball
     both carry inertia. Where ``inertiafromgeom="true"`` would override an explicit inertia, the follower gets
@@ -165,7 +184,8 @@ def with_keyframes(spec: mujoco.MjSpec, before: mujoco.MjModel, spins: list[str]
     for k in list(spec.keys):
         spec.delete(k)
     after = spec.compile()
-    added = {f"{spin[: -len('_spin')]}{tail}" for spin in spins for tail in ("_swing_1", "_swing_2", "_spin")}
+    added = {f"{spin[: -len('_spin')]}{tail}" for spin in spins for tail in FOLLOWER_JOINTS}
+    added &= {after.joint(j).name for j in range(after.njnt)}
     kept = [j for j in range(after.njnt) if after.joint(j).name not in added]
     for name, qpos, qvel in keys:
         new_q, new_v = after.qpos0.copy(), np.zeros(after.nv)
@@ -189,7 +209,18 @@ def file_with_followers(path) -> mujoco.MjModel:
     """MuJoCo's compile of the MJCF file ``path`` as it is (meshes and all) plus the spin followers of its rods
     (what ``mujoco-file`` loads for a mechanism that has them); MuJoCo's ``ValueError`` when it cannot."""
     spec = mujoco.MjSpec.from_file(str(path))
-    before = spec.compile()
-    spins = add_followers(spec, before, rods(before))
-    with_keyframes(spec, before, spins)
+    add_all(spec)
     return spec.compile()
+
+
+def add_all(spec: mujoco.MjSpec) -> list[str]:
+    """Add to ``spec`` a spin follower per rod (module docstring) and per free body held at two points
+    (:mod:`.two_point_free`), keyframes extended; the names of the spin joints, rods first."""
+    from closed_loop.loaders import two_point_free
+
+    before = spec.compile()
+    bodies = list(spec.bodies)  # in the compiled order, before any body is added
+    spins = add_followers(spec, before, rods(before), bodies)
+    spins += two_point_free.add_followers(spec, before, two_point_free.held_bodies(before), bodies)
+    with_keyframes(spec, before, spins)
+    return spins
