@@ -98,7 +98,7 @@ def _load_file(path, spins: bool = False) -> tuple[mujoco.MjModel, str | None]:
     said in the note; an :class:`EngineError` when even that fails (an inertia comes from the missing mesh)."""
     from closed_loop.errors import MechanismError
     from closed_loop.loaders.mjcf import compile_mjcf
-    from closed_loop.loaders.spin_rods import file_with_followers
+    from closed_loop.loaders.followers import file_with_followers
 
     added = (" plus a spin follower per rod with a ball at each end (closed_loop.loaders.spin_rods: three hinges "
              "and a weld each) and per free body held at two points (closed_loop.loaders.two_point_free: three "

@@ -139,9 +139,9 @@ def _compile(path: Path, spin_rods: bool) -> tuple[mujoco.MjModel, list[str]]:
 
 def _add_spin_followers(spec: mujoco.MjSpec) -> list[str]:
     """A spin follower per rod with a ball at each end (:mod:`.spin_rods`); the names of their spin joints."""
-    from closed_loop.loaders import spin_rods
+    from closed_loop.loaders import followers
 
-    return spin_rods.add_all(spec)
+    return followers.add_all(spec)
 
 
 def _missing_plugin(text: str) -> str | None:

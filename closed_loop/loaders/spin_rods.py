@@ -40,8 +40,6 @@ import numpy as np
 MASS = 2e-15
 INERTIA = 2e-15
 _BALL = mujoco.mjtJoint.mjJNT_BALL
-#: the tails of the names of the joints a follower may carry (``BALL_spin``: the spin joint)
-FOLLOWER_JOINTS = ("_slide_x", "_slide_y", "_slide_z", "_swing_1", "_swing_2", "_spin")
 
 
 class Rod(NamedTuple):
@@ -63,7 +61,7 @@ def rods(m: mujoco.MjModel) -> list[Rod]:
         b = int(m.jnt_bodyid[j])
         if m.body_jntnum[b] != 1:
             continue
-        points = _held_at(m, d, b)
+        points = held_at(m, d, b)
         if points is None or not points or any(np.linalg.norm(x - points[0]) > 1e-9 for x in points[1:]):
             continue  # held by something else, or at two points or more (one point may carry several connects)
         R, p = d.xmat[b].reshape(3, 3), d.xpos[b]
@@ -74,7 +72,7 @@ def rods(m: mujoco.MjModel) -> list[Rod]:
     return out
 
 
-def _held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | None:
+def held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | None:
     """World points (at ``qpos0``) where the rigid group of body ``b`` is held besides its own ball: connect
     anchors and child balls; None when something else holds it (a weld, a child on another joint)."""
     group = set(np.flatnonzero(m.body_weldid == b).tolist())
@@ -173,54 +171,3 @@ def share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: R
         target.explicitinertial = True
         target.mass, target.ipos, target.iquat, target.inertia = 0.5 * mass, pos, iquat, 0.5 * inertia
         target.fullinertia = [np.nan, 0.0, 0.0, 0.0, 0.0, 0.0]
-
-
-def with_keyframes(spec: mujoco.MjSpec, before: mujoco.MjModel, spins: list[str]) -> None:
-    """Extend the keyframes of ``spec`` (written for ``before``, the model without followers) with the followers'
-    hinges at zero (positions and velocities); the other joints keep their values, in their order."""
-    if not before.nkey:
-        return
-    keys = [(k.name, np.array(before.key_qpos[i]), np.array(before.key_qvel[i])) for i, k in enumerate(spec.keys)]
-    for k in list(spec.keys):
-        spec.delete(k)
-    after = spec.compile()
-    added = {f"{spin[: -len('_spin')]}{tail}" for spin in spins for tail in FOLLOWER_JOINTS}
-    added &= {after.joint(j).name for j in range(after.njnt)}
-    kept = [j for j in range(after.njnt) if after.joint(j).name not in added]
-    for name, qpos, qvel in keys:
-        new_q, new_v = after.qpos0.copy(), np.zeros(after.nv)
-        for j, k in zip(range(before.njnt), kept):
-            a, b, n = int(before.jnt_qposadr[j]), int(after.jnt_qposadr[k]), _width(before.jnt_type[j])
-            new_q[b : b + n] = qpos[a : a + n]
-            a, b, n = int(before.jnt_dofadr[j]), int(after.jnt_dofadr[k]), _dofs(before.jnt_type[j])
-            new_v[b : b + n] = qvel[a : a + n]
-        spec.add_key(name=name, qpos=new_q, qvel=new_v)
-
-
-def _width(kind: int) -> int:
-    return {mujoco.mjtJoint.mjJNT_FREE: 7, mujoco.mjtJoint.mjJNT_BALL: 4}.get(int(kind), 1)
-
-
-def _dofs(kind: int) -> int:
-    return {mujoco.mjtJoint.mjJNT_FREE: 6, mujoco.mjtJoint.mjJNT_BALL: 3}.get(int(kind), 1)
-
-
-def file_with_followers(path) -> mujoco.MjModel:
-    """MuJoCo's compile of the MJCF file ``path`` as it is (meshes and all) plus the spin followers of its rods
-    (what ``mujoco-file`` loads for a mechanism that has them); MuJoCo's ``ValueError`` when it cannot."""
-    spec = mujoco.MjSpec.from_file(str(path))
-    add_all(spec)
-    return spec.compile()
-
-
-def add_all(spec: mujoco.MjSpec) -> list[str]:
-    """Add to ``spec`` a spin follower per rod (module docstring) and per free body held at two points
-    (:mod:`.two_point_free`), keyframes extended; the names of the spin joints, rods first."""
-    from closed_loop.loaders import two_point_free
-
-    before = spec.compile()
-    bodies = list(spec.bodies)  # in the compiled order, before any body is added
-    spins = add_followers(spec, before, rods(before), bodies)
-    spins += two_point_free.add_followers(spec, before, two_point_free.held_bodies(before), bodies)
-    with_keyframes(spec, before, spins)
-    return spins

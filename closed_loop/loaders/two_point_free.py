@@ -48,7 +48,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from closed_loop.loaders.spin_rods import Rod, _held_at, add_hinges, add_joint, share_inertia, weld_to
+from closed_loop.loaders.spin_rods import Rod, add_hinges, add_joint, held_at, share_inertia, weld_to
 
 _FREE = mujoco.mjtJoint.mjJNT_FREE
 #: two held points closer than this (m) are one point
@@ -66,7 +66,7 @@ def held_bodies(m: mujoco.MjModel) -> list[Rod]:
         b = int(m.jnt_bodyid[j])
         if m.body_jntnum[b] != 1:
             continue
-        points = _held_at(m, d, b)
+        points = held_at(m, d, b)
         distinct: list[np.ndarray] = []
         for x in points or ():
             if all(np.linalg.norm(x - y) > SAME_POINT for y in distinct):

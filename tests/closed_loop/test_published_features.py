@@ -169,7 +169,7 @@ def test_s_s_rods_have_mujocos_energy_of_the_file_as_published():
     """The spin followers share the rods' inertia and are welded to them: the energy of any state is MuJoCo's
     on the file as published (no follower), armature of the balls included."""
     from closed_loop import simulate as sim
-    from closed_loop.loaders.spin_rods import file_with_followers
+    from closed_loop.loaders.followers import file_with_followers
     from closed_loop.mujoco import CoordinateMap
 
     path = FIXTURES / "ss_hexapod.xml"
