@@ -1,12 +1,13 @@
 r"""The followers of a model, all at once: a spin follower per rod with a ball at each end (:mod:`.spin_rods`)
 and per body on a free joint held at two points (:mod:`.two_point_free`), added to an ``MjSpec`` before
-compiling, its keyframes extended with the followers' joints at zero. Every engine compiles the same spec:
+compiling, its keyframes extended with the followers' joints where each key puts the bodies they follow. Every engine compiles the same spec:
 the MJCF loader (:func:`add_all`) and ``mujoco-file`` (:func:`file_with_followers`)."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from closed_loop.loaders import spin_rods, two_point_free
 
@@ -16,7 +17,8 @@ FOLLOWER_JOINTS = ("_slide_x", "_slide_y", "_slide_z", "_swing_1", "_swing_2", "
 
 def with_keyframes(spec: mujoco.MjSpec, before: mujoco.MjModel, spins: list[str]) -> None:
     """Extend the keyframes of ``spec`` (written for ``before``, the model without followers) with the followers'
-    joints at zero (positions and velocities); the other joints keep their values, in their order."""
+    joints where the key puts the bodies they follow (:func:`_follow`; velocities zero); the other joints keep
+    their values, in their order."""
     if not before.nkey:
         return
     keys = [(k.name, np.array(before.key_qpos[i]), np.array(before.key_qvel[i])) for i, k in enumerate(spec.keys)]
@@ -33,7 +35,63 @@ def with_keyframes(spec: mujoco.MjSpec, before: mujoco.MjModel, spins: list[str]
             new_q[b : b + n] = qpos[a : a + n]
             a, b, n = int(before.jnt_dofadr[j]), int(after.jnt_dofadr[k]), _dofs(before.jnt_type[j])
             new_v[b : b + n] = qvel[a : a + n]
+        _follow(after, new_q, spins)
         spec.add_key(name=name, qpos=new_q, qvel=new_v)
+
+
+def _follow(m: mujoco.MjModel, qpos: np.ndarray, spins: list[str]) -> None:
+    r"""Set in ``qpos`` (of ``m``, the model with followers) each follower's joints so that its weld holds: the
+    follower's pose in its parent's frame must be :math:`X_0\,J(q) = T_{parent}^{-1} T_B X_{BF}` (:math:`X_0` its
+    placement at ``qpos0``, :math:`T` world poses at ``qpos``, :math:`X_{BF}` its constant pose on the followed
+    body :math:`B`, from the weld's relative pose). :math:`J(q)` is the slides' shift :math:`s` (free bodies)
+    then :math:`R_a(q_1) R_b(q_2) R_u(q_{spin}) = F\,R_x(q_1) R_y(q_2) R_z(q_{spin})\,F^T` with
+    :math:`F = [a\; b\; u]` the hinges' axes (right-handed): intrinsic x-y-z angles of :math:`F^T R F`."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(m, d)  # the followed bodies' poses (the followers are leaves: their joints move nothing)
+    for spin in spins:
+        f = m.body(spin).id
+        weld = m.equality(f"{spin}_weld")
+        b, p = int(weld.obj2id[0]), int(m.body_parentid[f])
+        pose = _inverse(_pose(d.xpos[p], d.xmat[p])) @ _pose(d.xpos[b], d.xmat[b]) @ _relative(m, f, b)
+        J = _inverse(_pose(m.body_pos[f], _mat(m.body_quat[f]))) @ pose
+        name = spin[: -len("_spin")]
+        for tail, shift in zip(("_slide_x", "_slide_y", "_slide_z"), J[:3, 3]):
+            if tail in _joints(m, name):
+                qpos[m.joint(name + tail).qposadr[0]] = shift
+        F = np.stack([m.joint(name + tail).axis for tail in ("_swing_1", "_swing_2", "_spin")], axis=1)
+        angles = Rotation.from_matrix(F.T @ J[:3, :3] @ F).as_euler("XYZ")
+        for tail, angle in zip(("_swing_1", "_swing_2", "_spin"), angles):
+            qpos[m.joint(name + tail).qposadr[0]] = angle
+
+
+def _relative(m: mujoco.MjModel, f: int, b: int) -> np.ndarray:
+    """The follower ``f``'s pose in the followed body ``b``'s frame at ``qpos0`` (what its weld holds)."""
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    return _inverse(_pose(d.xpos[b], d.xmat[b])) @ _pose(d.xpos[f], d.xmat[f])
+
+
+def _joints(m: mujoco.MjModel, name: str) -> set[str]:
+    return {m.joint(j).name for j in range(m.njnt) if m.joint(j).name.startswith(name)}
+
+
+def _mat(quat: np.ndarray) -> np.ndarray:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float))
+    return R
+
+
+def _pose(pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = np.asarray(mat).reshape(3, 3), pos
+    return T
+
+
+def _inverse(T: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = T[:3, :3].T, -T[:3, :3].T @ T[:3, 3]
+    return out
 
 
 def _width(kind: int) -> int:

@@ -17,7 +17,9 @@ from conftest import run_closed_loop as run
 
 import closed_loop as cl
 from closed_loop.compare import build_engines, cross_check
+from closed_loop.loaders.followers import file_with_followers
 from closed_loop.loaders.mjcf import MjcfReader
+from closed_loop.mujoco import CoordinateMap
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "mjcf" / "two_point_pendulum.xml"
 ISLAND = Path("/work/published/google-deepmind+mujoco/test/engine/testdata/island/island_efc.xml")
@@ -71,6 +73,16 @@ def test_a_free_body_held_at_two_points_swings_about_the_line_through_them():
     for theta in (0.0, 0.4, -1.1):
         M = mech.mass_matrix_independent(np.array([theta]))
         assert M.shape == (1, 1) and M[0, 0] == pytest.approx(inertia, rel=1e-12)
+
+
+def test_the_keyframe_swing_is_the_reference():
+    """The file's keyframe has the box swung by 0.7 rad (qpos to 12 digits): the follower's slides and hinges
+    are set where the key puts the box, so the reference is the key's, not the follower's zero."""
+    mech = cl.load_path(FIXTURE)
+    np.testing.assert_allclose(mech.independent_positions(mech.q_reference), [0.7], atol=1e-10)
+    m = mujoco.MjModel.from_xml_path(str(FIXTURE))
+    key = CoordinateMap(mech.physics.model, file_with_followers(FIXTURE)).q_to_mujoco(mech.q_reference)[: m.nq]
+    np.testing.assert_allclose(key, m.key_qpos[0], atol=1e-11)  # the box where the file's key puts it
 
 
 def test_the_swing_obeys_the_pendulums_equation_in_forward_and_inverse_dynamics(tmp_path, capfd):
