@@ -115,7 +115,7 @@ def _spin_followers_converge(mech, iterations: int = 1000) -> str | None:
     a = pin.constraintDynamics(mech.physics.model, data, mech.q_reference, zero, zero, models, datas, prox)
     if prox.iter < iterations and np.all(np.isfinite(a)):
         return None
-    return (f"constraintDynamics' proximal iterations do not converge on the welds of the rods' spin followers "
+    return (f"constraintDynamics' proximal iterations do not converge on the welds of the spin followers "
             f"(relative residual {prox.relative_residual:.2g} after {prox.iter} iterations at the reference)")
 
 

@@ -19,7 +19,8 @@ compiled ``mjModel``:
   slide -> ``model.lower/upperPositionLimit`` (recorded, not enforced). Ball and free coordinates are
   Pinocchio's (x y z, then the quaternion x y z w; MuJoCo writes w x y z); free motion inside them (a
   ball-ended rod's spin, a body pinned inside its free joint) makes a block of them independent
-  (:mod:`closed_loop.mujoco.coordinates`). An unnamed joint is named after its body.
+  (:mod:`closed_loop.mujoco.coordinates`); where it cannot, rods and free bodies held at two points get
+  followers (:mod:`.followers`). An unnamed joint is named after its body.
 * ``<equality>`` ``connect`` -> :class:`~closed_loop.closures.PointClosure` and ``weld`` ->
   :class:`~closed_loop.closures.FrameClosure` between frames placed as MuJoCo's constraint does
   (body anchors from the compiled ``eq_data``, the second anchor or relative pose taken at ``qpos0``
@@ -31,8 +32,8 @@ compiled ``mjModel``:
 * ``<option gravity>`` (zero when the gravity flag is disabled) and the first ``<key qpos>`` (else
   ``qpos0``) as the reference configuration.
 
-Ignored (they do not enter the smooth dynamics compared here): contacts, joint limits as forces,
-friction loss (of joints and, with a notice, of tendons), sensors, visuals, actuator gains and
+Ignored (they do not enter the smooth dynamics compared here): contacts, joint limits as forces and
+friction loss (of joints and of tendons, each kind with a notice), sensors, visuals, actuator gains and
 dynamics. Refused with one line: spatial tendons, flexes, an actuator transmission other than a
 joint or a fixed tendon, an equality other than connect / weld / joint / tendon, a spring on a
 ball or free joint, nonlinear stiffness or damping, gravity compensation, fluid forces

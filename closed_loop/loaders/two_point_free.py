@@ -2,7 +2,7 @@ r"""A body on a free joint held at exactly two points: its swing about the line 
 
 A body :math:`B` on a ``<freejoint/>`` held at two distinct points :math:`P_1 \ne P_2` (``connect`` equalities
 anchored on it, to the world or to other bodies, any number at each point; or a child body on a ball joint at
-one of them) keeps one motion that changes no closure once the rest of the mechanism is held: the rotation
+one of them; more points on the same line hold nothing more, three bearings of one axle) keeps one motion that changes no closure once the rest of the mechanism is held: the rotation
 about the line through the two points (MuJoCo's ``island/island_efc.xml``: a box held to the world at two
 corners, a pendulum). In the free joint's velocities :math:`(v_o, \omega)` (the origin's velocity and the
 angular velocity, world axes) that motion is
@@ -71,8 +71,8 @@ def held_bodies(m: mujoco.MjModel) -> list[Rod]:
         for x in points or ():
             if all(np.linalg.norm(x - y) > SAME_POINT for y in distinct):
                 distinct.append(x)
-        if len(distinct) != 2:
-            continue  # held by something else, at one point (its rotation is free: a block) or at three or more
+        if len(distinct) < 2 or not _on_one_line(distinct):
+            continue  # held by something else, at one point (its rotation is free: a block) or at three off a line
         R, p = d.xmat[b].reshape(3, 3), d.xpos[b]
         first, second = R.T @ (distinct[0] - p), R.T @ (distinct[1] - p)
         out.append(Rod(int(j), b, first, (second - first) / np.linalg.norm(second - first)))
@@ -101,3 +101,9 @@ def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod], bodi
         weld_to(spec, follower, body, held)
         spins.append(f"{name}_spin")
     return spins
+
+
+def _on_one_line(points: list[np.ndarray]) -> bool:
+    """Whether every point lies on the line through the first two (to :data:`SAME_POINT`)."""
+    u = (points[1] - points[0]) / np.linalg.norm(points[1] - points[0])
+    return all(np.linalg.norm(np.cross(x - points[0], u)) <= SAME_POINT for x in points[2:])

@@ -137,6 +137,37 @@ def test_the_pendulum_passes_compare_with_mujoco_loading_the_file():
     assert any("free body held at two points" in n for n in result["notes"])
 
 
+AXLE = """<mujoco>
+  <worldbody>
+    <body name="bar" pos="0 0 1">
+      <freejoint/>
+      <geom type="box" size="0.2 0.05 0.05" pos="0 0 -0.1"/>
+    </body>
+  </worldbody>
+  <equality>
+    <connect body1="bar" body2="world" anchor="-0.1 0 0"/>
+    <connect body1="bar" body2="world" anchor="0 0 0"/>
+    <connect body1="bar" body2="world" anchor="0.1 0 0"/>
+  </equality>
+</mujoco>
+"""
+
+
+def test_three_bearings_of_one_axle_are_two_points(tmp_path):
+    """Three connects on one line hold nothing more than two: the same follower, the swing about the axle
+    (x), with the bar's inertia about it, m (b^2 + c^2) / 3 + m d^2 = 4 kg (2 * 0.05^2 / 3 + 0.1^2) m^2; three
+    off one line hold the bar whole (plain reading, no follower, no independent coordinate)."""
+    path = tmp_path / "axle.xml"
+    path.write_text(AXLE)
+    mech = cl.load_path(path)
+    assert mech.independent_coordinates == ("bar_spin",) and mech.split.rank == 11
+    M = mech.mass_matrix_independent(mech.independent_positions(mech.q_reference))
+    assert M[0, 0] == pytest.approx(4.0 * (2 * 0.05**2 / 3 + 0.1**2), rel=1e-12)
+    path.write_text(AXLE.replace('anchor="0 0 0"', 'anchor="0 0.05 0"'))
+    mech = cl.load_path(path)
+    assert mech.independent_coordinates == () and not getattr(mech, "spin_rods", ()) and mech.split.rank == 6
+
+
 @pytest.mark.skipif(not ISLAND.is_file(), reason="MuJoCo's test models are not checked out")
 def test_mujocos_island_model_loads_with_its_notices_true(capfd):
     code, out, err = run(capfd, "info", ISLAND)
