@@ -216,3 +216,27 @@ def test_an_s_s_hexapod_passes_compare_with_mujoco_loading_the_file():
     result = cross_check(mech, engines, 6, seed=2)
     assert result["passes"] and result["rejected"] == 0, result["pairs"]
     assert any("spin follower" in n for n in result["notes"])
+
+
+def test_a_keyframe_sets_the_rods_followers_where_it_puts_the_rods(tmp_path):
+    """A keyframe written for the file (no follower) at a state with the rods spun: the followers' hinges are set
+    where the key puts the rods, so the reference's independent coordinates are the state's, spins included."""
+    from closed_loop.loaders.followers import file_with_followers
+    from closed_loop.mujoco import CoordinateMap
+
+    path = FIXTURES / "ss_hexapod.xml"
+    mech = cl.load_path(path)
+    m = file_with_followers(path)
+    rng = np.random.default_rng(1)
+    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.2, 0.2, mech.split.ni)
+    q, _, _ = mech.complete_independent(qi, np.zeros(mech.split.ni), None)
+    qpos = CoordinateMap(mech.physics.model, m).q_to_mujoco(q)
+    kept = [j for j in range(m.njnt) if not m.joint(j).name.endswith(("_spin", "_swing_1", "_swing_2"))]
+    width = {0: 7, 1: 4}  # free, ball; hinges and slides: 1
+    key = qpos[[a for j in kept for a in range(m.jnt_qposadr[j], m.jnt_qposadr[j] + width.get(int(m.jnt_type[j]), 1))]]
+    keyed = tmp_path / "ss_hexapod.xml"
+    keyed.write_text(path.read_text().replace(
+        "</mujoco>", f'  <keyframe><key qpos="{" ".join(f"{x:.17g}" for x in key)}"/></keyframe>\n</mujoco>'))
+    again = cl.load_path(keyed)
+    assert np.ptp(qi[6:]) > 0.1  # the spins differ from the followers' zero
+    np.testing.assert_allclose(again.independent_positions(again.q_reference), qi, atol=1e-12)
