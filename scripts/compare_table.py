@@ -15,8 +15,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: like every model), the 3PPS with its closed form as a user model, at 1e-12
 FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ())
             for name in ("delta", "fivebar", "leg", "floating", "spm", "spm_cad")] + [
-    (ROOT / "tests" / "fixtures" / "mjcf" / name, ())  # what published models need: S-S rods, static welds ...
-    for name in ("ss_hexapod.xml", "static_weld.xml", "missing_mesh.xml", "rewrites.urdf")] + [
+    (ROOT / "tests" / "fixtures" / "mjcf" / name, ())  # what published models need: S-S rods, a free body held at two points, static welds ...
+    for name in ("ss_hexapod.xml", "two_point_pendulum.xml", "static_weld.xml", "missing_mesh.xml", "rewrites.urdf")] + [
     (ROOT / "urdf" / "pps3.urdf", ("--model", "pps3_pin.engines.closed_loop_user:model", "--tolerance", "1e-12"))] + [
     # couplings and fixed tendons (docs/notes/couplings-and-tendons.md)
     (ROOT / "tests" / "fixtures" / "mjcf" / f"{name}.xml", ()) for name in ("gear_coupling", "tendon_actuator",

@@ -95,10 +95,10 @@ def test_the_swing_obeys_the_pendulums_equation_in_forward_and_inverse_dynamics(
     code, out, err = run(capfd, "forward-dynamics", FIXTURE, "-i", states, "-o", "-")
     assert code == 0, err
     expected = np.array([torque(t) for t in theta]) / inertia
-    np.testing.assert_allclose(_csv(out)["ddq_box_spin"], expected, rtol=1e-11)
+    np.testing.assert_allclose(_csv(out)["ddq_box_spin"], expected, rtol=1e-13)
     code, out, err = run(capfd, "inverse-dynamics", FIXTURE, "-i", states, "-o", "-")
     assert code == 0, err
-    np.testing.assert_allclose(_csv(out)["tau_box_spin"], inertia * acc - [torque(t) for t in theta], rtol=1e-11)
+    np.testing.assert_allclose(_csv(out)["tau_box_spin"], inertia * acc - [torque(t) for t in theta], rtol=1e-13)
 
 
 def test_mujoco_loading_the_file_has_the_same_swing():
