@@ -168,6 +168,40 @@ def test_three_bearings_of_one_axle_are_two_points(tmp_path):
     assert mech.independent_coordinates == () and not getattr(mech, "spin_rods", ()) and mech.split.rank == 6
 
 
+CHAIN = """<mujoco>
+  <worldbody>
+    <body name="a" pos="0 0 1">
+      <freejoint name="a"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02"/>
+      <body name="b" pos="0.3 0 0">
+        <joint name="b" type="ball"/>
+        <geom type="capsule" fromto="0 0 0 0 0.1 -0.3" size="0.02"/>
+      </body>
+    </body>
+  </worldbody>
+  <equality>
+    <connect body1="a" body2="world" anchor="0 0 0"/>
+    <connect body1="b" body2="world" anchor="0 0.1 -0.3"/>
+  </equality>
+</mujoco>
+"""
+
+
+def test_a_free_body_held_by_a_child_ball_beside_a_rod(tmp_path):
+    """Body a (free) is held at the world's connect and at its child's ball; the child b is a rod (its ball, a
+    connect at its other end): both followers in one model, each spin independent, the one real motion (the
+    two links' common circle) a third coordinate; every engine that applies agrees."""
+    path = tmp_path / "chain.xml"
+    path.write_text(CHAIN)
+    mech = cl.load_path(path)
+    assert mech.spin_rods == ("b_spin", "a_spin") and mech.split.ni == 3
+    assert {"a_spin", "b_spin"} <= set(mech.independent_coordinates)
+    engines, _ = build_engines(mech, str(path))
+    assert [e.name for e in engines] == ["pinocchio", "mujoco", "mujoco-file", "lagrange"]
+    result = cross_check(mech, engines, 4, seed=4)
+    assert result["passes"] and result["rejected"] == 0, result["pairs"]
+
+
 @pytest.mark.skipif(not ISLAND.is_file(), reason="MuJoCo's test models are not checked out")
 def test_mujocos_island_model_loads_with_its_notices_true(capfd):
     code, out, err = run(capfd, "info", ISLAND)
