@@ -347,14 +347,17 @@ class MjcfReader:
     def _left_out_of_joints(self) -> list[str]:
         """One notice for the limited hinges and slides (their ``range`` recorded, not enforced) and one for the
         joints with a ``frictionloss`` (left out), each naming the first three (units: m or rad, N or N m)."""
-        m, out = self.mj, []
-        linear = {int(_JNT.mjJNT_SLIDE): ("m", "N")}
-        limited = [j for j in range(m.njnt) if m.jnt_limited[j] and int(m.jnt_type[j]) in (_JNT.mjJNT_HINGE, _JNT.mjJNT_SLIDE)]
-        ranges = [f"{self._name('joint', j)} [{m.jnt_range[j, 0]:g}, {m.jnt_range[j, 1]:g}] "
-                  f"{linear.get(int(m.jnt_type[j]), ('rad',))[0]}" for j in limited]
-        rubbing = [j for j in range(m.njnt) if np.any(m.dof_frictionloss[m.jnt_dofadr[j] : m.jnt_dofadr[j] + _nv(m, j)])]
-        losses = [f"{self._name('joint', j)} {float(np.max(m.dof_frictionloss[m.jnt_dofadr[j] : m.jnt_dofadr[j] + _nv(m, j)])):g} "
-                  f"{linear.get(int(m.jnt_type[j]), (None, 'N m'))[1]}" for j in rubbing]
+        m, ranges, losses = self.mj, [], []
+        for j in range(m.njnt):
+            kind, name = int(m.jnt_type[j]), self._name("joint", j)
+            slide = kind == _JNT.mjJNT_SLIDE
+            if m.jnt_limited[j] and kind in (_JNT.mjJNT_HINGE, _JNT.mjJNT_SLIDE):
+                ranges.append(f"{name} [{m.jnt_range[j, 0]:g}, {m.jnt_range[j, 1]:g}] {'m' if slide else 'rad'}")
+            loss = float(np.max(m.dof_frictionloss[m.jnt_dofadr[j] : m.jnt_dofadr[j] + _nv(m, j)]))
+            if loss:
+                unit = "N" if slide else "N or N m" if kind == _JNT.mjJNT_FREE else "N m"
+                losses.append(f"{name} {loss:g} {unit}")
+        out = []
         for items, text in ((ranges, "the range of {n} joint(s) ({shown}) is recorded, not enforced (no limit "
                              "constraint is modelled)"),
                             (losses, "the frictionloss of {n} joint(s) ({shown}) is left out (no dry friction is "
