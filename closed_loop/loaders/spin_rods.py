@@ -27,6 +27,9 @@ the two move as one body, so the dynamics are the file's exactly (kinetic and po
 bodies), while the ball and the follower's hinges both carry inertia (no singular mass matrix). Every engine
 computes the same model (``mujoco-file``: MuJoCo's compile of the file plus the same elements). The rods'
 spins carry kinetic energy through the rods' axial inertia and the balls' armature, as MuJoCo simulates them.
+
+A body on a free joint held at two points gets the same follower with three slides before its hinges
+(:mod:`.two_point_free`, which uses the helpers here); :mod:`.followers` adds both kinds and extends the keyframes.
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ _BALL = mujoco.mjtJoint.mjJNT_BALL
 
 class Rod(NamedTuple):
     """A ball-jointed body held at one more point: its ball joint and body (ids of the compiled model), the ball's
-    centre and the rod's unit axis (to the other point) in the body's frame."""
+    centre and the rod's unit axis (to the other point) in the body's frame. (A free body held at two points
+    alike: its free joint, its body, the first point and the unit axis to the second, :mod:`.two_point_free`.)"""
 
     joint: int
     body: int
