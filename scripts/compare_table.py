@@ -105,8 +105,13 @@ def main(argv: list[str]) -> int:
     print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
         models = [(m, (), None) for m in args.models] + [x for f in args.list for x in read_list(f)]
+        counts = {"pass": 0, "fail": 0, "refused": 0}
         for model, extra, label in models or [(m, e, None) for m, e in FIXTURES]:
-            print(row(model, extra, args.samples, args.seed, Path(folder), label), flush=True)
+            line = row(model, extra, args.samples, args.seed, Path(folder), label)
+            counts["refused" if "| refused: " in line else "pass" if "| passes at " in line else "fail"] += 1
+            print(line, flush=True)
+    print(f"\n{sum(counts.values())} models: {counts['pass']} pass, {counts['fail']} fail, "
+          f"{counts['refused']} refused in one line")
     return 0
 
 
