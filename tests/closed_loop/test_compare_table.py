@@ -32,3 +32,13 @@ def test_a_row_of_the_table_runs_compare(tmp_path):
     fixture = ROOT / "tests" / "fixtures" / "mjcf" / "static_weld.xml"
     line = compare_table.row(fixture, ("--span", "0.2"), 4, 0, tmp_path, "static weld")
     assert line.startswith("| `static weld` (--span 0.2) | 5 | 0 | ") and line.endswith("| passes at 1e-09 (exit 0) |")
+
+
+def test_the_table_ends_with_the_count_of_passes_failures_and_refusals(tmp_path, capsys):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body><geom size='0.1'/></body>")  # not valid XML: refused in one line
+    fixture = ROOT / "tests" / "fixtures" / "mjcf" / "static_weld.xml"
+    assert compare_table.main([str(fixture), str(bad), "--samples", "4"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "| refused: closed-loop compare: error: MJCF file" in lines[-3]
+    assert lines[-1] == "2 models: 1 pass, 0 fail, 1 refused in one line"
