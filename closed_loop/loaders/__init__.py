@@ -3,7 +3,8 @@
 :mod:`.urdf`: a URDF tree and its TOML sidecar (closures, actuated joints, springs), and
 :func:`~closed_loop.loaders.urdf.load_path` for either file kind; :mod:`.urdf_check`: every number and
 the tree structure of a URDF checked before Pinocchio reads it; :mod:`.joint_rewrites`: the sidecar's
-``joint_types`` (Gepetto's ``robot.yaml`` ball, universal and fixed rewrites of URDF revolutes); :mod:`.mjcf`:
+``joint_types`` (Gepetto's ``robot.yaml`` ball, universal and fixed rewrites of URDF revolutes); :mod:`.rod_balls`:
+the balls of rods with a ball at each end written as swing, swing, spin hinges; :mod:`.mjcf`:
 an MJCF file as MuJoCo's own compiler reads it; :mod:`.files`: the files a model reads (an MJCF file's
 ``<include>`` tree and assets), each checked to be a regular file before anything opens it.
 """

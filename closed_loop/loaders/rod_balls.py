@@ -98,15 +98,13 @@ def rods(model: pin.Model, closures) -> list[Rod]:
     return out
 
 
-def hinged(build, tree: pin.Model, rewrites: dict[str, str], found: list[Rod]):
-    """The mechanism ``build(model, q_reference)`` of ``tree`` with the ``rewrites`` (:mod:`.joint_rewrites`) and
-    each rod of ``found`` written as three hinges: their chart at the ball's neutral orientation, built again at
-    the assembled reference (the hinges' zero there, ``q_reference`` the same configuration) for the rods whose
+def hinged(build, found: list[Rod]):
+    """The mechanism ``build(spins, q_reference)`` (the tree rewritten with ``spins``, ``joint_rewrites.rewrite``)
+    with each rod of ``found`` written as three hinges: their chart at the ball's neutral orientation, built again
+    at the assembled reference (the hinges' zero there, ``q_reference`` the same configuration) for the rods whose
     middle swing reaches :data:`SWING_MAX` at the reference."""
-    from closed_loop.loaders.joint_rewrites import rewrite
-
     spins = {r.ball: (r.axis, np.eye(3)) for r in found}
-    mech = build(rewrite(tree, rewrites, spins), None)
+    mech = build(spins, None)
     model, q = mech.physics.model, mech.q_reference.copy()
     again = False
     for r in found:
@@ -118,7 +116,7 @@ def hinged(build, tree: pin.Model, rewrites: dict[str, str], found: list[Rod]):
             spins[r.ball] = (r.axis, R0 @ turns[0] @ turns[1] @ turns[2] @ R0.T)
             q[slots] = 0.0
             again = True
-    return build(rewrite(tree, rewrites, spins), q) if again else mech
+    return build(spins, q) if again else mech
 
 
 def chart(axis: np.ndarray) -> np.ndarray:

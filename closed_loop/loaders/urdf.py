@@ -48,6 +48,10 @@ and the rest from a sidecar file::
     free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
     toe_rev = "FIXED"                              # welded at zero (closed_loop.loaders.joint_rewrites)
 
+Where a ball of ``joint_types`` ends a rod held at one more point and the other joints cannot hold its free
+spin, the ball is written as three hinges ``NAME_swing_1``, ``NAME_swing_2``, ``NAME_spin`` (the spin an
+independent coordinate), with a notice (:mod:`.rod_balls`, :func:`from_spec`).
+
 A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
 (:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism); a coupling follower
 listed beside its actuated leader is left out of them with a notice (:func:`closed_loop.declaration.coupled_motors`). An optional
@@ -119,7 +123,9 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
 
 
 def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
-    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
+    """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``); where
+    the free spins of rods' balls (``joint_types``) leave it refused, built again with those balls as hinges
+    (:mod:`.rod_balls`)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
     tree = model
     if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
@@ -166,12 +172,12 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
     # rods whose balls' spins the other joints cannot hold: each ball written as swing, swing, spin hinges
     options["independent_joints"] = [*options["independent_joints"], *(rod_balls.hinge_names(r.ball)[2] for r in found)]
 
-    def build(tree_, q_reference):
-        return ClosedLoopMechanism(tree_, closures, actuated, springs, gravity,
+    def build(spins, q_reference):
+        return ClosedLoopMechanism(rewrite(tree, spec["joint_types"], spins), closures, actuated, springs, gravity,
                                    **{**options, "q_reference": q_reference if q_reference is not None
                                       else options.get("q_reference")})
 
-    mech = rod_balls.hinged(build, tree, spec["joint_types"], found)
+    mech = rod_balls.hinged(build, found)
     mech.notices = (rod_balls.notice(found),)
     return mech
 
