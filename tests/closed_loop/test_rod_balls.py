@@ -1,5 +1,5 @@
 """Rods with a ball at each end in URDF + sidecar models (closed_loop.loaders.rod_balls): the S-S rod hexapod of
-tests/fixtures/closed_loop (make_ss_hexapod.py), its balls as sidecar rewrites, against the same mechanism written
+tests/fixtures/closed_loop (make_ss_rods.py), its balls as sidecar rewrites, against the same mechanism written
 by hand with three URDF revolutes per ball."""
 
 from __future__ import annotations
@@ -20,13 +20,13 @@ from closed_loop.loaders.joint_rewrites import rewrite
 from closed_loop.loaders.urdf import build_tree, read_sidecar
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
-BALLS, HINGES = FIXTURES / "ss_hexapod.urdf", FIXTURES / "ss_hexapod_hinges.urdf"
+BALLS, HINGES = FIXTURES / "ss_rods.urdf", FIXTURES / "ss_rods_hinges.urdf"
 RODS = ["ball_0", "ball_5b", "ball_1", "ball_2", "ball_3", "ball_4"]  # Pinocchio's joint order
 SPINS = tuple(f"{b}_spin" for b in RODS)
 
 
 def _maker():
-    spec = importlib.util.spec_from_file_location("make_ss_hexapod", FIXTURES / "make_ss_hexapod.py")
+    spec = importlib.util.spec_from_file_location("make_ss_rods", FIXTURES / "make_ss_rods.py")
     make = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(make)
     return make
@@ -37,13 +37,13 @@ def mechs():
     return cl.load_path(BALLS), cl.load_path(HINGES)
 
 
-def test_the_fixture_files_are_those_make_ss_hexapod_writes():
+def test_the_fixture_files_are_those_make_ss_rods_writes():
     for name, text in _maker().files().items():
         assert (FIXTURES / name).read_text() == text, name
 
 
 def test_the_rule_finds_each_rod_once_and_no_other_ball():
-    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_hexapod.loops.toml")["joint_types"])
+    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_rods.loops.toml")["joint_types"])
     closures = cl.load_path(HINGES).closures
     found = rod_balls.rods(tree, closures)
     # not platform_ball (the platform is held at five points), not ball_5a (rod 5's second ball: one per group)
@@ -61,7 +61,7 @@ def test_the_rule_finds_each_rod_once_and_no_other_ball():
 
 
 def test_a_ball_held_otherwise_is_no_rod():
-    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_hexapod.loops.toml")["joint_types"])
+    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_rods.loops.toml")["joint_types"])
     closures = list(cl.load_path(HINGES).closures)
     weld_to_world = cl.FrameClosure("tip_1", "world")  # rod 1 held whole: no spin left
     masked = cl.MaskedClosure("tip_2", "anchor_3", [True, True, True, True, False, False])
@@ -70,7 +70,7 @@ def test_a_ball_held_otherwise_is_no_rod():
 
 
 def test_the_chart_is_swing_swing_spin_about_the_rods_axis_and_the_neutral_is_the_balls():
-    sidecar = read_sidecar(FIXTURES / "ss_hexapod.loops.toml")
+    sidecar = read_sidecar(FIXTURES / "ss_rods.loops.toml")
     balls = rewrite(build_tree(BALLS), sidecar["joint_types"])
     axis = rod_balls.rods(balls, cl.load_path(HINGES).closures)[2].axis  # ball_1
     hinged = rewrite(build_tree(BALLS), sidecar["joint_types"], spins={"ball_1": (axis, np.eye(3))})
@@ -171,7 +171,7 @@ def test_a_model_that_loads_with_its_balls_keeps_them(capfd):
 
 
 def test_without_the_rule_the_model_is_refused_as_before():
-    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_hexapod.loops.toml")["joint_types"])
+    tree = rewrite(build_tree(BALLS), read_sidecar(FIXTURES / "ss_rods.loops.toml")["joint_types"])
     hinges = cl.load_path(HINGES)
     with pytest.raises(FreeJointError, match="within a multi-dof joint"):
         cl.ClosedLoopMechanism(tree, hinges.closures, hinges.actuated_joints)
@@ -184,7 +184,7 @@ def test_a_rewritten_revolute_with_damping_or_friction_is_refused_in_one_line(tm
                                      'friction="0.2"/></joint>', 1)
     assert "damping" in text
     (tmp_path / "m.urdf").write_text(text)
-    (tmp_path / "m.loops.toml").write_text((FIXTURES / "ss_hexapod.loops.toml").read_text())
+    (tmp_path / "m.loops.toml").write_text((FIXTURES / "ss_rods.loops.toml").read_text())
     with pytest.raises(MechanismError, match="joint 'ball_0' becomes SPHERICAL but its URDF revolute has "
                                              "damping 0.01, friction 0.2"):
         cl.load_path(tmp_path / "m.urdf")
@@ -203,7 +203,7 @@ def test_a_rod_far_from_its_neutral_at_the_reference_gets_its_chart_built_there(
     xyz = np.array([float(v) for v in re.search(r'origin xyz="([^"]+)"', line).group(1).split()])
     (tmp_path / "m.urdf").write_text(text.replace(line, line.replace(" ".join(repr(float(v)) for v in xyz),
                                                                       " ".join(repr(float(v)) for v in 1.03 * xyz))))
-    (tmp_path / "m.loops.toml").write_text((FIXTURES / "ss_hexapod.loops.toml").read_text())
+    (tmp_path / "m.loops.toml").write_text((FIXTURES / "ss_rods.loops.toml").read_text())
     neutral = cl.load_path(tmp_path / "m.urdf")
     monkeypatch.setattr(rod_balls, "SWING_MAX", 0.0)
     there = cl.load_path(tmp_path / "m.urdf")
