@@ -223,3 +223,18 @@ def test_a_rod_far_from_its_neutral_at_the_reference_gets_its_chart_built_there(
     engines, _ = build_engines(there, str(tmp_path / "m.urdf"))
     result = cross_check(there, engines, 4, seed=1)
     assert result["passes"], result["pairs"]
+
+
+def test_view_and_simulate_run_with_the_spins_as_coordinates(tmp_path, capfd):
+    code, out, err = run(capfd, "view", BALLS, "-o", tmp_path / "v.html")
+    assert code == 0 and (tmp_path / "v.html").stat().st_size > 10_000 and "notice:" in err
+    code, out, err = run(capfd, "simulate", BALLS, "-o", tmp_path / "s.csv", "--duration", "0.02")
+    assert code == 0, err
+    header, *rows = (tmp_path / "s.csv").read_text().splitlines()
+    columns = header.split(",")
+    assert [c for c in columns if c.startswith("q_")] == [f"q_crank_{i}" for i in range(6)] + [f"q_{s}" for s in SPINS]
+    table = np.array([[float(x) for x in r.split(",")] for r in rows])
+    assert len(table) == 21 and np.abs(table[:, columns.index("closure_residual")]).max() < 1e-12
+    energy = table[:, columns.index("energy")]
+    assert np.ptp(energy) < 1e-9  # J: at rest under gravity, the rods spin up (centres of mass 1 mm off their axes)
+    assert np.abs(table[-1, columns.index("dq_ball_1_spin")]) > 1e-3
