@@ -53,6 +53,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import FrameClosure, PointClosure
+from closed_loop.errors import FreeJointError, MechanismError
 
 #: two points closer than this (m), relative to the rod's size plus 1 m, are one point
 SAME_POINT = 1e-9
@@ -96,6 +97,39 @@ def rods(model: pin.Model, closures) -> list[Rod]:
         length = float(np.linalg.norm(far))
         out.append(Rod(model.names[root], far / length, length, tuple(model.names[j] for j in sorted(group))))
     return out
+
+
+def load(build, balls: pin.Model, closures, independent_joints, dampers):
+    r"""The mechanism ``build(spins, independent_joints, q_reference=None)`` (the tree with the sidecar's rewrites and
+    the rods' balls of ``spins`` as hinges, :func:`.joint_rewrites.rewrite`; ``balls``: that tree with none) as
+    balls, or, where that is refused for free spins inside balls and the tree has rods (:func:`rods`), with each
+    rod's ball as three hinges (:func:`hinged`), the spins independent coordinates, and a notice. The sidecar's
+    ``independent_joints`` may name the hinges (``NAME_spin``) that a rewrite would make; a damper on a rod's ball
+    is refused in one line (its :math:`d\,\omega` on the ball's angular velocity is no damper of the hinges)."""
+    names = set(balls.names)
+    hinges = {h for j in range(1, balls.njoints) if _is_ball(balls, j) for h in hinge_names(balls.names[j])}
+    later = [j for j in independent_joints if j in hinges and j not in names]
+    now = [j for j in independent_joints if j not in later]
+    try:
+        mech = build({}, now)
+    except FreeJointError as exc:
+        found = rods(balls, closures) if "within a multi-dof joint" in str(exc) else []
+        if not found:
+            raise
+    else:
+        if later:
+            raise MechanismError(f"independent joint {later[0]!r}: no such joint (the hinges of a ball, NAME_spin, are "
+                                 "made only where the ball ends a rod whose spin the other joints cannot hold)")
+        return mech
+    for d in dampers:
+        if d.joint in {r.ball for r in found}:
+            raise MechanismError(f"damper on joint {d.joint!r}: that ball ends a rod and is written as three hinges "
+                                 f"({', '.join(hinge_names(d.joint))}), on which a ball's damping of its angular "
+                                 "velocity is no damper of each hinge: leave it out")
+    spins = [hinge_names(r.ball)[2] for r in found]
+    mech = hinged(lambda s, q: build(s, [*now, *later, *(x for x in spins if x not in later)], q), found)
+    mech.notices = (notice(found),)
+    return mech
 
 
 def hinged(build, found: list[Rod]):
@@ -207,4 +241,4 @@ def _held_points(model: pin.Model, group: dict[int, pin.SE3], points) -> list[np
     return held
 
 
-__all__ = ["Rod", "SAME_POINT", "SWING_MAX", "chart", "hinge_names", "hinged", "notice", "rods"]
+__all__ = ["Rod", "SAME_POINT", "SWING_MAX", "chart", "hinge_names", "hinged", "load", "notice", "rods"]

@@ -73,7 +73,7 @@ import pinocchio as pin
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
 from closed_loop.couplings import Coupling, sidecar_coupling, velocity_of
 from closed_loop.tendons import sidecar_tendon
-from closed_loop.errors import FreeJointError, MechanismError, shown
+from closed_loop.errors import MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
 from closed_loop.loaders.files import regular_file
 from closed_loop.loaders.mimic import mimic_couplings
@@ -159,27 +159,17 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
     closures = [*closures, *extra_closures]
-    try:
+    if "joint_types" not in spec:
         return ClosedLoopMechanism(model, closures, actuated, springs, gravity, **options)
-    except FreeJointError as exc:
-        if "joint_types" not in spec or "within a multi-dof joint" not in str(exc):
-            raise
-        from closed_loop.loaders import rod_balls
+    from closed_loop.loaders import rod_balls
 
-        found = rod_balls.rods(model, closures)
-        if not found:
-            raise
-    # rods whose balls' spins the other joints cannot hold: each ball written as swing, swing, spin hinges
-    options["independent_joints"] = [*options["independent_joints"], *(rod_balls.hinge_names(r.ball)[2] for r in found)]
-
-    def build(spins, q_reference):
+    def build(spins, independent_joints, q_reference=None):
+        """The mechanism with the rods' balls of ``spins`` as hinges (none: as balls)."""
+        q_reference = options.get("q_reference") if q_reference is None else q_reference
         return ClosedLoopMechanism(rewrite(tree, spec["joint_types"], spins), closures, actuated, springs, gravity,
-                                   **{**options, "q_reference": q_reference if q_reference is not None
-                                      else options.get("q_reference")})
+                                   **{**options, "independent_joints": independent_joints, "q_reference": q_reference})
 
-    mech = rod_balls.hinged(build, found)
-    mech.notices = (rod_balls.notice(found),)
-    return mech
+    return rod_balls.load(build, model, closures, options["independent_joints"], options["dampers"])
 
 
 def _closure(c: dict[str, Any], where: str):

@@ -238,3 +238,26 @@ def test_view_and_simulate_run_with_the_spins_as_coordinates(tmp_path, capfd):
     energy = table[:, columns.index("energy")]
     assert np.ptp(energy) < 1e-9  # J: at rest under gravity, the rods spin up (centres of mass 1 mm off their axes)
     assert np.abs(table[-1, columns.index("dq_ball_1_spin")]) > 1e-3
+
+
+def test_a_sidecar_damper_on_a_rods_ball_is_refused_in_one_line():
+    spec = read_sidecar(FIXTURES / "ss_rods.loops.toml")
+    spec["dampers"] = [{"joint": "ball_1", "damping": 0.1}]
+    with pytest.raises(MechanismError, match=r"^damper on joint 'ball_1': that ball ends a rod and is written as three "
+                                             r"hinges \(ball_1_swing_1, ball_1_swing_2, ball_1_spin\)"):
+        cl.load(BALLS, spec)
+    spec["dampers"] = [{"joint": "platform_ball", "damping": 0.1}]  # a ball that stays one keeps its damper
+    mech = cl.load(BALLS, spec)
+    ball = mech.physics.model.joints[mech.physics.model.getJointId("platform_ball")]
+    assert mech.damping[ball.idx_v : ball.idx_v + 3].tolist() == [0.1] * 3 and np.count_nonzero(mech.damping) == 3
+
+
+def test_the_sidecar_may_name_the_spin_hinges_as_independent_joints():
+    spec = read_sidecar(FIXTURES / "ss_rods.loops.toml")
+    spec["independent_joints"] = ["ball_2_spin"]
+    assert cl.load(BALLS, spec).independent_coordinates[6:] == SPINS
+    rewrites = FIXTURES.parent / "mjcf" / "rewrites"  # balls that keep them: no such hinge is made
+    spec = read_sidecar(rewrites.with_suffix(".loops.toml"))
+    spec["independent_joints"] = ["ball_a_spin"]
+    with pytest.raises(MechanismError, match="independent joint 'ball_a_spin': no such joint"):
+        cl.load(rewrites.with_suffix(".urdf"), spec)
