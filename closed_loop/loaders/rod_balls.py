@@ -2,9 +2,10 @@ r"""Rods with a ball at each end in a URDF + sidecar model: a rod's ball written
 
 A sidecar's ``joint_types`` (:mod:`.joint_rewrites`) makes balls of URDF revolutes. A body on such a ball that is
 held at exactly one more point, a *rod*, spins freely about the line through the two points, its *axis* :math:`k`
-(unit, in the ball's joint frame): that motion changes no closure. When the other joints cannot close the loops
+(unit, in the body's frame): that motion changes no closure. When the other joints cannot close the loops
 with the whole ball held (``FreeJointError`` "... within a multi-dof joint"), the spin needs a coordinate of its own,
-and the loader (:func:`closed_loop.loaders.urdf.from_spec`) writes each rod's ball as three hinges instead.
+and the loader (:func:`closed_loop.loaders.urdf.from_spec`, through :func:`load`) writes each rod's ball as three
+hinges instead, saying so in one notice.
 
 **The rule.** The *rigid group* of a ball's body is that body and every body welded to it by a ``frame`` closure
 (Gepetto's ``disney_robot`` cuts each rod in the middle with such a weld). The group is a *rod* when nothing holds it
@@ -40,8 +41,9 @@ coordinate (rad; rad/s its rate; preferred as one, :func:`closed_loop.coordinate
 joint, and the swings are dependent ones. No inertia is added or moved: a pure spin rate :math:`\dot q_3` moves the
 rod's group about its axis only, so its kinetic energy is :math:`\tfrac12 I_k \dot q_3^2`, :math:`I_k` the group's
 inertia about the axis (its own axial inertia, nothing else). The ball carries no armature, damping, friction or
-limit (:mod:`.joint_rewrites` refuses a ball made of a revolute that has any), so its hinges carry none either:
-every number is carried exactly, and the dynamics are the ball's.
+limit (:mod:`.joint_rewrites` refuses a ball made of a revolute that has any of the first three, :func:`load` a
+sidecar damper on a rod's ball), so its hinges carry none either: every number is carried exactly, and the
+dynamics are the ball's.
 """
 
 from __future__ import annotations
