@@ -261,3 +261,17 @@ def test_the_sidecar_may_name_the_spin_hinges_as_independent_joints():
     spec["independent_joints"] = ["ball_a_spin"]
     with pytest.raises(MechanismError, match="independent joint 'ball_a_spin': no such joint"):
         cl.load(rewrites.with_suffix(".urdf"), spec)
+
+
+def test_a_u_s_rod_has_no_free_spin_and_keeps_its_joints():
+    """A rod on a universal joint with a ball at its other end (U-S): 2 + 3 joint velocities for the 5 relative
+    ones a distance leaves two bodies, so no spin is idle; that rod is no rod of the rule, the five S-S ones are."""
+    spec = read_sidecar(FIXTURES / "ss_rods.loops.toml")
+    spec["joint_types"]["ball_2"] = "UJOINT_XY"
+    mech = cl.load(BALLS, spec)
+    assert mech.independent_coordinates[6:] == tuple(s for s in SPINS if s != "ball_2_spin")
+    assert {"ball_2_X", "ball_2_Y"} <= set(mech.physics.model.names) and "ball(s) ball_0, ball_5b, ball_1, ball_3, " \
+        "ball_4 end rods" in mech.notices[0]
+    engines, _ = build_engines(mech, str(BALLS))
+    result = cross_check(mech, engines, 4, seed=2)
+    assert result["passes"], result["pairs"]
