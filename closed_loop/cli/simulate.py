@@ -230,8 +230,8 @@ def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
     rep = mjsim.replay(mm, t, tau, qpos0, qvel0, float(np.diff(grid).max()), grid=grid)
     out, T = np.empty((rep.t.size, 1 + mech.split.ind_q.size + mech.split.ni + 2)), np.empty(rep.t.size)
     for k, (qpos, qvel) in enumerate(zip(rep.qpos, rep.qvel)):
-        q = mm.map.q_from_mujoco(qpos)
-        v = mm.map.v_from_mujoco(q, qvel)
+        q = mm.compiled.map.q_from_mujoco(qpos)
+        v = mm.compiled.map.v_from_mujoco(q, qvel)
         T[k] = sim.kinetic_energy(mech, q, v)
         out[k] = [rep.t[k], *mech.independent_positions(q), *v[mech.split.ind_v], rep.closure_residual[k],
                   sim.energy(mech, q, v)]

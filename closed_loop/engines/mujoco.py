@@ -66,15 +66,15 @@ class MujocoEngine:
 
     def inverse_dynamics(self, q, dq, ddq):
         mm = self.mm
-        return self._each(len(q), (mm.ni,), lambda s: mm.inverse_dynamics_independent(q[s], dq[s], ddq[s])[0][0])
+        return self._each(len(q), (mm.split.ni,), lambda s: mm.inverse_dynamics_independent(q[s], dq[s], ddq[s])[0][0])
 
     def forward_dynamics(self, q, dq, tau):
         mm, ind_v = self.mm, self.mech.split.ind_v
-        return self._each(len(q), (mm.ni,), lambda s: mm.forward_dynamics_independent(q[s], dq[s], tau[s])[0][0, ind_v])
+        return self._each(len(q), (mm.split.ni,), lambda s: mm.forward_dynamics_independent(q[s], dq[s], tau[s])[0][0, ind_v])
 
     def mass_matrix(self, q):
         mm = self.mm
-        return self._each(len(q), (mm.ni, mm.ni), lambda s: mm.mass_matrix_independent(q[s])[0])
+        return self._each(len(q), (mm.split.ni, mm.split.ni), lambda s: mm.mass_matrix_independent(q[s])[0])
 
     def dependent_positions(self, q):
         mm = self.mm
@@ -83,7 +83,7 @@ class MujocoEngine:
 
     def closure_residual(self, q):
         mm, blocks, row = self.mm, [], 0
-        for weld in mm._weld:  # a connect's 3 rows, a weld's 3 linear and 3 angular ones (world axes)
+        for weld in mm.compiled.welds:  # a connect's 3 rows, a weld's 3 linear and 3 angular ones (world axes)
             blocks += [np.arange(row, row + 3)] + ([np.arange(row + 3, row + 6)] if weld else [])
             row += 6 if weld else 3
         return self._each(len(q), (), lambda s: largest_residual(mm.closure_terms(kinematics.assemble(mm, q[s])[0])[0],

@@ -21,7 +21,7 @@ given to MuJoCo in principal axes (``numpy.linalg.eigh`` -> ``inertia`` + ``iqua
 ``MjSpec.fullinertia`` was found to drop the principal-axes rotation in MuJoCo 4.1.
 MuJoCo refuses a moving body of zero mass; such a body gets the placeholder
 :data:`PLACEHOLDER_MASS` kg and :data:`PLACEHOLDER_INERTIA` kg m^2 (listed in
-``MujocoMechanism.placeholders``). The mass matrix and the bias forces are linear in the body
+``MujocoMechanism.compiled.placeholders``). The mass matrix and the bias forces are linear in the body
 inertias, so with a twin model whose placeholders weigh twice as much (:func:`doubled_placeholders`)
 :math:`f_0 = 2 f(\epsilon) - f(2\epsilon)` is exactly the massless value (up to rounding): the
 MuJoCo dynamics use that, and no placeholder changes a result.

@@ -35,7 +35,7 @@ def _best(fn, calls: int, repeat: int) -> float:
 def costs(mm: MujocoMechanism, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray, tau: np.ndarray,
           step: float = 1e-4, calls: int = 200, repeat: int = 3) -> dict[str, float]:
     """Costs in µs at the actuated motion ``qa, dqa, ddqa`` (N, na) with forces ``tau`` (N, na)."""
-    m, d = mm.model, mm.data
+    m, d = mm.compiled.model, mm.compiled.data
     qpos, qvel, qacc = kinematics.complete(mm, qa[0], dqa[0], ddqa[0])  # MuJoCo's coordinates
     m.opt.timestep = step
     d.qpos[:], d.qvel[:], d.ctrl[:], d.qacc[:] = qpos, qvel, tau[0], qacc
@@ -47,7 +47,7 @@ def costs(mm: MujocoMechanism, qa: np.ndarray, dqa: np.ndarray, ddqa: np.ndarray
         mujoco.mj_step(m, d)
 
     out["mj_step_rk4_us"] = _best(step_once, calls, repeat)
-    ctrl = np.broadcast_to(tau[0], (4, mm.na))
+    ctrl = np.broadcast_to(tau[0], (4, mm.split.na))
     out["rk4_step_us"] = _best(lambda: rk4_step(mm, qpos, qvel, step, ctrl), max(calls // 4, 1), repeat)
     n = qa.shape[0]
     out["inverse_dynamics_us"] = _best(lambda: mm.inverse_dynamics(qa, dqa, ddqa), 1, repeat) / n

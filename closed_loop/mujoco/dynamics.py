@@ -49,28 +49,28 @@ from closed_loop.mujoco.records import Mechanism
 
 
 def _massless(mm: Mechanism, f):
-    """``f(model, data)`` at the state of ``mm.data``, placeholder masses removed: 2 f(eps) - f(2 eps) (exact,
+    """``f(model, data)`` at the state of ``mm.compiled.data``, placeholder masses removed: 2 f(eps) - f(2 eps) (exact,
     f being linear in the inertias) with the twin model of :func:`~closed_loop.mujoco.builder.doubled_placeholders`."""
-    value = f(mm.model, mm.data)
-    if mm.twin is None:
+    value = f(mm.compiled.model, mm.compiled.data)
+    if mm.compiled.twin is None:
         return value
-    td = mm.twin_data
-    td.qpos[:], td.qvel[:] = mm.data.qpos, mm.data.qvel
-    mujoco.mj_fwdPosition(mm.twin, td)
-    mujoco.mj_fwdVelocity(mm.twin, td)
-    return 2.0 * value - f(mm.twin, td)
+    td = mm.compiled.twin_data
+    td.qpos[:], td.qvel[:] = mm.compiled.data.qpos, mm.compiled.data.qvel
+    mujoco.mj_fwdPosition(mm.compiled.twin, td)
+    mujoco.mj_fwdVelocity(mm.compiled.twin, td)
+    return 2.0 * value - f(mm.compiled.twin, td)
 
 
 def bias_force(mm: Mechanism) -> np.ndarray:
-    r""":math:`c - \tau_{pass}` (nv,) at the state of ``mm.data`` (after ``mj_fwdVelocity``)."""
+    r""":math:`c - \tau_{pass}` (nv,) at the state of ``mm.compiled.data`` (after ``mj_fwdVelocity``)."""
     return _massless(mm, lambda m, d: d.qfrc_bias - d.qfrc_passive)
 
 
 def tree_force(mm: Mechanism, qacc: np.ndarray) -> np.ndarray:
-    r""":math:`M a + c - \tau_{pass}` (nv,) at the state of ``mm.data`` (after ``mj_fwdVelocity``)."""
+    r""":math:`M a + c - \tau_{pass}` (nv,) at the state of ``mm.compiled.data`` (after ``mj_fwdVelocity``)."""
 
     def f(m, d):
-        out = np.empty(mm.nv)
+        out = np.empty(mm.split.nv)
         mujoco.mj_mulM(m, d, out, qacc)
         return out + d.qfrc_bias - d.qfrc_passive
 
@@ -78,10 +78,10 @@ def tree_force(mm: Mechanism, qacc: np.ndarray) -> np.ndarray:
 
 
 def full_mass_matrix(mm: Mechanism) -> np.ndarray:
-    """The tree's mass matrix (nv, nv), kg or kg m^2, at the configuration of ``mm.data``."""
+    """The tree's mass matrix (nv, nv), kg or kg m^2, at the configuration of ``mm.compiled.data``."""
 
     def f(m, d):
-        M = np.empty((mm.nv, mm.nv))
+        M = np.empty((mm.split.nv, mm.split.nv))
         mujoco.mj_fullM(m, d, M)
         return M
 
@@ -91,50 +91,51 @@ def full_mass_matrix(mm: Mechanism) -> np.ndarray:
 def inverse_dynamics_independent(mm: Mechanism, qi, dqi, ddqi, guess=None) -> tuple[np.ndarray, np.ndarray]:
     """Generalized forces (..., ni) (N or N m, Pinocchio's axes) on the independent coordinates and closure
     multipliers (..., nc) for the independent motion: positions (..., ni_q), velocities, accelerations (..., ni)."""
-    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
-    dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
-    ddqi_f = flatten_like(ddqi, mm.ni, lead, "independent accelerations")
-    n, ni = qi_f.shape[0], mm.ni
-    out = np.empty((n, ni + mm.nc))
-    kkt = np.zeros((mm.nv, ni + (mm.rank if mm.over_constrained else mm.nc)))
-    kkt[mm.ind_dof, np.arange(ni)] = 1.0
+    qi_f, lead = flatten(qi, mm.split.ni_q, "independent coordinates")
+    dqi_f = flatten_like(dqi, mm.split.ni, lead, "independent velocities")
+    ddqi_f = flatten_like(ddqi, mm.split.ni, lead, "independent accelerations")
+    n, ni = qi_f.shape[0], mm.split.ni
+    out = np.empty((n, ni + mm.split.nc))
+    kkt = np.zeros((mm.split.nv, ni + (mm.split.rank if mm.numerics.over_constrained else mm.split.nc)))
+    kkt[mm.split.ind_dof, np.arange(ni)] = 1.0
     for k, (qpos, _, qacc, J) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
         kkt[:, ni:] = J.T  # over-constrained: the exact rows J_F, whose multipliers are mapped by U_r
         x = least_squares(kkt, tree_force(mm, qacc))
-        if mm.over_constrained:
+        if mm.numerics.over_constrained:
             x = np.concatenate((x[:ni], dominant_rows(mm, qpos) @ x[ni:]))
         out[k] = x
-        if not mm.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
-            f = np.zeros(mm.nv)
-            f[mm.ind_dof] = out[k, :ni]
-            out[k, :ni] = mm.map.force_from_mujoco(mm.map.q_from_mujoco(qpos), f)[mm.mechanism.split.ind_v]
-    return out[:, :ni].reshape(lead + (ni,)), out[:, ni:].reshape(lead + (mm.nc,))
+        if not mm.split.euclidean:  # forces on free joints: MuJoCo's world axes -> Pinocchio's body axes
+            f = np.zeros(mm.split.nv)
+            f[mm.split.ind_dof] = out[k, :ni]
+            cmap = mm.compiled.map
+            out[k, :ni] = cmap.force_from_mujoco(cmap.q_from_mujoco(qpos), f)[mm.mechanism.split.ind_v]
+    return out[:, :ni].reshape(lead + (ni,)), out[:, ni:].reshape(lead + (mm.split.nc,))
 
 
 def independent_combinations(mm: Mechanism, J: np.ndarray, b: np.ndarray):
-    """(J_r, b_r, U_r): ``J`` (nc, nv) and ``b`` (nc,) reduced to their r = ``mm.rank`` leading row
+    """(J_r, b_r, U_r): ``J`` (nc, nv) and ``b`` (nc,) reduced to their r = ``mm.split.rank`` leading row
     combinations :math:`U_r^T J`, :math:`U_r^T b` (SVD; the rank is the mechanism's, :mod:`closed_loop.structure`),
     or ``J``, ``b``, None when no row is redundant. Rows dependent to within the mechanism's ``rank_rtol`` but not
     exactly (closures over-constrained by a CAD tolerance) would otherwise lock the mechanism."""
-    if not mm.redundant:
+    if not mm.numerics.redundant:
         return J, b, None
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
-    r = mm.rank
+    r = mm.split.rank
     return sv[:r, None] * Vt[:r], U[:, :r].T @ b, U[:, :r]
 
 
 def dominant_rows(mm: Mechanism, qpos: np.ndarray) -> np.ndarray:
     r""":math:`U_r` (nc, r) at ``qpos``: the row combinations of over-constrained closures (multipliers of every row
-    :math:`U_r \lambda_r`); leaves ``mm.data`` at ``qpos`` (``mj_kinematics``) -- call it when done with the data."""
-    return projection.dominant_basis(mm.closure_terms(qpos)[1], mm.rank)
+    :math:`U_r \lambda_r`); leaves ``mm.compiled.data`` at ``qpos`` (``mj_kinematics``) -- call it when done with the data."""
+    return projection.dominant_basis(mm.closure_terms(qpos)[1], mm.split.rank)
 
 
 def acceleration_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray):
     r"""(J_r, b_r, U or None): the independent closure rows and right-hand sides :math:`J_r a = b_r` at (``qpos``,
-    ``qvel``), ``mm.data`` left there after ``mj_fwdVelocity``: the exact rows of :math:`U_r^T e = 0`
+    ``qvel``), ``mm.compiled.data`` left there after ``mj_fwdVelocity``: the exact rows of :math:`U_r^T e = 0`
     (:func:`.kinematics.exact_rows`) for numerically over-constrained closures, else
     :func:`independent_combinations` of :math:`J, -\dot J v`."""
-    if mm.over_constrained:
+    if mm.numerics.over_constrained:
         J, b, U = exact_rows(mm, qpos, qvel)
         return J, -b, U
     e, J, bias = mm.closure_terms(qpos, qvel)
@@ -142,9 +143,9 @@ def acceleration_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray):
 
 
 def _hard_acceleration(mm: Mechanism, tau_a: np.ndarray, rows) -> tuple[np.ndarray, np.ndarray]:
-    """(a, lambda) at the state of ``mm.data`` (after ``mj_fwdVelocity``), closure rows ``rows``
+    """(a, lambda) at the state of ``mm.compiled.data`` (after ``mj_fwdVelocity``), closure rows ``rows``
     (:func:`acceleration_rows`) there."""
-    nv = mm.nv
+    nv = mm.split.nv
     J, b, U = rows
     nc = J.shape[0]
     K = np.zeros((nv + nc, nv + nc))
@@ -153,7 +154,7 @@ def _hard_acceleration(mm: Mechanism, tau_a: np.ndarray, rows) -> tuple[np.ndarr
     K[nv:, :nv] = J
     rhs = np.empty(nv + nc)
     rhs[:nv] = -bias_force(mm)
-    rhs[mm.act_dof] += tau_a
+    rhs[mm.split.act_dof] += tau_a
     rhs[nv:] = b
     x = least_squares(K, rhs)
     return x[:nv], (x[nv:] if U is None else U @ x[nv:])
@@ -162,47 +163,47 @@ def _hard_acceleration(mm: Mechanism, tau_a: np.ndarray, rows) -> tuple[np.ndarr
 def forward_dynamics_tree(mm: Mechanism, qpos, qvel, tau_a) -> tuple[np.ndarray, np.ndarray]:
     """Hard-constraint accelerations qacc (..., nv) and multipliers (..., nc) at assembled ``qpos`` (..., nq),
     tangent ``qvel`` (..., nv), under actuator forces ``tau_a`` (..., na)."""
-    q_f, lead = flatten(qpos, mm.nq, "configurations")
-    v_f = flatten_like(qvel, mm.nv, lead, "velocities")
-    tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
-    a_out, lam_out = np.empty((q_f.shape[0], mm.nv)), np.empty((q_f.shape[0], mm.nc))
+    q_f, lead = flatten(qpos, mm.split.nq, "configurations")
+    v_f = flatten_like(qvel, mm.split.nv, lead, "velocities")
+    tau_f = flatten_like(tau_a, mm.split.na, lead, "actuator forces")
+    a_out, lam_out = np.empty((q_f.shape[0], mm.split.nv)), np.empty((q_f.shape[0], mm.split.nc))
     for k in range(q_f.shape[0]):
         a_out[k], lam_out[k] = _hard_acceleration(mm, tau_f[k], acceleration_rows(mm, q_f[k], v_f[k]))
-    return a_out.reshape(lead + (mm.nv,)), lam_out.reshape(lead + (mm.nc,))
+    return a_out.reshape(lead + (mm.split.nv,)), lam_out.reshape(lead + (mm.split.nc,))
 
 
 def forward_dynamics_independent(mm: Mechanism, qi, dqi, tau_a, guess=None, *, pinocchio: bool = True):
     """:func:`forward_dynamics_tree` from the independent state: assemble ``qi`` (..., ni_q), ``v = G dqi``
     (..., ni), then (accelerations (..., nv), multipliers (..., nc)) under ``tau_a`` (..., na); the
     accelerations in Pinocchio's coordinates, or MuJoCo's (qacc) with ``pinocchio=False``."""
-    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
-    dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
-    tau_f = flatten_like(tau_a, mm.na, lead, "actuator forces")
-    nv = mm.mechanism.physics.model.nv if pinocchio else mm.nv
-    a_out, lam_out = np.empty((qi_f.shape[0], nv)), np.empty((qi_f.shape[0], mm.nc))
+    qi_f, lead = flatten(qi, mm.split.ni_q, "independent coordinates")
+    dqi_f = flatten_like(dqi, mm.split.ni, lead, "independent velocities")
+    tau_f = flatten_like(tau_a, mm.split.na, lead, "actuator forces")
+    nv = mm.mechanism.physics.model.nv if pinocchio else mm.split.nv
+    a_out, lam_out = np.empty((qi_f.shape[0], nv)), np.empty((qi_f.shape[0], mm.split.nc))
     for k, (qpos, qvel, _, _) in enumerate(iterate_states(mm, qi_f, dqi_f, None, guess)):
         qacc, lam_out[k] = _hard_acceleration(mm, tau_f[k], acceleration_rows(mm, qpos, qvel))
         if pinocchio:
-            q = mm.map.q_from_mujoco(qpos)
-            qacc = mm.map.a_from_mujoco(q, mm.map.v_from_mujoco(q, qvel), qacc)
+            q = mm.compiled.map.q_from_mujoco(qpos)
+            qacc = mm.compiled.map.a_from_mujoco(q, mm.compiled.map.v_from_mujoco(q, qvel), qacc)
         a_out[k] = qacc
-    return a_out.reshape(lead + (nv,)), lam_out.reshape(lead + (mm.nc,))
+    return a_out.reshape(lead + (nv,)), lam_out.reshape(lead + (mm.split.nc,))
 
 
 def mass_matrix_independent(mm: Mechanism, qi, guess=None) -> np.ndarray:
     r"""Mass matrix in independent coordinates :math:`G^T M G` (..., ni, ni) at independent positions ``qi``, in
     Pinocchio's independent velocities (:math:`T_i^T G^T M G\,T_i`, :math:`T_i` MuJoCo's independent velocities of
     Pinocchio's, the identity but for free joints)."""
-    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
-    out = np.empty((qi_f.shape[0], mm.ni, mm.ni))
+    qi_f, lead = flatten(qi, mm.split.ni_q, "independent coordinates")
+    out = np.empty((qi_f.shape[0], mm.split.ni, mm.split.ni))
     for k, q in enumerate(iterate_assembly(mm, mapped_positions(mm, qi_f), guess)):
-        J = exact_rows(mm, q)[0] if mm.over_constrained else None
-        mm.data.qpos[:] = q
-        mujoco.mj_fwdPosition(mm.model, mm.data)
+        J = exact_rows(mm, q)[0] if mm.numerics.over_constrained else None
+        mm.compiled.data.qpos[:] = q
+        mujoco.mj_fwdPosition(mm.compiled.model, mm.compiled.data)
         G = tangent(mm, mm.closure_position()[1] if J is None else J)[0]
         out[k] = G.T @ full_mass_matrix(mm) @ G
-        if not mm.euclidean:
-            T = mm.map.velocity_matrix(mm.map.q_from_mujoco(q))
-            Ti = T[np.ix_(mm.ind_dof, mm.mechanism.split.ind_v)]
+        if not mm.split.euclidean:
+            T = mm.compiled.map.velocity_matrix(mm.compiled.map.q_from_mujoco(q))
+            Ti = T[np.ix_(mm.split.ind_dof, mm.mechanism.split.ind_v)]
             out[k] = Ti.T @ out[k] @ Ti
-    return out.reshape(lead + (mm.ni, mm.ni))
+    return out.reshape(lead + (mm.split.ni, mm.split.ni))

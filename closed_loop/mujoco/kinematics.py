@@ -53,7 +53,7 @@ def tangent(mm: Mechanism, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a :class:`MujocoAssemblyError` (reason ``"singular"``) where the dependent columns are singular (relative to
     ``mechanism.numerics.rcond_min``)."""
     try:
-        return tangent_basis(J, mm.ind_dof, mm.dep_dof, mm.rcond_min)
+        return tangent_basis(J, mm.split.ind_dof, mm.split.dep_dof, mm.numerics.rcond_min)
     except Singular as exc:
         raise MujocoAssemblyError(str(exc), reason="singular") from None
 
@@ -62,19 +62,19 @@ def exact_rows(mm: Mechanism, qpos: np.ndarray, qvel: np.ndarray | None = None):
     r"""(J_F (r, nv), b_F (r,) or None, U_r (nc, r)) of numerically over-constrained closures at ``qpos`` (and
     ``qvel``): the exact velocity rows :math:`U_r^T J + C` of :math:`F = U_r^T e` and their velocity-product
     term :math:`d^2/ds^2\,F(q \oplus s v)` (:mod:`closed_loop.projection`; MuJoCo's rows
-    are in world axes, where the dropped directions turn with the links). Leaves ``mm.data`` at ``qpos``
+    are in world axes, where the dropped directions turn with the links). Leaves ``mm.compiled.data`` at ``qpos``
     (after ``mj_kinematics`` + ``mj_comPos``), or at (``qpos``, ``qvel``) after ``mj_fwdPosition`` +
     ``mj_fwdVelocity`` when ``qvel`` is given."""
     e, J, _ = mm.closure_terms(qpos)
-    U = projection.dominant_basis(J, mm.rank)
+    U = projection.dominant_basis(J, mm.split.rank)
 
     def rows(x):
         return mm.closure_terms(x)[:2]
 
     def step(x, dv):
-        return _integrated(mm.model, x, dv)
+        return _integrated(mm.compiled.model, x, dv)
 
-    JF = U.T @ J + projection.basis_rate(rows, step, qpos, U, e, mm.nv)
+    JF = U.T @ J + projection.basis_rate(rows, step, qpos, U, e, mm.split.nv)
     if qvel is None:
         mm.closure_terms(qpos)
         return JF, None, U
@@ -87,9 +87,9 @@ def kept_rows(mm: Mechanism, e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, 
     """(e, J) of the rows a Gauss-Newton step closes: all of them, or, for numerically over-constrained closures,
     their projection :math:`U_r^T e`, :math:`U_r^T J` on the dominant left singular subspace (so that the
     assembly lands on :math:`U_r^T e = 0`, the set of ``closed_loop``, not on the least squares of the rows)."""
-    if not mm.over_constrained:
+    if not mm.numerics.over_constrained:
         return e, J
-    U = projection.dominant_basis(J, mm.rank)
+    U = projection.dominant_basis(J, mm.split.rank)
     return U.T @ e, U.T @ J
 
 
@@ -104,10 +104,11 @@ def newton(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, index: int, polish: 
 
 def _closed(mm: Mechanism, qpos: np.ndarray, qi: np.ndarray, polish: bool) -> np.ndarray:
     qpos = qpos.copy()
-    qpos[mm.ind_qpos] = qi
-    return gauss_newton(qpos, lambda x: kept_rows(mm, *mm.closure_terms(x)[:2]), lambda x, dv: _integrated(mm.model, x, dv),
-                        mm.dep_dof, mm.tolerance, mm.max_iterations, polish=polish,
-                        stall=mm.redundant_tolerance if mm.redundant else None).x
+    qpos[mm.split.ind_qpos] = qi
+    n = mm.numerics
+    return gauss_newton(qpos, lambda x: kept_rows(mm, *mm.closure_terms(x)[:2]),
+                        lambda x, dv: _integrated(mm.compiled.model, x, dv), mm.split.dep_dof, n.tolerance,
+                        n.max_iterations, polish=polish, stall=n.redundant_tolerance if n.redundant else None).x
 
 
 def _integrated(model: mujoco.MjModel, qpos: np.ndarray, dv: np.ndarray) -> np.ndarray:
@@ -127,19 +128,19 @@ def to_mujoco(mm: Mechanism, qi: np.ndarray, dqi: np.ndarray | None = None, ddqi
     and the Pinocchio configuration (nq,) they were mapped at (dependent coordinates those of the reference).
     Only free joints differ (:mod:`.coordinates`); their velocity maps use their own pose only."""
     mech = mm.mechanism
-    if mm.euclidean:
+    if mm.split.euclidean:
         return qi, dqi, ddqi, None
     q = np.array(mech.q_reference, dtype=float)
     mech.set_independent(q, qi)
-    qpos = mm.map.q_to_mujoco(q)[mm.ind_qpos]
+    qpos = mm.compiled.map.q_to_mujoco(q)[mm.split.ind_qpos]
     v = np.zeros(mech.split.nv)
     if dqi is not None:
         v[mech.split.ind_v] = dqi
-        dqi = mm.map.v_to_mujoco(q, v)[mm.ind_dof]
+        dqi = mm.compiled.map.v_to_mujoco(q, v)[mm.split.ind_dof]
     if ddqi is not None:
         a = np.zeros(mech.split.nv)
         a[mech.split.ind_v] = ddqi
-        ddqi = mm.map.a_to_mujoco(q, v, a)[mm.ind_dof]
+        ddqi = mm.compiled.map.a_to_mujoco(q, v, a)[mm.split.ind_dof]
     return qpos, dqi, ddqi, q
 
 
@@ -149,39 +150,39 @@ def iterate_assembly(mm: Mechanism, qi_f: np.ndarray, guess: np.ndarray | None =
     q_ref, qi_ref, G_ref = mm.reference()
     if guess is not None:
         guess = np.asarray(guess, dtype=float)
-        if guess.shape not in ((mm.nq,), (qi_f.shape[0], mm.nq)) or not np.isfinite(guess).all():
-            raise MujocoError(f"guess must be finite with shape ({mm.nq},) or ({qi_f.shape[0]}, {mm.nq})")
-        guess = np.broadcast_to(guess, (qi_f.shape[0], mm.nq))
-    dv = np.zeros(mm.nv)
+        if guess.shape not in ((mm.split.nq,), (qi_f.shape[0], mm.split.nq)) or not np.isfinite(guess).all():
+            raise MujocoError(f"guess must be finite with shape ({mm.split.nq},) or ({qi_f.shape[0]}, {mm.split.nq})")
+        guess = np.broadcast_to(guess, (qi_f.shape[0], mm.split.nq))
+    dv = np.zeros(mm.split.nv)
     for k, qi in enumerate(qi_f):
         if guess is not None:
             yield newton(mm, guess[k], qi, k)
             continue
         target = q_ref.copy()
-        target[mm.ind_qpos] = qi
-        mujoco.mj_differentiatePos(mm.model, dv, 1.0, q_ref, target)  # q_i - q_i,ref on the independent dofs
-        yield _continued(mm, q_ref, G_ref, qi, dv[mm.ind_dof].copy(), k)
+        target[mm.split.ind_qpos] = qi
+        mujoco.mj_differentiatePos(mm.compiled.model, dv, 1.0, q_ref, target)  # q_i - q_i,ref on the independent dofs
+        yield _continued(mm, q_ref, G_ref, qi, dv[mm.split.ind_dof].copy(), k)
 
 
 def _continued(mm: Mechanism, q_ref: np.ndarray, G_ref: np.ndarray, qi: np.ndarray, dvi: np.ndarray,
                index: int) -> np.ndarray:
     r"""Assembled qpos at independent values ``qi`` = :math:`q_{i,ref} \oplus \delta v_i`, followed from the
     reference along :math:`t \mapsto q_{i,ref} \oplus t\,\delta v_i` (:func:`follow`)."""
-    model = mm.model
+    model = mm.compiled.model
 
     def independent_at(t: float) -> np.ndarray:
         if t >= 1.0:
             return qi
-        ahead, dv = q_ref.copy(), np.zeros(mm.nv)
-        dv[mm.ind_dof] = dvi * t
+        ahead, dv = q_ref.copy(), np.zeros(mm.split.nv)
+        dv[mm.split.ind_dof] = dvi * t
         mujoco.mj_integratePos(model, ahead, dv, 1.0)
-        return ahead[mm.ind_qpos]
+        return ahead[mm.split.ind_qpos]
 
     def predict(qpos: np.ndarray, G: np.ndarray, h: float, target: np.ndarray) -> np.ndarray:
-        step = np.zeros(mm.nv)
-        step[mm.dep_dof] = G[mm.dep_dof] @ (dvi * h)
+        step = np.zeros(mm.split.nv)
+        step[mm.split.dep_dof] = G[mm.split.dep_dof] @ (dvi * h)
         start = qpos.copy()
-        start[mm.ind_qpos] = target
+        start[mm.split.ind_qpos] = target
         mujoco.mj_integratePos(model, start, step, 1.0)
         return start
 
@@ -210,36 +211,36 @@ def dof_distance(model: mujoco.MjModel, a: np.ndarray, b: np.ndarray) -> float:
 
 def mapped_positions(mm: Mechanism, qi_f: np.ndarray) -> np.ndarray:
     """Independent positions ``qi_f`` (N, ni_q), Pinocchio's convention, as MuJoCo's qpos values at ``ind_qpos``
-    (N, n_ind_qpos): the same when ``mm.euclidean``, else mapped sample by sample (:func:`to_mujoco`)."""
-    return qi_f if mm.euclidean else np.array([to_mujoco(mm, x)[0] for x in qi_f]).reshape(len(qi_f), -1)
+    (N, n_ind_qpos): the same when ``mm.split.euclidean``, else mapped sample by sample (:func:`to_mujoco`)."""
+    return qi_f if mm.split.euclidean else np.array([to_mujoco(mm, x)[0] for x in qi_f]).reshape(len(qi_f), -1)
 
 
 def assemble(mm: Mechanism, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
     """Assembled configurations qpos (..., nq) at independent coordinates ``qi`` (..., ni_q)."""
-    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
-    return np.array(list(iterate_assembly(mm, mapped_positions(mm, qi_f), guess))).reshape(lead + (mm.nq,))
+    qi_f, lead = flatten(qi, mm.split.ni_q, "independent coordinates")
+    return np.array(list(iterate_assembly(mm, mapped_positions(mm, qi_f), guess))).reshape(lead + (mm.split.nq,))
 
 
 def complete(mm: Mechanism, qi: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | None = None,
              guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Consistent (qpos (..., nq), qvel (..., nv), qacc (..., nv) or None), MuJoCo's coordinates, from the
     independent motion: positions (..., ni_q), velocities and accelerations (..., ni)."""
-    qi_f, lead = flatten(qi, mm.ni_q, "independent coordinates")
-    dqi_f = flatten_like(dqi, mm.ni, lead, "independent velocities")
-    ddqi_f = None if ddqi is None else flatten_like(ddqi, mm.ni, lead, "independent accelerations")
+    qi_f, lead = flatten(qi, mm.split.ni_q, "independent coordinates")
+    dqi_f = flatten_like(dqi, mm.split.ni, lead, "independent velocities")
+    ddqi_f = None if ddqi is None else flatten_like(ddqi, mm.split.ni, lead, "independent accelerations")
     n = qi_f.shape[0]
-    q_out, v_out, a_out = np.empty((n, mm.nq)), np.empty((n, mm.nv)), np.empty((n, mm.nv))
+    q_out, v_out, a_out = np.empty((n, mm.split.nq)), np.empty((n, mm.split.nv)), np.empty((n, mm.split.nv))
     for k, (q, v, a, _) in enumerate(iterate_states(mm, qi_f, dqi_f, ddqi_f, guess)):
         q_out[k], v_out[k] = q, v
         if a is not None:
             a_out[k] = a
-    shape = lead + (mm.nv,)
-    return q_out.reshape(lead + (mm.nq,)), v_out.reshape(shape), None if ddqi is None else a_out.reshape(shape)
+    shape = lead + (mm.split.nv,)
+    return q_out.reshape(lead + (mm.split.nq,)), v_out.reshape(shape), None if ddqi is None else a_out.reshape(shape)
 
 
 def iterate_states(mm: Mechanism, qi_f, dqi_f, ddqi_f=None, guess=None) -> Iterator[tuple]:
     """(qpos, qvel, qacc or None, J) of each sample of the independent motion (Pinocchio's convention, (N, ...));
-    ``mm.data`` is left at each state (see :func:`state`) while the caller handles it."""
+    ``mm.compiled.data`` is left at each state (see :func:`state`) while the caller handles it."""
     mapped = [to_mujoco(mm, qi_f[k], dqi_f[k], None if ddqi_f is None else ddqi_f[k]) for k in range(len(qi_f))]
     positions = np.array([m[0] for m in mapped]).reshape(len(qi_f), -1)
     for k, q in enumerate(iterate_assembly(mm, positions, guess)):
@@ -248,19 +249,19 @@ def iterate_states(mm: Mechanism, qi_f, dqi_f, ddqi_f=None, guess=None) -> Itera
 
 def state(mm: Mechanism, qpos: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | None):
     """(qpos, qvel, qacc or None, closure rows J (nc, nv)) of one assembled sample from MuJoCo's independent
-    velocities and accelerations (``ind_dof``); leaves ``mm.data`` at (qpos, qvel) after ``mj_fwdPosition`` +
+    velocities and accelerations (``ind_dof``); leaves ``mm.compiled.data`` at (qpos, qvel) after ``mj_fwdPosition`` +
     ``mj_fwdVelocity`` (so its M, bias and passive forces are current). J is that of ``mm.closure_position``, or,
     for numerically over-constrained closures, the exact rows J_F (r, nv) of :func:`exact_rows`."""
-    m, d = mm.model, mm.data
-    if mm.over_constrained:
+    m, d = mm.compiled.model, mm.compiled.data
+    if mm.numerics.over_constrained:
         J = exact_rows(mm, qpos)[0]
     d.qpos[:] = qpos
     mujoco.mj_fwdPosition(m, d)
-    if not mm.over_constrained:
+    if not mm.numerics.over_constrained:
         J = mm.closure_position()[1]
     G, pinv = tangent(mm, J)
     qvel = G @ dqi
-    if mm.over_constrained and ddqi is not None:
+    if mm.numerics.over_constrained and ddqi is not None:
         bias = exact_rows(mm, qpos, qvel)[1]  # leaves data at (qpos, qvel)
     else:
         d.qvel[:] = qvel
@@ -268,7 +269,7 @@ def state(mm: Mechanism, qpos: np.ndarray, dqi: np.ndarray, ddqi: np.ndarray | N
         bias = None if ddqi is None else mm.closure_bias()
     if ddqi is None:
         return qpos, qvel, None, J
-    qacc = np.zeros(mm.nv)
-    qacc[mm.ind_dof] = ddqi
-    qacc[mm.dep_dof] = -pinv @ (J[:, mm.ind_dof] @ ddqi + bias)
+    qacc = np.zeros(mm.split.nv)
+    qacc[mm.split.ind_dof] = ddqi
+    qacc[mm.split.dep_dof] = -pinv @ (J[:, mm.split.ind_dof] @ ddqi + bias)
     return qpos, qvel, qacc, J

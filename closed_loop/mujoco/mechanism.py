@@ -25,6 +25,8 @@ the force (and torque) the closure applies on the body of site ``b``, in world a
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -34,6 +36,7 @@ from closed_loop.mujoco.builder import build_spec, doubled_placeholders
 from closed_loop.mujoco.coordinates import CoordinateMap
 from closed_loop.mujoco.couplings import CouplingRows
 from closed_loop.mujoco.errors import MujocoError
+from closed_loop.mujoco.records import Compiled, Numerics, Split
 from closed_loop.mujoco.settings import DEFAULT, ConstraintSettings
 from closed_loop.structure import over_constraint
 
@@ -55,142 +58,129 @@ def _jlog3_inverse(theta: np.ndarray) -> np.ndarray:
     return np.eye(3) + 0.5 * K + c * K @ K
 
 
+def _readonly(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.flags.writeable = False  # decided once, at the build
+
+
+def _split(m: mujoco.MjModel, cmap: CoordinateMap, mech, nc: int, carried: int) -> Split:
+    """The mechanism's split (:class:`closed_loop.records.Split`) in MuJoCo's coordinates (:class:`.records.Split`)."""
+    jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in mech.actuated_joints]
+    if any(int(m.jnt_type[j]) not in _ONE_DOF for j in jids):
+        raise MujocoError("only hinge and slide joints can be actuated on MuJoCo")
+    act_qpos = np.array([m.jnt_qposadr[j] for j in jids], dtype=int)
+    act_dof = np.array([m.jnt_dofadr[j] for j in jids], dtype=int)
+    ind_dof = cmap.dof[mech.split.ind_v].astype(int)
+    dep_dof = np.setdiff1d(np.arange(m.nv), ind_dof)
+    owners = dict.fromkeys(int(m.dof_jntid[d]) for d in ind_dof)
+    slots = []  # a free joint may be independent in part: its translation (qpos 0-2) or rotation (3-6)
+    for j in owners:
+        a, dofs = int(m.jnt_qposadr[j]), {int(d - m.jnt_dofadr[j]) for d in ind_dof if m.dof_jntid[d] == j}
+        if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
+            slots += ([a, a + 1, a + 2] if 0 in dofs else []) + ([a + 3, a + 4, a + 5, a + 6] if 3 in dofs else [])
+        else:
+            slots += range(a, a + _QPOS[int(m.jnt_type[j])])
+    ind_qpos = np.array(slots, dtype=int)
+    euclidean = all(int(m.jnt_type[j]) in _ONE_DOF for j in owners)
+    _readonly(act_qpos, act_dof, ind_dof, ind_qpos, dep_dof)
+    # the massless carriers of masked closures (:mod:`.builder`) add as many dependent dofs as closure rows
+    return Split(nq=m.nq, nv=m.nv, na=len(jids), nc=nc, ni=ind_dof.size,
+                 ni_q=ind_qpos.size if euclidean else mech.split.ind_q.size, rank=mech.split.rank + carried,
+                 act_qpos=act_qpos, act_dof=act_dof, ind_dof=ind_dof, ind_qpos=ind_qpos, dep_dof=dep_dof,
+                 carried=carried, euclidean=euclidean)
+
+
 class MujocoMechanism:
     """The MuJoCo model of a :class:`closed_loop.ClosedLoopMechanism` (build it with :func:`build`).
 
     Attributes
     ----------
     mechanism:
-        The source closed-loop mechanism (Pinocchio).
-    spec, model, data:
-        ``mujoco.MjSpec``, compiled ``MjModel`` and the ``MjData`` every operation re-uses.
-    map:
-        :class:`~.coordinates.CoordinateMap` between the Pinocchio and MuJoCo coordinates.
-    nq, nv, na, nc:
-        MuJoCo's qpos and qvel sizes, actuated velocities, closure rows.
-    act_qpos, act_dof:
-        qpos / dof indices of the actuated joints (order of ``mechanism.actuated_joints``).
-    ni, ni_q, ind_dof, ind_qpos, dep_dof, euclidean:
-        The independent coordinates of ``mechanism`` (``ind_v``: actuated first, then free spins,
-        floating bases, ...): their count (velocities, Pinocchio positions), MuJoCo dofs in the
-        order of ``mechanism.split.ind_v``, the qpos of their joints, the other (dependent) dofs; whether
-        their positions and velocities are MuJoCo's as they are (no free or ball joint among them).
-    carried:
-        Dofs of the massless slides and hinges that carry the ``frame_a`` site of masked closures no equality
-        expresses alone (:func:`.builder.carrier`): dependent dofs of MuJoCo's model only, at 0 in
-        :meth:`CoordinateMap.q_to_mujoco <.coordinates.CoordinateMap.q_to_mujoco>` and closed by the assembly.
-    placeholders:
-        Names of the massless bodies given a placeholder mass (:mod:`.builder`); ``twin`` / ``twin_data``,
-        the model with doubled placeholders that removes them exactly from M and the forces (or None).
-    rank, redundant, rcond_min:
-        The structure is the mechanism's, decided once by :mod:`closed_loop.structure`: the closure rank
-        (``mechanism.split.rank``, = the dependent dofs), whether MuJoCo's ``nc`` closure rows exceed it (redundant
-        rows: a planar loop closed by a connect, a revolute closure's six rows of rank 5, rows dependent to
-        within ``mechanism.numerics.rank_rtol``), and the reciprocal condition below which the dependent columns of
-        the closure Jacobian are singular (``mechanism.numerics.rcond_min``). MuJoCo's rows are not Pinocchio's
-        (world axes, a revolute closure as two connects), so the rows kept are the rank's leading SVD
-        combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.split.kept_rows``.
-        ``over_constrained``: the dropped rows are only numerically dependent (a CAD model): the assembly is
-        on :math:`U_r^T e = 0` and the motion and the forces use its exact rows (:func:`.kinematics.exact_rows`).
-    tolerance, max_iterations, redundant_tolerance:
-        Assembly stops when every closure residual component is at most ``tolerance`` (m, rad), or, only when
-        ``redundant``, when its step is below ``tolerance`` with a residual below ``redundant_tolerance``
-        (default: the mechanism's), the least-squares assembly of numerically over-constrained closures.
-    qpos_reference:
-        ``mechanism.q_reference`` in MuJoCo's coordinates (follows it); :meth:`reference` assembles it.
+        The source closed-loop mechanism (Pinocchio's coordinates; its structure decides MuJoCo's).
+    compiled, split, numerics:
+        What the operations read (:mod:`.records`): MuJoCo's model, data, twin model and coordinate map;
+        the coordinate split in MuJoCo's coordinates (sizes, qpos / dof indices); the redundancy, tolerances and
+        soft-constraint settings. The one way to read them: ``mm.compiled.model``, ``mm.split.ni``,
+        ``mm.numerics.tolerance`` (no aliases). The structure is the mechanism's, decided once by
+        :mod:`closed_loop.structure`: MuJoCo makes no rank decision of its own. MuJoCo's rows are not
+        Pinocchio's (world axes, a revolute closure as two connects), so the rows kept are the rank's leading
+        SVD combinations (:func:`.dynamics.independent_combinations`), not ``mechanism.split.kept_rows``.
+
+    Parameters ``tolerance``, ``max_iterations``, ``redundant_tolerance`` (default: the mechanism's) are the
+    assembly's (:class:`.records.Numerics`); ``settings`` the closures' soft constraints (:meth:`set_settings`).
     """
 
     def __init__(self, mechanism, settings: ConstraintSettings = DEFAULT, *, tolerance: float = 1e-14,
                  max_iterations: int = 30, redundant_tolerance: float | None = None):
+        if not isinstance(settings, ConstraintSettings):
+            raise MujocoError(f"settings must be a ConstraintSettings, got {settings!r}")
         self.mechanism = mechanism
-        self.spec, self.placeholders, self.site_pairs, self.carried = build_spec(mechanism, settings)
+        spec, placeholders, site_pairs, carried = build_spec(mechanism, settings)
         try:
-            self.model = self.spec.compile()
+            m = spec.compile()
         except ValueError as exc:
             text = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
             raise MujocoError(f"MuJoCo cannot compile the mechanism: {text}") from None
-        self.data = mujoco.MjData(self.model)
-        self.twin = doubled_placeholders(self.model, self.placeholders)  # the placeholders' exact removal
-        self.twin_data = None if self.twin is None else mujoco.MjData(self.twin)
-        self.map = CoordinateMap(mechanism.physics.model, self.model)
-        self.settings = settings
-        self.set_settings(settings)
-        m = self.model
-        self.nq, self.nv, self.na = m.nq, m.nv, len(mechanism.actuated_joints)
-        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in mechanism.actuated_joints]
-        if any(int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)) for j in jids):
-            raise MujocoError("only hinge and slide joints can be actuated on MuJoCo")
-        self.act_qpos = np.array([m.jnt_qposadr[j] for j in jids], dtype=int)
-        self.act_dof = np.array([m.jnt_dofadr[j] for j in jids], dtype=int)
-        self._index_independent(mechanism)
+        twin = doubled_placeholders(m, placeholders)  # the placeholders' exact removal
+
         def sid(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
-        self._sites = [(sid(a), sid(b)) for a, b in self.site_pairs]
-        self._weld = [int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(len(self.site_pairs))]
-        self._couplings = CouplingRows(m)  # joint and tendon equalities, after the site ones
-        self.nc = sum(6 if w else 3 for w in self._weld) + self._couplings.n
-        self.tolerance, self.max_iterations = float(tolerance), int(max_iterations)
+
+        welds = tuple(int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD) for i in range(len(site_pairs)))
+        couplings = CouplingRows(m)  # joint and tendon equalities, after the site ones
+        self.compiled = Compiled(
+            spec=spec, model=m, data=mujoco.MjData(m), placeholders=tuple(placeholders), twin=twin,
+            twin_data=None if twin is None else mujoco.MjData(twin), map=CoordinateMap(mechanism.physics.model, m),
+            site_pairs=tuple(tuple(p) for p in site_pairs), sites=tuple((sid(a), sid(b)) for a, b in site_pairs),
+            welds=welds, couplings=couplings)
+        self.split = _split(m, self.compiled.map, mechanism, sum(6 if w else 3 for w in welds) + couplings.n, carried)
         if redundant_tolerance is None:
             redundant_tolerance = mechanism.numerics.redundant_tolerance
-        self.redundant_tolerance = float(redundant_tolerance)
-        # the massless carriers of masked closures (:mod:`.builder`) add as many dependent dofs as closure rows
-        self.rank, self.rcond_min = mechanism.split.rank + self.carried, mechanism.numerics.rcond_min
-        self.redundant = self.rank < self.nc
-        self.over_constrained = self.redundant and over_constraint(mechanism.singular_values, mechanism.split.rank) > 0.0
-        self._jp, self._jr = np.zeros((2, 3, self.nv)), np.zeros((2, 3, self.nv))
+        redundant = self.split.rank < self.split.nc
+        self.numerics = Numerics(
+            redundant=redundant,
+            over_constrained=redundant and over_constraint(mechanism.singular_values, mechanism.split.rank) > 0.0,
+            rcond_min=mechanism.numerics.rcond_min, tolerance=float(tolerance), max_iterations=int(max_iterations),
+            redundant_tolerance=float(redundant_tolerance), settings=settings)
+        self.set_settings(settings)
+        self._jp, self._jr = np.zeros((2, 3, m.nv)), np.zeros((2, 3, m.nv))
         self._reference_cache: tuple | None = None
-
-    def _index_independent(self, mech) -> None:
-        m = self.model
-        self.ind_dof = self.map.dof[mech.split.ind_v].astype(int)
-        self.dep_dof = np.setdiff1d(np.arange(self.nv), self.ind_dof)
-        self.ni = self.ind_dof.size
-        owners = dict.fromkeys(int(m.dof_jntid[d]) for d in self.ind_dof)
-        slots = []  # a free joint may be independent in part: its translation (qpos 0-2) or rotation (3-6)
-        for j in owners:
-            a, dofs = int(m.jnt_qposadr[j]), {int(d - m.jnt_dofadr[j]) for d in self.ind_dof if m.dof_jntid[d] == j}
-            if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
-                slots += ([a, a + 1, a + 2] if 0 in dofs else []) + ([a + 3, a + 4, a + 5, a + 6] if 3 in dofs else [])
-            else:
-                slots += range(a, a + _QPOS[int(m.jnt_type[j])])
-        self.ind_qpos = np.array(slots, dtype=int)
-        self.euclidean = all(int(m.jnt_type[j]) in _ONE_DOF for j in owners)
-        self.ni_q = self.ind_qpos.size if self.euclidean else mech.split.ind_q.size
 
     @property
     def qpos_reference(self) -> np.ndarray:
-        """``mechanism.q_reference`` (nq,) in MuJoCo's coordinates."""
-        return self.map.q_to_mujoco(self.mechanism.q_reference)
+        """``mechanism.q_reference`` (nq,) mapped to MuJoCo's coordinates (not assembled by MuJoCo: :meth:`reference`)."""
+        return self.compiled.map.q_to_mujoco(self.mechanism.q_reference)
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(assembled reference qpos (nq,), its independent qpos values, its tangent basis G (nv, ni)) of
-        ``mechanism.q_reference``; cached, recomputed when the mechanism's reference changes."""
+        ``mechanism.q_reference``, MuJoCo's; cached, recomputed when the mechanism's reference changes."""
         q_ref = self.mechanism.q_reference
         key = q_ref.tobytes()
         if self._reference_cache is None or self._reference_cache[0] != key:
-            q0 = self.map.q_to_mujoco(q_ref)
-            q = kinematics.newton(self, q0, q0[self.ind_qpos], 0)
+            q0 = self.compiled.map.q_to_mujoco(q_ref)
+            q = kinematics.newton(self, q0, q0[self.split.ind_qpos], 0)
             G = kinematics.tangent(self, self.closure_terms(q)[1])[0]
-            self._reference_cache = (key, q, q[self.ind_qpos].copy(), G)
+            self._reference_cache = (key, q, q[self.split.ind_qpos].copy(), G)
         return self._reference_cache[1:]
 
     def set_settings(self, settings: ConstraintSettings) -> None:
-        """Use ``settings`` (solref, solimp of every closure, solver tolerance/iterations) from now on."""
+        """Use ``settings`` (solref, solimp of every closure, solver tolerance/iterations) from now on: written into
+        the model, and a new :class:`.records.Numerics` that holds them."""
         if not isinstance(settings, ConstraintSettings):
             raise MujocoError(f"settings must be a ConstraintSettings, got {settings!r}")
-        m = self.model
+        m = self.compiled.model
         m.eq_solref[:] = settings.solref
         m.eq_solimp[:] = settings.solimp
         m.opt.tolerance, m.opt.iterations = settings.solver_tolerance, settings.solver_iterations
-        self.settings = settings
+        self.numerics = replace(self.numerics, settings=settings)
 
-    # ------------------------------------------------------------ kernels on self.data
+    # ------------------------------------------------------------ kernels on self.compiled.data
     def closure_position(self) -> tuple[np.ndarray, np.ndarray]:
         """(e (nc,), J (nc, nv)) at the configuration of ``data`` (after ``mj_kinematics`` + ``mj_comPos``)."""
-        m, d = self.model, self.data
-        e, J, row = np.empty(self.nc), np.empty((self.nc, self.nv)), 0
+        m, d = self.compiled.model, self.compiled.data
+        e, J, row = np.empty(self.split.nc), np.empty((self.split.nc, self.split.nv)), 0
         jp, jr = self._jp, self._jr
-        for (sa, sb), weld in zip(self._sites, self._weld):
+        for (sa, sb), weld in zip(self.compiled.sites, self.compiled.welds):
             for k, s in enumerate((sa, sb)):
                 mujoco.mj_jacSite(m, d, jp[k], jr[k], s)
             e[row : row + 3] = d.site_xpos[sb] - d.site_xpos[sa]
@@ -202,16 +192,16 @@ class MujocoMechanism:
                 e[row : row + 3] = Ra @ theta
                 J[row : row + 3] = -_skew(e[row : row + 3]) @ jr[0] + Ra @ _jlog3_inverse(theta) @ Rb.T @ (jr[1] - jr[0])
                 row += 3
-        if self._couplings.n:
-            e[row:], J[row:] = self._couplings.position(d.qpos)
+        if self.compiled.couplings.n:
+            e[row:], J[row:] = self.compiled.couplings.position(d.qpos)
         return e, J
 
     def closure_bias(self) -> np.ndarray:
         """:math:`\\dot J v` (nc,) at the state of ``data`` (after ``mj_comVel``, i.e. ``mj_fwdVelocity``)."""
-        m, d = self.model, self.data
-        out, row = np.empty(self.nc), 0
+        m, d = self.compiled.model, self.compiled.data
+        out, row = np.empty(self.split.nc), 0
         jp, jr = self._jp, self._jr
-        for (sa, sb), weld in zip(self._sites, self._weld):
+        for (sa, sb), weld in zip(self.compiled.sites, self.compiled.welds):
             for k, s in enumerate((sa, sb)):
                 mujoco.mj_jacDot(m, d, jp[k], jr[k], d.site_xpos[s], m.site_bodyid[s])
             out[row : row + 3] = (jp[1] - jp[0]) @ d.qvel
@@ -219,52 +209,52 @@ class MujocoMechanism:
             if weld:
                 out[row : row + 3] = (jr[1] - jr[0]) @ d.qvel
                 row += 3
-        if self._couplings.n:
-            out[row:] = self._couplings.bias(d.qpos, d.qvel)
+        if self.compiled.couplings.n:
+            out[row:] = self.compiled.couplings.bias(d.qpos, d.qvel)
         return out
 
     def closure_terms(self, qpos: np.ndarray, qvel: np.ndarray | None = None):
         """(e, J, Jdot v or None) at ``qpos`` (nq,) and optionally ``qvel`` (nv,): one sample."""
-        d = self.data
+        d = self.compiled.data
         d.qpos[:] = qpos
         if qvel is None:
-            mujoco.mj_kinematics(self.model, d)
-            mujoco.mj_comPos(self.model, d)
+            mujoco.mj_kinematics(self.compiled.model, d)
+            mujoco.mj_comPos(self.compiled.model, d)
             return (*self.closure_position(), None)
         d.qvel[:] = qvel
-        mujoco.mj_fwdPosition(self.model, d)
-        mujoco.mj_fwdVelocity(self.model, d)
+        mujoco.mj_fwdPosition(self.compiled.model, d)
+        mujoco.mj_fwdVelocity(self.compiled.model, d)
         return (*self.closure_position(), self.closure_bias())
 
     # ------------------------------------------------------------ operations (batched, (..., n))
     # Every method answers in Pinocchio's coordinates (the mechanism's); the module functions of
     # :mod:`.kinematics` and :mod:`.dynamics` are MuJoCo's (qpos, qvel, qacc), for MuJoCo's own use.
     def _actuated_only(self, what: str) -> None:
-        if self.ni != self.na:
+        if self.split.ni != self.split.na:
             free = sorted(set(self.mechanism.independent_joints) - set(self.mechanism.actuated_joints))
             raise MujocoError(f"{what} in actuated coordinates: joint(s) {', '.join(free)} move without changing "
                               "any closure; use the *_independent operations")
 
     def _pinocchio(self, qpos, qvel=None, qacc=None):
         """(q, v, a) in Pinocchio's coordinates of MuJoCo's (qpos, qvel, qacc); None stays None."""
-        q = self.map.q_from_mujoco(qpos)
-        v = None if qvel is None else self.map.v_from_mujoco(q, qvel)
-        a = None if qacc is None else self.map.a_from_mujoco(q, v, qacc)
+        q = self.compiled.map.q_from_mujoco(qpos)
+        v = None if qvel is None else self.compiled.map.v_from_mujoco(q, qvel)
+        a = None if qacc is None else self.compiled.map.a_from_mujoco(q, v, qacc)
         return q, v, a
 
     def _guess(self, guess):
         """MuJoCo's qpos of a guess given as Pinocchio configurations (nq_pin,) or (N, nq_pin); None stays None."""
         if guess is None:
             return None
-        g, nq = np.asarray(guess, dtype=float), self.map.nq
+        g, nq = np.asarray(guess, dtype=float), self.compiled.map.nq
         if g.ndim not in (1, 2) or g.shape[-1] != nq or not np.isfinite(g).all():
             raise MujocoError(f"guess must be finite Pinocchio configurations with shape ({nq},) or (N, {nq})")
-        return self.map.q_to_mujoco(g)
+        return self.compiled.map.q_to_mujoco(g)
 
     def assemble_independent(self, qi: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Assembled configurations q (..., nq_pin) at independent coordinates ``qi`` (..., ni_q), both
         Pinocchio's, as ``guess`` (nq_pin,) or (N, nq_pin) (MuJoCo's qpos: :func:`.kinematics.assemble`)."""
-        return self.map.q_from_mujoco(kinematics.assemble(self, qi, self._guess(guess)))
+        return self.compiled.map.q_from_mujoco(kinematics.assemble(self, qi, self._guess(guess)))
 
     def complete_independent(self, qi, dqi, ddqi=None, guess=None):
         """Consistent (q, v, a or None) in Pinocchio's coordinates from the independent motion (MuJoCo's
@@ -314,11 +304,11 @@ class MujocoMechanism:
         """Hard-constraint (accelerations a (..., nv_pin), multipliers (..., nc)) at an assembled tree state
         (``q`` (..., nq_pin), tangent ``v`` (..., nv_pin)), all Pinocchio's (MuJoCo's: :func:`.dynamics.forward_dynamics_tree`)."""
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-        qacc, lam = dynamics.forward_dynamics_tree(self, self.map.q_to_mujoco(q), self.map.v_to_mujoco(q, v), tau_a)
-        return self.map.a_from_mujoco(q, v, qacc), lam
+        qacc, lam = dynamics.forward_dynamics_tree(self, self.compiled.map.q_to_mujoco(q), self.compiled.map.v_to_mujoco(q, v), tau_a)
+        return self.compiled.map.a_from_mujoco(q, v, qacc), lam
 
     def __repr__(self) -> str:
-        return f"MujocoMechanism(nq={self.nq}, nv={self.nv}, na={self.na}, nc={self.nc}, settings={self.settings})"
+        return f"MujocoMechanism(nq={self.split.nq}, nv={self.split.nv}, na={self.split.na}, nc={self.split.nc}, settings={self.numerics.settings})"
 
 
 def build(mech, settings: ConstraintSettings = DEFAULT, **options) -> MujocoMechanism:

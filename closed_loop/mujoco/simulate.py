@@ -53,16 +53,16 @@ class Replay:
 
 
 def _stage(mm: MujocoMechanism, qpos, qvel, ctrl) -> np.ndarray:
-    d = mm.data
+    d = mm.compiled.data
     d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
-    mujoco.mj_forward(mm.model, d)
+    mujoco.mj_forward(mm.compiled.model, d)
     return d.qacc.copy()
 
 
 def rk4_step(mm: MujocoMechanism, qpos: np.ndarray, qvel: np.ndarray, h: float, ctrl: np.ndarray):
     """(qpos, qvel, qacc at the start) after one RK4 step of ``h`` s with actuator forces ``ctrl`` (4, na)
     at the four stages."""
-    m = mm.model
+    m = mm.compiled.model
     vs, accs = [qvel], [_stage(mm, qpos, qvel, ctrl[0])]
     for i, c in enumerate(_A):
         q = qpos.copy()
@@ -81,27 +81,27 @@ def replay(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: np.ndarra
     the actuator forces ``tau`` (n, na) (N or N m) tabulated at times ``t`` (n,); ``settings`` default to
     the mechanism's current ones. ``grid``: the step times (s, from ``t[0]`` to ``t[-1]``; default
     :func:`closed_loop.simulate.time_grid` of ``step``, ``opt.timestep`` being ``step`` either way)."""
-    if mm.carried:
+    if mm.split.carried:
         raise MujocoError("masked closures with free linear axes are written through massless carrier joints, exact "
                           "for the hard-constraint dynamics but not for MuJoCo's soft constraints (their impedance "
                           "scales with the inverse mass): simulate this mechanism with the pinocchio model")
     t = np.asarray(t, dtype=float)
     tau = np.asarray(tau, dtype=float)
-    if t.ndim != 1 or t.size < 2 or tau.shape != (t.size, mm.na) or not np.all(np.diff(t) > 0.0):
-        raise MujocoError(f"need increasing times (n,) and forces (n, {mm.na}), got {t.shape}, {tau.shape}")
+    if t.ndim != 1 or t.size < 2 or tau.shape != (t.size, mm.split.na) or not np.all(np.diff(t) > 0.0):
+        raise MujocoError(f"need increasing times (n,) and forces (n, {mm.split.na}), got {t.shape}, {tau.shape}")
     if not (np.isfinite(tau).all() and np.isfinite(qpos0).all() and np.isfinite(qvel0).all()):
         raise MujocoError("forces and start state must be finite")
     if settings is not None:
         mm.set_settings(settings)
     if grid is None:
         grid = time_grid(float(t[0]), float(t[-1]), step, error=MujocoError)
-    mm.model.opt.timestep = step  # MuJoCo raises solref's tc to 2 opt.timestep (refsafe): use the real step
+    mm.compiled.model.opt.timestep = step  # MuJoCo raises solref's tc to 2 opt.timestep (refsafe): use the real step
     h = np.diff(grid)
     stages = np.stack([grid[:-1], grid[:-1] + h / 2, grid[:-1] + h / 2, grid[1:]], axis=-1)
-    ctrl = PiecewiseLinear(t, tau)(stages.ravel()).reshape(stages.shape + (mm.na,))
-    qpos, qvel, qacc = np.empty((grid.size, mm.nq)), np.empty((grid.size, mm.nv)), np.empty((grid.size, mm.nv))
+    ctrl = PiecewiseLinear(t, tau)(stages.ravel()).reshape(stages.shape + (mm.split.na,))
+    qpos, qvel, qacc = np.empty((grid.size, mm.split.nq)), np.empty((grid.size, mm.split.nv)), np.empty((grid.size, mm.split.nv))
     qpos[0], qvel[0] = qpos0, qvel0
-    mm.data.qacc_warmstart[:] = 0.0
+    mm.compiled.data.qacc_warmstart[:] = 0.0
     for k in range(h.size):
         qpos[k + 1], qvel[k + 1], qacc[k] = rk4_step(mm, qpos[k], qvel[k], h[k], ctrl[k])
         if not np.isfinite(qvel[k + 1]).all():
@@ -122,12 +122,12 @@ def hardness_study(mm: MujocoMechanism, t: np.ndarray, tau: np.ndarray, qpos0: n
     absolute errors of the actuated coordinates against ``reference`` (n, na) at the times ``t``
     (the replay sampled there by ``numpy.interp``). The mechanism's settings are restored after."""
     reference = np.asarray(reference, dtype=float)
-    before, rows = mm.settings, []
+    before, rows = mm.numerics.settings, []
     try:
         for s in settings:
             run = replay(mm, t, tau, qpos0, qvel0, step, s)
-            qa = run.qpos[:, mm.act_qpos]
-            err = np.abs(np.stack([np.interp(t, run.t, qa[:, i]) for i in range(mm.na)], axis=-1) - reference)
+            qa = run.qpos[:, mm.split.act_qpos]
+            err = np.abs(np.stack([np.interp(t, run.t, qa[:, i]) for i in range(mm.split.na)], axis=-1) - reference)
             rows.append({"timeconst_s": s.timeconst, "dampratio": s.dampratio, "dmin": s.dmin, "dmax": s.dmax,
                          "width_m": s.width, "max_error": float(err.max()), "mean_error": float(err.mean()),
                          "max_closure_residual": float(run.closure_residual.max())})

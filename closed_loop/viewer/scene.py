@@ -231,12 +231,12 @@ def mujoco_ghost(mech, qi: np.ndarray) -> np.ndarray:
     mm = clm.build(mech)
     qpos = np.asarray(kinematics.assemble(mm, qi)).reshape(len(qi), -1)  # MuJoCo's qpos
     model = mech.physics.model
-    bodies = [mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_BODY, model.names[j]) for j in range(model.njoints)]
+    bodies = [mujoco.mj_name2id(mm.compiled.model, mujoco.mjtObj.mjOBJ_BODY, model.names[j]) for j in range(model.njoints)]
     out = np.tile(np.eye(4), (len(qi), model.njoints, 1, 1))
-    d = mujoco.MjData(mm.model)
+    d = mujoco.MjData(mm.compiled.model)
     for i, x in enumerate(qpos):
         d.qpos[:] = x
-        mujoco.mj_kinematics(mm.model, d)
+        mujoco.mj_kinematics(mm.compiled.model, d)
         for j, b in enumerate(bodies[1:], start=1):
             out[i, j, :3, :3], out[i, j, :3, 3] = d.xmat[b].reshape(3, 3), d.xpos[b]
     return out

@@ -86,7 +86,7 @@ def softness_run(mj: MujocoModel, tr, tau: np.ndarray, label: str, settings: clm
     run = mjs.replay(eng, tr.t, tau, qpos0, qvel0, step, settings)
     every = round((tr.t[1] - tr.t[0]) / step)
     rows = slice(None, None, every)  # the replay's states at the trajectory's sample times
-    qa, dqa, ddqa = (x[rows][:, eng.act_dof if x is not run.qpos else eng.act_qpos]
+    qa, dqa, ddqa = (x[rows][:, eng.split.act_dof if x is not run.qpos else eng.split.act_qpos]
                      for x in (run.qpos, run.qvel, run.qacc))
     force_error = dynamics.inverse_dynamics(qa, dqa, ddqa, mj.params) - tau
     return SoftnessRun(label, settings, step, force_error, qa - tr.qa, float(run.closure_residual.max()))

@@ -71,7 +71,7 @@ class MujocoModel:
         self.params = resolve(params)
         mech = _call(closed_loop.load, generate_urdf(self.params), generate_sidecar(self.params))
         self.engine = _call(closed_loop.mujoco.build, mech, settings)
-        m = self.engine.model
+        m = self.engine.compiled.model
         def jnt(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
         self._passive_q = np.array([m.jnt_qposadr[jnt(f"passive_{i}")] for i in LEGS])
@@ -123,7 +123,7 @@ class MujocoModel:
         (potential, kinetic), the potential holding gravity and the joint springs), gravity relative
         to the home pose (:math:`q_a = 0`) as in the other models (Eqs. 22, 25, 26)."""
         qpos, qvel, _ = self.complete(qa, dqa, np.zeros_like(np.asarray(qa, dtype=float)))
-        m, d = self.engine.model, mujoco.MjData(self.engine.model)
+        m, d = self.engine.compiled.model, mujoco.MjData(self.engine.compiled.model)
         flags = m.opt.enableflags
         m.opt.enableflags = flags | mujoco.mjtEnableBit.mjENBL_ENERGY
         k = self.params.stiffness
@@ -153,7 +153,7 @@ class MujocoModel:
         t = np.concatenate([[t0], inside, [t1]])
         tau = np.stack([forces(s) for s in t])
         start = np.concatenate([np.ravel(qa0), np.ravel(dqa0)]).astype(float)
-        return simulate_mujoco(self.params, t, tau, start, step, self.engine.settings, model=self)
+        return simulate_mujoco(self.params, t, tau, start, step, self.engine.numerics.settings, model=self)
 
 
 def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start: np.ndarray,
@@ -173,11 +173,11 @@ def simulate_mujoco(params: Params | None, t: np.ndarray, tau: np.ndarray, start
     start = start_state(np.ravel(start)[:3], np.ravel(start)[3:], mj.params)
     qpos0, qvel0, _ = _call(kinematics.complete, mj.engine, start[:3], start[3:], None)
     run = _call(mj_simulate.replay, mj.engine, t, tau, qpos0, qvel0, step, settings)
-    qa = run.qpos[:, mj.engine.act_qpos]
+    qa = run.qpos[:, mj.engine.split.act_qpos]
 
     def result(n: int) -> SimulationResult:  # the first n steps
         R, P = mj.pose_of(run.qpos[:n])
-        return SimulationResult(model="mujoco", t=run.t[:n], qa=qa[:n], dqa=run.qvel[:n, mj.engine.act_dof],
+        return SimulationResult(model="mujoco", t=run.t[:n], qa=qa[:n], dqa=run.qvel[:n, mj.engine.split.act_dof],
                                 qp=run.qpos[:n, mj._passive_q], R=R, P=P, closure_position=run.closure_residual[:n],
                                 closure_velocity=run.closure_velocity[:n])
 

@@ -3,6 +3,8 @@ and massless bodies whose placeholder masses change no result (removed exactly b
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +32,7 @@ def gimbal() -> cl.ClosedLoopMechanism:
 def test_placeholder_masses_change_no_result():
     mech = gimbal()
     mm = clm.build(mech)
-    assert mm.placeholders == ["j1", "j2"] and mm.twin is not None
+    assert list(mm.compiled.placeholders) == ["j1", "j2"] and mm.compiled.twin is not None
     rng = np.random.default_rng(0)
     qi, dqi, ddqi = rng.normal(size=(4, 3)), rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
     tau = mech.inverse_dynamics_independent(qi, dqi, ddqi)[0]
@@ -39,7 +41,7 @@ def test_placeholder_masses_change_no_result():
     assert np.abs(mm.forward_dynamics_independent(qi, dqi, tau)[0] - a).max() <= 1e-12 * np.abs(a).max()
     M = mech.mass_matrix_independent(qi)
     assert np.abs(mm.mass_matrix_independent(qi) - M).max() <= 1e-14 * np.abs(M).max()
-    mm.twin = None  # the placeholders left in: the error the twin removes is larger than the bound above
+    mm.compiled = dataclasses.replace(mm.compiled, twin=None, twin_data=None)  # the placeholders left in: the error the twin removes is larger than the bound above
     assert np.abs(mm.inverse_dynamics_independent(qi, dqi, ddqi)[0] - tau).max() > 1e-13 * np.abs(tau).max()
 
 
@@ -47,7 +49,7 @@ def test_placeholder_masses_change_no_result():
 def test_the_mujoco_engine_of_a_loaded_mjcf_agrees(name):
     mech = cl.load_mjcf(FIXTURES / f"{name}.xml")
     mm = clm.build(mech)
-    np.testing.assert_array_equal(mm.model.dof_armature, mech.physics.model.armature)
+    np.testing.assert_array_equal(mm.compiled.model.dof_armature, mech.physics.model.armature)
     qi, dqi, ddqi = independent_samples(mech, 3, seed=7)
     tau = mech.inverse_dynamics_independent(qi, dqi, ddqi)[0]
     np.testing.assert_allclose(mm.inverse_dynamics_independent(qi, dqi, ddqi)[0], tau, rtol=1e-10, atol=1e-12)
@@ -59,7 +61,7 @@ def test_the_mujoco_engine_of_a_loaded_mjcf_agrees(name):
 def test_the_builder_writes_ref_back():
     mech = cl.load_mjcf(FIXTURES / "ref.xml")  # hinge refs 30 and -20 degrees, slide ref 0.05 m, keyframe reference
     mm = clm.build(mech)
-    np.testing.assert_allclose(mm.model.qpos0, mech.q_reference, rtol=0, atol=1e-15)  # qpos0 is the reference
+    np.testing.assert_allclose(mm.compiled.model.qpos0, mech.q_reference, rtol=0, atol=1e-15)  # qpos0 is the reference
     pinned = cl.load_mjcf(FIXTURES / "pinned_free.xml")
     mm = clm.build(pinned)
-    np.testing.assert_allclose(mm.map.q_from_mujoco(mm.model.qpos0), pinned.q_reference, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(mm.compiled.map.q_from_mujoco(mm.compiled.model.qpos0), pinned.q_reference, rtol=0, atol=1e-15)

@@ -108,10 +108,10 @@ def _same_configuration(mech, q1, q2):
 def test_assembly_matches_pinocchio_and_closes(case):
     mech, mm, (qa, _, _) = case
     qpos = mjk.assemble(mm, qa)  # MuJoCo's qpos
-    assert np.abs(qpos[:, mm.act_qpos] - qa).max() == 0.0
-    np.testing.assert_array_equal(mm.assemble(qa), mm.map.q_from_mujoco(qpos))  # the method answers Pinocchio's q
+    assert np.abs(qpos[:, mm.split.act_qpos] - qa).max() == 0.0
+    np.testing.assert_array_equal(mm.assemble(qa), mm.compiled.map.q_from_mujoco(qpos))  # the method answers Pinocchio's q
     assert _same_configuration(mech, mm.assemble(qa), mech.assemble(qa)) < 1e-12
-    assert max(np.abs(mm.closure_terms(q)[0]).max() for q in qpos) <= mm.tolerance
+    assert max(np.abs(mm.closure_terms(q)[0]).max() for q in qpos) <= mm.numerics.tolerance
 
 
 def test_assembly_does_not_depend_on_batch_order(case):
@@ -123,8 +123,8 @@ def test_the_structure_is_the_mechanisms():
     for make, redundant in ((fourbar, True), (wrist, True), (welded, False)):
         mech = make()
         mm = clm.build(mech)  # a 3D point on a planar loop (3 rows, rank 2); a weld on a ball (6, 3); a weld (6, 6)
-        assert (mm.rank, mm.redundant, mm.rcond_min) == (mech.split.rank, redundant, mech.numerics.rcond_min)
-        assert mm.dep_dof.size == mech.split.rank and mm.redundant_tolerance == mech.numerics.redundant_tolerance
+        assert (mm.split.rank, mm.numerics.redundant, mm.numerics.rcond_min) == (mech.split.rank, redundant, mech.numerics.rcond_min)
+        assert mm.split.dep_dof.size == mech.split.rank and mm.numerics.redundant_tolerance == mech.numerics.redundant_tolerance
 
 
 def test_the_reference_follows_the_mechanisms_reference():
@@ -134,11 +134,11 @@ def test_the_reference_follows_the_mechanisms_reference():
     first = mjk.assemble(mm, qa)
     other = mech.assemble(np.array([0.3]), np.array([0.3, -1.3, -2.0]))  # the other assembly branch at qa = 0.3
     mech.q_reference = other
-    np.testing.assert_array_equal(mm.qpos_reference, mm.map.q_to_mujoco(mech.q_reference))
-    assert np.abs(mm.reference()[0] - mm.map.q_to_mujoco(other)).max() < 1e-12
+    np.testing.assert_array_equal(mm.qpos_reference, mm.compiled.map.q_to_mujoco(mech.q_reference))
+    assert np.abs(mm.reference()[0] - mm.compiled.map.q_to_mujoco(other)).max() < 1e-12
     second = mjk.assemble(mm, qa)
     assert np.abs(second[:, 1] - first[:, 1]).min() > 1.0  # the coupler on the other branch
-    assert _same_configuration(mech, mm.map.q_from_mujoco(second), mech.assemble(qa)) < 1e-12
+    assert _same_configuration(mech, mm.compiled.map.q_from_mujoco(second), mech.assemble(qa)) < 1e-12
 
 
 def test_inverse_dynamics_matches_pinocchio(case):
@@ -170,10 +170,10 @@ def test_completion_is_tangent_and_maps_to_pinocchio(case):
     qpos, qvel, qacc = mjk.complete(mm, qa, dqa, ddqa)
     q, v, a = mech.complete(qa, dqa, ddqa)
     q_mm, v_mm, a_mm = mm.complete(qa, dqa, ddqa)  # the method answers Pinocchio's (q, v, a)
-    np.testing.assert_array_equal(q_mm, mm.map.q_from_mujoco(qpos))
-    np.testing.assert_array_equal(v_mm, mm.map.v_from_mujoco(q_mm, qvel))
-    np.testing.assert_array_equal(a_mm, mm.map.a_from_mujoco(q_mm, v_mm, qacc))
-    cmap = mm.map
+    np.testing.assert_array_equal(q_mm, mm.compiled.map.q_from_mujoco(qpos))
+    np.testing.assert_array_equal(v_mm, mm.compiled.map.v_from_mujoco(q_mm, qvel))
+    np.testing.assert_array_equal(a_mm, mm.compiled.map.a_from_mujoco(q_mm, v_mm, qacc))
+    cmap = mm.compiled.map
     assert np.abs(cmap.v_from_mujoco(q, qvel) - v).max() < 1e-11
     assert np.abs(cmap.a_from_mujoco(q, v, qacc) - a).max() < 1e-9
     assert np.abs(cmap.v_to_mujoco(q, v) - qvel).max() < 1e-11
@@ -187,12 +187,12 @@ def test_completion_is_tangent_and_maps_to_pinocchio(case):
 def test_coordinate_maps_round_trip_and_carry_the_mass_matrix(case):
     mech, mm, (qa, _, _) = case
     q = mech.assemble(qa)
-    cmap = mm.map
+    cmap = mm.compiled.map
     assert _same_configuration(mech, cmap.q_from_mujoco(cmap.q_to_mujoco(q)), q) < 1e-14
-    d = mm.data
+    d = mm.compiled.data
     for k in range(3):
         d.qpos[:] = cmap.q_to_mujoco(q[k])
-        mujoco.mj_fwdPosition(mm.model, d)
+        mujoco.mj_fwdPosition(mm.compiled.model, d)
         T = cmap.velocity_matrix(q[k])
         M_pin = pin.crba(mech.physics.model, mech.physics.data, q[k])
         M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
@@ -204,15 +204,15 @@ def test_jacobian_is_mujocos_equality_jacobian_and_jdot_v_is_the_derivative(case
     qpos, qvel, _ = mjk.complete(mm, qa[:3], dqa[:3], None)
     for q, v in zip(qpos, qvel):
         _, J, Jdv = mm.closure_terms(q, v)
-        d = mm.data
+        d = mm.compiled.data
         eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-        efc = d.efc_J.reshape(d.nefc, mm.nv)[eq]
+        efc = d.efc_J.reshape(d.nefc, mm.split.nv)[eq]
         assert np.abs(efc[:3] + J[:3]).max() < 1e-14  # connect / weld translation: MuJoCo's rows are p_a - p_b
         h = 1e-6  # d/dt (J v) along the motion with v frozen: central difference
         Js = []
         for s in (-h, h):
             qs = q.copy()
-            mujoco.mj_integratePos(mm.model, qs, v, s)
+            mujoco.mj_integratePos(mm.compiled.model, qs, v, s)
             Js.append(mm.closure_terms(qs)[1] @ v)
         assert np.abs((Js[1] - Js[0]) / (2 * h) - Jdv).max() < 1e-7 * max(1.0, np.abs(Jdv).max())
 
@@ -220,15 +220,15 @@ def test_jacobian_is_mujocos_equality_jacobian_and_jdot_v_is_the_derivative(case
 def test_tree_force_equals_mj_inverse_without_equalities(case):
     _, mm, motion = case
     qpos, qvel, qacc = mjk.complete(mm, *(x[:2] for x in motion))
-    m = mm.model
+    m = mm.compiled.model
     d = mujoco.MjData(m)
     flags = m.opt.disableflags
     try:
         m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_EQUALITY
         for k in range(2):
-            mm.data.qpos[:], mm.data.qvel[:] = qpos[k], qvel[k]
-            mujoco.mj_fwdPosition(m, mm.data)
-            mujoco.mj_fwdVelocity(m, mm.data)
+            mm.compiled.data.qpos[:], mm.compiled.data.qvel[:] = qpos[k], qvel[k]
+            mujoco.mj_fwdPosition(m, mm.compiled.data)
+            mujoco.mj_fwdVelocity(m, mm.compiled.data)
             d.qpos[:], d.qvel[:], d.qacc[:] = qpos[k], qvel[k], qacc[k]
             mujoco.mj_inverse(m, d)
             assert np.abs(mjd.tree_force(mm, qacc[k]) - d.qfrc_inverse).max() < 1e-12 * max(1, np.abs(d.qfrc_inverse).max())
@@ -241,9 +241,9 @@ def test_rk4_step_with_constant_forces_is_mj_step(case, h):
     """Exactly mj_step on hinges and slides; with a free or ball joint the two differ by O(h^3)."""
     mech, mm, (qa, dqa, _) = case
     qpos, qvel, _ = mjk.complete(mm, qa[0], dqa[0], None)
-    m, ctrl = mm.model, np.full(mm.na, 0.7)
+    m, ctrl = mm.compiled.model, np.full(mm.split.na, 0.7)
     m.opt.timestep = h
-    q1, v1, _ = mjs.rk4_step(mm, qpos, qvel, h, np.broadcast_to(ctrl, (4, mm.na)))
+    q1, v1, _ = mjs.rk4_step(mm, qpos, qvel, h, np.broadcast_to(ctrl, (4, mm.split.na)))
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
     mujoco.mj_step(m, d)
@@ -261,13 +261,13 @@ def test_replay_of_pinocchio_forces_stays_on_the_motion_when_hardened():
     qpos0, qvel0, _ = mjk.complete(mm, qa[0], dqa[0], None)
     soft, hard = mjs.hardness_study(mm, t, tau, qpos0, qvel0, qa, 1e-4, [clm.DEFAULT, clm.HARDENED])
     assert hard["max_error"] < 1e-7 < soft["max_error"]
-    assert mm.settings == clm.DEFAULT  # restored
-    assert mm.model.eq_solref[0, 0] == pytest.approx(0.02)
+    assert mm.numerics.settings == clm.DEFAULT  # restored
+    assert mm.compiled.model.eq_solref[0, 0] == pytest.approx(0.02)
 
 
 def test_settings_are_applied_and_checked():
     mm = clm.build(fourbar(), clm.HARDENED)
-    assert tuple(mm.model.eq_solref[0]) == (2e-4, 1.0) and mm.model.eq_solimp[0, 1] == 0.9999
+    assert tuple(mm.compiled.model.eq_solref[0]) == (2e-4, 1.0) and mm.compiled.model.eq_solimp[0, 1] == 0.9999
     with pytest.raises(clm.MujocoError, match="dmin, dmax"):
         clm.ConstraintSettings(dmax=1.0)
     with pytest.raises(clm.MujocoError, match="timeconst"):
@@ -276,11 +276,11 @@ def test_settings_are_applied_and_checked():
 
 def test_builder_copies_springs_gravity_and_motors():
     mm = clm.build(fourbar())
-    m = mm.model
+    m = mm.compiled.model
     rocker = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
     assert m.jnt_stiffness[rocker] == 3.0 and m.qpos_spring[m.jnt_qposadr[rocker]] == 1.2
     assert np.array_equal(m.opt.gravity, [0.0, -9.81, 0.0]) and m.nu == 1 and m.neq == 1
-    assert mm.placeholders == []
+    assert list(mm.compiled.placeholders) == []
 
 
 def test_massless_body_gets_a_placeholder():
@@ -289,8 +289,8 @@ def test_massless_body_gets_a_placeholder():
     j2 = model.addJoint(j1, pin.JointModelRY(), _I, "j2")  # massless: MuJoCo refuses mass 0
     model.appendBodyToJoint(j2, _inertia(1.0, (0.1, 0, 0), (1e-3, 1e-3, 1e-3)), _I)
     mm = clm.build(cl.ClosedLoopMechanism(model, [], ["j1", "j2"]))
-    assert mm.placeholders == ["j1"]
-    assert mm.model.body_mass[1] == clm.builder.PLACEHOLDER_MASS
+    assert list(mm.compiled.placeholders) == ["j1"]
+    assert mm.compiled.model.body_mass[1] == clm.builder.PLACEHOLDER_MASS
 
 
 @pytest.mark.parametrize("mask, ok", [((True,) * 3 + (False,) * 3, True), ((True,) * 4 + (False,) * 2, False)])
@@ -332,12 +332,12 @@ def test_mechanism_damping_becomes_joint_damping_in_the_passive_force():
     mech = fourbar()
     mech.damping = np.array([0.1, 0.2, 0.3])  # N m s/rad per velocity, as a damping-aware closed_loop may carry
     mm = clm.build(mech)
-    np.testing.assert_array_equal(mm.model.dof_damping, [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(mm.compiled.model.dof_damping, [0.1, 0.2, 0.3])
     qpos, qvel, _ = mjk.complete(mm, np.array([0.4]), np.array([1.5]), None)
-    d = mm.data
+    d = mm.compiled.data
     spring = np.zeros(3)
-    rocker = mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
-    spring[mm.model.jnt_dofadr[rocker]] = -3.0 * (qpos[mm.model.jnt_qposadr[rocker]] - 1.2)
+    rocker = mujoco.mj_name2id(mm.compiled.model, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
+    spring[mm.compiled.model.jnt_dofadr[rocker]] = -3.0 * (qpos[mm.compiled.model.jnt_qposadr[rocker]] - 1.2)
     np.testing.assert_allclose(d.qfrc_passive, spring - mech.damping * qvel, rtol=0, atol=1e-14)
     with pytest.raises(cl.MechanismError, match="damping must be 3 finite numbers"):
         mech.damping = np.array([0.1, 0.2])  # closed_loop refuses a wrong shape before MuJoCo sees it
@@ -365,6 +365,6 @@ def test_a_guess_is_a_pinocchio_configuration(case):
     # every method of MujocoMechanism takes and answers Pinocchio's coordinates, a guess included
     mech, mm, (qa, _, _) = case
     q = mm.assemble(qa)
-    np.testing.assert_array_equal(mm.assemble(qa, guess=q), mm.map.q_from_mujoco(mjk.assemble(mm, qa, mm.map.q_to_mujoco(q))))
+    np.testing.assert_array_equal(mm.assemble(qa, guess=q), mm.compiled.map.q_from_mujoco(mjk.assemble(mm, qa, mm.compiled.map.q_to_mujoco(q))))
     with pytest.raises(clm.MujocoError, match="guess must be finite Pinocchio configurations"):
-        mm.assemble(qa, guess=np.zeros(mm.nq + 1))
+        mm.assemble(qa, guess=np.zeros(mm.split.nq + 1))

@@ -13,6 +13,8 @@ squares), so there the two mechanisms differ by ~1e-9 and the bound is 1e-8.
 
 from __future__ import annotations
 
+import dataclasses
+
 from conftest import independent_samples
 
 from pathlib import Path
@@ -59,12 +61,12 @@ def bound(variant: str) -> float:
 
 def test_the_same_coordinates(case):
     variant, mech, mm = case
-    assert (mm.ni, mm.na, mm.ni_q) == (mech.split.ni, mech.split.na, mech.split.ind_q.size)
-    np.testing.assert_array_equal(mm.ind_dof[: mm.na], mm.act_dof)  # the actuated ones first, as in closed_loop
-    assert set(mm.dep_dof) == set(range(mm.nv)) - set(mm.ind_dof)
-    assert mm.euclidean == (variant.split("-")[0] != "floating")
+    assert (mm.split.ni, mm.split.na, mm.split.ni_q) == (mech.split.ni, mech.split.na, mech.split.ind_q.size)
+    np.testing.assert_array_equal(mm.split.ind_dof[: mm.split.na], mm.split.act_dof)  # the actuated ones first, as in closed_loop
+    assert set(mm.split.dep_dof) == set(range(mm.split.nv)) - set(mm.split.ind_dof)
+    assert mm.split.euclidean == (variant.split("-")[0] != "floating")
     if variant == "fivebar-masked":
-        assert (mech.free_joints, mm.nc, len(mm.site_pairs)) == (("tip",), 6, 2)  # two connects
+        assert (mech.free_joints, mm.split.nc, len(mm.compiled.site_pairs)) == (("tip",), 6, 2)  # two connects
 
 
 def test_assembly_matches_closed_loop(case):
@@ -141,7 +143,7 @@ def test_masked_closures_on_massless_carriers_match_closed_loop(mask):
     toml = (FIXTURES / "fivebar.loops.toml").read_text()
     mech = cl.load(FIXTURES / "fivebar.urdf", toml.replace('type = "frame"', f'type = "masked"\nmask = {str(mask).lower()}'))
     mm = clm.build(mech)
-    assert mm.carried == mask[:3].count(False) + (1 if mask[3:].count(False) == 1 else 0)
+    assert mm.split.carried == mask[:3].count(False) + (1 if mask[3:].count(False) == 1 else 0)
     engines, _ = build_engines(mech, None, ["pinocchio", "mujoco"])
     result = cross_check(mech, engines, samples=4, seed=3, tolerance=1e-11)
     assert result["passes"], result["pairs"]
@@ -149,7 +151,7 @@ def test_masked_closures_on_massless_carriers_match_closed_loop(mask):
     from closed_loop.mujoco import simulate as mjsim
 
     with pytest.raises(clm.MujocoError, match="pinocchio model") as info:
-        mjsim.replay(mm, np.array([0.0, 0.01]), np.zeros((2, mm.na)), mm.qpos_reference, np.zeros(mm.nv), 1e-3)
+        mjsim.replay(mm, np.array([0.0, 0.01]), np.zeros((2, mm.split.na)), mm.qpos_reference, np.zeros(mm.split.nv), 1e-3)
     assert "\n" not in str(info.value)
 
 
@@ -163,11 +165,11 @@ def test_the_terms_are_mujocos_own(case):
     variant, mech, mm = case
     qi, dqi, ddqi = independent_samples(mech, 2, seed=9)
     qpos, qvel, qacc = mjk.complete(mm, qi, dqi, ddqi)  # MuJoCo's coordinates
-    m, d = mm.model, mujoco.MjData(mm.model)
+    m, d = mm.compiled.model, mujoco.MjData(mm.compiled.model)
     for q, v, a in zip(qpos, qvel, qacc):
         J = mm.closure_terms(q, v)[1]
-        data = mm.data
-        efc = data.efc_J.reshape(data.nefc, mm.nv)[data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
+        data = mm.compiled.data
+        efc = data.efc_J.reshape(data.nefc, mm.split.nv)[data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
         def rank(A):  # closed_loop's relative tolerance, which also drops the SPM's near-dependent rows
             sv = np.linalg.svd(A, compute_uv=False)
             return int(np.sum(sv > mech.numerics.rank_rtol * sv[0]))
@@ -182,9 +184,10 @@ def test_the_terms_are_mujocos_own(case):
             mujoco.mj_inverse(m, d)
         finally:
             m.opt.disableflags = flags
-        twin, mm.twin = mm.twin, None  # MuJoCo's own model, placeholder masses included
+        compiled = mm.compiled
+        mm.compiled = dataclasses.replace(compiled, twin=None)  # MuJoCo's own model, placeholder masses included
         try:
             tree = mjd.tree_force(mm, a)
         finally:
-            mm.twin = twin
+            mm.compiled = compiled
         assert np.abs(tree - d.qfrc_inverse).max() <= 1e-12 * max(1.0, np.abs(tree).max())

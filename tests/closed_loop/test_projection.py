@@ -42,8 +42,8 @@ def test_velocities_are_the_derivative_of_the_assembled_positions(name):
     qp, vp, ap = mjk.complete(mm, qi, dqi, ddqi)  # MuJoCo's coordinates
 
     def diff(p, x):
-        out = np.zeros(mm.nv)
-        mujoco.mj_differentiatePos(mm.model, out, 1.0, p, x)
+        out = np.zeros(mm.split.nv)
+        mujoco.mj_differentiatePos(mm.compiled.model, out, 1.0, p, x)
         return out
 
     vf, af = _derivatives(lambda x: mjk.assemble(mm, x, guess=qp), diff, path)

@@ -91,7 +91,7 @@ def test_hardened_replay_of_the_paper_trajectory_stays_within_1e_7_m(mj, params,
     assert err < 1e-7
     assert err > 1e-12  # the soft constraints leave a measurable trace
     assert np.abs(run.P[::10] - ClosedFormModel(params).platform_pose(tr.qa)[1]).max() < 1e-6
-    assert mj.engine.settings == SIMULATION_SETTINGS
+    assert mj.engine.numerics.settings == SIMULATION_SETTINGS
     assert 0.0 < run.closure_position.max() < 1e-9 and 0.0 < run.closure_velocity.max() < 1e-6
 
 
