@@ -390,3 +390,86 @@ def test_no_old_operation_name_is_left_in_closed_loop():
     found = [f"{path.relative_to(ROOT)}: {name}" for path, _ in _modules(ROOT / "closed_loop").values()
              for name in OLD_OPERATION_NAMES if name in path.read_text()]
     assert not found, found
+
+
+# ------------------------------------------------------------------ one way to read the MuJoCo mechanism
+MUJOCO_MECHANISM = ROOT / "closed_loop" / "mujoco" / "mechanism.py"
+MUJOCO_RECORDS = ROOT / "closed_loop" / "mujoco" / "records.py"
+#: what the MuJoCo mechanism holds: its source mechanism and three frozen records (closed_loop/mujoco/records.py)
+MUJOCO_STATE = {"mechanism", "compiled", "split", "numerics"}
+#: the modules that operate on a MuJoCo mechanism (its protocol, closed_loop.mujoco.records.Mechanism)
+MUJOCO_OPERATIONS = ("kinematics", "dynamics", "simulate", "costs")
+
+
+def _class(path: Path, name: str) -> ast.ClassDef:
+    return next(n for n in ast.parse(path.read_text(encoding="utf-8")).body if isinstance(n, ast.ClassDef) and n.name == name)
+
+
+def public_state(cls: ast.ClassDef) -> set[str]:
+    """The public attributes a class's methods assign on ``self`` (``self.x = ...``, tuple targets included)."""
+    out = set()
+    for node in ast.walk(cls):
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, (ast.AnnAssign, ast.AugAssign)) else []
+        for target in targets:
+            for t in ast.walk(target):
+                if (isinstance(t, ast.Attribute) and isinstance(t.value, ast.Name) and t.value.id == "self"
+                        and not t.attr.startswith("_")):
+                    out.add(t.attr)
+    return out
+
+
+def alias_properties(cls: ast.ClassDef) -> list[str]:
+    """The properties of a class whose body only returns an attribute of an attribute of ``self`` (an alias of a
+    record's field, ``return self.split.ni``)."""
+    found = []
+    for fn in cls.body:
+        if (isinstance(fn, ast.FunctionDef) and any(isinstance(d, ast.Name) and d.id == "property" for d in fn.decorator_list)):
+            body = [s for s in fn.body if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))]
+            if (len(body) == 1 and isinstance(body[0], ast.Return) and isinstance(body[0].value, ast.Attribute)
+                    and isinstance(body[0].value.value, ast.Attribute)):
+                found.append(fn.name)
+    return found
+
+
+def mechanism_reads(tree: ast.AST, name: str = "mm") -> set[str]:
+    """The attributes read of the variable ``name`` (``mm.split``, ``mm.closure_terms``) anywhere in ``tree``."""
+    return {n.attr for n in ast.walk(tree)
+            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == name}
+
+
+def test_the_rules_of_the_mujoco_mechanism_find_a_bag_and_an_alias():
+    bag = ast.parse("class M:\n    def __init__(self, m):\n        self.model, self._data = m, 1\n        self.nv = m.nv\n"
+                    "    @property\n    def ni(self):\n        'doc'\n        return self.split.ni\n"
+                    "    @property\n    def q(self):\n        return self.map.q(self.mechanism.q)\n")
+    cls = bag.body[0]
+    assert public_state(cls) == {"model", "nv"}
+    assert alias_properties(cls) == ["ni"]
+    assert mechanism_reads(ast.parse("def f(mm):\n    return mm.split.nv + mm.nv + other.nq\n")) == {"split", "nv"}
+
+
+def test_the_mujoco_mechanism_is_its_source_and_three_frozen_records():
+    cls = _class(MUJOCO_MECHANISM, "MujocoMechanism")
+    assert public_state(cls) == MUJOCO_STATE
+    assert alias_properties(cls) == []  # one way to read each thing: mm.split.ni, never an mm.ni beside it
+    protocol = _class(MUJOCO_RECORDS, "Mechanism")
+    assert {s.target.id for s in protocol.body if isinstance(s, ast.AnnAssign)} == MUJOCO_STATE
+    for record in ("Compiled", "Split", "Numerics"):
+        decorator = next(d for d in _class(MUJOCO_RECORDS, record).decorator_list if isinstance(d, ast.Call))
+        assert {k.arg: ast.literal_eval(k.value) for k in decorator.keywords}.get("frozen") is True, record
+
+
+def test_every_reader_of_a_mujoco_mechanism_reads_its_records_or_calls_its_methods():
+    protocol = _class(MUJOCO_RECORDS, "Mechanism")
+    members = MUJOCO_STATE | {f.name for f in protocol.body if isinstance(f, ast.FunctionDef)}
+    methods = {f.name for f in _class(MUJOCO_MECHANISM, "MujocoMechanism").body
+               if isinstance(f, ast.FunctionDef) and not f.name.startswith("_")}
+    operations = {m: mechanism_reads(ast.parse((ROOT / "closed_loop" / "mujoco" / f"{m}.py").read_text(encoding="utf-8")))
+                  for m in MUJOCO_OPERATIONS}
+    assert {"split", "numerics", "compiled", "closure_terms"} <= operations["kinematics"]  # the rule sees the reads
+    # the operation modules read the protocol (records and closure kernels) and call the mechanism's operations
+    assert {m: sorted(reads - members - methods) for m, reads in operations.items() if reads - members - methods} == {}
+    assert operations["kinematics"] | operations["dynamics"] <= members
+    # and so does every other module and test that holds one as ``mm``
+    others = {name: mechanism_reads(ast.parse(path.read_text(encoding="utf-8")))
+              for name, (path, _) in {**MODULES, **TESTS}.items()}
+    assert {name: sorted(r - members - methods) for name, r in others.items() if r - members - methods} == {}

@@ -13,6 +13,8 @@ step against mj_step) and the refusals.
 
 from __future__ import annotations
 
+import dataclasses
+
 from types import SimpleNamespace
 
 import mujoco
@@ -272,6 +274,30 @@ def test_settings_are_applied_and_checked():
         clm.ConstraintSettings(dmax=1.0)
     with pytest.raises(clm.MujocoError, match="timeconst"):
         clm.ConstraintSettings(timeconst=-1.0)
+
+
+def test_the_mujoco_mechanism_is_read_through_three_frozen_records():
+    mech = fourbar()
+    mm = clm.build(mech, tolerance=1e-13)
+    s, n, c = mm.split, mm.numerics, mm.compiled
+    # a planar loop closed by a 3D connect: 3 rows of rank 2, the crank independent, the two other hinges dependent
+    assert (s.nq, s.nv, s.na, s.nc, s.ni, s.ni_q, s.rank, s.carried) == (3, 3, 1, 3, 1, 1, 2, 0)
+    assert s.act_dof.tolist() == s.ind_dof.tolist() == [c.map.dof[0]] and s.euclidean
+    assert sorted(s.dep_dof.tolist() + s.ind_dof.tolist()) == [0, 1, 2] and c.model.nv == s.nv
+    assert (n.redundant, n.over_constrained, n.tolerance, n.rcond_min) == (True, False, 1e-13, mech.numerics.rcond_min)
+    assert c.welds == (False,) and c.twin is None and c.placeholders == ()
+    # one way to read each thing: no alias of a record's field on the mechanism
+    assert not any(hasattr(mm, name) for name in ("nv", "ni", "rank", "model", "data", "map", "tolerance", "settings"))
+    for record, field in ((s, "ni"), (n, "tolerance"), (c, "model")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(record, field, None)
+    for index in (s.act_qpos, s.act_dof, s.ind_dof, s.ind_qpos, s.dep_dof):
+        with pytest.raises(ValueError, match="read-only"):
+            index[0] = 1
+    # new settings are a new numerics record (frozen), written into MuJoCo's model
+    mm.set_settings(clm.HARDENED)
+    assert mm.numerics is not n and mm.numerics.settings == clm.HARDENED and n.settings == clm.DEFAULT
+    assert mm.numerics.tolerance == n.tolerance and c.model.eq_solref[0, 0] == 2e-4
 
 
 def test_builder_copies_springs_gravity_and_motors():
