@@ -139,12 +139,18 @@ class State(NamedTuple):
 class Simulation:
     r"""RK4 of a :class:`~closed_loop.ClosedLoopMechanism` in independent coordinates (module docstring).
 
-    ``forces(t)`` gives the actuator forces (na,) (N or N m) at time ``t`` (s)."""
+    ``forces(t)`` gives the actuator forces (na,) (N or N m) at time ``t`` (s). ``acceleration``: where the
+    independent accelerations come from, ``acceleration(qi (ni_q,), dqi (ni,), tau_a (na,)) -> ddqi (ni,)``
+    at every stage (e.g. an engine's ``forward_dynamics`` for one sample, :func:`engine_acceleration`); default
+    the mechanism's own forward dynamics at the stage's assembled tree state
+    (:meth:`~closed_loop.ClosedLoopMechanism.forward_dynamics_tree`). The stages are assembled by the
+    mechanism either way, so two accelerations integrate on the same grid, stages and branch."""
 
-    def __init__(self, mech, forces: Callable[[float], np.ndarray]):
+    def __init__(self, mech, forces: Callable[[float], np.ndarray],
+                 acceleration: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None):
         import pinocchio as pin
 
-        self.mech, self.forces = mech, forces
+        self.mech, self.forces, self._engine_acceleration = mech, forces, acceleration
         self._integrate, self._model = pin.integrate, mech.physics.model
         self._branch = mech.reference_tangent()[2]
         self._tangent_map = pin.tangentMap
@@ -197,14 +203,19 @@ class Simulation:
                                   "(it crossed a singular configuration)", t)
         return s
 
-    def _acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+    def _acceleration(self, q: np.ndarray, v: np.ndarray, dqi: np.ndarray, t: float) -> np.ndarray:
+        """The independent accelerations (ni,) at the stage (assembled ``q``, ``v`` = G ``dqi``) under the forces at
+        time ``t``."""
+        if self._engine_acceleration is not None:
+            qi = self.mech.independent_positions(q)
+            return np.asarray(self._engine_acceleration(qi, dqi, self.forces(t)), dtype=float)
         return self.mech.forward_dynamics_tree(q, v, self.forces(t))[0][self.mech.split.ind_v]
 
     def step(self, x: State, t1: float) -> State:
         """The state at ``t1`` after one RK4 step from ``x`` (module docstring)."""
         h, t0 = t1 - x.t, x.t
         vs, rates = [x.v], [self._rates(x.q, x.v)]
-        accs = [self._acceleration(x.q, x.v, t0)]
+        accs = [self._acceleration(x.q, x.v, x.dqi, t0)]
         for c in (0.5, 0.5, 1.0):
             tc = t0 + c * h
             s = self._assemble(x, (c * h) * vs[-1], x.qi + (c * h) * rates[-1], tc)
@@ -212,7 +223,7 @@ class Simulation:
             v = s.G.dot(w)
             vs.append(v)
             rates.append(self._rates(s.q, v))
-            accs.append(self._acceleration(s.q, v, tc))
+            accs.append(self._acceleration(s.q, v, w, tc))
         s = self._assemble(x, h * sum(b * v for b, v in zip(_B, vs)), x.qi + h * sum(b * r for b, r in zip(_B, rates)), t1)
         dqi = x.dqi + h * sum(b * a for b, a in zip(_B, accs))
         return State(float(t1), s.q, s.G.dot(dqi), self.mech.independent_positions(s.q), dqi, s)
@@ -229,8 +240,64 @@ class Simulation:
                                       float(t))
             yield x
 
+    def blocks(self, grid: np.ndarray, qi0: np.ndarray, dqi0: np.ndarray, chunk: int = 500) -> Iterator[States]:
+        """The run from the start state (independent positions ``qi0`` (ni_q,), velocities ``dqi0`` (ni,)) at
+        ``grid[0]`` over ``grid`` (s), as consecutive :class:`States` of at most ``chunk`` rows (memory does not
+        grow with the run); where the motion leaves the reachable set, the rows before it, then the
+        :class:`SimulationError`."""
+        mech, rows = self.mech, []
 
-def energy(mech, q: np.ndarray, v: np.ndarray) -> float:
+        def block() -> States:
+            residuals = []
+            for x in rows:
+                e = mech.closure_residual(x.q)[0]
+                residuals.append(float(np.abs(e).max()) if e.size else 0.0)
+            return States(*(np.array([getattr(x, f) for x in rows]) for f in ("t", "qi", "dqi", "q", "v")),
+                          np.array(residuals))
+
+        try:
+            for x in self.run(self.start(float(grid[0]), qi0, dqi0), grid):
+                rows.append(x)
+                if len(rows) == chunk:
+                    yield block()
+                    rows = []
+        except SimulationError:
+            if rows:  # the rows before the failure, then the failure
+                yield block()
+            raise
+        if rows:
+            yield block()
+
+
+class States(NamedTuple):
+    """Consecutive states of a run, one row each, in the mechanism's (Pinocchio's) coordinates: times ``t`` (k,)
+    s; independent positions ``qi`` (k, ni_q) (m or rad) and velocities ``dqi`` (k, ni) (m/s or rad/s); the tree's
+    configurations ``q`` (k, nq) and velocities ``v`` (k, nv); ``closure_residual`` (k,): the largest closure
+    residual (m or rad) of the simulator's own closure rows at each state."""
+
+    t: np.ndarray
+    qi: np.ndarray
+    dqi: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    closure_residual: np.ndarray
+
+
+def engine_acceleration(engine) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """``(qi (ni_q,), dqi (ni,), tau_a (na,)) -> ddqi (ni,)``: one sample of the ``forward_dynamics`` of an engine
+    of :mod:`closed_loop.engines` (its protocol's batch of one), for :class:`Simulation`'s ``acceleration``."""
+    from closed_loop.engines.protocol import operation
+
+    forward = operation(engine, "forward_dynamics")
+
+    def acceleration(qi: np.ndarray, dqi: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return np.asarray(forward(qi[None], dqi[None], np.asarray(tau, dtype=float)[None]), dtype=float)[0]
+
+    return acceleration
+
+
+def energy(
+mech, q: np.ndarray, v: np.ndarray) -> float:
     r"""Mechanical energy :math:`T + U_g + U_s` (J) of one state: ``q`` (nq,), ``v`` (nv,); :math:`T` as
     :func:`kinetic_energy`."""
     import pinocchio as pin

@@ -1,17 +1,28 @@
 r"""``closed-loop simulate``: forward simulation of any mechanism under tabulated actuator forces.
 
-Pinocchio (default): RK4 in the independent coordinates with the loops re-assembled at every stage
-(:mod:`closed_loop.simulate`); ``--model mujoco``: MuJoCo's own soft-constraint integration of the same
-mechanism at the hardened settings (:data:`closed_loop.mujoco.HARDENED`, :mod:`closed_loop.mujoco.simulate`).
+``--model NAME`` is an engine of the registry (:data:`closed_loop.engines.registry.ENGINES`, the table of
+``closed-loop compare``; the choices and the help text are read from it), simulated by one rule
+(:func:`simulator`): by its own integrator where its capabilities declare one
+(``native_pieces``: in pieces, memory bounded; ``native_simulation``: the whole run at once, at most
+:data:`NATIVE_MAX_STEPS` steps), else by the generic RK4 of :class:`closed_loop.simulate.Simulation` on its
+``forward_dynamics`` (in the independent coordinates, the loops assembled at every stage by the mechanism);
+an engine with neither cannot simulate (one line, exit 2, naming those that can). ``pinocchio`` (default):
+RK4 with the loops assembled at every stage and the forward dynamics of the assembled tree
+(:mod:`closed_loop.simulate`); ``mujoco``: MuJoCo's own soft-constraint integration of the same mechanism at
+the hardened settings (:data:`closed_loop.mujoco.HARDENED`, :mod:`closed_loop.mujoco.simulate`); ``lagrange``,
+``mujoco-file`` (MJCF models), ``pinocchio-constraint``: the generic RK4 on their forward dynamics.
 The forces are ``t, tau_J`` (s; N or N m) read as piecewise linear in t; the grid has a point at every
 time of the table, and one every ``--step`` s between. Output rows ``t, q_J, dq_J, closure_residual``
-(largest residual of every closure row, m or rad) and ``energy`` (kinetic + gravity + springs, J), streamed
-in chunks (Pinocchio). With no actuator force and no damping the energy is conserved, and its drift is
-reported on stderr, also when the run ends on an error; a warning is printed once, as the run goes, when
-the energy error :math:`\max |E - E(0)|` passes :data:`ENERGY_WARNING_FRACTION` of the largest kinetic
-energy so far (the step is too large for the motion, or it nears a singular configuration).
-A motion that leaves the reachable set (or crosses a singular configuration) ends the run: the rows
-up to the last valid step are kept and the one-line error says so.
+(largest residual of every closure row, m or rad) and ``energy`` (kinetic + gravity + springs, J, of the
+mechanism at the state), streamed in chunks where the engine's integrator streams. With no actuator force and
+no damping the energy is conserved, and its drift is reported on stderr, also when the run ends on an error; a
+warning is printed once, as the run goes, when the energy error :math:`\max |E - E(0)|` passes
+:data:`ENERGY_WARNING_FRACTION` of the largest kinetic energy so far (the step is too large for the motion, or it
+nears a singular configuration). A motion that leaves the reachable set (or crosses a singular configuration)
+ends the run: the rows up to the last valid step are kept and the one-line error says so.
+
+The forces table is read whole (:func:`closed_loop.io.csvstream.read_all`): its rows are checked (finite,
+increasing times) before the run starts, and the grid needs every time of the table (a knot at each).
 """
 
 from __future__ import annotations
@@ -20,13 +31,16 @@ import math
 
 import numpy as np
 
+from closed_loop.engines.registry import ENGINES
+
 NAME = "simulate"
 HELP = ("forward simulation (RK4) under actuator forces t, tau_J (s, N or N m) read as piecewise linear in t, "
         "from a start state; writes t, q_J, dq_J, closure_residual (m or rad) and energy (J) at every step")
 STEP_RANGE_S = (1e-7, 1.0)
 MAX_STEPS = 10_000_000
-#: MuJoCo's replay holds the whole run in memory
-MUJOCO_MAX_STEPS = 200_000
+#: the longest run of an engine's own integrator that holds the whole run in memory (``native_simulation``
+#: without ``native_pieces``: MuJoCo's replay)
+NATIVE_MAX_STEPS = 200_000
 CHUNK_ROWS = 500
 #: an unforced, undamped run warns once when its energy error passes this fraction of the largest kinetic energy
 ENERGY_WARNING_FRACTION = 1e-3
@@ -47,12 +61,20 @@ def add_arguments(p) -> None:
                         "'-' writes to standard output")
     p.add_argument("--step", type=float, default=1e-3, metavar="SECONDS",
                    help=f"RK4 step, s, {STEP_RANGE_S[0]:g}..{STEP_RANGE_S[1]:g} (default 0.001); at most "
-                        f"{MAX_STEPS:.0e} steps ({MUJOCO_MAX_STEPS:.0e} with --model mujoco)")
+                        f"{MAX_STEPS:.0e} steps ({NATIVE_MAX_STEPS:.0e} with an engine whose own integrator holds "
+                        "the whole run in memory)")
     p.add_argument("--duration", type=float, metavar="SECONDS",
                    help="simulated time, s: the first SECONDS of the forces table, or the whole run without --forces")
-    p.add_argument("--model", dest="engine", choices=("pinocchio", "mujoco"), default="pinocchio",
-                   help="pinocchio: RK4 with the loops assembled at every stage (default); mujoco: MuJoCo's "
-                        "soft-constraint RK4 at hardened settings (solref 2e-4 s, 1; solimp 0.9999, 0.9999)")
+    p.add_argument("--model", dest="engine", choices=ENGINES.names(), default="pinocchio",
+                   help=model_help())
+
+
+def model_help() -> str:
+    """The help of ``--model``, read from the registry: each engine and how it is simulated."""
+    how = "; ".join(f"{name}: {entry.simulation or 'RK4 on its forward dynamics, the loops assembled at every stage'}"
+                    for name, entry in ENGINES.items())
+    return (f"the engine that simulates ({', '.join(ENGINES)}; those of 'closed-loop compare'), by its own "
+            f"integrator where it has one, else by RK4 on its forward dynamics: {how}")
 
 
 def _columns(prefix: str, names) -> list[str]:
@@ -114,6 +136,46 @@ def _start(args, mech) -> tuple[np.ndarray, np.ndarray]:
     return x[: len(qn)], x[len(qn) :]
 
 
+def can_simulate(capabilities) -> bool:
+    """Whether an engine declaring ``capabilities`` can be simulated: by its own integrator, or by the generic RK4
+    on its forward dynamics."""
+    return "native_simulation" in capabilities or "forward_dynamics" in capabilities
+
+
+def simulator(engine, mech, t, tau, grid, qi0, dqi0):
+    """The one rule: (blocks of :class:`closed_loop.simulate.States`, whether they stream) of ``engine`` on the
+    run: its ``native_pieces`` (streamed), else its ``native_simulation`` (one block), else the generic RK4 of
+    :class:`closed_loop.simulate.Simulation` on its ``forward_dynamics`` (streamed)."""
+    from closed_loop import operation
+    from closed_loop import simulate as sim
+
+    offers = engine.capabilities
+    if "native_pieces" in offers:
+        return operation(engine, "native_pieces")(t, tau, grid, qi0, dqi0, CHUNK_ROWS), True
+    if "native_simulation" in offers:
+        return (operation(engine, "native_simulation")(t, tau, grid, qi0, dqi0) for _ in (0,)), False
+    run = sim.Simulation(mech, sim.PiecewiseLinear(t, tau), sim.engine_acceleration(engine))
+    return run.blocks(grid, qi0, dqi0, CHUNK_ROWS), True
+
+
+def _engine(args, mech):
+    """The engine ``--model`` names, built for ``mech`` (:func:`closed_loop.compare.setup.build_engine`); one line
+    when it does not apply to the model or cannot simulate."""
+    from closed_loop import ClosedLoopError
+    from closed_loop.compare.setup import build_engine
+
+    name = args.engine
+    why = ENGINES.reason(name, mech, args.model)
+    if why is not None:
+        raise ClosedLoopError(f"--model {name} does not apply to this model: {why}")
+    engine = build_engine(name, mech, args.model)
+    if not can_simulate(engine.capabilities):
+        able = [n for n in ENGINES if can_simulate(ENGINES.factory(n).capabilities)]
+        raise ClosedLoopError(f"--model {name} cannot simulate (it declares neither native_simulation nor "
+                              f"forward_dynamics); the engines that can: {', '.join(able)}")
+    return engine
+
+
 def run(args) -> int:
     from closed_loop import ClosedLoopError
     from closed_loop import simulate as sim
@@ -127,7 +189,10 @@ def run(args) -> int:
     check_output(args.output, args.force)
     mech = load(args)
     t, tau = _forces(args, mech)
-    limit = MUJOCO_MAX_STEPS if args.engine == "mujoco" else MAX_STEPS
+    engine = _engine(args, mech)
+    offers = engine.capabilities
+    whole = "native_simulation" in offers and "native_pieces" not in offers  # its integrator holds the whole run
+    limit = NATIVE_MAX_STEPS if whole else MAX_STEPS
     if (t[-1] - t[0]) / args.step > limit:
         raise ClosedLoopError(f"{t[-1] - t[0]:.6g} s at --step {args.step:g} s is more than {limit:.0e} steps "
                               f"(--model {args.engine}); use a larger step")
@@ -139,12 +204,12 @@ def run(args) -> int:
     tell = getattr(args, "tell", lambda text: None)
     bar = Fraction(tell, f"simulate, {args.engine} model", grid.size - 1)
     failure, drift = None, EnergyDrift(tell) if unforced else None
-    rows = (_mujoco_rows if args.engine == "mujoco" else _pinocchio_rows)(mech, t, tau, grid, qi0, dqi0)
+    states, _ = simulator(engine, mech, t, tau, grid, qi0, dqi0)
     stage(args, f"simulate, {args.engine} model: {grid.size - 1} steps")
     with open_output(args.output, args.force) as fh:
         writer = CsvWriter(fh, header)
         try:
-            for block, T in rows:
+            for block, T in _rows(mech, states):
                 writer.write(block)
                 if drift is not None:
                     drift.add(block[:, 0], block[:, -1], T)
@@ -157,6 +222,18 @@ def run(args) -> int:
     if failure is not None:  # one line: the error (the rows before it are in the file)
         raise ClosedLoopError(f"{failure}; '{args.output}' holds the {written} rows up to the last valid step")
     return 0
+
+
+def _rows(mech, states):
+    """Blocks of output rows (k, columns) and their kinetic energies (k,) (J) of the blocks of
+    :class:`closed_loop.simulate.States` ``states``, as the run goes: t, q_J, dq_J, closure_residual, and the
+    energy of the mechanism at each state."""
+    from closed_loop import simulate as sim
+
+    for x in states:
+        T = np.array([sim.kinetic_energy(mech, q, v) for q, v in zip(x.q, x.v)])
+        E = np.array([sim.energy(mech, q, v) for q, v in zip(x.q, x.v)])
+        yield np.column_stack([x.t, x.qi, x.dqi, x.closure_residual, E]), T
 
 
 class EnergyDrift:
@@ -193,46 +270,3 @@ class EnergyDrift:
         relative = f", {self.drift / self.kinetic:.3g} of the largest kinetic energy" if self.kinetic > 0.0 else ""
         self.tell(f"energy drift (no actuator force, no damping): max |E - E(0)| = {self.drift:.3g} J over "
                   f"{self.rows} rows{' ' + until if until else ''}{relative}")
-
-
-def _pinocchio_rows(mech, t, tau, grid, qi0, dqi0):
-    """Blocks of output rows (k, columns) and their kinetic energies (k,) (J), as the run goes."""
-    from closed_loop import simulate as sim
-
-    run = sim.Simulation(mech, sim.PiecewiseLinear(t, tau))
-    x0 = run.start(float(grid[0]), qi0, dqi0)
-    block, T = [], []
-    try:
-        for x in run.run(x0, grid):
-            e = mech.closure_residual(x.q)[0]
-            T.append(sim.kinetic_energy(mech, x.q, x.v))
-            block.append([x.t, *x.qi, *x.dqi, float(np.abs(e).max()) if e.size else 0.0, sim.energy(mech, x.q, x.v)])
-            if len(block) == CHUNK_ROWS:
-                yield np.array(block), np.array(T)
-                block, T = [], []
-    except sim.SimulationError:
-        if block:  # the rows before the failure, then the failure
-            yield np.array(block), np.array(T)
-        raise
-    if block:
-        yield np.array(block), np.array(T)
-
-
-def _mujoco_rows(mech, t, tau, grid, qi0, dqi0):
-    """The rows of MuJoCo's soft-constraint replay at the hardened settings, as one block."""
-    from closed_loop import mujoco as clm
-    from closed_loop import simulate as sim
-    from closed_loop.mujoco import kinematics
-    from closed_loop.mujoco import simulate as mjsim
-
-    mm = clm.build(mech, clm.HARDENED)
-    qpos0, qvel0, _ = kinematics.complete(mm, qi0, dqi0)  # MuJoCo's coordinates
-    rep = mjsim.replay(mm, t, tau, qpos0, qvel0, float(np.diff(grid).max()), grid=grid)
-    out, T = np.empty((rep.t.size, 1 + mech.split.ind_q.size + mech.split.ni + 2)), np.empty(rep.t.size)
-    for k, (qpos, qvel) in enumerate(zip(rep.qpos, rep.qvel)):
-        q = mm.compiled.map.q_from_mujoco(qpos)
-        v = mm.compiled.map.v_from_mujoco(q, qvel)
-        T[k] = sim.kinetic_energy(mech, q, v)
-        out[k] = [rep.t[k], *mech.independent_positions(q), *v[mech.split.ind_v], rep.closure_residual[k],
-                  sim.energy(mech, q, v)]
-    yield out, T

@@ -40,7 +40,7 @@ import pinocchio as pin
 
 from closed_loop import projection
 from closed_loop.engines.placements import body_placements, positions_layout
-from closed_loop.engines.protocol import ALL, EngineError, largest_residual
+from closed_loop.engines.protocol import ALL, QUANTITY_METHODS, Capabilities, EngineError, largest_residual
 from closed_loop.mujoco import CoordinateMap, MujocoAssemblyError, build
 from closed_loop.mujoco import kinematics
 from closed_loop.structure import over_constraint
@@ -49,10 +49,13 @@ from closed_loop.solve import NotClosed, Singular, follow, gauss_newton, tangent
 
 
 class MujocoEngine:
-    """The mechanism rebuilt in MuJoCo (:func:`closed_loop.mujoco.build`), hard closures."""
+    """The mechanism rebuilt in MuJoCo (:func:`closed_loop.mujoco.build`), hard closures; its own integrator
+    (:meth:`native_simulation`) is MuJoCo's soft-constraint RK4 at hardened settings."""
 
     name = "mujoco"
-    capabilities = ALL
+    #: simulations are MuJoCo's own (:meth:`native_simulation`), never the generic RK4 on the hard-constraint
+    #: forward dynamics, which would be another simulator
+    capabilities = Capabilities(*QUANTITY_METHODS, "native_simulation", native_only=True)
 
     def __init__(self, mech):
         self.mech, self.mm = mech, build(mech, tolerance=min(1e-14, mech.numerics.tolerance))
@@ -80,6 +83,30 @@ class MujocoEngine:
         mm = self.mm
         q_pin = self._each(len(q), (self.mech.split.nq,), lambda s: mm.assemble_independent(q[s])[0])
         return body_placements(self.mech.physics.model, q_pin, self._dep_index)
+
+    def native_simulation(self, t, tau, grid, qi0, dqi0):
+        """MuJoCo's soft-constraint replay (:func:`closed_loop.mujoco.simulate.replay`) at the hardened settings
+        :data:`closed_loop.mujoco.HARDENED` (solref 2e-4 s, 1; solimp 0.9999, 0.9999) of forces ``tau`` (n, na)
+        (N or N m) tabulated at times ``t`` (n,) s, from independent positions ``qi0`` (ni_q,) and velocities
+        ``dqi0`` (ni,) (assembled and completed by MuJoCo's kinematics) over the step times ``grid`` (s): the
+        whole run as one :class:`closed_loop.simulate.States` in Pinocchio's coordinates, its closure residual
+        MuJoCo's (the largest component of its closure rows). The engine's settings are restored after."""
+        from closed_loop.mujoco import HARDENED
+        from closed_loop.mujoco import simulate as mjsim
+        from closed_loop.simulate import States
+
+        mm, mech = self.mm, self.mech
+        before = mm.numerics.settings
+        try:
+            qpos0, qvel0, _ = kinematics.complete(mm, qi0, dqi0)  # MuJoCo's coordinates
+            rep = mjsim.replay(mm, t, tau, qpos0, qvel0, float(np.diff(grid).max()), HARDENED, grid=grid)
+        finally:
+            mm.set_settings(before)
+        cmap = mm.compiled.map
+        q = np.array([cmap.q_from_mujoco(x) for x in rep.qpos])
+        v = np.array([cmap.v_from_mujoco(qk, vk) for qk, vk in zip(q, rep.qvel)])
+        qi = np.array([mech.independent_positions(x) for x in q]).reshape(len(q), -1)
+        return States(rep.t, qi, v[:, mech.split.ind_v], q, v, rep.closure_residual)
 
     def closure_residual(self, q):
         mm, blocks, row = self.mm, [], 0

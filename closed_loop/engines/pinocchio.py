@@ -27,15 +27,17 @@ import pinocchio as pin
 
 from closed_loop import dynamics
 from closed_loop.engines.placements import body_placements, positions_layout
-from closed_loop.engines.protocol import ALL, Capabilities, largest_residual
+from closed_loop.engines.protocol import QUANTITY_METHODS, Capabilities, largest_residual
 from closed_loop.structure import over_constraint
 
 
 class PinocchioEngine:
-    """``closed_loop`` on Pinocchio: RNEA + KKT inverse dynamics, reduced forward dynamics."""
+    """``closed_loop`` on Pinocchio: RNEA + KKT inverse dynamics, reduced forward dynamics; its own integrator
+    (:meth:`native_pieces`) is :class:`closed_loop.simulate.Simulation`, RK4 with the loops assembled at every
+    stage and the forward dynamics of the assembled tree state."""
 
     name = "pinocchio"
-    capabilities = ALL
+    capabilities = Capabilities(*QUANTITY_METHODS, "native_simulation", "native_pieces")
 
     def __init__(self, mech):
         self.mech = mech
@@ -70,6 +72,22 @@ class PinocchioEngine:
 
     def dependent_positions(self, q):
         return body_placements(self.mech.physics.model, self._configurations(q), self._dep_index)
+
+    def native_pieces(self, t, tau, grid, qi0, dqi0, chunk: int = 500):
+        """The run under forces ``tau`` (n, na) (N or N m) tabulated at times ``t`` (n,) s, read piecewise
+        linearly, from independent positions ``qi0`` (ni_q,) and velocities ``dqi0`` (ni,) at ``grid[0]`` over the
+        step times ``grid`` (s): consecutive :class:`closed_loop.simulate.States` of at most ``chunk`` rows
+        (:meth:`closed_loop.simulate.Simulation.blocks`; memory does not grow with the run)."""
+        from closed_loop.simulate import PiecewiseLinear, Simulation
+
+        return Simulation(self.mech, PiecewiseLinear(t, tau)).blocks(grid, qi0, dqi0, chunk)
+
+    def native_simulation(self, t, tau, grid, qi0, dqi0):
+        """:meth:`native_pieces` as one :class:`closed_loop.simulate.States` (the whole run)."""
+        from closed_loop.simulate import States
+
+        pieces = list(self.native_pieces(t, tau, grid, qi0, dqi0))
+        return States(*(np.concatenate(parts) for parts in zip(*pieces)))
 
     def closure_residual(self, q):
         blocks, row = [], 0

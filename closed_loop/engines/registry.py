@@ -24,11 +24,14 @@ from importlib import import_module
 @dataclass(frozen=True)
 class EngineEntry:
     """One engine of a :class:`EngineRegistry`: ``factory`` and ``applies`` as ``"module:callable"`` (imported when
-    used), ``summary`` one phrase for help texts."""
+    used), ``summary`` one phrase for help texts; ``simulation``: one phrase on the engine's own integrator (its
+    ``native_simulation``) for ``closed-loop simulate``'s help, empty when it has none (then it is simulated by the
+    generic RK4 on its ``forward_dynamics``, :class:`closed_loop.simulate.Simulation`)."""
 
     factory: str
     applies: str | None = None
     summary: str = ""
+    simulation: str = ""
 
     def __post_init__(self) -> None:
         for spec in (self.factory, self.applies):
@@ -78,11 +81,14 @@ def mjcf_only(mech, path) -> str | None:
 
 #: the built-in engines of ``closed-loop compare``, in their default order
 ENGINES = EngineRegistry({
-    "pinocchio": EngineEntry("closed_loop.engines.pinocchio:PinocchioEngine", summary="closed_loop's RNEA + KKT"),
+    "pinocchio": EngineEntry("closed_loop.engines.pinocchio:PinocchioEngine", summary="closed_loop's RNEA + KKT",
+                             simulation="RK4 with the loops assembled at every stage (the default)"),
     "pinocchio-constraint": EngineEntry("closed_loop.engines.pinocchio:PinocchioConstraintEngine",
                                   "closed_loop.engines.pinocchio:constraint_applies",
                                   "Pinocchio's constraintDynamics"),
-    "mujoco": EngineEntry("closed_loop.engines.mujoco:MujocoEngine", summary="the mechanism rebuilt in MuJoCo"),
+    "mujoco": EngineEntry("closed_loop.engines.mujoco:MujocoEngine", summary="the mechanism rebuilt in MuJoCo",
+                          simulation="MuJoCo's soft-constraint RK4 at hardened settings (solref 2e-4 s, 1; solimp "
+                                     "0.9999, 0.9999), the run held in memory"),
     "mujoco-file": EngineEntry("closed_loop.engines.mujoco:MujocoFileEngine", "closed_loop.engines.registry:mjcf_only",
                          "an MJCF file loaded by MuJoCo itself"),
     "lagrange": EngineEntry("closed_loop.engines.lagrange:LagrangeEngine",

@@ -7,7 +7,8 @@ tree, sizes or reference can be a plug-in), ``NAME(mech, path)`` with two (also 
 It returns an object with ``inverse_dynamics(q, dq, ddq)`` and optionally ``forward_dynamics(q, dq, tau)``
 and ``mass_matrix(q)`` (the coordinates of :mod:`closed_loop.engines.protocol`); an object that has a
 ``capabilities`` attribute (a :class:`~closed_loop.engines.protocol.Capabilities`) declares its operations
-itself (any of the protocol's, ``dependent_positions`` and ``closure_residual`` included), else they are
+itself (any of the protocol's, ``dependent_positions`` and ``closure_residual`` included, and the simulator's
+``native_simulation`` / ``native_pieces`` of ``closed-loop simulate``), else they are
 read from those three methods it has, once, here: the only place an object's methods are probed. An exception, a wrong shape or a non-finite value in its answer is a
 :class:`~closed_loop.engines.protocol.UserModelError` naming the spec.
 """
@@ -29,6 +30,8 @@ from closed_loop.engines.protocol import QUANTITY_METHODS, Capabilities, UserMod
 
 #: the operations read from a user's object that declares none
 USER_OPERATIONS = ("inverse_dynamics", "forward_dynamics", "mass_matrix")
+#: the simulator's operations an object may declare too (``closed-loop simulate``), passed through behind the fence
+SIMULATION_OPERATIONS = ("native_simulation", "native_pieces")
 
 
 def required_parameters(factory) -> int:
@@ -68,7 +71,7 @@ class UserEngine:
                                  "inverse_dynamics(q, dq, ddq) method")
         declared = getattr(obj, "capabilities", None)
         if isinstance(declared, Capabilities):
-            unknown = [n for n in declared.names() if n not in QUANTITY_METHODS]
+            unknown = [n for n in declared.names() if n not in QUANTITY_METHODS + SIMULATION_OPERATIONS]
             if unknown:
                 raise UserModelError(f"user model {spec}: declares {', '.join(unknown)}, which is not an operation "
                                      f"of the protocol ({', '.join(QUANTITY_METHODS)})")
@@ -101,6 +104,14 @@ class UserEngine:
 
     def closure_residual(self, q):
         return self._call("closure_residual", (len(q),), q)
+
+    def native_simulation(self, *args):
+        operation(self, "native_simulation")
+        return call(self.name, "native_simulation", lambda: self._obj.native_simulation(*args), error=UserModelError)
+
+    def native_pieces(self, *args):
+        operation(self, "native_pieces")
+        return call(self.name, "native_pieces", lambda: self._obj.native_pieces(*args), error=UserModelError)
 
 
 def load_user_model(spec: str, mech, path=None) -> UserEngine:

@@ -75,6 +75,78 @@ def test_mujoco_soft_constraints_follow_the_same_motion(capfd, tmp_path):
     assert 0.0 < mujoco[:, 5].max() < 1e-4  # MuJoCo lets the closure open a little (m or rad)
 
 
+def test_every_engine_of_the_registry_simulates_by_the_one_rule():
+    from closed_loop.cli.simulate import can_simulate, model_help
+    from closed_loop.engines.registry import ENGINES
+
+    assert ENGINES.names()[0] == "pinocchio" and {"mujoco", "lagrange", "mujoco-file"} <= set(ENGINES)
+    for name, entry in ENGINES.items():
+        offers = ENGINES.factory(name).capabilities
+        assert can_simulate(offers), name
+        # the registry's phrase on an engine's own integrator is there exactly when the engine declares one
+        assert bool(entry.simulation) == ("native_simulation" in offers), name
+        assert f"{name}: " in model_help()
+    assert ENGINES.factory("mujoco").capabilities.native_only  # MuJoCo's soft constraints, never the generic RK4
+
+
+class InverseOnly:
+    """An engine that offers inverse dynamics alone: it cannot be simulated."""
+
+    name = "inverse-only"
+    capabilities = cl.Capabilities()
+
+    def __init__(self, mech):
+        self.ni = mech.split.ni
+
+    def inverse_dynamics(self, q, dq, ddq):
+        return np.zeros((len(q), self.ni))
+
+
+def test_an_engine_that_cannot_simulate_or_does_not_apply_is_one_line(capfd, files, monkeypatch):
+    from closed_loop.engines.registry import ENGINES, EngineEntry
+
+    tmp_path, forces = files
+    monkeypatch.setitem(ENGINES, "inverse-only", EngineEntry("test_simulate_cli:InverseOnly"))
+    out_path = tmp_path / "states.csv"
+    code, out, err = run(capfd, "simulate", FIXTURES / "fivebar.urdf", "--forces", forces, "--model", "inverse-only",
+                         "-o", out_path)
+    assert one_line_error(code, err).endswith(
+        "--model inverse-only cannot simulate (it declares neither native_simulation nor forward_dynamics); the "
+        "engines that can: pinocchio, pinocchio-constraint, mujoco, mujoco-file, lagrange")
+    code, out, err = run(capfd, "simulate", FIXTURES / "fivebar.urdf", "--forces", forces, "--model", "mujoco-file",
+                         "-o", out_path)
+    assert one_line_error(code, err).endswith("--model mujoco-file does not apply to this model: only for MJCF models "
+                                              "(MuJoCo loads the file itself)")
+    assert not out_path.exists()
+
+
+def test_lagrange_follows_the_pinocchio_run_by_the_same_rk4(capfd, tmp_path):
+    """Both runs are the RK4 of closed_loop.simulate.Simulation on the same grid, with the stages assembled by the
+    same mechanism; only the independent accelerations differ, lagrange's (Euler-Lagrange by central differences)
+    within its declared relative accuracy ACCURACY of Pinocchio's. A difference da in the accelerations moves the
+    velocities by at most about da T and the positions by da T^2 / 2 over a run of T s (the motion being far from
+    singular, the difference is not amplified over 0.1 s): that bound, with a factor 10 of margin."""
+    from closed_loop.engines.lagrange import ACCURACY
+
+    times = np.linspace(0.0, 0.1, 11)
+    forces = _fivebar_forces(tmp_path, times)
+    mech = cl.load_path(FIXTURES / "fivebar.urdf")
+    start = _start(tmp_path, mech, mech.independent_positions(mech.q_reference) + [0.05, -0.02], [0.3, -0.1])
+    for engine in ("pinocchio", "lagrange"):
+        code, out, err = run(capfd, "simulate", FIXTURES / "fivebar.urdf", "--forces", forces, "--start", start,
+                             "--model", engine, "-o", tmp_path / f"{engine}.csv", "--step", 5e-3)
+        assert code == 0 and _said(err) == [], err
+    (h1, pinocchio), (h2, lagrange) = _read(tmp_path / "pinocchio.csv"), _read(tmp_path / "lagrange.csv")
+    assert h1 == h2 and pinocchio.shape == lagrange.shape == (21, 7)
+    np.testing.assert_array_equal(pinocchio[:, 0], lagrange[:, 0])
+    T = pinocchio[-1, 0] - pinocchio[0, 0]
+    acceleration = np.abs(np.diff(pinocchio[:, 3:5], axis=0) / np.diff(pinocchio[:, :1], axis=0)).max()  # rad/s^2
+    da = ACCURACY * acceleration
+    dq, ddq = np.abs(lagrange[:, 1:3] - pinocchio[:, 1:3]).max(), np.abs(lagrange[:, 3:5] - pinocchio[:, 3:5]).max()
+    assert 0.0 < dq <= 10 * da * T**2 / 2 and 0.0 < ddq <= 10 * da * T  # two computations, within lagrange's accuracy
+    assert np.abs(lagrange[:, 5:] - pinocchio[:, 5:]).max() <= 1e-12  # closure residual (m or rad), energy (J)
+
+
 def _said(err: str) -> list[str]:
     """stderr's lines without the heartbeats a run slowed down by a loaded machine adds after 5 s of silence."""
     return [x for x in err.splitlines() if "(still running, " not in x]
