@@ -3,7 +3,8 @@
 :func:`build` turns a :class:`closed_loop.ClosedLoopMechanism` into a
 :class:`MujocoMechanism` (:mod:`.builder`: the same tree, site-based connect/weld
 closures (a masked revolute closure as two connects), joint springs and dampers, motors,
-gravity); :mod:`.coordinates` maps Pinocchio's coordinates to MuJoCo's; :mod:`.kinematics`
+gravity), read through three frozen records (:mod:`.records`: ``compiled``, ``split``, ``numerics``);
+:mod:`.coordinates` maps Pinocchio's coordinates to MuJoCo's; :mod:`.kinematics`
 assembles and completes motions with MuJoCo's kinematics in the mechanism's independent
 coordinates (actuated joints, free spins, floating bases); :mod:`.dynamics` gives inverse
 dynamics (KKT), hard-constraint forward dynamics and the reduced mass matrix
