@@ -20,7 +20,7 @@ from closed_loop.compare.sampler import RCOND_MIN, Samples, sample
 from closed_loop.compare.tolerance import notes
 from closed_loop.compare.verdict import odd_one_out
 from closed_loop.engines.placements import positions_layout
-from closed_loop.engines.protocol import Engine, EngineError
+from closed_loop.engines.protocol import QUANTITY_METHODS, Engine, EngineError
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,8 @@ def evaluate_pairs(mech, engines: list[Engine], samples: int | Samples = 100, se
     judged(pairs, {e.name: e.capabilities.names() for e in engines}, [(q.key, q.name) for q in qs])
     out: dict[str, Any] = {
         "engines": names,
-        "engine_details": {e.name: {"capabilities": list(e.capabilities.names()), "accuracy": acc,
+        "engine_details": {e.name: {"capabilities": [n for n in e.capabilities.names() if n in QUANTITY_METHODS],
+                                    "accuracy": acc,
                                     "cost_s_per_sample": float(s / len(keep))}
                            for e, s, acc in zip(engines, seconds, accuracies)},
         "skipped_engines": dict(skipped or {}),
