@@ -71,10 +71,12 @@ def add_arguments(p) -> None:
 
 def model_help() -> str:
     """The help of ``--model``, read from the registry: each engine and how it is simulated."""
-    how = "; ".join(f"{name}: {entry.simulation or 'RK4 on its forward dynamics, the loops assembled at every stage'}"
-                    for name, entry in ENGINES.items())
-    return (f"the engine that simulates ({', '.join(ENGINES)}; those of 'closed-loop compare'), by its own "
-            f"integrator where it has one, else by RK4 on its forward dynamics: {how}")
+    own = [f"{name}: {entry.simulation}" for name, entry in ENGINES.items() if entry.simulation]
+    generic = [name for name, entry in ENGINES.items() if not entry.simulation]
+    return ("the engine that simulates, one of 'closed-loop compare' (its own integrator where it has one, else RK4 "
+            f"on its forward dynamics): {'; '.join(own)}"
+            + (f"; {', '.join(generic)}: RK4 on their forward dynamics, the loops assembled at every stage"
+               if generic else "") + " (default: pinocchio)")
 
 
 def _columns(prefix: str, names) -> list[str]:

@@ -82,7 +82,7 @@ def mjcf_only(mech, path) -> str | None:
 #: the built-in engines of ``closed-loop compare``, in their default order
 ENGINES = EngineRegistry({
     "pinocchio": EngineEntry("closed_loop.engines.pinocchio:PinocchioEngine", summary="closed_loop's RNEA + KKT",
-                             simulation="RK4 with the loops assembled at every stage (the default)"),
+                             simulation="RK4 with the loops assembled at every stage, on the assembled tree's dynamics"),
     "pinocchio-constraint": EngineEntry("closed_loop.engines.pinocchio:PinocchioConstraintEngine",
                                   "closed_loop.engines.pinocchio:constraint_applies",
                                   "Pinocchio's constraintDynamics"),

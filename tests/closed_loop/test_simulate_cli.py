@@ -85,7 +85,7 @@ def test_every_engine_of_the_registry_simulates_by_the_one_rule():
         assert can_simulate(offers), name
         # the registry's phrase on an engine's own integrator is there exactly when the engine declares one
         assert bool(entry.simulation) == ("native_simulation" in offers), name
-        assert f"{name}: " in model_help()
+        assert name in model_help()
     assert ENGINES.factory("mujoco").capabilities.native_only  # MuJoCo's soft constraints, never the generic RK4
 
 
