@@ -23,7 +23,8 @@ and the rest from a sidecar file::
     polycoef = [0.0, 3.0]                          # c0..c4 of p(x) = c0 + c1 x + ... + c4 x^4 (default [0, 1])
     # joint_ref = 0.0                              # optional references (m or rad, default 0)
     # leader_ref = 0.0
-    # tolerance = 1e-12                            # optional, in the follower's unit
+    # tolerance = 1e-12                            # optional, in the follower's unit: at most 1e-3 rad (hinge) or
+                                                   # 1e-3 of the mechanism's size (slide), times the coefficient
 
     [[springs]]                                    # any number, on 1-dof joints
     joint = "passive_1"
@@ -41,13 +42,15 @@ and the rest from a sidecar file::
     damping = 0.0                                  # N s/m or N m s/rad of L (optional, default 0)
     springlength = 0.0                             # rest length, m or rad (optional, default 0)
 
-    [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type
+    [joint_types]                                  # optional: Gepetto's robot.yaml joint_name / joint_type (an
+                                                   # unknown name is refused, with the nearest joint names)
     spherical_free_hip = "SPHERICAL"               # a ball at the revolute's origin
     free_knee = "UJOINT_YZ"                        # two revolutes about the joint frame's y then z: free_knee_Y, free_knee_Z
     toe_rev = "FIXED"                              # welded at zero (closed_loop.loaders.joint_rewrites)
 
 A URDF ``<mimic joint="x" multiplier="m" offset="o"/>`` is read as the coupling ``q = m q_x + o``
-(:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism). An optional
+(:mod:`.mimic`), never dropped. ``actuated_joints`` may be empty (a passive mechanism); a coupling follower
+listed beside its actuated leader is left out of them with a notice (:func:`closed_loop.declaration.coupled_motors`). An optional
 ``independent_joints = ["rod_spin"]`` names unactuated joints to take as the independent
 coordinates where the closures leave a choice (free spins, floating bases, sprung joints). Unknown keys are rejected, so
 that a typo cannot silently drop a closure. The reference configuration is the neutral
@@ -64,7 +67,7 @@ import numpy as np
 import pinocchio as pin
 
 from closed_loop.closures import CLOSURE_TYPES, MaskedClosure
-from closed_loop.couplings import sidecar_coupling
+from closed_loop.couplings import Coupling, sidecar_coupling, velocity_of
 from closed_loop.tendons import sidecar_tendon
 from closed_loop.errors import MechanismError, shown
 from closed_loop.mechanism import ClosedLoopMechanism
@@ -118,11 +121,10 @@ def read_sidecar(sidecar: str | Path | dict[str, Any]) -> dict[str, Any]:
 def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **options: Any) -> ClosedLoopMechanism:
     """The mechanism of tree ``model`` declared by the sidecar dictionary ``spec`` (and ``extra_closures``)."""
     _check_keys(spec, _TOP_KEYS, "sidecar")
-    notices: list[str] = []
     if "joint_types" in spec:  # Gepetto's robot.yaml joint_name / joint_type (closed_loop.loaders.joint_rewrites)
         from closed_loop.loaders.joint_rewrites import rewrite
 
-        model = rewrite(model, spec["joint_types"], notices)
+        model = rewrite(model, spec["joint_types"])
     if "actuated_joints" not in spec:
         raise MechanismError("sidecar: missing 'actuated_joints'")
     actuated = spec["actuated_joints"]
@@ -149,14 +151,7 @@ def from_spec(model: pin.Model, spec: dict[str, Any], extra_closures=(), **optio
     if not isinstance(independent, list) or not all(isinstance(j, str) for j in independent):
         raise MechanismError(f"sidecar: 'independent_joints' must be a list of joint names, got {shown(independent)}")
     options.setdefault("independent_joints", independent)
-    try:
-        mech = ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
-    except MechanismError as exc:
-        if not notices:
-            raise
-        raise type(exc)(f"{exc} (note: {'; '.join(notices)})") from None
-    mech.notices = tuple(notices)
-    return mech
+    return ClosedLoopMechanism(model, [*closures, *extra_closures], actuated, springs, gravity, **options)
 
 
 def _closure(c: dict[str, Any], where: str):
@@ -199,12 +194,37 @@ def characteristic_length(model: pin.Model) -> float:
     return max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), SIZE_MIN_M)
 
 
+def coupling_tolerance_max(model: pin.Model, coupling: Coupling, size: float) -> tuple[float, str]:
+    r"""(the largest tolerance of ``coupling``'s row, its unit): a joint :math:`q_i` of the follower length
+    :math:`L_b = \sum_i c_i q_i` may then miss its value by at most the point and frame closures' bounds,
+    :data:`TOLERANCE_MAX_RAD` for a hinge, :data:`TOLERANCE_MAX_RELATIVE` of the mechanism's ``size`` (m) for a
+    slide: :math:`\min_i |c_i|\,\text{bound}_i`, in the follower's unit (rad, m, or "(m and rad)" for a length of both)."""
+    bounds, units = [], set()
+    for joint, c in coupling.follower:
+        velocity_of(model, joint, f"coupling {coupling.name!r}")  # a hinge or a slide, or a one-line refusal
+        slide = model.joints[model.getJointId(joint)].shortname().startswith("JointModelP")  # PX, PY, PZ, unaligned
+        units.add("m" if slide else "rad")
+        bounds.append(abs(c) * (TOLERANCE_MAX_RELATIVE * size if slide else TOLERANCE_MAX_RAD))
+    return min(bounds), units.pop() if len(units) == 1 else "(m and rad)"
+
+
 def _bound_tolerances(model: pin.Model, closures) -> None:
     """Refuse a sidecar closure tolerance above :data:`TOLERANCE_MAX_RELATIVE` of the mechanism's size (m) or
-    :data:`TOLERANCE_MAX_RAD` (rad): a loop "closed" that loosely gives forces off by as much."""
+    :data:`TOLERANCE_MAX_RAD` (rad), a coupling's above the same bounds on its follower's joints
+    (:func:`coupling_tolerance_max`): a loop "closed" that loosely gives forces off by as much."""
     size = None
-    geometric = tuple(CLOSURE_TYPES.values())  # point, frame, masked (a coupling's tolerance is in its joint's unit)
+    geometric = tuple(CLOSURE_TYPES.values())  # point, frame, masked
     for i, c in enumerate(closures):
+        if isinstance(c, Coupling) and c.tolerance is not None:
+            size = characteristic_length(model) if size is None else size
+            bound, unit = coupling_tolerance_max(model, c, size)
+            if c.tolerance > bound:
+                follower = " + ".join(j if k == 1.0 else f"{k:g} {j}" for j, k in c.follower)
+                raise MechanismError(
+                    f"sidecar closures[{i}]: coupling 'tolerance' = {c.tolerance:g} {unit} is above {bound:.3g} {unit}, "
+                    f"the bound of its follower {follower!r} ({TOLERANCE_MAX_RAD:g} rad for a hinge, "
+                    f"{TOLERANCE_MAX_RELATIVE:g} of the mechanism's size, {size:.3g} m, for a slide; times the "
+                    "joint's coefficient)")
         if not isinstance(c, geometric):
             continue
         if c.tolerance is not None:
