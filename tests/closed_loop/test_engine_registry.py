@@ -133,3 +133,23 @@ def test_every_engine_fails_to_assemble_with_an_assembly_error():
     for engine in (PinocchioEngine(mech), MujocoEngine(mech), MujocoFileEngine(mech, str(path))):
         with pytest.raises(cl.AssemblyError):
             engine.dependent_positions(qi)
+
+
+def test_a_user_engine_passes_its_own_integrator_through(tmp_path):
+    from closed_loop.simulate import time_grid
+
+    mech = cl.load_path(FIXTURES / "fivebar.urdf")
+    f = tmp_path / "own.py"
+    f.write_text("from closed_loop.engines.pinocchio import PinocchioEngine\n"
+                 "def model(mech):\n"
+                 "    return PinocchioEngine(mech)\n")
+    engine = load_user_model(f"{f}:model", mech)
+    assert {"native_simulation", "native_pieces"} <= set(engine.capabilities.names())
+    t, tau = np.array([0.0, 0.01]), np.array([[0.02, -0.01], [0.0, 0.01]])  # s, N m
+    grid = time_grid(0.0, 0.01, 2.5e-3)
+    qi0, dqi0 = mech.independent_positions(mech.q_reference), np.zeros(mech.split.ni)
+    mine, ref = engine.native_simulation(t, tau, grid, qi0, dqi0), PinocchioEngine(mech).native_simulation(t, tau, grid, qi0, dqi0)
+    assert mine.t.tolist() == grid.tolist()
+    for a, b in zip(mine, ref):
+        np.testing.assert_array_equal(a, b)
+    assert np.abs(mine.dqi[-1]).max() > 0.0  # it moved

@@ -147,6 +147,43 @@ def test_lagrange_follows_the_pinocchio_run_by_the_same_rk4(capfd, tmp_path):
     assert np.abs(lagrange[:, 5:] - pinocchio[:, 5:]).max() <= 1e-12  # closure residual (m or rad), energy (J)
 
 
+def test_the_engines_own_integrators_are_the_library_runs_row_for_row(capfd, tmp_path):
+    """--model mujoco is MuJoCo's replay at the hardened settings (closed_loop.mujoco.simulate.replay) and --model
+    pinocchio closed_loop.simulate.Simulation, each read in Pinocchio's coordinates: the same numbers."""
+    import closed_loop.mujoco as clm
+    from closed_loop.mujoco import kinematics
+    from closed_loop.mujoco import simulate as mjsim
+
+    times = np.linspace(0.0, 0.02, 5)
+    forces = _fivebar_forces(tmp_path, times)
+    mech = cl.load_path(FIXTURES / "fivebar.xml")
+    qi0, dqi0 = mech.independent_positions(mech.q_reference), np.zeros(mech.split.ni)
+    grid = sim.time_grid(0.0, 0.02, 1e-3, knots=times)
+    tau = np.loadtxt(forces, delimiter=",", skiprows=1)[:, 1:]
+    mm = clm.build(mech, clm.HARDENED)
+    qpos0, qvel0, _ = kinematics.complete(mm, qi0, dqi0)
+    rep = mjsim.replay(mm, times, tau, qpos0, qvel0, float(np.diff(grid).max()), grid=grid)  # opt.timestep: the step
+    q = [mm.compiled.map.q_from_mujoco(x) for x in rep.qpos]
+    v = np.array([mm.compiled.map.v_from_mujoco(a, b) for a, b in zip(q, rep.qvel)])
+    run_ = sim.Simulation(mech, sim.PiecewiseLinear(times, tau))
+    states = list(run_.run(run_.start(0.0, qi0, dqi0), grid))
+    expected = {"mujoco": (np.array([mech.independent_positions(x) for x in q]), v[:, mech.split.ind_v],
+                           rep.closure_residual, [sim.energy(mech, a, b) for a, b in zip(q, v)]),
+                "pinocchio": ([x.qi for x in states], [x.dqi for x in states],
+                              [np.abs(mech.closure_residual(x.q)[0]).max() for x in states],
+                              [sim.energy(mech, x.q, x.v) for x in states])}
+    for engine, (qi, dqi, residual, energy) in expected.items():
+        code, out, err = run(capfd, "simulate", FIXTURES / "fivebar.xml", "--forces", forces, "--model", engine,
+                             "-o", tmp_path / f"{engine}.csv", "--step", 1e-3)
+        assert (code, err) == (0, "")
+        rows = _read(tmp_path / f"{engine}.csv")[1]
+        np.testing.assert_array_equal(rows[:, 0], grid)
+        np.testing.assert_array_equal(rows[:, 1:3], qi)
+        np.testing.assert_array_equal(rows[:, 3:5], dqi)
+        np.testing.assert_array_equal(rows[:, 5], residual)
+        np.testing.assert_array_equal(rows[:, 6], energy)
+
+
 def _said(err: str) -> list[str]:
     """stderr's lines without the heartbeats a run slowed down by a loaded machine adds after 5 s of silence."""
     return [x for x in err.splitlines() if "(still running, " not in x]
