@@ -1,9 +1,9 @@
 r"""Assembly and motion completion on MuJoCo alone (no Pinocchio kinematics), in independent coordinates.
 
 The velocities split as :mod:`closed_loop` splits them (``mechanism.split.ind_v``, mapped to MuJoCo's
-dofs by :mod:`.coordinates`): *independent* dofs ``ind_dof`` (the actuated ones first, then free
+dofs by :mod:`.coordinates`): *independent* dofs ``mm.split.ind_dof`` (the actuated ones first, then free
 spins, floating bases, other unactuated joints no closure determines) and *dependent* dofs
-``dep_dof`` that the closures fix. When nothing is free, the independent coordinates are the
+``mm.split.dep_dof`` that the closures fix. When nothing is free, the independent coordinates are the
 actuated ones. Inputs are in Pinocchio's convention (a free flyer: position and quaternion
 x, y, z, w relative to its placement, velocity in its own frame): :func:`to_mujoco` maps them.
 
@@ -11,10 +11,10 @@ x, y, z, w relative to its placement, velocity in its own frame): :func:`to_mujo
 (:func:`closed_loop.solve.gauss_newton`) on MuJoCo's closure residual with the independent
 coordinates fixed, :math:`\delta v_d = -J_d^{+}\, e(q)`, :math:`q \leftarrow q \oplus \delta v`
 (``mj_integratePos``; :math:`J_d` the columns of the dependent dofs, :math:`^+` the least-squares
-solution, so redundant closure rows are fine), to the mechanism's tolerance, then one more step
+solution, so redundant closure rows are fine), to ``mm.numerics.tolerance``, then one more step
 (closed to rounding, whatever the start); when the closures have redundant rows
-(``mechanism.split.rank`` below the MuJoCo rows ``nc``: possibly numerically over-constrained), an
-iterate within ``redundant_tolerance`` is accepted where the steps stall (the least-squares
+(``mechanism.split.rank`` below the MuJoCo rows ``mm.split.nc``: possibly numerically over-constrained), an
+iterate within ``mm.numerics.redundant_tolerance`` is accepted where the steps stall (the least-squares
 assembly). Numerically over-constrained closures are stepped on their projection :math:`U_r^T e`,
 :math:`U_r^T J` (:func:`kept_rows`), so that MuJoCo lands on ``closed_loop``'s set :math:`U_r^T e = 0`
 (:mod:`closed_loop.projection`). The structure (rank, dependent and independent coordinates, tolerances) is the

@@ -176,7 +176,7 @@ class MujocoMechanism:
 
     # ------------------------------------------------------------ kernels on self.compiled.data
     def closure_position(self) -> tuple[np.ndarray, np.ndarray]:
-        """(e (nc,), J (nc, nv)) at the configuration of ``data`` (after ``mj_kinematics`` + ``mj_comPos``)."""
+        """(e (nc,), J (nc, nv)) at the configuration of ``compiled.data`` (after ``mj_kinematics`` + ``mj_comPos``)."""
         m, d = self.compiled.model, self.compiled.data
         e, J, row = np.empty(self.split.nc), np.empty((self.split.nc, self.split.nv)), 0
         jp, jr = self._jp, self._jr
@@ -197,7 +197,7 @@ class MujocoMechanism:
         return e, J
 
     def closure_bias(self) -> np.ndarray:
-        """:math:`\\dot J v` (nc,) at the state of ``data`` (after ``mj_comVel``, i.e. ``mj_fwdVelocity``)."""
+        """:math:`\\dot J v` (nc,) at the state of ``compiled.data`` (after ``mj_comVel``, i.e. ``mj_fwdVelocity``)."""
         m, d = self.compiled.model, self.compiled.data
         out, row = np.empty(self.split.nc), 0
         jp, jr = self._jp, self._jr
