@@ -24,7 +24,10 @@ exponential map of a floating base) and the step's :math:`q_0 \oplus \tfrac h6 \
 assembly starts from the step's first configuration moved by :math:`G \delta q_i` (first order,
 continuation) and must land on the reference configuration's assembly branch (the sign of
 :math:`\det [S_i; -J]`); a stage that cannot be assembled, is singular or is on another branch ends
-the run (:class:`SimulationError`, the rows before it kept).
+the run (:class:`SimulationError`, the rows before it kept). The accelerations are the mechanism's own forward
+dynamics at each stage's assembled tree state, or those of any engine of :mod:`closed_loop.engines` with a
+``forward_dynamics`` (:func:`engine_acceleration`, ``closed-loop simulate --model NAME``): the same grid, stages
+and branch either way. :meth:`Simulation.blocks` gives a run as consecutive :class:`States`.
 
 **Energy** :math:`E = T + U_g + U_s` (J): kinetic :math:`\tfrac12 v^T M v` (armature included), gravity
 (``pin.computePotentialEnergy``) and joint springs :math:`\tfrac12\sum k (q - q_0)^2`; with no
