@@ -1,10 +1,11 @@
 r"""The engines by name: one table ``name -> (factory, applies, summary)``, imported only when asked.
 
-:data:`ENGINES` is the table of ``closed-loop compare`` (and of any script): each line names an
-engine, the factory that makes it (``"module:callable"``, called as
+:data:`ENGINES` is the table of ``closed-loop compare`` and ``closed-loop simulate --model`` (and of any
+script): each line names an engine, the factory that makes it (``"module:callable"``, called as
 :func:`closed_loop.engines.user.make` says: ``factory(mech)`` or ``factory(mech, path)``, by its
 signature), the test of whether it applies to a mechanism (``"module:callable"``,
-``applies(mech, path) -> None or why not``; none: it always applies) and a phrase for the help text.
+``applies(mech, path) -> None or why not``; none: it always applies), a phrase for the help text and, for an
+engine with an integrator of its own, a phrase on it (``simulation``).
 The command line's ``--engines`` help, :func:`applicable` and the error for an unknown name are read
 from the table, so that an engine is added with one module and one line here::
 
