@@ -19,7 +19,8 @@ compiled ``mjModel``:
   slide -> ``model.lower/upperPositionLimit`` (recorded, not enforced). Ball and free coordinates are
   Pinocchio's (x y z, then the quaternion x y z w; MuJoCo writes w x y z); free motion inside them (a
   ball-ended rod's spin, a body pinned inside its free joint) makes a block of them independent
-  (:mod:`closed_loop.mujoco.coordinates`). An unnamed joint is named after its body.
+  (:mod:`closed_loop.mujoco.coordinates`); where it cannot, rods and free bodies held at two points get
+  followers (:mod:`.followers`). An unnamed joint is named after its body.
 * ``<equality>`` ``connect`` -> :class:`~closed_loop.closures.PointClosure` and ``weld`` ->
   :class:`~closed_loop.closures.FrameClosure` between frames placed as MuJoCo's constraint does
   (body anchors from the compiled ``eq_data``, the second anchor or relative pose taken at ``qpos0``
@@ -31,8 +32,8 @@ compiled ``mjModel``:
 * ``<option gravity>`` (zero when the gravity flag is disabled) and the first ``<key qpos>`` (else
   ``qpos0``) as the reference configuration.
 
-Ignored (they do not enter the smooth dynamics compared here): contacts, joint limits as forces,
-friction loss (of joints and, with a notice, of tendons), sensors, visuals, actuator gains and
+Ignored (they do not enter the smooth dynamics compared here): contacts, joint limits as forces and
+friction loss (of joints and of tendons, each kind with a notice), sensors, visuals, actuator gains and
 dynamics. Refused with one line: spatial tendons, flexes, an actuator transmission other than a
 joint or a fixed tendon, an equality other than connect / weld / joint / tendon, a spring on a
 ball or free joint, nonlinear stiffness or damping, gravity compensation, fluid forces
@@ -160,12 +161,9 @@ def _mesh_inertia(spec: mujoco.MjSpec, text: str) -> str | None:
 
 def _add_spin_followers(spec: mujoco.MjSpec) -> list[str]:
     """A spin follower per rod with a ball at each end (:mod:`.spin_rods`); the names of their spin joints."""
-    from closed_loop.loaders import spin_rods
+    from closed_loop.loaders import followers
 
-    before = spec.compile()
-    spins = spin_rods.add_followers(spec, before, spin_rods.rods(before))
-    spin_rods.with_keyframes(spec, before, spins)
-    return spins
+    return followers.add_all(spec)
 
 
 def _missing_plugin(text: str) -> str | None:
@@ -234,6 +232,7 @@ class MjcfReader:
         #: what was left out as MuJoCo leaves it out, one sentence each (the command line prints them)
         self.notices: list[str] = []
         self._tree()
+        self.notices.extend(self._left_out_of_joints())
         self.gravity = np.zeros(3) if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY else np.array(m.opt.gravity)
         self._tendons = read_tendons(m, lambda j: self._name("joint", j), self._where)
         self.tendons = self._tendons.tendons
@@ -345,6 +344,28 @@ class MjcfReader:
         self.dampers.append(JointDamper(name, float(m.dof_damping[iv])))
         return after, jid
 
+    def _left_out_of_joints(self) -> list[str]:
+        """One notice for the limited hinges and slides (their ``range`` recorded, not enforced) and one for the
+        joints with a ``frictionloss`` (left out), each naming the first three (units: m or rad, N or N m)."""
+        m, ranges, losses = self.mj, [], []
+        for j in range(m.njnt):
+            kind, name = int(m.jnt_type[j]), self._name("joint", j)
+            slide = kind == _JNT.mjJNT_SLIDE
+            if m.jnt_limited[j] and kind in (_JNT.mjJNT_HINGE, _JNT.mjJNT_SLIDE):
+                ranges.append(f"{name} [{m.jnt_range[j, 0]:g}, {m.jnt_range[j, 1]:g}] {'m' if slide else 'rad'}")
+            loss = float(np.max(m.dof_frictionloss[m.jnt_dofadr[j] : m.jnt_dofadr[j] + _nv(m, j)]))
+            if loss:
+                unit = "N" if slide else "N or N m" if kind == _JNT.mjJNT_FREE else "N m"
+                losses.append(f"{name} {loss:g} {unit}")
+        out = []
+        for items, text in ((ranges, "the range of {n} joint(s) ({shown}) is recorded, not enforced (no limit "
+                             "constraint is modelled)"),
+                            (losses, "the frictionloss of {n} joint(s) ({shown}) is left out (no dry friction is "
+                             "modelled)")):
+            if items:
+                out.append(text.format(n=len(items), shown=", ".join(items[:3]) + (", ..." if len(items) > 3 else "")))
+        return out
+
     # ------------------------------------------------------------ the rest
     def configuration(self, qpos: np.ndarray) -> np.ndarray:
         """Pinocchio configuration (nq,) of a MuJoCo ``qpos`` (nq,): hinge and slide values as they are,
@@ -439,6 +460,11 @@ class MjcfReader:
         mech = ClosedLoopMechanism(self.model, self.closures, self.actuated, self.springs, self.gravity, **options)
         mech.notices = tuple(self.notices)
         return mech
+
+
+def _nv(m: mujoco.MjModel, j: int) -> int:
+    """The number of velocities of joint ``j``."""
+    return {int(_JNT.mjJNT_FREE): 6, int(_JNT.mjJNT_BALL): 3}.get(int(m.jnt_type[j]), 1)
 
 
 def _se3(quat: np.ndarray, pos: np.ndarray) -> pin.SE3:

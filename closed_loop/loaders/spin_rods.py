@@ -27,6 +27,9 @@ the two move as one body, so the dynamics are the file's exactly (kinetic and po
 bodies), while the ball and the follower's hinges both carry inertia (no singular mass matrix). Every engine
 computes the same model (``mujoco-file``: MuJoCo's compile of the file plus the same elements). The rods'
 spins carry kinetic energy through the rods' axial inertia and the balls' armature, as MuJoCo simulates them.
+
+A body on a free joint held at two points gets the same follower with three slides before its hinges
+(:mod:`.two_point_free`, which uses the helpers here); :mod:`.followers` adds both kinds and extends the keyframes.
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ _BALL = mujoco.mjtJoint.mjJNT_BALL
 
 class Rod(NamedTuple):
     """A ball-jointed body held at one more point: its ball joint and body (ids of the compiled model), the ball's
-    centre and the rod's unit axis (to the other point) in the body's frame."""
+    centre and the rod's unit axis (to the other point) in the body's frame. (A free body held at two points
+    alike: its free joint, its body, the first point and the unit axis to the second, :mod:`.two_point_free`.)"""
 
     joint: int
     body: int
@@ -61,7 +65,7 @@ def rods(m: mujoco.MjModel) -> list[Rod]:
         b = int(m.jnt_bodyid[j])
         if m.body_jntnum[b] != 1:
             continue
-        points = _held_at(m, d, b)
+        points = held_at(m, d, b)
         if points is None or not points or any(np.linalg.norm(x - points[0]) > 1e-9 for x in points[1:]):
             continue  # held by something else, or at two points or more (one point may carry several connects)
         R, p = d.xmat[b].reshape(3, 3), d.xpos[b]
@@ -72,7 +76,7 @@ def rods(m: mujoco.MjModel) -> list[Rod]:
     return out
 
 
-def _held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | None:
+def held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | None:
     """World points (at ``qpos0``) where the rigid group of body ``b`` is held besides its own ball: connect
     anchors and child balls; None when something else holds it (a weld, a child on another joint)."""
     group = set(np.flatnonzero(m.body_weldid == b).tolist())
@@ -103,11 +107,12 @@ def _held_at(m: mujoco.MjModel, d: mujoco.MjData, b: int) -> list[np.ndarray] | 
     return points
 
 
-def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod]) -> list[str]:
+def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod], bodies: list | None = None) -> list[str]:
     """Add a spin follower (module docstring) for each rod of ``found`` to ``spec`` (which compiles to ``m``);
-    the names of the spin joints."""
+    the names of the spin joints. ``bodies``: the spec's bodies in the compiled order, taken before any body was
+    added (default: now)."""
     spins = []
-    bodies = list(spec.bodies)  # in the compiled order, taken before any body is added
+    bodies = list(spec.bodies) if bodies is None else bodies  # in the compiled order, before any body is added
     for rod in found:
         body = bodies[rod.body]
         if not body.name:
@@ -119,26 +124,42 @@ def add_followers(spec: mujoco.MjSpec, m: mujoco.MjModel, found: list[Rod]) -> l
         mujoco.mju_quat2Mat(R, quat)
         follower = parent.add_body(name=f"{ball}_spin", pos=m.body_pos[rod.body] + R.reshape(3, 3) @ rod.centre,
                                    quat=quat)
-        _share_inertia(spec, body, follower, m, rod)
-        a = np.cross(rod.axis, np.eye(3)[int(np.argmin(np.abs(rod.axis)))])
-        a /= np.linalg.norm(a)
-        for name, axis in ((f"{ball}_swing_1", a), (f"{ball}_swing_2", np.cross(rod.axis, a)),
-                           (f"{ball}_spin", rod.axis)):
-            joint = follower.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=[0.0, 0.0, 0.0])
-            joint.armature = joint.frictionloss = joint.ref = joint.springref = 0.0
-            joint.damping, joint.stiffness, joint.springdamper = np.zeros(3), np.zeros(3), np.zeros(2)
-            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-            joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        weld = spec.add_equality(name=f"{ball}_spin_weld", type=mujoco.mjtEq.mjEQ_WELD,
-                                 objtype=mujoco.mjtObj.mjOBJ_BODY, name1=follower.name, name2=body.name)
-        data = np.array(weld.data)
-        data[0:3] = rod.centre + rod.axis  # the anchor (on the rod) a unit length along its axis
-        weld.data = data
+        share_inertia(spec, body, follower, m, rod)
+        add_hinges(follower, ball, rod.axis)
+        weld_to(spec, follower, body, rod)
         spins.append(f"{ball}_spin")
     return spins
 
 
-def _share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: Rod) -> None:
+def add_joint(follower, name: str, kind: int, axis: np.ndarray) -> None:
+    """A hinge or slide of a follower: no armature, damping, spring, limit or friction."""
+    joint = follower.add_joint(name=name, type=kind, axis=axis, pos=[0.0, 0.0, 0.0])
+    joint.armature = joint.frictionloss = joint.ref = joint.springref = 0.0
+    joint.damping, joint.stiffness, joint.springdamper = np.zeros(3), np.zeros(3), np.zeros(2)
+    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+    joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def add_hinges(follower, name: str, axis: np.ndarray) -> None:
+    """The follower's ``NAME_swing_1``, ``NAME_swing_2`` (about two axes square to ``axis``, in the follower's
+    frame) and ``NAME_spin`` (about ``axis``) hinges at its origin."""
+    a = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
+    a /= np.linalg.norm(a)
+    for tail, direction in (("_swing_1", a), ("_swing_2", np.cross(axis, a)), ("_spin", axis)):
+        add_joint(follower, f"{name}{tail}", mujoco.mjtJoint.mjJNT_HINGE, direction)
+
+
+def weld_to(spec: mujoco.MjSpec, follower, body, rod: Rod) -> None:
+    """Weld the follower to ``body`` (their relative pose at ``qpos0``), the anchor on ``body`` a unit length
+    along the axis from the centre (no identically zero row)."""
+    weld = spec.add_equality(name=f"{follower.name}_weld", type=mujoco.mjtEq.mjEQ_WELD,
+                             objtype=mujoco.mjtObj.mjOBJ_BODY, name1=follower.name, name2=body.name)
+    data = np.array(weld.data)
+    data[0:3] = rod.centre + rod.axis  # the anchor (on the rod) a unit length along its axis
+    weld.data = data
+
+
+def share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: Rod) -> None:
     """Half the rod's compiled inertia (mass, centre of mass, principal moments) to the follower, half kept: the
     two move as one body (the weld), so the model's dynamics are the same; the follower's hinges and the ball
     both carry inertia. Where ``inertiafromgeom="true"`` would override an explicit inertia, the follower gets
@@ -154,42 +175,3 @@ def _share_inertia(spec: mujoco.MjSpec, body, follower, m: mujoco.MjModel, rod: 
         target.explicitinertial = True
         target.mass, target.ipos, target.iquat, target.inertia = 0.5 * mass, pos, iquat, 0.5 * inertia
         target.fullinertia = [np.nan, 0.0, 0.0, 0.0, 0.0, 0.0]
-
-
-def with_keyframes(spec: mujoco.MjSpec, before: mujoco.MjModel, spins: list[str]) -> None:
-    """Extend the keyframes of ``spec`` (written for ``before``, the model without followers) with the followers'
-    hinges at zero (positions and velocities); the other joints keep their values, in their order."""
-    if not before.nkey:
-        return
-    keys = [(k.name, np.array(before.key_qpos[i]), np.array(before.key_qvel[i])) for i, k in enumerate(spec.keys)]
-    for k in list(spec.keys):
-        spec.delete(k)
-    after = spec.compile()
-    added = {f"{spin[: -len('_spin')]}{tail}" for spin in spins for tail in ("_swing_1", "_swing_2", "_spin")}
-    kept = [j for j in range(after.njnt) if after.joint(j).name not in added]
-    for name, qpos, qvel in keys:
-        new_q, new_v = after.qpos0.copy(), np.zeros(after.nv)
-        for j, k in zip(range(before.njnt), kept):
-            a, b, n = int(before.jnt_qposadr[j]), int(after.jnt_qposadr[k]), _width(before.jnt_type[j])
-            new_q[b : b + n] = qpos[a : a + n]
-            a, b, n = int(before.jnt_dofadr[j]), int(after.jnt_dofadr[k]), _dofs(before.jnt_type[j])
-            new_v[b : b + n] = qvel[a : a + n]
-        spec.add_key(name=name, qpos=new_q, qvel=new_v)
-
-
-def _width(kind: int) -> int:
-    return {mujoco.mjtJoint.mjJNT_FREE: 7, mujoco.mjtJoint.mjJNT_BALL: 4}.get(int(kind), 1)
-
-
-def _dofs(kind: int) -> int:
-    return {mujoco.mjtJoint.mjJNT_FREE: 6, mujoco.mjtJoint.mjJNT_BALL: 3}.get(int(kind), 1)
-
-
-def file_with_followers(path) -> mujoco.MjModel:
-    """MuJoCo's compile of the MJCF file ``path`` as it is (meshes and all) plus the spin followers of its rods
-    (what ``mujoco-file`` loads for a mechanism that has them); MuJoCo's ``ValueError`` when it cannot."""
-    spec = mujoco.MjSpec.from_file(str(path))
-    before = spec.compile()
-    spins = add_followers(spec, before, rods(before))
-    with_keyframes(spec, before, spins)
-    return spec.compile()
