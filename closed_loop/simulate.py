@@ -26,7 +26,7 @@ continuation) and must land on the reference configuration's assembly branch (th
 :math:`\det [S_i; -J]`); a stage that cannot be assembled, is singular or is on another branch ends
 the run (:class:`SimulationError`, the rows before it kept). The accelerations are the mechanism's own forward
 dynamics at each stage's assembled tree state, or those of any engine of :mod:`closed_loop.engines` with a
-``forward_dynamics`` (:func:`engine_acceleration`, ``closed-loop simulate --model NAME``): the same grid, stages
+``forward_dynamics`` (:mod:`closed_loop.engines.simulation`, ``closed-loop simulate --model NAME``): the same grid, stages
 and branch either way. :meth:`Simulation.blocks` gives a run as consecutive :class:`States`.
 
 **Energy** :math:`E = T + U_g + U_s` (J): kinetic :math:`\tfrac12 v^T M v` (armature included), gravity
@@ -144,7 +144,7 @@ class Simulation:
 
     ``forces(t)`` gives the actuator forces (na,) (N or N m) at time ``t`` (s). ``acceleration``: where the
     independent accelerations come from, ``acceleration(qi (ni_q,), dqi (ni,), tau_a (na,)) -> ddqi (ni,)``
-    at every stage (e.g. an engine's ``forward_dynamics`` for one sample, :func:`engine_acceleration`); default
+    at every stage (e.g. an engine's ``forward_dynamics`` for one sample, :func:`closed_loop.engines.simulation.acceleration`); default
     the mechanism's own forward dynamics at the stage's assembled tree state
     (:meth:`~closed_loop.ClosedLoopMechanism.forward_dynamics_tree`). The stages are assembled by the
     mechanism either way, so two accelerations integrate on the same grid, stages and branch."""
@@ -284,19 +284,6 @@ class States(NamedTuple):
     q: np.ndarray
     v: np.ndarray
     closure_residual: np.ndarray
-
-
-def engine_acceleration(engine) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-    """``(qi (ni_q,), dqi (ni,), tau_a (na,)) -> ddqi (ni,)``: one sample of the ``forward_dynamics`` of an engine
-    of :mod:`closed_loop.engines` (its protocol's batch of one), for :class:`Simulation`'s ``acceleration``."""
-    from closed_loop.engines.protocol import operation
-
-    forward = operation(engine, "forward_dynamics")
-
-    def acceleration(qi: np.ndarray, dqi: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return np.asarray(forward(qi[None], dqi[None], np.asarray(tau, dtype=float)[None]), dtype=float)[0]
-
-    return acceleration
 
 
 def energy(

@@ -2,7 +2,7 @@ r"""``closed-loop simulate``: forward simulation of any mechanism under tabulate
 
 ``--model NAME`` is an engine of the registry (:data:`closed_loop.engines.registry.ENGINES`, the table of
 ``closed-loop compare``; the choices and the help text are read from it), simulated by one rule
-(:func:`simulator`): by its own integrator where its capabilities declare one
+(:mod:`closed_loop.engines.simulation`): by its own integrator where its capabilities declare one
 (``native_pieces``: in pieces, memory bounded; ``native_simulation``: the whole run at once, at most
 :data:`NATIVE_MAX_STEPS` steps), else by the generic RK4 of :class:`closed_loop.simulate.Simulation` on its
 ``forward_dynamics`` (in the independent coordinates, the loops assembled at every stage by the mechanism);
@@ -138,33 +138,12 @@ def _start(args, mech) -> tuple[np.ndarray, np.ndarray]:
     return x[: len(qn)], x[len(qn) :]
 
 
-def can_simulate(capabilities) -> bool:
-    """Whether an engine declaring ``capabilities`` can be simulated: by its own integrator, or by the generic RK4
-    on its forward dynamics."""
-    return "native_simulation" in capabilities or "forward_dynamics" in capabilities
-
-
-def simulator(engine, mech, t, tau, grid, qi0, dqi0):
-    """The one rule: (blocks of :class:`closed_loop.simulate.States`, whether they stream) of ``engine`` on the
-    run: its ``native_pieces`` (streamed), else its ``native_simulation`` (one block), else the generic RK4 of
-    :class:`closed_loop.simulate.Simulation` on its ``forward_dynamics`` (streamed)."""
-    from closed_loop import operation
-    from closed_loop import simulate as sim
-
-    offers = engine.capabilities
-    if "native_pieces" in offers:
-        return operation(engine, "native_pieces")(t, tau, grid, qi0, dqi0, CHUNK_ROWS), True
-    if "native_simulation" in offers:
-        return (operation(engine, "native_simulation")(t, tau, grid, qi0, dqi0) for _ in (0,)), False
-    run = sim.Simulation(mech, sim.PiecewiseLinear(t, tau), sim.engine_acceleration(engine))
-    return run.blocks(grid, qi0, dqi0, CHUNK_ROWS), True
-
-
 def _engine(args, mech):
     """The engine ``--model`` names, built for ``mech`` (:func:`closed_loop.compare.setup.build_engine`); one line
     when it does not apply to the model or cannot simulate."""
     from closed_loop import ClosedLoopError
     from closed_loop.compare.setup import build_engine
+    from closed_loop.engines.simulation import can_simulate
 
     name = args.engine
     why = ENGINES.reason(name, mech, args.model)
@@ -182,6 +161,7 @@ def run(args) -> int:
     from closed_loop import ClosedLoopError
     from closed_loop import simulate as sim
     from closed_loop.cli.commands import load, stage
+    from closed_loop.engines.simulation import holds_whole_run, runs
     from closed_loop.io.atomic import check_output, open_output
     from closed_loop.io.cli import Fraction
     from closed_loop.io.csvstream import CsvWriter
@@ -192,9 +172,7 @@ def run(args) -> int:
     mech = load(args)
     t, tau = _forces(args, mech)
     engine = _engine(args, mech)
-    offers = engine.capabilities
-    whole = "native_simulation" in offers and "native_pieces" not in offers  # its integrator holds the whole run
-    limit = NATIVE_MAX_STEPS if whole else MAX_STEPS
+    limit = NATIVE_MAX_STEPS if holds_whole_run(engine.capabilities) else MAX_STEPS
     if (t[-1] - t[0]) / args.step > limit:
         raise ClosedLoopError(f"{t[-1] - t[0]:.6g} s at --step {args.step:g} s is more than {limit:.0e} steps "
                               f"(--model {args.engine}); use a larger step")
@@ -206,7 +184,7 @@ def run(args) -> int:
     tell = getattr(args, "tell", lambda text: None)
     bar = Fraction(tell, f"simulate, {args.engine} model", grid.size - 1)
     failure, drift = None, EnergyDrift(tell) if unforced else None
-    states, _ = simulator(engine, mech, t, tau, grid, qi0, dqi0)
+    states = runs(engine, mech, t, tau, grid, qi0, dqi0, CHUNK_ROWS)
     stage(args, f"simulate, {args.engine} model: {grid.size - 1} steps")
     with open_output(args.output, args.force) as fh:
         writer = CsvWriter(fh, header)

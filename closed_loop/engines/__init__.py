@@ -5,6 +5,8 @@
 - :mod:`.registry`: the table ``name -> (factory, applies, summary)`` of the built-in engines
   (:data:`ENGINES`), and the :class:`EngineRegistry` class a mechanism-specific package keeps its own in;
 - :mod:`.user`: your own engine, ``--model FILE.py:NAME`` (its factory may take the mechanism);
+- :mod:`.simulation`: how an engine is simulated (``closed-loop simulate --model``): its own integrator where it
+  declares one, else RK4 on its forward dynamics;
 - :mod:`.fence`: user code behind a fence (its exits, prints and answers that are not real numbers);
 - :mod:`.placements`: where each body's mass is, the dependent positions every engine compares;
 - the built-in engines: :mod:`.pinocchio` (``pinocchio``, ``pinocchio-constraint``), :mod:`.mujoco`

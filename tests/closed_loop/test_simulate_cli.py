@@ -76,7 +76,8 @@ def test_mujoco_soft_constraints_follow_the_same_motion(capfd, tmp_path):
 
 
 def test_every_engine_of_the_registry_simulates_by_the_one_rule():
-    from closed_loop.cli.simulate import can_simulate, model_help
+    from closed_loop.cli.simulate import model_help
+    from closed_loop.engines.simulation import can_simulate
     from closed_loop.engines.registry import ENGINES
 
     assert ENGINES.names()[0] == "pinocchio" and {"mujoco", "lagrange", "mujoco-file"} <= set(ENGINES)
