@@ -103,9 +103,10 @@ class Numerics:
     dropped rows are only numerically dependent (a CAD model): the assembly is on :math:`U_r^T e = 0` and the
     motion and the forces use its exact rows (:func:`.kinematics.exact_rows`). ``rcond_min``: reciprocal
     condition number below which the dependent columns of the closure Jacobian are singular (the mechanism's).
-    ``tolerance`` (m or rad): assembly stops when every closure residual component is at most this, or, only
-    when ``redundant``, when its step is below it with a residual below ``redundant_tolerance`` (m or rad; the
-    least-squares assembly of numerically over-constrained closures); ``max_iterations`` of Gauss-Newton.
+    ``tolerance`` (m or rad): assembly stops when the 2-norm of the closure residual is at most this (the one
+    stopping rule of :func:`closed_loop.solve.gauss_newton`), or, only when ``redundant``, where its steps stall
+    with a residual below ``redundant_tolerance`` (m or rad; the least-squares assembly of numerically
+    over-constrained closures); ``max_iterations`` of Gauss-Newton.
     ``settings``: MuJoCo's soft-constraint parameters of every closure and its solver's tolerance and iterations
     (:class:`.settings.ConstraintSettings`; the model's ``eq_solref``, ``eq_solimp``, ``opt`` hold them).
     """
