@@ -171,13 +171,9 @@ class ClosedLoopMechanism:
     def notices(self, notices) -> None:
         self._loader_notices = tuple(notices)
 
-    @property
-    def damping(self) -> np.ndarray:
-        """Viscous damping (nv,) per velocity, N s/m or N m s/rad (read-only; set the whole vector)."""
-        return self.physics.damping
-
-    @damping.setter
-    def damping(self, d: np.ndarray) -> None:
+    def set_damping(self, d: np.ndarray) -> None:
+        """Replace the viscous damping (nv,) per velocity, N s/m or N m s/rad (read it as ``physics.damping``):
+        checked, then a new frozen :attr:`physics` record."""
         d = declaration.checked_damping(self.physics.model, d)
         self.physics = replace(self.physics, damping=d, damped=bool(np.any(d)) or self.physics.springs.damping_matrix is not None)
 

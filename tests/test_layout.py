@@ -473,3 +473,10 @@ def test_every_reader_of_a_mujoco_mechanism_reads_its_records_or_calls_its_metho
     others = {name: mechanism_reads(ast.parse(path.read_text(encoding="utf-8")))
               for name, (path, _) in {**MODULES, **TESTS}.items()}
     assert {name: sorted(r - members - methods) for name, r in others.items() if r - members - methods} == {}
+
+
+def test_the_pinocchio_mechanism_has_no_alias_of_its_records_either():
+    cls = _class(ROOT / "closed_loop" / "mechanism.py", "ClosedLoopMechanism")
+    # one way to read each thing: mech.physics.damping, never a mech.damping beside it
+    assert alias_properties(cls) == []
+    assert not {"damping", "model", "nv", "ni", "tolerance"} & {f.name for f in cls.body if isinstance(f, ast.FunctionDef)}

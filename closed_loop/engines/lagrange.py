@@ -166,7 +166,7 @@ class LagrangeEngine:
         self.spring_q, self.spring_k, self.spring_rest = springs.idx_q, springs.stiffness, springs.rest
         self.tendons = tuple(getattr(springs, "tendons", ()))
         # the dampers' Rayleigh matrix: the joints' (diagonal) and the fixed tendons' (d c c^T)
-        self.damping = np.diag(np.array(mech.damping, dtype=float))
+        self.damping = np.diag(np.array(mech.physics.damping, dtype=float))
         if getattr(springs, "damping_matrix", None) is not None:
             self.damping = self.damping + springs.damping_matrix
         arm = np.asarray(model.armature, dtype=float).reshape(-1)

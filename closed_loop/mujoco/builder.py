@@ -44,7 +44,7 @@ of that reference (MuJoCo moves a joint by :math:`q_{pos} - ref`), a free body t
 bodies move exactly as in Pinocchio (``qpos`` = ``q`` for hinges and slides) and MuJoCo's ``qpos0`` is
 the mechanism's reference, as when the mechanism was read from an MJCF file with ``ref``.
 Springs :math:`-k (q - q_0)` are joint ``stiffness`` (first of MuJoCo 4's three
-coefficients, the linear one) and ``springref``; ``mech.damping`` (nv,) as joint damping; one motor (gear 1, unlimited) per actuated
+coefficients, the linear one) and ``springref``; ``mech.physics.damping`` (nv,) as joint damping; one motor (gear 1, unlimited) per actuated
 joint, in the order of ``mech.actuated_joints``; gravity ``mech.physics.model.gravity.linear``.
 ``model.armature`` (nv,) as joint armature (MuJoCo adds it to the diagonal of its mass matrix, as
 Pinocchio does; one value per joint). Joint limits and contacts are off, friction loss zero, the Jacobian
@@ -215,7 +215,7 @@ def build_spec(mech, settings: ConstraintSettings) -> tuple[mujoco.MjSpec, list[
     opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
     opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_LIMIT
     opt.tolerance, opt.iterations = settings.solver_tolerance, settings.solver_iterations
-    damping = mech.damping  # (nv,), validated by closed_loop
+    damping = mech.physics.damping  # (nv,), validated by closed_loop
     q_ref = getattr(mech, "q_reference", None)
     q_ref = pin.neutral(model) if q_ref is None else q_ref
     bodies = {0: spec.worldbody}

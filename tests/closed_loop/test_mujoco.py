@@ -340,8 +340,8 @@ def test_unsupported_joints_are_refused():
 def _bare(model: pin.Model) -> SimpleNamespace:
     """What the builder reads of a mechanism, for a tree closed_loop itself would refuse (no closures,
     nothing actuated)."""
-    return SimpleNamespace(physics=SimpleNamespace(model=model, springs=cl.springs.SpringSet(model, ())), closures=(),
-                           actuated_joints=(), damping=np.zeros(model.nv))
+    return SimpleNamespace(physics=SimpleNamespace(model=model, springs=cl.springs.SpringSet(model, ()),
+                                                   damping=np.zeros(model.nv)), closures=(), actuated_joints=())
 
 
 def test_free_flyer_below_a_joint_is_refused():
@@ -356,7 +356,7 @@ def test_free_flyer_below_a_joint_is_refused():
 
 def test_mechanism_damping_becomes_joint_damping_in_the_passive_force():
     mech = fourbar()
-    mech.damping = np.array([0.1, 0.2, 0.3])  # N m s/rad per velocity, as a damping-aware closed_loop may carry
+    mech.set_damping(np.array([0.1, 0.2, 0.3]))  # N m s/rad per velocity, as a damping-aware closed_loop may carry
     mm = clm.build(mech)
     np.testing.assert_array_equal(mm.compiled.model.dof_damping, [0.1, 0.2, 0.3])
     qpos, qvel, _ = mjk.complete(mm, np.array([0.4]), np.array([1.5]), None)
@@ -364,9 +364,9 @@ def test_mechanism_damping_becomes_joint_damping_in_the_passive_force():
     spring = np.zeros(3)
     rocker = mujoco.mj_name2id(mm.compiled.model, mujoco.mjtObj.mjOBJ_JOINT, "rocker")
     spring[mm.compiled.model.jnt_dofadr[rocker]] = -3.0 * (qpos[mm.compiled.model.jnt_qposadr[rocker]] - 1.2)
-    np.testing.assert_allclose(d.qfrc_passive, spring - mech.damping * qvel, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(d.qfrc_passive, spring - mech.physics.damping * qvel, rtol=0, atol=1e-14)
     with pytest.raises(cl.MechanismError, match="damping must be 3 finite numbers"):
-        mech.damping = np.array([0.1, 0.2])  # closed_loop refuses a wrong shape before MuJoCo sees it
+        mech.set_damping(np.array([0.1, 0.2]))  # closed_loop refuses a wrong shape before MuJoCo sees it
 
 
 # ------------------------------------------------------------------ far samples stay on the reference's branch

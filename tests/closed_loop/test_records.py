@@ -59,7 +59,7 @@ def test_new_damping_is_a_new_physics_record_that_the_operations_read():
     qa, dqa, ddqa = np.array([[0.5]]), np.array([[2.0]]), np.array([[0.0]])  # rad, rad/s, rad/s^2
     tau0 = mech.inverse_dynamics(qa, dqa, ddqa)[0]
     d = np.array([0.1, 0.2, 0.3])  # N m s/rad per joint
-    mech.damping = d
+    mech.set_damping(d)
     assert mech.physics is not before and not before.damped and mech.physics.damped
     assert mech.physics.model is before.model and before.damping.tolist() == [0.0, 0.0, 0.0]
     q, v, _ = mech.complete(qa, dqa, None)

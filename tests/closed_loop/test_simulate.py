@@ -93,7 +93,7 @@ def test_fivebar_agrees_with_hard_constraint_integration():
 @pytest.mark.parametrize("model", ["floating.urdf", "fivebar.xml"])
 def test_unforced_undamped_motion_conserves_energy(model):
     mech = cl.load_path(FIXTURES / model)
-    mech.damping = np.zeros(mech.split.nv)  # springs and gravity stay
+    mech.set_damping(np.zeros(mech.split.nv))  # springs and gravity stay
     run = sim.Simulation(mech, sim.PiecewiseLinear(np.array([0.0, 1.0]), np.zeros((2, mech.split.na))))
     x0 = run.start(0.0, mech.independent_positions(mech.q_reference), np.ones(mech.split.ni))  # rad/s, m/s
     energy, kinetic = [], []

@@ -134,7 +134,7 @@ def test_mjcf_defaults_degrees_keyframe_and_actuators(tmp_path):
     mech = cl.load_mjcf(path)
     assert mech.actuated_joints == ("rail",)
     assert mech.physics.springs.springs == (cl.JointSpring("shoulder", 3.0, np.pi / 2),)
-    np.testing.assert_allclose(mech.damping, [0.2, 0.0])  # the default class; rail's own damping="0"
+    np.testing.assert_allclose(mech.physics.damping, [0.2, 0.0])  # the default class; rail's own damping="0"
     np.testing.assert_allclose(mech.physics.model.gravity.linear, [0, 0, -9.81])
     assert mech.split.nc == 0 and mech.free_joints == ("shoulder",)  # no closure: the pendulum swings freely
     np.testing.assert_array_equal(mech.q_reference, [0.2, 0.3])  # the keyframe
@@ -156,7 +156,7 @@ def test_urdf_dynamics_damping_is_used():
     sidecar = FIXTURES / "floating.loops.toml"
     mech, ref = cl.load(text, sidecar), cl.load_path(FIXTURES / "floating.urdf")
     j = mech.physics.model.joints[mech.physics.model.getJointId("rocker")]
-    assert mech.damping[j.idx_v] == 0.7 and ref.damping[j.idx_v] == 0.0
+    assert mech.physics.damping[j.idx_v] == 0.7 and ref.physics.damping[j.idx_v] == 0.0
     q, v, _ = ref.complete_independent(ref.q_reference[ref.split.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))
     tau_d = mech.inverse_dynamics_independent(ref.q_reference[ref.split.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]
     tau_0 = ref.inverse_dynamics_independent(ref.q_reference[ref.split.ind_q], np.r_[1.0, np.zeros(6)], np.zeros(7))[0]

@@ -68,7 +68,7 @@ def test_the_valid_arm_loads_with_every_number_of_the_file():
     assert upper.mass == 1.2
     np.testing.assert_array_equal(upper.lever, [0.0, 0.0, 0.15])
     np.testing.assert_allclose(upper.inertia, np.diag([0.001, 0.0012, 0.0003]), rtol=0, atol=1e-18)  # about the centre
-    assert mech.damping.tolist() == [0.1, 0.0]
+    assert mech.physics.damping.tolist() == [0.1, 0.0]
 
 
 def test_the_generator_bug_would_have_changed_the_torques(tmp_path):
