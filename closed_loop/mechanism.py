@@ -322,8 +322,8 @@ class ClosedLoopMechanism:
                          "damping": t.damping, "springlength": t.springlength} for t in self.tendons],
             "notices": list(self.notices),
             "springs": [{"joint": s.joint, "stiffness": s.stiffness, "rest": s.rest} for s in self.physics.springs.springs],
-            "damping": {m.names[j]: self.damping[m.joints[j].idx_v] for j in range(1, m.njoints)
-                        if m.joints[j].nv == 1 and self.damping[m.joints[j].idx_v]},
+            "damping": {m.names[j]: self.physics.damping[m.joints[j].idx_v] for j in range(1, m.njoints)
+                        if m.joints[j].nv == 1 and self.physics.damping[m.joints[j].idx_v]},
         }
 
     def __repr__(self) -> str:

@@ -249,7 +249,7 @@ def test_a_sidecar_damper_on_a_rods_ball_is_refused_in_one_line():
     spec["dampers"] = [{"joint": "platform_ball", "damping": 0.1}]  # a ball that stays one keeps its damper
     mech = cl.load(BALLS, spec)
     ball = mech.physics.model.joints[mech.physics.model.getJointId("platform_ball")]
-    assert mech.damping[ball.idx_v : ball.idx_v + 3].tolist() == [0.1] * 3 and np.count_nonzero(mech.damping) == 3
+    assert mech.physics.damping[ball.idx_v : ball.idx_v + 3].tolist() == [0.1] * 3 and np.count_nonzero(mech.physics.damping) == 3
 
 
 def test_the_sidecar_may_name_the_spin_hinges_as_independent_joints():
