@@ -216,7 +216,9 @@ def test_rod_maps_the_unit_cylinder_onto_the_segment():
 def test_every_fixture_gives_a_self_contained_page(capfd, tmp_path, model):
     code, out, err = run(capfd, "view", FIXTURES / model, "-o", tmp_path / "page.html", "--ghost", "mujoco")
     assert code == 0 and out.startswith(f"wrote {tmp_path / 'page.html'}: {model}, one configuration")
-    assert err.count("\n") == 1 and "no visual geometry" in err  # the fixtures carry no geometry: one notice
+    rods = model == "ss_rods.urdf"  # and one more where the rods' balls are written as hinges (loaders.rod_balls)
+    assert err.count("\n") == 1 + rods and "no visual geometry" in err  # the fixtures carry no geometry: one notice
+    assert ("written as three hinges" in err) == rods
     text = (tmp_path / "page.html").read_text()
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", text)  # fetches nothing
     assert "MuJoCo's assembly, joints off by up to" in text and "closure residual" in text
