@@ -21,7 +21,9 @@ FIXTURES = [(ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.xml", ())
     # couplings and fixed tendons (docs/notes/couplings-and-tendons.md)
     (ROOT / "tests" / "fixtures" / "mjcf" / f"{name}.xml", ()) for name in ("gear_coupling", "tendon_actuator",
                                                                           "tendon_equality")] + [
-    (ROOT / "tests" / "fixtures" / "closed_loop" / "mimic_gripper.urdf", ())]
+    (ROOT / "tests" / "fixtures" / "closed_loop" / "mimic_gripper.urdf", ())] + [
+    # rods with a ball at each end written in URDF (balls as sidecar rewrites, and the same by hand as revolutes)
+    (ROOT / "tests" / "fixtures" / "closed_loop" / f"{name}.urdf", ()) for name in ("ss_rods", "ss_rods_hinges")]
 QUANTITIES = ("inverse_dynamics", "forward_dynamics", "mass_matrix", "dependent_positions")
 
 
