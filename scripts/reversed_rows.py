@@ -12,6 +12,7 @@ import numpy as np
 
 import closed_loop as cl
 from closed_loop.cli.main import main as closed_loop_main
+from compare_table import read_list  # scripts/ is on the path of a script run from it
 
 
 def _write(path: Path, columns: dict[str, np.ndarray]) -> None:
@@ -25,8 +26,12 @@ def _forces(path: Path) -> np.ndarray:
     return np.column_stack([data[n] for n in data.dtype.names if n.startswith("tau_")])
 
 
-def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path) -> str:
-    mech = cl.load_path(model, loops)
+def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path, label: str | None = None) -> str:
+    shown = label or model.name
+    try:
+        mech = cl.load_path(model, loops)
+    except cl.ClosedLoopError as exc:
+        return f"| `{shown}` | - | refused: {str(exc).splitlines()[0]} |"
     s = cl.sample_workspace(mech, samples, seed=seed)
     cols = {**{f"q_{n}": s.q[:, k] for k, n in enumerate(mech.independent_q_names)},
             **{f"dq_{n}": s.dq[:, k] for k, n in enumerate(mech.independent_coordinates)},
@@ -38,25 +43,35 @@ def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path) 
         code = closed_loop_main(["inverse-dynamics", str(model), *extra, "-i", str(folder / f"{name}.csv"),
                                  "-o", str(folder / f"{name}_tau.csv"), "--force"])
         if code:
-            return f"| `{model.name}` | {len(s.q)} | the {name} rows fail (exit {code}) |"
+            return f"| `{shown}` | {len(s.q)} | the {name} rows fail (exit {code}) |"
     tau, back = _forces(folder / "rows_tau.csv"), _forces(folder / "reversed_tau.csv")[::-1]
     relative = float(np.abs(tau - back).max() / max(np.abs(tau).max(), 1e-300)) if tau.size else 0.0
-    return f"| `{model.name}` | {len(s.q)} | {relative:.2g} |"
+    return f"| `{shown}` | {len(s.q)} | {relative:.2g} |"
 
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="scripts/reversed-rows", description=__doc__)
-    parser.add_argument("models", nargs="+", type=Path, help="URDF (+ sidecar) or MJCF files")
+    parser.add_argument("models", nargs="*", type=Path, help="URDF (+ sidecar) or MJCF files")
     parser.add_argument("--loops", type=Path, action="append", default=[],
                         help="the sidecar of the URDF model of the same position (repeat per model; '-' for none)")
     parser.add_argument("--samples", type=int, default=24)
     parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("--list", type=Path, action="append", default=[], metavar="MODELS.toml",
+                        help="a TOML list of models, as scripts/compare-table reads it (its --loops arguments are "
+                             "used, the others ignored); repeatable")
     args = parser.parse_args(argv)
     loops = [None if str(x) == "-" else x for x in args.loops] + [None] * (len(args.models) - len(args.loops))
+    models = [(m, x, None) for m, x in zip(args.models, loops)]
+    for listed in args.list:
+        for model, extra, label in read_list(listed):
+            sidecar = Path(extra[extra.index("--loops") + 1]) if "--loops" in extra else None
+            models.append((model, sidecar, label))
+    if not models:
+        parser.error("give MODEL files or --list MODELS.toml")
     print("| model | rows | max abs(rows - reversed) / max abs(tau) |\n|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
-        for model, sidecar in zip(args.models, loops):
-            print(row(model, sidecar, args.samples, args.seed, Path(folder)), flush=True)
+        for model, sidecar, label in models:
+            print(row(model, sidecar, args.samples, args.seed, Path(folder), label), flush=True)
     return 0
 
 
