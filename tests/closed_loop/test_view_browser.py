@@ -50,10 +50,22 @@ def background(tmp_path_factory, chromium):
     return shoot(page, folder / "empty.png", chromium)
 
 
-def assert_mechanism_in_view(img, empty, mech, sc, q, ground: bool = False):
-    """Not blank, not cut at the edges (unless a ground plane fills the view), every joint drawn in the frame."""
+def panel_of(own_empty: np.ndarray, empty: np.ndarray) -> tuple[slice, slice]:
+    """The values panel's corner on a page whose panel may be taller or wider than :data:`PANEL` (many coordinates
+    and closures): where the page with its mechanism deleted differs from the background page (both without a
+    mechanism, so only their panels differ), at least :data:`PANEL`."""
+    differs = np.abs(own_empty - empty).max(axis=-1) > 3.0
+    rows, cols = np.flatnonzero(differs.any(axis=1)), np.flatnonzero(differs.any(axis=0))
+    if not rows.size:
+        return PANEL
+    return slice(0, max(PANEL[0].stop, int(rows.max()) + 1)), slice(0, max(PANEL[1].stop, int(cols.max()) + 1))
+
+
+def assert_mechanism_in_view(img, empty, mech, sc, q, ground: bool = False, panel: tuple[slice, slice] = PANEL):
+    """Not blank, not cut at the edges (unless a ground plane fills the view), every joint drawn in the frame
+    (but where the values panel covers it)."""
     drawn = np.abs(img - empty).max(axis=-1) > 30.0
-    drawn[PANEL] = False
+    drawn[panel] = False
     assert drawn.mean() > 0.01  # not blank: over 1 % of the frame is the mechanism
     rows, cols = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
     if not ground:
@@ -64,7 +76,7 @@ def assert_mechanism_in_view(img, empty, mech, sc, q, ground: bool = False):
     px = sc.camera.project(np.array([data.oMi[j].translation for j in range(1, mech.physics.model.njoints)]), *SIZE)
     assert ((px > 2) & (px < np.array(SIZE) - 3)).all()  # every joint in the frame ...
     for x, y in px.round().astype(int):
-        if not (PANEL[0].start <= y < PANEL[0].stop and PANEL[1].start <= x < PANEL[1].stop):
+        if not (panel[0].start <= y < panel[0].stop and panel[1].start <= x < panel[1].stop):
             assert drawn[y - 2 : y + 3, x - 2 : x + 3].any()  # ... and something drawn there (its ball)
 
 
@@ -76,7 +88,11 @@ def test_every_fixture_renders_offline(tmp_path, chromium, background, model, ca
     mech, sc, frames, html = scene_and_page(FIXTURES / model)
     assert page.read_text() == html  # the command's page is this scene
     img = shoot(page, tmp_path / "page.png", chromium)
-    assert_mechanism_in_view(img, background, mech, sc, frames.q[0])
+    bare = tmp_path / "bare.html"
+    bare.write_text(scene_and_page(FIXTURES / model, empty=True)[3])
+    panel = panel_of(shoot(bare, tmp_path / "bare.png", chromium), background)
+    assert panel[0].stop < SIZE[1] // 2 and panel[1].stop < 0.6 * SIZE[0]  # the panel leaves most of the view free
+    assert_mechanism_in_view(img, background, mech, sc, frames.q[0], panel=panel)
     assert (img[PANEL][12:100, 12:300].max(axis=-1) < 90).sum() > 300  # the values panel's text
 
 
