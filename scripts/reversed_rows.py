@@ -32,6 +32,8 @@ def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path, 
         mech = cl.load_path(model, loops)
     except cl.ClosedLoopError as exc:
         return f"| `{shown}` | - | refused: {str(exc).splitlines()[0]} |"
+    if not mech.split.ni:
+        return f"| `{shown}` | - | no independent coordinate (nothing moves: no rows to compare) |"
     s = cl.sample_workspace(mech, samples, seed=seed)
     cols = {**{f"q_{n}": s.q[:, k] for k, n in enumerate(mech.independent_q_names)},
             **{f"dq_{n}": s.dq[:, k] for k, n in enumerate(mech.independent_coordinates)},
