@@ -121,10 +121,10 @@ def _load_file(path, spins: bool = False) -> tuple[mujoco.MjModel, str | None]:
     """(MuJoCo's model of the file ``path``, a note or None): the file as MuJoCo loads it (with the spin followers
     of :mod:`closed_loop.loaders.spin_rods` when the mechanism has them, ``spins``, said in the note); when a file
     it names (a mesh, a texture) is missing, MuJoCo's compile of the file without what only draws
-    (:func:`closed_loop.loaders.mjcf.compile_mjcf`: mesh geoms of bodies whose inertia is explicit or static),
+    (:func:`closed_loop.loaders.mjcf_compile.compile_mjcf`: mesh geoms of bodies whose inertia is explicit or static),
     said in the note; an :class:`EngineError` when even that fails (an inertia comes from the missing mesh)."""
     from closed_loop.errors import MechanismError
-    from closed_loop.loaders.mjcf import compile_mjcf
+    from closed_loop.loaders.mjcf_compile import compile_mjcf
     from closed_loop.loaders.followers import file_with_followers
 
     added = (" plus a spin follower per rod with a ball at each end (closed_loop.loaders.spin_rods: three hinges "

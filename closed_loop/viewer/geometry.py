@@ -16,7 +16,7 @@ Each :class:`Piece` moves with one joint ``j`` of ``mech.physics.model``: its wo
   ellipsoid, cylinder and box; an SDF geom has no drawable shape and is left out (noticed). The MuJoCo body
   is the BODY frame of the same name in Pinocchio (:mod:`closed_loop.loaders.mjcf`; an unnamed body ``b`` is
   ``body_b``, :func:`closed_loop.mujoco.coordinates.body_name`). When MuJoCo cannot compile the file as it is
-  (a mesh file is missing), the loader's compile (:func:`closed_loop.loaders.mjcf.compile_mjcf`, without the mesh
+  (a mesh file is missing), the loader's compile (:func:`closed_loop.loaders.mjcf_compile.compile_mjcf`, without the mesh
   geoms of bodies whose inertia is explicit) is drawn, and every body that lost mesh geoms is drawn as its
   inertia box (below), with one notice.
 * No visual geometry at all (:func:`inertia_pieces`): every joint's inertia drawn as its *inertia box*, the

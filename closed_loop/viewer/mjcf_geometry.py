@@ -68,12 +68,12 @@ def mjcf_pieces(mech, path: Path) -> tuple[list[Piece], list[str]]:
 
 def _compile_for_geoms(path: Path):
     """(compiled model, {body: number of its mesh geoms left out}, notices): MuJoCo's own compile of the file;
-    when that fails (e.g. a mesh file is missing), the loader's (:func:`closed_loop.loaders.mjcf.compile_mjcf`, which
+    when that fails (e.g. a mesh file is missing), the loader's (:func:`closed_loop.loaders.mjcf_compile.compile_mjcf`, which
     drops the mesh geoms of bodies with an explicit inertia); (None, {}, notice) when both fail."""
     import mujoco
 
     from closed_loop.errors import ClosedLoopError
-    from closed_loop.loaders.mjcf import compile_mjcf
+    from closed_loop.loaders.mjcf_compile import compile_mjcf
 
     try:
         return mujoco.MjModel.from_xml_path(str(path)), {}, []

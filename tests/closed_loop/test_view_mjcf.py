@@ -12,7 +12,7 @@ import pytest
 
 import closed_loop as cl
 from closed_loop.cli.main import main
-from closed_loop.loaders.mjcf import compile_mjcf
+from closed_loop.loaders.mjcf_compile import compile_mjcf
 from closed_loop.mujoco.coordinates import joint_name
 from closed_loop.viewer import frames as view_frames
 from closed_loop.viewer import geometry
