@@ -41,7 +41,7 @@ ball or free joint, nonlinear stiffness or damping, gravity compensation, fluid 
 compiler (zero quaternion or axis, degenerate ``xyaxes``, unknown ``eulerseq``, non-positive-definite
 ``fullinertia``, a massless moving body ...). Mesh geoms of bodies whose inertia is explicit matter
 to nothing read here, so they (and the files of meshes and textures) are dropped before compiling:
-a model whose mesh files are missing loads as long as no inertia comes from a mesh.
+a model whose mesh files are missing loads as long as no moving body's inertia comes from a mesh (:mod:`.mjcf_compile`).
 """
 
 from __future__ import annotations
