@@ -32,8 +32,9 @@ def derivatives(assemble, difference, path):
     return out
 
 
-def measure(path: Path) -> list[str]:
-    mech = cl.load_path(path, tolerance=1e-15)
+def engines_against_differences(mech) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(engine, velocities, accelerations, their differences of assembled positions) for ``closed_loop`` and the
+    MuJoCo rebuild (MuJoCo's coordinates) at the module docstring's random state of ``mech``."""
     rng = np.random.default_rng(1)
     qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.split.ni)
     dqi, ddqi = rng.uniform(-1, 1, mech.split.ni), rng.uniform(-5, 5, mech.split.ni)
@@ -55,9 +56,14 @@ def measure(path: Path) -> list[str]:
 
     vf, af = derivatives(lambda x: mjk.assemble(mm, x, guess=qp), diff, way)
     rows.append(("mujoco", vp, ap, vf, af))
+    return rows
+
+
+def measure(path: Path) -> list[str]:
+    mech = cl.load_path(path, tolerance=1e-15)
     label = f"{path.parent.name}/{path.name}" if path.stem == "robot" else path.name
     return [f"| `{label}` | {name} | {np.abs(v - vf).max() / np.abs(v).max():.1e} | "
-            f"{np.abs(a - af).max() / np.abs(a).max():.1e} |" for name, v, a, vf, af in rows]
+            f"{np.abs(a - af).max() / np.abs(a).max():.1e} |" for name, v, a, vf, af in engines_against_differences(mech)]
 
 
 def main(argv: list[str]) -> int:

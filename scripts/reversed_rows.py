@@ -26,15 +26,9 @@ def _forces(path: Path) -> np.ndarray:
     return np.column_stack([data[n] for n in data.dtype.names if n.startswith("tau_")])
 
 
-def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path, label: str | None = None) -> str:
-    shown = label or model.name
-    try:
-        mech = cl.load_path(model, loops)
-    except cl.ClosedLoopError as exc:
-        return f"| `{shown}` | - | refused: {str(exc).splitlines()[0]} |"
-    if not mech.split.ni:
-        return f"| `{shown}` | - | no independent coordinate (nothing moves: no rows to compare) |"
-    s = cl.sample_workspace(mech, samples, seed=seed)
+def both_ways(mech, model: Path, loops: Path | None, s, folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(tau of the rows of samples ``s``, tau of the same rows reversed, put back in order) from
+    ``closed-loop inverse-dynamics MODEL`` (N or N m, (n, ni)); a RuntimeError naming the run that exits non-zero."""
     cols = {**{f"q_{n}": s.q[:, k] for k, n in enumerate(mech.independent_q_names)},
             **{f"dq_{n}": s.dq[:, k] for k, n in enumerate(mech.independent_coordinates)},
             **{f"ddq_{n}": s.ddq[:, k] for k, n in enumerate(mech.independent_coordinates)}}
@@ -45,8 +39,23 @@ def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path, 
         code = closed_loop_main(["inverse-dynamics", str(model), *extra, "-i", str(folder / f"{name}.csv"),
                                  "-o", str(folder / f"{name}_tau.csv"), "--force"])
         if code:
-            return f"| `{shown}` | {len(s.q)} | the {name} rows fail (exit {code}) |"
-    tau, back = _forces(folder / "rows_tau.csv"), _forces(folder / "reversed_tau.csv")[::-1]
+            raise RuntimeError(f"the {name} rows fail (exit {code})")
+    return _forces(folder / "rows_tau.csv"), _forces(folder / "reversed_tau.csv")[::-1]
+
+
+def row(model: Path, loops: Path | None, samples: int, seed: int, folder: Path, label: str | None = None) -> str:
+    shown = label or model.name
+    try:
+        mech = cl.load_path(model, loops)
+    except cl.ClosedLoopError as exc:
+        return f"| `{shown}` | - | refused: {str(exc).splitlines()[0]} |"
+    if not mech.split.ni:
+        return f"| `{shown}` | - | no independent coordinate (nothing moves: no rows to compare) |"
+    s = cl.sample_workspace(mech, samples, seed=seed)
+    try:
+        tau, back = both_ways(mech, model, loops, s, folder)
+    except RuntimeError as exc:
+        return f"| `{shown}` | {len(s.q)} | {exc} |"
     relative = float(np.abs(tau - back).max() / max(np.abs(tau).max(), 1e-300)) if tau.size else 0.0
     return f"| `{shown}` | {len(s.q)} | {relative:.2g} |"
 

@@ -6,6 +6,8 @@ reversed, gives the same numbers (to 1e-13 relative); and the solver is one Gaus
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +15,13 @@ import pytest
 
 import closed_loop as cl
 from closed_loop.solve import NotClosed, follow, gauss_newton, tangent_basis
-from conftest import run_closed_loop as run
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "scripts"))  # as when the script runs: compare_table beside it
+_spec = importlib.util.spec_from_file_location("reversed_rows", ROOT / "scripts" / "reversed_rows.py")
+reversed_rows = importlib.util.module_from_spec(_spec)  #: scripts/reversed-rows, whose figures this test asserts
+_spec.loader.exec_module(reversed_rows)
+sys.path.remove(str(ROOT / "scripts"))
 MODELS = [
     *(f"tests/fixtures/closed_loop/{name}.{ext}" for name in ("delta", "fivebar", "floating", "leg", "spm", "spm_cad")
       for ext in ("urdf", "xml")),
@@ -26,32 +32,14 @@ MODELS = [
 ]
 
 
-def _write(path: Path, columns: dict[str, np.ndarray]) -> None:
-    names = list(columns)
-    rows = np.column_stack([columns[c] for c in names])
-    path.write_text(",".join(names) + "\n" + "\n".join(",".join(repr(float(x)) for x in r) for r in rows) + "\n")
-
-
-def _read(path: Path) -> np.ndarray:
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    return np.column_stack([data[n] for n in data.dtype.names if n.startswith("tau_")])
-
-
 @pytest.mark.parametrize("model", MODELS)
 def test_inverse_dynamics_of_rows_and_of_the_same_rows_reversed_agree(capfd, tmp_path, model):
     path = ROOT / model
     mech = cl.load_path(path)
     s = cl.sample_workspace(mech, 24, seed=3)
     assert len(s.q) == 24
-    cols = {**{f"q_{n}": s.q[:, k] for k, n in enumerate(mech.independent_q_names)},
-            **{f"dq_{n}": s.dq[:, k] for k, n in enumerate(mech.independent_coordinates)},
-            **{f"ddq_{n}": s.ddq[:, k] for k, n in enumerate(mech.independent_coordinates)}}
-    _write(tmp_path / "rows.csv", cols)
-    _write(tmp_path / "reversed.csv", {c: v[::-1] for c, v in cols.items()})
-    for name in ("rows", "reversed"):
-        code, _, err = run(capfd, "inverse-dynamics", path, "-i", tmp_path / f"{name}.csv", "-o", tmp_path / f"{name}_tau.csv")
-        assert (code, err) == (0, "")
-    tau, back = _read(tmp_path / "rows_tau.csv"), _read(tmp_path / "reversed_tau.csv")[::-1]
+    tau, back = reversed_rows.both_ways(mech, path, None, s, tmp_path)
+    assert capfd.readouterr().err == ""
     assert tau.shape == (24, mech.split.ni) and np.isfinite(tau).all()
     scale = max(float(np.abs(tau).max()), 1e-300)
     np.testing.assert_allclose(back, tau, rtol=1e-13, atol=1e-13 * scale)

@@ -6,49 +6,27 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-import mujoco
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import closed_loop as cl
-from closed_loop import mujoco as clm
-from closed_loop.mujoco import kinematics as mjk
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "closed_loop"
 #: scripts/exactness.py, whose figures this test asserts: its 8th-order differences of assembled positions
 _spec = importlib.util.spec_from_file_location("exactness", Path(__file__).resolve().parents[2] / "scripts" / "exactness.py")
 exactness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(exactness)
-_derivatives = exactness.derivatives
 
 
 @pytest.mark.parametrize("name", ["spm", "spm_cad"])
 def test_velocities_are_the_derivative_of_the_assembled_positions(name):
     mech = cl.load_path(FIXTURES / f"{name}.urdf", tolerance=1e-15)  # positions closed to rounding: differenced
     assert mech.physics.stack.projected  # numerically over-constrained
-    rng = np.random.default_rng(1)
-    qi = mech.independent_positions(mech.q_reference) + rng.uniform(-0.3, 0.3, mech.split.ni)
-    dqi, ddqi = rng.uniform(-1, 1, mech.split.ni), rng.uniform(-5, 5, mech.split.ni)
-
-    def path(t):
-        return qi + t * dqi + t * t / 2 * ddqi
-
-    q, v, a = mech.complete_independent(qi, dqi, ddqi)
-    vf, af = _derivatives(lambda x: mech.assemble_independent(x, guess=q), lambda p, x: pin.difference(mech.physics.model, p, x), path)
+    (_, v, a, vf, af), (_, vp, ap, vpf, apf) = exactness.engines_against_differences(mech)
     assert np.abs(v - vf).max() < 1e-11 * np.abs(v).max()
     assert np.abs(a - af).max() < 1e-9 * np.abs(a).max()  # measured 8e-12 relative (the differences' own noise)
-    mm = clm.build(mech, tolerance=1e-15)
-    qp, vp, ap = mjk.complete(mm, qi, dqi, ddqi)  # MuJoCo's coordinates
-
-    def diff(p, x):
-        out = np.zeros(mm.split.nv)
-        mujoco.mj_differentiatePos(mm.compiled.model, out, 1.0, p, x)
-        return out
-
-    vf, af = _derivatives(lambda x: mjk.assemble(mm, x, guess=qp), diff, path)
-    assert np.abs(vp - vf).max() < 1e-11 * np.abs(vp).max()  # the world-axes basis turns: 1e-5 when frozen
-    assert np.abs(ap - af).max() < 1e-9 * np.abs(ap).max()  # frozen basis, weld rows as MuJoCo's: 1e-5..1e-8
+    assert np.abs(vp - vpf).max() < 1e-11 * np.abs(vp).max()  # the world-axes basis turns: 1e-5 when frozen
+    assert np.abs(ap - apf).max() < 1e-9 * np.abs(ap).max()  # frozen basis, weld rows as MuJoCo's: 1e-5..1e-8
 
 
 @pytest.mark.parametrize("name", ["spm", "spm_cad"])
